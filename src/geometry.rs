@@ -1,0 +1,262 @@
+//! The stereo head: two identical pinhole cameras with parallel optical axes,
+//! `baseline` apart along the head's x axis, and the head's pose above the table.
+//!
+//! Conventions (see `units`): the head frame is the virtual middle eye; the left eye
+//! sits at head x = −baseline/2, the right eye at +baseline/2. Both eyes share the
+//! head's orientation, so a point at head depth `z` has disparity
+//! `x_left − x_right = f·baseline / z` pixels (positive; negative is impossible, which
+//! is why the stereo matcher punishes it).
+
+use crate::frame::CameraId;
+use crate::units::{HeadPoint, Meters, PixelPoint, TablePoint};
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Errors in a rig description.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RigError {
+    #[error("rig.{key}: {problem}")]
+    Invalid { key: &'static str, problem: String },
+}
+
+/// The rig as written in config (`[rig]`): every value in metres or degrees.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RigConfig {
+    /// Distance between the two cameras' centres, metres.
+    pub baseline_m: f64,
+    /// Horizontal field of view of each camera, degrees.
+    pub hfov_deg: f64,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// The middle eye's position in the table frame, metres.
+    pub head_position: [f64; 3],
+    /// The table point the head looks at, metres.
+    pub look_at: [f64; 3],
+}
+
+impl Default for RigConfig {
+    /// The default rig of DESIGN.md: the head above the robot's edge of the table,
+    /// looking down at the table centre, eyes 0.12 m apart, 720×480. Both eyes see
+    /// |x| ≤ 0.25 m, −0.15 ≤ y ≤ 0.25 m of the table (checked by a test below).
+    fn default() -> Self {
+        Self {
+            baseline_m: 0.12,
+            hfov_deg: 64.0,
+            width: 720,
+            height: 480,
+            head_position: [0.0, -0.42, 0.46],
+            look_at: [0.0, 0.05, 0.0],
+        }
+    }
+}
+
+/// Pinhole intrinsics shared by both eyes: square pixels, principal point at the
+/// image centre, no distortion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    pub width: u32,
+    pub height: u32,
+    /// Focal length in pixels.
+    pub focal_px: f64,
+    /// Principal point (the image centre, in pixel coordinates).
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    pub fn from_hfov(width: u32, height: u32, hfov_rad: f64) -> Self {
+        let focal_px = (width as f64 / 2.0) / (hfov_rad / 2.0).tan();
+        Self {
+            width,
+            height,
+            focal_px,
+            cx: (width as f64 - 1.0) / 2.0,
+            cy: (height as f64 - 1.0) / 2.0,
+        }
+    }
+
+    /// Half the horizontal field of view, radians.
+    pub fn half_hfov(&self) -> f64 {
+        ((self.width as f64 / 2.0) / self.focal_px).atan()
+    }
+
+    pub fn contains(&self, p: PixelPoint) -> bool {
+        p.x >= -0.5 && p.y >= -0.5 && p.x < self.width as f64 - 0.5 && p.y < self.height as f64 - 0.5
+    }
+}
+
+/// The calibrated stereo head.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rig {
+    pub intrinsics: Intrinsics,
+    pub baseline: Meters,
+    /// Head frame → table frame.
+    head_to_table: Isometry3<f64>,
+}
+
+impl Rig {
+    pub fn from_config(c: &RigConfig) -> Result<Self, RigError> {
+        let bad = |key, problem: &str| RigError::Invalid {
+            key,
+            problem: problem.to_string(),
+        };
+        if !(c.baseline_m.is_finite() && c.baseline_m > 0.0 && c.baseline_m < 2.0) {
+            return Err(bad("baseline_m", "must be between 0 and 2 metres"));
+        }
+        if !(c.hfov_deg.is_finite() && c.hfov_deg > 1.0 && c.hfov_deg < 170.0) {
+            return Err(bad("hfov_deg", "must be between 1 and 170 degrees"));
+        }
+        if c.width < 16 || c.height < 16 || c.width > 8192 || c.height > 8192 {
+            return Err(bad("width/height", "must be between 16 and 8192 pixels"));
+        }
+        let pos = Point3::from(c.head_position);
+        let target = Point3::from(c.look_at);
+        if !pos.iter().chain(target.iter()).all(|v| v.is_finite()) {
+            return Err(bad("head_position/look_at", "must be finite numbers"));
+        }
+        let forward = target - pos;
+        if forward.norm() < 1e-6 {
+            return Err(bad("look_at", "must differ from head_position"));
+        }
+        let forward = forward.normalize();
+        let right = forward.cross(&Vector3::z());
+        if right.norm() < 1e-6 {
+            return Err(bad("look_at", "the head must not look straight down or up"));
+        }
+        let right = right.normalize();
+        let down = forward.cross(&right);
+        // Columns: where the head's x (right), y (down) and z (forward) axes point in the table frame.
+        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[right, down, forward]));
+        let head_to_table = Isometry3::from_parts(
+            Translation3::from(pos.coords),
+            UnitQuaternion::from_rotation_matrix(&rot),
+        );
+        Ok(Self {
+            intrinsics: Intrinsics::from_hfov(c.width, c.height, c.hfov_deg.to_radians()),
+            baseline: Meters(c.baseline_m),
+            head_to_table,
+        })
+    }
+
+    pub fn head_to_table(&self, p: HeadPoint) -> TablePoint {
+        TablePoint::from_na(self.head_to_table * p.to_na())
+    }
+
+    pub fn table_to_head(&self, p: TablePoint) -> HeadPoint {
+        HeadPoint::from_na(self.head_to_table.inverse_transform_point(&p.to_na()))
+    }
+
+    /// A head-frame direction expressed in the table frame.
+    pub fn head_dir_to_table(&self, v: Vector3<f64>) -> Vector3<f64> {
+        self.head_to_table.rotation * v
+    }
+
+    /// The eye's x offset in the head frame.
+    pub fn eye_offset(&self, camera: CameraId) -> f64 {
+        match camera {
+            CameraId::Left => -self.baseline.0 / 2.0,
+            CameraId::Right => self.baseline.0 / 2.0,
+        }
+    }
+
+    /// The eye's centre in the table frame.
+    pub fn eye_position(&self, camera: CameraId) -> TablePoint {
+        self.head_to_table(HeadPoint::new(self.eye_offset(camera), 0.0, 0.0))
+    }
+
+    /// Projects a head-frame point into one eye. `None` when the point is not in front of the eye.
+    pub fn project_head(&self, camera: CameraId, p: HeadPoint) -> Option<PixelPoint> {
+        if p.z <= 1e-9 {
+            return None;
+        }
+        let k = &self.intrinsics;
+        let x = p.x - self.eye_offset(camera);
+        Some(PixelPoint::new(k.cx + k.focal_px * x / p.z, k.cy + k.focal_px * p.y / p.z))
+    }
+
+    /// Projects a table point into one eye (it may fall outside the image).
+    pub fn project(&self, camera: CameraId, p: TablePoint) -> Option<PixelPoint> {
+        self.project_head(camera, self.table_to_head(p))
+    }
+
+    /// The viewing ray of a pixel: its origin (the eye) and unit direction, both in the
+    /// table frame.
+    pub fn pixel_ray(&self, camera: CameraId, px: PixelPoint) -> (TablePoint, Vector3<f64>) {
+        let k = &self.intrinsics;
+        let dir_head = Vector3::new((px.x - k.cx) / k.focal_px, (px.y - k.cy) / k.focal_px, 1.0).normalize();
+        (self.eye_position(camera), self.head_dir_to_table(dir_head))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rig() -> Rig {
+        Rig::from_config(&RigConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn head_table_round_trip_and_axes() {
+        let r = rig();
+        let p = TablePoint::new(0.1, -0.05, 0.02);
+        let back = r.head_to_table(r.table_to_head(p));
+        assert!(p.distance(back).0 < 1e-12);
+        // Image right is table +x; the far side of the table (human side, +y) is up in the image.
+        let c = r.project(CameraId::Left, TablePoint::new(0.0, 0.05, 0.0)).unwrap();
+        let right = r.project(CameraId::Left, TablePoint::new(0.1, 0.05, 0.0)).unwrap();
+        let far = r.project(CameraId::Left, TablePoint::new(0.0, 0.2, 0.0)).unwrap();
+        assert!(right.x > c.x);
+        assert!(far.y < c.y);
+    }
+
+    #[test]
+    fn default_rig_sees_the_working_area_with_both_eyes() {
+        let r = rig();
+        for cam in CameraId::BOTH {
+            for &x in &[-0.25, 0.0, 0.25] {
+                for &y in &[-0.15, 0.05, 0.25] {
+                    for &z in &[0.0, 0.3] {
+                        let px = r.project(cam, TablePoint::new(x, y, z)).unwrap();
+                        assert!(r.intrinsics.contains(px), "{cam} does not see ({x},{y},{z}): {px:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn disparity_is_f_b_over_z() {
+        let r = rig();
+        let p = HeadPoint::new(0.03, -0.02, 0.6);
+        let l = r.project_head(CameraId::Left, p).unwrap();
+        let rr = r.project_head(CameraId::Right, p).unwrap();
+        let d = l.x - rr.x;
+        assert!((d - r.intrinsics.focal_px * 0.12 / 0.6).abs() < 1e-9);
+        assert!((l.y - rr.y).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pixel_ray_passes_through_projected_point() {
+        let r = rig();
+        let p = TablePoint::new(0.12, 0.1, 0.05);
+        let px = r.project(CameraId::Right, p).unwrap();
+        let (o, d) = r.pixel_ray(CameraId::Right, px);
+        let t = (p.to_na() - o.to_na()).dot(&d);
+        let closest = o.to_na() + d * t;
+        assert!((closest - p.to_na()).norm() < 1e-9);
+    }
+
+    #[test]
+    fn bad_config_names_key() {
+        let mut c = RigConfig::default();
+        c.baseline_m = -1.0;
+        assert!(Rig::from_config(&c).unwrap_err().to_string().starts_with("rig.baseline_m"));
+        let mut c = RigConfig::default();
+        c.look_at = c.head_position;
+        assert!(Rig::from_config(&c).unwrap_err().to_string().starts_with("rig.look_at"));
+    }
+}

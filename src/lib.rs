@@ -1,0 +1,21 @@
+//! # ripley
+//!
+//! Stereo eyes and a short-term memory of what a human's hand does to objects, for a
+//! table-top conversational robot: a rebuild of the 2006 MIT "Ripley the Robot" hand
+//! pipeline (colour-model segmentation, object-level stereo, hand endpoint and depth,
+//! situation model, event memory) as a Rust service.
+//!
+//! Layout (docs/ARCHITECTURE.md has the picture):
+//! * [`units`], [`frame`], [`geometry`] — typed quantities, frames, the stereo rig.
+//! * [`vision`] — colour models, segmenter, hand endpoint, stereo, inclination.
+//! * [`camera`] — frame sources: synthetic stereo world, V4L, replay.
+//! * [`situation`] — the situation model and its moments.
+//! * [`memory`] — event detectors and the event/moment store.
+
+pub mod camera;
+pub mod frame;
+pub mod geometry;
+pub mod memory;
+pub mod situation;
+pub mod units;
+pub mod vision;

@@ -1,0 +1,220 @@
+//! A *moment*: one snapshot of the grounded situation model (seed 2.4). Moments
+//! build the history; event detectors read them; the API serves them as the scene.
+
+use crate::frame::SessionTime;
+use crate::units::{Meters, Rgb8, TablePoint};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Identity of an object in the 3-D model, stable across frames (object permanence).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ObjectId(pub u32);
+
+/// Identity of a human hand in the model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct HandId(pub u32);
+
+macro_rules! prefixed_id {
+    ($t:ident, $prefix:literal) => {
+        impl fmt::Display for $t {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, concat!($prefix, "{}"), self.0)
+            }
+        }
+        impl std::str::FromStr for $t {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                s.strip_prefix($prefix)
+                    .and_then(|n| n.parse().ok())
+                    .map($t)
+                    .ok_or_else(|| format!(concat!("'{}' is not an id of the form ", $prefix, "N"), s))
+            }
+        }
+        impl Serialize for $t {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.collect_str(self)
+            }
+        }
+        impl<'de> Deserialize<'de> for $t {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let s = String::deserialize(d)?;
+                s.parse().map_err(serde::de::Error::custom)
+            }
+        }
+    };
+}
+prefixed_id!(ObjectId, "obj-");
+prefixed_id!(HandId, "hand-");
+
+/// Basic colour terms a dialogue uses, decided in a perceptual colour space.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ColourName {
+    Red,
+    Orange,
+    Yellow,
+    Green,
+    Blue,
+    Purple,
+    Pink,
+    Brown,
+    White,
+    Grey,
+    Black,
+}
+
+impl ColourName {
+    pub const ALL: [ColourName; 11] = [
+        ColourName::Red,
+        ColourName::Orange,
+        ColourName::Yellow,
+        ColourName::Green,
+        ColourName::Blue,
+        ColourName::Purple,
+        ColourName::Pink,
+        ColourName::Brown,
+        ColourName::White,
+        ColourName::Grey,
+        ColourName::Black,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ColourName::Red => "red",
+            ColourName::Orange => "orange",
+            ColourName::Yellow => "yellow",
+            ColourName::Green => "green",
+            ColourName::Blue => "blue",
+            ColourName::Purple => "purple",
+            ColourName::Pink => "pink",
+            ColourName::Brown => "brown",
+            ColourName::White => "white",
+            ColourName::Grey => "grey",
+            ColourName::Black => "black",
+        }
+    }
+}
+
+/// Size relative to the other objects on the table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SizeClass {
+    Small,
+    Medium,
+    Large,
+}
+
+impl SizeClass {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SizeClass::Small => "small",
+            SizeClass::Medium => "medium",
+            SizeClass::Large => "large",
+        }
+    }
+}
+
+/// A shape guess from the object's image outline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    Ball,
+    Box,
+    Cylinder,
+    Unknown,
+}
+
+impl Shape {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Shape::Ball => "ball",
+            Shape::Box => "box",
+            Shape::Cylinder => "cylinder",
+            Shape::Unknown => "unknown",
+        }
+    }
+}
+
+/// How the model knows of an object.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Presence {
+    /// Seen by both eyes in the latest frames.
+    Seen,
+    /// Not seen now, but a hand is over where it was: kept, not gone (seed 7).
+    Occluded,
+    /// Described in words (`POST /v1/imagine`), never sensed.
+    Imagined,
+}
+
+/// One object of the situation model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectState {
+    pub id: ObjectId,
+    /// Centre of the object, table frame.
+    pub position: TablePoint,
+    /// Velocity, metres a second, table frame.
+    pub velocity: [f64; 3],
+    /// Radius of the sphere that stands for it (seed 2.1: ellipses become spherical blobs).
+    pub radius: Meters,
+    pub mean_colour: Rgb8,
+    pub colour: ColourName,
+    /// How sure the colour name is, 0..1 (low on a borderline hue).
+    pub colour_confidence: f64,
+    pub size: SizeClass,
+    pub shape: Shape,
+    pub presence: Presence,
+    pub moving: bool,
+    pub first_seen: SessionTime,
+    pub last_seen: SessionTime,
+}
+
+/// One human hand of the situation model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HandState {
+    pub id: HandId,
+    /// The fingertip (the region endpoint, seed 4.3), table frame.
+    pub tip: TablePoint,
+    /// Unit vector from the wrist side towards the tip, table frame.
+    pub direction: [f64; 3],
+    /// Pitch of the hand below the horizontal, radians (positive = pointing down).
+    pub inclination: f64,
+    pub velocity: [f64; 3],
+    pub moving: bool,
+    /// Objects the hand touches now.
+    pub touching: Vec<ObjectId>,
+    /// The object the hand points at now, if any.
+    pub pointing_at: Option<ObjectId>,
+}
+
+/// A snapshot of the situation model at one capture time.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Moment {
+    pub t: SessionTime,
+    pub objects: Vec<ObjectState>,
+    pub hands: Vec<HandState>,
+}
+
+impl Moment {
+    pub fn object(&self, id: ObjectId) -> Option<&ObjectState> {
+        self.objects.iter().find(|o| o.id == id)
+    }
+
+    pub fn hand(&self, id: HandId) -> Option<&HandState> {
+        self.hands.iter().find(|h| h.id == id)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_round_trip_as_strings() {
+        let id: ObjectId = "obj-7".parse().unwrap();
+        assert_eq!(id, ObjectId(7));
+        assert_eq!(serde_json::to_string(&id).unwrap(), "\"obj-7\"");
+        assert_eq!(serde_json::from_str::<HandId>("\"hand-2\"").unwrap(), HandId(2));
+        assert!("obj7".parse::<ObjectId>().is_err());
+    }
+}

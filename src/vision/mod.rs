@@ -1,0 +1,9 @@
+//! The seed's vision algorithms as plain modules: no actors, no I/O.
+//!
+//! colour model → decision table → segmenter (blocks, regions, ellipses) → hand
+//! endpoint → stereo matching and triangulation → inclination.
+
+pub mod decision_table;
+pub mod region;
+pub mod percept;
+pub mod segmenter;

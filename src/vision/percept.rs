@@ -1,0 +1,70 @@
+//! What the stereo matcher hands to the situation model: items seen by both eyes,
+//! ranged in the head frame, and items seen by one eye only.
+
+use crate::frame::{CameraId, SessionTime};
+use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8};
+use crate::vision::region::Ellipse;
+use serde::{Deserialize, Serialize};
+
+/// An object matched across the eyes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectPercept {
+    /// Track ids of the 2-D regions it was matched from (the objecters' ids), left and right.
+    pub left_track: u32,
+    pub right_track: u32,
+    /// Triangulated position of the region centres, head frame.
+    pub position: HeadPoint,
+    /// Apparent radius at that depth (from the ellipse axes), metres.
+    pub radius: Meters,
+    /// The virtual middle eye's view of the ellipse (seed 2.3).
+    pub middle: Ellipse,
+    pub mean_colour: Rgb8,
+    /// Region area in the middle eye, pixels (mean of the two).
+    pub area_px: f64,
+    /// Composite matching cost (lower is a surer match).
+    pub match_cost: f64,
+}
+
+/// A hand matched across the eyes, ranged by its endpoint (seed 5.2, approximation 3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HandPercept {
+    pub left_track: u32,
+    pub right_track: u32,
+    /// The fingertip, head frame.
+    pub tip: HeadPoint,
+    /// The tip in each eye.
+    pub tip_left: PixelPoint,
+    pub tip_right: PixelPoint,
+    /// A second point along the hand's axis (towards the wrist), head frame, when it
+    /// could be ranged: with the tip it gives direction and inclination (seed 4.4).
+    pub axis_point: Option<HeadPoint>,
+    /// Unit vector from the wrist side towards the tip, head frame.
+    pub direction: [f64; 3],
+    /// The hand's pitch in the head frame (seed 4.4): the angle of the axis-point→tip
+    /// vector out of the head's x–y plane, radians, positive when the tip is farther
+    /// from the eyes. The situation model re-expresses it against the table.
+    pub inclination: Option<f64>,
+    pub mean_colour: Rgb8,
+    pub match_cost: f64,
+}
+
+/// A region that one eye sees and the other does not (seed 4.2 cases 1 and 2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MonoSighting {
+    pub camera: CameraId,
+    pub track: u32,
+    pub centre: PixelPoint,
+    pub mean_colour: Rgb8,
+    pub area_px: u32,
+    pub is_hand: bool,
+}
+
+/// The matcher's output for one stereo pair.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StereoPercepts {
+    /// Capture time of the pair (the left frame's; the pair is matched within a tolerance).
+    pub t: SessionTime,
+    pub objects: Vec<ObjectPercept>,
+    pub hands: Vec<HandPercept>,
+    pub mono: Vec<MonoSighting>,
+}
