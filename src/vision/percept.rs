@@ -21,6 +21,9 @@ pub struct ObjectPercept {
     pub mean_colour: Rgb8,
     /// Region area in the middle eye, pixels (mean of the two).
     pub area_px: f64,
+    /// Region area over its bounding-box area (mean of the two eyes): near π/4 for
+    /// round outlines, higher for boxes; one cue of the shape guess.
+    pub bbox_fill: f64,
     /// Composite matching cost (lower is a surer match).
     pub match_cost: f64,
 }
