@@ -39,16 +39,17 @@ pub struct RigConfig {
 
 impl Default for RigConfig {
     /// The default rig of DESIGN.md: the head above the robot's edge of the table,
-    /// looking down at the table centre, eyes 0.12 m apart, 720×480. Both eyes see
-    /// |x| ≤ 0.25 m, −0.15 ≤ y ≤ 0.25 m of the table (checked by a test below).
+    /// looking down at the table, eyes 0.12 m apart, 720×480. Both eyes see
+    /// |x| ≤ 0.25 m, −0.15 ≤ y ≤ 0.25 m of the table up to 0.3 m above it (a test
+    /// below checks it); table points there are 0.70–0.91 m from the eyes.
     fn default() -> Self {
         Self {
             baseline_m: 0.12,
-            hfov_deg: 64.0,
+            hfov_deg: 75.0,
             width: 720,
             height: 480,
-            head_position: [0.0, -0.42, 0.46],
-            look_at: [0.0, 0.05, 0.0],
+            head_position: [0.0, -0.35, 0.70],
+            look_at: [0.0, 0.10, 0.0],
         }
     }
 }
@@ -84,7 +85,10 @@ impl Intrinsics {
     }
 
     pub fn contains(&self, p: PixelPoint) -> bool {
-        p.x >= -0.5 && p.y >= -0.5 && p.x < self.width as f64 - 0.5 && p.y < self.height as f64 - 0.5
+        p.x >= -0.5
+            && p.y >= -0.5
+            && p.x < self.width as f64 - 0.5
+            && p.y < self.height as f64 - 0.5
     }
 }
 
@@ -174,7 +178,10 @@ impl Rig {
         }
         let k = &self.intrinsics;
         let x = p.x - self.eye_offset(camera);
-        Some(PixelPoint::new(k.cx + k.focal_px * x / p.z, k.cy + k.focal_px * p.y / p.z))
+        Some(PixelPoint::new(
+            k.cx + k.focal_px * x / p.z,
+            k.cy + k.focal_px * p.y / p.z,
+        ))
     }
 
     /// Projects a table point into one eye (it may fall outside the image).
@@ -186,7 +193,8 @@ impl Rig {
     /// table frame.
     pub fn pixel_ray(&self, camera: CameraId, px: PixelPoint) -> (TablePoint, Vector3<f64>) {
         let k = &self.intrinsics;
-        let dir_head = Vector3::new((px.x - k.cx) / k.focal_px, (px.y - k.cy) / k.focal_px, 1.0).normalize();
+        let dir_head =
+            Vector3::new((px.x - k.cx) / k.focal_px, (px.y - k.cy) / k.focal_px, 1.0).normalize();
         (self.eye_position(camera), self.head_dir_to_table(dir_head))
     }
 }
@@ -206,9 +214,15 @@ mod tests {
         let back = r.head_to_table(r.table_to_head(p));
         assert!(p.distance(back).0 < 1e-12);
         // Image right is table +x; the far side of the table (human side, +y) is up in the image.
-        let c = r.project(CameraId::Left, TablePoint::new(0.0, 0.05, 0.0)).unwrap();
-        let right = r.project(CameraId::Left, TablePoint::new(0.1, 0.05, 0.0)).unwrap();
-        let far = r.project(CameraId::Left, TablePoint::new(0.0, 0.2, 0.0)).unwrap();
+        let c = r
+            .project(CameraId::Left, TablePoint::new(0.0, 0.05, 0.0))
+            .unwrap();
+        let right = r
+            .project(CameraId::Left, TablePoint::new(0.1, 0.05, 0.0))
+            .unwrap();
+        let far = r
+            .project(CameraId::Left, TablePoint::new(0.0, 0.2, 0.0))
+            .unwrap();
         assert!(right.x > c.x);
         assert!(far.y < c.y);
     }
@@ -221,7 +235,10 @@ mod tests {
                 for &y in &[-0.15, 0.05, 0.25] {
                     for &z in &[0.0, 0.3] {
                         let px = r.project(cam, TablePoint::new(x, y, z)).unwrap();
-                        assert!(r.intrinsics.contains(px), "{cam} does not see ({x},{y},{z}): {px:?}");
+                        assert!(
+                            r.intrinsics.contains(px),
+                            "{cam} does not see ({x},{y},{z}): {px:?}"
+                        );
                     }
                 }
             }
@@ -254,9 +271,19 @@ mod tests {
     fn bad_config_names_key() {
         let mut c = RigConfig::default();
         c.baseline_m = -1.0;
-        assert!(Rig::from_config(&c).unwrap_err().to_string().starts_with("rig.baseline_m"));
+        assert!(
+            Rig::from_config(&c)
+                .unwrap_err()
+                .to_string()
+                .starts_with("rig.baseline_m")
+        );
         let mut c = RigConfig::default();
         c.look_at = c.head_position;
-        assert!(Rig::from_config(&c).unwrap_err().to_string().starts_with("rig.look_at"));
+        assert!(
+            Rig::from_config(&c)
+                .unwrap_err()
+                .to_string()
+                .starts_with("rig.look_at")
+        );
     }
 }

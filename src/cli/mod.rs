@@ -4,7 +4,11 @@
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
-#[command(name = "ripley", version, about = "Stereo eyes and an event memory for a table-top robot")]
+#[command(
+    name = "ripley",
+    version,
+    about = "Stereo eyes and an event memory for a table-top robot"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -19,7 +23,11 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Version => {
-            println!("ripley {} (features: {})", env!("CARGO_PKG_VERSION"), if cfg!(feature = "v4l") { "v4l" } else { "none" });
+            println!(
+                "ripley {} (features: {})",
+                env!("CARGO_PKG_VERSION"),
+                if cfg!(feature = "v4l") { "v4l" } else { "none" }
+            );
             Ok(())
         }
     }

@@ -27,7 +27,9 @@ macro_rules! prefixed_id {
                 s.strip_prefix($prefix)
                     .and_then(|n| n.parse().ok())
                     .map($t)
-                    .ok_or_else(|| format!(concat!("'{}' is not an id of the form ", $prefix, "N"), s))
+                    .ok_or_else(|| {
+                        format!(concat!("'{}' is not an id of the form ", $prefix, "N"), s)
+                    })
             }
         }
         impl Serialize for $t {
@@ -214,7 +216,10 @@ mod tests {
         let id: ObjectId = "obj-7".parse().unwrap();
         assert_eq!(id, ObjectId(7));
         assert_eq!(serde_json::to_string(&id).unwrap(), "\"obj-7\"");
-        assert_eq!(serde_json::from_str::<HandId>("\"hand-2\"").unwrap(), HandId(2));
+        assert_eq!(
+            serde_json::from_str::<HandId>("\"hand-2\"").unwrap(),
+            HandId(2)
+        );
         assert!("obj7".parse::<ObjectId>().is_err());
     }
 }

@@ -12,7 +12,11 @@ pub enum DecisionTableError {
     #[error("bins per channel must be a power of two from 2 to 256, got {0}")]
     BadBins(u32),
     #[error("decision table for {bins} bins a channel needs {expected} cells, found {found}")]
-    WrongSize { bins: u32, expected: usize, found: usize },
+    WrongSize {
+        bins: u32,
+        expected: usize,
+        found: usize,
+    },
 }
 
 /// A quantised RGB → {background, foreground} table.
@@ -47,7 +51,10 @@ impl DecisionTable {
     }
 
     /// A table where `is_fg(r_bin, g_bin, b_bin)` decides each cell.
-    pub fn from_fn(bins: u32, mut is_fg: impl FnMut(u32, u32, u32) -> bool) -> Result<Self, DecisionTableError> {
+    pub fn from_fn(
+        bins: u32,
+        mut is_fg: impl FnMut(u32, u32, u32) -> bool,
+    ) -> Result<Self, DecisionTableError> {
         let bits = Self::bits_for_bins(bins)?;
         let n = 1u32 << bits;
         let mut cells = Vec::with_capacity(1usize << (3 * bits));
@@ -73,7 +80,9 @@ impl DecisionTable {
     #[inline(always)]
     pub fn index(&self, r: u8, g: u8, b: u8) -> usize {
         let s = 8 - self.bits;
-        ((r as usize >> s) << (2 * self.bits)) | ((g as usize >> s) << self.bits) | (b as usize >> s)
+        ((r as usize >> s) << (2 * self.bits))
+            | ((g as usize >> s) << self.bits)
+            | (b as usize >> s)
     }
 
     #[inline(always)]
@@ -113,10 +122,17 @@ mod tests {
 
     #[test]
     fn rejects_bad_bins_and_sizes() {
-        assert_eq!(DecisionTable::bits_for_bins(24), Err(DecisionTableError::BadBins(24)));
+        assert_eq!(
+            DecisionTable::bits_for_bins(24),
+            Err(DecisionTableError::BadBins(24))
+        );
         assert!(matches!(
             DecisionTable::from_cells(32, vec![0; 100]),
-            Err(DecisionTableError::WrongSize { expected: 32768, found: 100, .. })
+            Err(DecisionTableError::WrongSize {
+                expected: 32768,
+                found: 100,
+                ..
+            })
         ));
     }
 }

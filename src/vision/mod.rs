@@ -4,6 +4,6 @@
 //! endpoint → stereo matching and triangulation → inclination.
 
 pub mod decision_table;
-pub mod region;
 pub mod percept;
+pub mod region;
 pub mod segmenter;

@@ -45,7 +45,10 @@ pub struct PixelBox {
 impl PixelBox {
     /// Whether the box touches the image border.
     pub fn touches_border(&self, image_width: u32, image_height: u32) -> bool {
-        self.x == 0 || self.y == 0 || self.x + self.width >= image_width || self.y + self.height >= image_height
+        self.x == 0
+            || self.y == 0
+            || self.x + self.width >= image_width
+            || self.y + self.height >= image_height
     }
 }
 
