@@ -16,6 +16,7 @@ pub mod camera;
 pub mod frame;
 pub mod geometry;
 pub mod memory;
+pub mod pipeline;
 pub mod situation;
 pub mod units;
 pub mod vision;

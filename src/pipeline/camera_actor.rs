@@ -1,0 +1,146 @@
+//! The camera actor: runs a blocking [`CameraSource`] on a thread of its own and
+//! offers each frame to its downstream stages (latest wins). A source error or panic
+//! fails the actor, so the supervisor reopens the source after a back-off.
+
+use super::flow::Credits;
+use super::stage::{CreditToken, Inlet, Tagged, panic_message};
+use super::stats::StageStats;
+use crate::camera::{CameraError, CameraSource};
+use crate::frame::{CameraId, Frame};
+use ractor::{Actor, ActorProcessingErr, ActorRef};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Opens a camera's source (again, after a failure).
+pub type SourceFactory =
+    Arc<dyn Fn(CameraId) -> Result<Box<dyn CameraSource>, CameraError> + Send + Sync>;
+
+/// How long a camera thread waits for a credit before checking whether it should stop.
+const CREDIT_POLL: Duration = Duration::from_millis(200);
+
+pub enum CameraMsg {
+    /// The source's stream is over (scenario or recording done).
+    Ended,
+    /// The source failed or panicked.
+    Failed(String),
+}
+
+pub struct CameraActor {
+    pub camera: CameraId,
+    pub open: SourceFactory,
+    pub outputs: Vec<Inlet<Frame>>,
+    /// Lossless runs: one permit per frame in flight.
+    pub credits: Option<Arc<Credits>>,
+    pub stats: Arc<StageStats>,
+}
+
+pub struct CameraState {
+    stop: Arc<AtomicBool>,
+}
+
+impl Actor for CameraActor {
+    type Msg = CameraMsg;
+    type State = CameraState;
+    type Arguments = ();
+
+    async fn pre_start(
+        &self,
+        myself: ActorRef<CameraMsg>,
+        _: (),
+    ) -> Result<CameraState, ActorProcessingErr> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let run = CameraThread {
+            camera: self.camera,
+            open: Arc::clone(&self.open),
+            outputs: self.outputs.clone(),
+            credits: self.credits.clone(),
+            stats: Arc::clone(&self.stats),
+            stop: Arc::clone(&stop),
+        };
+        std::thread::Builder::new()
+            .name(format!("camera-{}", self.camera))
+            .spawn(move || {
+                let camera = run.camera;
+                let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run.run()));
+                let msg = match outcome {
+                    Ok(Ok(())) => CameraMsg::Ended,
+                    Ok(Err(e)) => CameraMsg::Failed(e.to_string()),
+                    Err(p) => CameraMsg::Failed(format!(
+                        "camera {camera} source panicked: {}",
+                        panic_message(&p)
+                    )),
+                };
+                let _ = myself.send_message(msg);
+            })?;
+        Ok(CameraState { stop })
+    }
+
+    async fn post_stop(
+        &self,
+        _myself: ActorRef<CameraMsg>,
+        state: &mut CameraState,
+    ) -> Result<(), ActorProcessingErr> {
+        state.stop.store(true, Ordering::Release);
+        Ok(())
+    }
+
+    async fn handle(
+        &self,
+        myself: ActorRef<CameraMsg>,
+        msg: CameraMsg,
+        _state: &mut CameraState,
+    ) -> Result<(), ActorProcessingErr> {
+        match msg {
+            CameraMsg::Ended => {
+                myself.stop(Some("end of stream".into()));
+                Ok(())
+            }
+            CameraMsg::Failed(reason) => {
+                self.stats.add_error();
+                Err(reason.into())
+            }
+        }
+    }
+}
+
+struct CameraThread {
+    camera: CameraId,
+    open: SourceFactory,
+    outputs: Vec<Inlet<Frame>>,
+    credits: Option<Arc<Credits>>,
+    stats: Arc<StageStats>,
+    stop: Arc<AtomicBool>,
+}
+
+impl CameraThread {
+    fn run(self) -> Result<(), CameraError> {
+        let mut source = (self.open)(self.camera)?;
+        tracing::info!(camera = %self.camera, source = %source.describe(), "camera open");
+        loop {
+            let credit = match &self.credits {
+                None => None,
+                Some(c) => loop {
+                    if self.stop.load(Ordering::Acquire) {
+                        return Ok(());
+                    }
+                    if c.acquire(CREDIT_POLL) {
+                        break Some(CreditToken::new(Arc::clone(c)));
+                    }
+                },
+            };
+            if self.stop.load(Ordering::Acquire) {
+                return Ok(());
+            }
+            let started = Instant::now();
+            let Some(frame) = source.next_frame()? else {
+                return Ok(());
+            };
+            self.stats.record(started.elapsed());
+            let tagged = Tagged::new(frame, Instant::now(), credit);
+            for out in &self.outputs {
+                out.offer(tagged.fork(tagged.value.clone()));
+            }
+        }
+    }
+}

@@ -1,0 +1,242 @@
+//! The pipeline's supervisor: it spawns every stage linked to itself and restarts a
+//! stage that fails (an error or a panic), with exponential back-off, so the service
+//! stays up. A stage that fails more than `max_restarts` times within `window` is
+//! given up on (and says so in the log and in `/v1/ready`).
+
+use super::stats::StageStats;
+use ractor::{Actor, ActorCell, ActorId, ActorProcessingErr, ActorRef, SpawnErr, SupervisionEvent};
+use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, VecDeque};
+use std::future::Future;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+
+/// `[supervision]` in config.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RestartPolicy {
+    /// Wait before the first restart, milliseconds.
+    pub initial_backoff_ms: u64,
+    /// The back-off doubles up to this, milliseconds.
+    pub max_backoff_ms: u64,
+    /// Restarts allowed within `window_s` before the stage is given up on.
+    pub max_restarts: u32,
+    /// The window for `max_restarts`, seconds.
+    pub window_s: f64,
+}
+
+impl Default for RestartPolicy {
+    fn default() -> Self {
+        Self {
+            initial_backoff_ms: 100,
+            max_backoff_ms: 5_000,
+            max_restarts: 20,
+            window_s: 60.0,
+        }
+    }
+}
+
+/// Spawns one incarnation of a child, linked to the given supervisor.
+pub type SpawnFn = Arc<
+    dyn Fn(ActorCell) -> Pin<Box<dyn Future<Output = Result<ActorCell, SpawnErr>> + Send>>
+        + Send
+        + Sync,
+>;
+
+/// How to (re)start one child.
+#[derive(Clone)]
+pub struct ChildSpec {
+    pub name: String,
+    pub spawn: SpawnFn,
+    pub stats: Arc<StageStats>,
+    /// A child whose normal end finishes the run (a camera at the end of its stream).
+    pub ends_run: bool,
+}
+
+/// Messages to the supervisor.
+pub enum SupervisorMsg {
+    /// Start (again) the child of this name.
+    Start(String),
+    /// Stop every child for good (shutdown): no more restarts.
+    StopAll,
+}
+
+/// What the supervisor reports to the pipeline's owner.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SupervisorStatus {
+    /// Children that ended normally (cameras whose stream is over).
+    pub finished: Vec<String>,
+    /// Children given up on after too many restarts.
+    pub failed: Vec<String>,
+    pub restarts: u64,
+}
+
+pub struct Supervisor {
+    pub policy: RestartPolicy,
+    pub children: Vec<ChildSpec>,
+    pub status: watch::Sender<SupervisorStatus>,
+}
+
+pub struct SupervisorState {
+    running: HashMap<ActorId, String>,
+    history: HashMap<String, VecDeque<Instant>>,
+    backoff: HashMap<String, Duration>,
+    stopping: bool,
+}
+
+impl Supervisor {
+    fn spec(&self, name: &str) -> Option<&ChildSpec> {
+        self.children.iter().find(|c| c.name == name)
+    }
+
+    async fn start(
+        &self,
+        myself: &ActorRef<SupervisorMsg>,
+        name: &str,
+        state: &mut SupervisorState,
+    ) {
+        let Some(spec) = self.spec(name) else { return };
+        match (spec.spawn)(myself.get_cell()).await {
+            Ok(cell) => {
+                state.running.insert(cell.get_id(), name.to_string());
+            }
+            Err(e) => {
+                tracing::warn!(stage = name, error = %e, "stage failed to start");
+                self.schedule_restart(myself, name, state);
+            }
+        }
+    }
+
+    fn schedule_restart(
+        &self,
+        myself: &ActorRef<SupervisorMsg>,
+        name: &str,
+        state: &mut SupervisorState,
+    ) {
+        let now = Instant::now();
+        let window = Duration::from_secs_f64(self.policy.window_s.max(0.0));
+        let history = state.history.entry(name.to_string()).or_default();
+        while history
+            .front()
+            .is_some_and(|t| now.duration_since(*t) > window)
+        {
+            history.pop_front();
+        }
+        if history.len() as u32 >= self.policy.max_restarts {
+            tracing::error!(
+                stage = name,
+                restarts = history.len(),
+                "stage keeps failing; giving up on it"
+            );
+            self.status.send_modify(|s| s.failed.push(name.to_string()));
+            return;
+        }
+        history.push_back(now);
+        let initial = Duration::from_millis(self.policy.initial_backoff_ms);
+        let max = Duration::from_millis(
+            self.policy
+                .max_backoff_ms
+                .max(self.policy.initial_backoff_ms),
+        );
+        let backoff = state
+            .backoff
+            .get(name)
+            .map_or(initial, |b| (*b * 2).min(max));
+        state.backoff.insert(name.to_string(), backoff);
+        if let Some(spec) = self.spec(name) {
+            spec.stats.add_restart();
+        }
+        self.status.send_modify(|s| s.restarts += 1);
+        let me = myself.clone();
+        let name = name.to_string();
+        tokio::spawn(async move {
+            tokio::time::sleep(backoff).await;
+            let _ = me.send_message(SupervisorMsg::Start(name));
+        });
+    }
+}
+
+impl Actor for Supervisor {
+    type Msg = SupervisorMsg;
+    type State = SupervisorState;
+    type Arguments = ();
+
+    async fn pre_start(
+        &self,
+        _myself: ActorRef<SupervisorMsg>,
+        _: (),
+    ) -> Result<SupervisorState, ActorProcessingErr> {
+        Ok(SupervisorState {
+            running: HashMap::new(),
+            history: HashMap::new(),
+            backoff: HashMap::new(),
+            stopping: false,
+        })
+    }
+
+    async fn post_start(
+        &self,
+        myself: ActorRef<SupervisorMsg>,
+        state: &mut SupervisorState,
+    ) -> Result<(), ActorProcessingErr> {
+        for child in &self.children {
+            let name = child.name.clone();
+            self.start(&myself, &name, state).await;
+        }
+        Ok(())
+    }
+
+    async fn handle(
+        &self,
+        myself: ActorRef<SupervisorMsg>,
+        msg: SupervisorMsg,
+        state: &mut SupervisorState,
+    ) -> Result<(), ActorProcessingErr> {
+        match msg {
+            SupervisorMsg::Start(name) if !state.stopping => {
+                self.start(&myself, &name, state).await
+            }
+            SupervisorMsg::Start(_) => {}
+            SupervisorMsg::StopAll => {
+                state.stopping = true;
+                myself.stop_children(Some("shutdown".into()));
+            }
+        }
+        Ok(())
+    }
+
+    async fn handle_supervisor_evt(
+        &self,
+        myself: ActorRef<SupervisorMsg>,
+        evt: SupervisionEvent,
+        state: &mut SupervisorState,
+    ) -> Result<(), ActorProcessingErr> {
+        if state.stopping {
+            return Ok(());
+        }
+        match evt {
+            SupervisionEvent::ActorFailed(cell, err) => {
+                if let Some(name) = state.running.remove(&cell.get_id()) {
+                    tracing::warn!(stage = %name, error = %err, "stage failed; restarting");
+                    self.schedule_restart(&myself, &name, state);
+                }
+            }
+            SupervisionEvent::ActorTerminated(cell, _, reason) => {
+                if let Some(name) = state.running.remove(&cell.get_id()) {
+                    let ends_run = self.spec(&name).is_some_and(|s| s.ends_run);
+                    tracing::info!(stage = %name, reason = ?reason, "stage ended");
+                    if ends_run {
+                        self.status.send_modify(|s| s.finished.push(name));
+                    } else {
+                        // Only cameras end by themselves; any other end is a fault.
+                        self.schedule_restart(&myself, &name, state);
+                    }
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
