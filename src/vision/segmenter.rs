@@ -1,13 +1,52 @@
-//! Colour segmentation (seed 2.1): per-pixel decision, 5×5 block majority, connected
+//! Colour segmentation (seed 2.1): per-pixel decision, block majority, connected
 //! regions (8-connectivity), a minimum-area filter, and an ellipse per region.
 //!
-//! INTERFACE SKELETON — the segmenter helper replaces the bodies; signatures are the
-//! contract other modules code against.
+//! Conventions match the OpenCV peer (`shared/tools/peer_opencv_segmenter.py`) so the two
+//! can be compared region for region on the same decision table:
+//! * a `B×B` block is foreground when at least `⌈B²/2⌉` of its pixels are;
+//! * frame edges that do not fill a whole block are cropped (their pixels are background);
+//! * components are 8-connected on the block grid; those with fewer than
+//!   `min_area_blocks` blocks are dropped, the survivors numbered `1..=K` in raster order
+//!   of their first block;
+//! * moments are the exact full-resolution moments of the region's pixels (pixel
+//!   centres at integer coordinates), computed from block moments:
+//!   `c = B·c_b + (B−1)/2`, `var = B²·var_b + (B²−1)/12`, `cov = B²·cov_b`;
+//! * the ellipse of equal second moments has full axes `4√λ₁`, `4√λ₂` and angle
+//!   `½·atan2(2·cov, var_x − var_y)` in (−π/2, π/2], 0 for a circle.
+//!
+//! The hot loop (lookup fused with the block vote) lives in [`kernels`]; labelling is
+//! a two-pass union-find on the block grid that gathers each region's moments in the
+//! same pass. Every buffer lives in the [`Segmenter`] or the caller's [`Segmentation`]
+//! and is reused: a steady stream of same-size frames allocates nothing.
 
+mod kernels;
+
+use crate::frame::Frame;
+use crate::units::{PixelPoint, Rgb8};
 use crate::vision::decision_table::DecisionTable;
-use crate::vision::region::Region;
+use crate::vision::region::{Ellipse, PixelBox, Region};
+use kernels::{FAST_TABLE_CELLS, FastTable, IndexKernel, RGB_BYTES, VoteFrame};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+/// Smallest block edge, pixels.
+pub const MIN_BLOCK: u32 = 1;
+/// Largest block edge, pixels: a block's count (≤ 15² = 225) must fit the kernel's u8.
+pub const MAX_BLOCK: u32 = 15;
+/// Largest frame edge accepted, pixels. It keeps every moment sum exact in u64 (and the
+/// byte length of a frame far from overflow); real cameras are well inside it.
+pub const MAX_FRAME_EDGE: u32 = 16384;
+/// Most regions one frame can label: labels are u16, 0 being background.
+pub const MAX_REGIONS: usize = u16::MAX as usize;
+
+/// Bits a channel of the fast path's tables (32 bins).
+const FAST_TABLE_BITS: u32 = 5;
+/// Below this fraction of `(var_x + var_y) / 2`, a covariance is rounding noise (it
+/// would flip the angle between ±π/2) and the ellipse is a circle (angle 0): the peer's
+/// rule.
+const ELLIPSE_DEGENERACY_TOLERANCE: f64 = 1e-9;
+/// Full axis length over the square root of the variance along it.
+const AXIS_LENGTH_PER_SQRT_VARIANCE: f64 = 4.0;
 
 /// `[segmenter]` in config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -28,16 +67,53 @@ impl Default for SegmenterConfig {
     }
 }
 
+/// Why a frame could not be segmented (or a segmenter not built).
 #[derive(Debug, Error, PartialEq, Eq)]
 pub enum SegmentError {
+    /// The configured block edge is outside `MIN_BLOCK..=MAX_BLOCK`.
     #[error("segmenter.block must be between 1 and 15, got {0}")]
     BadBlock(u32),
+    /// The pixel buffer's length does not match the frame's size.
     #[error("frame of {width}x{height} RGB8 needs {expected} bytes, found {found}")]
     WrongLength {
+        /// Frame width, pixels.
         width: u32,
+        /// Frame height, pixels.
         height: u32,
+        /// `width * height * 3`.
         expected: usize,
+        /// The buffer's length.
         found: usize,
+    },
+    /// A frame with no pixels.
+    #[error("frame is empty ({width}x{height})")]
+    EmptyFrame {
+        /// Frame width, pixels.
+        width: u32,
+        /// Frame height, pixels.
+        height: u32,
+    },
+    /// A frame edge beyond [`MAX_FRAME_EDGE`].
+    #[error("frame of {width}x{height} is too large: at most {max} pixels an edge")]
+    FrameTooLarge {
+        /// Frame width, pixels.
+        width: u32,
+        /// Frame height, pixels.
+        height: u32,
+        /// [`MAX_FRAME_EDGE`].
+        max: u32,
+    },
+    /// More regions survived the area filter than u16 labels can number. It takes a
+    /// speckled frame at block 1 (or 2 with `min_area_blocks` ≤ 1 on very large frames).
+    #[error(
+        "frame has {found} regions, more than the {max} a u16 label grid can number \
+         (raise segmenter.block or segmenter.min_area_blocks)"
+    )]
+    TooManyRegions {
+        /// Regions that survived the area filter.
+        found: usize,
+        /// [`MAX_REGIONS`].
+        max: usize,
     },
 }
 
@@ -45,31 +121,41 @@ pub enum SegmentError {
 /// pixels belong to which region (the seed's second output stream).
 #[derive(Clone, Debug, Default)]
 pub struct Segmentation {
+    /// The regions, `regions[k - 1]` carrying label `k`, in raster order of their first block.
     pub regions: Vec<Region>,
     /// Block edge, pixels.
     pub block: u32,
     /// Grid size in blocks (frame edges that do not fill a block are not covered).
     pub grid_width: u32,
+    /// Grid height in blocks.
     pub grid_height: u32,
     /// Row-major block labels: 0 = background, k = `regions[k - 1]`.
     pub labels: Vec<u16>,
 }
 
 impl Segmentation {
-    /// The region label of pixel (x, y), 0 for background.
+    /// The region label of pixel (x, y), 0 for background (and outside the grid).
     pub fn label_at(&self, x: u32, y: u32) -> u16 {
+        if self.block == 0 {
+            return 0;
+        }
         let (bx, by) = (x / self.block, y / self.block);
         if bx >= self.grid_width || by >= self.grid_height {
             return 0;
         }
-        self.labels[(by * self.grid_width + bx) as usize]
+        let index = by as usize * self.grid_width as usize + bx as usize;
+        self.labels.get(index).copied().unwrap_or(0)
     }
 
     /// Calls `f(x, y)` for every pixel of region `label`.
     pub fn for_each_pixel(&self, label: u16, mut f: impl FnMut(u32, u32)) {
-        for by in 0..self.grid_height {
-            for bx in 0..self.grid_width {
-                if self.labels[(by * self.grid_width + bx) as usize] == label {
+        if self.grid_width == 0 {
+            return;
+        }
+        let rows = self.labels.chunks_exact(self.grid_width as usize);
+        for (by, row) in (0..self.grid_height).zip(rows) {
+            for (bx, &block_label) in (0..self.grid_width).zip(row) {
+                if block_label == label {
                     for y in by * self.block..(by + 1) * self.block {
                         for x in bx * self.block..(bx + 1) * self.block {
                             f(x, y);
@@ -79,34 +165,1085 @@ impl Segmentation {
             }
         }
     }
+
+    /// The region with label `label`, if there is one.
+    pub fn region(&self, label: u16) -> Option<&Region> {
+        usize::from(label)
+            .checked_sub(1)
+            .and_then(|i| self.regions.get(i))
+    }
+}
+
+/// Sums over one component's blocks, in block-grid coordinates, exact in integers.
+#[derive(Clone, Copy, Debug)]
+struct BlockMoments {
+    count: u64,
+    sum_x: u64,
+    sum_y: u64,
+    sum_xx: u64,
+    sum_yy: u64,
+    sum_xy: u64,
+    min_x: u32,
+    max_x: u32,
+    min_y: u32,
+    max_y: u32,
+}
+
+impl BlockMoments {
+    const EMPTY: Self = Self {
+        count: 0,
+        sum_x: 0,
+        sum_y: 0,
+        sum_xx: 0,
+        sum_yy: 0,
+        sum_xy: 0,
+        min_x: u32::MAX,
+        max_x: 0,
+        min_y: u32::MAX,
+        max_y: 0,
+    };
+
+    #[inline]
+    fn add_block(&mut self, x: u32, y: u32) {
+        let (x64, y64) = (u64::from(x), u64::from(y));
+        self.count += 1;
+        self.sum_x += x64;
+        self.sum_y += y64;
+        self.sum_xx += x64 * x64;
+        self.sum_yy += y64 * y64;
+        self.sum_xy += x64 * y64;
+        self.min_x = self.min_x.min(x);
+        self.max_x = self.max_x.max(x);
+        self.min_y = self.min_y.min(y);
+        self.max_y = self.max_y.max(y);
+    }
+
+    fn merge(&mut self, other: &Self) {
+        self.count += other.count;
+        self.sum_x += other.sum_x;
+        self.sum_y += other.sum_y;
+        self.sum_xx += other.sum_xx;
+        self.sum_yy += other.sum_yy;
+        self.sum_xy += other.sum_xy;
+        self.min_x = self.min_x.min(other.min_x);
+        self.max_x = self.max_x.max(other.max_x);
+        self.min_y = self.min_y.min(other.min_y);
+        self.max_y = self.max_y.max(other.max_y);
+    }
+
+    /// The region at full resolution for block edge `block` (`count` must be > 0).
+    fn to_region(&self, label: u32, block: u32) -> Region {
+        let b = f64::from(block);
+        let b2 = b * b;
+        let n = self.count as f64;
+        // Central moments from exact integer numerators (n·Σx² − (Σx)²): one rounding,
+        // no cancellation, whatever the region's place in the frame.
+        let central = |sum_pp: u64, sum_p: u64, sum_q: u64| {
+            let numerator =
+                i128::from(self.count) * i128::from(sum_pp) - i128::from(sum_p) * i128::from(sum_q);
+            numerator as f64 / (n * n)
+        };
+        let within_block_variance = (b2 - 1.0) / 12.0;
+        let offset = (b - 1.0) / 2.0;
+        let centre = PixelPoint::new(
+            b * (self.sum_x as f64 / n) + offset,
+            b * (self.sum_y as f64 / n) + offset,
+        );
+        let var_x = b2 * central(self.sum_xx, self.sum_x, self.sum_x) + within_block_variance;
+        let var_y = b2 * central(self.sum_yy, self.sum_y, self.sum_y) + within_block_variance;
+        let cov_xy = b2 * central(self.sum_xy, self.sum_x, self.sum_y);
+        // count ≤ MAX_FRAME_EDGE², block² ≤ 225 and blocks × block² ≤ the frame's pixels:
+        // the area fits u32.
+        let area_px = (self.count * u64::from(block) * u64::from(block)) as u32;
+        Region {
+            label,
+            area_px,
+            bbox: PixelBox {
+                x: self.min_x * block,
+                y: self.min_y * block,
+                width: (self.max_x - self.min_x + 1) * block,
+                height: (self.max_y - self.min_y + 1) * block,
+            },
+            ellipse: ellipse_from_moments(centre, var_x, var_y, cov_xy),
+            mean_colour: Rgb8::default(),
+        }
+    }
+}
+
+/// The ellipse with the given second moments (pixel² variances and covariance).
+pub fn ellipse_from_moments(centre: PixelPoint, var_x: f64, var_y: f64, cov_xy: f64) -> Ellipse {
+    let half_trace = 0.5 * (var_x + var_y);
+    let tolerance = ELLIPSE_DEGENERACY_TOLERANCE * half_trace;
+    let cov_xy = if cov_xy.abs() <= tolerance {
+        0.0
+    } else {
+        cov_xy
+    };
+    let root = ((0.5 * (var_x - var_y)).powi(2) + cov_xy * cov_xy).sqrt();
+    let angle = if root > tolerance {
+        0.5 * (2.0 * cov_xy).atan2(var_x - var_y)
+    } else {
+        0.0
+    };
+    let angle = if angle <= -std::f64::consts::FRAC_PI_2 {
+        std::f64::consts::FRAC_PI_2
+    } else {
+        angle
+    };
+    Ellipse {
+        centre,
+        major: AXIS_LENGTH_PER_SQRT_VARIANCE * (half_trace + root).sqrt(),
+        minor: AXIS_LENGTH_PER_SQRT_VARIANCE * (half_trace - root).max(0.0).sqrt(),
+        angle,
+    }
+}
+
+/// Union-find over provisional labels, where a parent is never larger than its child:
+/// the root of a component is then its smallest label, which is the label of its first
+/// block in raster order. Every label passed in was handed out by `new_label`, so it
+/// indexes `parent`.
+#[derive(Debug, Default)]
+struct ProvisionalLabels {
+    parent: Vec<u32>,
+    moments: Vec<BlockMoments>,
+}
+
+impl ProvisionalLabels {
+    fn reset(&mut self) {
+        self.parent.clear();
+        self.moments.clear();
+        // Label 0 is background.
+        self.parent.push(0);
+        self.moments.push(BlockMoments::EMPTY);
+    }
+
+    fn new_label(&mut self) -> u32 {
+        // At most one label per block and blocks ≤ MAX_FRAME_EDGE²: fits u32.
+        let label = self.parent.len() as u32;
+        self.parent.push(label);
+        self.moments.push(BlockMoments::EMPTY);
+        label
+    }
+
+    fn find(&mut self, mut label: u32) -> u32 {
+        while self.parent[label as usize] != label {
+            let grandparent = self.parent[self.parent[label as usize] as usize];
+            self.parent[label as usize] = grandparent;
+            label = grandparent;
+        }
+        label
+    }
+
+    fn union(&mut self, a: u32, b: u32) -> u32 {
+        let (root_a, root_b) = (self.find(a), self.find(b));
+        let (low, high) = (root_a.min(root_b), root_a.max(root_b));
+        self.parent[high as usize] = low;
+        low
+    }
 }
 
 /// The segmenter, owning buffers reused from frame to frame.
 pub struct Segmenter {
     config: SegmenterConfig,
+    kernel: IndexKernel,
+    /// One vote count per block of the block row being voted.
+    counts: Vec<u8>,
+    /// One pixel row's 15-bit table indices.
+    indices: Vec<u16>,
+    /// The voted block grid, 0/1.
+    foreground: Vec<u8>,
+    /// Provisional label of each block (0 = background).
+    provisional: Vec<u32>,
+    labeller: ProvisionalLabels,
+    /// Final label of each provisional label (0 = dropped).
+    final_labels: Vec<u16>,
+    /// Per region: sums of R, G, B over its pixels.
+    colour_sums: Vec<[u64; 3]>,
+    /// A table coarser than 32 bins, expanded to 32 bins for the fast path, and the
+    /// cells it was expanded from (re-expanded only when the table changes).
+    expanded: Box<FastTable>,
+    expanded_from: Option<(u32, Vec<u8>)>,
+}
+
+impl std::fmt::Debug for Segmenter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Segmenter")
+            .field("config", &self.config)
+            .field("kernel", &self.kernel)
+            .finish_non_exhaustive()
+    }
 }
 
 impl Segmenter {
+    /// A segmenter for `config`; the block edge must be in `MIN_BLOCK..=MAX_BLOCK`.
     pub fn new(config: SegmenterConfig) -> Result<Self, SegmentError> {
-        if !(1..=15).contains(&config.block) {
+        if !(MIN_BLOCK..=MAX_BLOCK).contains(&config.block) {
             return Err(SegmentError::BadBlock(config.block));
         }
-        Ok(Self { config })
+        Ok(Self {
+            config,
+            kernel: IndexKernel::detect(),
+            counts: Vec::new(),
+            indices: Vec::new(),
+            foreground: Vec::new(),
+            provisional: Vec::new(),
+            labeller: ProvisionalLabels::default(),
+            final_labels: Vec::new(),
+            colour_sums: Vec::new(),
+            expanded: Box::new([0; FAST_TABLE_CELLS]),
+            expanded_from: None,
+        })
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &SegmenterConfig {
         &self.config
     }
 
+    /// Segments a frame into a fresh [`Segmentation`]. Convenient; a steady stream
+    /// should call [`Segmenter::segment_into`] with one reused `Segmentation`.
+    pub fn segment(
+        &mut self,
+        table: &DecisionTable,
+        frame: &Frame,
+    ) -> Result<Segmentation, SegmentError> {
+        let mut out = Segmentation::default();
+        self.segment_into(table, frame.width, frame.height, frame.pixels(), &mut out)?;
+        Ok(out)
+    }
+
     /// Segments one RGB8 frame with `table`. Writes into `out` (its buffers are reused).
+    ///
+    /// A frame smaller than one block gives an empty grid and no regions.
     pub fn segment_into(
         &mut self,
-        _table: &DecisionTable,
-        _width: u32,
-        _height: u32,
-        _rgb: &[u8],
-        _out: &mut Segmentation,
+        table: &DecisionTable,
+        width: u32,
+        height: u32,
+        rgb: &[u8],
+        out: &mut Segmentation,
     ) -> Result<(), SegmentError> {
-        todo!("segmenter helper")
+        check_frame(width, height, rgb.len())?;
+        let block = self.config.block;
+        let (grid_width, grid_height) = (width / block, height / block);
+        out.block = block;
+        out.grid_width = grid_width;
+        out.grid_height = grid_height;
+        out.regions.clear();
+        out.labels.clear();
+        if grid_width == 0 || grid_height == 0 {
+            return Ok(());
+        }
+        let (gw, gh, b) = (grid_width as usize, grid_height as usize, block as usize);
+        let row_stride = width as usize * RGB_BYTES;
+        self.vote_blocks(table, rgb, row_stride, gw, gh);
+        self.label_blocks(gw);
+        self.describe_regions(out)?;
+        self.write_labels_and_colours(rgb, row_stride, gw, b, out);
+        Ok(())
+    }
+
+    /// Steps 1–2: the per-pixel decision and the block majority, into `foreground`.
+    fn vote_blocks(
+        &mut self,
+        table: &DecisionTable,
+        rgb: &[u8],
+        row_stride: usize,
+        gw: usize,
+        gh: usize,
+    ) {
+        let block = self.config.block as usize;
+        let threshold = (block * block).div_ceil(2) as u8;
+        self.counts.resize(gw, 0);
+        self.foreground.resize(gw * gh, 0);
+        self.indices.resize(gw * block, 0);
+        let frame = VoteFrame {
+            rgb,
+            row_stride,
+            grid_width: gw,
+            threshold,
+            counts: &mut self.counts,
+            foreground: &mut self.foreground,
+        };
+        let fast_table: Option<&FastTable> = match table.bits() {
+            FAST_TABLE_BITS => table.cells().try_into().ok(),
+            bits if bits < FAST_TABLE_BITS => {
+                refresh_expanded(&mut self.expanded, &mut self.expanded_from, table);
+                Some(&*self.expanded)
+            }
+            _ => None,
+        };
+        match fast_table {
+            Some(fast) => kernels::vote_fast(self.kernel, block, fast, frame, &mut self.indices),
+            None => kernels::vote_direct(block, &|r, g, b| table.is_foreground(r, g, b), frame),
+        }
+    }
+
+    /// Step 3, first pass: provisional labels, unions and per-label moments.
+    fn label_blocks(&mut self, gw: usize) {
+        self.provisional.resize(self.foreground.len(), 0);
+        let labeller = &mut self.labeller;
+        labeller.reset();
+        let mut previous_row: &[u32] = &[];
+        let mut rest: &mut [u32] = &mut self.provisional;
+        for (y, foreground_row) in (0u32..).zip(self.foreground.chunks_exact(gw)) {
+            let (row, tail) = std::mem::take(&mut rest).split_at_mut(gw);
+            rest = tail;
+            let mut left = 0u32;
+            for (x, (&is_foreground, slot)) in
+                (0u32..).zip(foreground_row.iter().zip(row.iter_mut()))
+            {
+                if is_foreground == 0 {
+                    left = 0;
+                    *slot = 0;
+                    continue;
+                }
+                let xi = x as usize;
+                let up = |dx: isize| {
+                    xi.checked_add_signed(dx)
+                        .and_then(|i| previous_row.get(i))
+                        .copied()
+                        .unwrap_or(0)
+                };
+                let up_centre = up(0);
+                // The decision tree of Wu et al.: when the block above is foreground it
+                // already joins left, up-left and up-right (all its neighbours, scanned
+                // earlier), so no union is needed.
+                let label = if up_centre != 0 {
+                    up_centre
+                } else {
+                    let (up_left, up_right) = (up(-1), up(1));
+                    if up_right != 0 {
+                        if left != 0 {
+                            labeller.union(up_right, left)
+                        } else if up_left != 0 {
+                            labeller.union(up_right, up_left)
+                        } else {
+                            up_right
+                        }
+                    } else if left != 0 {
+                        left
+                    } else if up_left != 0 {
+                        up_left
+                    } else {
+                        labeller.new_label()
+                    }
+                };
+                labeller.moments[label as usize].add_block(x, y);
+                *slot = label;
+                left = label;
+            }
+            previous_row = row;
+        }
+    }
+
+    /// Step 3, second pass over the labels (not the grid): roots get their component's
+    /// moments, the area filter runs, survivors are numbered in raster order.
+    fn describe_regions(&mut self, out: &mut Segmentation) -> Result<(), SegmentError> {
+        let labeller = &mut self.labeller;
+        let label_count = labeller.parent.len();
+        self.final_labels.clear();
+        self.final_labels.resize(label_count, 0);
+        let min_area = u64::from(self.config.min_area_blocks);
+        let mut survivors = 0usize;
+        // Parents are smaller than their children: in increasing order, a label's parent
+        // is already resolved to its root when the label is reached.
+        for label in 1..label_count {
+            let parent = labeller.parent[label] as usize;
+            if parent != label {
+                let root = labeller.parent[parent] as usize;
+                labeller.parent[label] = root as u32;
+                let moments = labeller.moments[label];
+                labeller.moments[root].merge(&moments);
+            }
+        }
+        for label in 1..label_count {
+            let root = labeller.parent[label] as usize;
+            if root == label {
+                let moments = &labeller.moments[label];
+                if moments.count >= min_area {
+                    survivors += 1;
+                    if survivors <= MAX_REGIONS {
+                        // survivors ≤ MAX_REGIONS = u16::MAX here.
+                        self.final_labels[label] = survivors as u16;
+                        out.regions
+                            .push(moments.to_region(survivors as u32, self.config.block));
+                    }
+                }
+            } else {
+                self.final_labels[label] = self.final_labels[root];
+            }
+        }
+        if survivors > MAX_REGIONS {
+            out.regions.clear();
+            return Err(SegmentError::TooManyRegions {
+                found: survivors,
+                max: MAX_REGIONS,
+            });
+        }
+        Ok(())
+    }
+
+    /// Step 4: the final label grid, and each region's mean colour from the frame's
+    /// pixels under its blocks.
+    fn write_labels_and_colours(
+        &mut self,
+        rgb: &[u8],
+        row_stride: usize,
+        gw: usize,
+        block: usize,
+        out: &mut Segmentation,
+    ) {
+        let final_labels = &self.final_labels;
+        out.labels.extend(
+            self.provisional
+                .iter()
+                .map(|&p| final_labels.get(p as usize).copied().unwrap_or(0)),
+        );
+        self.colour_sums.clear();
+        self.colour_sums.resize(out.regions.len(), [0; 3]);
+        let block_bytes = block * RGB_BYTES;
+        for (label_row, block_rows) in out
+            .labels
+            .chunks_exact(gw)
+            .zip(rgb.chunks_exact(row_stride * block))
+        {
+            if label_row.iter().all(|&l| l == 0) {
+                continue;
+            }
+            for pixel_row in block_rows.chunks_exact(row_stride) {
+                for (&label, pixels) in label_row.iter().zip(pixel_row.chunks_exact(block_bytes)) {
+                    let Some(sums) = usize::from(label)
+                        .checked_sub(1)
+                        .and_then(|i| self.colour_sums.get_mut(i))
+                    else {
+                        continue;
+                    };
+                    for pixel in pixels.chunks_exact(RGB_BYTES) {
+                        sums[0] += u64::from(pixel[0]);
+                        sums[1] += u64::from(pixel[1]);
+                        sums[2] += u64::from(pixel[2]);
+                    }
+                }
+            }
+        }
+        for (region, sums) in out.regions.iter_mut().zip(&self.colour_sums) {
+            let n = u64::from(region.area_px).max(1);
+            // Rounded to nearest; a mean of bytes fits a byte.
+            let mean = |sum: u64| ((sum + n / 2) / n) as u8;
+            region.mean_colour = Rgb8::new(mean(sums[0]), mean(sums[1]), mean(sums[2]));
+        }
+    }
+}
+
+/// Checks a frame's size against its byte length.
+fn check_frame(width: u32, height: u32, found: usize) -> Result<(), SegmentError> {
+    if width == 0 || height == 0 {
+        return Err(SegmentError::EmptyFrame { width, height });
+    }
+    if width > MAX_FRAME_EDGE || height > MAX_FRAME_EDGE {
+        return Err(SegmentError::FrameTooLarge {
+            width,
+            height,
+            max: MAX_FRAME_EDGE,
+        });
+    }
+    // Both edges ≤ 2¹⁴: the product times 3 is far inside usize on 64-bit targets.
+    let expected = width as usize * height as usize * RGB_BYTES;
+    if found != expected {
+        return Err(SegmentError::WrongLength {
+            width,
+            height,
+            expected,
+            found,
+        });
+    }
+    Ok(())
+}
+
+/// Expands a table coarser than 32 bins to 32 bins (the same decision for every
+/// colour), unless `from` says it was already expanded from these very cells.
+fn refresh_expanded(
+    expanded: &mut FastTable,
+    from: &mut Option<(u32, Vec<u8>)>,
+    table: &DecisionTable,
+) {
+    if let Some((bits, cells)) = from
+        && *bits == table.bits()
+        && cells.as_slice() == table.cells()
+    {
+        return;
+    }
+    let shift = 8 - FAST_TABLE_BITS;
+    let bins = 1u16 << FAST_TABLE_BITS;
+    for (index, cell) in (0u16..).zip(expanded.iter_mut()) {
+        let r = (index >> (2 * FAST_TABLE_BITS)) % bins;
+        let g = (index >> FAST_TABLE_BITS) % bins;
+        let b = index % bins;
+        // The lowest colour of each 32-bin cell lies in exactly one coarser cell.
+        let channel = |bin: u16| (bin << shift) as u8;
+        *cell = u8::from(table.is_foreground(channel(r), channel(g), channel(b)));
+    }
+    *from = Some((table.bits(), table.cells().to_vec()));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::collections::VecDeque;
+
+    const FG: [u8; 3] = [220, 40, 30];
+    const BG: [u8; 3] = [10, 20, 90];
+
+    /// Foreground where red is in its upper half and blue in its lower half: the same
+    /// decision at every bin count. FG is foreground, BG is not.
+    fn red_table(bins: u32) -> DecisionTable {
+        DecisionTable::from_fn(bins, |r, _, b| 2 * r >= bins && 2 * b < bins).unwrap()
+    }
+
+    /// A reproducible byte stream (xorshift64).
+    fn noise_bytes(seed: u64, len: usize) -> Vec<u8> {
+        let mut state = seed | 1;
+        (0..len)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 24) as u8
+            })
+            .collect()
+    }
+
+    fn frame_from_mask(width: u32, height: u32, is_fg: impl Fn(u32, u32) -> bool) -> Vec<u8> {
+        let mut rgb = Vec::with_capacity((width * height * 3) as usize);
+        for y in 0..height {
+            for x in 0..width {
+                rgb.extend_from_slice(if is_fg(x, y) { &FG } else { &BG });
+            }
+        }
+        rgb
+    }
+
+    fn segment(config: SegmenterConfig, w: u32, h: u32, rgb: &[u8]) -> Segmentation {
+        let mut seg = Segmenter::new(config).unwrap();
+        let mut out = Segmentation::default();
+        seg.segment_into(&red_table(32), w, h, rgb, &mut out)
+            .unwrap();
+        out
+    }
+
+    fn config(block: u32, min_area_blocks: u32) -> SegmenterConfig {
+        SegmenterConfig {
+            block,
+            min_area_blocks,
+        }
+    }
+
+    /// A slow, obviously-right segmentation: full mask, block counts, BFS labelling in
+    /// raster order, moments summed over the region's pixels in floating point.
+    struct Reference {
+        labels: Vec<u16>,
+        /// area_px, bbox, cx, cy, var_x, var_y, cov_xy, mean colour
+        regions: Vec<(u32, PixelBox, f64, f64, f64, f64, f64, Rgb8)>,
+    }
+
+    fn reference(
+        table: &DecisionTable,
+        w: u32,
+        h: u32,
+        rgb: &[u8],
+        block: u32,
+        min_area: u32,
+    ) -> Reference {
+        let (gw, gh) = ((w / block) as usize, (h / block) as usize);
+        let px = |x: usize, y: usize| {
+            let i = (y * w as usize + x) * 3;
+            [rgb[i], rgb[i + 1], rgb[i + 2]]
+        };
+        let b = block as usize;
+        let mut fg = vec![false; gw * gh];
+        for by in 0..gh {
+            for bx in 0..gw {
+                let mut count = 0;
+                for y in by * b..(by + 1) * b {
+                    for x in bx * b..(bx + 1) * b {
+                        let [r, g, bl] = px(x, y);
+                        count += usize::from(table.is_foreground(r, g, bl));
+                    }
+                }
+                fg[by * gw + bx] = 2 * count >= b * b;
+            }
+        }
+        let mut comp = vec![0usize; gw * gh];
+        let mut members: Vec<Vec<usize>> = Vec::new();
+        for start in 0..gw * gh {
+            if !fg[start] || comp[start] != 0 {
+                continue;
+            }
+            members.push(Vec::new());
+            let id = members.len();
+            comp[start] = id;
+            let mut queue = VecDeque::from([start]);
+            while let Some(i) = queue.pop_front() {
+                members[id - 1].push(i);
+                let (x, y) = ((i % gw) as i64, (i / gw) as i64);
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let (nx, ny) = (x + dx, y + dy);
+                        if nx < 0 || ny < 0 || nx >= gw as i64 || ny >= gh as i64 {
+                            continue;
+                        }
+                        let j = ny as usize * gw + nx as usize;
+                        if fg[j] && comp[j] == 0 {
+                            comp[j] = id;
+                            queue.push_back(j);
+                        }
+                    }
+                }
+            }
+        }
+        let mut labels = vec![0u16; gw * gh];
+        let mut regions = Vec::new();
+        for blocks in members.iter().filter(|m| m.len() >= min_area as usize) {
+            let label = regions.len() as u16 + 1;
+            let mut pixels = Vec::new();
+            for &i in blocks {
+                labels[i] = label;
+                let (bx, by) = (i % gw, i / gw);
+                for y in by * b..(by + 1) * b {
+                    for x in bx * b..(bx + 1) * b {
+                        pixels.push((x, y));
+                    }
+                }
+            }
+            let n = pixels.len() as f64;
+            let cx = pixels.iter().map(|p| p.0 as f64).sum::<f64>() / n;
+            let cy = pixels.iter().map(|p| p.1 as f64).sum::<f64>() / n;
+            let vx = pixels
+                .iter()
+                .map(|p| (p.0 as f64 - cx).powi(2))
+                .sum::<f64>()
+                / n;
+            let vy = pixels
+                .iter()
+                .map(|p| (p.1 as f64 - cy).powi(2))
+                .sum::<f64>()
+                / n;
+            let cxy = pixels
+                .iter()
+                .map(|p| (p.0 as f64 - cx) * (p.1 as f64 - cy))
+                .sum::<f64>()
+                / n;
+            let (x0, x1) = (
+                pixels.iter().map(|p| p.0).min().unwrap(),
+                pixels.iter().map(|p| p.0).max().unwrap(),
+            );
+            let (y0, y1) = (
+                pixels.iter().map(|p| p.1).min().unwrap(),
+                pixels.iter().map(|p| p.1).max().unwrap(),
+            );
+            let mut sums = [0u64; 3];
+            for &(x, y) in &pixels {
+                for (s, v) in sums.iter_mut().zip(px(x, y)) {
+                    *s += u64::from(v);
+                }
+            }
+            let mean = |s: u64| (s as f64 / n).round() as u8;
+            regions.push((
+                pixels.len() as u32,
+                PixelBox {
+                    x: x0 as u32,
+                    y: y0 as u32,
+                    width: (x1 - x0 + 1) as u32,
+                    height: (y1 - y0 + 1) as u32,
+                },
+                cx,
+                cy,
+                vx,
+                vy,
+                cxy,
+                Rgb8::new(mean(sums[0]), mean(sums[1]), mean(sums[2])),
+            ));
+        }
+        Reference { labels, regions }
+    }
+
+    fn assert_matches_reference(
+        table: &DecisionTable,
+        w: u32,
+        h: u32,
+        rgb: &[u8],
+        cfg: SegmenterConfig,
+        out: &Segmentation,
+    ) {
+        let want = reference(table, w, h, rgb, cfg.block, cfg.min_area_blocks);
+        assert_eq!(out.labels, want.labels, "label grids differ");
+        assert_eq!(out.regions.len(), want.regions.len());
+        for (got, (area, bbox, cx, cy, vx, vy, cxy, colour)) in
+            out.regions.iter().zip(&want.regions)
+        {
+            assert_eq!(got.area_px, *area);
+            assert_eq!(got.bbox, *bbox);
+            assert_eq!(got.mean_colour, *colour);
+            let e = ellipse_from_moments(PixelPoint::new(*cx, *cy), *vx, *vy, *cxy);
+            let tol = 1e-6 * (1.0 + e.major);
+            assert!((got.ellipse.centre.x - cx).abs() < 1e-9 * (1.0 + cx));
+            assert!((got.ellipse.centre.y - cy).abs() < 1e-9 * (1.0 + cy));
+            assert!(
+                (got.ellipse.major - e.major).abs() < tol,
+                "{got:?} vs {e:?}"
+            );
+            assert!(
+                (got.ellipse.minor - e.minor).abs() < tol,
+                "{got:?} vs {e:?}"
+            );
+            if e.major - e.minor > 1e-3 {
+                let d = (got.ellipse.angle - e.angle).abs();
+                assert!(d.min(std::f64::consts::PI - d) < 1e-6, "{got:?} vs {e:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_bad_block_sizes() {
+        assert_eq!(
+            Segmenter::new(config(0, 4)).unwrap_err(),
+            SegmentError::BadBlock(0)
+        );
+        assert_eq!(
+            Segmenter::new(config(16, 4)).unwrap_err(),
+            SegmentError::BadBlock(16)
+        );
+        assert!(Segmenter::new(config(15, 4)).is_ok());
+    }
+
+    #[test]
+    fn wrong_length_names_both_sizes() {
+        let mut seg = Segmenter::new(SegmenterConfig::default()).unwrap();
+        let mut out = Segmentation::default();
+        let err = seg
+            .segment_into(&red_table(32), 720, 480, &[0; 4096], &mut out)
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "frame of 720x480 RGB8 needs 1036800 bytes, found 4096"
+        );
+    }
+
+    #[test]
+    fn empty_and_oversized_frames_are_errors() {
+        let mut seg = Segmenter::new(SegmenterConfig::default()).unwrap();
+        let mut out = Segmentation::default();
+        let table = red_table(32);
+        assert_eq!(
+            seg.segment_into(&table, 0, 10, &[], &mut out),
+            Err(SegmentError::EmptyFrame {
+                width: 0,
+                height: 10
+            })
+        );
+        assert!(matches!(
+            seg.segment_into(&table, MAX_FRAME_EDGE + 1, 1, &[], &mut out),
+            Err(SegmentError::FrameTooLarge { .. })
+        ));
+        // u32::MAX² × 3 would overflow a naive length computation.
+        assert!(matches!(
+            seg.segment_into(&table, u32::MAX, u32::MAX, &[], &mut out),
+            Err(SegmentError::FrameTooLarge { .. })
+        ));
+    }
+
+    #[test]
+    fn frame_smaller_than_a_block_has_no_regions() {
+        let rgb = frame_from_mask(4, 9, |_, _| true);
+        let out = segment(config(5, 1), 4, 9, &rgb);
+        assert_eq!((out.grid_width, out.grid_height), (0, 1));
+        assert!(out.regions.is_empty() && out.labels.is_empty());
+        assert_eq!(out.label_at(0, 0), 0);
+        let mut visited = 0;
+        out.for_each_pixel(0, |_, _| visited += 1);
+        assert_eq!(visited, 0);
+    }
+
+    #[test]
+    fn square_region_has_exact_moments_bbox_and_colour() {
+        // Blocks 2..6 × 1..4 of a 5-pixel grid: pixels x 10..29, y 5..19.
+        let rgb = frame_from_mask(40, 30, |x, y| (10..30).contains(&x) && (5..20).contains(&y));
+        let out = segment(SegmenterConfig::default(), 40, 30, &rgb);
+        assert_eq!(out.regions.len(), 1);
+        let r = &out.regions[0];
+        assert_eq!(r.label, 1);
+        assert_eq!(r.area_px, 300);
+        assert_eq!(
+            r.bbox,
+            PixelBox {
+                x: 10,
+                y: 5,
+                width: 20,
+                height: 15
+            }
+        );
+        assert_eq!(r.mean_colour, Rgb8::new(FG[0], FG[1], FG[2]));
+        assert!((r.ellipse.centre.x - 19.5).abs() < 1e-12);
+        assert!((r.ellipse.centre.y - 12.0).abs() < 1e-12);
+        // Uniform 20 × 15 rectangle of pixels: var = (n² − 1)/12.
+        assert!((r.ellipse.major - 4.0 * (399.0f64 / 12.0).sqrt()).abs() < 1e-9);
+        assert!((r.ellipse.minor - 4.0 * (224.0f64 / 12.0).sqrt()).abs() < 1e-9);
+        assert_eq!(r.ellipse.angle, 0.0);
+        assert_eq!(out.label_at(10, 5), 1);
+        assert_eq!(out.label_at(9, 5), 0);
+        assert_eq!(out.label_at(1000, 1000), 0);
+        let mut pixels = 0;
+        out.for_each_pixel(1, |x, y| {
+            assert!((10..30).contains(&x) && (5..20).contains(&y));
+            pixels += 1;
+        });
+        assert_eq!(pixels, 300);
+    }
+
+    #[test]
+    fn square_is_a_circle_with_angle_zero() {
+        let rgb = frame_from_mask(30, 30, |x, y| (5..25).contains(&x) && (5..25).contains(&y));
+        let r = segment(SegmenterConfig::default(), 30, 30, &rgb).regions[0].clone();
+        assert_eq!(r.ellipse.angle, 0.0);
+        assert!((r.ellipse.major - r.ellipse.minor).abs() < 1e-9);
+    }
+
+    #[test]
+    fn majority_needs_ceil_half_of_the_block() {
+        // 13 of 25 pixels in block 0, 12 of 25 in block 1 (pixel rows filled left to right).
+        let rgb = frame_from_mask(10, 5, |x, y| {
+            let (bx, i) = (x / 5, y * 5 + x % 5);
+            if bx == 0 { i < 13 } else { i < 12 }
+        });
+        let out = segment(config(5, 1), 10, 5, &rgb);
+        assert_eq!(out.labels, vec![1, 0]);
+        // Block 4: ⌈16/2⌉ = 8 needed.
+        let rgb = frame_from_mask(8, 4, |x, y| (y * 4 + x % 4) < if x < 4 { 8 } else { 7 });
+        assert_eq!(segment(config(4, 1), 8, 4, &rgb).labels, vec![1, 0]);
+    }
+
+    #[test]
+    fn cropped_edges_are_background() {
+        // 12 × 12 frame, block 5: only pixels 0..10 are covered; the rest is foreground.
+        let rgb = frame_from_mask(12, 12, |x, y| x >= 10 || y >= 10);
+        let out = segment(config(5, 1), 12, 12, &rgb);
+        assert_eq!((out.grid_width, out.grid_height), (2, 2));
+        assert_eq!(out.labels, vec![0; 4]);
+        assert_eq!(out.label_at(11, 11), 0);
+    }
+
+    #[test]
+    fn diagonal_blocks_join_and_small_regions_are_dropped() {
+        // Grid 6 × 4 (block 1). A: a diagonal staircase of 4 blocks (8-connected).
+        // B: a lone block (dropped at min area 2). C: two blocks, first block later.
+        let grid = [
+            "#...##", //
+            ".#....", //
+            "..#...", //
+            "...#.#",
+        ];
+        let rgb = frame_from_mask(6, 4, |x, y| grid[y as usize].as_bytes()[x as usize] == b'#');
+        let out = segment(config(1, 2), 6, 4, &rgb);
+        assert_eq!(out.regions.len(), 2);
+        assert_eq!(
+            out.labels,
+            vec![
+                1, 0, 0, 0, 2, 2, //
+                0, 1, 0, 0, 0, 0, //
+                0, 0, 1, 0, 0, 0, //
+                0, 0, 0, 1, 0, 0,
+            ]
+        );
+        assert_eq!(out.regions[0].area_px, 4);
+        assert_eq!(out.regions[1].area_px, 2);
+        assert!((out.regions[0].ellipse.angle - std::f64::consts::FRAC_PI_4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn labels_follow_the_first_block_in_raster_order_after_merges() {
+        // A "U" whose right arm starts first: its provisional labels merge later; the
+        // second region's first block is further down but left of the U's bottom.
+        let grid = [
+            "...#.#", //
+            "...#.#", //
+            "#..###", //
+            "#.....",
+        ];
+        let rgb = frame_from_mask(6, 4, |x, y| grid[y as usize].as_bytes()[x as usize] == b'#');
+        let out = segment(config(1, 1), 6, 4, &rgb);
+        assert_eq!(out.regions.len(), 2);
+        assert_eq!(out.label_at(3, 0), 1);
+        assert_eq!(out.label_at(5, 0), 1);
+        assert_eq!(out.label_at(0, 2), 2);
+        assert_eq!(out.regions[0].area_px, 7);
+    }
+
+    #[test]
+    fn too_many_regions_is_an_error_not_a_wrap() {
+        // Isolated single blocks two apart: 256 × 256 = 65 536 regions > 65 535.
+        let side = 512;
+        let rgb = frame_from_mask(side, side, |x, y| x % 2 == 0 && y % 2 == 0);
+        let mut seg = Segmenter::new(config(1, 1)).unwrap();
+        let mut out = Segmentation::default();
+        assert_eq!(
+            seg.segment_into(&red_table(32), side, side, &rgb, &mut out),
+            Err(SegmentError::TooManyRegions {
+                found: 65_536,
+                max: MAX_REGIONS
+            })
+        );
+        // One row fewer of them fits.
+        let rgb = frame_from_mask(side, side - 2, |x, y| x % 2 == 0 && y % 2 == 0);
+        seg.segment_into(&red_table(32), side, side - 2, &rgb, &mut out)
+            .unwrap();
+        assert_eq!(out.regions.len(), 65_280);
+        assert_eq!(out.regions.last().map(|r| r.label), Some(65_280));
+    }
+
+    #[test]
+    fn reused_buffers_give_the_same_result_as_fresh_ones() {
+        let table = red_table(32);
+        let big = frame_from_mask(60, 40, |x, y| (x / 7 + y / 9) % 3 == 0);
+        let small = frame_from_mask(33, 21, |x, y| (x * y) % 11 < 5);
+        let mut seg = Segmenter::new(config(3, 2)).unwrap();
+        let mut reused = Segmentation::default();
+        for (w, h, rgb) in [(60, 40, &big), (33, 21, &small), (60, 40, &big)] {
+            seg.segment_into(&table, w, h, rgb, &mut reused).unwrap();
+            let fresh = segment(config(3, 2), w, h, rgb);
+            assert_eq!(reused.labels, fresh.labels);
+            assert_eq!(reused.regions, fresh.regions);
+            assert_matches_reference(&table, w, h, rgb, config(3, 2), &reused);
+        }
+    }
+
+    #[test]
+    fn coarse_fine_and_32_bin_tables_agree() {
+        // The same decision at 8, 16, 32, 64 and 256 bins: red high half, blue low half.
+        let w = 47;
+        let h = 31;
+        let rgb = noise_bytes(7, (w * h * 3) as usize);
+        let mut seg = Segmenter::new(config(2, 1)).unwrap();
+        let mut want = Segmentation::default();
+        seg.segment_into(&red_table(32), w, h, &rgb, &mut want)
+            .unwrap();
+        assert!(!want.regions.is_empty());
+        for bins in [8, 16, 64, 256] {
+            let mut got = Segmentation::default();
+            seg.segment_into(&red_table(bins), w, h, &rgb, &mut got)
+                .unwrap();
+            assert_eq!(got.labels, want.labels, "{bins} bins");
+            assert_eq!(got.regions, want.regions, "{bins} bins");
+        }
+        // Switching coarse tables re-expands (a stale expansion would keep 16's answer).
+        let never = DecisionTable::from_fn(16, |_, _, _| false).unwrap();
+        let mut got = Segmentation::default();
+        seg.segment_into(&never, w, h, &rgb, &mut got).unwrap();
+        assert!(got.regions.is_empty());
+    }
+
+    #[test]
+    fn segment_frame_convenience() {
+        use crate::frame::{CameraId, SessionTime};
+        let rgb = frame_from_mask(20, 20, |x, y| x < 10 && y < 10);
+        let frame = Frame::new(CameraId::Left, 0, SessionTime(0.0), 20, 20, rgb).unwrap();
+        let mut seg = Segmenter::new(SegmenterConfig::default()).unwrap();
+        let out = seg.segment(&red_table(32), &frame).unwrap();
+        assert_eq!(out.regions.len(), 1);
+        assert_eq!(out.region(1).map(|r| r.area_px), Some(100));
+        assert!(out.region(0).is_none() && out.region(2).is_none());
+    }
+
+    /// Pixels of the filled ellipse with centre (cx, cy), semi-axes (a, b), angle θ.
+    fn rasterise_ellipse(w: u32, h: u32, cx: f64, cy: f64, a: f64, b: f64, theta: f64) -> Vec<u8> {
+        let (s, c) = theta.sin_cos();
+        frame_from_mask(w, h, |x, y| {
+            let (dx, dy) = (x as f64 - cx, y as f64 - cy);
+            let (u, v) = (dx * c + dy * s, -dx * s + dy * c);
+            (u / a).powi(2) + (v / b).powi(2) <= 1.0
+        })
+    }
+
+    fn angle_difference(a: f64, b: f64) -> f64 {
+        let d = (a - b).rem_euclid(std::f64::consts::PI);
+        d.min(std::f64::consts::PI - d)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// A rasterised ellipse comes back with its centre, full axes 2a and 2b, angle.
+        #[test]
+        fn rasterised_ellipse_is_recovered(
+            cx in 90.0f64..150.0,
+            cy in 70.0f64..110.0,
+            a in 25.0f64..60.0,
+            aspect in 0.3f64..0.8,
+            theta in -1.5f64..1.57,
+            block in prop::sample::select(vec![1u32, 3, 5]),
+        ) {
+            let (w, h) = (240, 180);
+            let b = a * aspect;
+            let rgb = rasterise_ellipse(w, h, cx, cy, a, b, theta);
+            let out = segment(config(block, 4), w, h, &rgb);
+            prop_assert_eq!(out.regions.len(), 1);
+            let e = out.regions[0].ellipse;
+            // Blocks quantise the outline: the tolerance grows with the block.
+            let tol = 0.6 + 0.5 * block as f64;
+            prop_assert!((e.centre.x - cx).abs() < tol, "centre x {} vs {}", e.centre.x, cx);
+            prop_assert!((e.centre.y - cy).abs() < tol, "centre y {} vs {}", e.centre.y, cy);
+            prop_assert!((e.major - 2.0 * a).abs() < 2.0 * tol, "major {} vs {}", e.major, 2.0 * a);
+            prop_assert!((e.minor - 2.0 * b).abs() < 2.0 * tol, "minor {} vs {}", e.minor, 2.0 * b);
+            let angle_tol = 2.0 * tol / (a - b);
+            prop_assert!(angle_difference(e.angle, theta) < angle_tol,
+                "angle {} vs {}", e.angle, theta);
+            prop_assert!(e.angle > -std::f64::consts::FRAC_PI_2);
+            prop_assert!(e.angle <= std::f64::consts::FRAC_PI_2);
+        }
+
+        /// Random frames, sizes, blocks, areas: identical to the slow reference.
+        #[test]
+        fn matches_the_slow_reference(
+            w in 1u32..70,
+            h in 1u32..50,
+            block in 1u32..=6,
+            min_area in 0u32..6,
+            seed in any::<u64>(),
+            density in 0.2f64..0.8,
+        ) {
+            let mut state = seed | 1;
+            let mut next = || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+            // Blobs: a coarse random field, so regions are bigger than a pixel.
+            let cell = 1 + (seed % 4) as u32;
+            let field: Vec<bool> = (0..(w / cell + 1) * (h / cell + 1))
+                .map(|_| (next() % 1000) as f64 / 1000.0 < density)
+                .collect();
+            let fw = w / cell + 1;
+            let rgb = frame_from_mask(w, h, |x, y| field[((y / cell) * fw + x / cell) as usize]);
+            let table = red_table(32);
+            let cfg = config(block, min_area);
+            let mut seg = Segmenter::new(cfg.clone()).unwrap();
+            let mut out = Segmentation::default();
+            seg.segment_into(&table, w, h, &rgb, &mut out).unwrap();
+            assert_matches_reference(&table, w, h, &rgb, cfg, &out);
+        }
+
+        /// Any byte soup of any declared size is an answer or an error, never a panic.
+        #[test]
+        fn never_panics_on_arbitrary_input(
+            w in 0u32..40,
+            h in 0u32..40,
+            extra in -3i64..3,
+            block in 0u32..17,
+        ) {
+            let len = ((w * h * 3) as i64 + extra).max(0) as usize;
+            let rgb: Vec<u8> = (0..len).map(|i| (i * 37 % 256) as u8).collect();
+            if let Ok(mut seg) = Segmenter::new(config(block, 1)) {
+                let mut out = Segmentation::default();
+                let result = seg.segment_into(&red_table(32), w, h, &rgb, &mut out);
+                prop_assert_eq!(result.is_ok(), extra == 0 && w > 0 && h > 0);
+            }
+        }
     }
 }
