@@ -2,3 +2,5 @@
 //! and the store that keeps events and moments.
 
 pub mod event;
+pub mod detectors;
+pub mod store;

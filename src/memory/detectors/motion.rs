@@ -1,0 +1,163 @@
+//! started_moving / stopped_moving and moving_up / moving_down, from the velocities the
+//! situation model measures, averaged over `speed_window_frames` (the smoothed speed).
+//! Starting needs more than `moving_speed`, stopping less than `still_speed`: the gap
+//! between the two is the hysteresis that keeps a thing near one speed from flickering.
+
+use super::latch::{Confirm, Latch};
+use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, norm, object_ref};
+use crate::frame::SessionTime;
+use crate::memory::event::{Evidence, EventKind, ThingRef};
+use std::collections::{BTreeMap, VecDeque};
+
+/// What the first frame of a movement run measured.
+#[derive(Clone, Debug)]
+struct Measured {
+    subject: ThingRef,
+    speed: f64,
+    vz: f64,
+}
+
+/// One thing's recent velocities and movement states.
+#[derive(Debug, Default)]
+struct Kinematics {
+    window: VecDeque<[f64; 3]>,
+    moving: Latch<Measured>,
+    up: Latch<Measured>,
+    down: Latch<Measured>,
+    /// The moving_up event in force, if the thing is moving up.
+    rising: Option<Dated>,
+    /// The moving_down event in force, if the thing is moving down.
+    falling: Option<Dated>,
+    /// The latest smoothed velocity.
+    smoothed: [f64; 3],
+}
+
+/// The movement detector.
+#[derive(Debug, Default)]
+pub struct MotionDetector {
+    things: BTreeMap<ThingKey, Kinematics>,
+}
+
+impl MotionDetector {
+    /// Feeds one moment: every hand and every object whose velocity was measured.
+    pub(crate) fn observe(&mut self, sensed: &Sensed<'_>, cfg: &EventsConfig, drafts: &mut Drafts) {
+        let measured = sensed
+            .hands
+            .iter()
+            .map(|h| (ThingKey::Hand(h.id), h.velocity, hand_ref(h)))
+            .chain(
+                sensed
+                    .seen_objects()
+                    .map(|o| (ThingKey::Object(o.id), o.velocity, object_ref(o))),
+            );
+        for (key, velocity, subject) in measured {
+            if !velocity.iter().all(|v| v.is_finite()) {
+                // A velocity the model could not measure says nothing about movement.
+                continue;
+            }
+            let kin = self.things.entry(key).or_default();
+            kin.push(velocity, cfg.speed_window_frames);
+            kin.update(sensed.t, subject, cfg, drafts);
+        }
+    }
+
+    /// Drops a thing that left the model.
+    pub(crate) fn forget(&mut self, key: ThingKey) {
+        self.things.remove(&key);
+    }
+
+    /// The thing's smoothed speed, metres a second, if it has been measured.
+    pub fn speed(&self, key: ThingKey) -> Option<f64> {
+        self.things.get(&key).map(|k| norm(k.smoothed))
+    }
+
+    /// Whether the thing is confirmed as moving.
+    pub fn is_moving(&self, key: ThingKey) -> bool {
+        self.things.get(&key).is_some_and(|k| k.moving.is_active())
+    }
+
+    /// The moving_up event in force for the thing.
+    pub fn rising(&self, key: ThingKey) -> Option<Dated> {
+        self.things.get(&key).and_then(|k| k.rising)
+    }
+
+    /// The moving_down event in force for the thing.
+    pub fn falling(&self, key: ThingKey) -> Option<Dated> {
+        self.things.get(&key).and_then(|k| k.falling)
+    }
+}
+
+impl Kinematics {
+    fn push(&mut self, velocity: [f64; 3], window: u32) {
+        self.window.push_back(velocity);
+        while self.window.len() > window as usize {
+            self.window.pop_front();
+        }
+        let n = self.window.len().max(1) as f64;
+        let mut sum = [0.0; 3];
+        for v in &self.window {
+            for (s, c) in sum.iter_mut().zip(v) {
+                *s += c;
+            }
+        }
+        self.smoothed = sum.map(|s| s / n);
+    }
+
+    fn update(&mut self, now: SessionTime, subject: ThingRef, cfg: &EventsConfig, drafts: &mut Drafts) {
+        let speed = norm(self.smoothed);
+        let vz = self.smoothed[2];
+        let confirm = Confirm::Frames(cfg.confirm_frames);
+        let measured = || Measured {
+            subject: subject.clone(),
+            speed,
+            vz,
+        };
+        let emit = |drafts: &mut Drafts, kind, m: Measured, t| {
+            let evidence = Evidence {
+                speed_m_s: Some(m.speed),
+                vz_m_s: Some(m.vz),
+                ..Evidence::default()
+            };
+            drafts.push(kind, t, m.subject, None, evidence, Vec::new())
+        };
+        if let Some(flip) = self.moving.update(
+            now,
+            speed > cfg.moving_speed,
+            speed < cfg.still_speed,
+            confirm,
+            confirm,
+            measured,
+        ) {
+            let kind = if flip.active {
+                EventKind::StartedMoving
+            } else {
+                EventKind::StoppedMoving
+            };
+            emit(drafts, kind, flip.payload, flip.first);
+        }
+        if let Some(flip) = self.up.update(
+            now,
+            vz > cfg.vertical_speed,
+            vz <= cfg.vertical_speed,
+            confirm,
+            confirm,
+            measured,
+        ) {
+            self.rising = flip
+                .active
+                .then(|| emit(drafts, EventKind::MovingUp, flip.payload, flip.first));
+        }
+        if let Some(flip) = self.down.update(
+            now,
+            vz < -cfg.vertical_speed,
+            vz >= -cfg.vertical_speed,
+            confirm,
+            confirm,
+            measured,
+        ) {
+            self.falling = flip
+                .active
+                .then(|| emit(drafts, EventKind::MovingDown, flip.payload, flip.first));
+        }
+    }
+}

@@ -1,0 +1,593 @@
+//! Scripted moment sequences, built by hand, for every event kind.
+
+use super::*;
+use crate::frame::CameraId;
+use crate::situation::moment::{ColourName, Shape, SizeClass};
+use crate::units::{Meters, Rgb8, TablePoint};
+use std::collections::BTreeMap;
+
+const FPS: f64 = 15.0;
+const DT: f64 = 1.0 / FPS;
+const BALL_RADIUS: f64 = 0.03;
+
+fn frame_t(frame: u32) -> f64 {
+    f64::from(frame) * DT
+}
+
+fn ball(id: u32, at: [f64; 3]) -> ObjectState {
+    ObjectState {
+        id: ObjectId(id),
+        position: TablePoint::new(at[0], at[1], at[2]),
+        velocity: [0.0; 3],
+        radius: Meters(BALL_RADIUS),
+        mean_colour: Rgb8::new(0x2e, 0x9e, 0x4a),
+        colour: ColourName::Green,
+        colour_confidence: 0.9,
+        size: SizeClass::Medium,
+        shape: Shape::Ball,
+        presence: Presence::Seen,
+        moving: false,
+        first_seen: SessionTime(0.0),
+        last_seen: SessionTime(0.0),
+    }
+}
+
+fn hand(id: u32, tip: [f64; 3], direction: [f64; 3]) -> HandState {
+    HandState {
+        id: HandId(id),
+        tip: TablePoint::new(tip[0], tip[1], tip[2]),
+        direction,
+        inclination: 0.0,
+        velocity: [0.0; 3],
+        moving: false,
+        touching: Vec::new(),
+        pointing_at: None,
+    }
+}
+
+/// Feeds moments at 15 fps, filling velocities by finite differences and `last_seen`
+/// as a situation model would.
+struct Script {
+    detector: EventDetector,
+    frame: u32,
+    last_positions: BTreeMap<ThingKey, [f64; 3]>,
+    drafts: Vec<EventDraft>,
+    last_moment: Moment,
+}
+
+impl Script {
+    fn new() -> Self {
+        Self::with(EventsConfig::default())
+    }
+
+    fn with(config: EventsConfig) -> Self {
+        Self {
+            detector: EventDetector::new(config).unwrap(),
+            frame: 0,
+            last_positions: BTreeMap::new(),
+            drafts: Vec::new(),
+            last_moment: Moment::default(),
+        }
+    }
+
+    fn velocity(&mut self, key: ThingKey, p: [f64; 3]) -> [f64; 3] {
+        let v = match self.last_positions.get(&key) {
+            Some(prev) => [0, 1, 2].map(|i| (p[i] - prev[i]) / DT),
+            None => [0.0; 3],
+        };
+        self.last_positions.insert(key, p);
+        v
+    }
+
+    fn step_with(
+        &mut self,
+        mut objects: Vec<ObjectState>,
+        mut hands: Vec<HandState>,
+        mono: &[MonoObservation],
+    ) -> Vec<EventDraft> {
+        let t = SessionTime(frame_t(self.frame));
+        for o in &mut objects {
+            let p = [o.position.x, o.position.y, o.position.z];
+            if o.presence == Presence::Seen {
+                o.velocity = self.velocity(ThingKey::Object(o.id), p);
+                o.last_seen = t;
+            }
+        }
+        for h in &mut hands {
+            h.velocity = self.velocity(ThingKey::Hand(h.id), [h.tip.x, h.tip.y, h.tip.z]);
+        }
+        let mut moment = Moment {
+            t,
+            objects,
+            hands,
+        };
+        let out = self.detector.observe(&mut moment, mono);
+        self.drafts.extend(out.iter().cloned());
+        self.last_moment = moment;
+        self.frame += 1;
+        out
+    }
+
+    fn step(&mut self, objects: Vec<ObjectState>, hands: Vec<HandState>) -> Vec<EventDraft> {
+        self.step_with(objects, hands, &[])
+    }
+
+    fn of(&self, kind: EventKind) -> Vec<&EventDraft> {
+        self.drafts.iter().filter(|d| d.kind == kind).collect()
+    }
+
+    fn only(&self, kind: EventKind) -> &EventDraft {
+        let found = self.of(kind);
+        assert_eq!(found.len(), 1, "expected one {kind}, got {found:#?}");
+        found[0]
+    }
+}
+
+fn assert_time(draft: &EventDraft, frame: u32, detected_frame: u32) {
+    assert!(
+        (draft.t.0 - frame_t(frame)).abs() < 1e-9,
+        "{} at {} s, expected frame {frame} ({} s)",
+        draft.kind,
+        draft.t.0,
+        frame_t(frame)
+    );
+    assert!(
+        (draft.detected.0 - frame_t(detected_frame)).abs() < 1e-9,
+        "{} detected at {} s, expected frame {detected_frame}",
+        draft.kind,
+        draft.detected.0
+    );
+}
+
+const REST: [f64; 3] = [0.0, 0.0, BALL_RADIUS];
+const AWAY: [f64; 3] = [0.0, 0.3, 0.15];
+const DOWNWARDS: [f64; 3] = [0.0, -1.0, 0.0];
+
+#[test]
+fn appears_after_two_frames_dated_to_the_first() {
+    let mut s = Script::new();
+    s.step(vec![], vec![]);
+    s.step(vec![ball(1, REST)], vec![]);
+    assert!(s.drafts.is_empty(), "one frame is not enough");
+    s.step(vec![ball(1, REST)], vec![hand(1, AWAY, DOWNWARDS)]);
+    s.step(vec![ball(1, REST)], vec![hand(1, AWAY, DOWNWARDS)]);
+    let appeared = s.of(EventKind::Appeared);
+    assert_eq!(appeared.len(), 2);
+    assert_eq!(appeared[0].subject.id, "obj-1");
+    assert_eq!(appeared[0].subject.color.as_deref(), Some("green"));
+    assert_time(appeared[0], 1, 2);
+    assert_eq!(appeared[1].subject.id, "hand-1");
+    assert_time(appeared[1], 2, 3);
+}
+
+#[test]
+fn one_frame_flicker_makes_no_appearance() {
+    let mut s = Script::new();
+    for frame in 0..20 {
+        let objects = if frame % 2 == 0 { vec![ball(1, REST)] } else { vec![] };
+        s.step(objects, vec![]);
+    }
+    assert!(s.of(EventKind::Appeared).is_empty());
+    assert!(s.of(EventKind::Disappeared).is_empty());
+}
+
+#[test]
+fn disappears_after_half_a_second_unseen_dated_to_the_first_missing_frame() {
+    let mut s = Script::new();
+    for _ in 0..5 {
+        s.step(vec![ball(1, REST)], vec![]);
+    }
+    // Frame 5 is the first without it; 0.5 s later is frame 12.5, so frame 13 confirms.
+    for _ in 0..7 {
+        s.step(vec![], vec![]);
+    }
+    assert!(s.of(EventKind::Disappeared).is_empty());
+    for _ in 0..5 {
+        s.step(vec![], vec![]);
+    }
+    let gone = s.only(EventKind::Disappeared);
+    assert_eq!(gone.subject.id, "obj-1");
+    assert_eq!(gone.subject.position, REST);
+    assert_time(gone, 5, 13);
+}
+
+#[test]
+fn a_stale_sighting_counts_as_unseen() {
+    let mut s = Script::new();
+    for _ in 0..3 {
+        s.step(vec![ball(1, REST)], vec![]);
+    }
+    // The model still lists it as seen, but last saw it at frame 2.
+    for _ in 0..10 {
+        let mut stale = ball(1, REST);
+        stale.last_seen = SessionTime(frame_t(2));
+        stale.presence = Presence::Seen;
+        let mut moment = Moment {
+            t: SessionTime(frame_t(s.frame)),
+            objects: vec![stale],
+            hands: vec![],
+        };
+        s.drafts.extend(s.detector.observe(&mut moment, &[]));
+        s.frame += 1;
+    }
+    assert_time(s.only(EventKind::Disappeared), 3, 11);
+}
+
+#[test]
+fn occluded_object_does_not_disappear() {
+    let mut s = Script::new();
+    for _ in 0..3 {
+        s.step(vec![ball(1, REST)], vec![]);
+    }
+    for _ in 0..30 {
+        let mut hidden = ball(1, REST);
+        hidden.presence = Presence::Occluded;
+        s.step(vec![hidden], vec![hand(1, [0.0, 0.0, 0.08], DOWNWARDS)]);
+    }
+    assert!(s.of(EventKind::Disappeared).iter().all(|d| d.subject.id != "obj-1"));
+}
+
+#[test]
+fn object_dropped_from_the_model_with_a_hand_over_it_does_not_disappear() {
+    let mut s = Script::new();
+    for _ in 0..3 {
+        s.step(vec![ball(1, REST)], vec![]);
+    }
+    for _ in 0..30 {
+        s.step(vec![], vec![hand(1, [0.01, 0.01, 0.12], DOWNWARDS)]);
+    }
+    assert!(s.of(EventKind::Disappeared).is_empty());
+    // The hand leaves: now it is gone.
+    for _ in 0..10 {
+        s.step(vec![], vec![hand(1, AWAY, DOWNWARDS)]);
+    }
+    assert_time(s.only(EventKind::Disappeared), 33, 41);
+}
+
+#[test]
+fn imagined_objects_make_no_sensed_events() {
+    let mut s = Script::new();
+    for frame in 0..30 {
+        let mut dream = ball(1, [0.0, 0.0, BALL_RADIUS + 0.005 * f64::from(frame)]);
+        dream.presence = Presence::Imagined;
+        s.step(vec![dream], vec![hand(1, [0.0, 0.0, 0.04], DOWNWARDS)]);
+    }
+    assert!(s.drafts.iter().all(|d| d.subject.id == "hand-1" && d.object.is_none()));
+    assert!(s.last_moment.hands[0].touching.is_empty());
+}
+
+/// Moves a ball along x at 0.1 m/s for frames 10..30 of 45.
+fn glide(s: &mut Script) {
+    for frame in 0..45u32 {
+        let x = f64::from(frame.clamp(9, 29) - 9) * 0.1 * DT;
+        s.step(vec![ball(1, [x, 0.0, BALL_RADIUS])], vec![]);
+    }
+}
+
+#[test]
+fn started_and_stopped_moving_on_the_smoothed_speed() {
+    let mut s = Script::new();
+    glide(&mut s);
+    // Velocity 0.1 from frame 10; the 3-frame mean first exceeds 0.05 at frame 11
+    // (0.067), confirmed at 12.
+    let started = s.only(EventKind::StartedMoving);
+    assert_time(started, 11, 12);
+    assert!(started.evidence.speed_m_s.is_some_and(|v| v > 0.05));
+    // Still from frame 30: the mean is 0.067, 0.033, then 0 at frame 32 (below 0.03).
+    assert_time(s.only(EventKind::StoppedMoving), 32, 33);
+    assert!(s.of(EventKind::MovingUp).is_empty() && s.of(EventKind::MovingDown).is_empty());
+}
+
+#[test]
+fn jitter_below_the_moving_speed_makes_no_movement() {
+    let mut s = Script::new();
+    for frame in 0..60 {
+        // ±2 mm a frame: 0.03 m/s back and forth, a mean near zero.
+        let x = if frame % 2 == 0 { 0.0 } else { 0.002 };
+        s.step(vec![ball(1, [x, 0.0, BALL_RADIUS])], vec![]);
+    }
+    assert!(s.of(EventKind::StartedMoving).is_empty());
+}
+
+#[test]
+fn moving_up_then_down() {
+    let mut s = Script::new();
+    let mut z = 0.2;
+    for frame in 0..60u32 {
+        let vz = match frame {
+            10..20 => 0.15,
+            30..40 => -0.15,
+            _ => 0.0,
+        };
+        z += vz * DT;
+        s.step(vec![], vec![hand(1, [0.0, 0.2, z], DOWNWARDS)]);
+    }
+    // The mean of 3 frames passes 0.04 at the first moving frame (0.05): frame 11, since
+    // the velocity at frame 10 comes from the step between frames 10 and 11.
+    let up = s.only(EventKind::MovingUp);
+    assert_time(up, 11, 12);
+    assert!(up.evidence.vz_m_s.is_some_and(|v| v > 0.04));
+    assert_time(s.only(EventKind::MovingDown), 31, 32);
+}
+
+/// A hand whose tip comes along x towards a ball at the origin, stopping `gap` beyond
+/// the touch threshold (negative = inside), then going back.
+fn approach(s: &mut Script, closest: f64) {
+    for frame in 0..60u32 {
+        let d = match frame {
+            0..10 => 0.2 - 0.01 * f64::from(frame),
+            10..30 => (0.2 - 0.01 * f64::from(frame)).max(closest),
+            _ => closest + 0.01 * f64::from(frame - 29),
+        };
+        s.step(vec![ball(1, REST)], vec![hand(1, [d, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])]);
+    }
+}
+
+#[test]
+fn touch_start_and_end_with_thresholds_as_evidence() {
+    let mut s = Script::new();
+    approach(&mut s, 0.02);
+    // Threshold 0.03 + 0.025 = 0.055; d = 0.2 - 0.01·f < 0.055 first at frame 15 (0.05).
+    let start = s.only(EventKind::TouchStart);
+    assert_time(start, 15, 16);
+    assert_eq!(start.subject.id, "hand-1");
+    assert_eq!(start.object.as_ref().map(|o| o.id.as_str()), Some("obj-1"));
+    assert!((start.evidence.distance_m.unwrap() - 0.05).abs() < 1e-9);
+    assert!((start.evidence.threshold_m.unwrap() - 0.055).abs() < 1e-12);
+    // Back out: d = 0.02 + 0.01·(f − 29) > 0.065 first at frame 34 (0.07).
+    let end = s.only(EventKind::TouchEnd);
+    assert_time(end, 34, 35);
+    assert!((end.evidence.threshold_m.unwrap() - 0.065).abs() < 1e-12);
+}
+
+#[test]
+fn a_near_miss_three_centimetres_beyond_makes_no_touch() {
+    let mut s = Script::new();
+    approach(&mut s, 0.055 + 0.03);
+    assert!(s.of(EventKind::TouchStart).is_empty());
+    assert!(s.of(EventKind::TouchEnd).is_empty());
+}
+
+#[test]
+fn touching_fills_the_moments_relations() {
+    let mut s = Script::new();
+    for _ in 0..5 {
+        s.step(vec![ball(1, REST)], vec![hand(1, [0.04, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])]);
+    }
+    assert_eq!(s.last_moment.hands[0].touching, vec![ObjectId(1)]);
+    assert_eq!(s.last_moment.hands[0].pointing_at, None, "a touched object is not pointed at");
+}
+
+#[test]
+fn flicker_around_the_threshold_makes_no_extra_touch_events() {
+    let mut s = Script::new();
+    for frame in 0..40u32 {
+        // Alternates 5.0 cm / 6.0 cm (threshold 5.5, end at 6.5), with one wild frame
+        // at 9 cm (a bad range) that one frame alone cannot confirm.
+        let d = match frame {
+            20 => 0.09,
+            f if f % 2 == 0 => 0.05,
+            _ => 0.06,
+        };
+        s.step(vec![ball(1, REST)], vec![hand(1, [d, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])]);
+    }
+    assert_eq!(s.of(EventKind::TouchStart).len(), 1);
+    assert!(s.of(EventKind::TouchEnd).is_empty());
+}
+
+#[test]
+fn objects_touch_objects() {
+    let mut s = Script::new();
+    for frame in 0..30u32 {
+        // obj-2 rolls towards obj-1 and stops against it: centres 0.06 apart (radii 0.03 each).
+        let x = (0.2 - 0.01 * f64::from(frame)).max(0.06);
+        s.step(vec![ball(2, [x, 0.0, BALL_RADIUS]), ball(1, REST)], vec![]);
+    }
+    // Threshold 0.03 + 0.03 + 0.025 = 0.085: x < 0.085 first at frame 12 (0.08).
+    let touch = s.only(EventKind::TouchStart);
+    assert_time(touch, 12, 13);
+    assert_eq!(touch.subject.id, "obj-1", "thing 1 is the lower id");
+    assert_eq!(touch.object.as_ref().map(|o| o.id.as_str()), Some("obj-2"));
+}
+
+#[test]
+fn touch_ends_when_its_object_disappears() {
+    let mut s = Script::new();
+    let tip = [0.04, 0.0, BALL_RADIUS];
+    for _ in 0..5 {
+        s.step(vec![ball(1, REST)], vec![hand(1, tip, [-1.0, 0.0, 0.0])]);
+    }
+    for _ in 0..12 {
+        // The object is gone from the model; the hand stays but is not over its centre.
+        s.step(vec![], vec![hand(1, [0.2, 0.2, 0.1], [-1.0, 0.0, 0.0])]);
+    }
+    let end = s.only(EventKind::TouchEnd);
+    assert_time(end, 5, s.only(EventKind::Disappeared).detected.0.mul_add(FPS, 0.5) as u32);
+    assert!(s.last_moment.hands[0].touching.is_empty());
+}
+
+#[test]
+fn pointing_at_the_nearest_object_along_the_ray() {
+    let mut s = Script::new();
+    let tip = [0.0, 0.3, 0.1];
+    let to_near = {
+        let v = [0.0f64, -0.2, 0.03 - 0.1];
+        let n = (v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|c| c / n)
+    };
+    let objects = || vec![ball(1, [0.0, 0.1, BALL_RADIUS]), ball(2, [0.0, -0.1, BALL_RADIUS])];
+    for _ in 0..10 {
+        s.step(objects(), vec![hand(1, tip, to_near)]);
+    }
+    let start = s.only(EventKind::PointingStart);
+    assert_time(start, 0, 1);
+    assert_eq!(start.object.as_ref().map(|o| o.id.as_str()), Some("obj-1"));
+    assert!(start.evidence.distance_m.is_some_and(|d| d < 1e-9));
+    assert_eq!(s.last_moment.hands[0].pointing_at, Some(ObjectId(1)));
+    // The hand turns to the side, pointing at nothing.
+    for _ in 0..5 {
+        s.step(objects(), vec![hand(1, tip, [1.0, 0.0, 0.0])]);
+    }
+    let end = s.only(EventKind::PointingEnd);
+    assert_time(end, 10, 11);
+    assert_eq!(s.last_moment.hands[0].pointing_at, None);
+}
+
+#[test]
+fn a_moving_hand_does_not_point() {
+    let mut s = Script::new();
+    for frame in 0..20u32 {
+        let tip = [0.1 * f64::from(frame) * DT, 0.3, 0.1];
+        s.step(vec![ball(1, [tip[0], 0.1, BALL_RADIUS])], vec![hand(1, tip, [0.0, -1.0, -0.35])]);
+    }
+    assert!(s.of(EventKind::PointingStart).is_empty());
+}
+
+#[test]
+fn pointing_ray_just_beyond_the_margin_misses() {
+    let mut s = Script::new();
+    // Ray along −y at height 0.03 + 0.03 + 0.03 + 0.005: 5 mm beyond radius + margin.
+    let height = BALL_RADIUS + BALL_RADIUS + 0.03 + 0.005;
+    for _ in 0..10 {
+        s.step(vec![ball(1, REST)], vec![hand(1, [0.0, 0.3, height], DOWNWARDS)]);
+    }
+    assert!(s.of(EventKind::PointingStart).is_empty());
+}
+
+/// The hand comes down on the ball, lifts it 10 cm, carries it, puts it down, leaves.
+fn pick_and_place(s: &mut Script) {
+    let mut z = BALL_RADIUS;
+    for frame in 0..90u32 {
+        let vz = match frame {
+            20..30 => 0.15,
+            50..60 => -0.15,
+            _ => 0.0,
+        };
+        z += vz * DT;
+        let object = ball(1, [0.0, 0.0, z]);
+        let tip = if frame < 10 || frame >= 75 { AWAY } else { [0.03, 0.0, z + 0.02] };
+        s.step(vec![object], vec![hand(1, tip, [-1.0, 0.0, -0.5])]);
+    }
+}
+
+#[test]
+fn pick_up_and_put_down_are_built_from_their_primaries() {
+    let mut s = Script::new();
+    pick_and_place(&mut s);
+    let touch = s.of(EventKind::TouchStart)[0].clone();
+    assert_time(&touch, 10, 11);
+    let ups = s.of(EventKind::MovingUp);
+    assert_eq!(ups.len(), 2, "hand and object: {ups:#?}");
+    let pick = s.only(EventKind::PickUp);
+    assert_eq!(pick.subject.id, "hand-1");
+    assert_eq!(pick.object.as_ref().map(|o| o.id.as_str()), Some("obj-1"));
+    let mut expected: Vec<DraftId> = vec![touch.draft, ups[0].draft, ups[1].draft];
+    let mut from = pick.from.clone();
+    expected.sort();
+    from.sort();
+    assert_eq!(from, expected);
+    // All parts held from the later moving_up on.
+    let latest_up = ups.iter().map(|d| d.t.0).fold(f64::MIN, f64::max);
+    assert!((pick.t.0 - latest_up).abs() < 1e-12);
+    assert!(pick.detected.0 >= pick.t.0);
+
+    let downs = s.of(EventKind::MovingDown);
+    assert_eq!(downs.len(), 2);
+    let put = s.only(EventKind::PutDown);
+    assert!(put.from.contains(&pick.draft), "a put-down names its pick-up");
+    assert!(downs.iter().all(|d| put.from.contains(&d.draft)));
+    assert!(put.t.0 > pick.t.0);
+    // The composite comes after its parts in the draft order.
+    let position = |id: DraftId| s.drafts.iter().position(|d| d.draft == id);
+    assert!(put.from.iter().all(|&id| position(id) < position(put.draft)));
+}
+
+#[test]
+fn lifting_the_hand_alone_is_no_pick_up() {
+    let mut s = Script::new();
+    let mut z = 0.06;
+    for frame in 0..40u32 {
+        if (15..25).contains(&frame) {
+            z += 0.15 * DT;
+        }
+        s.step(vec![ball(1, REST)], vec![hand(1, [0.03, 0.0, z], [-1.0, 0.0, -0.5])]);
+    }
+    assert_eq!(s.of(EventKind::MovingUp).len(), 1);
+    assert!(s.of(EventKind::PickUp).is_empty());
+}
+
+fn mono(track: u32) -> MonoObservation {
+    MonoObservation {
+        camera: CameraId::Left,
+        track,
+        colour: Some(ColourName::Red),
+        position: TablePoint::new(0.3, 0.1, 0.0),
+    }
+}
+
+#[test]
+fn seen_by_one_eye_notices_once_per_sighting() {
+    let mut s = Script::new();
+    s.step_with(vec![], vec![], &[]);
+    for frame in 0..20u32 {
+        // Seen from frame 1 on; one lost frame (11) does not make a second notice.
+        let seen: Vec<MonoObservation> = if frame == 10 { vec![] } else { vec![mono(4)] };
+        s.step_with(vec![], vec![], &seen);
+    }
+    let notice = s.only(EventKind::SeenByOneEye);
+    assert_time(notice, 1, 2);
+    assert_eq!(notice.subject.id, "mono-left-4");
+    assert_eq!(notice.subject.color.as_deref(), Some("red"));
+    assert_eq!(notice.evidence.camera.as_deref(), Some("left"));
+    // Gone for good, then back: a new notice.
+    for _ in 0..3 {
+        s.step_with(vec![], vec![], &[]);
+    }
+    for _ in 0..3 {
+        s.step_with(vec![], vec![], &[mono(4)]);
+    }
+    assert_eq!(s.of(EventKind::SeenByOneEye).len(), 2);
+}
+
+#[test]
+fn mono_observation_meets_the_table_along_the_eye_ray() {
+    use crate::geometry::{Rig, RigConfig};
+    use crate::vision::percept::MonoSighting;
+    let rig = Rig::from_config(&RigConfig::default()).unwrap();
+    let on_table = TablePoint::new(0.2, 0.1, 0.0);
+    let centre = rig.project(CameraId::Right, on_table).unwrap();
+    let sighting = MonoSighting {
+        camera: CameraId::Right,
+        track: 9,
+        centre,
+        mean_colour: Rgb8::new(200, 30, 30),
+        area_px: 400,
+        is_hand: false,
+    };
+    let obs = MonoObservation::from_sighting(&sighting, &rig, None).unwrap();
+    assert!(obs.position.distance(on_table).0 < 1e-9);
+    let hand_sighting = MonoSighting {
+        is_hand: true,
+        ..sighting
+    };
+    assert!(MonoObservation::from_sighting(&hand_sighting, &rig, None).is_none());
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let mut c = EventsConfig::default();
+    c.touch_margin = f64::NAN;
+    let e = EventDetector::new(c).err().map(|e| e.to_string());
+    assert_eq!(
+        e.as_deref(),
+        Some("events.touch_margin: must be a finite number ≥ 0, got NaN")
+    );
+    let mut c = EventsConfig::default();
+    c.still_speed = 0.1;
+    assert!(c.validate().unwrap_err().to_string().starts_with("events.still_speed"));
+    let c: Result<EventsConfig, _> = toml::from_str("touch_margn = 0.02");
+    assert!(c.is_err(), "unknown keys are refused");
+    let c: EventsConfig = toml::from_str("touch_margin = 0.02").unwrap();
+    assert_eq!(c.touch_margin, 0.02);
+    assert_eq!(c.appear_frames, 2);
+}

@@ -1,0 +1,154 @@
+//! touch_start / touch_end: {thing1} touches {thing2} (seed 4.5), hand–object and
+//! object–object. A hand touches an object when its tip is nearer the object's centre
+//! than the object's radius + `touch_margin`; two objects touch when their centres are
+//! nearer than the sum of their radii + `touch_margin`. A touch ends when that distance
+//! rises above the threshold + `touch_hysteresis`.
+//!
+//! A pair whose thing is missing from a moment keeps its state (a frame lost is not a
+//! touch ended); when the thing disappears, its touches end at the time it went missing.
+
+use super::latch::{Confirm, Latch};
+use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
+use crate::frame::SessionTime;
+use crate::memory::event::{Evidence, EventKind, ThingRef};
+use crate::situation::moment::{HandId, ObjectId};
+use crate::units::Meters;
+use std::collections::BTreeMap;
+
+/// Thing 1 (a hand, or the object with the lower id) and thing 2 (an object).
+pub type Pair = (ThingKey, ObjectId);
+
+/// What one frame measured of a pair.
+#[derive(Clone, Debug)]
+struct Measured {
+    subject: ThingRef,
+    object: ThingRef,
+    distance: Meters,
+    threshold: Meters,
+}
+
+#[derive(Debug, Default)]
+struct Contact {
+    latch: Latch<Measured>,
+    /// The touch_start in force.
+    start: Option<Dated>,
+    /// The latest measurement, to end the touch with if a thing disappears.
+    last: Option<Measured>,
+}
+
+/// The touch detector.
+#[derive(Debug, Default)]
+pub struct TouchDetector {
+    pairs: BTreeMap<Pair, Contact>,
+}
+
+impl TouchDetector {
+    /// Feeds one moment.
+    pub(crate) fn observe(&mut self, sensed: &Sensed<'_>, cfg: &EventsConfig, drafts: &mut Drafts) {
+        let mut measured = Vec::new();
+        for hand in sensed.hands {
+            for object in &sensed.objects {
+                measured.push((
+                    (ThingKey::Hand(hand.id), object.id),
+                    Measured {
+                        subject: hand_ref(hand),
+                        object: object_ref(object),
+                        distance: hand.tip.distance(object.position),
+                        threshold: object.radius + Meters(cfg.touch_margin),
+                    },
+                ));
+            }
+        }
+        for (i, a) in sensed.objects.iter().enumerate() {
+            for b in sensed.objects.iter().skip(i + 1) {
+                let (first, second) = if a.id < b.id { (a, b) } else { (b, a) };
+                measured.push((
+                    (ThingKey::Object(first.id), second.id),
+                    Measured {
+                        subject: object_ref(first),
+                        object: object_ref(second),
+                        distance: first.position.distance(second.position),
+                        threshold: first.radius + second.radius + Meters(cfg.touch_margin),
+                    },
+                ));
+            }
+        }
+        let hysteresis = Meters(cfg.touch_hysteresis);
+        let confirm = Confirm::Frames(cfg.confirm_frames);
+        for (pair, m) in measured {
+            if !m.distance.0.is_finite() {
+                continue;
+            }
+            let near = m.distance < m.threshold;
+            let far = m.distance > m.threshold + hysteresis;
+            if !near && !self.pairs.contains_key(&pair) {
+                continue;
+            }
+            let contact = self.pairs.entry(pair).or_default();
+            contact.last = Some(m.clone());
+            let Some(flip) = contact.latch.update(sensed.t, near, far, confirm, confirm, || m) else {
+                continue;
+            };
+            if flip.active {
+                contact.start = Some(emit(drafts, EventKind::TouchStart, flip.first, flip.payload, Meters(0.0)));
+            } else {
+                contact.start = None;
+                emit(drafts, EventKind::TouchEnd, flip.first, flip.payload, hysteresis);
+            }
+        }
+        self.pairs
+            .retain(|_, c| c.latch.is_active() || c.latch.is_pending());
+    }
+
+    /// Ends the touches of a thing that left the model, dated to when it went missing.
+    pub(crate) fn forget(&mut self, key: ThingKey, since: SessionTime, drafts: &mut Drafts) {
+        let involved: Vec<Pair> = self
+            .pairs
+            .keys()
+            .filter(|(first, second)| *first == key || ThingKey::Object(*second) == key)
+            .copied()
+            .collect();
+        for pair in involved {
+            let Some(mut contact) = self.pairs.remove(&pair) else {
+                continue;
+            };
+            if let (true, Some(last)) = (contact.latch.reset(), contact.last.take()) {
+                // No distance crossed the end threshold: the evidence is the last
+                // measurement against the touch threshold itself.
+                emit(drafts, EventKind::TouchEnd, since, last, Meters(0.0));
+            }
+        }
+    }
+
+    /// The objects a hand touches now.
+    pub fn touched_by(&self, hand: HandId) -> Vec<ObjectId> {
+        self.pairs
+            .iter()
+            .filter(|((first, _), c)| *first == ThingKey::Hand(hand) && c.latch.is_active())
+            .map(|((_, object), _)| *object)
+            .collect()
+    }
+
+    /// The touch_start in force between the two, if they touch.
+    pub fn contact(&self, pair: Pair) -> Option<Dated> {
+        self.pairs.get(&pair).and_then(|c| c.start)
+    }
+
+    /// Every pair touching now, with its touch_start.
+    pub fn contacts(&self) -> impl Iterator<Item = (Pair, Dated)> + '_ {
+        self.pairs
+            .iter()
+            .filter_map(|(pair, c)| c.start.map(|start| (*pair, start)))
+    }
+}
+
+/// Records a touch draft; `extra` is what the compared threshold adds to the touch
+/// threshold (the hysteresis, for an end).
+fn emit(drafts: &mut Drafts, kind: EventKind, t: SessionTime, m: Measured, extra: Meters) -> Dated {
+    let evidence = Evidence {
+        distance_m: Some(m.distance.0),
+        threshold_m: Some((m.threshold + extra).0),
+        ..Evidence::default()
+    };
+    drafts.push(kind, t, m.subject, Some(m.object), evidence, Vec::new())
+}
