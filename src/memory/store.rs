@@ -135,7 +135,10 @@ impl StoreConfig {
         if !positive(self.history_retention_s) {
             return bad(
                 "history_retention_s",
-                format!("must be a positive number of seconds, got {}", self.history_retention_s),
+                format!(
+                    "must be a positive number of seconds, got {}",
+                    self.history_retention_s
+                ),
             );
         }
         if let Some(v) = self.events_retention_s.filter(|v| !positive(*v)) {
@@ -150,13 +153,19 @@ impl StoreConfig {
         if !(self.moment_tolerance_m.is_finite() && self.moment_tolerance_m >= 0.0) {
             return bad(
                 "moment_tolerance_m",
-                format!("must be a finite number ≥ 0, got {}", self.moment_tolerance_m),
+                format!(
+                    "must be a finite number ≥ 0, got {}",
+                    self.moment_tolerance_m
+                ),
             );
         }
         if !positive(self.moment_every_s) {
             return bad(
                 "moment_every_s",
-                format!("must be a positive number of seconds, got {}", self.moment_every_s),
+                format!(
+                    "must be a positive number of seconds, got {}",
+                    self.moment_every_s
+                ),
             );
         }
         Ok(())
@@ -183,13 +192,17 @@ pub enum StoreError {
         source: std::io::Error,
     },
     /// The file exists but is not an SQLite database (or is damaged past reading).
-    #[error("{path} is not an SQLite database (damaged, or some other kind of file); it was left untouched")]
+    #[error(
+        "{path} is not an SQLite database (damaged, or some other kind of file); it was left untouched"
+    )]
     NotADatabase {
         /// The file.
         path: PathBuf,
     },
     /// An SQLite database that belongs to something else.
-    #[error("{path} is an SQLite database of something else (tables: {tables}); it was left untouched")]
+    #[error(
+        "{path} is an SQLite database of something else (tables: {tables}); it was left untouched"
+    )]
     Foreign {
         /// The file.
         path: PathBuf,
@@ -335,7 +348,14 @@ impl Reader {
             values.push(self.at_unix(until).into());
         }
         if let Some(cursor) = query.cursor {
-            clauses.push(if query.newest_first { "id < ?" } else { "id > ?" }.into());
+            clauses.push(
+                if query.newest_first {
+                    "id < ?"
+                } else {
+                    "id > ?"
+                }
+                .into(),
+            );
             values.push(id_value(cursor)?.into());
         }
         if !clauses.is_empty() {
@@ -349,7 +369,9 @@ impl Reader {
         });
         values.push(i64::try_from(limit).unwrap_or(i64::MAX).into());
         let events = self.collect_events(&sql, params_from_iter(values))?;
-        let next = (events.len() == limit).then(|| events.last().map(|e| e.id)).flatten();
+        let next = (events.len() == limit)
+            .then(|| events.last().map(|e| e.id))
+            .flatten();
         Ok(EventPage { events, next })
     }
 
@@ -398,7 +420,9 @@ impl Reader {
         let from = since.map_or(f64::NEG_INFINITY, |t| self.at_unix(t));
         let to = until.map_or(f64::INFINITY, |t| self.at_unix(t));
         let rows = stmt
-            .query_map(params![from, to], |r| Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?)))
+            .query_map(params![from, to], |r| {
+                Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?))
+            })
             .map_err(|e| self.sql(e))?;
         let mut counts = BTreeMap::new();
         for row in rows {
@@ -479,7 +503,8 @@ impl Reader {
     }
 }
 
-const EVENT_COLUMNS: &str = "SELECT id, t_s, time, detected_s, kind, subject_json, object_json, evidence_json FROM events";
+const EVENT_COLUMNS: &str =
+    "SELECT id, t_s, time, detected_s, kind, subject_json, object_json, evidence_json FROM events";
 
 /// An event row as SQLite hands it over.
 struct RawEvent {
@@ -821,7 +846,10 @@ impl Store {
 
     fn commit_if_due(&mut self) -> Result<(), StoreError> {
         let interval = Duration::from_millis(self.config.flush_interval_ms);
-        if self.open_since.is_some_and(|since| since.elapsed() >= interval) {
+        if self
+            .open_since
+            .is_some_and(|since| since.elapsed() >= interval)
+        {
             self.commit()?;
         }
         Ok(())
@@ -847,12 +875,15 @@ fn to_json<T: Serialize>(value: &T) -> Result<String, StoreError> {
 fn check_draft(draft: &EventDraft) -> Result<(), StoreError> {
     let bad = |problem: String| {
         Err(StoreError::BadInput {
-            what: format!("a {} event", draft.kind),
+            what: format!("an event draft ({})", draft.kind),
             problem,
         })
     };
     if !(draft.t.0.is_finite() && draft.detected.0.is_finite()) {
-        return bad(format!("its times are t = {}, detected = {}", draft.t.0, draft.detected.0));
+        return bad(format!(
+            "its times are t = {}, detected = {}",
+            draft.t.0, draft.detected.0
+        ));
     }
     let positions = std::iter::once(&draft.subject).chain(draft.object.as_ref());
     if positions.flat_map(|r| r.position).any(|c| !c.is_finite()) {

@@ -76,7 +76,10 @@ fn events_round_trip_with_ids_and_wall_times() {
     assert_eq!(third.time, "2026-03-01T12:00:02.000Z");
     assert_eq!(store.read().event(third.id).unwrap().as_ref(), Some(third));
     let reader = store.open_reader().unwrap();
-    assert_eq!(reader.event(stored[0].id).unwrap().as_ref(), Some(&stored[0]));
+    assert_eq!(
+        reader.event(stored[0].id).unwrap().as_ref(),
+        Some(&stored[0])
+    );
     assert_eq!(reader.event(EventId(9999)).unwrap(), None);
     assert_eq!(store.read().last_event_id().unwrap(), Some(stored[29].id));
 }
@@ -127,11 +130,16 @@ fn filters_by_kind_subject_object_and_time() {
     assert_eq!(newest.len(), 1);
     assert_eq!(newest[0].t_s, 27.0);
 
-    let counts = r.counts_by_kind(Some(SessionTime(0.0)), Some(SessionTime(5.0))).unwrap();
+    let counts = r
+        .counts_by_kind(Some(SessionTime(0.0)), Some(SessionTime(5.0)))
+        .unwrap();
     assert_eq!(counts.get(&EventKind::TouchStart), Some(&2));
     assert_eq!(counts.get(&EventKind::TouchEnd), Some(&2));
     assert_eq!(counts.get(&EventKind::Appeared), Some(&2));
-    assert_eq!(r.counts_by_kind(None, None).unwrap().values().sum::<u64>(), 30);
+    assert_eq!(
+        r.counts_by_kind(None, None).unwrap().values().sum::<u64>(),
+        30
+    );
 }
 
 #[test]
@@ -148,17 +156,27 @@ fn cursor_pages_are_stable_while_events_are_appended() {
         ..Default::default()
     };
     let mut extra = 100;
+    let mut appended = 0;
     loop {
         let page = reader.events(&query).unwrap();
         seen.extend(page.events.iter().map(|e| e.id));
         // Meanwhile the pipeline goes on appending.
         let more: Vec<EventDraft> = (0..3)
-            .map(|i| draft(extra + i, EventKind::TouchStart, 40.0 + (extra + i) as f64, "hand-1", Some("obj-1")))
+            .map(|i| {
+                draft(
+                    extra + i,
+                    EventKind::TouchStart,
+                    40.0 + (extra + i) as f64,
+                    "hand-1",
+                    Some("obj-1"),
+                )
+            })
             .collect();
         extra += 3;
-        if extra < 115 {
+        if appended < 15 {
             store.append_events(&more).unwrap();
             store.flush().unwrap();
+            appended += more.len();
         }
         match page.next {
             Some(next) => query.cursor = Some(next),
@@ -178,7 +196,11 @@ fn cursor_pages_are_stable_while_events_are_appended() {
             ..Default::default()
         })
         .unwrap();
-    assert_eq!(all.events.iter().map(|e| e.id).collect::<Vec<_>>(), seen, "nothing skipped");
+    assert_eq!(
+        all.events.iter().map(|e| e.id).collect::<Vec<_>>(),
+        seen,
+        "nothing skipped"
+    );
     assert_eq!(all.next, None);
 }
 
@@ -201,7 +223,10 @@ fn composite_drafts_name_their_parts_by_stored_id() {
     let mut pick = draft(3, EventKind::PickUp, 2.0, "hand-1", Some("obj-1"));
     pick.from = vec![touch.draft, up.draft];
     let later = store.append_events(&[up, pick]).unwrap();
-    assert_eq!(later[1].evidence.from_events, vec![first[0].id, later[0].id]);
+    assert_eq!(
+        later[1].evidence.from_events,
+        vec![first[0].id, later[0].id]
+    );
     let back = store.read().event(later[1].id).unwrap().unwrap();
     assert_eq!(back.evidence.from_events, vec![first[0].id, later[0].id]);
 }
@@ -220,7 +245,10 @@ fn reopening_keeps_everything_and_ids_go_on_increasing() {
     let mut store = Store::open(config(dir.path()), start()).unwrap();
     let all = store.read().events(&EventQuery::default()).unwrap().events;
     assert_eq!(all, stored);
-    assert_eq!(store.read().moment_at(SessionTime(10.0)).unwrap(), Some(moment));
+    assert_eq!(
+        store.read().moment_at(SessionTime(10.0)).unwrap(),
+        Some(moment)
+    );
     let more = store.append_events(&some_events()[..1]).unwrap();
     assert!(more[0].id > stored[29].id);
 }
@@ -235,7 +263,10 @@ fn a_file_that_is_not_sqlite_is_refused_by_name_and_left_alone() {
     let err = Store::open(cfg.clone(), start()).err().unwrap();
     assert!(matches!(err, StoreError::NotADatabase { .. }), "{err:?}");
     let message = err.to_string();
-    assert!(message.contains(&cfg.path().display().to_string()), "{message}");
+    assert!(
+        message.contains(&cfg.path().display().to_string()),
+        "{message}"
+    );
     assert!(message.contains("not an SQLite database"), "{message}");
     assert_eq!(std::fs::read(cfg.path()).unwrap(), text);
 }
@@ -255,7 +286,10 @@ fn a_damaged_store_is_refused_by_name() {
     }
     std::fs::write(cfg.path(), &bytes).unwrap();
     let err = Store::open(cfg.clone(), start()).err().unwrap();
-    assert!(err.to_string().contains(&cfg.path().display().to_string()), "{err}");
+    assert!(
+        err.to_string().contains(&cfg.path().display().to_string()),
+        "{err}"
+    );
 }
 
 #[test]
@@ -265,16 +299,22 @@ fn another_programs_database_is_refused_and_left_alone() {
     std::fs::create_dir_all(&cfg.data_dir).unwrap();
     {
         let conn = Connection::open(cfg.path()).unwrap();
-        conn.execute_batch("CREATE TABLE recipes (name TEXT); INSERT INTO recipes VALUES ('soup');")
-            .unwrap();
+        conn.execute_batch(
+            "CREATE TABLE recipes (name TEXT); INSERT INTO recipes VALUES ('soup');",
+        )
+        .unwrap();
     }
     let err = Store::open(cfg.clone(), start()).err().unwrap();
     assert!(matches!(err, StoreError::Foreign { .. }), "{err:?}");
     assert!(err.to_string().contains("recipes"), "{err}");
     let conn = Connection::open(cfg.path()).unwrap();
-    let n: i64 = conn.query_row("SELECT COUNT(*) FROM recipes", [], |r| r.get(0)).unwrap();
+    let n: i64 = conn
+        .query_row("SELECT COUNT(*) FROM recipes", [], |r| r.get(0))
+        .unwrap();
     assert_eq!(n, 1);
-    let mode: String = conn.query_row("PRAGMA journal_mode", [], |r| r.get(0)).unwrap();
+    let mode: String = conn
+        .query_row("PRAGMA journal_mode", [], |r| r.get(0))
+        .unwrap();
     assert_eq!(mode, "delete", "not switched to WAL");
 }
 
@@ -289,7 +329,14 @@ fn a_newer_schema_is_refused() {
         .unwrap();
     let err = Store::open(cfg, start()).err().unwrap();
     assert!(
-        matches!(err, StoreError::NewerSchema { found: 7, supported: 1, .. }),
+        matches!(
+            err,
+            StoreError::NewerSchema {
+                found: 7,
+                supported: 1,
+                ..
+            }
+        ),
         "{err:?}"
     );
 }
@@ -299,9 +346,15 @@ fn opens_in_wal_mode_with_normal_sync() {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::open(config(dir.path()), start()).unwrap();
     let conn = &store.read().conn;
-    let mode: String = conn.query_row("PRAGMA journal_mode", [], |r| r.get(0)).unwrap();
-    let sync: i64 = conn.query_row("PRAGMA synchronous", [], |r| r.get(0)).unwrap();
-    let version: i64 = conn.query_row("PRAGMA user_version", [], |r| r.get(0)).unwrap();
+    let mode: String = conn
+        .query_row("PRAGMA journal_mode", [], |r| r.get(0))
+        .unwrap();
+    let sync: i64 = conn
+        .query_row("PRAGMA synchronous", [], |r| r.get(0))
+        .unwrap();
+    let version: i64 = conn
+        .query_row("PRAGMA user_version", [], |r| r.get(0))
+        .unwrap();
     assert_eq!((mode.as_str(), sync, version), ("wal", 1, SCHEMA_VERSION));
 }
 
@@ -312,7 +365,10 @@ fn bad_drafts_are_refused_and_nothing_of_the_batch_is_written() {
     let mut batch = some_events();
     batch[5].t = SessionTime(f64::NAN);
     let err = store.append_events(&batch).err().unwrap();
-    assert!(err.to_string().contains("touch_end"), "{err}");
+    assert!(
+        err.to_string().contains("appeared") && err.to_string().contains("NaN"),
+        "{err}"
+    );
     assert_eq!(store.read().last_event_id().unwrap(), None);
 }
 
@@ -327,10 +383,16 @@ fn appends_are_committed_within_the_flush_interval() {
     assert_eq!(reader.last_event_id().unwrap(), None, "not yet committed");
     std::thread::sleep(Duration::from_millis(60));
     store.append_events(&some_events()[1..2]).unwrap();
-    assert!(reader.last_event_id().unwrap().is_some(), "the late append committed both");
+    assert!(
+        reader.last_event_id().unwrap().is_some(),
+        "the late append committed both"
+    );
     store.append_events(&some_events()[2..3]).unwrap();
     store.flush().unwrap();
-    assert_eq!(reader.events(&EventQuery::default()).unwrap().events.len(), 3);
+    assert_eq!(
+        reader.events(&EventQuery::default()).unwrap().events.len(),
+        3
+    );
 }
 
 fn scene(t: f64, hand_x: f64) -> Moment {
@@ -389,9 +451,18 @@ fn the_scene_at_a_past_time_is_the_moment_at_or_before_it() {
     }
     let r = store.read();
     assert_eq!(r.moment_at(SessionTime(0.5)).unwrap(), None);
-    assert_eq!(r.moment_at(SessionTime(2.0)).unwrap().map(|m| m.t), Some(SessionTime(2.0)));
-    assert_eq!(r.moment_at(SessionTime(2.9)).unwrap().map(|m| m.t), Some(SessionTime(2.0)));
-    assert_eq!(r.moment_at(SessionTime(99.0)).unwrap().map(|m| m.t), Some(SessionTime(3.0)));
+    assert_eq!(
+        r.moment_at(SessionTime(2.0)).unwrap().map(|m| m.t),
+        Some(SessionTime(2.0))
+    );
+    assert_eq!(
+        r.moment_at(SessionTime(2.9)).unwrap().map(|m| m.t),
+        Some(SessionTime(2.0))
+    );
+    assert_eq!(
+        r.moment_at(SessionTime(99.0)).unwrap().map(|m| m.t),
+        Some(SessionTime(3.0))
+    );
 }
 
 #[test]
@@ -412,7 +483,12 @@ fn retention_drops_old_history_and_keeps_events_as_configured() {
     let r = store.read();
     assert_eq!(r.moment_count().unwrap(), 10);
     assert_eq!(r.moment_at(SessionTime(5.0)).unwrap(), None);
-    let oldest = r.events(&EventQuery { limit: 1, ..Default::default() }).unwrap();
+    let oldest = r
+        .events(&EventQuery {
+            limit: 1,
+            ..Default::default()
+        })
+        .unwrap();
     assert_eq!(oldest.events[0].t_s, 10.0);
 }
 
@@ -425,7 +501,108 @@ fn config_errors_name_the_key() {
     assert!(err.to_string().starts_with("storage.file_name"), "{err}");
     let parsed: Result<StoreConfig, _> = toml::from_str("data_dirr = \"x\"");
     assert!(parsed.is_err());
-    let parsed: StoreConfig = toml::from_str("data_dir = \"/var/lib/ripley\"\nevents_retention_s = 86400.0").unwrap();
+    let parsed: StoreConfig =
+        toml::from_str("data_dir = \"/var/lib/ripley\"\nevents_retention_s = 86400.0").unwrap();
     assert_eq!(parsed.events_retention_s, Some(86400.0));
     assert_eq!(parsed.flush_interval_ms, 200);
+}
+
+/// The `ask` budget (p99 ≤ 2 ms) with a million events stored. Ignored by default: it
+/// writes a ~400 MB file. Run: `cargo test --lib store::tests::million -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn million_events_queries_stay_within_the_ask_budget() {
+    const EVENTS: u64 = 1_000_000;
+    const BATCH: u64 = 10_000;
+    const RUNS: usize = 200;
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(config(dir.path()), start()).unwrap();
+    let kinds = EventKind::ALL;
+    let began = Instant::now();
+    for batch in 0..EVENTS / BATCH {
+        let drafts: Vec<EventDraft> = (0..BATCH)
+            .map(|i| {
+                let n = batch * BATCH + i;
+                let kind = kinds[(n % kinds.len() as u64) as usize];
+                let subject = format!("hand-{}", n % 3);
+                let object = format!("obj-{}", n % 40);
+                draft(n, kind, n as f64 * 0.01, &subject, Some(&object))
+            })
+            .collect();
+        store.append_events(&drafts).unwrap();
+        store.flush().unwrap();
+    }
+    println!(
+        "stored {EVENTS} events in {:.1} s",
+        began.elapsed().as_secs_f64()
+    );
+    let reader = store.open_reader().unwrap();
+    let shapes: Vec<(&str, EventQuery)> = vec![
+        (
+            "last touch_start",
+            EventQuery {
+                kinds: vec![EventKind::TouchStart],
+                newest_first: true,
+                limit: 1,
+                ..Default::default()
+            },
+        ),
+        (
+            "last pick_up of obj-7",
+            EventQuery {
+                kinds: vec![EventKind::PickUp],
+                object: Some("obj-7".into()),
+                newest_first: true,
+                limit: 1,
+                ..Default::default()
+            },
+        ),
+        (
+            "hand-1 events in a minute",
+            EventQuery {
+                subject: Some("hand-1".into()),
+                since: Some(SessionTime(5000.0)),
+                until: Some(SessionTime(5060.0)),
+                limit: 100,
+                ..Default::default()
+            },
+        ),
+        (
+            "touches in ten seconds, long ago",
+            EventQuery {
+                kinds: vec![EventKind::TouchStart, EventKind::TouchEnd],
+                since: Some(SessionTime(100.0)),
+                until: Some(SessionTime(110.0)),
+                limit: 50,
+                ..Default::default()
+            },
+        ),
+        (
+            "page of 50 after a cursor",
+            EventQuery {
+                cursor: Some(EventId(500_000)),
+                limit: 50,
+                ..Default::default()
+            },
+        ),
+    ];
+    let mut worst = Duration::ZERO;
+    for (name, query) in &shapes {
+        let mut times: Vec<Duration> = (0..RUNS)
+            .map(|_| {
+                let t0 = Instant::now();
+                let page = reader.events(query).unwrap();
+                assert!(!page.events.is_empty(), "{name} found nothing");
+                t0.elapsed()
+            })
+            .collect();
+        times.sort();
+        let p99 = times[RUNS * 99 / 100];
+        println!("{name}: median {:?}, p99 {:?}", times[RUNS / 2], p99);
+        worst = worst.max(p99);
+    }
+    let t0 = Instant::now();
+    reader.moment_at(SessionTime(1000.0)).unwrap();
+    println!("moment_at: {:?}", t0.elapsed());
+    assert!(worst <= Duration::from_millis(2), "worst p99 {worst:?}");
 }

@@ -7,7 +7,7 @@ use super::motion::MotionDetector;
 use super::touch::TouchDetector;
 use super::{Dated, Drafts, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
-use crate::memory::event::{Evidence, EventKind};
+use crate::memory::event::{EventKind, Evidence};
 use crate::situation::moment::{HandId, ObjectId};
 use std::collections::BTreeMap;
 
@@ -35,7 +35,8 @@ impl CompositeDetector {
             let pair = (hand_id, object_id);
             let picked = self.held.get(&pair).copied().flatten();
             touching.insert(pair, picked);
-            let (Some(hand), Some(object)) = (sensed.hand(hand_id), sensed.object(object_id)) else {
+            let (Some(hand), Some(object)) = (sensed.hand(hand_id), sensed.object(object_id))
+            else {
                 continue;
             };
             let hand_key = ThingKey::Hand(hand_id);
@@ -52,7 +53,9 @@ impl CompositeDetector {
             let t = from
                 .iter()
                 .map(|d| d.t)
-                .fold(SessionTime(f64::NEG_INFINITY), |a, b| if b.0 > a.0 { b } else { a });
+                .fold(SessionTime(f64::NEG_INFINITY), |a, b| {
+                    if b.0 > a.0 { b } else { a }
+                });
             let kind = if picked.is_none() {
                 EventKind::PickUp
             } else {
@@ -79,8 +82,9 @@ impl CompositeDetector {
 
     /// Drops the pairs of a thing that left the model.
     pub(crate) fn forget(&mut self, key: ThingKey) {
-        self.held
-            .retain(|(hand, object), _| ThingKey::Hand(*hand) != key && ThingKey::Object(*object) != key);
+        self.held.retain(|(hand, object), _| {
+            ThingKey::Hand(*hand) != key && ThingKey::Object(*object) != key
+        });
     }
 
     /// Whether the hand holds the object (picked up, not yet put down).

@@ -149,7 +149,10 @@ mod tests {
         assert!(feed(&mut latch, 0.0, true, false).is_none());
         assert!(feed(&mut latch, 0.1, false, false).is_none());
         assert!(feed(&mut latch, 0.2, true, false).is_none());
-        assert_eq!(feed(&mut latch, 0.3, true, false).unwrap().first, SessionTime(0.2));
+        assert_eq!(
+            feed(&mut latch, 0.3, true, false).unwrap().first,
+            SessionTime(0.2)
+        );
     }
 
     #[test]
@@ -158,7 +161,11 @@ mod tests {
         let confirm = Confirm::Duration(0.5);
         for i in 0..5 {
             let t = SessionTime(f64::from(i) * 0.1);
-            assert!(latch.update(t, true, false, confirm, confirm, || ()).is_none());
+            assert!(
+                latch
+                    .update(t, true, false, confirm, confirm, || ())
+                    .is_none()
+            );
         }
         let flip = latch
             .update(SessionTime(0.5), true, false, confirm, confirm, || ())

@@ -20,7 +20,7 @@ pub mod presence;
 pub mod touch;
 
 use crate::frame::SessionTime;
-use crate::memory::event::{Evidence, EventKind, ThingKind, ThingRef};
+use crate::memory::event::{EventKind, Evidence, ThingKind, ThingRef};
 use crate::situation::moment::{HandId, HandState, Moment, ObjectId, ObjectState, Presence};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -102,7 +102,10 @@ impl EventsConfig {
             ("speed_window_frames", self.speed_window_frames),
         ] {
             if !(1..=MAX_FRAMES).contains(&frames) {
-                return bad(key, format!("must be 1 to {MAX_FRAMES} frames, got {frames}"));
+                return bad(
+                    key,
+                    format!("must be 1 to {MAX_FRAMES} frames, got {frames}"),
+                );
             }
         }
         for (key, value) in [

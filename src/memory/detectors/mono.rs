@@ -6,7 +6,7 @@ use super::latch::{Confirm, Latch};
 use super::{Drafts, EventsConfig};
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
-use crate::memory::event::{Evidence, EventKind, ThingKind, ThingRef};
+use crate::memory::event::{EventKind, Evidence, ThingKind, ThingRef};
 use crate::situation::moment::ColourName;
 use crate::units::TablePoint;
 use crate::vision::percept::MonoSighting;
@@ -30,7 +30,11 @@ pub struct MonoObservation {
 impl MonoObservation {
     /// Builds the observation of an object region; `None` for a hand region or when the
     /// ray through its centre does not meet the table in front of the eye.
-    pub fn from_sighting(sighting: &MonoSighting, rig: &Rig, colour: Option<ColourName>) -> Option<Self> {
+    pub fn from_sighting(
+        sighting: &MonoSighting,
+        rig: &Rig,
+        colour: Option<ColourName>,
+    ) -> Option<Self> {
         if sighting.is_hand {
             return None;
         }
@@ -92,7 +96,8 @@ impl MonoDetector {
                 || current.map(MonoObservation::thing_ref),
             );
             // Only the switch on is a notice; an "on" run always recorded its sighting.
-            let Some((first, Some(subject))) = flip.filter(|f| f.active).map(|f| (f.first, f.payload))
+            let Some((first, Some(subject))) =
+                flip.filter(|f| f.active).map(|f| (f.first, f.payload))
             else {
                 continue;
             };
@@ -100,7 +105,14 @@ impl MonoDetector {
                 camera: Some(camera.to_string()),
                 ..Evidence::default()
             };
-            drafts.push(EventKind::SeenByOneEye, first, subject, None, evidence, Vec::new());
+            drafts.push(
+                EventKind::SeenByOneEye,
+                first,
+                subject,
+                None,
+                evidence,
+                Vec::new(),
+            );
         }
         self.sightings
             .retain(|_, l| l.is_active() || l.is_pending());

@@ -6,7 +6,7 @@
 use super::latch::{Confirm, Latch};
 use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, norm, object_ref};
 use crate::frame::SessionTime;
-use crate::memory::event::{Evidence, EventKind, ThingRef};
+use crate::memory::event::{EventKind, Evidence, ThingRef};
 use std::collections::{BTreeMap, VecDeque};
 
 /// What the first frame of a movement run measured.
@@ -103,7 +103,13 @@ impl Kinematics {
         self.smoothed = sum.map(|s| s / n);
     }
 
-    fn update(&mut self, now: SessionTime, subject: ThingRef, cfg: &EventsConfig, drafts: &mut Drafts) {
+    fn update(
+        &mut self,
+        now: SessionTime,
+        subject: ThingRef,
+        cfg: &EventsConfig,
+        drafts: &mut Drafts,
+    ) {
         let speed = norm(self.smoothed);
         let vz = self.smoothed[2];
         let confirm = Confirm::Frames(cfg.confirm_frames);

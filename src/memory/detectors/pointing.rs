@@ -8,7 +8,7 @@ use super::motion::MotionDetector;
 use super::touch::TouchDetector;
 use super::{Drafts, EventsConfig, Sensed, ThingKey, hand_ref, norm, object_ref};
 use crate::frame::SessionTime;
-use crate::memory::event::{Evidence, EventKind, ThingRef};
+use crate::memory::event::{EventKind, Evidence, ThingRef};
 use crate::situation::moment::{HandId, HandState, ObjectId, ObjectState};
 use std::collections::BTreeMap;
 
@@ -110,7 +110,9 @@ impl PointingDetector {
                 };
                 let aim = self.aims.entry(key).or_default();
                 aim.last = Some(m.clone());
-                let Some(flip) = aim.latch.update(sensed.t, aimed, !aimed, confirm, confirm, || m)
+                let Some(flip) = aim
+                    .latch
+                    .update(sensed.t, aimed, !aimed, confirm, confirm, || m)
                 else {
                     continue;
                 };

@@ -6,7 +6,7 @@
 use super::latch::{Confirm, Latch};
 use super::{Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
-use crate::memory::event::{Evidence, EventKind, ThingRef};
+use crate::memory::event::{EventKind, Evidence, ThingRef};
 use crate::situation::moment::Presence;
 use crate::units::{Meters, TablePoint};
 use std::collections::{BTreeMap, BTreeSet};
@@ -80,7 +80,8 @@ impl PresenceDetector {
         for sighting in sightings {
             let hand_over = sighting.footprint.is_some_and(|(centre, radius)| {
                 sensed.hands.iter().any(|h| {
-                    let across = ((h.tip.x - centre.x).powi(2) + (h.tip.y - centre.y).powi(2)).sqrt();
+                    let across =
+                        ((h.tip.x - centre.x).powi(2) + (h.tip.y - centre.y).powi(2)).sqrt();
                     across < radius.0 + cfg.touch_margin
                 })
             });
@@ -109,7 +110,14 @@ impl PresenceDetector {
                     gone.push((sighting.key, flip.first));
                     EventKind::Disappeared
                 };
-                drafts.push(kind, flip.first, flip.payload, None, Evidence::default(), Vec::new());
+                drafts.push(
+                    kind,
+                    flip.first,
+                    flip.payload,
+                    None,
+                    Evidence::default(),
+                    Vec::new(),
+                );
             }
         }
         // Forget what is out of the model and no longer pending either way.

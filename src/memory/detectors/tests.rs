@@ -96,11 +96,7 @@ impl Script {
         for h in &mut hands {
             h.velocity = self.velocity(ThingKey::Hand(h.id), [h.tip.x, h.tip.y, h.tip.z]);
         }
-        let mut moment = Moment {
-            t,
-            objects,
-            hands,
-        };
+        let mut moment = Moment { t, objects, hands };
         let out = self.detector.observe(&mut moment, mono);
         self.drafts.extend(out.iter().cloned());
         self.last_moment = moment;
@@ -164,7 +160,11 @@ fn appears_after_two_frames_dated_to_the_first() {
 fn one_frame_flicker_makes_no_appearance() {
     let mut s = Script::new();
     for frame in 0..20 {
-        let objects = if frame % 2 == 0 { vec![ball(1, REST)] } else { vec![] };
+        let objects = if frame % 2 == 0 {
+            vec![ball(1, REST)]
+        } else {
+            vec![]
+        };
         s.step(objects, vec![]);
     }
     assert!(s.of(EventKind::Appeared).is_empty());
@@ -224,7 +224,11 @@ fn occluded_object_does_not_disappear() {
         hidden.presence = Presence::Occluded;
         s.step(vec![hidden], vec![hand(1, [0.0, 0.0, 0.08], DOWNWARDS)]);
     }
-    assert!(s.of(EventKind::Disappeared).iter().all(|d| d.subject.id != "obj-1"));
+    assert!(
+        s.of(EventKind::Disappeared)
+            .iter()
+            .all(|d| d.subject.id != "obj-1")
+    );
 }
 
 #[test]
@@ -252,7 +256,11 @@ fn imagined_objects_make_no_sensed_events() {
         dream.presence = Presence::Imagined;
         s.step(vec![dream], vec![hand(1, [0.0, 0.0, 0.04], DOWNWARDS)]);
     }
-    assert!(s.drafts.iter().all(|d| d.subject.id == "hand-1" && d.object.is_none()));
+    assert!(
+        s.drafts
+            .iter()
+            .all(|d| d.subject.id == "hand-1" && d.object.is_none())
+    );
     assert!(s.last_moment.hands[0].touching.is_empty());
 }
 
@@ -302,12 +310,12 @@ fn moving_up_then_down() {
         z += vz * DT;
         s.step(vec![], vec![hand(1, [0.0, 0.2, z], DOWNWARDS)]);
     }
-    // The mean of 3 frames passes 0.04 at the first moving frame (0.05): frame 11, since
-    // the velocity at frame 10 comes from the step between frames 10 and 11.
+    // Frame 10 is the first one risen (0.15 m/s); the mean of 3 frames is then 0.05,
+    // past 0.04 at once: dated frame 10, confirmed at 11.
     let up = s.only(EventKind::MovingUp);
-    assert_time(up, 11, 12);
+    assert_time(up, 10, 11);
     assert!(up.evidence.vz_m_s.is_some_and(|v| v > 0.04));
-    assert_time(s.only(EventKind::MovingDown), 31, 32);
+    assert_time(s.only(EventKind::MovingDown), 30, 31);
 }
 
 /// A hand whose tip comes along x towards a ball at the origin, stopping `gap` beyond
@@ -319,7 +327,10 @@ fn approach(s: &mut Script, closest: f64) {
             10..30 => (0.2 - 0.01 * f64::from(frame)).max(closest),
             _ => closest + 0.01 * f64::from(frame - 29),
         };
-        s.step(vec![ball(1, REST)], vec![hand(1, [d, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])]);
+        s.step(
+            vec![ball(1, REST)],
+            vec![hand(1, [d, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])],
+        );
     }
 }
 
@@ -352,24 +363,34 @@ fn a_near_miss_three_centimetres_beyond_makes_no_touch() {
 fn touching_fills_the_moments_relations() {
     let mut s = Script::new();
     for _ in 0..5 {
-        s.step(vec![ball(1, REST)], vec![hand(1, [0.04, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])]);
+        s.step(
+            vec![ball(1, REST)],
+            vec![hand(1, [0.04, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])],
+        );
     }
     assert_eq!(s.last_moment.hands[0].touching, vec![ObjectId(1)]);
-    assert_eq!(s.last_moment.hands[0].pointing_at, None, "a touched object is not pointed at");
+    assert_eq!(
+        s.last_moment.hands[0].pointing_at, None,
+        "a touched object is not pointed at"
+    );
 }
 
 #[test]
 fn flicker_around_the_threshold_makes_no_extra_touch_events() {
     let mut s = Script::new();
     for frame in 0..40u32 {
-        // Alternates 5.0 cm / 6.0 cm (threshold 5.5, end at 6.5), with one wild frame
-        // at 9 cm (a bad range) that one frame alone cannot confirm.
+        // Touching at 5 cm, then alternating 5.0 / 6.0 cm (threshold 5.5, end at 6.5)
+        // with one wild frame at 9 cm (a bad range) that one frame alone cannot confirm.
         let d = match frame {
-            20 => 0.09,
+            0..10 => 0.05,
+            25 => 0.09,
             f if f % 2 == 0 => 0.05,
             _ => 0.06,
         };
-        s.step(vec![ball(1, REST)], vec![hand(1, [d, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])]);
+        s.step(
+            vec![ball(1, REST)],
+            vec![hand(1, [d, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0])],
+        );
     }
     assert_eq!(s.of(EventKind::TouchStart).len(), 1);
     assert!(s.of(EventKind::TouchEnd).is_empty());
@@ -402,7 +423,11 @@ fn touch_ends_when_its_object_disappears() {
         s.step(vec![], vec![hand(1, [0.2, 0.2, 0.1], [-1.0, 0.0, 0.0])]);
     }
     let end = s.only(EventKind::TouchEnd);
-    assert_time(end, 5, s.only(EventKind::Disappeared).detected.0.mul_add(FPS, 0.5) as u32);
+    assert_time(
+        end,
+        5,
+        s.only(EventKind::Disappeared).detected.0.mul_add(FPS, 0.5) as u32,
+    );
     assert!(s.last_moment.hands[0].touching.is_empty());
 }
 
@@ -415,7 +440,12 @@ fn pointing_at_the_nearest_object_along_the_ray() {
         let n = (v[1] * v[1] + v[2] * v[2]).sqrt();
         v.map(|c| c / n)
     };
-    let objects = || vec![ball(1, [0.0, 0.1, BALL_RADIUS]), ball(2, [0.0, -0.1, BALL_RADIUS])];
+    let objects = || {
+        vec![
+            ball(1, [0.0, 0.1, BALL_RADIUS]),
+            ball(2, [0.0, -0.1, BALL_RADIUS]),
+        ]
+    };
     for _ in 0..10 {
         s.step(objects(), vec![hand(1, tip, to_near)]);
     }
@@ -438,7 +468,10 @@ fn a_moving_hand_does_not_point() {
     let mut s = Script::new();
     for frame in 0..20u32 {
         let tip = [0.1 * f64::from(frame) * DT, 0.3, 0.1];
-        s.step(vec![ball(1, [tip[0], 0.1, BALL_RADIUS])], vec![hand(1, tip, [0.0, -1.0, -0.35])]);
+        s.step(
+            vec![ball(1, [tip[0], 0.1, BALL_RADIUS])],
+            vec![hand(1, tip, [0.0, -1.0, -0.35])],
+        );
     }
     assert!(s.of(EventKind::PointingStart).is_empty());
 }
@@ -449,7 +482,10 @@ fn pointing_ray_just_beyond_the_margin_misses() {
     // Ray along −y at height 0.03 + 0.03 + 0.03 + 0.005: 5 mm beyond radius + margin.
     let height = BALL_RADIUS + BALL_RADIUS + 0.03 + 0.005;
     for _ in 0..10 {
-        s.step(vec![ball(1, REST)], vec![hand(1, [0.0, 0.3, height], DOWNWARDS)]);
+        s.step(
+            vec![ball(1, REST)],
+            vec![hand(1, [0.0, 0.3, height], DOWNWARDS)],
+        );
     }
     assert!(s.of(EventKind::PointingStart).is_empty());
 }
@@ -465,7 +501,11 @@ fn pick_and_place(s: &mut Script) {
         };
         z += vz * DT;
         let object = ball(1, [0.0, 0.0, z]);
-        let tip = if frame < 10 || frame >= 75 { AWAY } else { [0.03, 0.0, z + 0.02] };
+        let tip = if frame < 10 || frame >= 75 {
+            AWAY
+        } else {
+            [0.03, 0.0, z + 0.02]
+        };
         s.step(vec![object], vec![hand(1, tip, [-1.0, 0.0, -0.5])]);
     }
 }
@@ -476,7 +516,13 @@ fn pick_up_and_put_down_are_built_from_their_primaries() {
     pick_and_place(&mut s);
     let touch = s.of(EventKind::TouchStart)[0].clone();
     assert_time(&touch, 10, 11);
-    let ups = s.of(EventKind::MovingUp);
+    // The lift (frames 20..30); the hand rises again when it leaves at frame 75.
+    let lift_end = frame_t(30);
+    let ups: Vec<&EventDraft> = s
+        .of(EventKind::MovingUp)
+        .into_iter()
+        .filter(|d| d.t.0 < lift_end)
+        .collect();
     assert_eq!(ups.len(), 2, "hand and object: {ups:#?}");
     let pick = s.only(EventKind::PickUp);
     assert_eq!(pick.subject.id, "hand-1");
@@ -491,15 +537,27 @@ fn pick_up_and_put_down_are_built_from_their_primaries() {
     assert!((pick.t.0 - latest_up).abs() < 1e-12);
     assert!(pick.detected.0 >= pick.t.0);
 
-    let downs = s.of(EventKind::MovingDown);
+    // The hand came down onto the ball at frame 10 as well: the lowering is frames 50..60.
+    let downs: Vec<&EventDraft> = s
+        .of(EventKind::MovingDown)
+        .into_iter()
+        .filter(|d| d.t.0 >= frame_t(50))
+        .collect();
     assert_eq!(downs.len(), 2);
     let put = s.only(EventKind::PutDown);
-    assert!(put.from.contains(&pick.draft), "a put-down names its pick-up");
+    assert!(
+        put.from.contains(&pick.draft),
+        "a put-down names its pick-up"
+    );
     assert!(downs.iter().all(|d| put.from.contains(&d.draft)));
     assert!(put.t.0 > pick.t.0);
     // The composite comes after its parts in the draft order.
     let position = |id: DraftId| s.drafts.iter().position(|d| d.draft == id);
-    assert!(put.from.iter().all(|&id| position(id) < position(put.draft)));
+    assert!(
+        put.from
+            .iter()
+            .all(|&id| position(id) < position(put.draft))
+    );
 }
 
 #[test]
@@ -510,7 +568,10 @@ fn lifting_the_hand_alone_is_no_pick_up() {
         if (15..25).contains(&frame) {
             z += 0.15 * DT;
         }
-        s.step(vec![ball(1, REST)], vec![hand(1, [0.03, 0.0, z], [-1.0, 0.0, -0.5])]);
+        s.step(
+            vec![ball(1, REST)],
+            vec![hand(1, [0.03, 0.0, z], [-1.0, 0.0, -0.5])],
+        );
     }
     assert_eq!(s.of(EventKind::MovingUp).len(), 1);
     assert!(s.of(EventKind::PickUp).is_empty());
@@ -584,7 +645,12 @@ fn config_errors_name_the_key() {
     );
     let mut c = EventsConfig::default();
     c.still_speed = 0.1;
-    assert!(c.validate().unwrap_err().to_string().starts_with("events.still_speed"));
+    assert!(
+        c.validate()
+            .unwrap_err()
+            .to_string()
+            .starts_with("events.still_speed")
+    );
     let c: Result<EventsConfig, _> = toml::from_str("touch_margn = 0.02");
     assert!(c.is_err(), "unknown keys are refused");
     let c: EventsConfig = toml::from_str("touch_margin = 0.02").unwrap();

@@ -10,7 +10,7 @@
 use super::latch::{Confirm, Latch};
 use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
-use crate::memory::event::{Evidence, EventKind, ThingRef};
+use crate::memory::event::{EventKind, Evidence, ThingRef};
 use crate::situation::moment::{HandId, ObjectId};
 use crate::units::Meters;
 use std::collections::BTreeMap;
@@ -86,14 +86,29 @@ impl TouchDetector {
             }
             let contact = self.pairs.entry(pair).or_default();
             contact.last = Some(m.clone());
-            let Some(flip) = contact.latch.update(sensed.t, near, far, confirm, confirm, || m) else {
+            let Some(flip) = contact
+                .latch
+                .update(sensed.t, near, far, confirm, confirm, || m)
+            else {
                 continue;
             };
             if flip.active {
-                contact.start = Some(emit(drafts, EventKind::TouchStart, flip.first, flip.payload, Meters(0.0)));
+                contact.start = Some(emit(
+                    drafts,
+                    EventKind::TouchStart,
+                    flip.first,
+                    flip.payload,
+                    Meters(0.0),
+                ));
             } else {
                 contact.start = None;
-                emit(drafts, EventKind::TouchEnd, flip.first, flip.payload, hysteresis);
+                emit(
+                    drafts,
+                    EventKind::TouchEnd,
+                    flip.first,
+                    flip.payload,
+                    hysteresis,
+                );
             }
         }
         self.pairs
