@@ -115,7 +115,8 @@ impl<'de> Deserialize<'de> for EventId {
 /// to speak of it, as they were when the event happened.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ThingRef {
-    /// `hand-N` or `obj-N`.
+    /// `hand-N` or `obj-N`; a seen_by_one_eye notice names a region not yet in the 3-D
+    /// model `mono-<camera>-<track>`.
     pub id: String,
     /// `hand` or `object`.
     pub kind: ThingKind,

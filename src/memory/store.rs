@@ -69,6 +69,11 @@ CREATE TABLE events (
 CREATE INDEX events_kind_t ON events(kind, at_unix);
 CREATE INDEX events_subject_t ON events(subject, at_unix);
 CREATE INDEX events_object_t ON events(object, at_unix);
+-- Single-column indexes are (column, id): they give the id order of cursors and of
+-- «the last ...» questions without sorting every event of a kind or a thing.
+CREATE INDEX events_kind ON events(kind);
+CREATE INDEX events_subject ON events(subject);
+CREATE INDEX events_object ON events(object);
 CREATE TABLE moments (
     at_unix REAL NOT NULL,
     session INTEGER NOT NULL REFERENCES sessions(id),
