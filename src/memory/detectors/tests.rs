@@ -657,3 +657,60 @@ fn config_errors_name_the_key() {
     assert_eq!(c.touch_margin, 0.02);
     assert_eq!(c.appear_frames, 2);
 }
+
+#[test]
+fn stored_composites_name_their_parts_by_event_id() {
+    use crate::memory::store::{Store, StoreConfig};
+    let mut s = Script::new();
+    pick_and_place(&mut s);
+    let dir = tempfile::tempdir().unwrap();
+    let config = StoreConfig {
+        data_dir: dir.path().to_path_buf(),
+        ..StoreConfig::default()
+    };
+    let mut store = Store::open(config, chrono::Utc::now()).unwrap();
+    // Frame by frame, as the actor will append them.
+    let mut events = Vec::new();
+    let mut frame_drafts: BTreeMap<u64, Vec<EventDraft>> = BTreeMap::new();
+    for d in &s.drafts {
+        frame_drafts
+            .entry((d.detected.0 * FPS).round() as u64)
+            .or_default()
+            .push(d.clone());
+    }
+    for drafts in frame_drafts.values() {
+        events.extend(store.append_events(drafts).unwrap());
+    }
+    store.flush().unwrap();
+    for kind in [EventKind::PickUp, EventKind::PutDown] {
+        let composite = events.iter().find(|e| e.kind == kind).unwrap();
+        let mut parts: Vec<EventKind> = composite
+            .evidence
+            .from_events
+            .iter()
+            .map(|id| store.read().event(*id).unwrap().unwrap().kind)
+            .collect();
+        parts.sort();
+        let expected = match kind {
+            EventKind::PickUp => vec![
+                EventKind::MovingUp,
+                EventKind::MovingUp,
+                EventKind::TouchStart,
+            ],
+            _ => vec![
+                EventKind::MovingDown,
+                EventKind::MovingDown,
+                EventKind::TouchStart,
+                EventKind::PickUp,
+            ],
+        };
+        assert_eq!(parts, expected, "{kind}");
+        assert!(
+            composite
+                .evidence
+                .from_events
+                .iter()
+                .all(|id| *id < composite.id)
+        );
+    }
+}
