@@ -9,6 +9,7 @@
 
 pub mod camera_actor;
 pub mod flow;
+pub mod live;
 pub mod stage;
 pub mod stats;
 pub mod supervisor;
