@@ -1,4 +1,6 @@
 //! The grounded situation model (seed 2.3, 2.4, 4.5): percepts in table coordinates,
 //! 3-D object permanence, attributes a dialogue needs, the human's hands.
 
+pub mod attributes;
 pub mod moment;
+pub mod track;
