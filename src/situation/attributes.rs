@@ -34,6 +34,24 @@ pub fn delta_e(a: Rgb8, b: Rgb8) -> f64 {
     to_lab(a).difference(to_lab(b))
 }
 
+/// A typical sRGB colour for a colour name: what an imagined object of that colour is
+/// drawn with (it names back to the same colour).
+pub fn prototype(name: ColourName) -> Rgb8 {
+    match name {
+        ColourName::Red => Rgb8::new(0xc8, 0x22, 0x1e),
+        ColourName::Orange => Rgb8::new(0xff, 0x80, 0x00),
+        ColourName::Yellow => Rgb8::new(0xe8, 0xca, 0x2c),
+        ColourName::Green => Rgb8::new(0x2e, 0x9e, 0x4a),
+        ColourName::Blue => Rgb8::new(0x2e, 0x52, 0xd4),
+        ColourName::Purple => Rgb8::new(0x80, 0x28, 0xa0),
+        ColourName::Pink => Rgb8::new(0xff, 0x69, 0xb4),
+        ColourName::Brown => Rgb8::new(0x8b, 0x45, 0x13),
+        ColourName::White => Rgb8::new(0xf4, 0xf4, 0xf0),
+        ColourName::Grey => Rgb8::new(0x80, 0x80, 0x80),
+        ColourName::Black => Rgb8::new(0x15, 0x15, 0x15),
+    }
+}
+
 /// Hue sectors of LCh, by the hue (degrees) where each begins; a sector ends where the
 /// next begins and the last wraps round to the first. Placed from the LCh hues of
 /// typical paints: red ≈ 35°, orange ≈ 60°, yellow ≈ 95°, green ≈ 145°, blue ≈ 295°
@@ -424,6 +442,15 @@ mod tests {
         ];
         for (code, expected) in cases {
             assert_eq!(name_colour(hex(code)).name, expected, "{code}");
+        }
+    }
+
+    #[test]
+    fn prototypes_name_back_to_their_colour() {
+        for name in ColourName::ALL {
+            let guess = name_colour(prototype(name));
+            assert_eq!(guess.name, name);
+            assert!(guess.confidence > 0.8, "{name:?}: {guess:?}");
         }
     }
 

@@ -2,5 +2,8 @@
 //! 3-D object permanence, attributes a dialogue needs, the human's hands.
 
 pub mod attributes;
+pub mod config;
 pub mod moment;
+pub mod objecter;
 pub mod track;
+pub mod model;

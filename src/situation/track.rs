@@ -126,6 +126,12 @@ impl TrackLife {
         self.consecutive_hits = 0;
     }
 
+    /// The track went unmatched for a known, blameless reason (it is hidden): its
+    /// misses so far do not count towards the hold.
+    pub fn excuse(&mut self) {
+        self.consecutive_misses = 0;
+    }
+
     /// Whether the track has been confirmed (it is reported).
     pub fn is_confirmed(&self) -> bool {
         self.confirmed
