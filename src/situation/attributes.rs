@@ -151,9 +151,9 @@ fn confidence_from(margin: f64) -> f64 {
 }
 
 /// Objects whose radius is below this fraction of the median radius are small.
-const SMALL_BELOW_MEDIAN: f64 = 0.75;
+const SMALL_BELOW_MEDIAN: f64 = 0.85;
 /// Objects whose radius is above this multiple of the median radius are large.
-const LARGE_ABOVE_MEDIAN: f64 = 1.3;
+const LARGE_ABOVE_MEDIAN: f64 = 1.15;
 
 /// Size classes relative to the other objects: each radius against the median of all
 /// (so "the small one" means small among these). One object alone, or objects all of
@@ -485,6 +485,10 @@ mod tests {
         assert_eq!(
             size_classes(&[m(0.03), m(0.031), m(0.029)]),
             vec![SizeClass::Medium; 3]
+        );
+        assert_eq!(
+            size_classes(&[m(0.03), m(0.02)]),
+            vec![SizeClass::Large, SizeClass::Small]
         );
         // The same 3 cm object is large among small ones and small among large ones.
         assert_eq!(

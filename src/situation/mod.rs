@@ -3,7 +3,7 @@
 
 pub mod attributes;
 pub mod config;
+pub mod model;
 pub mod moment;
 pub mod objecter;
 pub mod track;
-pub mod model;
