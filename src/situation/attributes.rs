@@ -83,6 +83,7 @@ const LIGHTNESS_SOFT: f64 = 8.0;
 /// A colour name and how sure it is.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ColourGuess {
+    /// The basic colour term.
     pub name: ColourName,
     /// 0.5 on a boundary between two names (a coin toss), 1.0 well inside one.
     pub confidence: f64,
@@ -173,7 +174,7 @@ pub fn size_classes(radii: &[Meters]) -> Vec<SizeClass> {
     radii
         .iter()
         .map(|r| {
-            if !(median > 0.0) || !r.0.is_finite() {
+            if median <= 0.0 || !r.0.is_finite() {
                 SizeClass::Medium
             } else if r.0 < SMALL_BELOW_MEDIAN * median {
                 SizeClass::Small
@@ -208,6 +209,7 @@ const RECTANGLE_SIDE_PER_AXIS: f64 = 0.866_025_403_784_438_6; // √12 / 4
 /// A shape and how sure it is.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShapeGuess {
+    /// The guessed shape (`Unknown` when the cues do not decide).
     pub shape: Shape,
     /// 0..=`MAX_SHAPE_CONFIDENCE` (0.8): the cues never make a shape certain.
     pub confidence: f64,
@@ -299,7 +301,9 @@ fn predicted_fills(e: &Ellipse) -> (f64, f64) {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Viewpoint {
+    /// The robot's own left and right.
     Robot,
+    /// The human's, across the table: the robot's left is the human's right.
     Human,
 }
 
@@ -307,7 +311,9 @@ pub enum Viewpoint {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PositionWord {
+    /// Towards the speaker's left hand.
     Left,
+    /// Towards the speaker's right hand.
     Right,
     /// Close to the speaker of the viewpoint.
     Near,
@@ -572,6 +578,47 @@ mod tests {
         // Nonsense cues give no guess.
         assert_eq!(guess_shape(&e, f64::NAN).shape, Shape::Unknown);
         assert_eq!(guess_shape(&e, 1.5).shape, Shape::Unknown);
+    }
+
+    #[test]
+    fn a_word_singles_out_an_object_only_when_it_stands_out() {
+        let object = |id: u32, x: f64, y: f64| ObjectState {
+            id: ObjectId(id),
+            position: TablePoint::new(x, y, 0.03),
+            velocity: [0.0; 3],
+            radius: Meters(0.03),
+            mean_colour: hex("#c8221e"),
+            colour: ColourName::Red,
+            colour_confidence: 1.0,
+            size: SizeClass::Medium,
+            shape: Shape::Ball,
+            presence: crate::situation::moment::Presence::Seen,
+            moving: false,
+            first_seen: crate::frame::SessionTime(0.0),
+            last_seen: crate::frame::SessionTime(0.0),
+        };
+        let objects = [
+            object(1, -0.15, 0.0),
+            object(2, 0.1, 0.0),
+            object(3, 0.12, 0.2),
+        ];
+        let robot = Viewpoint::Robot;
+        assert_eq!(
+            single_out(&objects, PositionWord::Left, robot),
+            Some(ObjectId(1))
+        );
+        assert_eq!(
+            single_out(&objects, PositionWord::Far, robot),
+            Some(ObjectId(3))
+        );
+        // Objects 2 and 3 are 2 cm apart in x: "the right one" does not single one out.
+        assert_eq!(single_out(&objects, PositionWord::Right, robot), None);
+        // The human's right is the robot's left.
+        assert_eq!(
+            single_out(&objects, PositionWord::Right, Viewpoint::Human),
+            Some(ObjectId(1))
+        );
+        assert_eq!(single_out(&[], PositionWord::Left, robot), None);
     }
 
     #[test]

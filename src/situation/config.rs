@@ -330,8 +330,10 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_key() {
-        let mut config = SituationConfig::default();
-        config.moving_stop_m_s = 0.2;
+        let config = SituationConfig {
+            moving_stop_m_s: 0.2,
+            ..SituationConfig::default()
+        };
         let err = config.validate().unwrap_err().to_string();
         assert!(err.starts_with("situation.moving_stop_m_s = 0.2"), "{err}");
 
@@ -343,8 +345,10 @@ mod tests {
             "{err}"
         );
 
-        let mut config = SituationConfig::default();
-        config.smoothing_alpha = f64::NAN;
+        let config = SituationConfig {
+            smoothing_alpha: f64::NAN,
+            ..SituationConfig::default()
+        };
         assert!(config.validate().is_err());
     }
 }

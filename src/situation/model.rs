@@ -41,8 +41,11 @@ pub enum SituationError {
     /// A percept whose numbers cannot be used; `index` is its place in its list.
     #[error("{kind} percept {index}: {problem}")]
     BadPercept {
+        /// `object` or `hand`.
         kind: &'static str,
+        /// Its place in its list.
         index: usize,
+        /// What is wrong with it.
         problem: &'static str,
     },
     /// A description for `imagine` that cannot be placed.
@@ -54,7 +57,9 @@ pub enum SituationError {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImaginedObject {
+    /// The colour said.
     pub colour: ColourName,
+    /// The size said (it sets the imagined radius).
     pub size: SizeClass,
     /// `Unknown` when the description gives none.
     pub shape: Shape,
@@ -81,12 +86,17 @@ const MIN_DIRECTION_NORM: f64 = 1e-9;
 /// `seen_by_one_eye` notice can go out for it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MonoNotice {
+    /// The eye that sees it.
     pub camera: CameraId,
     /// The objecter's track id in that camera.
     pub track: u32,
+    /// The region's centre in that eye, pixels.
     pub centre: PixelPoint,
+    /// The region's mean colour.
     pub mean_colour: Rgb8,
+    /// Its colour name, for the notice's words.
     pub colour: ColourName,
+    /// A hand rather than an object.
     pub is_hand: bool,
     /// True on the first frame of this sighting (the track was not mono in the previous
     /// pair): the frame to send a notice for.
@@ -524,16 +534,20 @@ impl SituationModel {
             .rig
             .head_to_table(HeadPoint::new(0.0, 0.0, 0.0))
             .to_na();
-        for index in 0..self.objects.len() {
-            let object = &self.objects[index];
-            if hit[index] || object.presence == Presence::Imagined {
+        let hidden: Vec<bool> = self
+            .objects
+            .iter()
+            .map(|o| {
+                o.life.is_confirmed()
+                    && self
+                        .confirmed_hands()
+                        .any(|h| self.hand_hides(h, o.kinematics.position, o.radius, eye))
+            })
+            .collect();
+        for ((object, &was_hit), &hidden) in self.objects.iter_mut().zip(&hit).zip(&hidden) {
+            if was_hit || object.presence == Presence::Imagined {
                 continue;
             }
-            let hidden = object.life.is_confirmed()
-                && self
-                    .confirmed_hands()
-                    .any(|h| self.hand_hides(h, object.kinematics.position, object.radius, eye));
-            let object = &mut self.objects[index];
             object.life.miss();
             if hidden {
                 object.presence = Presence::Occluded;

@@ -195,7 +195,7 @@ impl Objecter {
             (area_ratio / c.max_area_ratio.ln(), c.size_weight),
             (colour / c.max_colour_delta_e, c.colour_weight),
         ];
-        if terms.iter().any(|(term, _)| !(*term <= 1.0)) {
+        if terms.iter().any(|(term, _)| term.is_nan() || *term > 1.0) {
             return None;
         }
         let total_weight: f64 = terms.iter().map(|(_, w)| w).sum();
