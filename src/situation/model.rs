@@ -27,7 +27,7 @@ use crate::situation::moment::{
 };
 use crate::situation::track::{TrackLife, assign};
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8, TablePoint};
-use crate::vision::percept::{HandPercept, ObjectPercept, StereoPercepts};
+use crate::vision::percept::{HandPercept, MonoSighting, ObjectPercept, StereoPercepts};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -96,11 +96,27 @@ pub struct MonoNotice {
     pub mean_colour: Rgb8,
     /// Its colour name, for the notice's words.
     pub colour: ColourName,
+    /// The region's area in that eye, pixels.
+    pub area_px: u32,
     /// A hand rather than an object.
     pub is_hand: bool,
     /// True on the first frame of this sighting (the track was not mono in the previous
     /// pair): the frame to send a notice for.
     pub new: bool,
+}
+
+impl MonoNotice {
+    /// The sighting this notice was made from (what the `seen_by_one_eye` detector takes).
+    pub fn sighting(&self) -> MonoSighting {
+        MonoSighting {
+            camera: self.camera,
+            track: self.track,
+            centre: self.centre,
+            mean_colour: self.mean_colour,
+            area_px: self.area_px,
+            is_hand: self.is_hand,
+        }
+    }
 }
 
 /// What one stereo pair gives.
@@ -656,6 +672,7 @@ impl SituationModel {
                 centre: s.centre,
                 mean_colour: s.mean_colour,
                 colour: name_colour(s.mean_colour).name,
+                area_px: s.area_px,
                 is_hand: s.is_hand,
                 new: !self.mono_before.contains(&(s.camera, s.track, s.is_hand)),
             })
@@ -718,7 +735,6 @@ fn segment_distance(p1: Point3<f64>, q1: Point3<f64>, p2: Point3<f64>, q2: Point
 mod tests {
     use super::*;
     use crate::geometry::RigConfig;
-    use crate::vision::percept::MonoSighting;
     use crate::vision::region::Ellipse;
     use std::f64::consts::FRAC_PI_4;
 
@@ -1059,7 +1075,7 @@ mod tests {
             assert_eq!(update.mono.len(), 1);
             assert_eq!(update.mono[0].new, frame == 0, "frame {frame}");
             assert_eq!(update.mono[0].colour, ColourName::Blue);
-            assert_eq!(update.mono[0].camera, CameraId::Left);
+            assert_eq!(update.mono[0].sighting(), sighting);
         }
         assert!(m.update(&pair(5, vec![], vec![])).unwrap().mono.is_empty());
     }
