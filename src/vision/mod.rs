@@ -4,6 +4,10 @@
 //! endpoint → stereo matching and triangulation → inclination.
 
 pub mod decision_table;
+pub mod endpoint;
+pub mod inclination;
 pub mod percept;
 pub mod region;
 pub mod segmenter;
+pub mod stereo;
+pub mod triangulation;
