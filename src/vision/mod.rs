@@ -3,6 +3,7 @@
 //! colour model → decision table → segmenter (blocks, regions, ellipses) → hand
 //! endpoint → stereo matching and triangulation → inclination.
 
+pub mod colour_model;
 pub mod decision_table;
 pub mod percept;
 pub mod region;
