@@ -13,6 +13,7 @@
 //! * [`memory`] — event detectors and the event/moment store.
 
 pub mod camera;
+pub mod dataset;
 pub mod frame;
 pub mod geometry;
 pub mod memory;

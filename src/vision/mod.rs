@@ -7,4 +7,7 @@ pub mod colour_model;
 pub mod decision_table;
 pub mod percept;
 pub mod region;
+pub mod roc_plot;
 pub mod segmenter;
+pub mod skin_baseline;
+pub mod tuning;
