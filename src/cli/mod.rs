@@ -1,6 +1,10 @@
 //! Command-line commands, one file each. Every command keeps the form its issue fixed
 //! (scripts and CI call them).
 
+mod eval;
+mod progress;
+mod train;
+
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
@@ -18,6 +22,10 @@ pub struct Cli {
 pub enum Command {
     /// Print the version and the enabled features.
     Version,
+    /// Train a colour model from image + mask pairs, tuned by an ROC sweep.
+    Train(train::TrainArgs),
+    /// Score a colour model (or the YCrCb baseline) through the segmenter.
+    Eval(eval::EvalArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -30,5 +38,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        Command::Train(args) => train::run(args),
+        Command::Eval(args) => eval::run(args),
     }
 }

@@ -176,6 +176,21 @@ impl ColourHistogram {
         })
     }
 
+    /// A histogram from raw counts in cell order (`bins³` of them).
+    pub fn from_counts(bins: u32, counts: Vec<u64>) -> Result<Self, ColourModelError> {
+        let mut h = Self::new(bins)?;
+        if counts.len() != h.counts.len() {
+            return Err(DecisionTableError::WrongSize {
+                bins,
+                expected: h.counts.len(),
+                found: counts.len(),
+            }
+            .into());
+        }
+        h.counts = counts;
+        Ok(h)
+    }
+
     /// Bins per channel.
     pub fn bins(&self) -> u32 {
         1 << self.bits
