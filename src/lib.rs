@@ -13,10 +13,12 @@
 //! * [`memory`] — event detectors and the event/moment store.
 
 pub mod camera;
+pub mod config_loader;
 pub mod dataset;
 pub mod frame;
 pub mod geometry;
 pub mod memory;
+pub mod pipeline;
 pub mod situation;
 pub mod units;
 pub mod vision;
