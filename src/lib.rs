@@ -14,6 +14,7 @@
 
 pub mod camera;
 pub mod config_loader;
+pub mod dataset;
 pub mod frame;
 pub mod geometry;
 pub mod memory;
