@@ -3,6 +3,8 @@
 
 use clap::{Parser, Subcommand};
 
+mod segment;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "ripley",
@@ -18,10 +20,13 @@ pub struct Cli {
 pub enum Command {
     /// Print the version and the enabled features.
     Version,
+    /// Segment a folder of frames with a decision table; regions as JSON, ms per frame.
+    Segment(segment::SegmentArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Segment(args) => segment::run(args),
         Command::Version => {
             println!(
                 "ripley {} (features: {})",
