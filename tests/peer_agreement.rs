@@ -8,6 +8,7 @@
 //! under CI (CI=true) their absence fails the test; elsewhere it is skipped loudly.
 
 use serde_json::Value;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -173,7 +174,10 @@ fn regions_agree_with_the_opencv_peer() {
             );
         }
         let bar = "!".repeat(78);
-        eprintln!(
+        // Written to stderr directly, not with eprintln!: the test harness captures the
+        // print macros of passing tests, and a skip must be seen.
+        let _ = writeln!(
+            std::io::stderr(),
             "\n{bar}\n!! SKIPPED peer_agreement: {why}\n!! to run it: {INSTALL_HINT}\n{bar}\n"
         );
         return;

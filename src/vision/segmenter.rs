@@ -611,19 +611,29 @@ impl Segmenter {
             if label_row.iter().all(|&l| l == 0) {
                 continue;
             }
-            for pixel_row in block_rows.chunks_exact(row_stride) {
-                for (&label, pixels) in label_row.iter().zip(pixel_row.chunks_exact(block_bytes)) {
-                    let Some(sums) = usize::from(label)
-                        .checked_sub(1)
-                        .and_then(|i| self.colour_sums.get_mut(i))
-                    else {
-                        continue;
-                    };
-                    for pixel in pixels.chunks_exact(RGB_BYTES) {
-                        sums[0] += u64::from(pixel[0]);
-                        sums[1] += u64::from(pixel[1]);
-                        sums[2] += u64::from(pixel[2]);
+            for (column, &label) in label_row.iter().enumerate() {
+                let Some(sums) = usize::from(label)
+                    .checked_sub(1)
+                    .and_then(|i| self.colour_sums.get_mut(i))
+                else {
+                    continue;
+                };
+                // One block's sums in registers (≤ 225 × 255 fits u32), then one add.
+                let mut block_sums = [0u32; 3];
+                let columns = column * block_bytes..(column + 1) * block_bytes;
+                for pixel_row in block_rows.chunks_exact(row_stride) {
+                    for pixel in pixel_row
+                        .get(columns.clone())
+                        .unwrap_or_default()
+                        .chunks_exact(RGB_BYTES)
+                    {
+                        block_sums[0] += u32::from(pixel[0]);
+                        block_sums[1] += u32::from(pixel[1]);
+                        block_sums[2] += u32::from(pixel[2]);
                     }
+                }
+                for (sum, block_sum) in sums.iter_mut().zip(block_sums) {
+                    *sum += u64::from(block_sum);
                 }
             }
         }

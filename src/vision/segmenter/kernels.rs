@@ -100,7 +100,12 @@ fn vote<const B: usize>(frame: VoteFrame<'_>, mut count_pixel_row: impl FnMut(&[
 
 /// The 32-bin fast path for block edge `B`; `indices` is scratch of `grid_width * B`.
 #[inline(always)]
-fn vote_fast_generic<const B: usize>(table: &FastTable, frame: VoteFrame<'_>, indices: &mut [u16]) {
+fn vote_fast_generic<const B: usize>(
+    table: &FastTable,
+    frame: VoteFrame<'_>,
+    indices: &mut [u16],
+    index_row: impl Fn(&[u8], &mut [u16]),
+) {
     vote::<B>(frame, |pixel_row, counts| {
         index_row(pixel_row, indices);
         add_block_counts::<B>(table, indices, counts);
@@ -232,31 +237,35 @@ pub(super) fn vote_fast(
     frame: VoteFrame<'_>,
     indices: &mut [u16],
 ) {
+    // Only the index pass runs with the wider instruction sets: given AVX2 or AVX-512,
+    // the compiler also "vectorises" the gather with lane inserts and extracts, which is
+    // slower than the scalar loads it makes for the x86-64 baseline (measured: see
+    // docs/BENCHMARKS.md). The C floor keeps its gather scalar for the same reason.
     with_const_block!(block, B => match kernel {
         #[cfg(target_arch = "x86_64")]
-        IndexKernel::Avx512 => {
+        IndexKernel::Avx512 => vote_fast_generic::<B>(table, frame, indices, |row, out| {
             // SAFETY: `IndexKernel::detect` returns Avx512 only when the CPU has avx512bw.
-            unsafe { vote_fast_avx512::<B>(table, frame, indices) }
-        }
+            unsafe { index_row_avx512(row, out) }
+        }),
         #[cfg(target_arch = "x86_64")]
-        IndexKernel::Avx2 => {
+        IndexKernel::Avx2 => vote_fast_generic::<B>(table, frame, indices, |row, out| {
             // SAFETY: `IndexKernel::detect` returns Avx2 only when the CPU has avx2.
-            unsafe { vote_fast_avx2::<B>(table, frame, indices) }
-        }
-        _ => vote_fast_generic::<B>(table, frame, indices),
+            unsafe { index_row_avx2(row, out) }
+        }),
+        _ => vote_fast_generic::<B>(table, frame, indices, index_row),
     })
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn vote_fast_avx2<const B: usize>(table: &FastTable, frame: VoteFrame<'_>, indices: &mut [u16]) {
-    vote_fast_generic::<B>(table, frame, indices);
+fn index_row_avx2(rgb_row: &[u8], indices: &mut [u16]) {
+    index_row(rgb_row, indices);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,avx2")]
-fn vote_fast_avx512<const B: usize>(table: &FastTable, frame: VoteFrame<'_>, indices: &mut [u16]) {
-    vote_fast_generic::<B>(table, frame, indices);
+fn index_row_avx512(rgb_row: &[u8], indices: &mut [u16]) {
+    index_row(rgb_row, indices);
 }
 
 /// The block vote with any per-pixel decision (tables finer than 32 bins).
