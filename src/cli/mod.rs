@@ -7,6 +7,8 @@ mod train;
 
 use clap::{Parser, Subcommand};
 
+mod segment;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "ripley",
@@ -26,10 +28,13 @@ pub enum Command {
     Train(train::TrainArgs),
     /// Score a colour model (or the YCrCb baseline) through the segmenter.
     Eval(eval::EvalArgs),
+    /// Segment a folder of frames with a decision table; regions as JSON, ms per frame.
+    Segment(segment::SegmentArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Segment(args) => segment::run(args),
         Command::Version => {
             println!(
                 "ripley {} (features: {})",
