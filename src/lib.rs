@@ -11,7 +11,9 @@
 //! * [`camera`] — frame sources: synthetic stereo world, V4L, replay.
 //! * [`situation`] — the situation model and its moments.
 //! * [`memory`] — event detectors and the event/moment store.
+//! * [`ask`] — questions in words and imagined objects: grammar, referents, answers.
 
+pub mod ask;
 pub mod camera;
 pub mod frame;
 pub mod geometry;

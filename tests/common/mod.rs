@@ -1,0 +1,99 @@
+//! Builders for moments and events shared by the `ask` tests.
+#![allow(dead_code)]
+
+use ripley::frame::SessionTime;
+use ripley::memory::event::{Event, EventId, EventKind, Evidence, ThingKind, ThingRef};
+use ripley::situation::moment::{
+    ColourName, HandId, HandState, ObjectId, ObjectState, Presence, Shape, SizeClass,
+};
+use ripley::units::{Meters, Rgb8, TablePoint};
+
+/// An object resting on the table at (x, y), seen, surely coloured.
+pub fn object(
+    id: u32,
+    colour: ColourName,
+    size: SizeClass,
+    shape: Shape,
+    x: f64,
+    y: f64,
+) -> ObjectState {
+    let radius = match size {
+        SizeClass::Small => 0.02,
+        SizeClass::Medium => 0.03,
+        SizeClass::Large => 0.045,
+    };
+    ObjectState {
+        id: ObjectId(id),
+        position: TablePoint::new(x, y, radius),
+        velocity: [0.0; 3],
+        radius: Meters(radius),
+        mean_colour: Rgb8::new(128, 128, 128),
+        colour,
+        colour_confidence: 0.95,
+        size,
+        shape,
+        presence: Presence::Seen,
+        moving: false,
+        first_seen: SessionTime(0.0),
+        last_seen: SessionTime(0.0),
+    }
+}
+
+/// A still hand with its tip at (x, y, z), touching and pointing at nothing.
+pub fn hand(x: f64, y: f64, z: f64) -> HandState {
+    HandState {
+        id: HandId(1),
+        tip: TablePoint::new(x, y, z),
+        direction: [0.0, -1.0, 0.0],
+        inclination: 0.3,
+        velocity: [0.0; 3],
+        moving: false,
+        touching: Vec::new(),
+        pointing_at: None,
+    }
+}
+
+/// How an event names an object, with its attributes.
+pub fn thing(object: &ObjectState) -> ThingRef {
+    ThingRef {
+        id: object.id.to_string(),
+        kind: ThingKind::Object,
+        color: Some(object.colour.as_str().to_owned()),
+        size: Some(object.size.as_str().to_owned()),
+        shape: Some(object.shape.as_str().to_owned()),
+        position: [object.position.x, object.position.y, object.position.z],
+    }
+}
+
+/// How an event names the hand.
+pub fn hand_thing() -> ThingRef {
+    ThingRef {
+        id: HandId(1).to_string(),
+        kind: ThingKind::Hand,
+        color: None,
+        size: None,
+        shape: None,
+        position: [0.0, 0.3, 0.1],
+    }
+}
+
+/// An event at session time `t_s` (the session started at 10:00:00 UTC).
+pub fn event(
+    id: u64,
+    t_s: f64,
+    kind: EventKind,
+    subject: ThingRef,
+    object: Option<ThingRef>,
+) -> Event {
+    let whole = t_s.floor() as u64;
+    Event {
+        id: EventId(id),
+        t_s,
+        time: format!("2024-05-01T10:{:02}:{:02}Z", whole / 60 % 60, whole % 60),
+        kind,
+        subject,
+        object,
+        evidence: Evidence::default(),
+        detected_s: t_s + 0.2,
+    }
+}
