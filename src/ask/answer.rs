@@ -39,6 +39,9 @@ pub struct Reply {
 }
 
 /// One thing an answer is about.
+// An event is far larger than the other variants; replies are built once and
+// serialised, so the size costs nothing worth an indirection in every pattern.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Match {

@@ -41,6 +41,8 @@ pub struct Candidate {
 }
 
 /// What a description resolved to.
+// Short-lived and matched at once by the caller: no indirection for the common case.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Resolution {
     /// One object, clearly.
@@ -52,10 +54,14 @@ pub enum Resolution {
 }
 
 /// Either a narrowed candidate list or a final answer (an anchor that did not resolve).
+#[allow(clippy::large_enum_variant)]
 enum Step {
     Narrowed(Vec<Candidate>),
     Stop(Resolution),
 }
+
+/// What a relation minimises over the candidates (distance, or a signed coordinate).
+type RelationKey = Box<dyn Fn(&Candidate) -> f64>;
 
 /// Resolves descriptions against one present moment and the memory behind it.
 pub struct Resolver<'a> {
@@ -165,76 +171,75 @@ impl<'a> Resolver<'a> {
         candidates: Vec<Candidate>,
         description: &ReferentDescription,
     ) -> Result<Step, MemoryError> {
-        let (pool, anchor_confidence, key): (Vec<Candidate>, f64, Box<dyn Fn(&Candidate) -> f64>) =
-            match relation {
-                Relation::SideOf { side, anchor } => {
-                    let anchor = match self.anchor(anchor)? {
-                        Ok(anchor) => anchor,
-                        Err(stop) => return Ok(Step::Stop(stop)),
-                    };
-                    let sign = side.table_x_sign();
-                    let at = anchor.object.position;
-                    let pool = candidates
-                        .into_iter()
-                        .filter(|c| {
-                            c.object.id != anchor.object.id
-                                && (c.object.position.x - at.x) * sign > SIDE_MARGIN_M
-                        })
-                        .collect();
-                    (
-                        pool,
-                        anchor.confidence,
-                        Box::new(move |c| c.object.position.distance(at).0),
-                    )
-                }
-                Relation::Near { anchor } => {
-                    let anchor = match self.anchor(anchor)? {
-                        Ok(anchor) => anchor,
-                        Err(stop) => return Ok(Step::Stop(stop)),
-                    };
-                    let at = anchor.object.position;
-                    let pool = candidates
-                        .into_iter()
-                        .filter(|c| c.object.id != anchor.object.id)
-                        .collect();
-                    (
-                        pool,
-                        anchor.confidence,
-                        Box::new(move |c| c.object.position.distance(at).0),
-                    )
-                }
-                // The human sits at +y, the robot at −y: nearness to a person is
-                // measured along the table's depth.
-                Relation::Nearest {
-                    landmark: Landmark::Human,
-                } => (candidates, 1.0, Box::new(|c| -c.object.position.y)),
-                Relation::Nearest {
-                    landmark: Landmark::Robot,
-                } => (candidates, 1.0, Box::new(|c| c.object.position.y)),
-                Relation::Nearest {
-                    landmark: Landmark::Hand,
-                } => {
-                    let Some(hand) = self.now.hands.first() else {
-                        return Ok(Step::Stop(Resolution::NotFound(
-                            "I don't see your hand.".to_owned(),
-                        )));
-                    };
-                    let tip = hand.tip;
-                    (
-                        candidates,
-                        1.0,
-                        Box::new(move |c| c.object.position.distance(tip).0),
-                    )
-                }
-                Relation::Outermost { side } => {
-                    let sign = side.table_x_sign();
-                    (
-                        candidates,
-                        1.0,
-                        Box::new(move |c| -c.object.position.x * sign),
-                    )
-                }
-            };
+        let (pool, anchor_confidence, key): (Vec<Candidate>, f64, RelationKey) = match relation {
+            Relation::SideOf { side, anchor } => {
+                let anchor = match self.anchor(anchor)? {
+                    Ok(anchor) => anchor,
+                    Err(stop) => return Ok(Step::Stop(stop)),
+                };
+                let sign = side.table_x_sign();
+                let at = anchor.object.position;
+                let pool = candidates
+                    .into_iter()
+                    .filter(|c| {
+                        c.object.id != anchor.object.id
+                            && (c.object.position.x - at.x) * sign > SIDE_MARGIN_M
+                    })
+                    .collect();
+                (
+                    pool,
+                    anchor.confidence,
+                    Box::new(move |c| c.object.position.distance(at).0),
+                )
+            }
+            Relation::Near { anchor } => {
+                let anchor = match self.anchor(anchor)? {
+                    Ok(anchor) => anchor,
+                    Err(stop) => return Ok(Step::Stop(stop)),
+                };
+                let at = anchor.object.position;
+                let pool = candidates
+                    .into_iter()
+                    .filter(|c| c.object.id != anchor.object.id)
+                    .collect();
+                (
+                    pool,
+                    anchor.confidence,
+                    Box::new(move |c| c.object.position.distance(at).0),
+                )
+            }
+            // The human sits at +y, the robot at −y: nearness to a person is
+            // measured along the table's depth.
+            Relation::Nearest {
+                landmark: Landmark::Human,
+            } => (candidates, 1.0, Box::new(|c| -c.object.position.y)),
+            Relation::Nearest {
+                landmark: Landmark::Robot,
+            } => (candidates, 1.0, Box::new(|c| c.object.position.y)),
+            Relation::Nearest {
+                landmark: Landmark::Hand,
+            } => {
+                let Some(hand) = self.now.hands.first() else {
+                    return Ok(Step::Stop(Resolution::NotFound(
+                        "I don't see your hand.".to_owned(),
+                    )));
+                };
+                let tip = hand.tip;
+                (
+                    candidates,
+                    1.0,
+                    Box::new(move |c| c.object.position.distance(tip).0),
+                )
+            }
+            Relation::Outermost { side } => {
+                let sign = side.table_x_sign();
+                (
+                    candidates,
+                    1.0,
+                    Box::new(move |c| -c.object.position.x * sign),
+                )
+            }
+        };
         let best = pool.into_iter().min_by(|a, b| key(a).total_cmp(&key(b)));
         Ok(match best {
             Some(mut best) => {

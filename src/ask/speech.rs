@@ -141,10 +141,11 @@ pub fn thing_phrase(thing: &ThingRef) -> String {
         .as_deref()
         .map(|c| format!("{c} "))
         .unwrap_or_default();
-    let shape = match thing.shape.as_deref() {
-        Some(shape @ ("ball" | "box" | "cylinder")) => shape,
-        _ => "object",
-    };
+    let shape = thing
+        .shape
+        .as_deref()
+        .filter(|shape| matches!(*shape, "ball" | "box" | "cylinder"))
+        .unwrap_or("object");
     format!("the {size}{colour}{shape}")
 }
 
