@@ -158,13 +158,13 @@ fn image_files(dir: &Path) -> Result<BTreeMap<String, PathBuf>, DatasetError> {
             .and_then(|e| e.to_str())
             .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()));
         let stem = path.file_stem().and_then(|s| s.to_str()).map(str::to_owned);
-        if let (true, Some(stem)) = (is_image && path.is_file(), stem) {
-            if let Some(first) = files.insert(stem, path.clone()) {
-                return Err(DatasetError::DuplicateStem {
-                    first,
-                    second: path,
-                });
-            }
+        if let (true, Some(stem)) = (is_image && path.is_file(), stem)
+            && let Some(first) = files.insert(stem, path.clone())
+        {
+            return Err(DatasetError::DuplicateStem {
+                first,
+                second: path,
+            });
         }
     }
     Ok(files)
