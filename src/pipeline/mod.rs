@@ -13,3 +13,4 @@ pub mod live;
 pub mod stage;
 pub mod stats;
 pub mod supervisor;
+pub mod stages;
