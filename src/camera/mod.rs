@@ -7,6 +7,15 @@
 //! Sources are blocking (a V4L read blocks in the driver); the camera actor runs them
 //! on a blocking thread and forwards frames, latest wins.
 
+pub mod clock;
+pub mod config;
+pub mod convert;
+pub mod record;
+pub mod replay;
+pub mod retry;
+#[cfg(feature = "v4l")]
+pub mod v4l;
+
 use crate::frame::{CameraId, Frame};
 use thiserror::Error;
 
@@ -33,12 +42,18 @@ pub enum CameraError {
     /// One frame could not be decoded or was malformed; the next may be fine.
     #[error("camera {camera}: bad frame: {reason}")]
     BadFrame { camera: CameraId, reason: String },
+    /// A `[cameras]` setting that cannot work (no retry helps).
+    #[error(transparent)]
+    Config(#[from] config::ConfigError),
 }
 
 impl CameraError {
     /// Whether retrying the same source later can succeed.
     pub fn is_transient(&self) -> bool {
-        !matches!(self, CameraError::Unsupported { .. })
+        !matches!(
+            self,
+            CameraError::Unsupported { .. } | CameraError::Config(_)
+        )
     }
 }
 

@@ -1,6 +1,8 @@
 //! Command-line commands, one file each. Every command keeps the form its issue fixed
 //! (scripts and CI call them).
 
+mod record;
+
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
@@ -18,6 +20,8 @@ pub struct Cli {
 pub enum Command {
     /// Print the version and the enabled features.
     Version,
+    /// Record both cameras into a folder that a replay source plays back.
+    Record(record::RecordArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -30,5 +34,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        Command::Record(args) => record::run(args),
     }
 }

@@ -1,0 +1,683 @@
+//! `[cameras]` configuration: which source feeds the two eyes and each kind's
+//! settings, validated with errors that name the key, and the factory
+//! [`open_stereo`] that turns it into two sources.
+//!
+//! ```toml
+//! [cameras]
+//! source = "v4l"                 # synthetic | v4l | replay
+//!
+//! [cameras.v4l.left]
+//! device = "/dev/video0"
+//! fps = 15
+//! format = "yuyv"                # yuyv | mjpeg
+//!
+//! [cameras.v4l.right]
+//! device = "/dev/video2"
+//!
+//! [cameras.replay]
+//! dir = "recordings/2024-05-01"
+//! speed = "recorded"             # recorded | fast
+//! ```
+
+use super::clock::SessionClock;
+use super::replay::{Replay, ReplayOptions, ReplaySpeed};
+use super::retry::RetryPolicy;
+use super::{CameraError, CameraSource};
+use crate::frame::CameraId;
+use crate::geometry::RigConfig;
+use crate::units::Seconds;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The highest frame rate accepted: above it a value is a typo, not a camera.
+pub const MAX_FPS: u32 = 240;
+/// Driver buffers: at least two (one filling, one being read); more than this only adds latency.
+pub const BUFFERS_RANGE: std::ops::RangeInclusive<u32> = 2..=32;
+/// The largest left/right capture gap a replay may accept as one moment, milliseconds.
+pub const MAX_PAIR_TOLERANCE_MS: f64 = 1_000.0;
+/// What a build without the feature says when asked for real cameras.
+pub const V4L_FEATURE_MISSING: &str = "built without the v4l feature: cargo build --features v4l";
+
+/// A configuration value that cannot work; `key` is its full TOML path.
+#[derive(Debug, Error, Clone, PartialEq, Eq)]
+#[error("{key}: {problem}")]
+pub struct ConfigError {
+    /// The key, e.g. `cameras.v4l.left.fps`.
+    pub key: String,
+    /// What is wrong and what would be right.
+    pub problem: String,
+}
+
+fn invalid(key: impl Into<String>, problem: impl Into<String>) -> ConfigError {
+    ConfigError {
+        key: key.into(),
+        problem: problem.into(),
+    }
+}
+
+/// Which kind of source feeds the eyes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SourceKind {
+    /// The scenario-driven synthetic stereo world.
+    #[default]
+    Synthetic,
+    /// Two Video4Linux cameras (cargo feature `v4l`).
+    V4l,
+    /// A folder written by `ripley record`.
+    Replay,
+}
+
+/// `[cameras]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Which kind of source feeds the eyes; only that kind's table is used.
+    pub source: SourceKind,
+    /// `[cameras.synthetic]`: the synthetic world's settings.
+    pub synthetic: SyntheticSettings,
+    /// `[cameras.v4l]`: the real cameras' settings.
+    pub v4l: V4lSettings,
+    /// `[cameras.replay]`: the recording to play.
+    pub replay: ReplaySettings,
+    /// `[cameras.retry]`: reconnecting a real camera that is missing or unplugged.
+    pub retry: RetryPolicy,
+}
+
+/// `[cameras.synthetic]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SyntheticSettings {
+    /// The scenario file the world plays.
+    pub scenario: PathBuf,
+    /// Start over when the scenario ends (a demo that runs forever).
+    pub looping: bool,
+}
+
+impl Default for SyntheticSettings {
+    fn default() -> Self {
+        Self {
+            scenario: PathBuf::from("scenarios/demo.toml"),
+            looping: true,
+        }
+    }
+}
+
+/// `[cameras.v4l]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct V4lSettings {
+    /// `[cameras.v4l.left]`: the left eye's device.
+    pub left: V4lDevice,
+    /// `[cameras.v4l.right]`: the right eye's device.
+    pub right: V4lDevice,
+    /// Driver buffers per camera (memory-mapped).
+    pub buffers: u32,
+    /// A camera that delivers no frame for this long counts as disconnected, milliseconds.
+    pub frame_timeout_ms: u64,
+}
+
+impl Default for V4lSettings {
+    /// `/dev/video0` and `/dev/video2`: a UVC camera registers two nodes (video and
+    /// metadata), so a second camera usually lands on the third node.
+    fn default() -> Self {
+        Self {
+            left: V4lDevice::at("/dev/video0"),
+            right: V4lDevice::at("/dev/video2"),
+            buffers: 4,
+            frame_timeout_ms: 2_000,
+        }
+    }
+}
+
+impl V4lSettings {
+    /// The device of `camera`.
+    pub fn device(&self, camera: CameraId) -> &V4lDevice {
+        match camera {
+            CameraId::Left => &self.left,
+            CameraId::Right => &self.right,
+        }
+    }
+}
+
+/// The pixel format asked of the driver; frames are converted to RGB8.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PixelFormat {
+    /// Packed YUV 4:2:2 (BT.601, limited range): uncompressed, every webcam has it.
+    #[default]
+    Yuyv,
+    /// Motion JPEG: higher resolutions and rates over USB 2.
+    Mjpeg,
+}
+
+impl PixelFormat {
+    /// The V4L2 four-character code.
+    pub fn fourcc(self) -> [u8; 4] {
+        match self {
+            PixelFormat::Yuyv => *b"YUYV",
+            PixelFormat::Mjpeg => *b"MJPG",
+        }
+    }
+}
+
+/// `[cameras.v4l.left]` / `[cameras.v4l.right]`: one device.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct V4lDevice {
+    /// The device node, e.g. `/dev/video0` (or a stable `/dev/v4l/by-id/...` link).
+    pub device: PathBuf,
+    /// Capture width, pixels; defaults to `rig.width` and must equal it (the rig's
+    /// intrinsics describe the image).
+    #[serde(default)]
+    pub width: Option<u32>,
+    /// Capture height, pixels; defaults to `rig.height` and must equal it.
+    #[serde(default)]
+    pub height: Option<u32>,
+    /// Frames per second asked of the driver.
+    #[serde(default = "default_fps")]
+    pub fps: u32,
+    /// The pixel format asked of the driver.
+    #[serde(default)]
+    pub format: PixelFormat,
+}
+
+fn default_fps() -> u32 {
+    15
+}
+
+impl V4lDevice {
+    /// A device at `path` with the default rate and format.
+    pub fn at(path: impl Into<PathBuf>) -> Self {
+        Self {
+            device: path.into(),
+            width: None,
+            height: None,
+            fps: default_fps(),
+            format: PixelFormat::default(),
+        }
+    }
+
+    /// The capture size: the configured one, else the rig's.
+    pub fn size(&self, rig: &RigConfig) -> (u32, u32) {
+        (
+            self.width.unwrap_or(rig.width),
+            self.height.unwrap_or(rig.height),
+        )
+    }
+}
+
+/// `[cameras.replay]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplaySettings {
+    /// The folder `ripley record` wrote.
+    pub dir: PathBuf,
+    /// `recorded` (the captured pace) or `fast` (as fast as frames decode).
+    pub speed: ReplaySpeed,
+    /// Left and right frames at most this far apart in capture time pair, milliseconds.
+    pub pair_tolerance_ms: f64,
+}
+
+impl Default for ReplaySettings {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::new(),
+            speed: ReplaySpeed::Recorded,
+            // A third of a frame period at 15 fps: a frame's partner, never its neighbour's.
+            pair_tolerance_ms: 20.0,
+        }
+    }
+}
+
+impl CameraConfig {
+    /// Checks the selected source's settings (and the retry policy) against the rig.
+    pub fn validate(&self, rig: &RigConfig) -> Result<(), ConfigError> {
+        validate_retry(&self.retry)?;
+        match self.source {
+            SourceKind::Synthetic => {
+                if self.synthetic.scenario.as_os_str().is_empty() {
+                    return Err(invalid(
+                        "cameras.synthetic.scenario",
+                        "is empty: name a scenario file",
+                    ));
+                }
+            }
+            SourceKind::V4l => validate_v4l(&self.v4l, rig)?,
+            SourceKind::Replay => {
+                let replay = &self.replay;
+                if replay.dir.as_os_str().is_empty() {
+                    return Err(invalid(
+                        "cameras.replay.dir",
+                        "is empty: name a folder written by `ripley record`",
+                    ));
+                }
+                let tolerance = replay.pair_tolerance_ms;
+                if !(tolerance > 0.0 && tolerance <= MAX_PAIR_TOLERANCE_MS) {
+                    return Err(invalid(
+                        "cameras.replay.pair_tolerance_ms",
+                        format!(
+                            "must be above 0 and at most {MAX_PAIR_TOLERANCE_MS}, found {tolerance}"
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn validate_retry(retry: &RetryPolicy) -> Result<(), ConfigError> {
+    if retry.initial_ms == 0 {
+        return Err(invalid("cameras.retry.initial_ms", "must be at least 1"));
+    }
+    if retry.max_ms < retry.initial_ms {
+        return Err(invalid(
+            "cameras.retry.max_ms",
+            format!(
+                "{} is below initial_ms = {}",
+                retry.max_ms, retry.initial_ms
+            ),
+        ));
+    }
+    if !(retry.multiplier.is_finite() && retry.multiplier >= 1.0) {
+        return Err(invalid(
+            "cameras.retry.multiplier",
+            format!("must be a number of at least 1, found {}", retry.multiplier),
+        ));
+    }
+    if retry.give_up_after == Some(0) {
+        return Err(invalid(
+            "cameras.retry.give_up_after",
+            "must be at least 1 (leave it out to retry forever)",
+        ));
+    }
+    Ok(())
+}
+
+fn validate_v4l(v4l: &V4lSettings, rig: &RigConfig) -> Result<(), ConfigError> {
+    if !BUFFERS_RANGE.contains(&v4l.buffers) {
+        return Err(invalid(
+            "cameras.v4l.buffers",
+            format!(
+                "must be {}..={}, found {}",
+                BUFFERS_RANGE.start(),
+                BUFFERS_RANGE.end(),
+                v4l.buffers
+            ),
+        ));
+    }
+    if v4l.frame_timeout_ms == 0 {
+        return Err(invalid(
+            "cameras.v4l.frame_timeout_ms",
+            "must be at least 1",
+        ));
+    }
+    for camera in CameraId::BOTH {
+        let key = |field: &str| format!("cameras.v4l.{camera}.{field}");
+        let device = v4l.device(camera);
+        let path = device.device.as_os_str();
+        if path.is_empty() {
+            return Err(invalid(
+                key("device"),
+                "is empty: name a device such as /dev/video0",
+            ));
+        }
+        if path.as_encoded_bytes().contains(&0) {
+            return Err(invalid(key("device"), "contains a NUL byte"));
+        }
+        for (field, configured, rig_value) in [
+            ("width", device.width, rig.width),
+            ("height", device.height, rig.height),
+        ] {
+            if let Some(value) = configured {
+                if value != rig_value {
+                    return Err(invalid(
+                        key(field),
+                        format!(
+                            "{value} differs from rig.{field} = {rig_value}: the rig's intrinsics must describe the camera's image"
+                        ),
+                    ));
+                }
+            }
+        }
+        let (width, _) = device.size(rig);
+        if device.format == PixelFormat::Yuyv && width % 2 != 0 {
+            return Err(invalid(
+                key("width"),
+                format!("YUYV needs an even width, found {width}"),
+            ));
+        }
+        if !(1..=MAX_FPS).contains(&device.fps) {
+            return Err(invalid(
+                key("fps"),
+                format!("must be 1..={MAX_FPS}, found {}", device.fps),
+            ));
+        }
+    }
+    if v4l.left.device == v4l.right.device {
+        return Err(invalid(
+            "cameras.v4l.right.device",
+            format!(
+                "{} is also the left eye's device",
+                v4l.right.device.display()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A boxed source, as the camera actors hold them.
+pub type BoxedSource = Box<dyn CameraSource>;
+
+/// Opens the left and right sources that `config` selects. Real cameras come wrapped
+/// in [`super::retry::Retrying`]: a missing or unplugged device is retried with
+/// back-off when frames are asked for, not here.
+pub fn open_stereo(
+    config: &CameraConfig,
+    rig: &RigConfig,
+    clock: &SessionClock,
+) -> Result<(BoxedSource, BoxedSource), CameraError> {
+    config.validate(rig)?;
+    match config.source {
+        SourceKind::Synthetic => open_synthetic(&config.synthetic, rig),
+        SourceKind::V4l => open_v4l(config, rig, clock),
+        SourceKind::Replay => open_replay(&config.replay, rig),
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// INTEGRATOR: the synthetic world (`src/camera/synthetic/`) is written on another
+// branch. Once it is merged, replace this body with:
+//
+//     let scenario = std::sync::Arc::new(
+//         super::synthetic::Scenario::load(&settings.scenario).map_err(|e| {
+//             CameraError::Unavailable {
+//                 camera: CameraId::Left,
+//                 source_name: settings.scenario.display().to_string(),
+//                 reason: e.to_string(),
+//             }
+//         })?,
+//     );
+//     let rig = crate::geometry::Rig::from_config(rig)
+//         .map_err(|e| ConfigError { key: "rig".into(), problem: e.to_string() })?;
+//     let eye = |camera| -> BoxedSource {
+//         Box::new(
+//             super::synthetic::SyntheticCamera::new(
+//                 std::sync::Arc::clone(&scenario),
+//                 rig.clone(),
+//                 super::synthetic::SyntheticConfig::default(),
+//                 camera,
+//             )
+//             .looping(settings.looping),
+//         )
+//     };
+//     Ok((eye(CameraId::Left), eye(CameraId::Right)))
+// ---------------------------------------------------------------------------------
+fn open_synthetic(
+    settings: &SyntheticSettings,
+    _rig: &RigConfig,
+) -> Result<(BoxedSource, BoxedSource), CameraError> {
+    Err(CameraError::Unsupported {
+        camera: CameraId::Left,
+        reason: format!(
+            "the synthetic world is not part of this build yet (cameras.synthetic.scenario = {})",
+            settings.scenario.display()
+        ),
+    })
+}
+
+#[cfg(feature = "v4l")]
+fn open_v4l(
+    config: &CameraConfig,
+    rig: &RigConfig,
+    clock: &SessionClock,
+) -> Result<(BoxedSource, BoxedSource), CameraError> {
+    use super::retry::Retrying;
+    use super::v4l::{V4lCamera, V4lOptions};
+    let eye = |camera: CameraId| -> BoxedSource {
+        let device = config.v4l.device(camera);
+        let (width, height) = device.size(rig);
+        let options = V4lOptions {
+            device: device.device.clone(),
+            width,
+            height,
+            fps: device.fps,
+            format: device.format,
+            buffers: config.v4l.buffers,
+            frame_timeout: std::time::Duration::from_millis(config.v4l.frame_timeout_ms),
+        };
+        let clock = *clock;
+        Box::new(Retrying::new(
+            camera,
+            device.device.display().to_string(),
+            config.retry.clone(),
+            move || V4lCamera::open(camera, &options, &clock),
+        ))
+    };
+    Ok((eye(CameraId::Left), eye(CameraId::Right)))
+}
+
+#[cfg(not(feature = "v4l"))]
+fn open_v4l(
+    _config: &CameraConfig,
+    _rig: &RigConfig,
+    _clock: &SessionClock,
+) -> Result<(BoxedSource, BoxedSource), CameraError> {
+    Err(CameraError::Unsupported {
+        camera: CameraId::Left,
+        reason: V4L_FEATURE_MISSING.to_owned(),
+    })
+}
+
+fn open_replay(
+    settings: &ReplaySettings,
+    rig: &RigConfig,
+) -> Result<(BoxedSource, BoxedSource), CameraError> {
+    let replay = Replay::open(
+        &settings.dir,
+        ReplayOptions {
+            speed: settings.speed,
+            pair_tolerance: Seconds(settings.pair_tolerance_ms / 1_000.0),
+        },
+    )
+    .map_err(|e| CameraError::Unavailable {
+        camera: CameraId::Left,
+        source_name: settings.dir.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    check_recorded_rig(&settings.dir, &replay.manifest().rig, rig)?;
+    let (left, right) = replay.sources();
+    Ok((Box::new(left), Box::new(right)))
+}
+
+/// A recording's frames must have the rig's size; other rig differences (pose,
+/// baseline) are allowed but logged, since the recording's geometry then differs.
+fn check_recorded_rig(
+    dir: &Path,
+    recorded: &RigConfig,
+    rig: &RigConfig,
+) -> Result<(), ConfigError> {
+    if (recorded.width, recorded.height) != (rig.width, rig.height) {
+        return Err(invalid(
+            "cameras.replay.dir",
+            format!(
+                "{} was recorded at {}x{}, the rig is {}x{}",
+                dir.display(),
+                recorded.width,
+                recorded.height,
+                rig.width,
+                rig.height
+            ),
+        ));
+    }
+    if recorded != rig {
+        tracing::warn!(dir = %dir.display(), "replay: the recording's rig differs from the configured rig");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<CameraConfig, toml::de::Error> {
+        toml::from_str(text)
+    }
+
+    #[test]
+    fn defaults_are_synthetic_and_valid() {
+        let config = parse("").unwrap();
+        assert_eq!(config, CameraConfig::default());
+        assert_eq!(config.source, SourceKind::Synthetic);
+        config.validate(&RigConfig::default()).unwrap();
+    }
+
+    #[test]
+    fn v4l_tables_parse_with_per_eye_defaults() {
+        let config = parse(
+            r#"
+            source = "v4l"
+            [v4l.left]
+            device = "/dev/video4"
+            fps = 30
+            format = "mjpeg"
+            "#,
+        )
+        .unwrap();
+        assert_eq!(config.v4l.left.device, PathBuf::from("/dev/video4"));
+        assert_eq!(config.v4l.left.format, PixelFormat::Mjpeg);
+        assert_eq!(config.v4l.right.device, PathBuf::from("/dev/video2"));
+        assert_eq!(config.v4l.left.size(&RigConfig::default()), (720, 480));
+        config.validate(&RigConfig::default()).unwrap();
+    }
+
+    #[test]
+    fn unknown_keys_and_values_are_refused() {
+        let error = parse("[v4l.left]\ndevice = \"/dev/video0\"\nfsp = 30\n").unwrap_err();
+        assert!(error.to_string().contains("fsp"), "{error}");
+        let error = parse("source = \"usb\"").unwrap_err();
+        assert!(error.to_string().contains("usb"), "{error}");
+        let error = parse("[replay]\ndir = \"x\"\nspeed = \"slow\"").unwrap_err();
+        assert!(error.to_string().contains("slow"), "{error}");
+    }
+
+    fn problem(text: &str) -> String {
+        parse(text)
+            .unwrap()
+            .validate(&RigConfig::default())
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn validation_names_the_key() {
+        assert_eq!(
+            problem("source = \"v4l\"\n[v4l.right]\ndevice = \"/dev/video2\"\nfps = 0"),
+            "cameras.v4l.right.fps: must be 1..=240, found 0"
+        );
+        assert_eq!(
+            problem("source = \"v4l\"\n[v4l.left]\ndevice = \"/dev/video0\"\nwidth = 640"),
+            "cameras.v4l.left.width: 640 differs from rig.width = 720: the rig's intrinsics must describe the camera's image"
+        );
+        assert_eq!(
+            problem("source = \"v4l\"\n[v4l.right]\ndevice = \"/dev/video0\""),
+            "cameras.v4l.right.device: /dev/video0 is also the left eye's device"
+        );
+        assert!(problem("source = \"replay\"").starts_with("cameras.replay.dir: is empty"));
+        assert!(
+            problem("source = \"replay\"\n[replay]\ndir = \"r\"\npair_tolerance_ms = 0")
+                .starts_with("cameras.replay.pair_tolerance_ms")
+        );
+        assert_eq!(
+            problem("[retry]\ninitial_ms = 500\nmax_ms = 100"),
+            "cameras.retry.max_ms: 100 is below initial_ms = 500"
+        );
+        assert!(problem("[retry]\ngive_up_after = 0").starts_with("cameras.retry.give_up_after"));
+        // Only the selected source's table is checked.
+        parse("source = \"synthetic\"\n[v4l.left]\ndevice = \"/dev/video0\"\nfps = 0")
+            .unwrap()
+            .validate(&RigConfig::default())
+            .unwrap();
+    }
+
+    #[cfg(not(feature = "v4l"))]
+    #[test]
+    fn v4l_without_the_feature_says_how_to_build_it() {
+        let config = parse("source = \"v4l\"").unwrap();
+        let error = open_stereo(&config, &RigConfig::default(), &SessionClock::start_now())
+            .err()
+            .unwrap();
+        assert!(!error.is_transient());
+        assert!(error.to_string().contains(V4L_FEATURE_MISSING), "{error}");
+    }
+
+    #[cfg(feature = "v4l")]
+    #[test]
+    fn v4l_with_a_missing_device_fails_when_read_not_at_open() {
+        let config = parse(
+            "source = \"v4l\"\n[retry]\ninitial_ms = 1\nmax_ms = 1\ngive_up_after = 2\n[v4l.left]\ndevice = \"/dev/video-ripley-missing-l\"\n[v4l.right]\ndevice = \"/dev/video-ripley-missing-r\"",
+        )
+        .unwrap();
+        let (mut left, _right) =
+            open_stereo(&config, &RigConfig::default(), &SessionClock::start_now()).unwrap();
+        let error = left.next_frame().unwrap_err();
+        assert!(matches!(error, CameraError::Unavailable { .. }), "{error}");
+        assert!(
+            error.to_string().contains("/dev/video-ripley-missing-l"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn replay_opens_through_the_factory_and_checks_the_size() {
+        use crate::camera::record::{RecordOptions, Recorder};
+        use crate::frame::{Frame, SessionTime};
+        let dir = tempfile::tempdir().unwrap();
+        let rig = RigConfig {
+            width: 4,
+            height: 2,
+            ..RigConfig::default()
+        };
+        let mut recorder = Recorder::create(
+            dir.path(),
+            &rig,
+            ["l".into(), "r".into()],
+            serde_json::Value::Null,
+            RecordOptions::default(),
+        )
+        .unwrap();
+        for camera in CameraId::BOTH {
+            recorder
+                .write(&Frame::new(camera, 0, SessionTime(0.0), 4, 2, vec![9; 24]).unwrap())
+                .unwrap();
+        }
+        recorder.finish(0).unwrap();
+        let text = format!(
+            "source = \"replay\"\n[replay]\ndir = {:?}\nspeed = \"fast\"",
+            dir.path().display().to_string()
+        );
+        let config = parse(&text).unwrap();
+        let (mut left, mut right) = open_stereo(&config, &rig, &SessionClock::start_now()).unwrap();
+        assert_eq!(left.next_frame().unwrap().map(|f| f.pixels()[0]), Some(9));
+        assert_eq!(
+            right.next_frame().unwrap().map(|f| f.camera),
+            Some(CameraId::Right)
+        );
+        assert!(left.next_frame().unwrap().is_none());
+        let error = open_stereo(&config, &RigConfig::default(), &SessionClock::start_now())
+            .err()
+            .unwrap();
+        assert!(
+            error.to_string().starts_with("cameras.replay.dir:"),
+            "{error}"
+        );
+        assert!(
+            error
+                .to_string()
+                .contains("recorded at 4x2, the rig is 720x480"),
+            "{error}"
+        );
+    }
+}
