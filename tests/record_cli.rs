@@ -13,8 +13,8 @@ const FPS: f64 = 15.0;
 
 fn rig() -> RigConfig {
     RigConfig {
-        width: 16,
-        height: 12,
+        width: 32,
+        height: 24,
         ..RigConfig::default()
     }
 }
@@ -43,7 +43,7 @@ fn write_source_recording(dir: &std::path::Path, frames: u64) {
 
 fn config_text(replay_dir: &std::path::Path, speed: &str) -> String {
     format!(
-        "[server]\nport = 1\n\n[cameras]\nsource = \"replay\"\n\n[cameras.replay]\ndir = {:?}\nspeed = \"{speed}\"\n\n[rig]\nwidth = 16\nheight = 12\n",
+        "[server]\nport = 1\n\n[cameras]\nsource = \"replay\"\n\n[cameras.replay]\ndir = {:?}\nspeed = \"{speed}\"\n\n[rig]\nwidth = 32\nheight = 24\n",
         replay_dir.display().to_string()
     )
 }
