@@ -331,15 +331,13 @@ fn validate_v4l(v4l: &V4lSettings, rig: &RigConfig) -> Result<(), ConfigError> {
             ("width", device.width, rig.width),
             ("height", device.height, rig.height),
         ] {
-            if let Some(value) = configured {
-                if value != rig_value {
-                    return Err(invalid(
-                        key(field),
-                        format!(
-                            "{value} differs from rig.{field} = {rig_value}: the rig's intrinsics must describe the camera's image"
-                        ),
-                    ));
-                }
+            if let Some(value) = configured.filter(|&v| v != rig_value) {
+                return Err(invalid(
+                    key(field),
+                    format!(
+                        "{value} differs from rig.{field} = {rig_value}: the rig's intrinsics must describe the camera's image"
+                    ),
+                ));
             }
         }
         let (width, _) = device.size(rig);

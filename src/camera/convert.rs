@@ -99,7 +99,7 @@ pub fn yuyv_to_rgb(
     height: u32,
     stride: usize,
 ) -> Result<Vec<u8>, ConvertError> {
-    if width % 2 != 0 {
+    if !width.is_multiple_of(2) {
         return Err(ConvertError::OddWidth { width });
     }
     let row = width as usize * YUYV_BYTES_PER_PIXEL;

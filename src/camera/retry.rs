@@ -120,11 +120,13 @@ where
     fn fail(&mut self, error: CameraError) -> Result<(), CameraError> {
         self.failures_in_a_row = self.failures_in_a_row.saturating_add(1);
         self.stats.failures += 1;
-        if let Some(limit) = self.policy.give_up_after {
-            if self.failures_in_a_row >= limit {
-                tracing::error!(camera = %self.camera, failures = self.failures_in_a_row, %error, "camera: giving up");
-                return Err(error);
-            }
+        if let Some(limit) = self
+            .policy
+            .give_up_after
+            .filter(|&l| self.failures_in_a_row >= l)
+        {
+            tracing::error!(camera = %self.camera, failures = limit, %error, "camera: giving up");
+            return Err(error);
         }
         let wait = self.policy.delay(self.failures_in_a_row);
         tracing::warn!(camera = %self.camera, %error, wait_ms = wait.as_millis() as u64, "camera: retrying");
@@ -256,12 +258,14 @@ mod tests {
     /// source running those steps.
     type Opens = VecDeque<Result<Vec<Result<(), CameraError>>, CameraError>>;
 
+    type Waits = Arc<Mutex<Vec<Duration>>>;
+
     fn retrying(
         opens: Opens,
         policy: RetryPolicy,
     ) -> (
         Retrying<Flaky, impl FnMut() -> Result<Flaky, CameraError> + Send>,
-        Arc<Mutex<Vec<Duration>>>,
+        Waits,
     ) {
         let opens = Mutex::new(opens);
         let waits = Arc::new(Mutex::new(Vec::new()));
