@@ -4,6 +4,7 @@
 mod eval;
 mod progress;
 mod train;
+mod record;
 
 use clap::{Parser, Subcommand};
 
@@ -30,6 +31,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Segment a folder of frames with a decision table; regions as JSON, ms per frame.
     Segment(segment::SegmentArgs),
+    /// Record both cameras into a folder that a replay source plays back.
+    Record(record::RecordArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -45,5 +48,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Record(args) => record::run(args),
     }
 }
