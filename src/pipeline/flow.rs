@@ -76,6 +76,7 @@ impl<T> Slot<T> {
 /// Permits that bound the frames in flight in lossless (headless) runs.
 #[derive(Debug)]
 pub struct Credits {
+    capacity: usize,
     available: Mutex<usize>,
     changed: Condvar,
     closed: std::sync::atomic::AtomicBool,
@@ -84,6 +85,7 @@ pub struct Credits {
 impl Credits {
     pub fn new(in_flight: usize) -> Arc<Self> {
         Arc::new(Self {
+            capacity: in_flight.max(1),
             available: Mutex::new(in_flight.max(1)),
             changed: Condvar::new(),
             closed: std::sync::atomic::AtomicBool::new(false),
@@ -118,6 +120,11 @@ impl Credits {
         let mut n = self.available.lock().unwrap_or_else(|p| p.into_inner());
         *n += 1;
         self.changed.notify_all();
+    }
+
+    /// Whether every permit is back (nothing in flight).
+    pub fn all_returned(&self) -> bool {
+        *self.available.lock().unwrap_or_else(|p| p.into_inner()) >= self.capacity
     }
 
     /// Wakes every waiter for good (shutdown).

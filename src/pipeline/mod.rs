@@ -14,3 +14,4 @@ pub mod stage;
 pub mod stats;
 pub mod supervisor;
 pub mod stages;
+pub mod assemble;

@@ -1,0 +1,253 @@
+//! Builds the actor pipeline of docs/ARCHITECTURE.md from its parts and starts it
+//! under one supervisor: the same actors and code paths for `ripley serve` (live,
+//! latest wins) and `ripley simulate` (lossless, as fast as it goes, deterministic).
+
+use super::camera_actor::{CameraActor, SourceFactory};
+use super::flow::Credits;
+use super::live::{live_channel, LiveView};
+use super::stage::{Inlets, Stage, StageActor, StageError, StageFactory};
+use super::stages::{MemoryStage, ModelBank, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked};
+use super::stats::{StageStats, StatsRegistry};
+use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
+use crate::frame::{CameraId, Frame};
+use crate::geometry::Rig;
+use crate::memory::detectors::{EventDetector, EventsConfig};
+use crate::memory::store::Store;
+use crate::situation::config::ObjecterConfig;
+use crate::situation::model::{SituationModel, SituationUpdate};
+use crate::vision::endpoint::EndpointConfig;
+use crate::vision::percept::StereoPercepts;
+use crate::vision::segmenter::SegmenterConfig;
+use crate::vision::stereo::StereoMatcher;
+use chrono::{DateTime, Utc};
+use ractor::{Actor, ActorRef};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use tokio::sync::watch;
+
+/// How frames flow.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FlowMode {
+    /// Latest wins: a stage that falls behind drops stale frames (the service).
+    Live,
+    /// Nothing is dropped; cameras wait for the pipeline (simulate, benches).
+    Lossless,
+}
+
+/// Everything a pipeline is made of.
+pub struct PipelineParts {
+    pub rig: Rig,
+    pub open_source: SourceFactory,
+    pub flow: FlowMode,
+    pub models: Arc<ModelBank>,
+    pub segmenter: SegmenterConfig,
+    pub objecter: ObjecterConfig,
+    pub endpoint: EndpointConfig,
+    pub matcher: StereoMatcher,
+    /// Left and right results further apart in capture time are not a pair.
+    pub pair_tolerance: Duration,
+    pub situation: Arc<Mutex<SituationModel>>,
+    pub events: EventsConfig,
+    pub store: Arc<Mutex<Store>>,
+    pub flush_every: Duration,
+    pub restart: RestartPolicy,
+    pub session_start: DateTime<Utc>,
+}
+
+/// A started pipeline.
+pub struct Pipeline {
+    supervisor: ActorRef<SupervisorMsg>,
+    status: watch::Receiver<SupervisorStatus>,
+    pub view: LiveView,
+    pub models: Arc<ModelBank>,
+    pub situation: Arc<Mutex<SituationModel>>,
+    pub store: Arc<Mutex<Store>>,
+    credits: Vec<Arc<Credits>>,
+    flusher: tokio::task::JoinHandle<()>,
+}
+
+/// The stage names, as they appear in figures and logs.
+pub mod names {
+    use crate::frame::CameraId;
+    pub fn camera(c: CameraId) -> String {
+        format!("camera-{c}")
+    }
+    pub fn segmenter(c: CameraId) -> String {
+        format!("segmenter-{c}")
+    }
+    pub fn objecter(c: CameraId) -> String {
+        format!("objecter-{c}")
+    }
+    pub const STEREO: &str = "stereo";
+    pub const SITUATION: &str = "situation";
+    pub const MEMORY: &str = "memory";
+    /// Capture to stored events: the whole pipeline.
+    pub const PIPELINE: &str = "pipeline";
+}
+
+fn stage_spec<S: Stage>(name: String, inlets: Inlets<S::Input>, stats: Arc<StageStats>, factory: StageFactory<S>) -> ChildSpec {
+    let spawn_stats = Arc::clone(&stats);
+    let spawn_name = name.clone();
+    ChildSpec {
+        name,
+        stats,
+        ends_run: false,
+        spawn: Arc::new(move |sup| {
+            let actor = StageActor {
+                name: spawn_name.clone(),
+                inlets: inlets.clone(),
+                factory: Arc::clone(&factory),
+                stats: Arc::clone(&spawn_stats),
+            };
+            Box::pin(async move { Actor::spawn_linked(None, actor, (), sup).await.map(|(r, _)| r.get_cell()) })
+        }),
+    }
+}
+
+impl Pipeline {
+    /// Wires the stages and starts them under a supervisor.
+    pub async fn start(parts: PipelineParts) -> Result<Pipeline, StageError> {
+        let stats = StatsRegistry::default();
+        let (status_tx, status_rx) = watch::channel(SupervisorStatus::default());
+        let store_path = parts
+            .store
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .read()
+            .path()
+            .to_path_buf();
+        let (feed, view) = live_channel(stats.clone(), status_rx.clone(), parts.session_start, store_path);
+
+        let memory_in: Inlets<SituationUpdate> = Inlets::new(1);
+        let situation_in: Inlets<StereoPercepts> = Inlets::new(1);
+        let stereo_in: Inlets<Tracked> = Inlets::new(2);
+        let mut children = Vec::new();
+
+        {
+            let (events, store, rig, feed, flush_every) =
+                (parts.events.clone(), Arc::clone(&parts.store), parts.rig.clone(), feed.clone(), parts.flush_every);
+            let pipeline_stats = stats.stage(names::PIPELINE);
+            let factory: StageFactory<MemoryStage> = Arc::new(move || {
+                let detector = EventDetector::new(events.clone()).map_err(|e| StageError { stage: names::MEMORY.into(), message: e.to_string() })?;
+                Ok(MemoryStage::new(detector, Arc::clone(&store), rig.clone(), feed.clone(), Arc::clone(&pipeline_stats), flush_every))
+            });
+            children.push(stage_spec(names::MEMORY.into(), memory_in.clone(), stats.stage(names::MEMORY), factory));
+        }
+        {
+            let (model, out) = (Arc::clone(&parts.situation), memory_in.inlet(0));
+            let factory: StageFactory<SituationStage> = Arc::new(move || Ok(SituationStage::new(Arc::clone(&model), out.clone())));
+            children.push(stage_spec(names::SITUATION.into(), situation_in.clone(), stats.stage(names::SITUATION), factory));
+        }
+        {
+            let (matcher, tolerance, out, st) = (parts.matcher.clone(), parts.pair_tolerance, situation_in.inlet(0), stats.stage(names::STEREO));
+            let st2 = Arc::clone(&st);
+            let factory: StageFactory<StereoStage> =
+                Arc::new(move || Ok(StereoStage::new(matcher.clone(), tolerance, out.clone(), Arc::clone(&st2))));
+            children.push(stage_spec(names::STEREO.into(), stereo_in.clone(), st, factory));
+        }
+        let mut credits = Vec::new();
+        for (eye, camera) in CameraId::BOTH.into_iter().enumerate() {
+            let objecter_in: Inlets<Segmented> = Inlets::new(1);
+            let segmenter_in: Inlets<Frame> = Inlets::new(1);
+            {
+                let (cfg, endpoint, out, feed) = (parts.objecter.clone(), parts.endpoint.clone(), stereo_in.inlet(eye), feed.clone());
+                let factory: StageFactory<ObjecterStage> =
+                    Arc::new(move || Ok(ObjecterStage::new(camera, cfg.clone(), endpoint.clone(), out.clone(), feed.clone())));
+                children.push(stage_spec(names::objecter(camera), objecter_in.clone(), stats.stage(&names::objecter(camera)), factory));
+            }
+            {
+                let (cfg, models, out) = (parts.segmenter.clone(), Arc::clone(&parts.models), objecter_in.inlet(0));
+                let factory: StageFactory<SegmentStage> =
+                    Arc::new(move || SegmentStage::new(camera, cfg.clone(), Arc::clone(&models), out.clone()));
+                children.push(stage_spec(names::segmenter(camera), segmenter_in.clone(), stats.stage(&names::segmenter(camera)), factory));
+            }
+            let camera_credits = (parts.flow == FlowMode::Lossless).then(|| Credits::new(1));
+            credits.extend(camera_credits.clone());
+            let cam_stats = stats.stage(&names::camera(camera));
+            let (open, outputs) = (Arc::clone(&parts.open_source), vec![segmenter_in.inlet(0)]);
+            let spawn_stats = Arc::clone(&cam_stats);
+            children.push(ChildSpec {
+                name: names::camera(camera),
+                stats: cam_stats,
+                ends_run: true,
+                spawn: Arc::new(move |sup| {
+                    let actor = CameraActor {
+                        camera,
+                        open: Arc::clone(&open),
+                        outputs: outputs.clone(),
+                        credits: camera_credits.clone(),
+                        stats: Arc::clone(&spawn_stats),
+                    };
+                    Box::pin(async move { Actor::spawn_linked(None, actor, (), sup).await.map(|(r, _)| r.get_cell()) })
+                }),
+            });
+        }
+        let supervisor = Supervisor { policy: parts.restart.clone(), children, status: status_tx };
+        let (supervisor, _) = Actor::spawn(None, supervisor, ())
+            .await
+            .map_err(|e| StageError { stage: "supervisor".into(), message: e.to_string() })?;
+        let flusher = spawn_flusher(Arc::clone(&parts.store), parts.flush_every);
+        Ok(Pipeline {
+            supervisor,
+            status: status_rx,
+            view,
+            models: parts.models,
+            situation: parts.situation,
+            store: parts.store,
+            credits,
+            flusher,
+        })
+    }
+
+    pub fn status(&self) -> SupervisorStatus {
+        self.status.borrow().clone()
+    }
+
+    /// Waits until both cameras' streams are over and everything they delivered went
+    /// through (lossless runs; a live run of a looping scenario never ends).
+    pub async fn finished(&self) {
+        let mut status = self.status.clone();
+        loop {
+            let done = status.borrow_and_update().finished.len() >= CameraId::BOTH.len();
+            if done && self.credits.iter().all(|c| c.all_returned()) {
+                return;
+            }
+            if !status.borrow().failed.is_empty() {
+                return;
+            }
+            // Credits come back from plain threads, not through the watch: poll briefly.
+            let _ = tokio::time::timeout(Duration::from_millis(5), status.changed()).await;
+        }
+    }
+
+    /// Stops every stage, then commits the store (mini-redis order: inputs first).
+    pub async fn shutdown(self) {
+        let _ = self.supervisor.send_message(SupervisorMsg::StopAll);
+        for c in &self.credits {
+            c.close();
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        self.supervisor.stop(None);
+        self.flusher.abort();
+        let mut store = self.store.lock().unwrap_or_else(|p| p.into_inner());
+        if let Err(e) = store.flush() {
+            tracing::error!(error = %e, "final store flush failed");
+        }
+    }
+}
+
+/// Commits the store on a timer, so that a quiet pipeline still loses at most one
+/// flush interval on a SIGKILL.
+fn spawn_flusher(store: Arc<Mutex<Store>>, every: Duration) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(every.max(Duration::from_millis(10)));
+        loop {
+            tick.tick().await;
+            let store = Arc::clone(&store);
+            let flushed = tokio::task::spawn_blocking(move || store.lock().unwrap_or_else(|p| p.into_inner()).flush()).await;
+            if let Ok(Err(e)) = flushed {
+                tracing::warn!(error = %e, "store flush failed");
+            }
+        }
+    })
+}
