@@ -54,3 +54,4 @@ pub trait CameraSource: Send {
     /// (a scenario or recording is over).
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError>;
 }
+pub mod synthetic;

@@ -1,0 +1,892 @@
+//! The ray-casting renderer of the synthetic world: one eye's view of a
+//! [`SceneState`] through the rig's pinhole model, with a per-pixel class mask as
+//! ground truth.
+//!
+//! How a frame is made (and why it is fast enough, DESIGN: a stereo pair well under
+//! 66 ms on one core):
+//! * Per eye, once: every pixel's viewing ray ([`Rig::pixel_ray`]), where it meets the
+//!   table, and the cloth's lit colour there (texture and lighting gradient are static).
+//! * Per frame: each solid (balls, boxes, cylinders, the hand's capsules) is culled to
+//!   the screen rectangle its bounding box projects to, and only those pixels cast a
+//!   ray at it; a depth buffer keeps the nearest hit (a hand above an object hides it).
+//!   Soft shadows are cast on the table within each solid's projected shadow rectangle.
+//!   A last pass shades the winners, applies the camera's colour gains and sensor noise.
+//! * All buffers live in the renderer and are reused: nothing is allocated per pixel.
+
+use super::SyntheticConfig;
+use super::hand::{Capsule, hand_capsules};
+use super::scenario::{Scenario, SceneState, SolidShape};
+use crate::frame::{CameraId, Frame, FrameError, SessionTime};
+use crate::geometry::Rig;
+use crate::units::{PixelPoint, Rgb8, TablePoint};
+use nalgebra::{Point3, Vector3};
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Class-mask value of table (background) pixels.
+pub const CLASS_TABLE: u8 = 0;
+/// Class-mask value of hand (and forearm) pixels.
+pub const CLASS_HAND: u8 = 1;
+/// Class-mask value of object 0; object `i` is `CLASS_FIRST_OBJECT + i`.
+pub const CLASS_FIRST_OBJECT: u8 = 2;
+
+/// The class-mask value of object `index` (scenarios hold at most
+/// [`super::scenario::MAX_OBJECTS`], so it fits a byte).
+pub fn object_class(index: usize) -> u8 {
+    CLASS_FIRST_OBJECT.saturating_add(u8::try_from(index).unwrap_or(u8::MAX))
+}
+
+/// The navy table cloth, sRGB (the seed changed to navy so hands stand out).
+pub const CLOTH_COLOUR: Rgb8 = Rgb8::new(0x22, 0x2e, 0x58);
+/// Skin, sRGB.
+pub const SKIN_COLOUR: Rgb8 = Rgb8::new(0xdc, 0xa8, 0x8a);
+/// What a ray that misses the table sees (a custom rig looking above the horizon), sRGB.
+pub const WALL_COLOUR: Rgb8 = Rgb8::new(0x55, 0x52, 0x4e);
+
+/// Size of the cloth's large blotches, metres.
+const CLOTH_BLOTCH_M: f64 = 0.035;
+/// Size of the cloth's weave grain, metres (about a pixel at the table's distance).
+const CLOTH_GRAIN_M: f64 = 0.0035;
+/// How much the blotches and the grain change the cloth's brightness (fractions).
+const CLOTH_BLOTCH_DEPTH: f64 = 0.22;
+const CLOTH_GRAIN_DEPTH: f64 = 0.16;
+/// Size of the skin's mottling, metres.
+const SKIN_MOTTLE_M: f64 = 0.012;
+/// How much it changes the skin's brightness.
+const SKIN_MOTTLE_DEPTH: f64 = 0.10;
+/// Where the lamp's pool of light is centred on the table (x, y), metres.
+const LIGHT_POOL_CENTRE: [f64; 2] = [-0.05, 0.05];
+/// Distance from that centre at which the light has fallen to [`LIGHT_POOL_EDGE`], metres.
+const LIGHT_POOL_RADIUS_M: f64 = 0.55;
+/// Relative brightness at that distance.
+const LIGHT_POOL_EDGE: f64 = 0.65;
+/// How dark a full shadow is (share of the direct light removed).
+const SHADOW_DARKNESS: f32 = 0.75;
+/// Width of the penumbra at the occluder, as a share of its radius…
+const PENUMBRA_AT_OCCLUDER: f64 = 0.25;
+/// …plus this much per metre between the occluder and the shadowed point.
+const PENUMBRA_SPREAD: f64 = 0.12;
+/// Specular highlight strengths and sharpness per kind of surface.
+const SPECULAR_BALL: f32 = 0.35;
+const SPECULAR_MATTE: f32 = 0.10;
+const SPECULAR_SKIN: f32 = 0.06;
+const SHININESS: i32 = 40;
+/// Ignore hits closer than this to the eye, metres (self-intersection guard).
+const MIN_HIT_DISTANCE_M: f64 = 1e-6;
+/// Entries of the linear → sRGB table.
+const GAMMA_LUT_SIZE: usize = 4096;
+/// Standard deviation of the triangular sum of two uniform bytes, used to scale
+/// it to the configured noise.
+const TRIANGULAR_BYTE_SUM_SIGMA: f32 = 104.2;
+/// Owner value of pixels where only the table (or nothing) is hit.
+const NO_OWNER: u16 = u16::MAX;
+
+/// A pixel rectangle, half-open, clipped to the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PixelRect {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+/// The solids the renderer intersects.
+#[derive(Clone, Copy, Debug)]
+enum Solid {
+    Sphere {
+        centre: Point3<f64>,
+        radius: f64,
+    },
+    Capsule(Capsule),
+    Cuboid {
+        min: Point3<f64>,
+        max: Point3<f64>,
+    },
+    Cylinder {
+        centre: Point3<f64>,
+        radius: f64,
+        z0: f64,
+        z1: f64,
+    },
+}
+
+impl Solid {
+    fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
+        match *self {
+            Solid::Sphere { centre, radius } => {
+                let r = Vector3::repeat(radius);
+                (centre - r, centre + r)
+            }
+            Solid::Capsule(c) => {
+                let r = Vector3::repeat(c.radius);
+                (c.a.inf(&c.b) - r, c.a.sup(&c.b) + r)
+            }
+            Solid::Cuboid { min, max } => (min, max),
+            Solid::Cylinder {
+                centre,
+                radius,
+                z0,
+                z1,
+            } => (
+                Point3::new(centre.x - radius, centre.y - radius, z0),
+                Point3::new(centre.x + radius, centre.y + radius, z1),
+            ),
+        }
+    }
+
+    /// Distance along the unit ray to the first hit in front of its origin.
+    fn intersect(&self, origin: &Point3<f64>, dir: &Vector3<f64>) -> Option<f64> {
+        match *self {
+            Solid::Sphere { centre, radius } => ray_sphere(origin, dir, &centre, radius),
+            Solid::Capsule(c) => ray_capsule(origin, dir, &c),
+            Solid::Cuboid { min, max } => ray_box(origin, dir, &min, &max),
+            Solid::Cylinder {
+                centre,
+                radius,
+                z0,
+                z1,
+            } => ray_cylinder(origin, dir, &centre, radius, z0, z1),
+        }
+    }
+
+    /// Outward unit normal at a surface point.
+    fn normal(&self, p: &Point3<f64>) -> Vector3<f64> {
+        let n = match *self {
+            Solid::Sphere { centre, .. } => p - centre,
+            Solid::Capsule(c) => {
+                let ab = c.b - c.a;
+                let h =
+                    ((p - c.a).dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+                p - (c.a + ab * h)
+            }
+            Solid::Cuboid { min, max } => {
+                let centre = nalgebra::center(&min, &max);
+                let half = (max - min) / 2.0;
+                let q = (p - centre).component_div(&half);
+                let axis = q.iamax();
+                let mut n = Vector3::zeros();
+                n[axis] = q[axis].signum();
+                n
+            }
+            Solid::Cylinder { centre, z0, z1, .. } => {
+                const CAP_TOLERANCE_M: f64 = 1e-6;
+                if (p.z - z1).abs() < CAP_TOLERANCE_M {
+                    Vector3::z()
+                } else if (p.z - z0).abs() < CAP_TOLERANCE_M {
+                    -Vector3::z()
+                } else {
+                    Vector3::new(p.x - centre.x, p.y - centre.y, 0.0)
+                }
+            }
+        };
+        n.try_normalize(1e-12).unwrap_or_else(Vector3::z)
+    }
+
+    /// The sphere that stands for the solid when it casts a soft shadow.
+    fn shadow_proxy(&self) -> Option<(Point3<f64>, f64)> {
+        match *self {
+            Solid::Sphere { centre, radius } => Some((centre, radius)),
+            Solid::Capsule(_) => None,
+            Solid::Cuboid { min, max } => {
+                Some((nalgebra::center(&min, &max), (max.x - min.x) / 2.0))
+            }
+            Solid::Cylinder { centre, radius, .. } => Some((centre, radius)),
+        }
+    }
+
+    /// How much of the light towards `light` reaches `p` past this solid, 0..1.
+    fn light_passing(&self, p: &Point3<f64>, light: &Vector3<f64>) -> f32 {
+        // Work in the plane perpendicular to the light: the shadow ray becomes a point.
+        let flat = |v: Vector3<f64>| v - light * v.dot(light);
+        let (distance, along, radius) = match (self, self.shadow_proxy()) {
+            (_, Some((centre, radius))) => {
+                let v = centre - p;
+                (flat(v).norm(), v.dot(light), radius)
+            }
+            (Solid::Capsule(c), None) => {
+                let (a, b) = (flat(c.a - p), flat(c.b - p));
+                let ab = b - a;
+                let h = (-a.dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+                let closest_flat = (a + ab * h).norm();
+                let along = ((c.a - p) + (c.b - c.a) * h).dot(light);
+                (closest_flat, along, c.radius)
+            }
+            _ => return 1.0,
+        };
+        if along <= 0.0 {
+            return 1.0;
+        }
+        let width = radius * PENUMBRA_AT_OCCLUDER + along * PENUMBRA_SPREAD;
+        let lit = smoothstep(radius - width, radius + width, distance) as f32;
+        1.0 - SHADOW_DARKNESS * (1.0 - lit)
+    }
+}
+
+fn smoothstep(edge0: f64, edge1: f64, x: f64) -> f64 {
+    let t = ((x - edge0) / (edge1 - edge0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+fn ray_sphere(o: &Point3<f64>, d: &Vector3<f64>, c: &Point3<f64>, r: f64) -> Option<f64> {
+    let oc = o - c;
+    let b = oc.dot(d);
+    let h = b * b - (oc.norm_squared() - r * r);
+    if h < 0.0 {
+        return None;
+    }
+    let t = -b - h.sqrt();
+    (t > MIN_HIT_DISTANCE_M).then_some(t)
+}
+
+fn ray_capsule(o: &Point3<f64>, d: &Vector3<f64>, c: &Capsule) -> Option<f64> {
+    let ba = c.b - c.a;
+    let oa = o - c.a;
+    let baba = ba.norm_squared();
+    let bard = ba.dot(d);
+    let baoa = ba.dot(&oa);
+    let qa = baba - bard * bard;
+    let mut best: Option<f64> = None;
+    if qa > 1e-12 {
+        let qb = baba * d.dot(&oa) - baoa * bard;
+        let qc = baba * oa.norm_squared() - baoa * baoa - c.radius * c.radius * baba;
+        let h = qb * qb - qa * qc;
+        if h >= 0.0 {
+            let t = (-qb - h.sqrt()) / qa;
+            let y = baoa + t * bard;
+            if t > MIN_HIT_DISTANCE_M && y > 0.0 && y < baba {
+                best = Some(t);
+            }
+        }
+    }
+    for end in [c.a, c.b] {
+        if let Some(t) = ray_sphere(o, d, &end, c.radius) {
+            best = Some(best.map_or(t, |b| b.min(t)));
+        }
+    }
+    best
+}
+
+fn ray_box(o: &Point3<f64>, d: &Vector3<f64>, min: &Point3<f64>, max: &Point3<f64>) -> Option<f64> {
+    let mut near = f64::NEG_INFINITY;
+    let mut far = f64::INFINITY;
+    for axis in 0..3 {
+        let inv = 1.0 / d[axis];
+        let (a, b) = ((min[axis] - o[axis]) * inv, (max[axis] - o[axis]) * inv);
+        near = near.max(a.min(b));
+        far = far.min(a.max(b));
+    }
+    (near <= far && near > MIN_HIT_DISTANCE_M).then_some(near)
+}
+
+fn ray_cylinder(
+    o: &Point3<f64>,
+    d: &Vector3<f64>,
+    centre: &Point3<f64>,
+    radius: f64,
+    z0: f64,
+    z1: f64,
+) -> Option<f64> {
+    let (ox, oy) = (o.x - centre.x, o.y - centre.y);
+    let a = d.x * d.x + d.y * d.y;
+    let mut best: Option<f64> = None;
+    let mut keep = |t: f64| {
+        if t > MIN_HIT_DISTANCE_M {
+            best = Some(best.map_or(t, |b: f64| b.min(t)));
+        }
+    };
+    if a > 1e-12 {
+        let b = ox * d.x + oy * d.y;
+        let c = ox * ox + oy * oy - radius * radius;
+        let h = b * b - a * c;
+        if h >= 0.0 {
+            let t = (-b - h.sqrt()) / a;
+            let z = o.z + t * d.z;
+            if (z0..=z1).contains(&z) {
+                keep(t);
+            }
+        }
+    }
+    if d.z.abs() > 1e-12 {
+        for z in [z0, z1] {
+            let t = (z - o.z) / d.z;
+            let (px, py) = (ox + t * d.x, oy + t * d.y);
+            if px * px + py * py <= radius * radius {
+                keep(t);
+            }
+        }
+    }
+    best
+}
+
+/// One thing to draw.
+#[derive(Clone, Copy, Debug)]
+struct Primitive {
+    solid: Solid,
+    class: u8,
+    /// Linear RGB.
+    albedo: [f32; 3],
+    specular: f32,
+    rect: Option<PixelRect>,
+    shadow_rect: Option<PixelRect>,
+}
+
+/// One eye's rendered frame and its ground-truth class mask.
+#[derive(Clone, Debug)]
+pub struct RenderedView {
+    /// The image, as a camera would deliver it.
+    pub frame: Frame,
+    /// Per pixel, row-major: [`CLASS_TABLE`], [`CLASS_HAND`] or [`object_class`]`(i)`.
+    pub classes: Vec<u8>,
+}
+
+impl RenderedView {
+    /// A 255/0 mask of the pixels whose class satisfies `keep` (one byte a pixel).
+    pub fn mask_where(&self, keep: impl Fn(u8) -> bool) -> Vec<u8> {
+        self.classes
+            .iter()
+            .map(|&c| if keep(c) { u8::MAX } else { 0 })
+            .collect()
+    }
+
+    /// 255 where the hand is.
+    pub fn hand_mask(&self) -> Vec<u8> {
+        self.mask_where(|c| c == CLASS_HAND)
+    }
+
+    /// 255 where any object is.
+    pub fn objects_mask(&self) -> Vec<u8> {
+        self.mask_where(|c| c >= CLASS_FIRST_OBJECT)
+    }
+
+    /// How many pixels have this class.
+    pub fn count(&self, class: u8) -> usize {
+        self.classes.iter().filter(|&&c| c == class).count()
+    }
+}
+
+/// Converts sRGB bytes to linear light.
+fn srgb_to_linear(c: Rgb8) -> [f32; 3] {
+    let f = |v: u8| {
+        let s = v as f32 / 255.0;
+        if s <= 0.04045 {
+            s / 12.92
+        } else {
+            ((s + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    [f(c.r), f(c.g), f(c.b)]
+}
+
+fn linear_to_srgb(l: f32) -> f32 {
+    let s = if l <= 0.003_130_8 {
+        l * 12.92
+    } else {
+        1.055 * l.powf(1.0 / 2.4) - 0.055
+    };
+    s * 255.0
+}
+
+/// Smooth, seeded value noise in 0..1 over the table plane (or any two coordinates).
+fn value_noise(seed: u64, x: f64, y: f64) -> f64 {
+    let (fx, fy) = (x.floor(), y.floor());
+    let (tx, ty) = (x - fx, y - fy);
+    let (ix, iy) = (fx as i64, fy as i64);
+    let lattice = |i: i64, j: i64| {
+        // SplitMix64 finaliser over the lattice coordinates and the seed.
+        let mut z = seed
+            ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (sx, sy) = (tx * tx * (3.0 - 2.0 * tx), ty * ty * (3.0 - 2.0 * ty));
+    let top = lattice(ix, iy) * (1.0 - sx) + lattice(ix + 1, iy) * sx;
+    let bottom = lattice(ix, iy + 1) * (1.0 - sx) + lattice(ix + 1, iy + 1) * sx;
+    top * (1.0 - sy) + bottom * sy
+}
+
+/// Brightness of the lamp's pool of light at a table position, 0..1.
+fn light_pool(x: f64, y: f64) -> f32 {
+    let r = (x - LIGHT_POOL_CENTRE[0]).hypot(y - LIGHT_POOL_CENTRE[1]) / LIGHT_POOL_RADIUS_M;
+    (1.0 - (1.0 - LIGHT_POOL_EDGE) * r * r).max(LIGHT_POOL_EDGE * 0.5) as f32
+}
+
+fn mix_seed(seed: u64, salt: u64) -> u64 {
+    let mut z = seed ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 33)).wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+    z ^ (z >> 33)
+}
+
+/// Salts that keep the random streams apart.
+const SALT_CLOTH_BLOTCH: u64 = 1;
+const SALT_CLOTH_GRAIN: u64 = 2;
+const SALT_SKIN: u64 = 3;
+const SALT_NOISE: u64 = 4;
+
+/// Renders one eye's view of scenes. Holds the per-eye tables and the per-frame
+/// buffers, so it is built once and asked for frame after frame.
+pub struct EyeRenderer {
+    rig: Rig,
+    camera: CameraId,
+    width: usize,
+    height: usize,
+    eye: Point3<f64>,
+    /// Unit viewing ray per pixel, table frame.
+    rays: Vec<Vector3<f64>>,
+    /// Distance to the table per pixel (infinite where the ray misses it).
+    table_depth: Vec<f64>,
+    /// The cloth's light per pixel, linear RGB: what the ambient and what the lamp give.
+    table_ambient: Vec<[f32; 3]>,
+    table_direct: Vec<[f32; 3]>,
+    /// Towards the lamp, unit, table frame.
+    light: Vector3<f64>,
+    ambient: f32,
+    gain: [f32; 3],
+    noise_scale: f32,
+    shadows: bool,
+    seed: u64,
+    skin: [f32; 3],
+    gamma_lut: Vec<f32>,
+    depth: Vec<f64>,
+    owner: Vec<u16>,
+    shadow: Vec<f32>,
+    primitives: Vec<Primitive>,
+    capsules: Vec<Capsule>,
+}
+
+impl EyeRenderer {
+    /// Prepares one eye's renderer for scenes seeded with `seed` (the cloth's texture
+    /// and the sensor noise follow the seed).
+    pub fn new(rig: &Rig, camera: CameraId, config: &SyntheticConfig, seed: u64) -> Self {
+        let width = rig.intrinsics.width as usize;
+        let height = rig.intrinsics.height as usize;
+        let pixels = width * height;
+        let eye = rig.eye_position(camera).to_na();
+        let light = Vector3::from(config.light_direction)
+            .try_normalize(1e-9)
+            .unwrap_or_else(Vector3::z);
+        let ambient = config.ambient as f32;
+        let cloth = srgb_to_linear(CLOTH_COLOUR);
+        let wall = srgb_to_linear(WALL_COLOUR);
+        let mut rays = Vec::with_capacity(pixels);
+        let mut table_depth = Vec::with_capacity(pixels);
+        let mut table_ambient = Vec::with_capacity(pixels);
+        let mut table_direct = Vec::with_capacity(pixels);
+        let lamp_on_table = light.z.max(0.0) as f32;
+        for y in 0..height {
+            for x in 0..width {
+                let (_, dir) = rig.pixel_ray(camera, PixelPoint::new(x as f64, y as f64));
+                rays.push(dir);
+                if dir.z < -1e-9 {
+                    let t = -eye.z / dir.z;
+                    let hit = eye + dir * t;
+                    let blotch = value_noise(
+                        mix_seed(seed, SALT_CLOTH_BLOTCH),
+                        hit.x / CLOTH_BLOTCH_M,
+                        hit.y / CLOTH_BLOTCH_M,
+                    );
+                    let grain = value_noise(
+                        mix_seed(seed, SALT_CLOTH_GRAIN),
+                        hit.x / CLOTH_GRAIN_M,
+                        hit.y / CLOTH_GRAIN_M,
+                    );
+                    let texture = (1.0
+                        + CLOTH_BLOTCH_DEPTH * (blotch - 0.5) * 2.0
+                        + CLOTH_GRAIN_DEPTH * (grain - 0.5) * 2.0)
+                        as f32;
+                    let pool = light_pool(hit.x, hit.y);
+                    table_depth.push(t);
+                    table_ambient.push(cloth.map(|c| c * texture * ambient));
+                    table_direct.push(cloth.map(|c| c * texture * lamp_on_table * pool));
+                } else {
+                    table_depth.push(f64::INFINITY);
+                    table_ambient.push(wall);
+                    table_direct.push([0.0; 3]);
+                }
+            }
+        }
+        let gains = match camera {
+            CameraId::Left => config.left_gain,
+            CameraId::Right => config.right_gain,
+        };
+        let gamma_lut = (0..GAMMA_LUT_SIZE)
+            .map(|i| linear_to_srgb(i as f32 / (GAMMA_LUT_SIZE - 1) as f32))
+            .collect();
+        Self {
+            rig: rig.clone(),
+            camera,
+            width,
+            height,
+            eye,
+            rays,
+            table_depth,
+            table_ambient,
+            table_direct,
+            light,
+            ambient,
+            gain: gains.map(|g| g as f32),
+            noise_scale: config.noise_sigma as f32 / TRIANGULAR_BYTE_SUM_SIGMA,
+            shadows: config.shadows,
+            seed,
+            skin: srgb_to_linear(SKIN_COLOUR),
+            gamma_lut,
+            depth: vec![f64::INFINITY; pixels],
+            owner: vec![NO_OWNER; pixels],
+            shadow: vec![1.0; pixels],
+            primitives: Vec::new(),
+            capsules: Vec::new(),
+        }
+    }
+
+    /// Which eye this renderer draws.
+    pub fn camera(&self) -> CameraId {
+        self.camera
+    }
+
+    /// Renders `state` (of `scenario`) as frame number `frame_index`, captured at `captured_at`.
+    pub fn render(
+        &mut self,
+        scenario: &Scenario,
+        state: &SceneState,
+        frame_index: u64,
+        captured_at: SessionTime,
+    ) -> Result<RenderedView, FrameError> {
+        let mut rgb = vec![0u8; self.width * self.height * 3];
+        let mut classes = vec![CLASS_TABLE; self.width * self.height];
+        self.render_into(scenario, state, frame_index, &mut rgb, &mut classes);
+        let frame = Frame::new(
+            self.camera,
+            frame_index,
+            captured_at,
+            self.width as u32,
+            self.height as u32,
+            rgb,
+        )?;
+        Ok(RenderedView { frame, classes })
+    }
+
+    /// Renders into caller-owned buffers (`rgb`: width·height·3 bytes, `classes`:
+    /// width·height); shorter buffers are filled as far as they go.
+    pub fn render_into(
+        &mut self,
+        scenario: &Scenario,
+        state: &SceneState,
+        frame_index: u64,
+        rgb: &mut [u8],
+        classes: &mut [u8],
+    ) {
+        self.collect_primitives(scenario, state);
+        self.depth.copy_from_slice(&self.table_depth);
+        self.owner.fill(NO_OWNER);
+        self.rasterise();
+        self.shadow.fill(1.0);
+        if self.shadows {
+            self.cast_table_shadows();
+        }
+        self.shade(frame_index, rgb, classes);
+    }
+
+    fn collect_primitives(&mut self, scenario: &Scenario, state: &SceneState) {
+        self.primitives.clear();
+        for (index, (object, placement)) in scenario.objects.iter().zip(&state.objects).enumerate()
+        {
+            let c = placement.centre.to_na();
+            let half = object.radius().0;
+            let (solid, specular) = match object.shape {
+                SolidShape::Ball => (
+                    Solid::Sphere {
+                        centre: c,
+                        radius: half,
+                    },
+                    SPECULAR_BALL,
+                ),
+                SolidShape::Box => (
+                    Solid::Cuboid {
+                        min: c - Vector3::repeat(half),
+                        max: c + Vector3::repeat(half),
+                    },
+                    SPECULAR_MATTE,
+                ),
+                SolidShape::Cylinder => (
+                    Solid::Cylinder {
+                        centre: c,
+                        radius: half,
+                        z0: c.z - half,
+                        z1: c.z + half,
+                    },
+                    SPECULAR_MATTE,
+                ),
+            };
+            self.push_primitive(
+                solid,
+                object_class(index),
+                srgb_to_linear(object.color),
+                specular,
+            );
+        }
+        if let Some(pose) = &state.hand {
+            let mut capsules = std::mem::take(&mut self.capsules);
+            hand_capsules(pose, &mut capsules);
+            for capsule in &capsules {
+                self.push_primitive(
+                    Solid::Capsule(*capsule),
+                    CLASS_HAND,
+                    self.skin,
+                    SPECULAR_SKIN,
+                );
+            }
+            self.capsules = capsules;
+        }
+    }
+
+    fn push_primitive(&mut self, solid: Solid, class: u8, albedo: [f32; 3], specular: f32) {
+        let (lo, hi) = solid.bounds();
+        let corners = box_corners(&lo, &hi);
+        let rect = self.screen_rect(&corners);
+        // The shadow falls along the light onto the table: the box's corners slid down
+        // to z = 0, widened by the penumbra.
+        let shadow_rect = (self.light.z > 1e-6).then(|| {
+            let reach =
+                (hi.z.max(0.0) / self.light.z) * PENUMBRA_SPREAD + (hi.x - lo.x).max(hi.y - lo.y);
+            let mut ground = corners;
+            for p in &mut ground {
+                *p -= self.light * (p.z / self.light.z);
+                p.z = 0.0;
+            }
+            let (glo, ghi) = ground.iter().fold(
+                (
+                    Point3::from([f64::INFINITY; 3]),
+                    Point3::from([f64::NEG_INFINITY; 3]),
+                ),
+                |(a, b), p| (a.inf(p), b.sup(p)),
+            );
+            let spread = Vector3::new(reach, reach, 0.0);
+            self.screen_rect(&box_corners(
+                &(glo.inf(&lo) - spread),
+                &(ghi.sup(&Point3::new(hi.x, hi.y, 0.0)) + spread),
+            ))
+        });
+        self.primitives.push(Primitive {
+            solid,
+            class,
+            albedo,
+            specular,
+            rect,
+            shadow_rect: shadow_rect.flatten(),
+        });
+    }
+
+    /// The clipped screen rectangle that holds the projections of `corners`; the whole
+    /// image when one is behind the eye, `None` when it falls outside the image.
+    fn screen_rect(&self, corners: &[Point3<f64>; 8]) -> Option<PixelRect> {
+        let (mut x0, mut y0, mut x1, mut y1) = (
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for p in corners {
+            match self.rig.project(self.camera, TablePoint::from_na(*p)) {
+                Some(px) => {
+                    x0 = x0.min(px.x);
+                    y0 = y0.min(px.y);
+                    x1 = x1.max(px.x);
+                    y1 = y1.max(px.y);
+                }
+                None => {
+                    return Some(PixelRect {
+                        x0: 0,
+                        y0: 0,
+                        x1: self.width,
+                        y1: self.height,
+                    });
+                }
+            }
+        }
+        // A pixel's footprint reaches half a pixel beyond its centre: one pixel of slack.
+        let clip = |v: f64, limit: usize| v.clamp(0.0, limit as f64) as usize;
+        let rect = PixelRect {
+            x0: clip((x0 - 1.0).floor(), self.width),
+            y0: clip((y0 - 1.0).floor(), self.height),
+            x1: clip((x1 + 2.0).ceil(), self.width),
+            y1: clip((y1 + 2.0).ceil(), self.height),
+        };
+        (rect.x0 < rect.x1 && rect.y0 < rect.y1).then_some(rect)
+    }
+
+    fn rasterise(&mut self) {
+        for (index, primitive) in self.primitives.iter().enumerate() {
+            let Some(rect) = primitive.rect else { continue };
+            let owner = index as u16;
+            for y in rect.y0..rect.y1 {
+                let row = y * self.width;
+                for i in row + rect.x0..row + rect.x1 {
+                    if let Some(t) = primitive.solid.intersect(&self.eye, &self.rays[i])
+                        && t < self.depth[i]
+                    {
+                        self.depth[i] = t;
+                        self.owner[i] = owner;
+                    }
+                }
+            }
+        }
+    }
+
+    fn cast_table_shadows(&mut self) {
+        for primitive in &self.primitives {
+            let Some(rect) = primitive.shadow_rect else {
+                continue;
+            };
+            for y in rect.y0..rect.y1 {
+                let row = y * self.width;
+                for i in row + rect.x0..row + rect.x1 {
+                    if self.owner[i] != NO_OWNER || !self.table_depth[i].is_finite() {
+                        continue;
+                    }
+                    let p = self.eye + self.rays[i] * self.table_depth[i];
+                    self.shadow[i] *= primitive.solid.light_passing(&p, &self.light);
+                }
+            }
+        }
+    }
+
+    fn shade(&self, frame_index: u64, rgb: &mut [u8], classes: &mut [u8]) {
+        let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(
+            mix_seed(self.seed, SALT_NOISE),
+            frame_index.wrapping_mul(2) + self.camera as u64,
+        ));
+        let lut_top = (GAMMA_LUT_SIZE - 1) as f32;
+        let skin_seed = mix_seed(self.seed, SALT_SKIN);
+        let pixels = rgb
+            .chunks_exact_mut(3)
+            .zip(classes.iter_mut())
+            .zip(&self.owner)
+            .zip(self.table_ambient.iter().zip(&self.table_direct))
+            .zip(&self.shadow)
+            .enumerate();
+        for (i, ((((out, class), &owner), (ambient, direct)), &shadow)) in pixels {
+            let light = match self.primitives.get(owner as usize) {
+                None => {
+                    *class = CLASS_TABLE;
+                    [0, 1, 2].map(|c| ambient[c] + direct[c] * shadow)
+                }
+                Some(primitive) => {
+                    *class = primitive.class;
+                    self.shade_surface(primitive, i, skin_seed)
+                }
+            };
+            let noise = rng.next_u64().to_le_bytes();
+            for c in 0..3 {
+                let level = (light[c] * self.gain[c]).clamp(0.0, 1.0) * lut_top;
+                let srgb = self.gamma_lut[level as usize];
+                let n = (noise[2 * c] as f32 + noise[2 * c + 1] as f32 - 255.0) * self.noise_scale;
+                out[c] = (srgb + n).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+
+    fn shade_surface(&self, primitive: &Primitive, i: usize, skin_seed: u64) -> [f32; 3] {
+        let dir = self.rays[i];
+        let p = self.eye + dir * self.depth[i];
+        let n = primitive.solid.normal(&p);
+        let mut lit = 1.0f32;
+        if self.shadows && primitive.class != CLASS_HAND {
+            // Only the hand shadows the objects: it is the one thing that moves above them.
+            for other in &self.primitives {
+                if other.class == CLASS_HAND {
+                    lit *= other.solid.light_passing(&p, &self.light);
+                }
+            }
+        }
+        let diffuse = n.dot(&self.light).max(0.0) as f32 * light_pool(p.x, p.y) * lit;
+        let half = (self.light - dir).normalize();
+        let highlight = primitive.specular * (n.dot(&half).max(0.0) as f32).powi(SHININESS) * lit;
+        let texture = if primitive.class == CLASS_HAND {
+            let m = value_noise(skin_seed, p.x / SKIN_MOTTLE_M, (p.y + p.z) / SKIN_MOTTLE_M);
+            (1.0 + SKIN_MOTTLE_DEPTH * (m - 0.5) * 2.0) as f32
+        } else {
+            1.0
+        };
+        primitive
+            .albedo
+            .map(|a| a * texture * (self.ambient + diffuse) + highlight)
+    }
+}
+
+fn box_corners(lo: &Point3<f64>, hi: &Point3<f64>) -> [Point3<f64>; 8] {
+    let mut corners = [*lo; 8];
+    for (k, corner) in corners.iter_mut().enumerate() {
+        *corner = Point3::new(
+            if k & 1 == 0 { lo.x } else { hi.x },
+            if k & 2 == 0 { lo.y } else { hi.y },
+            if k & 4 == 0 { lo.z } else { hi.z },
+        );
+    }
+    corners
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intersections_hit_where_the_surface_is() {
+        let o = Point3::new(0.0, 0.0, 1.0);
+        let down = -Vector3::z();
+        let sphere = Solid::Sphere {
+            centre: Point3::new(0.0, 0.0, 0.03),
+            radius: 0.03,
+        };
+        assert!((sphere.intersect(&o, &down).unwrap() - 0.94).abs() < 1e-12);
+        let cube = Solid::Cuboid {
+            min: Point3::new(-0.02, -0.02, 0.0),
+            max: Point3::new(0.02, 0.02, 0.04),
+        };
+        assert!((cube.intersect(&o, &down).unwrap() - 0.96).abs() < 1e-12);
+        assert_eq!(cube.normal(&Point3::new(0.0, 0.0, 0.04)), Vector3::z());
+        let cylinder = Solid::Cylinder {
+            centre: Point3::new(0.0, 0.0, 0.02),
+            radius: 0.02,
+            z0: 0.0,
+            z1: 0.04,
+        };
+        assert!((cylinder.intersect(&o, &down).unwrap() - 0.96).abs() < 1e-12);
+        let side = Point3::new(1.0, 0.0, 0.02);
+        assert!((cylinder.intersect(&side, &-Vector3::x()).unwrap() - 0.98).abs() < 1e-12);
+        let capsule = Solid::Capsule(Capsule {
+            a: Point3::new(-0.1, 0.0, 0.05),
+            b: Point3::new(0.1, 0.0, 0.05),
+            radius: 0.01,
+        });
+        assert!((capsule.intersect(&o, &down).unwrap() - 0.94).abs() < 1e-12);
+        assert!(
+            capsule
+                .intersect(&Point3::new(0.0, 0.5, 1.0), &down)
+                .is_none()
+        );
+        // Looking along the capsule's axis hits its near cap.
+        assert!(
+            (capsule
+                .intersect(&Point3::new(1.0, 0.0, 0.05), &-Vector3::x())
+                .unwrap()
+                - 0.89)
+                .abs()
+                < 1e-12
+        );
+    }
+
+    #[test]
+    fn shadows_fall_under_an_occluder_and_not_beside_it() {
+        let light = Vector3::z();
+        let ball = Solid::Sphere {
+            centre: Point3::new(0.0, 0.0, 0.2),
+            radius: 0.03,
+        };
+        assert!(ball.light_passing(&Point3::origin(), &light) < 0.3);
+        assert_eq!(ball.light_passing(&Point3::new(0.2, 0.0, 0.0), &light), 1.0);
+        // A point above the occluder is not shadowed by it.
+        assert_eq!(ball.light_passing(&Point3::new(0.0, 0.0, 0.5), &light), 1.0);
+    }
+}

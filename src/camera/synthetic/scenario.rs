@@ -1,0 +1,1005 @@
+//! Scenario files: a scripted table-top scene (objects resting on the table, a hand
+//! moving through keyframes, optionally carrying an object) and its authored
+//! expectations. The format is the one of DESIGN.md; parsing goes raw TOML (with
+//! spans) → validated [`Scenario`], so every error names its key and its line.
+
+use crate::memory::event::EventKind;
+use crate::units::{Meters, Rgb8, Seconds, TablePoint};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
+use std::path::Path;
+use std::str::FromStr;
+use toml::Spanned;
+
+/// Longest scenario accepted, seconds: longer scripts are almost surely a typo.
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// Highest frame rate accepted, frames a second.
+pub const MAX_FPS: f64 = 240.0;
+/// Largest object accepted (diameter or edge), metres: bigger things are not table-top objects.
+pub const MAX_OBJECT_SIZE_M: f64 = 0.30;
+/// Most objects in one scenario: the class masks give each object one byte value.
+pub const MAX_OBJECTS: usize = 64;
+/// Shortest fingertip-to-wrist distance, metres: a real hand is longer than this.
+pub const MIN_HAND_LENGTH_M: f64 = 0.08;
+/// How far from the fingertip a grabbed object's centre may be, metres: a hand
+/// cannot hold what it does not reach.
+pub const MAX_GRAB_REACH_M: f64 = 0.12;
+
+/// Why a scenario could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario {path}: {source}")]
+    Io {
+        /// The path that was tried.
+        path: String,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+    /// The text is not TOML of the scenario's form (also: unknown keys, wrong types).
+    #[error("{origin}:{line}: {message}")]
+    Syntax {
+        /// File name (or another label for the text).
+        origin: String,
+        /// 1-based line of the problem.
+        line: usize,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value that is well-formed but wrong for a scene.
+    #[error("{origin}:{line}: {key}: {problem}")]
+    Invalid {
+        /// File name (or another label for the text).
+        origin: String,
+        /// 1-based line of the offending value.
+        line: usize,
+        /// The key, with its table and index (`hand[2].tip`).
+        key: String,
+        /// What is wrong and what is expected.
+        problem: String,
+    },
+}
+
+impl ScenarioError {
+    /// The 1-based line the error points at, if it has one.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            ScenarioError::Io { .. } => None,
+            ScenarioError::Syntax { line, .. } | ScenarioError::Invalid { line, .. } => Some(*line),
+        }
+    }
+}
+
+/// The solid shapes the synthetic world can draw.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolidShape {
+    /// A sphere of diameter `size_m`.
+    Ball,
+    /// An axis-aligned cube of edge `size_m`.
+    Box,
+    /// An upright cylinder, diameter and height both `size_m`.
+    Cylinder,
+}
+
+impl SolidShape {
+    /// The shape's name in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SolidShape::Ball => "ball",
+            SolidShape::Box => "box",
+            SolidShape::Cylinder => "cylinder",
+        }
+    }
+}
+
+impl FromStr for SolidShape {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "ball" => Ok(SolidShape::Ball),
+            "box" => Ok(SolidShape::Box),
+            "cylinder" => Ok(SolidShape::Cylinder),
+            other => Err(format!(
+                "unknown shape '{other}' (expected ball, box or cylinder)"
+            )),
+        }
+    }
+}
+
+/// One object of the scene.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SceneObject {
+    /// Ground-truth label (evaluation only; the pipeline never sees it).
+    pub name: String,
+    /// What it looks like.
+    pub shape: SolidShape,
+    /// Its surface colour, sRGB.
+    pub color: Rgb8,
+    /// Diameter or edge.
+    pub size: Meters,
+    /// Its centre when it rests where the file puts it.
+    pub rest: TablePoint,
+}
+
+impl SceneObject {
+    /// Radius of the sphere that stands for it (half its size), as the event
+    /// definitions use it.
+    pub fn radius(&self) -> Meters {
+        self.size / 2.0
+    }
+
+    /// Height of its centre above the table when it rests on it.
+    pub fn rest_height(&self) -> Meters {
+        // Every shape is as tall as it is wide, so the centre sits at half the size.
+        self.size / 2.0
+    }
+}
+
+/// One hand keyframe.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct HandKeyframe {
+    /// When, since the scenario's start.
+    pub t: Seconds,
+    /// The index fingertip, table frame.
+    pub tip: TablePoint,
+    /// The wrist, table frame; the forearm runs from here out of view.
+    pub wrist: TablePoint,
+    /// `None`: keep holding what was held; `Some(i)`: grab object `i`; `Some` of
+    /// nothing is written as [`Grip::Release`].
+    pub grip: Grip,
+}
+
+/// What a keyframe says about the hand's grip.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Grip {
+    /// `holding` absent: the grip stays as it was.
+    Unchanged,
+    /// `holding = ""`: let go of whatever is held.
+    Release,
+    /// `holding = "name"`: from here on the object (by index) moves with the hand.
+    Hold(usize),
+}
+
+/// One authored expectation (`[[expect]]`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Expectation {
+    /// When the event's condition first holds.
+    pub t: Seconds,
+    /// The event kind.
+    pub kind: EventKind,
+    /// The object it involves, by index into [`Scenario::objects`] (none for hand-only events).
+    pub object: Option<usize>,
+    /// 1-based line of the entry in its file, so a failing check can point at it.
+    pub line: usize,
+}
+
+/// The hand's pose at one instant.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct HandPose {
+    /// The index fingertip.
+    pub tip: TablePoint,
+    /// The wrist.
+    pub wrist: TablePoint,
+}
+
+impl HandPose {
+    /// Unit vector from the wrist towards the fingertip (the pointing direction).
+    pub fn direction(&self) -> Vector3<f64> {
+        (self.tip.to_na() - self.wrist.to_na()).normalize()
+    }
+}
+
+/// Where one object is at one instant.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ObjectPlacement {
+    /// Its centre, table frame.
+    pub centre: TablePoint,
+    /// Whether the hand carries it.
+    pub held: bool,
+}
+
+/// The whole scene at one instant: the 3-D ground truth of a frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SceneState {
+    /// Scenario time.
+    pub t: Seconds,
+    /// The hand, when it is in the scene.
+    pub hand: Option<HandPose>,
+    /// Every object, in the order of [`Scenario::objects`].
+    pub objects: Vec<ObjectPlacement>,
+}
+
+/// A span of time over which an object either rests or rides with the hand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    Resting { from: f64, centre: TablePoint },
+    Held { from: f64, offset: Vector3<f64> },
+}
+
+impl Phase {
+    fn from(&self) -> f64 {
+        match *self {
+            Phase::Resting { from, .. } | Phase::Held { from, .. } => from,
+        }
+    }
+}
+
+/// A validated scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// The scenario's name.
+    pub name: String,
+    /// Where it came from (file name), for messages.
+    pub origin: String,
+    /// How long it plays.
+    pub duration: Seconds,
+    /// Frames a second of the synthetic cameras.
+    pub fps: f64,
+    /// Seed of every random stream (texture, sensor noise).
+    pub seed: u64,
+    /// The objects.
+    pub objects: Vec<SceneObject>,
+    /// Hand keyframes, strictly increasing in time.
+    pub hand: Vec<HandKeyframe>,
+    /// Authored expectations.
+    pub expect: Vec<Expectation>,
+    /// Per object, its phases in time order (the first rests from −∞).
+    phases: Vec<Vec<Phase>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: Spanned<String>,
+    duration_s: Spanned<f64>,
+    fps: Spanned<f64>,
+    seed: Spanned<u64>,
+    #[serde(default)]
+    objects: Vec<RawObject>,
+    #[serde(default)]
+    hand: Vec<RawKeyframe>,
+    #[serde(default)]
+    expect: Vec<RawExpect>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObject {
+    name: Spanned<String>,
+    shape: Spanned<String>,
+    color: Spanned<String>,
+    size_m: Spanned<f64>,
+    at: Spanned<[f64; 2]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawKeyframe {
+    t: Spanned<f64>,
+    tip: Spanned<[f64; 3]>,
+    wrist: Spanned<[f64; 3]>,
+    #[serde(default)]
+    holding: Option<Spanned<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawExpect {
+    t: Spanned<f64>,
+    kind: Spanned<String>,
+    #[serde(default)]
+    object: Option<Spanned<String>>,
+}
+
+/// Turns byte offsets into 1-based lines and builds errors that carry them.
+struct Locator<'a> {
+    text: &'a str,
+    origin: &'a str,
+}
+
+impl Locator<'_> {
+    fn line(&self, span: &Range<usize>) -> usize {
+        let end = span.start.min(self.text.len());
+        self.text.as_bytes()[..end]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1
+    }
+
+    fn invalid(&self, span: &Range<usize>, key: String, problem: String) -> ScenarioError {
+        ScenarioError::Invalid {
+            origin: self.origin.to_string(),
+            line: self.line(span),
+            key,
+            problem,
+        }
+    }
+}
+
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let origin = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| path.display().to_string());
+        Scenario::parse(&text, &origin)
+    }
+
+    /// Parses and validates scenario text; `origin_name` labels its errors.
+    pub fn parse(text: &str, origin_name: &str) -> Result<Scenario, ScenarioError> {
+        let at = Locator {
+            text,
+            origin: origin_name,
+        };
+        let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioError::Syntax {
+            origin: origin_name.to_string(),
+            line: e.span().map(|s| at.line(&s)).unwrap_or(1),
+            message: e.message().trim().to_string(),
+        })?;
+
+        if raw.name.get_ref().trim().is_empty() {
+            return Err(at.invalid(&raw.name.span(), "name".into(), "must not be empty".into()));
+        }
+        let duration = *raw.duration_s.get_ref();
+        if !(duration.is_finite() && duration > 0.0 && duration <= MAX_DURATION_S) {
+            return Err(at.invalid(
+                &raw.duration_s.span(),
+                "duration_s".into(),
+                format!("{duration} is not between 0 and {MAX_DURATION_S} seconds"),
+            ));
+        }
+        let fps = *raw.fps.get_ref();
+        if !(fps.is_finite() && fps > 0.0 && fps <= MAX_FPS) {
+            return Err(at.invalid(
+                &raw.fps.span(),
+                "fps".into(),
+                format!("{fps} is not between 0 and {MAX_FPS} frames a second"),
+            ));
+        }
+
+        let objects = parse_objects(&at, &raw.objects)?;
+        let hand = parse_hand(&at, &raw.hand, &objects, duration)?;
+        let expect = parse_expect(&at, &raw.expect, &objects, duration)?;
+
+        let mut scenario = Scenario {
+            name: raw.name.into_inner(),
+            origin: origin_name.to_string(),
+            duration: Seconds(duration),
+            fps,
+            seed: raw.seed.into_inner(),
+            objects,
+            hand,
+            expect,
+            phases: Vec::new(),
+        };
+        scenario.phases = build_phases(&scenario, &at, &raw.hand)?;
+        Ok(scenario)
+    }
+
+    /// How many frames the cameras deliver: one at t = 0 and one every 1/fps up to the end.
+    pub fn frame_count(&self) -> u64 {
+        // A tiny tolerance so that 12 s at 15 fps gives frame 180 at exactly 12 s.
+        const ROUNDING_SLACK: f64 = 1e-9;
+        (self.duration.0 * self.fps + ROUNDING_SLACK).floor() as u64 + 1
+    }
+
+    /// Scenario time of frame `index`.
+    pub fn frame_time(&self, index: u64) -> Seconds {
+        Seconds(index as f64 / self.fps)
+    }
+
+    /// The hand's pose at `t`: keyframes linearly interpolated, no hand before the
+    /// first keyframe or after the last.
+    pub fn hand_at(&self, t: Seconds) -> Option<HandPose> {
+        let first = self.hand.first()?;
+        let last = self.hand.last()?;
+        if t.0 < first.t.0 || t.0 > last.t.0 {
+            return None;
+        }
+        let next = self.hand.partition_point(|k| k.t.0 <= t.0);
+        let (a, b) = match (
+            next.checked_sub(1).and_then(|i| self.hand.get(i)),
+            self.hand.get(next),
+        ) {
+            (Some(a), Some(b)) => (a, b),
+            (Some(a), None) => (a, a),
+            _ => (first, first),
+        };
+        let span = b.t.0 - a.t.0;
+        let w = if span > 0.0 {
+            (t.0 - a.t.0) / span
+        } else {
+            0.0
+        };
+        let lerp = |p: TablePoint, q: TablePoint| {
+            TablePoint::from_na(p.to_na() + (q.to_na() - p.to_na()) * w)
+        };
+        Some(HandPose {
+            tip: lerp(a.tip, b.tip),
+            wrist: lerp(a.wrist, b.wrist),
+        })
+    }
+
+    /// Where object `index` is at `t`, and whether it is held.
+    pub fn object_at(&self, index: usize, t: Seconds) -> Option<ObjectPlacement> {
+        let object = self.objects.get(index)?;
+        let phases = self.phases.get(index)?;
+        Some(placement(object, phases, t, self.hand_at(t)))
+    }
+
+    /// The scene at `t`: the hand and every object.
+    pub fn state_at(&self, t: Seconds) -> SceneState {
+        let hand = self.hand_at(t);
+        let objects = self
+            .objects
+            .iter()
+            .zip(&self.phases)
+            .map(|(object, phases)| placement(object, phases, t, hand))
+            .collect();
+        SceneState { t, hand, objects }
+    }
+
+    /// The index of the object with this name.
+    pub fn object_index(&self, name: &str) -> Option<usize> {
+        self.objects.iter().position(|o| o.name == name)
+    }
+}
+
+fn placement(
+    object: &SceneObject,
+    phases: &[Phase],
+    t: Seconds,
+    hand: Option<HandPose>,
+) -> ObjectPlacement {
+    let current = phases.iter().rev().find(|p| p.from() <= t.0);
+    match (current, hand) {
+        (Some(Phase::Held { offset, .. }), Some(hand)) => ObjectPlacement {
+            centre: TablePoint::from_na(hand.tip.to_na() + offset),
+            held: true,
+        },
+        (Some(Phase::Resting { centre, .. }), _) => ObjectPlacement {
+            centre: *centre,
+            held: false,
+        },
+        // Before its first phase, or held by a hand that has gone: where it first rested.
+        _ => ObjectPlacement {
+            centre: object.rest,
+            held: false,
+        },
+    }
+}
+
+fn parse_objects(at: &Locator, raw: &[RawObject]) -> Result<Vec<SceneObject>, ScenarioError> {
+    if raw.len() > MAX_OBJECTS {
+        let span = raw.get(MAX_OBJECTS).map(|o| o.name.span()).unwrap_or(0..0);
+        return Err(at.invalid(
+            &span,
+            "objects".into(),
+            format!("{} objects, at most {MAX_OBJECTS} are supported", raw.len()),
+        ));
+    }
+    let mut objects: Vec<SceneObject> = Vec::with_capacity(raw.len());
+    for (i, o) in raw.iter().enumerate() {
+        let key = |field: &str| format!("objects[{i}].{field}");
+        let name = o.name.get_ref().trim();
+        if name.is_empty() {
+            return Err(at.invalid(&o.name.span(), key("name"), "must not be empty".into()));
+        }
+        if objects.iter().any(|p| p.name == name) {
+            return Err(at.invalid(
+                &o.name.span(),
+                key("name"),
+                format!("'{name}' names two objects; names must be unique"),
+            ));
+        }
+        let shape = o
+            .shape
+            .get_ref()
+            .parse::<SolidShape>()
+            .map_err(|problem| at.invalid(&o.shape.span(), key("shape"), problem))?;
+        let color = Rgb8::from_hex(o.color.get_ref()).ok_or_else(|| {
+            at.invalid(
+                &o.color.span(),
+                key("color"),
+                format!(
+                    "'{}' is not a colour of the form #rrggbb",
+                    o.color.get_ref()
+                ),
+            )
+        })?;
+        let size = *o.size_m.get_ref();
+        if !(size.is_finite() && size > 0.0 && size <= MAX_OBJECT_SIZE_M) {
+            return Err(at.invalid(
+                &o.size_m.span(),
+                key("size_m"),
+                format!("{size} is not a size between 0 and {MAX_OBJECT_SIZE_M} metres"),
+            ));
+        }
+        let [x, y] = *o.at.get_ref();
+        if !all_finite(&[x, y]) {
+            return Err(at.invalid(&o.at.span(), key("at"), "must be finite numbers".into()));
+        }
+        let object = SceneObject {
+            name: name.to_string(),
+            shape,
+            color,
+            size: Meters(size),
+            rest: TablePoint::new(x, y, size / 2.0),
+        };
+        if let Some(other) = objects.iter().find(|p| footprints_overlap(p, &object)) {
+            return Err(at.invalid(
+                &o.at.span(),
+                key("at"),
+                format!(
+                    "'{}' at ({x}, {y}) overlaps '{}' at ({}, {})",
+                    object.name, other.name, other.rest.x, other.rest.y
+                ),
+            ));
+        }
+        objects.push(object);
+    }
+    Ok(objects)
+}
+
+/// Whether two objects resting on the table would overlap: boxes are squares, balls
+/// and cylinders discs in the table plane.
+fn footprints_overlap(a: &SceneObject, b: &SceneObject) -> bool {
+    let (ha, hb) = (a.radius().0, b.radius().0);
+    let (dx, dy) = ((a.rest.x - b.rest.x).abs(), (a.rest.y - b.rest.y).abs());
+    match (a.shape == SolidShape::Box, b.shape == SolidShape::Box) {
+        (true, true) => dx < ha + hb && dy < ha + hb,
+        (false, false) => dx.hypot(dy) < ha + hb,
+        (square_is_a, _) => {
+            // Disc against square: distance from the disc's centre to the square.
+            let (half, radius) = if square_is_a { (ha, hb) } else { (hb, ha) };
+            (dx - half).max(0.0).hypot((dy - half).max(0.0)) < radius
+        }
+    }
+}
+
+fn parse_hand(
+    at: &Locator,
+    raw: &[RawKeyframe],
+    objects: &[SceneObject],
+    duration: f64,
+) -> Result<Vec<HandKeyframe>, ScenarioError> {
+    let mut keys: Vec<HandKeyframe> = Vec::with_capacity(raw.len());
+    for (i, k) in raw.iter().enumerate() {
+        let key = |field: &str| format!("hand[{i}].{field}");
+        let t = *k.t.get_ref();
+        if !(t.is_finite() && (0.0..=duration).contains(&t)) {
+            return Err(at.invalid(
+                &k.t.span(),
+                key("t"),
+                format!("{t} is outside the scenario (0 to {duration} s)"),
+            ));
+        }
+        if let Some(prev) = keys.last()
+            && t <= prev.t.0
+        {
+            return Err(at.invalid(
+                &k.t.span(),
+                key("t"),
+                format!(
+                    "keyframes out of order: {t} s does not come after the previous {} s",
+                    prev.t.0
+                ),
+            ));
+        }
+        let point = |value: &Spanned<[f64; 3]>, field: &str| {
+            let [x, y, z] = *value.get_ref();
+            if !all_finite(&[x, y, z]) {
+                return Err(at.invalid(&value.span(), key(field), "must be finite numbers".into()));
+            }
+            if z < 0.0 {
+                return Err(at.invalid(
+                    &value.span(),
+                    key(field),
+                    format!("z = {z} is under the table (z must be ≥ 0)"),
+                ));
+            }
+            Ok(TablePoint::new(x, y, z))
+        };
+        let tip = point(&k.tip, "tip")?;
+        let wrist = point(&k.wrist, "wrist")?;
+        if tip.distance(wrist).0 < MIN_HAND_LENGTH_M {
+            return Err(at.invalid(
+                &k.wrist.span(),
+                key("wrist"),
+                format!(
+                    "{:.3} m from the tip; a hand is at least {MIN_HAND_LENGTH_M} m long",
+                    tip.distance(wrist).0
+                ),
+            ));
+        }
+        let grip = match &k.holding {
+            None => Grip::Unchanged,
+            Some(h) if h.get_ref().is_empty() => Grip::Release,
+            Some(h) => Grip::Hold(object_by_name(at, h, objects, key("holding"))?),
+        };
+        keys.push(HandKeyframe {
+            t: Seconds(t),
+            tip,
+            wrist,
+            grip,
+        });
+    }
+    Ok(keys)
+}
+
+fn object_by_name(
+    at: &Locator,
+    name: &Spanned<String>,
+    objects: &[SceneObject],
+    key: String,
+) -> Result<usize, ScenarioError> {
+    objects
+        .iter()
+        .position(|o| &o.name == name.get_ref())
+        .ok_or_else(|| {
+            let known: Vec<&str> = objects.iter().map(|o| o.name.as_str()).collect();
+            at.invalid(
+                &name.span(),
+                key,
+                format!(
+                    "'{}' names no object (objects: {})",
+                    name.get_ref(),
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
+                ),
+            )
+        })
+}
+
+fn parse_expect(
+    at: &Locator,
+    raw: &[RawExpect],
+    objects: &[SceneObject],
+    duration: f64,
+) -> Result<Vec<Expectation>, ScenarioError> {
+    raw.iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let key = |field: &str| format!("expect[{i}].{field}");
+            let t = *e.t.get_ref();
+            if !(t.is_finite() && (0.0..=duration).contains(&t)) {
+                return Err(at.invalid(
+                    &e.t.span(),
+                    key("t"),
+                    format!("{t} is outside the scenario (0 to {duration} s)"),
+                ));
+            }
+            let kind = e
+                .kind
+                .get_ref()
+                .parse::<EventKind>()
+                .map_err(|problem| at.invalid(&e.kind.span(), key("kind"), problem))?;
+            let object = match &e.object {
+                Some(name) if !name.get_ref().is_empty() => {
+                    Some(object_by_name(at, name, objects, key("object"))?)
+                }
+                _ => None,
+            };
+            Ok(Expectation {
+                t: Seconds(t),
+                kind,
+                object,
+                line: at.line(&e.t.span()),
+            })
+        })
+        .collect()
+}
+
+/// Works out, per object, when it rests where and when it rides with the hand.
+fn build_phases(
+    scenario: &Scenario,
+    at: &Locator,
+    raw: &[RawKeyframe],
+) -> Result<Vec<Vec<Phase>>, ScenarioError> {
+    let mut phases: Vec<Vec<Phase>> = scenario
+        .objects
+        .iter()
+        .map(|o| {
+            vec![Phase::Resting {
+                from: f64::NEG_INFINITY,
+                centre: o.rest,
+            }]
+        })
+        .collect();
+    let mut held: Option<usize> = None;
+    let release = |phases: &mut Vec<Vec<Phase>>, index: usize, key: &HandKeyframe| {
+        if let (Some(object), Some(list)) = (scenario.objects.get(index), phases.get_mut(index)) {
+            let offset = match list.last() {
+                Some(Phase::Held { offset, .. }) => *offset,
+                _ => Vector3::zeros(),
+            };
+            let c = key.tip.to_na() + offset;
+            list.push(Phase::Resting {
+                from: key.t.0,
+                centre: TablePoint::new(c.x, c.y, object.rest_height().0),
+            });
+        }
+    };
+    for (i, key) in scenario.hand.iter().enumerate() {
+        match key.grip {
+            Grip::Unchanged => {}
+            Grip::Release => {
+                if let Some(index) = held.take() {
+                    release(&mut phases, index, key);
+                }
+            }
+            Grip::Hold(index) if held == Some(index) => {}
+            Grip::Hold(index) => {
+                if let Some(previous) = held.take() {
+                    release(&mut phases, previous, key);
+                }
+                let centre = phases
+                    .get(index)
+                    .and_then(|list| list.last())
+                    .map(|phase| match *phase {
+                        Phase::Resting { centre, .. } => centre.to_na(),
+                        Phase::Held { offset, .. } => key.tip.to_na() + offset,
+                    })
+                    .unwrap_or_else(|| key.tip.to_na());
+                let offset = centre - key.tip.to_na();
+                if offset.norm() > MAX_GRAB_REACH_M {
+                    let span = raw
+                        .get(i)
+                        .and_then(|r| r.holding.as_ref())
+                        .map(|h| h.span())
+                        .unwrap_or(0..0);
+                    return Err(at.invalid(
+                        &span,
+                        format!("hand[{i}].holding"),
+                        format!(
+                            "the object's centre is {:.3} m from the tip; a hand holds only \
+                             what is within {MAX_GRAB_REACH_M} m",
+                            offset.norm()
+                        ),
+                    ));
+                }
+                if let Some(list) = phases.get_mut(index) {
+                    list.push(Phase::Held {
+                        from: key.t.0,
+                        offset,
+                    });
+                }
+                held = Some(index);
+            }
+        }
+    }
+    // The hand leaves the scene after its last keyframe: what it still holds stays there.
+    if let (Some(index), Some(last)) = (held, scenario.hand.last()) {
+        release(&mut phases, index, last);
+    }
+    Ok(phases)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r##"
+name = "test"
+duration_s = 10.0
+fps = 10.0
+seed = 7
+
+[[objects]]
+name = "green"
+shape = "ball"
+color = "#2e9e4a"
+size_m = 0.06
+at = [0.10, 0.05]
+
+[[objects]]
+name = "red"
+shape = "box"
+color = "#c03030"
+size_m = 0.05
+at = [-0.10, 0.05]
+
+[[hand]]
+t = 1.0
+tip = [0.10, 0.30, 0.10]
+wrist = [0.10, 0.48, 0.15]
+
+[[hand]]
+t = 3.0
+tip = [0.10, 0.06, 0.07]
+wrist = [0.10, 0.24, 0.12]
+holding = "green"
+
+[[hand]]
+t = 5.0
+tip = [0.00, 0.06, 0.17]
+wrist = [0.00, 0.24, 0.22]
+
+[[hand]]
+t = 7.0
+tip = [0.00, 0.06, 0.07]
+wrist = [0.00, 0.24, 0.12]
+holding = ""
+
+[[hand]]
+t = 9.0
+tip = [0.00, 0.30, 0.12]
+wrist = [0.00, 0.48, 0.17]
+
+[[expect]]
+t = 3.0
+kind = "pick_up"
+object = "green"
+"##;
+
+    fn error_of(text: &str) -> ScenarioError {
+        match Scenario::parse(text, "bad.toml") {
+            Ok(_) => panic!("expected an error for:\n{text}"),
+            Err(e) => e,
+        }
+    }
+
+    fn line_of(text: &str, needle: &str) -> usize {
+        let offset = text
+            .find(needle)
+            .unwrap_or_else(|| panic!("no '{needle}' in text"));
+        text[..offset].matches('\n').count() + 1
+    }
+
+    /// Replaces the first occurrence of `from` and checks the error's key and line.
+    fn assert_rejects(from: &str, to: &str, key: &str, problem_part: &str) {
+        let text = GOOD.replacen(from, to, 1);
+        assert_ne!(text, GOOD, "'{from}' not in the good scenario");
+        let e = error_of(&text);
+        let message = e.to_string();
+        // The replacement sits where `from` was: the same line as in the good text.
+        assert_eq!(e.line(), Some(line_of(GOOD, from)), "{message}");
+        assert!(message.contains(key), "'{message}' does not name {key}");
+        assert!(
+            message.contains(problem_part),
+            "'{message}' does not say '{problem_part}'"
+        );
+        assert!(message.starts_with("bad.toml:"), "{message}");
+    }
+
+    #[test]
+    fn good_scenario_parses() {
+        let s = Scenario::parse(GOOD, "good.toml").unwrap();
+        assert_eq!(s.objects.len(), 2);
+        assert_eq!(s.hand.len(), 5);
+        assert_eq!(s.hand[1].grip, Grip::Hold(0));
+        assert_eq!(s.hand[2].grip, Grip::Unchanged);
+        assert_eq!(s.hand[3].grip, Grip::Release);
+        assert_eq!(s.expect[0].kind, EventKind::PickUp);
+        assert_eq!(s.expect[0].object, Some(0));
+        assert_eq!(s.frame_count(), 101);
+    }
+
+    #[test]
+    fn each_invalid_value_names_key_and_line() {
+        assert_rejects(
+            "shape = \"ball\"",
+            "shape = \"cube\"",
+            "objects[0].shape",
+            "unknown shape",
+        );
+        assert_rejects(
+            "holding = \"green\"",
+            "holding = \"greem\"",
+            "hand[1].holding",
+            "names no object",
+        );
+        assert_rejects("t = 5.0", "t = 2.5", "hand[2].t", "out of order");
+        assert_rejects(
+            "tip = [0.00, 0.06, 0.17]",
+            "tip = [0.00, 0.06, -0.01]",
+            "hand[2].tip",
+            "under the table",
+        );
+        assert_rejects(
+            "color = \"#c03030\"",
+            "color = \"#c0303\"",
+            "objects[1].color",
+            "#rrggbb",
+        );
+        assert_rejects(
+            "size_m = 0.05",
+            "size_m = 0.0",
+            "objects[1].size_m",
+            "not a size",
+        );
+        assert_rejects(
+            "size_m = 0.05",
+            "size_m = -0.02",
+            "objects[1].size_m",
+            "not a size",
+        );
+        assert_rejects(
+            "at = [-0.10, 0.05]",
+            "at = [0.12, 0.06]",
+            "objects[1].at",
+            "overlaps 'green'",
+        );
+        assert_rejects(
+            "kind = \"pick_up\"",
+            "kind = \"picked_up\"",
+            "expect[0].kind",
+            "unknown event kind",
+        );
+        assert_rejects(
+            "object = \"green\"",
+            "object = \"blue\"",
+            "expect[0].object",
+            "names no object",
+        );
+    }
+
+    #[test]
+    fn unknown_keys_and_syntax_errors_name_the_line() {
+        let text = GOOD.replacen("size_m = 0.06", "size_m = 0.06\ncolour = \"red\"", 1);
+        let e = error_of(&text);
+        assert!(matches!(e, ScenarioError::Syntax { .. }), "{e}");
+        assert!(e.to_string().contains("colour"), "{e}");
+        assert_eq!(e.line(), Some(line_of(&text, "colour")), "{e}");
+
+        let text = GOOD.replacen("fps = 10.0", "fps = \"fast\"", 1);
+        let e = error_of(&text);
+        assert_eq!(e.line(), Some(line_of(&text, "\"fast\"")), "{e}");
+    }
+
+    #[test]
+    fn grabbing_out_of_reach_is_rejected() {
+        let text = GOOD.replacen("holding = \"green\"", "holding = \"red\"", 1);
+        let e = error_of(&text);
+        assert!(e.to_string().contains("hand[1].holding"), "{e}");
+        assert!(e.to_string().contains("within"), "{e}");
+    }
+
+    #[test]
+    fn held_object_rides_with_the_tip_and_rests_where_released() {
+        let s = Scenario::parse(GOOD, "good.toml").unwrap();
+        let before = s.object_at(0, Seconds(2.0)).unwrap();
+        assert!(!before.held);
+        assert_eq!(before.centre, TablePoint::new(0.10, 0.05, 0.03));
+        // Offset at the grab: centre − tip = (0, −0.01, −0.04); at t = 5 the tip is (0, 0.06, 0.17).
+        let carried = s.object_at(0, Seconds(5.0)).unwrap();
+        assert!(carried.held);
+        assert!(carried.centre.distance(TablePoint::new(0.0, 0.05, 0.13)).0 < 1e-9);
+        let after = s.object_at(0, Seconds(8.0)).unwrap();
+        assert!(!after.held);
+        assert!(after.centre.distance(TablePoint::new(0.0, 0.05, 0.03)).0 < 1e-9);
+        // The other object never moves.
+        assert_eq!(
+            s.object_at(1, Seconds(5.0)).unwrap().centre,
+            s.objects[1].rest
+        );
+    }
+
+    #[test]
+    fn hand_is_interpolated_and_absent_outside_its_keyframes() {
+        let s = Scenario::parse(GOOD, "good.toml").unwrap();
+        assert!(s.hand_at(Seconds(0.5)).is_none());
+        assert!(s.hand_at(Seconds(9.5)).is_none());
+        let mid = s.hand_at(Seconds(2.0)).unwrap();
+        assert!(mid.tip.distance(TablePoint::new(0.10, 0.18, 0.085)).0 < 1e-9);
+        let end = s.hand_at(Seconds(9.0)).unwrap();
+        assert_eq!(end.tip, TablePoint::new(0.0, 0.30, 0.12));
+    }
+}
