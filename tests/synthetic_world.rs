@@ -1,0 +1,369 @@
+//! The synthetic world end to end: shipped scenarios against their own geometry,
+//! determinism, occlusion, projection consistency, the camera source and `ripley render`.
+
+use ripley::camera::CameraSource;
+use ripley::camera::synthetic::truth::{
+    TruthThresholds, check_expectations, describe_mismatch, ground_truth_events,
+};
+use ripley::camera::synthetic::{
+    CLASS_HAND, Scenario, ScenarioError, SyntheticCamera, SyntheticConfig, SyntheticWorld,
+    object_class,
+};
+use ripley::frame::CameraId;
+use ripley::geometry::{Rig, RigConfig};
+use ripley::memory::event::EventKind;
+use ripley::units::Seconds;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+const SHIPPED: [&str; 6] = [
+    "demo",
+    "touch",
+    "pick-place",
+    "near-miss",
+    "occlusion",
+    "one-eye",
+];
+
+fn scenario_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config/scenarios")
+        .join(format!("{name}.toml"))
+}
+
+fn load(name: &str) -> Arc<Scenario> {
+    match Scenario::load(scenario_path(name)) {
+        Ok(s) => Arc::new(s),
+        Err(e) => panic!("{name}: {e}"),
+    }
+}
+
+fn rig() -> Rig {
+    Rig::from_config(&RigConfig::default()).expect("default rig")
+}
+
+#[test]
+fn every_shipped_scenario_expects_what_its_geometry_implies_within_a_frame() {
+    let rig = rig();
+    for name in SHIPPED {
+        let scenario = load(name);
+        assert!(!scenario.expect.is_empty(), "{name} has no [[expect]]");
+        let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
+        let one_frame = Seconds(1.0 / scenario.fps + 1e-9);
+        let mismatches = check_expectations(&scenario, &events, one_frame);
+        let described: Vec<String> = mismatches
+            .iter()
+            .map(|m| describe_mismatch(&scenario, m))
+            .collect();
+        assert!(described.is_empty(), "{name}:\n{}", described.join("\n"));
+    }
+}
+
+#[test]
+fn the_demo_tells_its_story() {
+    let scenario = load("demo");
+    let kinds: Vec<(EventKind, Option<&str>)> = scenario
+        .expect
+        .iter()
+        .filter(|e| e.kind != EventKind::Appeared && e.kind != EventKind::Disappeared)
+        .map(|e| {
+            let object = e.object.map(|i| scenario.objects[i].name.as_str());
+            (e.kind, object)
+        })
+        .collect();
+    assert_eq!(
+        kinds,
+        vec![
+            (EventKind::TouchStart, Some("green")),
+            (EventKind::PickUp, Some("green")),
+            (EventKind::PutDown, Some("green")),
+            (EventKind::TouchEnd, Some("green")),
+            (EventKind::PointingStart, Some("blue")),
+            (EventKind::PointingEnd, Some("blue")),
+        ]
+    );
+    let shapes: std::collections::HashSet<_> = scenario.objects.iter().map(|o| o.shape).collect();
+    assert!(scenario.objects.len() >= 3 && shapes.len() >= 3);
+    // The green ball ends up somewhere else.
+    let end = scenario.object_at(0, scenario.duration).expect("green");
+    assert!(end.centre.distance(scenario.objects[0].rest).0 > 0.1);
+}
+
+#[test]
+fn near_misses_stay_three_centimetres_beyond_the_touch_threshold() {
+    let scenario = load("near-miss");
+    let th = TruthThresholds::default();
+    let events = ground_truth_events(&scenario, &rig(), &th);
+    assert!(
+        !events.iter().any(|e| e.kind == EventKind::TouchStart),
+        "{events:#?}"
+    );
+    const REQUIRED_CLEARANCE_M: f64 = 0.03;
+    const SAMPLES_PER_SECOND: f64 = 200.0;
+    let samples = (scenario.duration.0 * SAMPLES_PER_SECOND) as u64;
+    for (i, object) in scenario.objects.iter().enumerate() {
+        let threshold = object.radius().0 + th.touch_margin;
+        let closest = (0..=samples)
+            .filter_map(|k| {
+                let t = Seconds(k as f64 / SAMPLES_PER_SECOND);
+                let tip = scenario.hand_at(t)?.tip;
+                Some(tip.distance(scenario.object_at(i, t)?.centre).0)
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            closest >= threshold + REQUIRED_CLEARANCE_M,
+            "{}: closest {closest:.3} m, threshold {threshold:.3} m",
+            object.name
+        );
+        // A near miss, not a far one.
+        assert!(
+            closest < threshold + 2.0 * REQUIRED_CLEARANCE_M + 0.02,
+            "{}: {closest}",
+            object.name
+        );
+    }
+}
+
+#[test]
+fn same_seed_gives_identical_bytes_and_another_seed_does_not() {
+    let scenario = load("touch");
+    let config = SyntheticConfig::default();
+    let frame = 50;
+    let render = |s: Arc<Scenario>| {
+        let mut world = SyntheticWorld::new(s, rig(), &config);
+        world.render(frame).expect("render")
+    };
+    let a = render(Arc::clone(&scenario));
+    let b = render(Arc::clone(&scenario));
+    assert_eq!(a.left.frame.pixels(), b.left.frame.pixels());
+    assert_eq!(a.right.frame.pixels(), b.right.frame.pixels());
+    assert_eq!(a.left.classes, b.left.classes);
+    let mut reseeded = (*scenario).clone();
+    reseeded.seed += 1;
+    let c = render(Arc::new(reseeded));
+    assert_ne!(a.left.frame.pixels(), c.left.frame.pixels());
+    // The seed changes the texture and the noise, not the geometry.
+    assert_eq!(a.left.classes, c.left.classes);
+    // And the two eyes differ (another viewpoint, the right one redder).
+    assert_ne!(a.left.frame.pixels(), a.right.frame.pixels());
+}
+
+#[test]
+fn the_right_camera_is_redder() {
+    let scenario = load("demo");
+    let mut world = SyntheticWorld::new(scenario, rig(), &SyntheticConfig::default());
+    let view = world.render(0).expect("render");
+    let red_share = |pixels: &[u8]| {
+        let (r, total) = pixels.chunks_exact(3).fold((0u64, 0u64), |(r, t), p| {
+            (
+                r + p[0] as u64,
+                t + p.iter().map(|&v| v as u64).sum::<u64>(),
+            )
+        });
+        r as f64 / total as f64
+    };
+    assert!(red_share(view.right.frame.pixels()) > red_share(view.left.frame.pixels()) + 0.01);
+}
+
+#[test]
+fn a_hand_above_an_object_hides_it_in_the_masks() {
+    let scenario = load("occlusion");
+    let green = object_class(scenario.object_index("green").expect("green"));
+    let mut world = SyntheticWorld::new(Arc::clone(&scenario), rig(), &SyntheticConfig::default());
+    let clear = world.render(0).expect("render");
+    let hovering = world.render((4.0 * scenario.fps) as u64).expect("render");
+    for camera in CameraId::BOTH {
+        let visible = clear.eye(camera).count(green);
+        let hidden = hovering.eye(camera).count(green);
+        assert!(
+            visible > 500,
+            "{camera}: the ball shows only {visible} pixels"
+        );
+        assert!(
+            (hidden as f64) < 0.2 * visible as f64,
+            "{camera}: {hidden} of {visible} ball pixels still visible under the hand"
+        );
+        // Where the ball was, the hand is now.
+        let both = clear
+            .eye(camera)
+            .classes
+            .iter()
+            .zip(&hovering.eye(camera).classes)
+            .filter(|(a, b)| **a == green && **b == CLASS_HAND)
+            .count();
+        assert!(
+            both as f64 > 0.8 * visible as f64,
+            "{camera}: {both} of {visible}"
+        );
+        // The ball is still in the 3-D truth: occluded, not gone.
+        assert!(!hovering.state.objects.is_empty());
+    }
+}
+
+#[test]
+fn true_centres_project_inside_their_masks() {
+    let rig = rig();
+    for name in SHIPPED {
+        let scenario = load(name);
+        let mut world = SyntheticWorld::new(
+            Arc::clone(&scenario),
+            rig.clone(),
+            &SyntheticConfig::default(),
+        );
+        let count = scenario.frame_count();
+        for frame in [0, count / 3, count / 2, 2 * count / 3] {
+            let view = world.render(frame).expect("render");
+            for (i, placement) in view.state.objects.iter().enumerate() {
+                for camera in CameraId::BOTH {
+                    let Some(px) = rig.project(camera, placement.centre) else {
+                        continue;
+                    };
+                    if !rig.intrinsics.contains(px) {
+                        continue;
+                    }
+                    let (x, y) = (px.x.round() as usize, px.y.round() as usize);
+                    let width = rig.intrinsics.width as usize;
+                    let class = view.eye(camera).classes[y * width + x];
+                    // The centre is inside the object's outline; only the hand may cover it.
+                    assert!(
+                        class == object_class(i)
+                            || (class == CLASS_HAND && view.state.hand.is_some()),
+                        "{name} frame {frame} {camera}: centre of {} at {px:?} is class {class}",
+                        scenario.objects[i].name
+                    );
+                    if frame == 0 && view.state.hand.is_none() {
+                        assert_eq!(class, object_class(i));
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn border_objects_are_seen_by_one_eye_only() {
+    let scenario = load("one-eye");
+    let mut world = SyntheticWorld::new(Arc::clone(&scenario), rig(), &SyntheticConfig::default());
+    let view = world.render(0).expect("render");
+    let class_of = |name: &str| object_class(scenario.object_index(name).expect("object"));
+    assert!(view.left.count(class_of("far-left")) > 300);
+    assert_eq!(view.right.count(class_of("far-left")), 0);
+    assert!(view.right.count(class_of("far-right")) > 300);
+    assert_eq!(view.left.count(class_of("far-right")), 0);
+    assert!(
+        view.left.count(class_of("middle")) > 300 && view.right.count(class_of("middle")) > 300
+    );
+}
+
+#[test]
+fn the_camera_source_plays_once_or_loops_with_time_running_on() {
+    let scenario = load("touch");
+    let total = scenario.frame_count();
+    let mut camera = SyntheticCamera::new(
+        Arc::clone(&scenario),
+        rig(),
+        SyntheticConfig::default(),
+        CameraId::Right,
+    );
+    assert_eq!(camera.camera(), CameraId::Right);
+    assert!(camera.describe().contains("touch.toml"));
+    let mut delivered = 0u64;
+    let mut last_time = -1.0;
+    while let Some(frame) = camera.next_frame().expect("frame") {
+        assert_eq!(frame.seq, delivered);
+        assert_eq!(frame.camera, CameraId::Right);
+        assert!(frame.captured_at.0 > last_time);
+        last_time = frame.captured_at.0;
+        delivered += 1;
+    }
+    assert_eq!(delivered, total);
+    assert!(camera.next_frame().expect("end").is_none());
+
+    let mut looping = SyntheticCamera::new(
+        Arc::clone(&scenario),
+        rig(),
+        SyntheticConfig::default(),
+        CameraId::Left,
+    )
+    .looping(true);
+    let mut first = None;
+    for k in 0..=total {
+        let frame = looping
+            .next_frame()
+            .expect("frame")
+            .expect("looping never ends");
+        if k == 0 {
+            first = Some(frame.pixels().to_vec());
+        }
+        if k == total {
+            // The scene starts over, time runs on.
+            assert!((frame.captured_at.0 - total as f64 / scenario.fps).abs() < 1e-9);
+            let (state, _) = looping.last_truth().expect("truth");
+            assert_eq!(state.t.0, 0.0);
+            assert_eq!(
+                first.as_deref().map(|p| p.len()),
+                Some(frame.pixels().len())
+            );
+        }
+    }
+}
+
+#[test]
+fn a_missing_scenario_file_is_named() {
+    let e = Scenario::load("/nonexistent/nowhere.toml").expect_err("missing file");
+    assert!(matches!(e, ScenarioError::Io { .. }));
+    assert!(e.to_string().contains("/nonexistent/nowhere.toml"), "{e}");
+}
+
+#[test]
+fn render_command_lays_out_images_and_masks_for_training() {
+    let out = tempfile::tempdir().expect("temp dir");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_ripley"))
+        .args(["render", "--scenario"])
+        .arg(scenario_path("touch"))
+        .arg("--out")
+        .arg(out.path())
+        .args(["--frames", "3"])
+        .output()
+        .expect("run ripley render");
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let total = load("touch").frame_count();
+    let last = format!("{:04}.png", total - 1);
+    for camera in ["left", "right"] {
+        for sub in ["images", "masks-hand", "masks-objects", "classes"] {
+            let dir = out.path().join(camera).join(sub);
+            let mut names: Vec<String> = std::fs::read_dir(&dir)
+                .expect("folder")
+                .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+                .collect();
+            names.sort();
+            assert_eq!(
+                names,
+                vec![
+                    "0000.png".to_string(),
+                    format!("{:04}.png", (total - 1) / 2),
+                    last.clone()
+                ],
+                "{}",
+                dir.display()
+            );
+        }
+        let image = image::open(out.path().join(camera).join("images/0000.png")).expect("png");
+        assert_eq!((image.width(), image.height()), (720, 480));
+        let mask = image::open(out.path().join(camera).join("masks-objects/0000.png"))
+            .expect("png")
+            .to_luma8();
+        assert!(mask.pixels().all(|p| p.0[0] == 0 || p.0[0] == 255));
+        assert!(mask.pixels().any(|p| p.0[0] == 255));
+    }
+    let truth = std::fs::read_to_string(out.path().join("truth.jsonl")).expect("truth");
+    assert_eq!(truth.lines().count(), 3);
+    let first: serde_json::Value =
+        serde_json::from_str(truth.lines().next().expect("line")).expect("json");
+    assert_eq!(first["objects"][0]["name"], "red");
+    assert!(out.path().join("events.json").exists());
+}
