@@ -5,6 +5,7 @@ mod eval;
 mod progress;
 mod train;
 mod record;
+mod render;
 
 use clap::{Parser, Subcommand};
 
@@ -33,11 +34,14 @@ pub enum Command {
     Segment(segment::SegmentArgs),
     /// Record both cameras into a folder that a replay source plays back.
     Record(record::RecordArgs),
+    /// Draw a scenario's stereo frames and ground-truth masks into a folder.
+    Render(render::RenderArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Segment(args) => segment::run(args),
+        Command::Render(args) => render::run(args),
         Command::Version => {
             println!(
                 "ripley {} (features: {})",
