@@ -24,3 +24,4 @@ pub mod pipeline;
 pub mod situation;
 pub mod units;
 pub mod vision;
+pub mod config;

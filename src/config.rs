@@ -1,0 +1,180 @@
+//! The whole configuration: one section per subsystem, each owned (with its defaults
+//! and its checks) by the module it configures. `config/default.toml` documents every
+//! key; `docs/CONFIG.md` lists them.
+//!
+//! Loading is raw TOML + `RIPLEY__SECTION__KEY` environment overrides → typed
+//! sections (unknown keys are errors, with file and line: [`crate::config_loader`])
+//! → [`Config::validate`], which runs every section's own checks and names the key.
+
+use crate::camera::config::CameraConfig;
+use crate::camera::synthetic::SyntheticConfig;
+use crate::config_loader::{load_layered, parse_layered, ConfigError};
+use crate::geometry::{Rig, RigConfig};
+use crate::memory::detectors::EventsConfig;
+use crate::memory::store::StoreConfig;
+use crate::pipeline::supervisor::RestartPolicy;
+use crate::situation::config::SituationConfig;
+use crate::vision::endpoint::EndpointConfig;
+use crate::vision::segmenter::SegmenterConfig;
+use crate::vision::stereo::StereoConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// `[models]`: where the colour models are.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelsConfig {
+    /// Folder of `<camera>-<class>.rcm` files (left-hand.rcm, left-objects.rcm, …),
+    /// relative to the working directory. Trained by `scripts/train-default-models.sh`
+    /// or `ripley train`.
+    pub dir: PathBuf,
+}
+
+impl Default for ModelsConfig {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("config/models"),
+        }
+    }
+}
+
+/// `[pipeline]`: flow between stages.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineConfig {
+    /// Left and right results further apart in capture time than this are not a
+    /// stereo pair, milliseconds.
+    pub pair_tolerance_ms: f64,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            pair_tolerance_ms: 20.0,
+        }
+    }
+}
+
+/// Log output format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object a line (for log shippers).
+    Json,
+}
+
+/// `[logging]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoggingConfig {
+    pub format: LogFormat,
+    /// A `tracing` filter, e.g. `info` or `ripley=debug,info`; `RUST_LOG` wins when set.
+    pub filter: String,
+}
+
+impl Default for LoggingConfig {
+    fn default() -> Self {
+        Self {
+            format: LogFormat::Text,
+            filter: "info".to_string(),
+        }
+    }
+}
+
+/// The whole configuration.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub cameras: CameraConfig,
+    pub rig: RigConfig,
+    pub synthetic: SyntheticConfig,
+    pub models: ModelsConfig,
+    pub segmenter: SegmenterConfig,
+    pub endpoint: EndpointConfig,
+    pub stereo: StereoConfig,
+    pub situation: SituationConfig,
+    pub events: EventsConfig,
+    pub storage: StoreConfig,
+    pub pipeline: PipelineConfig,
+    pub supervision: RestartPolicy,
+    pub logging: LoggingConfig,
+}
+
+/// Where a config came from, for messages.
+const BUILT_IN: &str = "<built-in defaults>";
+
+impl Config {
+    /// Reads `path` (with environment overrides) and checks every section.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let config: Config = load_layered(path)?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    /// The built-in defaults with environment overrides, checked.
+    pub fn defaults_with_env() -> Result<Config, ConfigError> {
+        let path = Path::new(BUILT_IN);
+        let config: Config = parse_layered(path, "", std::env::vars())?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    /// Every section's own checks; the error names the file and the key.
+    pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let bad = |message: String| ConfigError::InvalidNoLine {
+            path: path.to_path_buf(),
+            message,
+        };
+        Rig::from_config(&self.rig).map_err(|e| bad(e.to_string()))?;
+        self.cameras.validate(&self.rig).map_err(|e| bad(e.to_string()))?;
+        self.synthetic.validate().map_err(|e| bad(e.to_string()))?;
+        crate::vision::segmenter::Segmenter::new(self.segmenter.clone()).map_err(|e| bad(format!("segmenter: {e}")))?;
+        self.endpoint.validate().map_err(|e| bad(e.to_string()))?;
+        self.stereo.validate().map_err(|e| bad(e.to_string()))?;
+        self.situation.validate().map_err(|e| bad(e.to_string()))?;
+        self.events.validate().map_err(|e| bad(e.to_string()))?;
+        self.storage.validate().map_err(|e| bad(e.to_string()))?;
+        if !(self.pipeline.pair_tolerance_ms.is_finite() && self.pipeline.pair_tolerance_ms >= 0.0) {
+            return Err(bad("pipeline.pair_tolerance_ms: must be a number ≥ 0".into()));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        Config::default().validate(Path::new("x")).unwrap();
+    }
+
+    #[test]
+    fn shipped_config_files_parse_and_validate() {
+        for f in ["config/default.toml"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(f);
+            let text = std::fs::read_to_string(&path).unwrap();
+            let c: Config = parse_layered(&path, &text, Vec::<(String, String)>::new()).unwrap();
+            c.validate(&path).unwrap();
+        }
+    }
+
+    #[test]
+    fn typo_in_a_section_names_file_and_line() {
+        let e = parse_layered::<Config>(Path::new("c.toml"), "[rig]\nbaseline_m = 0.1\nhfov = 60\n", Vec::<(String, String)>::new())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("config c.toml, line 3"), "{e}");
+        assert!(e.contains("hfov"), "{e}");
+    }
+
+    #[test]
+    fn bad_value_names_key() {
+        let c: Config = parse_layered(Path::new("c.toml"), "[rig]\nbaseline_m = -0.1\n", Vec::<(String, String)>::new()).unwrap();
+        let e = c.validate(Path::new("c.toml")).unwrap_err().to_string();
+        assert!(e.contains("rig.baseline_m"), "{e}");
+    }
+}
