@@ -5,6 +5,8 @@
 use super::scenario::HandPose;
 use nalgebra::{Point3, Vector3};
 
+/// Capsules the forearm is drawn with (one long one would cull poorly).
+pub const FOREARM_PIECES: usize = 8;
 /// Radius of the forearm, metres.
 pub const FOREARM_RADIUS_M: f64 = 0.030;
 /// How far the forearm runs from the wrist: far enough to leave the view of both eyes.
@@ -67,11 +69,15 @@ pub fn hand_capsules(pose: &HandPose, out: &mut Vec<Capsule>) {
     // Forearm: from the wrist back out of view, bent towards the human's side.
     let back = -forward + Vector3::new(0.0, FOREARM_PULL, FOREARM_PULL * FOREARM_RISE);
     let back = back.try_normalize(1e-9).unwrap_or_else(Vector3::y);
-    out.push(Capsule {
-        a: wrist,
-        b: wrist + back * FOREARM_LENGTH_M,
-        radius: FOREARM_RADIUS_M,
-    });
+    // In short pieces, so each one's screen rectangle stays tight around it.
+    let piece = FOREARM_LENGTH_M / FOREARM_PIECES as f64;
+    for k in 0..FOREARM_PIECES {
+        out.push(Capsule {
+            a: wrist + back * (piece * k as f64),
+            b: wrist + back * (piece * (k + 1) as f64),
+            radius: FOREARM_RADIUS_M,
+        });
+    }
 
     // Palm: three capsules side by side from the wrist to the knuckles; the index
     // knuckle is on the `side` edge of the palm, so the finger runs along that edge.
@@ -131,10 +137,10 @@ mod tests {
         };
         let mut caps = Vec::new();
         hand_capsules(&pose, &mut caps);
-        assert_eq!(caps.len(), 9);
+        assert_eq!(caps.len(), FOREARM_PIECES + 8);
         let tip = pose.tip.to_na();
         // The tip is on the surface of the index finger…
-        let index = caps[4];
+        let index = caps[FOREARM_PIECES + 3];
         assert!((distance_to_segment(tip, &index) - index.radius).abs() < 1e-9);
         // …and no part of the hand reaches further along the pointing direction.
         let forward = pose.direction();
@@ -144,6 +150,6 @@ mod tests {
             assert!(reach(c) <= 1e-9, "{c:?} sticks out beyond the fingertip");
         }
         // The forearm leaves towards the human's side, far beyond the working area.
-        assert!(caps[0].b.y > 0.8);
+        assert!(caps[FOREARM_PIECES - 1].b.y > 0.8);
     }
 }

@@ -182,6 +182,15 @@ impl Solid {
         n.try_normalize(1e-12).unwrap_or_else(Vector3::z)
     }
 
+    /// The radius of the solid's cross-section (how far its shadow reaches beyond its axis).
+    fn thickness(&self) -> f64 {
+        match *self {
+            Solid::Sphere { radius, .. } | Solid::Cylinder { radius, .. } => radius,
+            Solid::Capsule(c) => c.radius,
+            Solid::Cuboid { min, max } => (max.x - min.x).max(max.y - min.y) / 2.0,
+        }
+    }
+
     /// The sphere that stands for the solid when it casts a soft shadow.
     fn shadow_proxy(&self) -> Option<(Point3<f64>, f64)> {
         match *self {
@@ -648,8 +657,9 @@ impl EyeRenderer {
         // The shadow falls along the light onto the table: the box's corners slid down
         // to z = 0, widened by the penumbra.
         let shadow_rect = (self.light.z > 1e-6).then(|| {
-            let reach =
-                (hi.z.max(0.0) / self.light.z) * PENUMBRA_SPREAD + (hi.x - lo.x).max(hi.y - lo.y);
+            let thickness = solid.thickness();
+            let reach = thickness * (1.0 + PENUMBRA_AT_OCCLUDER)
+                + (hi.z.max(0.0) / self.light.z) * PENUMBRA_SPREAD;
             let mut ground = corners;
             for p in &mut ground {
                 *p -= self.light * (p.z / self.light.z);
@@ -663,10 +673,7 @@ impl EyeRenderer {
                 |(a, b), p| (a.inf(p), b.sup(p)),
             );
             let spread = Vector3::new(reach, reach, 0.0);
-            self.screen_rect(&box_corners(
-                &(glo.inf(&lo) - spread),
-                &(ghi.sup(&Point3::new(hi.x, hi.y, 0.0)) + spread),
-            ))
+            self.screen_rect(&box_corners(&(glo - spread), &(ghi + spread)))
         });
         self.primitives.push(Primitive {
             solid,
