@@ -98,7 +98,7 @@ pub struct SyntheticSettings {
 impl Default for SyntheticSettings {
     fn default() -> Self {
         Self {
-            scenario: PathBuf::from("scenarios/demo.toml"),
+            scenario: PathBuf::from("config/scenarios/demo.toml"),
             looping: true,
         }
     }
