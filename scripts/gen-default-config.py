@@ -69,7 +69,8 @@ def main():
             flush_missing()
             section, seen = m.group(1), set()
             head = docs.get(SECTIONS.get(section, ""), ("", {}))[0]
-            out.append("")
+            if out and out[-1] != "":
+                out.append("")
             out.extend(wrap(head) if head else [])
             out.append(line)
             continue
@@ -79,7 +80,8 @@ def main():
             d = docs.get(SECTIONS.get(section, ""), ("", {}))[1].get(k.group(1), "")
             if d:
                 out.extend(wrap(d))
-        out.append(line)
+        if line or (out and out[-1] != ""):
+            out.append(line)
     flush_missing()
     text = "\n".join(out).strip() + "\n"
     target = ROOT / "config" / "default.toml"

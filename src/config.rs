@@ -8,7 +8,7 @@
 
 use crate::camera::config::CameraConfig;
 use crate::camera::synthetic::SyntheticConfig;
-use crate::config_loader::{load_layered, parse_layered, ConfigError};
+use crate::config_loader::{ConfigError, load_layered, parse_layered};
 use crate::geometry::{Rig, RigConfig};
 use crate::memory::detectors::EventsConfig;
 use crate::memory::store::StoreConfig;
@@ -128,16 +128,22 @@ impl Config {
             message,
         };
         Rig::from_config(&self.rig).map_err(|e| bad(e.to_string()))?;
-        self.cameras.validate(&self.rig).map_err(|e| bad(e.to_string()))?;
+        self.cameras
+            .validate(&self.rig)
+            .map_err(|e| bad(e.to_string()))?;
         self.synthetic.validate().map_err(|e| bad(e.to_string()))?;
-        crate::vision::segmenter::Segmenter::new(self.segmenter.clone()).map_err(|e| bad(format!("segmenter: {e}")))?;
+        crate::vision::segmenter::Segmenter::new(self.segmenter.clone())
+            .map_err(|e| bad(format!("segmenter: {e}")))?;
         self.endpoint.validate().map_err(|e| bad(e.to_string()))?;
         self.stereo.validate().map_err(|e| bad(e.to_string()))?;
         self.situation.validate().map_err(|e| bad(e.to_string()))?;
         self.events.validate().map_err(|e| bad(e.to_string()))?;
         self.storage.validate().map_err(|e| bad(e.to_string()))?;
-        if !(self.pipeline.pair_tolerance_ms.is_finite() && self.pipeline.pair_tolerance_ms >= 0.0) {
-            return Err(bad("pipeline.pair_tolerance_ms: must be a number ≥ 0".into()));
+        if !(self.pipeline.pair_tolerance_ms.is_finite() && self.pipeline.pair_tolerance_ms >= 0.0)
+        {
+            return Err(bad(
+                "pipeline.pair_tolerance_ms: must be a number ≥ 0".into()
+            ));
         }
         Ok(())
     }
@@ -163,17 +169,40 @@ mod tests {
     }
 
     #[test]
+    fn default_toml_holds_exactly_the_built_in_defaults() {
+        // config/default.toml is generated (scripts/gen-default-config.py); if a default
+        // changes in the code, regenerate it.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let c: Config = parse_layered(&path, &text, Vec::<(String, String)>::new()).unwrap();
+        assert_eq!(
+            c,
+            Config::default(),
+            "config/default.toml is stale: run scripts/gen-default-config.py"
+        );
+    }
+
+    #[test]
     fn typo_in_a_section_names_file_and_line() {
-        let e = parse_layered::<Config>(Path::new("c.toml"), "[rig]\nbaseline_m = 0.1\nhfov = 60\n", Vec::<(String, String)>::new())
-            .unwrap_err()
-            .to_string();
+        let e = parse_layered::<Config>(
+            Path::new("c.toml"),
+            "[rig]\nbaseline_m = 0.1\nhfov = 60\n",
+            Vec::<(String, String)>::new(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.starts_with("config c.toml, line 3"), "{e}");
         assert!(e.contains("hfov"), "{e}");
     }
 
     #[test]
     fn bad_value_names_key() {
-        let c: Config = parse_layered(Path::new("c.toml"), "[rig]\nbaseline_m = -0.1\n", Vec::<(String, String)>::new()).unwrap();
+        let c: Config = parse_layered(
+            Path::new("c.toml"),
+            "[rig]\nbaseline_m = -0.1\n",
+            Vec::<(String, String)>::new(),
+        )
+        .unwrap();
         let e = c.validate(Path::new("c.toml")).unwrap_err().to_string();
         assert!(e.contains("rig.baseline_m"), "{e}");
     }

@@ -15,13 +15,15 @@
 
 pub mod ask;
 pub mod camera;
+pub mod config;
 pub mod config_loader;
 pub mod dataset;
 pub mod frame;
 pub mod geometry;
 pub mod memory;
 pub mod pipeline;
+pub mod runtime;
+pub mod simulation;
 pub mod situation;
 pub mod units;
 pub mod vision;
-pub mod config;

@@ -1,11 +1,13 @@
 //! Command-line commands, one file each. Every command keeps the form its issue fixed
 //! (scripts and CI call them).
 
+mod common;
 mod eval;
 mod progress;
-mod train;
 mod record;
 mod render;
+mod simulate;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -26,6 +28,8 @@ pub struct Cli {
 pub enum Command {
     /// Print the version and the enabled features.
     Version,
+    /// Run the whole pipeline headless on a scenario; events as JSON lines, scored against [[expect]].
+    Simulate(simulate::SimulateArgs),
     /// Train a colour model from image + mask pairs, tuned by an ROC sweep.
     Train(train::TrainArgs),
     /// Score a colour model (or the YCrCb baseline) through the segmenter.
@@ -41,6 +45,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Segment(args) => segment::run(args),
+        Command::Simulate(args) => simulate::run(args),
         Command::Render(args) => render::run(args),
         Command::Version => {
             println!(

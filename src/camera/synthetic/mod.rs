@@ -172,6 +172,16 @@ impl SyntheticCamera {
         self
     }
 
+    /// Paces frames by a session clock and starts at the frame due now: a source
+    /// reopened after a failure carries on where the session is, instead of going back
+    /// to the scenario's start (implies `paced`).
+    pub fn on_clock(mut self, clock: &crate::camera::clock::SessionClock) -> Self {
+        self.paced = true;
+        self.paced_since = Some(clock.start());
+        self.next_index = (clock.now().0.max(0.0) * self.scenario.fps).ceil() as u64;
+        self
+    }
+
     /// The scenario this source plays.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario
