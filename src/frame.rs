@@ -5,7 +5,19 @@ use std::fmt;
 use std::sync::Arc;
 
 /// Which eye of the stereo head.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum CameraId {
     Left,
@@ -51,7 +63,9 @@ impl std::str::FromStr for CameraId {
 
 /// Capture time: seconds since the session (or scenario) started. Wall-clock times
 /// are derived from it and the session's start instant at the edges (API, store).
-#[derive(Clone, Copy, Debug, Default, PartialEq, PartialOrd, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, PartialOrd, Serialize, Deserialize, utoipa::ToSchema,
+)]
 #[serde(transparent)]
 pub struct SessionTime(pub f64);
 

@@ -18,6 +18,7 @@ pub mod frame;
 pub mod geometry;
 pub mod memory;
 pub mod pipeline;
+pub mod server;
 pub mod situation;
 pub mod units;
 pub mod vision;

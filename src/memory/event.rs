@@ -6,7 +6,19 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Event kinds, snake_case on the wire.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum EventKind {
     Appeared,
@@ -78,7 +90,8 @@ impl std::str::FromStr for EventKind {
 }
 
 /// Event identity: increasing in the order events are stored. On the wire `"ev-N"`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, utoipa::ToSchema)]
+#[schema(value_type = String, pattern = "^ev-[0-9]+$", example = "ev-42")]
 pub struct EventId(pub u64);
 
 impl fmt::Display for EventId {
@@ -113,7 +126,7 @@ impl<'de> Deserialize<'de> for EventId {
 
 /// What an event is about: a hand or an object, with the attributes a dialogue needs
 /// to speak of it, as they were when the event happened.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ThingRef {
     /// `hand-N` or `obj-N`; a seen_by_one_eye notice names a region not yet in the 3-D
     /// model `mono-<camera>-<track>`.
@@ -133,7 +146,7 @@ pub struct ThingRef {
     pub position: [f64; 3],
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ThingKind {
     Hand,
@@ -141,7 +154,7 @@ pub enum ThingKind {
 }
 
 /// Why the detector fired: the measured quantities behind the event.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct Evidence {
     /// Distance between subject and object, metres (touch, pointing).
     #[serde(skip_serializing_if = "Option::is_none", default)]
@@ -164,7 +177,7 @@ pub struct Evidence {
 }
 
 /// One event, as stored and as sent.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct Event {
     pub id: EventId,
     /// Capture time of the first frame in which the event's condition held, seconds

@@ -312,6 +312,51 @@ impl Reader {
         unix_seconds(self.session_start) + t.0
     }
 
+    /// A read-only reader on an existing store file, on a connection of its own, for the
+    /// newest session in it (a server's reader pool, `ripley ask --db`). It sees
+    /// committed rows; it never writes, so a running pipeline's file is safe to open.
+    pub fn open(path: &Path) -> Result<Reader, StoreError> {
+        check_magic(path)?;
+        if !path.is_file() {
+            return Err(StoreError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such store file"),
+            });
+        }
+        let conn = Connection::open_with_flags(
+            path,
+            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )
+        .map_err(|e| sql_error(path, e))?;
+        conn.busy_timeout(BUSY_TIMEOUT)
+            .map_err(|e| sql_error(path, e))?;
+        conn.set_prepared_statement_cache_capacity(STATEMENT_CACHE);
+        let started: Option<f64> = conn
+            .query_row(
+                "SELECT started_unix FROM sessions ORDER BY id DESC LIMIT 1",
+                [],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(|e| sql_error(path, e))?;
+        let started = started.ok_or_else(|| StoreError::Corrupt {
+            path: path.to_path_buf(),
+            what: "sessions".into(),
+            problem: "the file holds no session".into(),
+        })?;
+        let session_start = DateTime::<Utc>::from_timestamp_micros((started * 1e6).round() as i64)
+            .ok_or_else(|| StoreError::Corrupt {
+                path: path.to_path_buf(),
+                what: "session start".into(),
+                problem: format!("{started} is not a representable Unix time"),
+            })?;
+        Ok(Reader {
+            conn,
+            path: path.to_path_buf(),
+            session_start,
+        })
+    }
+
     /// The file this reads.
     pub fn path(&self) -> &Path {
         &self.path

@@ -7,11 +7,13 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// Identity of an object in the 3-D model, stable across frames (object permanence).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, utoipa::ToSchema)]
+#[schema(value_type = String, pattern = "^obj-[0-9]+$", example = "obj-3")]
 pub struct ObjectId(pub u32);
 
 /// Identity of a human hand in the model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, utoipa::ToSchema)]
+#[schema(value_type = String, pattern = "^hand-[0-9]+$", example = "hand-1")]
 pub struct HandId(pub u32);
 
 macro_rules! prefixed_id {
@@ -49,7 +51,7 @@ prefixed_id!(ObjectId, "obj-");
 prefixed_id!(HandId, "hand-");
 
 /// Basic colour terms a dialogue uses, decided in a perceptual colour space.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ColourName {
     Red,
@@ -98,7 +100,7 @@ impl ColourName {
 }
 
 /// Size relative to the other objects on the table.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum SizeClass {
     Small,
@@ -117,7 +119,7 @@ impl SizeClass {
 }
 
 /// A shape guess from the object's image outline.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Shape {
     Ball,
@@ -138,7 +140,7 @@ impl Shape {
 }
 
 /// How the model knows of an object.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Presence {
     /// Seen by both eyes in the latest frames.
@@ -150,7 +152,7 @@ pub enum Presence {
 }
 
 /// One object of the situation model.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ObjectState {
     pub id: ObjectId,
     /// Centre of the object, table frame.
@@ -172,7 +174,7 @@ pub struct ObjectState {
 }
 
 /// One human hand of the situation model.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct HandState {
     pub id: HandId,
     /// The fingertip (the region endpoint, seed 4.3), table frame.
@@ -190,7 +192,7 @@ pub struct HandState {
 }
 
 /// A snapshot of the situation model at one capture time.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct Moment {
     pub t: SessionTime,
     pub objects: Vec<ObjectState>,

@@ -1,0 +1,341 @@
+//! The HTTP and WebSocket API (axum): what the dialogue system of a robot talks to.
+//! It asks over HTTP (`/v1/...`) and reacts to events over the WebSocket `/v1/stream`.
+//!
+//! The server takes every dependency as a value ([`AppState`]): the pipeline's
+//! [`LiveView`], a pool of store [`Reader`]s, and the two controls the pipeline owns
+//! (hot-swapping colour models, imagining objects). Tests drive a real server with a
+//! [`LiveFeed`](crate::pipeline::live::LiveFeed) and a [`Store`](crate::memory::store::Store),
+//! without the pipeline.
+//!
+//! * [`error`] — JSON errors `{"error": {"code", "message"}}` and the JSON/query
+//!   extractors that turn bad input into a clear 4xx.
+//! * [`auth`] — loopback by default; elsewhere a bearer token on every route.
+//! * [`routes`] — one file per API area.
+//! * [`stream`] — the WebSocket: filtered events, catch-up from the store, lag notices.
+//! * [`openapi`] — the OpenAPI document generated from the handlers (`api/openapi.json`).
+
+pub mod auth;
+pub mod control;
+pub mod describe;
+pub mod error;
+pub mod metrics;
+pub mod openapi;
+pub mod readers;
+pub mod routes;
+pub mod stream;
+pub mod time;
+
+use crate::memory::store::{Reader, StoreError};
+use crate::pipeline::live::LiveView;
+use axum::Router;
+use axum::http::{HeaderValue, Method, StatusCode, header};
+use serde::{Deserialize, Serialize};
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicUsize;
+use std::sync::{Arc, OnceLock};
+use std::time::Duration;
+use thiserror::Error;
+use tokio::sync::broadcast;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::limit::RequestBodyLimitLayer;
+use tower_http::timeout::TimeoutLayer;
+
+pub use control::{ModelControl, SceneControl};
+pub use readers::ReaderPool;
+
+/// The environment variable a bearer token may come from when the config has none.
+pub const TOKEN_ENV: &str = "RIPLEY_API_TOKEN";
+
+/// `[server]` in config.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServerConfig {
+    /// Address and port to listen on. Anything but a loopback address needs a token.
+    pub bind: SocketAddr,
+    /// Bearer token every request must carry (`Authorization: Bearer <token>`); when
+    /// absent, the environment variable `RIPLEY_API_TOKEN` is read. Required off loopback.
+    pub token: Option<String>,
+    /// Largest request body accepted, bytes (a question or a training request is small).
+    pub max_body_bytes: usize,
+    /// Largest total size of a request's headers, bytes.
+    pub max_header_bytes: usize,
+    /// Longest an HTTP request may take before it is answered 408, milliseconds.
+    pub request_timeout_ms: u64,
+    /// Origins allowed by CORS (`https://example.org`); none by default: no CORS headers.
+    pub cors_origins: Vec<String>,
+    /// How often an idle stream subscriber gets a heartbeat, milliseconds.
+    pub heartbeat_interval_ms: u64,
+    /// Messages waiting for one stream subscriber; beyond that it gets `lagged`.
+    pub subscriber_queue: usize,
+    /// Most stream subscribers at once; more are refused with 503.
+    pub max_subscribers: usize,
+    /// Store readers (SQLite connections) that serve queries at the same time.
+    pub readers: usize,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            bind: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            token: None,
+            max_body_bytes: 64 * 1024,
+            max_header_bytes: 16 * 1024,
+            request_timeout_ms: 10_000,
+            cors_origins: Vec::new(),
+            heartbeat_interval_ms: 5_000,
+            subscriber_queue: 256,
+            max_subscribers: 4_096,
+            readers: 4,
+        }
+    }
+}
+
+impl ServerConfig {
+    /// Checks every value, naming the first bad key.
+    pub fn validate(&self) -> Result<(), ServerError> {
+        let bad = |key, problem: String| Err(ServerError::Config { key, problem });
+        if self.max_body_bytes == 0 {
+            return bad("max_body_bytes", "must be at least 1 byte".into());
+        }
+        if self.max_header_bytes == 0 {
+            return bad("max_header_bytes", "must be at least 1 byte".into());
+        }
+        if self.request_timeout_ms == 0 {
+            return bad("request_timeout_ms", "must be at least 1 ms".into());
+        }
+        if self.heartbeat_interval_ms == 0 {
+            return bad("heartbeat_interval_ms", "must be at least 1 ms".into());
+        }
+        if self.subscriber_queue == 0 {
+            return bad("subscriber_queue", "must hold at least 1 message".into());
+        }
+        if self.max_subscribers == 0 {
+            return bad("max_subscribers", "must allow at least 1 subscriber".into());
+        }
+        if self.readers == 0 {
+            return bad("readers", "must be at least 1 connection".into());
+        }
+        for origin in &self.cors_origins {
+            if HeaderValue::from_str(origin).is_err() || !origin.contains("://") {
+                return bad(
+                    "cors_origins",
+                    format!("'{origin}' is not an origin like https://example.org"),
+                );
+            }
+        }
+        if self.token.as_deref().is_some_and(str::is_empty) {
+            return bad("token", "must not be empty (leave it out instead)".into());
+        }
+        Ok(())
+    }
+
+    /// The token in force: the config's, else the environment's (`RIPLEY_API_TOKEN`).
+    pub fn resolved_token(&self) -> Option<String> {
+        self.token.clone().or_else(|| {
+            std::env::var(TOKEN_ENV)
+                .ok()
+                .filter(|t| !t.trim().is_empty())
+        })
+    }
+}
+
+/// What can stop the server from starting or serving.
+#[derive(Debug, Error)]
+pub enum ServerError {
+    /// A bad `[server]` value.
+    #[error("server.{key}: {problem}")]
+    Config {
+        /// The config key under `[server]`.
+        key: &'static str,
+        /// What is wrong, with the value found.
+        problem: String,
+    },
+    /// Listening off loopback without a token would let anyone on the network in.
+    #[error(
+        "refusing to serve on {addr} without a bearer token: set server.token or {TOKEN_ENV}, or bind a loopback address"
+    )]
+    TokenRequired {
+        /// The address the listener is bound to.
+        addr: SocketAddr,
+    },
+    /// The listening socket failed.
+    #[error("server socket: {0}")]
+    Io(#[from] std::io::Error),
+    /// The store could not be opened for reading.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+/// Everything a handler needs, cheap to clone.
+#[derive(Clone)]
+pub struct AppState {
+    inner: Arc<Shared>,
+}
+
+struct Shared {
+    config: ServerConfig,
+    token: Option<String>,
+    live: LiveView,
+    readers: ReaderPool,
+    models: Option<Arc<dyn ModelControl>>,
+    scene: Option<Arc<dyn SceneControl>>,
+    subscribers: AtomicUsize,
+    wire: OnceLock<broadcast::Sender<Arc<stream::WireEvent>>>,
+}
+
+/// The pipeline's controls the API drives; either may be absent (a server over a
+/// recorded store has no live models and no situation model to imagine into).
+#[derive(Clone, Default)]
+pub struct Controls {
+    /// Hot-swaps colour models (training over HTTP).
+    pub models: Option<Arc<dyn ModelControl>>,
+    /// Puts imagined objects into the situation model.
+    pub scene: Option<Arc<dyn SceneControl>>,
+}
+
+impl AppState {
+    /// A state over the pipeline's view, a pool of store readers and the pipeline's
+    /// controls. The token is resolved now (config, else environment); the config is
+    /// checked.
+    pub fn new(
+        config: ServerConfig,
+        live: LiveView,
+        readers: ReaderPool,
+        controls: Controls,
+    ) -> Result<Self, ServerError> {
+        config.validate()?;
+        let token = config.resolved_token();
+        Ok(Self {
+            inner: Arc::new(Shared {
+                config,
+                token,
+                live,
+                readers,
+                models: controls.models,
+                scene: controls.scene,
+                subscribers: AtomicUsize::new(0),
+                wire: OnceLock::new(),
+            }),
+        })
+    }
+
+    /// A state whose readers are opened on the live view's store file.
+    pub fn open(
+        config: ServerConfig,
+        live: LiveView,
+        controls: Controls,
+    ) -> Result<Self, ServerError> {
+        let readers = ReaderPool::open(&live.store_path, config.readers)?;
+        Self::new(config, live, readers, controls)
+    }
+
+    /// The server's settings.
+    pub fn config(&self) -> &ServerConfig {
+        &self.inner.config
+    }
+
+    /// The pipeline's outside view.
+    pub fn live(&self) -> &LiveView {
+        &self.inner.live
+    }
+
+    /// The store readers.
+    pub fn readers(&self) -> &ReaderPool {
+        &self.inner.readers
+    }
+
+    /// The token every request must carry, if any.
+    pub fn token(&self) -> Option<&str> {
+        self.inner.token.as_deref()
+    }
+
+    /// The model control, when a pipeline attached one.
+    pub fn models(&self) -> Option<&Arc<dyn ModelControl>> {
+        self.inner.models.as_ref()
+    }
+
+    /// The situation model's control, when a pipeline attached one.
+    pub fn scene(&self) -> Option<&Arc<dyn SceneControl>> {
+        self.inner.scene.as_ref()
+    }
+
+    /// Stream subscribers connected now.
+    pub fn subscribers(&self) -> &AtomicUsize {
+        &self.inner.subscribers
+    }
+
+    /// The encoded-event broadcast the stream's pumps read (see [`stream`]).
+    pub(crate) fn wire(&self) -> &OnceLock<broadcast::Sender<Arc<stream::WireEvent>>> {
+        &self.inner.wire
+    }
+
+    /// Runs a store query on a blocking thread with a pooled reader.
+    pub async fn query<T, F>(&self, work: F) -> Result<T, error::ApiError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&Reader) -> Result<T, error::ApiError> + Send + 'static,
+    {
+        self.inner.readers.run(work).await
+    }
+}
+
+/// The whole API as a router, with its limits, timeouts, CORS and authentication.
+pub fn router(state: AppState) -> Router {
+    let (api, _) = openapi::api_router().split_for_parts();
+    let config = state.config().clone();
+    let mut app = api
+        .fallback(error::not_found)
+        .method_not_allowed_fallback(error::method_not_allowed)
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            auth::require_token,
+        ))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            auth::limit_headers,
+        ))
+        .layer(RequestBodyLimitLayer::new(config.max_body_bytes))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            Duration::from_millis(config.request_timeout_ms),
+        ))
+        .with_state(state);
+    if !config.cors_origins.is_empty() {
+        let origins: Vec<HeaderValue> = config
+            .cors_origins
+            .iter()
+            .filter_map(|o| HeaderValue::from_str(o).ok())
+            .collect();
+        app = app.layer(
+            CorsLayer::new()
+                .allow_origin(AllowOrigin::list(origins))
+                .allow_methods([Method::GET, Method::POST])
+                .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE]),
+        );
+    }
+    app
+}
+
+/// Serves the API on `listener` until `shutdown` completes, then lets open requests
+/// finish. Refuses a listener off loopback when no token is configured.
+pub async fn serve(
+    listener: tokio::net::TcpListener,
+    state: AppState,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<(), ServerError> {
+    let addr = listener.local_addr()?;
+    auth::check_exposure(addr, state.token())?;
+    metrics::install();
+    tracing::info!(%addr, "API listening");
+    axum::serve(listener, router(state))
+        .with_graceful_shutdown(shutdown)
+        .await?;
+    Ok(())
+}
+
+/// Where the generated OpenAPI document is kept in the repository.
+pub fn openapi_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("api/openapi.json")
+}

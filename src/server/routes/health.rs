@@ -1,0 +1,238 @@
+//! `GET /v1/health`, `GET /v1/ready`, `GET /metrics`.
+
+use crate::frame::CameraId;
+use crate::server::AppState;
+use crate::server::error::{ApiError, ErrorBody};
+use crate::server::metrics::{install, push_gauge, push_help};
+use axum::Json;
+use axum::extract::State;
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::Ordering;
+use utoipa::ToSchema;
+
+/// The server is up.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Health {
+    /// Always `ok`: a server that answers is alive.
+    pub status: String,
+    /// The ripley version.
+    pub version: String,
+    /// When the current session started, RFC 3339.
+    pub session_start: String,
+}
+
+/// Whether the pipeline delivers, and each check behind the verdict.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Readiness {
+    /// True when every check passes.
+    pub ready: bool,
+    /// The checks, each with what it found.
+    pub checks: Vec<ReadinessCheck>,
+}
+
+/// One readiness check.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ReadinessCheck {
+    /// `camera_left`, `camera_right`, `models`, `stages`.
+    pub name: String,
+    /// Whether it passes.
+    pub ok: bool,
+    /// What was found.
+    pub detail: String,
+}
+
+/// Liveness: answers as long as the server runs.
+#[utoipa::path(get, path = "/v1/health", tag = "health",
+    responses(
+        (status = 200, description = "The server is up", body = Health),
+        (status = 401, description = "A token is required", body = ErrorBody),
+    ))]
+pub async fn health(State(state): State<AppState>) -> Json<Health> {
+    Json(Health {
+        status: "ok".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        session_start: state
+            .live()
+            .session_start
+            .to_rfc3339_opts(chrono::SecondsFormat::Millis, true),
+    })
+}
+
+/// The readiness checks on the live view and the controls.
+pub fn readiness(state: &AppState) -> Readiness {
+    let live = state.live();
+    let mut checks: Vec<ReadinessCheck> = CameraId::BOTH
+        .into_iter()
+        .map(|camera| {
+            let view = live.camera(camera);
+            ReadinessCheck {
+                name: format!("camera_{camera}"),
+                ok: view.is_some(),
+                detail: match view {
+                    Some(v) => format!(
+                        "frame {} captured at {:.3} s",
+                        v.frame.seq, v.frame.captured_at.0
+                    ),
+                    None => "no frame delivered yet".into(),
+                },
+            }
+        })
+        .collect();
+    let models = state.models().map(|m| {
+        CameraId::BOTH
+            .into_iter()
+            .map(|c| (c, m.classes(c)))
+            .collect::<Vec<_>>()
+    });
+    checks.push(match models {
+        None => ReadinessCheck {
+            name: "models".into(),
+            ok: false,
+            detail: "no pipeline models are attached to this server".into(),
+        },
+        Some(per_camera) => {
+            let missing: Vec<String> = per_camera
+                .iter()
+                .filter(|(_, classes)| classes.is_empty())
+                .map(|(c, _)| c.to_string())
+                .collect();
+            ReadinessCheck {
+                name: "models".into(),
+                ok: missing.is_empty(),
+                detail: if missing.is_empty() {
+                    per_camera
+                        .iter()
+                        .map(|(c, classes)| format!("{c}: {}", classes.join(", ")))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                } else {
+                    format!("no colour model loaded for {}", missing.join(", "))
+                },
+            }
+        }
+    });
+    let status = live.status.borrow().clone();
+    checks.push(ReadinessCheck {
+        name: "stages".into(),
+        ok: status.failed.is_empty(),
+        detail: if status.failed.is_empty() {
+            format!("no stage given up on; {} restarts", status.restarts)
+        } else {
+            format!("given up on: {}", status.failed.join(", "))
+        },
+    });
+    Readiness {
+        ready: checks.iter().all(|c| c.ok),
+        checks,
+    }
+}
+
+/// Readiness: 200 once both cameras deliver and the colour models are loaded, else 503.
+#[utoipa::path(get, path = "/v1/ready", tag = "health",
+    responses(
+        (status = 200, description = "Ready", body = Readiness),
+        (status = 503, description = "Not ready; the checks say why", body = Readiness),
+        (status = 401, description = "A token is required", body = ErrorBody),
+    ))]
+pub async fn ready(State(state): State<AppState>) -> Response {
+    let verdict = readiness(&state);
+    let status = if verdict.ready {
+        StatusCode::OK
+    } else {
+        StatusCode::SERVICE_UNAVAILABLE
+    };
+    (status, Json(verdict)).into_response()
+}
+
+/// Prometheus text: per-stage rates, latencies, drops; events by kind; subscribers.
+#[utoipa::path(get, path = "/metrics", tag = "health",
+    responses(
+        (status = 200, description = "Prometheus text exposition format", body = String, content_type = "text/plain"),
+        (status = 401, description = "A token is required", body = ErrorBody),
+        (status = 500, description = "The store could not be read", body = ErrorBody),
+    ))]
+pub async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError> {
+    let counts = state
+        .query(|reader| Ok(reader.counts_by_kind(None, None)?))
+        .await?;
+    let mut out = install().render();
+    push_help(
+        &mut out,
+        "ripley_stage_rate_hz",
+        "Items a stage finished a second, over the last two seconds.",
+    );
+    let stages = state.live().stats.snapshot();
+    for s in &stages {
+        push_gauge(
+            &mut out,
+            "ripley_stage_rate_hz",
+            &[("stage", &s.stage)],
+            s.rate_hz,
+        );
+    }
+    for (name, help, pick) in [
+        (
+            "ripley_stage_latency_p50_ms",
+            "Median stage latency over the recent items, milliseconds.",
+            (|s: &crate::pipeline::stats::StageSnapshot| s.latency_p50_ms) as fn(&_) -> f64,
+        ),
+        (
+            "ripley_stage_latency_p99_ms",
+            "99th-percentile stage latency over the recent items, milliseconds.",
+            |s| s.latency_p99_ms,
+        ),
+        (
+            "ripley_stage_dropped",
+            "Items a stage dropped (latest wins).",
+            |s| s.dropped as f64,
+        ),
+        ("ripley_stage_errors", "Items a stage failed on.", |s| {
+            s.errors as f64
+        }),
+        (
+            "ripley_stage_restarts",
+            "Times a stage was restarted.",
+            |s| s.restarts as f64,
+        ),
+    ] {
+        push_help(&mut out, name, help);
+        for s in &stages {
+            push_gauge(&mut out, name, &[("stage", &s.stage)], pick(s));
+        }
+    }
+    push_help(
+        &mut out,
+        "ripley_events_stored",
+        "Events in the store, by kind.",
+    );
+    for kind in crate::memory::event::EventKind::ALL {
+        let n = counts.get(&kind).copied().unwrap_or(0);
+        push_gauge(
+            &mut out,
+            "ripley_events_stored",
+            &[("kind", kind.as_str())],
+            n as f64,
+        );
+    }
+    push_help(
+        &mut out,
+        "ripley_stream_subscribers",
+        "WebSocket subscribers connected now.",
+    );
+    push_gauge(
+        &mut out,
+        "ripley_stream_subscribers",
+        &[],
+        state.subscribers().load(Ordering::Relaxed) as f64,
+    );
+    Ok((
+        [(
+            header::CONTENT_TYPE,
+            "text/plain; version=0.0.4; charset=utf-8",
+        )],
+        out,
+    )
+        .into_response())
+}
