@@ -16,6 +16,7 @@
 
 pub mod auth;
 pub mod control;
+pub mod demo;
 pub mod describe;
 pub mod error;
 pub mod metrics;
@@ -28,6 +29,7 @@ pub mod time;
 use crate::memory::store::{Reader, StoreError};
 use crate::pipeline::live::LiveView;
 use axum::Router;
+use axum::extract::DefaultBodyLimit;
 use axum::http::{HeaderValue, Method, StatusCode, header};
 use serde::{Deserialize, Serialize};
 use std::future::Future;
@@ -39,7 +41,6 @@ use std::time::Duration;
 use thiserror::Error;
 use tokio::sync::broadcast;
 use tower_http::cors::{AllowOrigin, CorsLayer};
-use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::timeout::TimeoutLayer;
 
 pub use control::{ModelControl, SceneControl};
@@ -296,7 +297,9 @@ pub fn router(state: AppState) -> Router {
             state.clone(),
             auth::limit_headers,
         ))
-        .layer(RequestBodyLimitLayer::new(config.max_body_bytes))
+        // The extractors' own limit: an oversized body is rejected by them, so the 413
+        // is JSON like every other error.
+        .layer(DefaultBodyLimit::max(config.max_body_bytes))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,
             Duration::from_millis(config.request_timeout_ms),

@@ -46,6 +46,8 @@ pub const MIN_SCENE_EVERY_S: f64 = 0.05;
 pub const MAX_SCENE_EVERY_S: f64 = 3600.0;
 /// The largest client message taken, bytes.
 const MAX_CLIENT_MESSAGE_BYTES: usize = 16 * 1024;
+/// How often a pump retries a pending `lagged` notice while no event comes to carry it.
+const LAG_NOTICE_RETRY: Duration = Duration::from_millis(50);
 /// Events kept for the pumps between the fan-out task and them.
 const WIRE_CAPACITY: usize = 4096;
 
@@ -343,20 +345,22 @@ impl Delivery {
     /// Pushes without waiting; a full queue counts the message as missed. A pending
     /// `lagged` notice goes first, as soon as there is room for it.
     fn offer(&mut self, text: Utf8Bytes) {
+        self.flush_missed();
+        if self.missed > 0 || self.queue.try_send(text).is_err() {
+            self.missed += 1;
+            metrics::counter!("ripley_stream_missed_total").increment(1);
+        }
+    }
+
+    /// Sends a pending `lagged` notice if there is room now.
+    fn flush_missed(&mut self) {
         if self.missed > 0 {
             let notice = encode(&ServerMessage::Lagged {
                 missed: self.missed,
             });
-            if self.queue.try_send(notice).is_err() {
-                self.missed += 1;
-                metrics::counter!("ripley_stream_missed_total").increment(1);
-                return;
+            if self.queue.try_send(notice).is_ok() {
+                self.missed = 0;
             }
-            self.missed = 0;
-        }
-        if self.queue.try_send(text).is_err() {
-            self.missed += 1;
-            metrics::counter!("ripley_stream_missed_total").increment(1);
         }
     }
 
@@ -417,6 +421,10 @@ async fn run_pump(
     while !delivery.finished {
         let next = tokio::select! {
             next = live.recv() => next,
+            _ = tokio::time::sleep(LAG_NOTICE_RETRY), if delivery.missed > 0 => {
+                delivery.flush_missed();
+                continue;
+            }
             _ = tick(&mut scenes) => {
                 let scene = Scene::of(&current_moment(&state), SceneSource::Live, &state);
                 delivery.offer(encode(&ServerMessage::Scene { scene }));
