@@ -48,7 +48,7 @@ done
 echo "== schemathesis against $base"
 
 # /v1/stream is a WebSocket (tested by tests/api_stream.rs); /metrics is text.
-"$venv/bin/schemathesis" run api/openapi.json \
+"$venv/bin/schemathesis" --config-file api/schemathesis.toml run api/openapi.json \
     --url "$base" \
     --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
     --exclude-path /v1/stream \

@@ -60,6 +60,7 @@ pub struct EventParams {
     /// The previous page's `next_cursor`.
     pub cursor: Option<String>,
     /// `asc` (default) or `desc`.
+    #[param(inline)]
     pub order: Option<Order>,
 }
 
