@@ -24,6 +24,7 @@ pub mod memory;
 pub mod pipeline;
 pub mod runtime;
 pub mod simulation;
+pub mod server;
 pub mod situation;
 pub mod units;
 pub mod vision;
