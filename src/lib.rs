@@ -12,10 +12,12 @@
 //! * [`situation`] — the situation model and its moments.
 //! * [`memory`] — event detectors and the event/moment store.
 //! * [`ask`] — questions in words and imagined objects: grammar, referents, answers.
+//! * [`dashboard`] — the page at `/` and its routes: camera frames and overlays, state, figures.
 
 pub mod ask;
 pub mod camera;
 pub mod config_loader;
+pub mod dashboard;
 pub mod dataset;
 pub mod frame;
 pub mod geometry;

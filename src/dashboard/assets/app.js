@@ -1,0 +1,594 @@
+// ripley dashboard: plain modern JS, no build step. Reads the dashboard routes
+// (/v1/cameras/*, /v1/dashboard/state) and the API (/v1/stream, /v1/events, /v1/ask).
+"use strict";
+
+const CAMERA_POLL_MS = 120;      // both eyes refresh at about 8 Hz at most
+const STATE_POLL_MS = 250;       // top view, header and stage figures
+const EVENT_POLL_MS = 1000;      // only when the WebSocket is not available
+const NO_EVENT_API_RETRY_MS = 5000;
+const STREAM_RETRY_MS = 2000;
+const EVENTS_KEPT = 1000;
+const EVENT_PAGE_LIMIT = 500;
+const FRAME_MATCH_TRIES = 3;     // frame and overlay are two requests: re-read until the seqs agree
+
+// Table region both eyes see (DESIGN.md, default rig), metres, table frame.
+const TABLE = { xMin: -0.25, xMax: 0.25, yMin: -0.15, yMax: 0.25 };
+// What the top view shows: the table plus a margin and the forearm's entry beyond y = 0.3.
+const VIEW = { xMin: -0.32, xMax: 0.32, yMin: -0.21, yMax: 0.40 };
+const GRID_STEP_M = 0.05;
+const ARM_LENGTH_M = 0.14;       // drawn behind the tip along the hand's axis
+const RAY_MAX_M = 0.8;           // a pointing ray is drawn at most this far
+const MIN_OBJECT_PX = 4;
+const LIFTED_M = 0.01;           // an object this far above resting height is shown as lifted
+
+const COLOURS = {
+  hand: "#ff8c00", object: "#00dcff", tip: "#ff2040", ray: "#ff2040",
+  accent: "#4fc3f7", table: "#1f262d", tableEdge: "#56616e", grid: "#2a323b", text: "#d8dee6", dim: "#8b95a1",
+};
+const KIND_COLOURS = {
+  touch_start: "#ffb347", touch_end: "#c98a3a", pick_up: "#5fd38d", put_down: "#3fa56b",
+  pointing_start: "#ff6fae", pointing_end: "#c0507f", appeared: "#4fc3f7", disappeared: "#2f86ad",
+};
+
+const $ = (sel) => document.querySelector(sel);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+const hex = (c) => "#" + [c.r, c.g, c.b].map((v) => v.toString(16).padStart(2, "0")).join("");
+const fmt = (v, d = 2) => (typeof v === "number" && isFinite(v) ? v.toFixed(d) : "–");
+const eventNumber = (id) => Number(String(id).replace(/^ev-/, ""));
+
+function text(tag, content, cls) {
+  const el = document.createElement(tag);
+  if (content !== undefined) el.textContent = content;
+  if (cls) el.className = cls;
+  return el;
+}
+
+async function fetchJson(url, options) {
+  const r = await fetch(url, Object.assign({ cache: "no-store" }, options));
+  let body = null;
+  try { body = await r.json(); } catch (_) { body = null; }
+  return { status: r.status, ok: r.ok, body };
+}
+
+// ---------------------------------------------------------------- cameras
+
+function drawOverlay(ctx, ov) {
+  ctx.lineWidth = 2;
+  ctx.font = "bold 13px DejaVu Sans Mono, monospace";
+  for (const r of ov.regions) {
+    const colour = r.class === "hand" ? COLOURS.hand : COLOURS.object;
+    const e = r.ellipse;
+    ctx.strokeStyle = colour;
+    ctx.setLineDash([4, 3]);
+    ctx.lineWidth = 1;
+    ctx.strokeRect(r.bbox.x + 0.5, r.bbox.y + 0.5, r.bbox.width, r.bbox.height);
+    ctx.setLineDash([]);
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.ellipse(e.centre.x, e.centre.y, Math.max(e.major / 2, 1), Math.max(e.minor / 2, 1), e.angle, 0, 2 * Math.PI);
+    ctx.stroke();
+    // Major axis, the line the hand endpoint is searched along.
+    const ux = Math.cos(e.angle) * e.major / 2, uy = Math.sin(e.angle) * e.major / 2;
+    ctx.lineWidth = 1;
+    ctx.beginPath();
+    ctx.moveTo(e.centre.x - ux, e.centre.y - uy);
+    ctx.lineTo(e.centre.x + ux, e.centre.y + uy);
+    ctx.stroke();
+    const label = `${r.class === "hand" ? "hand" : "obj"} #${r.label} ${r.colour_name}`;
+    const lx = r.bbox.x, ly = Math.max(r.bbox.y - 4, 12);
+    const w = ctx.measureText(label).width + 22;
+    ctx.fillStyle = "rgba(0,0,0,0.7)";
+    ctx.fillRect(lx, ly - 12, w, 16);
+    ctx.fillStyle = r.mean_colour;
+    ctx.fillRect(lx + 3, ly - 9, 10, 10);
+    ctx.fillStyle = colour;
+    ctx.fillText(label, lx + 17, ly);
+  }
+  for (const tip of ov.hand_tips) {
+    ctx.strokeStyle = COLOURS.tip;
+    ctx.fillStyle = COLOURS.tip;
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.moveTo(tip.x - 12, tip.y); ctx.lineTo(tip.x + 12, tip.y);
+    ctx.moveTo(tip.x, tip.y - 12); ctx.lineTo(tip.x, tip.y + 12);
+    ctx.stroke();
+    ctx.beginPath();
+    ctx.arc(tip.x, tip.y, 4, 0, 2 * Math.PI);
+    ctx.fill();
+  }
+}
+
+async function fetchFrame(cam) {
+  const r = await fetch(`/v1/cameras/${cam}/frame.jpg`, { cache: "no-store" });
+  if (!r.ok) return { status: r.status };
+  const seq = Number(r.headers.get("x-ripley-frame-seq"));
+  const bitmap = await createImageBitmap(await r.blob());
+  return { status: r.status, seq, bitmap };
+}
+
+async function cameraLoop(cam) {
+  const panel = $(`#camera-${cam}`);
+  const canvas = panel.querySelector("canvas");
+  const ctx = canvas.getContext("2d");
+  const meta = $(`#camera-${cam}-meta`);
+  let shown = null;
+  for (;;) {
+    try {
+      let ov = await fetchJson(`/v1/cameras/${cam}/overlay`);
+      if (ov.status === 404) {
+        meta.textContent = "no frame yet";
+      } else if (!ov.ok) {
+        meta.textContent = ov.body && ov.body.error ? ov.body.error.message : `error ${ov.status}`;
+      } else if (ov.body.seq !== shown) {
+        let frame = await fetchFrame(cam);
+        for (let i = 0; frame.bitmap && ov.ok && ov.body.seq !== frame.seq && i < FRAME_MATCH_TRIES; i++) {
+          if (ov.body.seq < frame.seq) ov = await fetchJson(`/v1/cameras/${cam}/overlay`);
+          else frame = await fetchFrame(cam);
+        }
+        if (frame.bitmap && ov.ok) {
+          if (canvas.width !== frame.bitmap.width) canvas.width = frame.bitmap.width;
+          if (canvas.height !== frame.bitmap.height) canvas.height = frame.bitmap.height;
+          ctx.drawImage(frame.bitmap, 0, 0);
+          const matched = ov.body.seq === frame.seq;
+          if (matched) drawOverlay(ctx, ov.body);
+          shown = frame.seq;
+          panel.dataset.seq = String(frame.seq);
+          const hands = ov.body.regions.filter((r) => r.class === "hand").length;
+          meta.textContent = `#${frame.seq} · t ${fmt(ov.body.t_s)} s · ${frame.bitmap.width}×${frame.bitmap.height} · ` +
+            `${hands} hand, ${ov.body.regions.length - hands} object regions` + (matched ? "" : " · overlay behind");
+        }
+      }
+    } catch (err) {
+      meta.textContent = `unreachable (${err.message})`;
+    }
+    await sleep(CAMERA_POLL_MS);
+  }
+}
+
+// ---------------------------------------------------------------- top view
+
+function topViewTransform(canvas) {
+  const scale = Math.min(canvas.width / (VIEW.xMax - VIEW.xMin), canvas.height / (VIEW.yMax - VIEW.yMin));
+  const ox = (canvas.width - scale * (VIEW.xMax - VIEW.xMin)) / 2;
+  const oy = (canvas.height - scale * (VIEW.yMax - VIEW.yMin)) / 2;
+  // Robot at the bottom (−y), human at the top (+y); x to the robot's right is screen right.
+  return {
+    scale,
+    px: (x) => ox + (x - VIEW.xMin) * scale,
+    py: (y) => oy + (VIEW.yMax - y) * scale,
+  };
+}
+
+let hatchPattern = null;
+function hatch(ctx) {
+  if (hatchPattern) return hatchPattern;
+  const tile = document.createElement("canvas");
+  tile.width = tile.height = 6;
+  const t = tile.getContext("2d");
+  t.strokeStyle = "rgba(0,0,0,0.55)";
+  t.lineWidth = 1.5;
+  t.beginPath(); t.moveTo(0, 6); t.lineTo(6, 0); t.stroke();
+  hatchPattern = ctx.createPattern(tile, "repeat");
+  return hatchPattern;
+}
+
+function drawTable(ctx, tf, canvas) {
+  ctx.fillStyle = "#15191d";
+  ctx.fillRect(0, 0, canvas.width, canvas.height);
+  ctx.fillStyle = COLOURS.table;
+  ctx.fillRect(tf.px(TABLE.xMin), tf.py(TABLE.yMax), (TABLE.xMax - TABLE.xMin) * tf.scale, (TABLE.yMax - TABLE.yMin) * tf.scale);
+  ctx.strokeStyle = COLOURS.grid;
+  ctx.lineWidth = 1;
+  ctx.beginPath();
+  for (let x = TABLE.xMin; x <= TABLE.xMax + 1e-9; x += GRID_STEP_M) {
+    ctx.moveTo(tf.px(x), tf.py(TABLE.yMin)); ctx.lineTo(tf.px(x), tf.py(TABLE.yMax));
+  }
+  for (let y = TABLE.yMin; y <= TABLE.yMax + 1e-9; y += GRID_STEP_M) {
+    ctx.moveTo(tf.px(TABLE.xMin), tf.py(y)); ctx.lineTo(tf.px(TABLE.xMax), tf.py(y));
+  }
+  ctx.stroke();
+  ctx.strokeStyle = COLOURS.tableEdge;
+  ctx.lineWidth = 1.5;
+  ctx.strokeRect(tf.px(TABLE.xMin), tf.py(TABLE.yMax), (TABLE.xMax - TABLE.xMin) * tf.scale, (TABLE.yMax - TABLE.yMin) * tf.scale);
+  // Origin and axes.
+  ctx.strokeStyle = COLOURS.dim;
+  ctx.beginPath();
+  ctx.moveTo(tf.px(0), tf.py(0)); ctx.lineTo(tf.px(0.04), tf.py(0));
+  ctx.moveTo(tf.px(0), tf.py(0)); ctx.lineTo(tf.px(0), tf.py(0.04));
+  ctx.stroke();
+  ctx.fillStyle = COLOURS.dim;
+  ctx.font = "11px DejaVu Sans Mono, monospace";
+  ctx.fillText("x", tf.px(0.045), tf.py(0) + 4);
+  ctx.fillText("y", tf.px(0) - 3, tf.py(0.048));
+  ctx.fillText(`${TABLE.xMin.toFixed(2)}`, tf.px(TABLE.xMin), tf.py(TABLE.yMin) + 13);
+  ctx.fillText(`${TABLE.xMax.toFixed(2)}`, tf.px(TABLE.xMax) - 30, tf.py(TABLE.yMin) + 13);
+  ctx.fillText(`y ${TABLE.yMax.toFixed(2)}`, tf.px(TABLE.xMax) + 4, tf.py(TABLE.yMax) + 10);
+  ctx.fillText(`y ${TABLE.yMin.toFixed(2)}`, tf.px(TABLE.xMax) + 4, tf.py(TABLE.yMin));
+  ctx.textAlign = "center";
+  ctx.fillText("robot (head above this edge)", tf.px(0), tf.py(VIEW.yMin) - 8);
+  ctx.fillText("human", tf.px(0), tf.py(VIEW.yMax) + 14);
+  ctx.textAlign = "left";
+  // The head, above the robot's edge.
+  ctx.fillStyle = COLOURS.accent;
+  ctx.beginPath();
+  ctx.arc(tf.px(0), tf.py(TABLE.yMin) + 12, 5, 0, 2 * Math.PI);
+  ctx.fill();
+}
+
+function drawObject(ctx, tf, o, touched, pointed) {
+  const x = tf.px(o.position.x), y = tf.py(o.position.y);
+  const r = Math.max(o.radius * tf.scale, MIN_OBJECT_PX);
+  const colour = hex(o.mean_colour);
+  ctx.save();
+  ctx.beginPath();
+  ctx.arc(x, y, r, 0, 2 * Math.PI);
+  if (o.presence === "imagined") {
+    ctx.setLineDash([5, 4]);
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = 2;
+    ctx.stroke();
+  } else if (o.presence === "occluded") {
+    ctx.globalAlpha = 0.45;
+    ctx.fillStyle = colour;
+    ctx.fill();
+    ctx.globalAlpha = 1;
+    ctx.fillStyle = hatch(ctx);
+    ctx.fill();
+    ctx.strokeStyle = colour;
+    ctx.lineWidth = 1;
+    ctx.stroke();
+  } else {
+    ctx.fillStyle = colour;
+    ctx.fill();
+    ctx.strokeStyle = "rgba(0,0,0,0.6)";
+    ctx.lineWidth = 1;
+    ctx.stroke();
+  }
+  ctx.setLineDash([]);
+  if (touched || pointed) {
+    ctx.beginPath();
+    ctx.arc(x, y, r + 4, 0, 2 * Math.PI);
+    ctx.strokeStyle = touched ? "#ffffff" : COLOURS.ray;
+    ctx.lineWidth = 2;
+    if (!touched) ctx.setLineDash([3, 3]);
+    ctx.stroke();
+    ctx.setLineDash([]);
+  }
+  if (o.moving) {
+    const [vx, vy] = o.velocity;
+    ctx.strokeStyle = COLOURS.text;
+    ctx.beginPath();
+    ctx.moveTo(x, y);
+    ctx.lineTo(x + vx * tf.scale * 0.5, y - vy * tf.scale * 0.5);
+    ctx.stroke();
+  }
+  ctx.fillStyle = COLOURS.text;
+  ctx.font = "11px DejaVu Sans Mono, monospace";
+  const lifted = o.position.z - o.radius > LIFTED_M ? ` ↑${(100 * (o.position.z - o.radius)).toFixed(0)}cm` : "";
+  ctx.fillText(`${o.id} ${o.colour}${lifted}`, x + r + 5, y - 2);
+  ctx.fillStyle = COLOURS.dim;
+  ctx.fillText(`${o.size} ${o.shape}${o.presence === "seen" ? "" : " · " + o.presence}`, x + r + 5, y + 10);
+  ctx.restore();
+}
+
+function drawHand(ctx, tf, h, objects) {
+  const [dx, dy, dz] = h.direction;
+  const tx = h.tip.x, ty = h.tip.y;
+  const horizontal = Math.hypot(dx, dy) || 1;
+  // The forearm, behind the tip along the hand's axis.
+  ctx.strokeStyle = COLOURS.hand;
+  ctx.lineWidth = 6;
+  ctx.lineCap = "round";
+  ctx.globalAlpha = 0.55;
+  ctx.beginPath();
+  ctx.moveTo(tf.px(tx), tf.py(ty));
+  ctx.lineTo(tf.px(tx - (dx / horizontal) * ARM_LENGTH_M), tf.py(ty - (dy / horizontal) * ARM_LENGTH_M));
+  ctx.stroke();
+  ctx.globalAlpha = 1;
+  ctx.lineCap = "butt";
+  // The pointing ray: along the axis from the tip to the table (or to what it points at).
+  let end = null;
+  const target = h.pointing_at ? objects.find((o) => o.id === h.pointing_at) : null;
+  if (target) {
+    end = [target.position.x, target.position.y];
+  } else if (dz < 0) {
+    const s = Math.min(-h.tip.z / dz, RAY_MAX_M);
+    end = [tx + dx * s, ty + dy * s];
+  } else {
+    end = [tx + dx * RAY_MAX_M, ty + dy * RAY_MAX_M];
+  }
+  ctx.strokeStyle = COLOURS.ray;
+  ctx.lineWidth = target ? 2 : 1.2;
+  ctx.setLineDash(target ? [] : [6, 4]);
+  ctx.beginPath();
+  ctx.moveTo(tf.px(tx), tf.py(ty));
+  ctx.lineTo(tf.px(end[0]), tf.py(end[1]));
+  ctx.stroke();
+  ctx.setLineDash([]);
+  ctx.fillStyle = COLOURS.tip;
+  ctx.beginPath();
+  ctx.arc(tf.px(tx), tf.py(ty), 5, 0, 2 * Math.PI);
+  ctx.fill();
+  ctx.fillStyle = COLOURS.text;
+  ctx.font = "11px DejaVu Sans Mono, monospace";
+  const what = [];
+  if (h.touching.length) what.push(`touching ${h.touching.join(",")}`);
+  if (h.pointing_at) what.push(`pointing at ${h.pointing_at}`);
+  if (h.moving) what.push("moving");
+  ctx.fillText(`${h.id} z ${(100 * h.tip.z).toFixed(0)}cm`, tf.px(tx) + 8, tf.py(ty) + 4);
+  if (what.length) {
+    ctx.fillStyle = COLOURS.dim;
+    ctx.fillText(what.join(" · "), tf.px(tx) + 8, tf.py(ty) + 16);
+  }
+}
+
+function drawTopView(moment) {
+  const canvas = $("#top-view");
+  const ctx = canvas.getContext("2d");
+  const tf = topViewTransform(canvas);
+  drawTable(ctx, tf, canvas);
+  const touched = new Set(moment.hands.flatMap((h) => h.touching));
+  const pointed = new Set(moment.hands.map((h) => h.pointing_at).filter(Boolean));
+  // Imagined first, seen last: what the eyes see is drawn on top.
+  const order = { imagined: 0, occluded: 1, seen: 2 };
+  const objects = [...moment.objects].sort((a, b) => order[a.presence] - order[b.presence]);
+  for (const o of objects) drawObject(ctx, tf, o, touched.has(o.id), pointed.has(o.id));
+  for (const h of moment.hands) drawHand(ctx, tf, h, moment.objects);
+  canvas.dataset.objects = String(moment.objects.length);
+  canvas.dataset.hands = String(moment.hands.length);
+}
+
+// ---------------------------------------------------------------- state and figures
+
+let sessionNow = 0;
+
+function renderStats(stats) {
+  const body = $("#stats tbody");
+  body.replaceChildren(...stats.stages.map((s) => {
+    const tr = document.createElement("tr");
+    tr.append(text("td", s.stage), text("td", fmt(s.rate_hz, 1)), text("td", fmt(s.latency_p50_ms)),
+      text("td", fmt(s.latency_p99_ms)), text("td", String(s.processed)), text("td", String(s.dropped)),
+      text("td", String(s.errors)), text("td", String(s.restarts)));
+    if (s.errors > 0 || s.restarts > 0) tr.style.color = "var(--warn)";
+    return tr;
+  }));
+  const sup = stats.supervision;
+  const status = $("#pipeline-status");
+  if (sup.failed.length) {
+    status.textContent = `failed: ${sup.failed.join(", ")}`;
+    status.style.color = "var(--bad)";
+  } else {
+    status.textContent = (sup.finished.length ? `finished: ${sup.finished.join(", ")}` : "running") +
+      ` · ${sup.restarts} restarts`;
+    status.style.color = "";
+  }
+}
+
+async function stateLoop() {
+  for (;;) {
+    try {
+      const r = await fetchJson("/v1/dashboard/state");
+      if (r.ok) {
+        const m = r.body.moment;
+        sessionNow = m.t;
+        $("#session-time").textContent = `${fmt(m.t)} s`;
+        const occluded = m.objects.filter((o) => o.presence === "occluded").length;
+        $("#moment-summary").textContent = `${m.objects.length} objects (${occluded} occluded), ${m.hands.length} hands`;
+        drawTopView(m);
+        renderStats(r.body.stats);
+        drawStrip();
+      }
+    } catch (err) {
+      $("#moment-summary").textContent = `unreachable (${err.message})`;
+    }
+    await sleep(STATE_POLL_MS);
+  }
+}
+
+// ---------------------------------------------------------------- events
+
+const events = new Map();        // id number → event
+let lastEventId = null;          // "ev-N", the cursor for catch-up
+let matchedIds = new Set();
+
+function thingCell(thing) {
+  const td = document.createElement("td");
+  if (!thing) { td.textContent = "–"; return td; }
+  if (thing.color) {
+    const dot = text("span", "", "dot");
+    dot.style.background = thing.color;
+    td.append(dot);
+  }
+  const words = [thing.id, thing.color, thing.size, thing.shape].filter(Boolean);
+  td.append(document.createTextNode(words.join(" ")));
+  return td;
+}
+
+function evidenceText(ev) {
+  const e = ev.evidence || {};
+  const parts = [];
+  if (e.distance_m !== undefined) parts.push(`d ${(100 * e.distance_m).toFixed(1)}cm`);
+  if (e.threshold_m !== undefined) parts.push(`< ${(100 * e.threshold_m).toFixed(1)}cm`);
+  if (e.speed_m_s !== undefined) parts.push(`v ${fmt(e.speed_m_s)}m/s`);
+  if (e.vz_m_s !== undefined) parts.push(`vz ${fmt(e.vz_m_s)}m/s`);
+  if (e.camera) parts.push(`${e.camera} eye`);
+  if (e.from_events && e.from_events.length) parts.push(`from ${e.from_events.join(",")}`);
+  parts.push(`delay ${fmt((ev.detected_s - ev.t_s) * 1000, 0)}ms`);
+  return parts.join(" ");
+}
+
+function addEvents(list, fresh) {
+  let added = false;
+  for (const ev of list) {
+    const n = eventNumber(ev.id);
+    if (!isFinite(n) || events.has(n)) continue;
+    events.set(n, Object.assign({ fresh }, ev));
+    if (lastEventId === null || n > eventNumber(lastEventId)) lastEventId = ev.id;
+    added = true;
+  }
+  if (!added) return;
+  const keys = [...events.keys()].sort((a, b) => a - b);
+  for (const k of keys.slice(0, Math.max(0, keys.length - EVENTS_KEPT))) events.delete(k);
+  renderEvents();
+}
+
+function renderEvents() {
+  const rows = [...events.entries()].sort((a, b) => b[0] - a[0]).map(([, ev]) => {
+    const tr = document.createElement("tr");
+    tr.dataset.kind = ev.kind;
+    tr.dataset.id = ev.id;
+    if (ev.fresh) { tr.className = "fresh"; ev.fresh = false; }
+    if (matchedIds.has(ev.id)) tr.style.outline = "1px solid var(--accent)";
+    tr.append(text("td", ev.id), text("td", fmt(ev.t_s)));
+    const kind = document.createElement("td");
+    kind.append(text("span", ev.kind, `kind ${ev.kind}`));
+    tr.append(kind, thingCell(ev.subject), thingCell(ev.object), text("td", evidenceText(ev)));
+    return tr;
+  });
+  $("#events tbody").replaceChildren(...rows);
+  $("#event-count").textContent = `${events.size} events`;
+  drawStrip();
+}
+
+function drawStrip() {
+  const canvas = $("#timeline-strip");
+  const rect = canvas.getBoundingClientRect();
+  if (rect.width > 0 && Math.abs(canvas.width - Math.round(rect.width)) > 1) canvas.width = Math.round(rect.width);
+  const ctx = canvas.getContext("2d");
+  const w = canvas.width, h = canvas.height, pad = 8;
+  ctx.fillStyle = "#15191d";
+  ctx.fillRect(0, 0, w, h);
+  const all = [...events.values()];
+  const tMax = Math.max(sessionNow, ...all.map((e) => e.t_s), 1);
+  const x = (t) => pad + (t / tMax) * (w - 2 * pad);
+  ctx.strokeStyle = COLOURS.grid;
+  ctx.fillStyle = COLOURS.dim;
+  ctx.font = "10px DejaVu Sans Mono, monospace";
+  const step = Math.max(1, Math.ceil(tMax / 12));
+  for (let t = 0; t <= tMax; t += step) {
+    ctx.beginPath(); ctx.moveTo(x(t), 0); ctx.lineTo(x(t), h - 12); ctx.stroke();
+    ctx.fillText(`${t}s`, x(t) + 2, h - 2);
+  }
+  for (const ev of all) {
+    const big = ev.kind.startsWith("touch") || ev.kind === "pick_up" || ev.kind === "put_down";
+    ctx.fillStyle = KIND_COLOURS[ev.kind] || COLOURS.dim;
+    const top = big ? 4 : 16;
+    ctx.fillRect(x(ev.t_s) - 1, top, 3, h - 16 - top);
+  }
+  ctx.strokeStyle = COLOURS.text;
+  ctx.beginPath(); ctx.moveTo(x(sessionNow), 0); ctx.lineTo(x(sessionNow), h - 12); ctx.stroke();
+}
+
+function setSource(state, label) {
+  const el = $("#event-source");
+  el.dataset.state = state;
+  el.textContent = label;
+}
+
+// Reads every stored event after the cursor, page by page. Returns false when the
+// server has no event API.
+async function catchUp() {
+  for (;;) {
+    const cursor = lastEventId ? `&cursor=${encodeURIComponent(lastEventId)}` : "";
+    const r = await fetchJson(`/v1/events?limit=${EVENT_PAGE_LIMIT}${cursor}`);
+    if (r.status === 404 && !(r.body && r.body.events)) return false;
+    if (!r.ok) throw new Error(r.body && r.body.error ? r.body.error.message : `status ${r.status}`);
+    addEvents(r.body.events, true);
+    if (!r.body.next_cursor) return true;
+  }
+}
+
+async function pollEvents() {
+  for (;;) {
+    try {
+      if (await catchUp()) {
+        setSource("polling", "polling /v1/events");
+        await sleep(EVENT_POLL_MS);
+      } else {
+        setSource("none", "no event API");
+        await sleep(NO_EVENT_API_RETRY_MS);
+      }
+    } catch (err) {
+      setSource("none", `events: ${err.message}`);
+      await sleep(EVENT_POLL_MS);
+    }
+  }
+}
+
+function openStream() {
+  return new Promise((resolve) => {
+    let opened = false;
+    const scheme = location.protocol === "https:" ? "wss" : "ws";
+    let ws;
+    try { ws = new WebSocket(`${scheme}://${location.host}/v1/stream`); } catch (_) { resolve(false); return; }
+    ws.onopen = () => {
+      opened = true;
+      const sub = { type: "subscribe" };
+      if (lastEventId) sub.after = lastEventId;
+      ws.send(JSON.stringify(sub));
+      setSource("live", "live (WebSocket)");
+    };
+    ws.onmessage = (msg) => {
+      let m;
+      try { m = JSON.parse(msg.data); } catch (_) { return; }
+      if (m.type === "event") addEvents([m.event], true);
+      else if (m.type === "lagged") {
+        setSource("live", `live, ${m.missed} missed: catching up`);
+        catchUp().catch(() => {});
+      } else if (m.type === "error") setSource("live", `stream: ${m.error.message}`);
+    };
+    ws.onclose = () => resolve(opened);
+  });
+}
+
+async function eventLoop() {
+  try { await catchUp(); } catch (_) { /* the stream or the poller reports it */ }
+  for (;;) {
+    const wasOpen = await openStream();
+    if (!wasOpen) { await pollEvents(); return; }
+    setSource("connecting", "stream closed, reconnecting…");
+    await sleep(STREAM_RETRY_MS);
+  }
+}
+
+// ---------------------------------------------------------------- ask
+
+async function ask(question) {
+  const answer = $("#answer"), detail = $("#answer-detail");
+  answer.dataset.state = "pending";
+  answer.textContent = "…";
+  detail.textContent = "";
+  try {
+    const r = await fetchJson("/v1/ask", {
+      method: "POST",
+      headers: { "content-type": "application/json" },
+      body: JSON.stringify({ question }),
+    });
+    if (!r.ok) {
+      answer.dataset.state = "error";
+      answer.textContent = r.body && r.body.error ? r.body.error.message : `the server answered ${r.status}`;
+      return;
+    }
+    const reply = r.body;
+    answer.dataset.state = "answered";
+    answer.textContent = reply.answer;
+    const matches = reply.matches || [];
+    matchedIds = new Set(matches.filter((m) => m.event).map((m) => m.event.id));
+    detail.textContent = `${reply.outcome} · confidence ${fmt(reply.confidence)} · ${matches.length} match${matches.length === 1 ? "" : "es"}`;
+    renderEvents();
+  } catch (err) {
+    answer.dataset.state = "error";
+    answer.textContent = `could not ask: ${err.message}`;
+  }
+}
+
+$("#ask-form").addEventListener("submit", (e) => {
+  e.preventDefault();
+  const q = $("#ask-input").value.trim();
+  if (q) ask(q);
+});
+
+cameraLoop("left");
+cameraLoop("right");
+stateLoop();
+eventLoop();
