@@ -4,6 +4,8 @@
 mod eval;
 mod progress;
 mod train;
+mod record;
+mod render;
 
 use clap::{Parser, Subcommand};
 
@@ -30,11 +32,16 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Segment a folder of frames with a decision table; regions as JSON, ms per frame.
     Segment(segment::SegmentArgs),
+    /// Record both cameras into a folder that a replay source plays back.
+    Record(record::RecordArgs),
+    /// Draw a scenario's stereo frames and ground-truth masks into a folder.
+    Render(render::RenderArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Segment(args) => segment::run(args),
+        Command::Render(args) => render::run(args),
         Command::Version => {
             println!(
                 "ripley {} (features: {})",
@@ -45,5 +52,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Record(args) => record::run(args),
     }
 }

@@ -13,3 +13,5 @@ pub mod live;
 pub mod stage;
 pub mod stats;
 pub mod supervisor;
+pub mod stages;
+pub mod assemble;
