@@ -74,7 +74,8 @@ function drawOverlay(ctx, ov) {
     ctx.moveTo(e.centre.x - ux, e.centre.y - uy);
     ctx.lineTo(e.centre.x + ux, e.centre.y + uy);
     ctx.stroke();
-    const label = `${r.class === "hand" ? "hand" : "obj"} #${r.label} ${r.colour_name}`;
+    // Region labels are per frame (r1, r2…), unlike the model's object ids (obj-N).
+    const label = `${r.class === "hand" ? "hand " : ""}r${r.label} ${r.colour_name}`;
     const lx = r.bbox.x, ly = Math.max(r.bbox.y - 4, 12);
     const w = ctx.measureText(label).width + 22;
     ctx.fillStyle = "rgba(0,0,0,0.7)";
