@@ -1,0 +1,124 @@
+// The dashboard in a real browser: Debian's Chromium, driven by playwright-core over
+// the DevTools protocol (never a browser of playwright's own). scripts/browser-test.sh
+// starts the server and sets the environment:
+//   RIPLEY_URL         the server's base URL (http://127.0.0.1:PORT)
+//   RIPLEY_SERVER      "serve" (ripley serve: events and /v1/ask exist) or "fixture"
+//                      (examples/dashboard_fixture.rs: cameras and model only)
+//   CHROMIUM           the browser binary (default /usr/bin/chromium)
+//   SCREENSHOT         where to save the screenshot (default docs/dashboard.png)
+import { test, before, after } from "node:test";
+import assert from "node:assert/strict";
+import { mkdtempSync, rmSync, mkdirSync } from "node:fs";
+import { tmpdir } from "node:os";
+import { dirname, join } from "node:path";
+import { chromium } from "playwright-core";
+
+const BASE = process.env.RIPLEY_URL ?? "http://127.0.0.1:8089";
+const SERVER = process.env.RIPLEY_SERVER ?? "fixture";
+const CHROMIUM = process.env.CHROMIUM ?? "/usr/bin/chromium";
+const SCREENSHOT = process.env.SCREENSHOT ?? "docs/dashboard.png";
+const QUESTION = "when did my hand touch the green one";
+// The demo's touch starts 3.5 s in; a loaded CI machine renders slower than real time.
+const TOUCH_TIMEOUT_MS = 60_000;
+const FRAME_TIMEOUT_MS = 30_000;
+const ANSWER_TIMEOUT_MS = 15_000;
+
+let browser, page, profile;
+
+// Chromium logs every 404 as a console error: a camera answers 404 until its first
+// frame, and the fixture has no event API and no stream. Script errors still count.
+function expectedNetworkNotice(text) {
+  if (/^Failed to load resource: the server responded with a status of 404/.test(text)) return true;
+  return SERVER !== "serve" && /WebSocket connection to .* failed/.test(text);
+}
+const consoleErrors = [];
+
+before(async () => {
+  profile = mkdtempSync(join(tmpdir(), "ripley-chromium-"));
+  // A new, empty profile directory each run.
+  browser = await chromium.launchPersistentContext(profile, {
+    executablePath: CHROMIUM,
+    headless: true,
+    viewport: { width: 1600, height: 1000 },
+    // The machine's network is closed: no background connections, no updates.
+    args: [
+      "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+      "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    ],
+  });
+  page = browser.pages()[0] ?? await browser.newPage();
+  page.on("console", (m) => {
+    if (m.type() === "error" && !expectedNetworkNotice(m.text())) consoleErrors.push(m.text());
+  });
+  page.on("pageerror", (e) => consoleErrors.push(String(e)));
+  await page.goto(`${BASE}/`, { waitUntil: "load" });
+});
+
+after(async () => {
+  await browser?.close();
+  if (profile) rmSync(profile, { recursive: true, force: true });
+});
+
+test("both camera views show a live frame with overlays", async () => {
+  for (const cam of ["left", "right"]) {
+    await page.waitForFunction(
+      (c) => document.querySelector(`#camera-${c}`).dataset.seq !== "",
+      cam, { timeout: FRAME_TIMEOUT_MS });
+    const meta = await page.textContent(`#camera-${cam}-meta`);
+    assert.match(meta, /^#\d+ · t [\d.]+ s · 720×480 · \d+ hand, \d+ object regions/);
+    // The canvas holds the camera image: not a blank or single-colour canvas.
+    const distinct = await page.$eval(`#camera-${cam} canvas`, (c) => {
+      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      const seen = new Set();
+      for (let i = 0; i < d.length; i += 4 * 97) seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
+      return seen.size;
+    });
+    assert.ok(distinct > 50, `camera ${cam} canvas has only ${distinct} colours`);
+  }
+  const first = Number(await page.getAttribute("#camera-left", "data-seq"));
+  await page.waitForFunction(
+    (s) => Number(document.querySelector("#camera-left").dataset.seq) !== s,
+    first, { timeout: FRAME_TIMEOUT_MS });
+});
+
+test("the top view draws the situation model's objects", async () => {
+  await page.waitForFunction(
+    () => Number(document.querySelector("#top-view").dataset.objects) >= 4,
+    null, { timeout: FRAME_TIMEOUT_MS });
+  const summary = await page.textContent("#moment-summary");
+  assert.match(summary, /^\d+ objects \(\d+ occluded\), \d+ hands$/);
+  const stages = await page.$$eval("#stats tbody tr", (rows) => rows.length);
+  assert.ok(stages >= 1, "no stage figures shown");
+});
+
+test("a touch event reaches the timeline", { skip: SERVER !== "serve" && "the fixture has no event API" }, async () => {
+  await page.waitForSelector('#events tr[data-kind="touch_start"]', { timeout: TOUCH_TIMEOUT_MS });
+  const row = await page.textContent('#events tr[data-kind="touch_start"]');
+  assert.match(row, /green/);
+  const source = await page.getAttribute("#event-source", "data-state");
+  assert.equal(source, "live", "events should come over the WebSocket");
+});
+
+test("a question in the box is answered", { skip: SERVER !== "serve" && "the fixture has no /v1/ask" }, async () => {
+  await page.fill("#ask-input", QUESTION);
+  await page.click("#ask-button");
+  await page.waitForFunction(
+    () => ["answered", "error"].includes(document.querySelector("#answer").dataset.state),
+    null, { timeout: ANSWER_TIMEOUT_MS });
+  const state = await page.getAttribute("#answer", "data-state");
+  const answer = await page.textContent("#answer");
+  assert.equal(state, "answered", `the ask failed: ${answer}`);
+  assert.match(answer, /touch/i);
+  assert.match(answer, /green/i);
+});
+
+test("the page logs no errors, and a screenshot is saved", async () => {
+  assert.deepEqual(consoleErrors, []);
+  // A picture worth keeping shows the hand over the table.
+  await page.waitForFunction(
+    () => Number(document.querySelector("#top-view").dataset.hands) >= 1,
+    null, { timeout: TOUCH_TIMEOUT_MS });
+  await page.waitForTimeout(2 * 1000);
+  mkdirSync(dirname(SCREENSHOT), { recursive: true });
+  await page.screenshot({ path: SCREENSHOT, fullPage: true });
+});
