@@ -3,9 +3,9 @@
 
 mod eval;
 mod progress;
+mod train;
 mod record;
 mod render;
-mod train;
 
 use clap::{Parser, Subcommand};
 

@@ -4,12 +4,9 @@
 
 use super::camera_actor::{CameraActor, SourceFactory};
 use super::flow::Credits;
-use super::live::{LiveView, live_channel};
+use super::live::{live_channel, LiveView};
 use super::stage::{Inlets, Stage, StageActor, StageError, StageFactory};
-use super::stages::{
-    MemoryStage, ModelBank, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage,
-    Tracked,
-};
+use super::stages::{MemoryStage, ModelBank, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked};
 use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
 use crate::frame::{CameraId, Frame};
@@ -88,12 +85,7 @@ pub mod names {
     pub const PIPELINE: &str = "pipeline";
 }
 
-fn stage_spec<S: Stage>(
-    name: String,
-    inlets: Inlets<S::Input>,
-    stats: Arc<StageStats>,
-    factory: StageFactory<S>,
-) -> ChildSpec {
+fn stage_spec<S: Stage>(name: String, inlets: Inlets<S::Input>, stats: Arc<StageStats>, factory: StageFactory<S>) -> ChildSpec {
     let spawn_stats = Arc::clone(&stats);
     let spawn_name = name.clone();
     ChildSpec {
@@ -107,11 +99,7 @@ fn stage_spec<S: Stage>(
                 factory: Arc::clone(&factory),
                 stats: Arc::clone(&spawn_stats),
             };
-            Box::pin(async move {
-                Actor::spawn_linked(None, actor, (), sup)
-                    .await
-                    .map(|(r, _)| r.get_cell())
-            })
+            Box::pin(async move { Actor::spawn_linked(None, actor, (), sup).await.map(|(r, _)| r.get_cell()) })
         }),
     }
 }
@@ -128,12 +116,7 @@ impl Pipeline {
             .read()
             .path()
             .to_path_buf();
-        let (feed, view) = live_channel(
-            stats.clone(),
-            status_rx.clone(),
-            parts.session_start,
-            store_path,
-        );
+        let (feed, view) = live_channel(stats.clone(), status_rx.clone(), parts.session_start, store_path);
 
         let memory_in: Inlets<SituationUpdate> = Inlets::new(1);
         let situation_in: Inlets<StereoPercepts> = Inlets::new(1);
@@ -141,111 +124,42 @@ impl Pipeline {
         let mut children = Vec::new();
 
         {
-            let (events, store, rig, feed, flush_every) = (
-                parts.events.clone(),
-                Arc::clone(&parts.store),
-                parts.rig.clone(),
-                feed.clone(),
-                parts.flush_every,
-            );
+            let (events, store, rig, feed, flush_every) =
+                (parts.events.clone(), Arc::clone(&parts.store), parts.rig.clone(), feed.clone(), parts.flush_every);
             let pipeline_stats = stats.stage(names::PIPELINE);
             let factory: StageFactory<MemoryStage> = Arc::new(move || {
-                let detector = EventDetector::new(events.clone()).map_err(|e| StageError {
-                    stage: names::MEMORY.into(),
-                    message: e.to_string(),
-                })?;
-                Ok(MemoryStage::new(
-                    detector,
-                    Arc::clone(&store),
-                    rig.clone(),
-                    feed.clone(),
-                    Arc::clone(&pipeline_stats),
-                    flush_every,
-                ))
+                let detector = EventDetector::new(events.clone()).map_err(|e| StageError { stage: names::MEMORY.into(), message: e.to_string() })?;
+                Ok(MemoryStage::new(detector, Arc::clone(&store), rig.clone(), feed.clone(), Arc::clone(&pipeline_stats), flush_every))
             });
-            children.push(stage_spec(
-                names::MEMORY.into(),
-                memory_in.clone(),
-                stats.stage(names::MEMORY),
-                factory,
-            ));
+            children.push(stage_spec(names::MEMORY.into(), memory_in.clone(), stats.stage(names::MEMORY), factory));
         }
         {
             let (model, out) = (Arc::clone(&parts.situation), memory_in.inlet(0));
-            let factory: StageFactory<SituationStage> =
-                Arc::new(move || Ok(SituationStage::new(Arc::clone(&model), out.clone())));
-            children.push(stage_spec(
-                names::SITUATION.into(),
-                situation_in.clone(),
-                stats.stage(names::SITUATION),
-                factory,
-            ));
+            let factory: StageFactory<SituationStage> = Arc::new(move || Ok(SituationStage::new(Arc::clone(&model), out.clone())));
+            children.push(stage_spec(names::SITUATION.into(), situation_in.clone(), stats.stage(names::SITUATION), factory));
         }
         {
-            let (matcher, tolerance, out, st) = (
-                parts.matcher.clone(),
-                parts.pair_tolerance,
-                situation_in.inlet(0),
-                stats.stage(names::STEREO),
-            );
+            let (matcher, tolerance, out, st) = (parts.matcher.clone(), parts.pair_tolerance, situation_in.inlet(0), stats.stage(names::STEREO));
             let st2 = Arc::clone(&st);
-            let factory: StageFactory<StereoStage> = Arc::new(move || {
-                Ok(StereoStage::new(
-                    matcher.clone(),
-                    tolerance,
-                    out.clone(),
-                    Arc::clone(&st2),
-                ))
-            });
-            children.push(stage_spec(
-                names::STEREO.into(),
-                stereo_in.clone(),
-                st,
-                factory,
-            ));
+            let factory: StageFactory<StereoStage> =
+                Arc::new(move || Ok(StereoStage::new(matcher.clone(), tolerance, out.clone(), Arc::clone(&st2))));
+            children.push(stage_spec(names::STEREO.into(), stereo_in.clone(), st, factory));
         }
         let mut credits = Vec::new();
         for (eye, camera) in CameraId::BOTH.into_iter().enumerate() {
             let objecter_in: Inlets<Segmented> = Inlets::new(1);
             let segmenter_in: Inlets<Frame> = Inlets::new(1);
             {
-                let (cfg, endpoint, out, feed) = (
-                    parts.objecter.clone(),
-                    parts.endpoint.clone(),
-                    stereo_in.inlet(eye),
-                    feed.clone(),
-                );
-                let factory: StageFactory<ObjecterStage> = Arc::new(move || {
-                    Ok(ObjecterStage::new(
-                        camera,
-                        cfg.clone(),
-                        endpoint.clone(),
-                        out.clone(),
-                        feed.clone(),
-                    ))
-                });
-                children.push(stage_spec(
-                    names::objecter(camera),
-                    objecter_in.clone(),
-                    stats.stage(&names::objecter(camera)),
-                    factory,
-                ));
+                let (cfg, endpoint, out, feed) = (parts.objecter.clone(), parts.endpoint.clone(), stereo_in.inlet(eye), feed.clone());
+                let factory: StageFactory<ObjecterStage> =
+                    Arc::new(move || Ok(ObjecterStage::new(camera, cfg.clone(), endpoint.clone(), out.clone(), feed.clone())));
+                children.push(stage_spec(names::objecter(camera), objecter_in.clone(), stats.stage(&names::objecter(camera)), factory));
             }
             {
-                let (cfg, models, out) = (
-                    parts.segmenter.clone(),
-                    Arc::clone(&parts.models),
-                    objecter_in.inlet(0),
-                );
-                let factory: StageFactory<SegmentStage> = Arc::new(move || {
-                    SegmentStage::new(camera, cfg.clone(), Arc::clone(&models), out.clone())
-                });
-                children.push(stage_spec(
-                    names::segmenter(camera),
-                    segmenter_in.clone(),
-                    stats.stage(&names::segmenter(camera)),
-                    factory,
-                ));
+                let (cfg, models, out) = (parts.segmenter.clone(), Arc::clone(&parts.models), objecter_in.inlet(0));
+                let factory: StageFactory<SegmentStage> =
+                    Arc::new(move || SegmentStage::new(camera, cfg.clone(), Arc::clone(&models), out.clone()));
+                children.push(stage_spec(names::segmenter(camera), segmenter_in.clone(), stats.stage(&names::segmenter(camera)), factory));
             }
             let camera_credits = (parts.flow == FlowMode::Lossless).then(|| Credits::new(1));
             credits.extend(camera_credits.clone());
@@ -264,25 +178,14 @@ impl Pipeline {
                         credits: camera_credits.clone(),
                         stats: Arc::clone(&spawn_stats),
                     };
-                    Box::pin(async move {
-                        Actor::spawn_linked(None, actor, (), sup)
-                            .await
-                            .map(|(r, _)| r.get_cell())
-                    })
+                    Box::pin(async move { Actor::spawn_linked(None, actor, (), sup).await.map(|(r, _)| r.get_cell()) })
                 }),
             });
         }
-        let supervisor = Supervisor {
-            policy: parts.restart.clone(),
-            children,
-            status: status_tx,
-        };
+        let supervisor = Supervisor { policy: parts.restart.clone(), children, status: status_tx };
         let (supervisor, _) = Actor::spawn(None, supervisor, ())
             .await
-            .map_err(|e| StageError {
-                stage: "supervisor".into(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| StageError { stage: "supervisor".into(), message: e.to_string() })?;
         let flusher = spawn_flusher(Arc::clone(&parts.store), parts.flush_every);
         Ok(Pipeline {
             supervisor,
@@ -341,10 +244,7 @@ fn spawn_flusher(store: Arc<Mutex<Store>>, every: Duration) -> tokio::task::Join
         loop {
             tick.tick().await;
             let store = Arc::clone(&store);
-            let flushed = tokio::task::spawn_blocking(move || {
-                store.lock().unwrap_or_else(|p| p.into_inner()).flush()
-            })
-            .await;
+            let flushed = tokio::task::spawn_blocking(move || store.lock().unwrap_or_else(|p| p.into_inner()).flush()).await;
             if let Ok(Err(e)) = flushed {
                 tracing::warn!(error = %e, "store flush failed");
             }

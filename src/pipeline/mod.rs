@@ -7,11 +7,11 @@
 //! Algorithms live in plain modules elsewhere; here are only the actor shells
 //! ([`stage`]), flow control ([`flow`]), figures ([`stats`]) and supervision.
 
-pub mod assemble;
 pub mod camera_actor;
 pub mod flow;
 pub mod live;
 pub mod stage;
-pub mod stages;
 pub mod stats;
 pub mod supervisor;
+pub mod stages;
+pub mod assemble;

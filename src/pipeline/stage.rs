@@ -83,16 +83,8 @@ impl<T> Tagged<T> {
 impl<T, E> Tagged<Result<T, E>> {
     /// `Ok` with the same provenance, or the error (the credits are given back).
     pub fn transpose(self) -> Result<Tagged<T>, E> {
-        let Tagged {
-            value,
-            born,
-            credits,
-        } = self;
-        value.map(|value| Tagged {
-            value,
-            born,
-            credits,
-        })
+        let Tagged { value, born, credits } = self;
+        value.map(|value| Tagged { value, born, credits })
     }
 }
 

@@ -10,12 +10,12 @@ use crate::frame::{CameraId, Frame, SessionTime};
 use crate::geometry::Rig;
 use crate::memory::detectors::{EventDetector, MonoObservation};
 use crate::memory::store::Store;
-use crate::situation::config::ObjecterConfig;
 use crate::situation::model::{SituationModel, SituationUpdate};
 use crate::situation::objecter::Objecter;
+use crate::situation::config::ObjecterConfig;
 use crate::vision::colour_model::ColourClass;
 use crate::vision::decision_table::DecisionTable;
-use crate::vision::endpoint::{EndpointConfig, hand_ends};
+use crate::vision::endpoint::{hand_ends, EndpointConfig};
 use crate::vision::percept::StereoPercepts;
 use crate::vision::segmenter::{Segmentation, Segmenter, SegmenterConfig};
 use crate::vision::stereo::{StereoInput, StereoMatcher};
@@ -60,11 +60,9 @@ impl ModelBank {
 
     /// Whether every camera has both classes' tables.
     pub fn complete(&self) -> bool {
-        CameraId::BOTH.iter().all(|&c| {
-            [ColourClass::Hand, ColourClass::Objects]
-                .iter()
-                .all(|&k| self.get(c, k).is_some())
-        })
+        CameraId::BOTH
+            .iter()
+            .all(|&c| [ColourClass::Hand, ColourClass::Objects].iter().all(|&k| self.get(c, k).is_some()))
     }
 }
 
@@ -107,16 +105,9 @@ impl Stage for SegmentStage {
         let name = || format!("segmenter-{}", self.camera);
         let frame = &input.value;
         let table = |class| {
-            self.models.get(self.camera, class).ok_or_else(|| {
-                stage_error(
-                    &name(),
-                    format!(
-                        "no {} model loaded for the {} camera",
-                        class.as_str(),
-                        self.camera
-                    ),
-                )
-            })
+            self.models
+                .get(self.camera, class)
+                .ok_or_else(|| stage_error(&name(), format!("no {} model loaded for the {} camera", class.as_str(), self.camera)))
         };
         let (hand_table, object_table) = (table(ColourClass::Hand)?, table(ColourClass::Objects)?);
         let mut hands = Segmentation::default();
@@ -125,31 +116,16 @@ impl Stage for SegmentStage {
         // it is counted and skipped (the next frame may be fine).
         let outcome = self
             .segmenter
-            .segment_into(
-                &hand_table,
-                frame.width,
-                frame.height,
-                frame.pixels(),
-                &mut hands,
-            )
+            .segment_into(&hand_table, frame.width, frame.height, frame.pixels(), &mut hands)
             .and_then(|()| {
-                self.segmenter.segment_into(
-                    &object_table,
-                    frame.width,
-                    frame.height,
-                    frame.pixels(),
-                    &mut objects,
-                )
+                self.segmenter
+                    .segment_into(&object_table, frame.width, frame.height, frame.pixels(), &mut objects)
             });
         if let Err(e) = outcome {
             tracing::warn!(camera = %self.camera, seq = frame.seq, error = %e, "frame skipped");
             return Ok(());
         }
-        self.out.offer(input.map(|frame| Segmented {
-            frame,
-            hands,
-            objects,
-        }));
+        self.out.offer(input.map(|frame| Segmented { frame, hands, objects }));
         Ok(())
     }
 }
@@ -176,13 +152,7 @@ pub struct ObjecterStage {
 const HAND_TRACK_BASE: u32 = 1 << 20;
 
 impl ObjecterStage {
-    pub fn new(
-        camera: CameraId,
-        config: ObjecterConfig,
-        endpoint: EndpointConfig,
-        out: Inlet<Tracked>,
-        feed: LiveFeed,
-    ) -> Self {
+    pub fn new(camera: CameraId, config: ObjecterConfig, endpoint: EndpointConfig, out: Inlet<Tracked>, feed: LiveFeed) -> Self {
         Self {
             camera,
             hands: Objecter::new(config.clone()),
@@ -201,46 +171,24 @@ impl Stage for ObjecterStage {
         let name = format!("objecter-{}", self.camera);
         let s = &input.value;
         let t = s.frame.captured_at;
-        let hand_tracks = self
-            .hands
-            .update(t, &s.hands.regions)
-            .map_err(|e| stage_error(&name, e))?;
-        let object_tracks = self
-            .objects
-            .update(t, &s.objects.regions)
-            .map_err(|e| stage_error(&name, e))?;
+        let hand_tracks = self.hands.update(t, &s.hands.regions).map_err(|e| stage_error(&name, e))?;
+        let object_tracks = self.objects.update(t, &s.objects.regions).map_err(|e| stage_error(&name, e))?;
         let mut items = Vec::with_capacity(hand_tracks.len() + object_tracks.len());
         let mut tips = Vec::new();
         // Tracks held while unseen carry a stale region: only what this frame shows is matched.
         for track in hand_tracks.iter().filter(|t| t.seen_now) {
-            match hand_ends(
-                &s.hands,
-                &track.region,
-                s.frame.width,
-                s.frame.height,
-                &self.endpoint,
-            ) {
+            match hand_ends(&s.hands, &track.region, s.frame.width, s.frame.height, &self.endpoint) {
                 Ok(ends) => {
                     if let Some(tip) = ends.from_border() {
                         tips.push(tip.tip);
                     }
-                    items.push(StereoInput {
-                        track: HAND_TRACK_BASE + track.id,
-                        region: track.region.clone(),
-                        hand: Some(ends),
-                    });
+                    items.push(StereoInput { track: HAND_TRACK_BASE + track.id, region: track.region.clone(), hand: Some(ends) });
                 }
-                Err(e) => {
-                    tracing::debug!(camera = %self.camera, error = %e, "hand region without ends")
-                }
+                Err(e) => tracing::debug!(camera = %self.camera, error = %e, "hand region without ends"),
             }
         }
         for track in object_tracks.iter().filter(|t| t.seen_now) {
-            items.push(StereoInput {
-                track: track.id,
-                region: track.region.clone(),
-                hand: None,
-            });
+            items.push(StereoInput { track: track.id, region: track.region.clone(), hand: None });
         }
         self.feed.publish_view(
             self.camera,
@@ -267,19 +215,8 @@ pub struct StereoStage {
 }
 
 impl StereoStage {
-    pub fn new(
-        matcher: StereoMatcher,
-        pair_tolerance: Duration,
-        out: Inlet<StereoPercepts>,
-        stats: Arc<StageStats>,
-    ) -> Self {
-        Self {
-            matcher,
-            tolerance: pair_tolerance.as_secs_f64(),
-            pending: [None, None],
-            out,
-            stats,
-        }
+    pub fn new(matcher: StereoMatcher, pair_tolerance: Duration, out: Inlet<StereoPercepts>, stats: Arc<StageStats>) -> Self {
+        Self { matcher, tolerance: pair_tolerance.as_secs_f64(), pending: [None, None], out, stats }
     }
 }
 
@@ -373,15 +310,7 @@ impl MemoryStage {
         pipeline: Arc<StageStats>,
         flush_every: Duration,
     ) -> Self {
-        Self {
-            detector,
-            store,
-            rig,
-            feed,
-            pipeline,
-            last_flush: Instant::now(),
-            flush_every,
-        }
+        Self { detector, store, rig, feed, pipeline, last_flush: Instant::now(), flush_every }
     }
 }
 
@@ -393,19 +322,13 @@ impl Stage for MemoryStage {
         let mono: Vec<MonoObservation> = mono
             .iter()
             .filter(|n| n.new)
-            .filter_map(|n| {
-                MonoObservation::from_sighting(&n.sighting(), &self.rig, Some(n.colour))
-            })
+            .filter_map(|n| MonoObservation::from_sighting(&n.sighting(), &self.rig, Some(n.colour)))
             .collect();
         let drafts = self.detector.observe(&mut moment, &mono);
         let events = {
             let mut store = self.store.lock().unwrap_or_else(|p| p.into_inner());
-            let events = store
-                .append_events(&drafts)
-                .map_err(|e| stage_error("memory", e))?;
-            store
-                .append_moment(&moment)
-                .map_err(|e| stage_error("memory", e))?;
+            let events = store.append_events(&drafts).map_err(|e| stage_error("memory", e))?;
+            store.append_moment(&moment).map_err(|e| stage_error("memory", e))?;
             if self.last_flush.elapsed() >= self.flush_every {
                 store.flush().map_err(|e| stage_error("memory", e))?;
                 self.last_flush = Instant::now();
