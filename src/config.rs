@@ -13,6 +13,7 @@ use crate::geometry::{Rig, RigConfig};
 use crate::memory::detectors::EventsConfig;
 use crate::memory::store::StoreConfig;
 use crate::pipeline::supervisor::RestartPolicy;
+use crate::server::ServerConfig;
 use crate::situation::config::SituationConfig;
 use crate::vision::endpoint::EndpointConfig;
 use crate::vision::segmenter::SegmenterConfig;
@@ -87,6 +88,7 @@ impl Default for LoggingConfig {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
+    pub server: ServerConfig,
     pub cameras: CameraConfig,
     pub rig: RigConfig,
     pub synthetic: SyntheticConfig,
@@ -127,6 +129,7 @@ impl Config {
             path: path.to_path_buf(),
             message,
         };
+        self.server.validate().map_err(|e| bad(e.to_string()))?;
         Rig::from_config(&self.rig).map_err(|e| bad(e.to_string()))?;
         self.cameras
             .validate(&self.rig)

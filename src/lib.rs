@@ -30,3 +30,4 @@ pub mod server;
 pub mod situation;
 pub mod units;
 pub mod vision;
+pub mod controls;

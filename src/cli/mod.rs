@@ -6,6 +6,7 @@ mod eval;
 mod progress;
 mod record;
 mod render;
+mod serve;
 mod simulate;
 mod train;
 
@@ -28,6 +29,8 @@ pub struct Cli {
 pub enum Command {
     /// Print the version and the enabled features.
     Version,
+    /// Run the service: cameras, pipeline, API and dashboard (default: the demo scenario).
+    Serve(serve::ServeArgs),
     /// Run the whole pipeline headless on a scenario; events as JSON lines, scored against [[expect]].
     Simulate(simulate::SimulateArgs),
     /// Train a colour model from image + mask pairs, tuned by an ROC sweep.
@@ -46,6 +49,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Segment(args) => segment::run(args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Serve(args) => serve::run(args),
         Command::Render(args) => render::run(args),
         Command::Version => {
             println!(
