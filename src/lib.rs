@@ -11,14 +11,20 @@
 //! * [`camera`] — frame sources: synthetic stereo world, V4L, replay.
 //! * [`situation`] — the situation model and its moments.
 //! * [`memory`] — event detectors and the event/moment store.
+//! * [`ask`] — questions in words and imagined objects: grammar, referents, answers.
 
+pub mod ask;
 pub mod camera;
+pub mod config;
 pub mod config_loader;
+pub mod dataset;
 pub mod frame;
 pub mod geometry;
 pub mod memory;
 pub mod pipeline;
 pub mod server;
+pub mod runtime;
+pub mod simulation;
 pub mod situation;
 pub mod units;
 pub mod vision;

@@ -1,7 +1,17 @@
 //! Command-line commands, one file each. Every command keeps the form its issue fixed
 //! (scripts and CI call them).
 
+mod common;
+mod eval;
+mod progress;
+mod record;
+mod render;
+mod simulate;
+mod train;
+
 use clap::{Parser, Subcommand};
+
+mod segment;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -18,10 +28,25 @@ pub struct Cli {
 pub enum Command {
     /// Print the version and the enabled features.
     Version,
+    /// Run the whole pipeline headless on a scenario; events as JSON lines, scored against [[expect]].
+    Simulate(simulate::SimulateArgs),
+    /// Train a colour model from image + mask pairs, tuned by an ROC sweep.
+    Train(train::TrainArgs),
+    /// Score a colour model (or the YCrCb baseline) through the segmenter.
+    Eval(eval::EvalArgs),
+    /// Segment a folder of frames with a decision table; regions as JSON, ms per frame.
+    Segment(segment::SegmentArgs),
+    /// Record both cameras into a folder that a replay source plays back.
+    Record(record::RecordArgs),
+    /// Draw a scenario's stereo frames and ground-truth masks into a folder.
+    Render(render::RenderArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Segment(args) => segment::run(args),
+        Command::Simulate(args) => simulate::run(args),
+        Command::Render(args) => render::run(args),
         Command::Version => {
             println!(
                 "ripley {} (features: {})",
@@ -30,5 +55,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        Command::Train(args) => train::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Record(args) => record::run(args),
     }
 }

@@ -3,11 +3,15 @@
 //! colour model → decision table → segmenter (blocks, regions, ellipses) → hand
 //! endpoint → stereo matching and triangulation → inclination.
 
+pub mod colour_model;
 pub mod decision_table;
 pub mod endpoint;
 pub mod inclination;
 pub mod percept;
 pub mod region;
+pub mod roc_plot;
 pub mod segmenter;
+pub mod skin_baseline;
 pub mod stereo;
 pub mod triangulation;
+pub mod tuning;
