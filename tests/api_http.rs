@@ -450,3 +450,64 @@ async fn metrics_show_events_by_kind_and_subscribers() {
     assert!(text.contains("ripley_stream_subscribers 1\n"), "{text}");
     server.stop().await;
 }
+
+#[tokio::test]
+async fn ask_answers_from_the_store_and_says_what_it_did_not_understand() {
+    let mut server = TestServer::start(ServerConfig::default()).await;
+    // Two rounds over the three objects: the green ball is touched at 1.0 s and 13.0 s.
+    let stored = server.generate(48);
+    let client = reqwest::Client::new();
+    let url = format!("{}/v1/ask", server.base);
+    let response = client
+        .post(&url)
+        .json(&json!({"question": "when did my hand touch the green one"}))
+        .send()
+        .await
+        .unwrap();
+    let status = response.status();
+    let reply: Value = response.json().await.unwrap();
+    check_response("post", "/v1/ask", status.as_u16(), &reply);
+    assert_eq!(status, StatusCode::OK, "{reply}");
+    let green_touches: Vec<&ripley::memory::event::Event> = stored
+        .iter()
+        .filter(|e| {
+            e.kind.as_str() == "touch_start"
+                && e.object.as_ref().and_then(|o| o.color.as_deref()) == Some("green")
+        })
+        .collect();
+    let matched: Vec<&Value> = reply["matches"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| &m["event"])
+        .collect();
+    assert_eq!(matched.len(), green_touches.len(), "{reply}");
+    for (got, want) in matched.iter().zip(&green_touches) {
+        assert_eq!(got["id"], want.id.to_string(), "{reply}");
+        assert!((got["t_s"].as_f64().unwrap() - want.t_s).abs() < 0.2);
+    }
+    assert!(reply["answer"].as_str().unwrap().len() > 10, "{reply}");
+    assert!(reply["confidence"].as_f64().unwrap() > 0.0);
+
+    for (question, want_code) in [
+        ("colorless green ideas sleep furiously", "not_understood"),
+        ("   ", "empty_question"),
+    ] {
+        let response = client
+            .post(&url)
+            .json(&json!({"question": question}))
+            .send()
+            .await
+            .unwrap();
+        let status = response.status();
+        let body: Value = response.json().await.unwrap();
+        check_response("post", "/v1/ask", status.as_u16(), &body);
+        assert_eq!(
+            status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{question}: {body}"
+        );
+        assert_eq!(code(&body), want_code, "{body}");
+    }
+    server.stop().await;
+}

@@ -19,6 +19,7 @@ pub mod control;
 pub mod demo;
 pub mod describe;
 pub mod error;
+pub mod memory;
 pub mod metrics;
 pub mod openapi;
 pub mod readers;

@@ -4,7 +4,7 @@
 //! (regenerate with `RIPLEY_BLESS=1 cargo test --test api_specs`).
 
 use super::AppState;
-use super::routes::{events, health, imagine, scene};
+use super::routes::{ask, events, health, imagine, scene};
 use super::stream;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
@@ -58,6 +58,7 @@ pub fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(scene::object))
         .routes(routes!(events::events))
         .routes(routes!(events::event))
+        .routes(routes!(ask::ask))
         .routes(routes!(imagine::imagine))
         .routes(routes!(stream::upgrade))
 }
