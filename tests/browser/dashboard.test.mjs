@@ -110,6 +110,9 @@ test("a question in the box is answered", { skip: SERVER !== "serve" && "the fix
   assert.equal(state, "answered", `the ask failed: ${answer}`);
   assert.match(answer, /touch/i);
   assert.match(answer, /green/i);
+  // The touch is on the timeline already: the answer must find it, not "I don't remember".
+  assert.doesNotMatch(answer, /don't remember|do you mean/i);
+  assert.match(answer, /ago|at \d/i);
 });
 
 test("the page logs no errors, and a screenshot is saved", async () => {
