@@ -85,6 +85,7 @@ fn quick_policy(max_restarts: u32) -> RestartPolicy {
 }
 
 async fn run_pipeline(
+    camera_fails_after: u64,
     panic_source: bool,
     sink_panics_every: Option<u64>,
     policy: RestartPolicy,
@@ -99,7 +100,7 @@ async fn run_pipeline(
     let open: SourceFactory = Arc::new(move |_| {
         Ok(Box::new(FlakySource {
             delivered: 0,
-            fail_after: 5,
+            fail_after: camera_fails_after,
             panic_instead: panic_source,
         }) as Box<dyn CameraSource>)
     });
@@ -177,7 +178,7 @@ async fn wait_until(mut cond: impl FnMut() -> bool) -> bool {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn camera_that_errors_is_restarted_and_frames_go_on() {
-    let (seen, status, sup) = run_pipeline(false, None, quick_policy(100)).await;
+    let (seen, status, sup) = run_pipeline(5, false, None, quick_policy(100)).await;
     // Each opening delivers 5 frames then fails: 20 frames need at least 3 restarts.
     assert!(
         wait_until(|| seen.load(Ordering::SeqCst) >= 20).await,
@@ -190,7 +191,7 @@ async fn camera_that_errors_is_restarted_and_frames_go_on() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn camera_that_panics_is_restarted_and_frames_go_on() {
-    let (seen, status, sup) = run_pipeline(true, None, quick_policy(100)).await;
+    let (seen, status, sup) = run_pipeline(5, true, None, quick_policy(100)).await;
     assert!(
         wait_until(|| seen.load(Ordering::SeqCst) >= 20).await,
         "frames stopped after a camera panic"
@@ -202,7 +203,7 @@ async fn camera_that_panics_is_restarted_and_frames_go_on() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stage_that_panics_is_restarted_and_keeps_processing() {
-    let (seen, status, sup) = run_pipeline(false, Some(7), quick_policy(100)).await;
+    let (seen, status, sup) = run_pipeline(5, false, Some(7), quick_policy(100)).await;
     assert!(
         wait_until(|| seen.load(Ordering::SeqCst) >= 30).await,
         "sink stopped after its panic"
@@ -215,7 +216,9 @@ async fn stage_that_panics_is_restarted_and_keeps_processing() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stage_that_keeps_failing_is_given_up_on() {
-    let (_seen, status, sup) = run_pipeline(false, Some(1), quick_policy(3)).await;
+    let _ = tracing_subscriber::fmt().with_test_writer().try_init();
+    // The camera never fails here: only the sink uses up its restarts.
+    let (_seen, status, sup) = run_pipeline(u64::MAX, false, Some(1), quick_policy(3)).await;
     let mut status2 = status.clone();
     assert!(wait_until(|| !status2.borrow_and_update().failed.is_empty()).await);
     assert_eq!(status.borrow().failed, vec!["sink".to_string()]);
