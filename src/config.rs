@@ -163,7 +163,11 @@ mod tests {
 
     #[test]
     fn shipped_config_files_parse_and_validate() {
-        for f in ["config/default.toml", "config/v4l-stereo.toml", "config/replay.toml"] {
+        for f in [
+            "config/default.toml",
+            "config/v4l-stereo.toml",
+            "config/replay.toml",
+        ] {
             let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(f);
             let text = std::fs::read_to_string(&path).unwrap();
             let c: Config = parse_layered(&path, &text, Vec::<(String, String)>::new()).unwrap();

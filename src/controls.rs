@@ -25,11 +25,20 @@ impl ModelControl for BankControl {
         CLASSES.iter().map(|c| c.as_str().to_string()).collect()
     }
 
-    fn swap(&self, camera: CameraId, class: &str, table: DecisionTable) -> Result<(), ControlError> {
+    fn swap(
+        &self,
+        camera: CameraId,
+        class: &str,
+        table: DecisionTable,
+    ) -> Result<(), ControlError> {
         let class = CLASSES
             .into_iter()
             .find(|c| c.as_str() == class)
-            .ok_or_else(|| ControlError::Rejected(format!("unknown model class '{class}' (expected 'hand' or 'objects')")))?;
+            .ok_or_else(|| {
+                ControlError::Rejected(format!(
+                    "unknown model class '{class}' (expected 'hand' or 'objects')"
+                ))
+            })?;
         self.bank.swap(camera, class, table);
         Ok(())
     }
@@ -45,7 +54,8 @@ impl SceneControl for ModelSceneControl {
     fn imagine(&self, description: &str) -> Result<ObjectState, ControlError> {
         // Relative placements ("left of the green one") resolve against the scene now.
         let now = self.live.moment.borrow().as_ref().clone();
-        let parsed = parse_imagined(description, &InMemory::new(now)).map_err(|e| ControlError::Rejected(e.to_string()))?;
+        let parsed = parse_imagined(description, &InMemory::new(now))
+            .map_err(|e| ControlError::Rejected(e.to_string()))?;
         let imagined = ImaginedObject {
             colour: parsed.colour.unwrap_or(ColourName::Grey),
             size: parsed.size,
@@ -53,11 +63,11 @@ impl SceneControl for ModelSceneControl {
             at: [parsed.position.x, parsed.position.y],
         };
         let mut model = self.model.lock().unwrap_or_else(|p| p.into_inner());
-        let id = model.imagine(&imagined).map_err(|e| ControlError::Rejected(e.to_string()))?;
-        model
-            .moment()
-            .object(id)
-            .cloned()
-            .ok_or_else(|| ControlError::Unavailable("the imagined object is not in the model".into()))
+        let id = model
+            .imagine(&imagined)
+            .map_err(|e| ControlError::Rejected(e.to_string()))?;
+        model.moment().object(id).cloned().ok_or_else(|| {
+            ControlError::Unavailable("the imagined object is not in the model".into())
+        })
     }
 }

@@ -1,6 +1,7 @@
 //! Command-line commands, one file each. Every command keeps the form its issue fixed
 //! (scripts and CI call them).
 
+mod ask;
 mod common;
 mod eval;
 mod progress;
@@ -29,6 +30,8 @@ pub struct Cli {
 pub enum Command {
     /// Print the version and the enabled features.
     Version,
+    /// Ask a stored memory a question in English (as POST /v1/ask does).
+    Ask(ask::AskArgs),
     /// Run the service: cameras, pipeline, API and dashboard (default: the demo scenario).
     Serve(serve::ServeArgs),
     /// Run the whole pipeline headless on a scenario; events as JSON lines, scored against [[expect]].
@@ -50,6 +53,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Segment(args) => segment::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Serve(args) => serve::run(args),
+        Command::Ask(args) => ask::run(args),
         Command::Render(args) => render::run(args),
         Command::Version => {
             println!(

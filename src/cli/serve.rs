@@ -68,15 +68,27 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         // Start-up checks fail fast, before any actor runs: the port, then the models,
         // the data directory and the cameras (in runtime::start).
         let bind = config.server.bind;
-        let listener = tokio::net::TcpListener::bind(bind)
-            .await
-            .with_context(|| format!("cannot listen on {bind} (server.bind): is the port in use?"))?;
-        let pipeline = runtime::start(&config, RunOptions { flow: FlowMode::Live, store: None, session_start: chrono::Utc::now() })
-            .await
-            .context("cannot start the pipeline")?;
+        let listener = tokio::net::TcpListener::bind(bind).await.with_context(|| {
+            format!("cannot listen on {bind} (server.bind): is the port in use?")
+        })?;
+        let pipeline = runtime::start(
+            &config,
+            RunOptions {
+                flow: FlowMode::Live,
+                store: None,
+                session_start: chrono::Utc::now(),
+            },
+        )
+        .await
+        .context("cannot start the pipeline")?;
         let controls = Controls {
-            models: Some(Arc::new(BankControl { bank: Arc::clone(&pipeline.models) })),
-            scene: Some(Arc::new(ModelSceneControl { model: Arc::clone(&pipeline.situation), live: pipeline.view.clone() })),
+            models: Some(Arc::new(BankControl {
+                bank: Arc::clone(&pipeline.models),
+            })),
+            scene: Some(Arc::new(ModelSceneControl {
+                model: Arc::clone(&pipeline.situation),
+                live: pipeline.view.clone(),
+            })),
         };
         let state = AppState::open(config.server.clone(), pipeline.view.clone(), controls)?;
         let addr = listener.local_addr()?;
@@ -102,7 +114,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         match tokio::time::timeout(DRAIN, server).await {
             Ok(Ok(Err(e))) => tracing::error!(error = %e, "server stopped with an error"),
             Ok(_) => {}
-            Err(_) => tracing::warn!("open connections did not close within {DRAIN:?}; closing them"),
+            Err(_) => {
+                tracing::warn!("open connections did not close within {DRAIN:?}; closing them")
+            }
         }
         pipeline.shutdown().await;
         tracing::info!("stopped; the store is committed");

@@ -287,7 +287,9 @@ impl AppState {
 pub fn router(state: AppState) -> Router {
     let (api, _) = openapi::api_router().split_for_parts();
     // The dashboard's page and camera views sit behind the same token and limits.
-    let dashboard: Router<AppState> = crate::dashboard::routes().with_state(state.live().clone()).with_state(());
+    let dashboard: Router<AppState> = crate::dashboard::routes()
+        .with_state(state.live().clone())
+        .with_state(());
     let api = api.merge(dashboard);
     let config = state.config().clone();
     let mut app = api
