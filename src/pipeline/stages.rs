@@ -390,9 +390,10 @@ impl Stage for MemoryStage {
 
     fn process(&mut self, _index: usize, input: Tagged<SituationUpdate>) -> Result<(), StageError> {
         let SituationUpdate { mut moment, mono } = input.value;
+        // Every frame of a sighting, not only its first: the seen_by_one_eye detector
+        // debounces over `appear_frames` and sends one notice per sighting itself.
         let mono: Vec<MonoObservation> = mono
             .iter()
-            .filter(|n| n.new)
             .filter_map(|n| {
                 MonoObservation::from_sighting(&n.sighting(), &self.rig, Some(n.colour))
             })
