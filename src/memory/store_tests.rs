@@ -408,6 +408,8 @@ fn scene(t: f64, hand_x: f64) -> Moment {
             moving: false,
             touching: Vec::new(),
             pointing_at: None,
+            first_seen: SessionTime(0.0),
+            last_seen: SessionTime(t),
         }],
     }
 }

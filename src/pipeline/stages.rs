@@ -228,6 +228,7 @@ impl Stage for ObjecterStage {
                         track: HAND_TRACK_BASE + track.id,
                         region: track.region.clone(),
                         hand: Some(ends),
+                        first_seen: track.first_seen,
                     });
                 }
                 Err(e) => {
@@ -240,6 +241,7 @@ impl Stage for ObjecterStage {
                 track: track.id,
                 region: track.region.clone(),
                 hand: None,
+                first_seen: track.first_seen,
             });
         }
         self.feed.publish_view(

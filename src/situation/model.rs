@@ -100,6 +100,8 @@ pub struct MonoNotice {
     pub area_px: u32,
     /// A hand rather than an object.
     pub is_hand: bool,
+    /// Capture time of the first frame that eye saw the region.
+    pub first_seen: SessionTime,
     /// True on the first frame of this sighting (the track was not mono in the previous
     /// pair): the frame to send a notice for.
     pub new: bool,
@@ -115,6 +117,7 @@ impl MonoNotice {
             mean_colour: self.mean_colour,
             area_px: self.area_px,
             is_hand: self.is_hand,
+            first_seen: self.first_seen,
         }
     }
 }
@@ -200,6 +203,8 @@ struct ModelHand {
     direction: Vector3<f64>,
     inclination: f64,
     life: TrackLife,
+    first_seen: SessionTime,
+    last_seen: SessionTime,
 }
 
 /// An object percept in table coordinates.
@@ -208,6 +213,7 @@ struct ObjectMeasurement {
     radius: f64,
     mean_colour: Rgb8,
     shape: ShapeGuess,
+    first_seen: SessionTime,
 }
 
 /// A hand percept in table coordinates.
@@ -217,6 +223,7 @@ struct HandMeasurement {
     direction: Vector3<f64>,
     /// Pitch below the horizontal, when the hand's axis was ranged.
     inclination: Option<f64>,
+    first_seen: SessionTime,
 }
 
 /// The grounded situation model: objects and hands in the table frame.
@@ -370,6 +377,8 @@ impl SituationModel {
                 moving: h.kinematics.moving,
                 touching: Vec::new(),
                 pointing_at: None,
+                first_seen: h.first_seen,
+                last_seen: h.last_seen,
             })
             .collect();
         hands.sort_by_key(|h| h.id);
@@ -419,6 +428,7 @@ impl SituationModel {
             tip,
             direction,
             inclination,
+            first_seen: p.first_seen,
         })
     }
 
@@ -447,6 +457,7 @@ impl SituationModel {
             radius: p.radius.0,
             mean_colour: p.mean_colour,
             shape: guess_shape(&p.middle, p.bbox_fill),
+            first_seen: p.first_seen,
         })
     }
 
@@ -491,6 +502,7 @@ impl SituationModel {
                 hand.inclination += (pitch - hand.inclination) * self.config.smoothing_alpha;
             }
             hand.life.hit(rules);
+            hand.last_seen = t;
         }
         for (hand, _) in self.hands.iter_mut().zip(&hit).filter(|(_, h)| !**h) {
             hand.life.miss();
@@ -505,6 +517,8 @@ impl SituationModel {
                 direction: m.direction,
                 inclination: m.inclination.unwrap_or(0.0),
                 life: TrackLife::born(rules),
+                first_seen: seen_since(m.first_seen, t),
+                last_seen: t,
             });
         }
     }
@@ -584,7 +598,7 @@ impl SituationModel {
                 shape: m.shape,
                 presence: Presence::Seen,
                 life: TrackLife::born(rules),
-                first_seen: t,
+                first_seen: seen_since(m.first_seen, t),
                 last_seen: t,
             });
             if rules.confirm_frames <= 1 {
@@ -674,11 +688,22 @@ impl SituationModel {
                 colour: name_colour(s.mean_colour).name,
                 area_px: s.area_px,
                 is_hand: s.is_hand,
+                first_seen: s.first_seen,
                 new: !self.mono_before.contains(&(s.camera, s.track, s.is_hand)),
             })
             .collect();
         self.mono_before = now;
         notices
+    }
+}
+
+/// When a thing entering the model was first seen: its percept's first sighting, never
+/// later than this frame.
+fn seen_since(percept_first_seen: SessionTime, now: SessionTime) -> SessionTime {
+    if percept_first_seen.0 <= now.0 {
+        percept_first_seen
+    } else {
+        now
     }
 }
 
@@ -778,6 +803,7 @@ mod tests {
             area_px: 1250.0,
             bbox_fill: FRAC_PI_4,
             match_cost: 0.1,
+            first_seen: SessionTime(0.0),
         }
     }
 
@@ -799,6 +825,7 @@ mod tests {
             inclination: None,
             mean_colour: Rgb8::new(0xd0, 0xa0, 0x80),
             match_cost: 0.1,
+            first_seen: SessionTime(0.0),
         }
     }
 
@@ -1066,6 +1093,7 @@ mod tests {
             mean_colour: BLUE,
             area_px: 900,
             is_hand: false,
+            first_seen: SessionTime(0.0),
         };
         for frame in 0..5 {
             let mut percepts = pair(frame, vec![], vec![]);

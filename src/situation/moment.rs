@@ -187,6 +187,13 @@ pub struct HandState {
     pub touching: Vec<ObjectId>,
     /// The object the hand points at now, if any.
     pub pointing_at: Option<ObjectId>,
+    /// Capture time of the first frame the hand was seen (before any confirmation).
+    #[serde(default)]
+    pub first_seen: SessionTime,
+    /// Capture time of the latest frame the hand was seen; older than the moment while
+    /// the model holds an unseen hand.
+    #[serde(default)]
+    pub last_seen: SessionTime,
 }
 
 /// A snapshot of the situation model at one capture time.

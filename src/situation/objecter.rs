@@ -43,6 +43,9 @@ pub struct Track2D {
     pub predicted_centre: PixelPoint,
     /// Smoothed image velocity of the centre, pixels a second (x, y).
     pub velocity_px_s: (f64, f64),
+    /// Capture time of the first frame the track's region was seen, before the
+    /// confirmation frames: what an event about the thing is dated to.
+    pub first_seen: SessionTime,
 }
 
 #[derive(Clone, Debug)]
@@ -50,6 +53,7 @@ struct Track {
     id: u32,
     region: Region,
     life: TrackLife,
+    first_seen: SessionTime,
     last_seen: SessionTime,
     velocity_px_s: (f64, f64),
 }
@@ -155,6 +159,7 @@ impl Objecter {
                 id,
                 region: region.clone(),
                 life: TrackLife::born(rules),
+                first_seen: t,
                 last_seen: t,
                 velocity_px_s: (0.0, 0.0),
             });
@@ -171,6 +176,7 @@ impl Objecter {
                 frames_unseen: track.life.misses(),
                 predicted_centre: track.predicted_centre(t),
                 velocity_px_s: track.velocity_px_s,
+                first_seen: track.first_seen,
             })
             .collect();
         out.sort_by_key(|track| track.id);

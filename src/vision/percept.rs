@@ -26,6 +26,9 @@ pub struct ObjectPercept {
     pub bbox_fill: f64,
     /// Composite matching cost (lower is a surer match).
     pub match_cost: f64,
+    /// Capture time of the first frame either eye saw it (the earlier track's).
+    #[serde(default)]
+    pub first_seen: SessionTime,
 }
 
 /// A hand matched across the eyes, ranged by its endpoint (seed 5.2, approximation 3).
@@ -49,6 +52,9 @@ pub struct HandPercept {
     pub inclination: Option<f64>,
     pub mean_colour: Rgb8,
     pub match_cost: f64,
+    /// Capture time of the first frame either eye saw it (the earlier track's).
+    #[serde(default)]
+    pub first_seen: SessionTime,
 }
 
 /// A region that one eye sees and the other does not (seed 4.2 cases 1 and 2).
@@ -60,6 +66,9 @@ pub struct MonoSighting {
     pub mean_colour: Rgb8,
     pub area_px: u32,
     pub is_hand: bool,
+    /// Capture time of the first frame this eye saw the region.
+    #[serde(default)]
+    pub first_seen: SessionTime,
 }
 
 /// The matcher's output for one stereo pair.

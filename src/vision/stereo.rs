@@ -155,6 +155,8 @@ pub struct StereoInput {
     pub region: Region,
     /// For a hand, both ends of its axis (`endpoint::hand_ends`); `None` for an object.
     pub hand: Option<HandEnds>,
+    /// Capture time of the first frame this eye's track was seen (`Track2D::first_seen`).
+    pub first_seen: SessionTime,
 }
 
 /// The matcher for one rig and configuration (it holds nothing between pairs).
@@ -283,6 +285,7 @@ fn mono(camera: CameraId, item: &StereoInput) -> MonoSighting {
         mean_colour: item.region.mean_colour,
         area_px: item.region.area_px,
         is_hand: item.hand.is_some(),
+        first_seen: item.first_seen,
     }
 }
 
@@ -479,6 +482,7 @@ impl StereoMatcher {
             area_px: (f64::from(l.region.area_px) + f64::from(r.region.area_px)) / 2.0,
             bbox_fill: (bbox_fill(&l.region) + bbox_fill(&r.region)) / 2.0,
             match_cost: cost,
+            first_seen: earliest(l.first_seen, r.first_seen),
         })
     }
 
@@ -501,8 +505,14 @@ impl StereoMatcher {
             inclination,
             mean_colour: mean_colour(l.region.mean_colour, r.region.mean_colour),
             match_cost: cost,
+            first_seen: earliest(l.first_seen, r.first_seen),
         })
     }
+}
+
+/// The earlier of two eyes' first sightings: the thing was seen from then on.
+fn earliest(a: SessionTime, b: SessionTime) -> SessionTime {
+    if b.0 < a.0 { b } else { a }
 }
 
 /// The tips of a matched hand in both eyes: each eye's own border decides; an eye
@@ -593,6 +603,7 @@ mod tests {
                     mean_colour: colour,
                 },
                 hand: None,
+                first_seen: SessionTime(0.0),
             }
         };
         (eye(CameraId::Left), eye(CameraId::Right))
@@ -813,6 +824,7 @@ mod tests {
                     track: 1,
                     region,
                     hand: Some(ends),
+                    first_seen: SessionTime(0.0),
                 },
                 ball,
             ]
@@ -928,6 +940,7 @@ mod tests {
                 track: 1,
                 region,
                 hand: Some(ends),
+                first_seen: SessionTime(0.0),
             }
         };
         let right_tip = PixelPoint::new(20.0, 250.0);

@@ -50,6 +50,8 @@ pub fn hand(x: f64, y: f64, z: f64) -> HandState {
         moving: false,
         touching: Vec::new(),
         pointing_at: None,
+        first_seen: SessionTime(0.0),
+        last_seen: SessionTime(0.0),
     }
 }
 

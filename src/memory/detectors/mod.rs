@@ -229,7 +229,7 @@ impl Drafts {
 
 /// How far a `last_seen` may lag the moment's time and still count as seen in it
 /// (the pair's two capture times differ by less than this).
-const FRESH_TOLERANCE_S: f64 = 1e-3;
+pub(crate) const FRESH_TOLERANCE_S: f64 = 1e-3;
 
 /// What the detectors may look at in one moment: every hand, and the objects that are
 /// sensed (seen now, or occluded under a hand). Imagined objects make no sensed events;

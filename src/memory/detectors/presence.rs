@@ -4,7 +4,7 @@
 //! An occluded object is kept, not lost (seed 7).
 
 use super::latch::{Confirm, Latch};
-use super::{Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
+use super::{Drafts, EventsConfig, FRESH_TOLERANCE_S, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
 use crate::memory::event::{EventKind, Evidence, ThingRef};
 use crate::situation::moment::Presence;
@@ -33,6 +33,8 @@ struct Sighting {
     occluded: bool,
     now: Option<ThingRef>,
     footprint: Option<(TablePoint, Meters)>,
+    /// When the thing was first seen, upstream confirmations included.
+    first_seen: Option<SessionTime>,
 }
 
 impl PresenceDetector {
@@ -48,10 +50,12 @@ impl PresenceDetector {
         for hand in sensed.hands {
             sightings.push(Sighting {
                 key: ThingKey::Hand(hand.id),
-                seen: true,
+                // A hand the model holds while unseen is not seen in this moment.
+                seen: hand.last_seen.0 >= sensed.t.0 - FRESH_TOLERANCE_S,
                 occluded: false,
                 now: Some(hand_ref(hand)),
                 footprint: None,
+                first_seen: Some(hand.first_seen),
             });
         }
         for object in &sensed.objects {
@@ -61,6 +65,7 @@ impl PresenceDetector {
                 occluded: object.presence == Presence::Occluded,
                 now: Some(object_ref(object)),
                 footprint: Some((object.position, object.radius)),
+                first_seen: Some(object.first_seen),
             });
         }
         let listed: BTreeSet<ThingKey> = sightings.iter().map(|s| s.key).collect();
@@ -72,6 +77,7 @@ impl PresenceDetector {
                     occluded: false,
                     now: None,
                     footprint: tracked.footprint,
+                    first_seen: None,
                 });
             }
         }
@@ -104,20 +110,19 @@ impl PresenceDetector {
                 || last,
             );
             if let Some(flip) = flip {
-                let kind = if flip.active {
-                    EventKind::Appeared
+                let (kind, t) = if flip.active {
+                    // The model and the objecters confirmed the thing over frames before
+                    // this run began: it was seen (by both eyes) since its first sighting.
+                    let since = sighting
+                        .first_seen
+                        .filter(|s| s.0 < flip.first.0)
+                        .unwrap_or(flip.first);
+                    (EventKind::Appeared, since)
                 } else {
                     gone.push((sighting.key, flip.first));
-                    EventKind::Disappeared
+                    (EventKind::Disappeared, flip.first)
                 };
-                drafts.push(
-                    kind,
-                    flip.first,
-                    flip.payload,
-                    None,
-                    Evidence::default(),
-                    Vec::new(),
-                );
+                drafts.push(kind, t, flip.payload, None, Evidence::default(), Vec::new());
             }
         }
         // Forget what is out of the model and no longer pending either way.

@@ -42,6 +42,8 @@ fn hand(id: u32, tip: [f64; 3], direction: [f64; 3]) -> HandState {
         moving: false,
         touching: Vec::new(),
         pointing_at: None,
+        first_seen: SessionTime(0.0),
+        last_seen: SessionTime(0.0),
     }
 }
 
@@ -51,6 +53,7 @@ struct Script {
     detector: EventDetector,
     frame: u32,
     last_positions: BTreeMap<ThingKey, [f64; 3]>,
+    first_seen: BTreeMap<ThingKey, SessionTime>,
     drafts: Vec<EventDraft>,
     last_moment: Moment,
 }
@@ -65,6 +68,7 @@ impl Script {
             detector: EventDetector::new(config).unwrap(),
             frame: 0,
             last_positions: BTreeMap::new(),
+            first_seen: BTreeMap::new(),
             drafts: Vec::new(),
             last_moment: Moment::default(),
         }
@@ -92,9 +96,12 @@ impl Script {
                 o.velocity = self.velocity(ThingKey::Object(o.id), p);
                 o.last_seen = t;
             }
+            o.first_seen = *self.first_seen.entry(ThingKey::Object(o.id)).or_insert(t);
         }
         for h in &mut hands {
             h.velocity = self.velocity(ThingKey::Hand(h.id), [h.tip.x, h.tip.y, h.tip.z]);
+            h.last_seen = t;
+            h.first_seen = *self.first_seen.entry(ThingKey::Hand(h.id)).or_insert(t);
         }
         let mut moment = Moment { t, objects, hands };
         let out = self.detector.observe(&mut moment, mono);
@@ -624,6 +631,7 @@ fn mono_observation_meets_the_table_along_the_eye_ray() {
         mean_colour: Rgb8::new(200, 30, 30),
         area_px: 400,
         is_hand: false,
+        first_seen: SessionTime(0.0),
     };
     let obs = MonoObservation::from_sighting(&sighting, &rig, None).unwrap();
     assert!(obs.position.distance(on_table).0 < 1e-9);
@@ -713,4 +721,59 @@ fn stored_composites_name_their_parts_by_event_id() {
                 .all(|id| *id < composite.id)
         );
     }
+}
+
+/// Feeds one hand-built moment at `frame` straight to `detector`.
+fn observe_at(
+    detector: &mut EventDetector,
+    frame: u32,
+    objects: Vec<ObjectState>,
+    hands: Vec<HandState>,
+) -> Vec<EventDraft> {
+    let mut moment = Moment {
+        t: SessionTime(frame_t(frame)),
+        objects,
+        hands,
+    };
+    detector.observe(&mut moment, &[])
+}
+
+#[test]
+fn appeared_is_dated_to_the_first_sighting_before_upstream_confirmation() {
+    // The objecters and the model confirmed the ball over frames 0–2; it enters the
+    // model at frame 3 with first_seen = frame 0, and appeared must say frame 0.
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut drafts = Vec::new();
+    for frame in 3..6 {
+        let mut b = ball(1, REST);
+        b.first_seen = SessionTime(frame_t(0));
+        b.last_seen = SessionTime(frame_t(frame));
+        drafts.extend(observe_at(&mut detector, frame, vec![b], vec![]));
+    }
+    let appeared: Vec<_> = drafts
+        .iter()
+        .filter(|d| d.kind == EventKind::Appeared)
+        .collect();
+    assert_eq!(appeared.len(), 1);
+    assert_time(appeared[0], 0, 4);
+}
+
+#[test]
+fn a_hand_the_model_holds_unseen_disappears_from_its_last_sighting() {
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut drafts = Vec::new();
+    for frame in 0..20 {
+        let mut h = hand(1, AWAY, DOWNWARDS);
+        // Seen in frames 0–4, then held by the model (stale last_seen) until frame 9.
+        h.last_seen = SessionTime(frame_t(frame.min(4)));
+        let hands = if frame < 10 { vec![h] } else { vec![] };
+        drafts.extend(observe_at(&mut detector, frame, vec![], hands));
+    }
+    let gone: Vec<_> = drafts
+        .iter()
+        .filter(|d| d.kind == EventKind::Disappeared)
+        .collect();
+    assert_eq!(gone.len(), 1, "{drafts:#?}");
+    // First frame unseen is 5; disappear_s = 0.5 s is met at frame 13 (5 + 7.5 frames).
+    assert_time(gone[0], 5, 13);
 }
