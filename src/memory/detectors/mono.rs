@@ -25,6 +25,9 @@ pub struct MonoObservation {
     /// Where it is believed to be: without a second eye there is no depth, so this is
     /// the eye's ray through the region centre met with the table surface.
     pub position: TablePoint,
+    /// Capture time of the first frame that eye saw the region (before the objecter
+    /// confirmed it): what the notice is dated to.
+    pub first_seen: SessionTime,
 }
 
 impl MonoObservation {
@@ -48,6 +51,7 @@ impl MonoObservation {
             track: sighting.track,
             colour,
             position: TablePoint::new(origin.x + along * dir.x, origin.y + along * dir.y, 0.0),
+            first_seen: sighting.first_seen,
         })
     }
 
@@ -68,7 +72,7 @@ impl MonoObservation {
 /// The seen-by-one-eye detector.
 #[derive(Debug, Default)]
 pub struct MonoDetector {
-    sightings: BTreeMap<(CameraId, u32), Latch<Option<ThingRef>>>,
+    sightings: BTreeMap<(CameraId, u32), Latch<Option<(ThingRef, SessionTime)>>>,
 }
 
 impl MonoDetector {
@@ -93,13 +97,18 @@ impl MonoDetector {
                 current.is_none(),
                 Confirm::Frames(cfg.appear_frames),
                 Confirm::Frames(cfg.confirm_frames),
-                || current.map(MonoObservation::thing_ref),
+                || current.map(|o| (o.thing_ref(), o.first_seen)),
             );
             // Only the switch on is a notice; an "on" run always recorded its sighting.
-            let Some((first, Some(subject))) =
+            let Some((run_first, Some((subject, first_seen)))) =
                 flip.filter(|f| f.active).map(|f| (f.first, f.payload))
             else {
                 continue;
+            };
+            let first = if first_seen.0 < run_first.0 {
+                first_seen
+            } else {
+                run_first
             };
             let evidence = Evidence {
                 camera: Some(camera.to_string()),

@@ -584,12 +584,14 @@ fn lifting_the_hand_alone_is_no_pick_up() {
     assert!(s.of(EventKind::PickUp).is_empty());
 }
 
-fn mono(track: u32) -> MonoObservation {
+/// A one-eye sighting of `track` whose region that eye first saw at `first_seen_frame`.
+fn mono(track: u32, first_seen_frame: u32) -> MonoObservation {
     MonoObservation {
         camera: CameraId::Left,
         track,
         colour: Some(ColourName::Red),
         position: TablePoint::new(0.3, 0.1, 0.0),
+        first_seen: SessionTime(frame_t(first_seen_frame)),
     }
 }
 
@@ -599,11 +601,16 @@ fn seen_by_one_eye_notices_once_per_sighting() {
     s.step_with(vec![], vec![], &[]);
     for frame in 0..20u32 {
         // Seen from frame 1 on; one lost frame (11) does not make a second notice.
-        let seen: Vec<MonoObservation> = if frame == 10 { vec![] } else { vec![mono(4)] };
+        let seen: Vec<MonoObservation> = if frame == 10 {
+            vec![]
+        } else {
+            vec![mono(4, 1)]
+        };
         s.step_with(vec![], vec![], &seen);
     }
     let notice = s.only(EventKind::SeenByOneEye);
     assert_time(notice, 1, 2);
+    assert!(s.drafts.len() == 1, "only the notice: {:#?}", s.drafts);
     assert_eq!(notice.subject.id, "mono-left-4");
     assert_eq!(notice.subject.color.as_deref(), Some("red"));
     assert_eq!(notice.evidence.camera.as_deref(), Some("left"));
@@ -612,9 +619,24 @@ fn seen_by_one_eye_notices_once_per_sighting() {
         s.step_with(vec![], vec![], &[]);
     }
     for _ in 0..3 {
-        s.step_with(vec![], vec![], &[mono(4)]);
+        s.step_with(vec![], vec![], &[mono(4, 24)]);
     }
-    assert_eq!(s.of(EventKind::SeenByOneEye).len(), 2);
+    let notices = s.of(EventKind::SeenByOneEye);
+    assert_eq!(notices.len(), 2);
+    assert_time(notices[1], 24, 25);
+}
+
+#[test]
+fn seen_by_one_eye_is_dated_to_the_regions_first_frame() {
+    // The objecter confirmed the region over frames 0–2 and reported it from frame 3.
+    let mut s = Script::new();
+    for _ in 0..3 {
+        s.step_with(vec![], vec![], &[]);
+    }
+    for _ in 0..3 {
+        s.step_with(vec![], vec![], &[mono(7, 0)]);
+    }
+    assert_time(s.only(EventKind::SeenByOneEye), 0, 4);
 }
 
 #[test]
