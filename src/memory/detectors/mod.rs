@@ -356,7 +356,9 @@ impl EventDetector {
                 self.composite.forget(key);
             }
             self.motion.observe(&sensed, cfg, &mut drafts);
-            self.touch.observe(&sensed, cfg, &mut drafts);
+            // The composite detector's holds are the previous frame's: it builds on touches.
+            self.touch
+                .observe(&sensed, cfg, &self.motion, &self.composite, &mut drafts);
             self.pointing
                 .observe(&sensed, cfg, &self.motion, &self.touch, &mut drafts);
             self.composite

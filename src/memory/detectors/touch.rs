@@ -2,12 +2,19 @@
 //! object–object. A hand touches an object when its tip is nearer the object's centre
 //! than the object's radius + `touch_margin`; two objects touch when their centres are
 //! nearer than the sum of their radii + `touch_margin`. A touch ends when that distance
-//! rises above the threshold + `touch_hysteresis`.
+//! rises above the threshold + `touch_hysteresis`, except that a hand's touch of an
+//! object does not end while the hand carries it: while the object is moving (an object
+//! does not move by itself, so one that moves while the hand touches it is carried or
+//! pushed by that hand) or the hand holds it (picked up, not yet put down). The carried
+//! object's centre is measured low while the hand hides its top, and its measured speed
+//! dips now and then: either alone would end the touch mid-carry.
 //!
 //! A pair whose thing is missing from a moment keeps its state (a frame lost is not a
 //! touch ended); when the thing disappears, its touches end at the time it went missing.
 
+use super::composite::CompositeDetector;
 use super::latch::{Confirm, Latch};
+use super::motion::MotionDetector;
 use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
 use crate::memory::event::{EventKind, Evidence, ThingRef};
@@ -43,8 +50,15 @@ pub struct TouchDetector {
 }
 
 impl TouchDetector {
-    /// Feeds one moment.
-    pub(crate) fn observe(&mut self, sensed: &Sensed<'_>, cfg: &EventsConfig, drafts: &mut Drafts) {
+    /// Feeds one moment, after the motion detector has seen it.
+    pub(crate) fn observe(
+        &mut self,
+        sensed: &Sensed<'_>,
+        cfg: &EventsConfig,
+        motion: &MotionDetector,
+        composite: &CompositeDetector,
+        drafts: &mut Drafts,
+    ) {
         let mut measured = Vec::new();
         for hand in sensed.hands {
             for object in &sensed.objects {
@@ -80,7 +94,13 @@ impl TouchDetector {
                 continue;
             }
             let near = m.distance < m.threshold;
-            let far = m.distance > m.threshold + hysteresis;
+            let carried = match pair.0 {
+                ThingKey::Hand(hand) => {
+                    motion.is_moving(ThingKey::Object(pair.1)) || composite.holds(hand, pair.1)
+                }
+                ThingKey::Object(_) => false,
+            };
+            let far = m.distance > m.threshold + hysteresis && !carried;
             if !near && !self.pairs.contains_key(&pair) {
                 continue;
             }
