@@ -36,6 +36,9 @@ pub struct TruthThresholds {
     pub touch_hysteresis: f64,
     /// Added to the object's radius for the pointing ray, metres.
     pub pointing_margin: f64,
+    /// Seconds the pointing condition must hold before pointing starts (dated to the
+    /// start of the dwell).
+    pub pointing_dwell_s: f64,
 }
 
 impl Default for TruthThresholds {
@@ -49,9 +52,13 @@ impl Default for TruthThresholds {
             touch_margin: 0.025,
             touch_hysteresis: 0.01,
             pointing_margin: 0.03,
+            pointing_dwell_s: crate::memory::detectors::POINTING_DWELL_S,
         }
     }
 }
+
+/// Frame times are sums of 1/fps: a dwell of exactly n frames must not miss by rounding.
+const DWELL_EPSILON_S: f64 = 1e-9;
 
 /// Who an event is about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -215,6 +222,7 @@ pub fn ground_truth_events(
     let mut picked = vec![false; n_objects];
     let mut pair_touching = vec![vec![false; n_objects]; n_objects];
     let mut pointing_at: Option<usize> = None;
+    let mut pointing_candidate: Option<(usize, (u64, Seconds))> = None;
     let radii: Vec<f64> = scenario.objects.iter().map(|o| o.radius().0).collect();
     let radius = |i: usize| radii.get(i).copied().unwrap_or(0.0);
 
@@ -366,14 +374,29 @@ pub fn ground_truth_events(
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .map(|(i, _)| i)
         });
-        if target != pointing_at {
-            if let Some(old) = pointing_at {
-                emit(EventKind::PointingEnd, TruthSubject::Hand, Some(old), now);
-            }
-            if let Some(new) = target {
-                emit(EventKind::PointingStart, TruthSubject::Hand, Some(new), now);
-            }
-            pointing_at = target;
+        // A candidate target becomes the pointed-at one after the dwell, dated to the
+        // dwell's first frame; losing the condition ends pointing at once.
+        if target != pointing_candidate.map(|(i, _)| i) {
+            pointing_candidate = target.map(|i| (i, now));
+        }
+        let confirmed = pointing_candidate
+            .filter(|(_, since)| t.0 - since.1.0 >= th.pointing_dwell_s - DWELL_EPSILON_S);
+        if let Some(old) = pointing_at
+            && target != Some(old)
+        {
+            emit(EventKind::PointingEnd, TruthSubject::Hand, Some(old), now);
+            pointing_at = None;
+        }
+        if let Some((new, since)) = confirmed
+            && pointing_at != Some(new)
+        {
+            emit(
+                EventKind::PointingStart,
+                TruthSubject::Hand,
+                Some(new),
+                since,
+            );
+            pointing_at = Some(new);
         }
     }
     events.sort_by_key(|e| e.frame);

@@ -28,6 +28,9 @@ use thiserror::Error;
 
 pub use mono::MonoObservation;
 
+/// Default `pointing_dwell_s`, shared with the ground truth (`TruthThresholds`).
+pub const POINTING_DWELL_S: f64 = 0.3;
+
 /// `[events]` in config: the thresholds of docs/EVENTS.md.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -51,6 +54,9 @@ pub struct EventsConfig {
     pub touch_hysteresis: f64,
     /// Added to the object radius to decide that the pointing ray meets it, metres.
     pub pointing_margin: f64,
+    /// Seconds the pointing condition must hold before pointing starts: a hand slowing
+    /// down on its way to a touch is briefly still and aimed at its goal.
+    pub pointing_dwell_s: f64,
     /// Consecutive frames a movement, touch or pointing condition must hold (or stop
     /// holding) before it is believed: one-frame flicker makes no event.
     pub confirm_frames: u32,
@@ -69,6 +75,7 @@ impl Default for EventsConfig {
             touch_margin: 0.025,
             touch_hysteresis: 0.01,
             pointing_margin: 0.03,
+            pointing_dwell_s: POINTING_DWELL_S,
             confirm_frames: 2,
             speed_window_frames: 3,
         }
@@ -116,6 +123,7 @@ impl EventsConfig {
             ("touch_margin", self.touch_margin),
             ("touch_hysteresis", self.touch_hysteresis),
             ("pointing_margin", self.pointing_margin),
+            ("pointing_dwell_s", self.pointing_dwell_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return bad(key, format!("must be a finite number ≥ 0, got {value}"));

@@ -78,6 +78,10 @@ impl PointingDetector {
         drafts: &mut Drafts,
     ) {
         let confirm = Confirm::Frames(cfg.confirm_frames);
+        // A hand slowing down on its way to a touch is briefly still and aimed at what it
+        // reaches for: pointing must hold for `pointing_dwell_s` (longer than the frame
+        // debounce) before it starts, dated to the start of the dwell.
+        let dwell = Confirm::Duration(cfg.pointing_dwell_s);
         for hand in sensed.hands {
             let still = motion
                 .speed(ThingKey::Hand(hand.id))
@@ -112,7 +116,7 @@ impl PointingDetector {
                 aim.last = Some(m.clone());
                 let Some(flip) = aim
                     .latch
-                    .update(sensed.t, aimed, !aimed, confirm, confirm, || m)
+                    .update(sensed.t, aimed, !aimed, dwell, confirm, || m)
                 else {
                     continue;
                 };

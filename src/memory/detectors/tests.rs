@@ -457,7 +457,8 @@ fn pointing_at_the_nearest_object_along_the_ray() {
         s.step(objects(), vec![hand(1, tip, to_near)]);
     }
     let start = s.only(EventKind::PointingStart);
-    assert_time(start, 0, 1);
+    // Dated to the first frame; confirmed once the 0.3 s dwell has passed (frame 5).
+    assert_time(start, 0, 5);
     assert_eq!(start.object.as_ref().map(|o| o.id.as_str()), Some("obj-1"));
     assert!(start.evidence.distance_m.is_some_and(|d| d < 1e-9));
     assert_eq!(s.last_moment.hands[0].pointing_at, Some(ObjectId(1)));
@@ -481,6 +482,26 @@ fn a_moving_hand_does_not_point() {
         );
     }
     assert!(s.of(EventKind::PointingStart).is_empty());
+}
+
+#[test]
+fn a_hand_still_for_less_than_the_dwell_does_not_point() {
+    // Aimed and still for 4 frames (0.27 s < pointing_dwell_s), then it turns away, as a
+    // hand pausing on its way to a touch does.
+    let mut s = Script::new();
+    let tip = [0.0, 0.3, 0.1];
+    let to_ball = {
+        let v = [0.0f64, -0.3, BALL_RADIUS - 0.1];
+        let n = (v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|c| c / n)
+    };
+    for _ in 0..4 {
+        s.step(vec![ball(1, REST)], vec![hand(1, tip, to_ball)]);
+    }
+    for _ in 0..5 {
+        s.step(vec![ball(1, REST)], vec![hand(1, tip, [1.0, 0.0, 0.0])]);
+    }
+    assert!(s.of(EventKind::PointingStart).is_empty(), "{:#?}", s.drafts);
 }
 
 #[test]
