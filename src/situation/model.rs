@@ -3,9 +3,11 @@
 //! human's hands, occlusion by the hand (seed 7) and imagined objects. One call per
 //! stereo pair gives one [`Moment`].
 //!
-//! Object centres: the triangulated region centre lies on the visible surface, so the
-//! model pushes it one radius further along the middle eye's viewing ray. An object
-//! whose bottom is then within `rest_tolerance_m` of the table, with no hand near
+//! Object centres: each eye's region is the object's silhouette, whose centre is (to
+//! within millimetres for a round object) the projection of the object's centre, so the
+//! point triangulated from the two region centres is the centre itself, not a point of
+//! the visible surface (tests/depth_accuracy.rs measures it). An object whose bottom is
+//! within `rest_tolerance_m` of the table, with no hand near
 //! enough to carry it, rests on the table: its centre height is set to table height +
 //! radius (this removes the depth noise, which on the default rig is mostly vertical).
 //! A carried object keeps its measured height, but never sinks below the table.
@@ -448,12 +450,8 @@ impl SituationModel {
         if !(p.radius.0.is_finite() && p.radius.0 > 0.0) {
             return Err(bad("radius is not a positive number"));
         }
-        let surface = p.position.to_na();
-        // The middle eye is the head frame's origin: the viewing ray is the position itself.
-        let ray = unit(surface.coords).ok_or(bad("position is at the eye"))?;
-        let centre = surface + ray * p.radius.0;
         Ok(ObjectMeasurement {
-            centre: self.rig.head_to_table(HeadPoint::from_na(centre)).to_na(),
+            centre: self.rig.head_to_table(p.position).to_na(),
             radius: p.radius.0,
             mean_colour: p.mean_colour,
             shape: guess_shape(&p.middle, p.bbox_fill),
@@ -781,17 +779,17 @@ mod tests {
     }
 
     /// What the stereo matcher reports for a ball of `radius` centred at `centre`: the
-    /// point of its surface nearest the middle eye, displaced along the viewing ray by
+    /// triangulated silhouette centre, that is its centre, displaced along the viewing ray by
     /// `depth_error` (stereo noise is mostly in depth).
     fn ball(centre: TablePoint, radius: f64, colour: Rgb8, depth_error: f64) -> ObjectPercept {
         let r = rig();
         let eye = r.head_to_table(HeadPoint::new(0.0, 0.0, 0.0)).to_na();
         let ray = (centre.to_na() - eye).normalize();
-        let surface = centre.to_na() - ray * (radius - depth_error);
+        let ranged = centre.to_na() + ray * depth_error;
         ObjectPercept {
             left_track: 1,
             right_track: 1,
-            position: r.table_to_head(TablePoint::from_na(surface)),
+            position: r.table_to_head(TablePoint::from_na(ranged)),
             radius: Meters(radius),
             middle: Ellipse {
                 centre: PixelPoint::new(360.0, 240.0),
@@ -844,7 +842,7 @@ mod tests {
     }
 
     #[test]
-    fn centre_is_corrected_from_the_surface_and_rests_on_the_table() {
+    fn centre_is_the_triangulated_point_and_rests_on_the_table() {
         let mut m = model();
         let truth = TablePoint::new(0.1, 0.05, 0.03);
         let mut last = Moment::default();
@@ -868,9 +866,6 @@ mod tests {
             "centre off by {horizontal} m: {:?}",
             o.position
         );
-        // Without the push along the ray the surface point sits well off the centre.
-        let surface = rig().head_to_table(ball(truth, 0.03, RED, 0.0).position);
-        assert!(surface.distance(truth).0 > 0.029);
         assert_eq!(o.colour, ColourName::Red);
         assert_eq!(o.shape, Shape::Ball);
         assert_eq!(o.size, SizeClass::Medium);
