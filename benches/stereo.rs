@@ -100,6 +100,7 @@ fn eye(rig: &Rig, camera: CameraId) -> Eye {
             track: k as u32 + 10,
             region: disc(k as u32 + 10, centre, diameter, colour),
             hand: None,
+            first_seen: SessionTime(0.0),
         });
     }
     let mut hand_regions = Vec::new();
@@ -130,6 +131,7 @@ fn eye(rig: &Rig, camera: CameraId) -> Eye {
             track: region.label,
             region,
             hand: Some(ends),
+            first_seen: SessionTime(0.0),
         });
     }
     Eye {

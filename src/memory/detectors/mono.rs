@@ -69,10 +69,13 @@ impl MonoObservation {
     }
 }
 
+/// What a sighting's first frame recorded: how to name it, and when that eye first saw it.
+type Notice = (ThingRef, SessionTime);
+
 /// The seen-by-one-eye detector.
 #[derive(Debug, Default)]
 pub struct MonoDetector {
-    sightings: BTreeMap<(CameraId, u32), Latch<Option<(ThingRef, SessionTime)>>>,
+    sightings: BTreeMap<(CameraId, u32), Latch<Option<Notice>>>,
 }
 
 impl MonoDetector {
