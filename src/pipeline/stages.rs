@@ -228,6 +228,7 @@ impl Stage for ObjecterStage {
                         track: HAND_TRACK_BASE + track.id,
                         region: track.region.clone(),
                         hand: Some(ends),
+                        first_seen: track.first_seen,
                     });
                 }
                 Err(e) => {
@@ -240,6 +241,7 @@ impl Stage for ObjecterStage {
                 track: track.id,
                 region: track.region.clone(),
                 hand: None,
+                first_seen: track.first_seen,
             });
         }
         self.feed.publish_view(
@@ -390,9 +392,10 @@ impl Stage for MemoryStage {
 
     fn process(&mut self, _index: usize, input: Tagged<SituationUpdate>) -> Result<(), StageError> {
         let SituationUpdate { mut moment, mono } = input.value;
+        // Every frame of a sighting, not only its first: the seen_by_one_eye detector
+        // debounces over `appear_frames` and sends one notice per sighting itself.
         let mono: Vec<MonoObservation> = mono
             .iter()
-            .filter(|n| n.new)
             .filter_map(|n| {
                 MonoObservation::from_sighting(&n.sighting(), &self.rig, Some(n.colour))
             })

@@ -3,9 +3,11 @@
 //! human's hands, occlusion by the hand (seed 7) and imagined objects. One call per
 //! stereo pair gives one [`Moment`].
 //!
-//! Object centres: the triangulated region centre lies on the visible surface, so the
-//! model pushes it one radius further along the middle eye's viewing ray. An object
-//! whose bottom is then within `rest_tolerance_m` of the table, with no hand near
+//! Object centres: each eye's region is the object's silhouette, whose centre is (to
+//! within millimetres for a round object) the projection of the object's centre, so the
+//! point triangulated from the two region centres is the centre itself, not a point of
+//! the visible surface (tests/depth_accuracy.rs measures it). An object whose bottom is
+//! within `rest_tolerance_m` of the table, with no hand near
 //! enough to carry it, rests on the table: its centre height is set to table height +
 //! radius (this removes the depth noise, which on the default rig is mostly vertical).
 //! A carried object keeps its measured height, but never sinks below the table.
@@ -100,6 +102,8 @@ pub struct MonoNotice {
     pub area_px: u32,
     /// A hand rather than an object.
     pub is_hand: bool,
+    /// Capture time of the first frame that eye saw the region.
+    pub first_seen: SessionTime,
     /// True on the first frame of this sighting (the track was not mono in the previous
     /// pair): the frame to send a notice for.
     pub new: bool,
@@ -115,6 +119,7 @@ impl MonoNotice {
             mean_colour: self.mean_colour,
             area_px: self.area_px,
             is_hand: self.is_hand,
+            first_seen: self.first_seen,
         }
     }
 }
@@ -200,6 +205,8 @@ struct ModelHand {
     direction: Vector3<f64>,
     inclination: f64,
     life: TrackLife,
+    first_seen: SessionTime,
+    last_seen: SessionTime,
 }
 
 /// An object percept in table coordinates.
@@ -208,6 +215,7 @@ struct ObjectMeasurement {
     radius: f64,
     mean_colour: Rgb8,
     shape: ShapeGuess,
+    first_seen: SessionTime,
 }
 
 /// A hand percept in table coordinates.
@@ -217,6 +225,7 @@ struct HandMeasurement {
     direction: Vector3<f64>,
     /// Pitch below the horizontal, when the hand's axis was ranged.
     inclination: Option<f64>,
+    first_seen: SessionTime,
 }
 
 /// The grounded situation model: objects and hands in the table frame.
@@ -370,6 +379,8 @@ impl SituationModel {
                 moving: h.kinematics.moving,
                 touching: Vec::new(),
                 pointing_at: None,
+                first_seen: h.first_seen,
+                last_seen: h.last_seen,
             })
             .collect();
         hands.sort_by_key(|h| h.id);
@@ -419,6 +430,7 @@ impl SituationModel {
             tip,
             direction,
             inclination,
+            first_seen: p.first_seen,
         })
     }
 
@@ -438,15 +450,12 @@ impl SituationModel {
         if !(p.radius.0.is_finite() && p.radius.0 > 0.0) {
             return Err(bad("radius is not a positive number"));
         }
-        let surface = p.position.to_na();
-        // The middle eye is the head frame's origin: the viewing ray is the position itself.
-        let ray = unit(surface.coords).ok_or(bad("position is at the eye"))?;
-        let centre = surface + ray * p.radius.0;
         Ok(ObjectMeasurement {
-            centre: self.rig.head_to_table(HeadPoint::from_na(centre)).to_na(),
+            centre: self.rig.head_to_table(p.position).to_na(),
             radius: p.radius.0,
             mean_colour: p.mean_colour,
             shape: guess_shape(&p.middle, p.bbox_fill),
+            first_seen: p.first_seen,
         })
     }
 
@@ -491,6 +500,7 @@ impl SituationModel {
                 hand.inclination += (pitch - hand.inclination) * self.config.smoothing_alpha;
             }
             hand.life.hit(rules);
+            hand.last_seen = t;
         }
         for (hand, _) in self.hands.iter_mut().zip(&hit).filter(|(_, h)| !**h) {
             hand.life.miss();
@@ -505,6 +515,8 @@ impl SituationModel {
                 direction: m.direction,
                 inclination: m.inclination.unwrap_or(0.0),
                 life: TrackLife::born(rules),
+                first_seen: seen_since(m.first_seen, t),
+                last_seen: t,
             });
         }
     }
@@ -584,7 +596,7 @@ impl SituationModel {
                 shape: m.shape,
                 presence: Presence::Seen,
                 life: TrackLife::born(rules),
-                first_seen: t,
+                first_seen: seen_since(m.first_seen, t),
                 last_seen: t,
             });
             if rules.confirm_frames <= 1 {
@@ -674,11 +686,22 @@ impl SituationModel {
                 colour: name_colour(s.mean_colour).name,
                 area_px: s.area_px,
                 is_hand: s.is_hand,
+                first_seen: s.first_seen,
                 new: !self.mono_before.contains(&(s.camera, s.track, s.is_hand)),
             })
             .collect();
         self.mono_before = now;
         notices
+    }
+}
+
+/// When a thing entering the model was first seen: its percept's first sighting, never
+/// later than this frame.
+fn seen_since(percept_first_seen: SessionTime, now: SessionTime) -> SessionTime {
+    if percept_first_seen.0 <= now.0 {
+        percept_first_seen
+    } else {
+        now
     }
 }
 
@@ -756,17 +779,17 @@ mod tests {
     }
 
     /// What the stereo matcher reports for a ball of `radius` centred at `centre`: the
-    /// point of its surface nearest the middle eye, displaced along the viewing ray by
+    /// triangulated silhouette centre, that is its centre, displaced along the viewing ray by
     /// `depth_error` (stereo noise is mostly in depth).
     fn ball(centre: TablePoint, radius: f64, colour: Rgb8, depth_error: f64) -> ObjectPercept {
         let r = rig();
         let eye = r.head_to_table(HeadPoint::new(0.0, 0.0, 0.0)).to_na();
         let ray = (centre.to_na() - eye).normalize();
-        let surface = centre.to_na() - ray * (radius - depth_error);
+        let ranged = centre.to_na() + ray * depth_error;
         ObjectPercept {
             left_track: 1,
             right_track: 1,
-            position: r.table_to_head(TablePoint::from_na(surface)),
+            position: r.table_to_head(TablePoint::from_na(ranged)),
             radius: Meters(radius),
             middle: Ellipse {
                 centre: PixelPoint::new(360.0, 240.0),
@@ -778,6 +801,7 @@ mod tests {
             area_px: 1250.0,
             bbox_fill: FRAC_PI_4,
             match_cost: 0.1,
+            first_seen: SessionTime(0.0),
         }
     }
 
@@ -799,6 +823,7 @@ mod tests {
             inclination: None,
             mean_colour: Rgb8::new(0xd0, 0xa0, 0x80),
             match_cost: 0.1,
+            first_seen: SessionTime(0.0),
         }
     }
 
@@ -817,7 +842,7 @@ mod tests {
     }
 
     #[test]
-    fn centre_is_corrected_from_the_surface_and_rests_on_the_table() {
+    fn centre_is_the_triangulated_point_and_rests_on_the_table() {
         let mut m = model();
         let truth = TablePoint::new(0.1, 0.05, 0.03);
         let mut last = Moment::default();
@@ -841,9 +866,6 @@ mod tests {
             "centre off by {horizontal} m: {:?}",
             o.position
         );
-        // Without the push along the ray the surface point sits well off the centre.
-        let surface = rig().head_to_table(ball(truth, 0.03, RED, 0.0).position);
-        assert!(surface.distance(truth).0 > 0.029);
         assert_eq!(o.colour, ColourName::Red);
         assert_eq!(o.shape, Shape::Ball);
         assert_eq!(o.size, SizeClass::Medium);
@@ -1066,6 +1088,7 @@ mod tests {
             mean_colour: BLUE,
             area_px: 900,
             is_hand: false,
+            first_seen: SessionTime(0.0),
         };
         for frame in 0..5 {
             let mut percepts = pair(frame, vec![], vec![]);

@@ -42,6 +42,8 @@ fn hand(id: u32, tip: [f64; 3], direction: [f64; 3]) -> HandState {
         moving: false,
         touching: Vec::new(),
         pointing_at: None,
+        first_seen: SessionTime(0.0),
+        last_seen: SessionTime(0.0),
     }
 }
 
@@ -51,6 +53,7 @@ struct Script {
     detector: EventDetector,
     frame: u32,
     last_positions: BTreeMap<ThingKey, [f64; 3]>,
+    first_seen: BTreeMap<ThingKey, SessionTime>,
     drafts: Vec<EventDraft>,
     last_moment: Moment,
 }
@@ -65,6 +68,7 @@ impl Script {
             detector: EventDetector::new(config).unwrap(),
             frame: 0,
             last_positions: BTreeMap::new(),
+            first_seen: BTreeMap::new(),
             drafts: Vec::new(),
             last_moment: Moment::default(),
         }
@@ -92,9 +96,12 @@ impl Script {
                 o.velocity = self.velocity(ThingKey::Object(o.id), p);
                 o.last_seen = t;
             }
+            o.first_seen = *self.first_seen.entry(ThingKey::Object(o.id)).or_insert(t);
         }
         for h in &mut hands {
             h.velocity = self.velocity(ThingKey::Hand(h.id), [h.tip.x, h.tip.y, h.tip.z]);
+            h.last_seen = t;
+            h.first_seen = *self.first_seen.entry(ThingKey::Hand(h.id)).or_insert(t);
         }
         let mut moment = Moment { t, objects, hands };
         let out = self.detector.observe(&mut moment, mono);
@@ -450,7 +457,8 @@ fn pointing_at_the_nearest_object_along_the_ray() {
         s.step(objects(), vec![hand(1, tip, to_near)]);
     }
     let start = s.only(EventKind::PointingStart);
-    assert_time(start, 0, 1);
+    // Dated to the first frame; confirmed once the 0.3 s dwell has passed (frame 5).
+    assert_time(start, 0, 5);
     assert_eq!(start.object.as_ref().map(|o| o.id.as_str()), Some("obj-1"));
     assert!(start.evidence.distance_m.is_some_and(|d| d < 1e-9));
     assert_eq!(s.last_moment.hands[0].pointing_at, Some(ObjectId(1)));
@@ -474,6 +482,26 @@ fn a_moving_hand_does_not_point() {
         );
     }
     assert!(s.of(EventKind::PointingStart).is_empty());
+}
+
+#[test]
+fn a_hand_still_for_less_than_the_dwell_does_not_point() {
+    // Aimed and still for 4 frames (0.27 s < pointing_dwell_s), then it turns away, as a
+    // hand pausing on its way to a touch does.
+    let mut s = Script::new();
+    let tip = [0.0, 0.3, 0.1];
+    let to_ball = {
+        let v = [0.0f64, -0.3, BALL_RADIUS - 0.1];
+        let n = (v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|c| c / n)
+    };
+    for _ in 0..4 {
+        s.step(vec![ball(1, REST)], vec![hand(1, tip, to_ball)]);
+    }
+    for _ in 0..5 {
+        s.step(vec![ball(1, REST)], vec![hand(1, tip, [1.0, 0.0, 0.0])]);
+    }
+    assert!(s.of(EventKind::PointingStart).is_empty(), "{:#?}", s.drafts);
 }
 
 #[test]
@@ -577,12 +605,14 @@ fn lifting_the_hand_alone_is_no_pick_up() {
     assert!(s.of(EventKind::PickUp).is_empty());
 }
 
-fn mono(track: u32) -> MonoObservation {
+/// A one-eye sighting of `track` whose region that eye first saw at `first_seen_frame`.
+fn mono(track: u32, first_seen_frame: u32) -> MonoObservation {
     MonoObservation {
         camera: CameraId::Left,
         track,
         colour: Some(ColourName::Red),
         position: TablePoint::new(0.3, 0.1, 0.0),
+        first_seen: SessionTime(frame_t(first_seen_frame)),
     }
 }
 
@@ -592,11 +622,16 @@ fn seen_by_one_eye_notices_once_per_sighting() {
     s.step_with(vec![], vec![], &[]);
     for frame in 0..20u32 {
         // Seen from frame 1 on; one lost frame (11) does not make a second notice.
-        let seen: Vec<MonoObservation> = if frame == 10 { vec![] } else { vec![mono(4)] };
+        let seen: Vec<MonoObservation> = if frame == 10 {
+            vec![]
+        } else {
+            vec![mono(4, 1)]
+        };
         s.step_with(vec![], vec![], &seen);
     }
     let notice = s.only(EventKind::SeenByOneEye);
     assert_time(notice, 1, 2);
+    assert!(s.drafts.len() == 1, "only the notice: {:#?}", s.drafts);
     assert_eq!(notice.subject.id, "mono-left-4");
     assert_eq!(notice.subject.color.as_deref(), Some("red"));
     assert_eq!(notice.evidence.camera.as_deref(), Some("left"));
@@ -605,9 +640,24 @@ fn seen_by_one_eye_notices_once_per_sighting() {
         s.step_with(vec![], vec![], &[]);
     }
     for _ in 0..3 {
-        s.step_with(vec![], vec![], &[mono(4)]);
+        s.step_with(vec![], vec![], &[mono(4, 24)]);
     }
-    assert_eq!(s.of(EventKind::SeenByOneEye).len(), 2);
+    let notices = s.of(EventKind::SeenByOneEye);
+    assert_eq!(notices.len(), 2);
+    assert_time(notices[1], 24, 25);
+}
+
+#[test]
+fn seen_by_one_eye_is_dated_to_the_regions_first_frame() {
+    // The objecter confirmed the region over frames 0–2 and reported it from frame 3.
+    let mut s = Script::new();
+    for _ in 0..3 {
+        s.step_with(vec![], vec![], &[]);
+    }
+    for _ in 0..3 {
+        s.step_with(vec![], vec![], &[mono(7, 0)]);
+    }
+    assert_time(s.only(EventKind::SeenByOneEye), 0, 4);
 }
 
 #[test]
@@ -624,6 +674,7 @@ fn mono_observation_meets_the_table_along_the_eye_ray() {
         mean_colour: Rgb8::new(200, 30, 30),
         area_px: 400,
         is_hand: false,
+        first_seen: SessionTime(0.0),
     };
     let obs = MonoObservation::from_sighting(&sighting, &rig, None).unwrap();
     assert!(obs.position.distance(on_table).0 < 1e-9);
@@ -713,4 +764,59 @@ fn stored_composites_name_their_parts_by_event_id() {
                 .all(|id| *id < composite.id)
         );
     }
+}
+
+/// Feeds one hand-built moment at `frame` straight to `detector`.
+fn observe_at(
+    detector: &mut EventDetector,
+    frame: u32,
+    objects: Vec<ObjectState>,
+    hands: Vec<HandState>,
+) -> Vec<EventDraft> {
+    let mut moment = Moment {
+        t: SessionTime(frame_t(frame)),
+        objects,
+        hands,
+    };
+    detector.observe(&mut moment, &[])
+}
+
+#[test]
+fn appeared_is_dated_to_the_first_sighting_before_upstream_confirmation() {
+    // The objecters and the model confirmed the ball over frames 0–2; it enters the
+    // model at frame 3 with first_seen = frame 0, and appeared must say frame 0.
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut drafts = Vec::new();
+    for frame in 3..6 {
+        let mut b = ball(1, REST);
+        b.first_seen = SessionTime(frame_t(0));
+        b.last_seen = SessionTime(frame_t(frame));
+        drafts.extend(observe_at(&mut detector, frame, vec![b], vec![]));
+    }
+    let appeared: Vec<_> = drafts
+        .iter()
+        .filter(|d| d.kind == EventKind::Appeared)
+        .collect();
+    assert_eq!(appeared.len(), 1);
+    assert_time(appeared[0], 0, 4);
+}
+
+#[test]
+fn a_hand_the_model_holds_unseen_disappears_from_its_last_sighting() {
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut drafts = Vec::new();
+    for frame in 0..20 {
+        let mut h = hand(1, AWAY, DOWNWARDS);
+        // Seen in frames 0–4, then held by the model (stale last_seen) until frame 9.
+        h.last_seen = SessionTime(frame_t(frame.min(4)));
+        let hands = if frame < 10 { vec![h] } else { vec![] };
+        drafts.extend(observe_at(&mut detector, frame, vec![], hands));
+    }
+    let gone: Vec<_> = drafts
+        .iter()
+        .filter(|d| d.kind == EventKind::Disappeared)
+        .collect();
+    assert_eq!(gone.len(), 1, "{drafts:#?}");
+    // First frame unseen is 5; disappear_s = 0.5 s is met at frame 13 (5 + 7.5 frames).
+    assert_time(gone[0], 5, 13);
 }
