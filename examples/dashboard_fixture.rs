@@ -160,6 +160,8 @@ fn moment(scenario: &Scenario, state: &SceneState, views: [&RenderedView; 2]) ->
                 moving: true,
                 touching,
                 pointing_at: None,
+                first_seen: SessionTime(0.0),
+                last_seen: t,
             }
         })
         .collect();

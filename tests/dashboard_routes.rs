@@ -115,6 +115,8 @@ fn moment() -> Moment {
             moving: false,
             touching: vec![ObjectId(3)],
             pointing_at: None,
+            first_seen: SessionTime(0.0),
+            last_seen: SessionTime(2.0),
         }],
     }
 }

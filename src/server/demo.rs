@@ -185,6 +185,8 @@ pub fn moment(t: f64) -> Moment {
             Vec::new()
         },
         pointing_at: (step == EventKind::PointingStart).then_some(ObjectId(current.id)),
+        first_seen: SessionTime(0.0),
+        last_seen: SessionTime(t),
     };
     Moment {
         t: SessionTime(t),
