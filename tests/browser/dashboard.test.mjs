@@ -112,7 +112,7 @@ test("a question in the box is answered", { skip: SERVER !== "serve" && "the fix
   assert.match(answer, /green/i);
   // The touch is on the timeline already: the answer must find it, not "I don't remember".
   assert.doesNotMatch(answer, /don't remember|do you mean/i);
-  assert.match(answer, /ago|at \d/i);
+  assert.match(answer, /ago|at \d|just now/i);
 });
 
 test("the page logs no errors, and a screenshot is saved", async () => {
