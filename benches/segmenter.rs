@@ -7,6 +7,8 @@
 //!
 //! * `segment/720x480` — `segment_into`, the whole segmenter, cycling through frames
 //!   that together exceed L2 (as new camera frames would).
+//! * `segment_and_refine/720x480` — the same plus [`refine`] (pixel-level regions), as
+//!   the pipeline's segmenter stage runs it.
 //! * `labelling/…` — the block-grid labelling step against imageproc's
 //!   `connected_components`, on the 144×96 block grid of the same frames. Ours runs the
 //!   segmenter at block 1 on the grid itself, so it includes a lookup per cell and the
@@ -16,7 +18,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use image::{GrayImage, Luma};
 use imageproc::region_labelling::{Connectivity, connected_components};
 use ripley::vision::decision_table::DecisionTable;
-use ripley::vision::segmenter::{Segmentation, Segmenter, SegmenterConfig};
+use ripley::vision::segmenter::{Segmentation, Segmenter, SegmenterConfig, refine};
 use std::hint::black_box;
 
 const WIDTH: u32 = 720;
@@ -114,6 +116,19 @@ fn bench_segment(c: &mut Criterion) {
             black_box(out.regions.len())
         })
     });
+    // What the pipeline's segmenter stage does per class: the seed's block segmenter,
+    // then the regions refined to pixel level (compare with segment/720x480).
+    c.bench_function("segment_and_refine/720x480", |b| {
+        b.iter(|| {
+            next = (next + 1) % FRAMES;
+            let rgb = black_box(&frames[next]);
+            segmenter
+                .segment_into(&table, WIDTH, HEIGHT, rgb, &mut out)
+                .expect("frame of the right size");
+            refine(&mut out, &table, WIDTH, HEIGHT, rgb);
+            black_box(out.regions.len())
+        })
+    });
 
     // The block grids of the frames, as images of one pixel a block.
     let grids: Vec<(GrayImage, Vec<u8>)> = frames
@@ -143,6 +158,7 @@ fn bench_segment(c: &mut Criterion) {
     let mut on_grid = Segmenter::new(SegmenterConfig {
         block: 1,
         min_area_blocks: 4,
+        refine_pixels: false,
     })
     .expect("block 1 is valid");
     let mut group = c.benchmark_group("labelling/144x96");

@@ -117,6 +117,7 @@ fn eye(rig: &Rig, camera: CameraId) -> Eye {
         grid_width: WIDTH / BLOCK,
         grid_height: HEIGHT / BLOCK,
         labels,
+        fine: Default::default(),
     };
     for region in hand_regions {
         let ends: HandEnds = hand_ends(

@@ -16,7 +16,7 @@ use ripley::units::HeadPoint;
 use ripley::vision::colour_model::ColourClass;
 use ripley::vision::endpoint::hand_ends;
 use ripley::vision::percept::StereoPercepts;
-use ripley::vision::segmenter::Segmenter;
+use ripley::vision::segmenter::{Segmenter, refine};
 use ripley::vision::stereo::{StereoInput, StereoMatcher};
 use std::path::Path;
 use std::sync::Arc;
@@ -61,12 +61,17 @@ fn perceive(text: &str) -> (Rig, StereoPercepts, SceneState) {
     let mut per_eye = |camera: CameraId| -> Vec<StereoInput> {
         let frame = &view.eye(camera).frame;
         let table = |class| models.get(camera, class).expect("model loaded");
-        let hands = segmenter
-            .segment(&table(ColourClass::Hand), frame)
-            .expect("segment hands");
-        let objects = segmenter
-            .segment(&table(ColourClass::Objects), frame)
-            .expect("segment objects");
+        // As the pipeline's segmenter stage does: the block vote, then pixel level.
+        let segment = |segmenter: &mut Segmenter, class| {
+            let table = table(class);
+            let mut seg = segmenter.segment(&table, frame).expect("segment");
+            if config.segmenter.refine_pixels {
+                refine(&mut seg, &table, frame.width, frame.height, frame.pixels());
+            }
+            seg
+        };
+        let hands = segment(&mut segmenter, ColourClass::Hand);
+        let objects = segment(&mut segmenter, ColourClass::Objects);
         let mut items = Vec::new();
         for (i, region) in hands.regions.iter().enumerate() {
             if let Ok(ends) = hand_ends(&hands, region, frame.width, frame.height, &config.endpoint)
@@ -102,7 +107,6 @@ fn distance(a: HeadPoint, b: HeadPoint) -> f64 {
 }
 
 #[test]
-#[ignore = "known failure (pipeline issue): balls 0.4-29 mm off; needs pixel-level region centres before stereo. Run with --ignored."]
 fn objects_across_the_table_are_ranged_within_a_centimetre() {
     // Near edge to far edge of the working area, left, middle and right.
     let balls = [[-0.15, -0.12], [0.15, -0.05], [0.0, 0.06], [-0.12, 0.16]];
@@ -138,7 +142,6 @@ fn objects_across_the_table_are_ranged_within_a_centimetre() {
 }
 
 #[test]
-#[ignore = "known failure (pipeline issue): sideways finger 22.8 mm off; needs the tip refined at pixel level. Run with --ignored."]
 fn the_hand_tip_is_ranged_within_two_centimetres() {
     // Fingers along the image columns (reaching straight in) and sideways.
     let poses = [

@@ -99,7 +99,6 @@ fn touch_scenario_meets_the_requirement() {
 }
 
 #[test]
-#[ignore = "known failure (pipeline issue): pick_up detected at 4.13 s vs 3.60 s expected; block-level region centres make the lift look slow. Run with --ignored."]
 fn pick_place_scenario_meets_the_requirement() {
     run_and_score("pick-place");
 }

@@ -64,6 +64,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     let mut segmenter = Segmenter::new(SegmenterConfig {
         block: args.block,
         min_area_blocks: args.min_area_blocks,
+        refine_pixels: false,
     })?;
     let pairs = args.data.pairs()?;
     let mut raw_total = Confusion::default();

@@ -119,6 +119,8 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
     let config = SegmenterConfig {
         block: args.block,
         min_area_blocks: args.min_area,
+        // The seed's block-level regions: what the OpenCV peer is compared with.
+        refine_pixels: false,
     };
     let mut segmenter = Segmenter::new(config.clone()).context("bad segmenter settings")?;
     let paths = list_frames(&args.frames)?;

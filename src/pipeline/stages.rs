@@ -17,7 +17,7 @@ use crate::vision::colour_model::ColourClass;
 use crate::vision::decision_table::DecisionTable;
 use crate::vision::endpoint::{EndpointConfig, hand_ends};
 use crate::vision::percept::StereoPercepts;
-use crate::vision::segmenter::{Segmentation, Segmenter, SegmenterConfig};
+use crate::vision::segmenter::{Segmentation, Segmenter, SegmenterConfig, refine};
 use crate::vision::stereo::{StereoInput, StereoMatcher};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, RwLock};
@@ -144,6 +144,10 @@ impl Stage for SegmentStage {
         if let Err(e) = outcome {
             tracing::warn!(camera = %self.camera, seq = frame.seq, error = %e, "frame skipped");
             return Ok(());
+        }
+        if self.segmenter.config().refine_pixels {
+            refine(&mut hands, &hand_table, frame.width, frame.height, frame.pixels());
+            refine(&mut objects, &object_table, frame.width, frame.height, frame.pixels());
         }
         self.out.offer(input.map(|frame| Segmented {
             frame,

@@ -505,6 +505,7 @@ pub(crate) mod drawing {
             grid_width: gw,
             grid_height: gh,
             labels,
+            fine: Default::default(),
         };
         seg.regions = (1..=shapes.len() as u32)
             .map(|label| region_of(&seg, label))

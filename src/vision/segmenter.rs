@@ -20,6 +20,9 @@
 //! and is reused: a steady stream of same-size frames allocates nothing.
 
 mod kernels;
+mod refine;
+
+pub use refine::{FinePixels, refine};
 
 use crate::frame::Frame;
 use crate::units::{PixelPoint, Rgb8};
@@ -56,6 +59,11 @@ pub struct SegmenterConfig {
     pub block: u32,
     /// Regions with fewer blocks are spurious and dropped.
     pub min_area_blocks: u32,
+    /// The pipeline refines each region to pixel level after the block vote
+    /// (`segmenter::refine`): centres and hand tips to a fraction of a pixel instead of half a
+    /// block, which stereo turns into centimetres of depth. Off, regions are exactly
+    /// the seed's (and the OpenCV peer's) block-level ones.
+    pub refine_pixels: bool,
 }
 
 impl Default for SegmenterConfig {
@@ -63,6 +71,7 @@ impl Default for SegmenterConfig {
         Self {
             block: 5,
             min_area_blocks: 4,
+            refine_pixels: true,
         }
     }
 }
@@ -131,6 +140,8 @@ pub struct Segmentation {
     pub grid_height: u32,
     /// Row-major block labels: 0 = background, k = `regions[k - 1]`.
     pub labels: Vec<u16>,
+    /// Each region's pixels at pixel level, once [`refine`] has run; empty before.
+    pub fine: FinePixels,
 }
 
 impl Segmentation {
@@ -147,8 +158,15 @@ impl Segmentation {
         self.labels.get(index).copied().unwrap_or(0)
     }
 
-    /// Calls `f(x, y)` for every pixel of region `label`.
+    /// Calls `f(x, y)` for every pixel of region `label`: its refined pixels once
+    /// [`refine`] has run, else every pixel of its blocks.
     pub fn for_each_pixel(&self, label: u16, mut f: impl FnMut(u32, u32)) {
+        if let Some(points) = self.fine.of(label) {
+            for &[x, y] in points {
+                f(u32::from(x), u32::from(y));
+            }
+            return;
+        }
         if self.grid_width == 0 {
             return;
         }
@@ -431,6 +449,7 @@ impl Segmenter {
         out.grid_height = grid_height;
         out.regions.clear();
         out.labels.clear();
+        out.fine.clear();
         if grid_width == 0 || grid_height == 0 {
             return Ok(());
         }
@@ -747,6 +766,7 @@ mod tests {
         SegmenterConfig {
             block,
             min_area_blocks,
+            refine_pixels: false,
         }
     }
 

@@ -13,49 +13,12 @@ use crate::geometry::Rig;
 use crate::memory::event::EventKind;
 use crate::units::{Seconds, TablePoint};
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-/// The thresholds of `docs/EVENTS.md` (`[events]`); the defaults are the ones the
-/// shipped scenarios' expectations assume.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TruthThresholds {
-    /// Consecutive frames a thing must be seen before it has appeared.
-    pub appear_frames: u32,
-    /// Seconds unseen before a thing has disappeared.
-    pub disappear_s: f64,
-    /// Speed above which a thing has started moving, m/s.
-    pub moving_speed: f64,
-    /// Speed below which a thing has stopped moving, m/s.
-    pub still_speed: f64,
-    /// Vertical speed beyond which a thing moves up or down, m/s.
-    pub vertical_speed: f64,
-    /// Added to the object's radius for a touch, metres.
-    pub touch_margin: f64,
-    /// Added to the touch threshold before a touch ends, metres.
-    pub touch_hysteresis: f64,
-    /// Added to the object's radius for the pointing ray, metres.
-    pub pointing_margin: f64,
-    /// Seconds the pointing condition must hold before pointing starts (dated to the
-    /// start of the dwell).
-    pub pointing_dwell_s: f64,
-}
-
-impl Default for TruthThresholds {
-    fn default() -> Self {
-        Self {
-            appear_frames: 2,
-            disappear_s: 0.5,
-            moving_speed: 0.05,
-            still_speed: 0.03,
-            vertical_speed: 0.04,
-            touch_margin: 0.025,
-            touch_hysteresis: 0.01,
-            pointing_margin: 0.03,
-            pointing_dwell_s: crate::memory::detectors::POINTING_DWELL_S,
-        }
-    }
-}
+/// The ground truth is computed with the detectors' own thresholds (`[events]`,
+/// docs/EVENTS.md): one definition serves the detectors, the truth and the shipped
+/// scenarios' expectations, whose times assume the defaults.
+pub type TruthThresholds = crate::memory::detectors::EventsConfig;
 
 /// Frame times are sums of 1/fps: a dwell of exactly n frames must not miss by rounding.
 const DWELL_EPSILON_S: f64 = 1e-9;
