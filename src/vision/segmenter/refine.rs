@@ -24,7 +24,7 @@ use super::kernels::RGB_BYTES;
 /// Every region's pixels after refinement, region after region.
 #[derive(Clone, Debug, Default)]
 pub struct FinePixels {
-    /// `points[starts[k - 1]..starts[k]]` are region k's pixels (x, y), raster order.
+    /// `points[starts[k - 1]..starts[k]]` are region k's pixels (x, y), block by block.
     starts: Vec<usize>,
     points: Vec<[u16; 2]>,
 }
@@ -68,24 +68,27 @@ pub fn refine(seg: &mut Segmentation, table: &DecisionTable, width: u32, height:
         let start = fine.points.len();
         let mut moments = BlockMoments::EMPTY;
         let mut colour = [0u64; 3];
+        let cells = table.cells();
         for_each_member_block(seg, label, |bx, by| {
             let (x0, y0) = (bx * seg.block, by * seg.block);
+            let columns = x0 as usize * RGB_BYTES..(x0 + seg.block) as usize * RGB_BYTES;
             for y in y0..y0 + seg.block {
-                let row = y as usize * row_stride;
-                for x in x0..x0 + seg.block {
-                    let at = row + x as usize * RGB_BYTES;
-                    let Some(&[r, g, b]) = rgb.get(at..at + RGB_BYTES) else {
-                        continue;
-                    };
-                    if table.is_foreground(r, g, b) {
-                        moments.add_block(x, y);
-                        colour[0] += u64::from(r);
-                        colour[1] += u64::from(g);
-                        colour[2] += u64::from(b);
+                let row_start = y as usize * row_stride;
+                let Some(pixels) = rgb.get(row_start + columns.start..row_start + columns.end)
+                else {
+                    continue;
+                };
+                // One block row's sums in registers, then one update of the moments.
+                let mut row = RowSums::default();
+                for (x, pixel) in (x0..).zip(pixels.chunks_exact(RGB_BYTES)) {
+                    let (r, g, b) = (pixel[0], pixel[1], pixel[2]);
+                    if cells.get(table.index(r, g, b)).is_some_and(|&c| c != 0) {
+                        row.add(x, [r, g, b]);
                         // x, y < MAX_FRAME_EDGE = 16384: they fit u16.
                         fine.points.push([x as u16, y as u16]);
                     }
                 }
+                row.add_to(&mut moments, &mut colour, y);
             }
         });
         if moments.count == 0 {
@@ -104,6 +107,54 @@ pub fn refine(seg: &mut Segmentation, table: &DecisionTable, width: u32, height:
         fine.starts.push(fine.points.len());
     }
     seg.fine = fine;
+}
+
+/// One pixel row's foreground sums.
+#[derive(Default)]
+struct RowSums {
+    count: u64,
+    sum_x: u64,
+    sum_xx: u64,
+    min_x: u32,
+    max_x: u32,
+    colour: [u64; 3],
+}
+
+impl RowSums {
+    #[inline]
+    fn add(&mut self, x: u32, [r, g, b]: [u8; 3]) {
+        if self.count == 0 {
+            self.min_x = x;
+        }
+        self.max_x = x;
+        self.count += 1;
+        self.sum_x += u64::from(x);
+        self.sum_xx += u64::from(x) * u64::from(x);
+        self.colour[0] += u64::from(r);
+        self.colour[1] += u64::from(g);
+        self.colour[2] += u64::from(b);
+    }
+
+    /// Adds the row (at height `y`) to a region's moments and colour sums.
+    fn add_to(&self, moments: &mut BlockMoments, colour: &mut [u64; 3], y: u32) {
+        if self.count == 0 {
+            return;
+        }
+        let y64 = u64::from(y);
+        moments.count += self.count;
+        moments.sum_x += self.sum_x;
+        moments.sum_y += self.count * y64;
+        moments.sum_xx += self.sum_xx;
+        moments.sum_yy += self.count * y64 * y64;
+        moments.sum_xy += self.sum_x * y64;
+        moments.min_x = moments.min_x.min(self.min_x);
+        moments.max_x = moments.max_x.max(self.max_x);
+        moments.min_y = moments.min_y.min(y);
+        moments.max_y = moments.max_y.max(y);
+        for (sum, row) in colour.iter_mut().zip(self.colour) {
+            *sum += row;
+        }
+    }
 }
 
 /// Calls `f(bx, by)` for each block of region `label` and each background block that
