@@ -13,8 +13,6 @@ use crate::vision::colour_model::ColourClass;
 use crate::vision::decision_table::DecisionTable;
 use std::sync::{Arc, Mutex};
 
-const CLASSES: [ColourClass; 2] = [ColourClass::Hand, ColourClass::Objects];
-
 /// Swaps the tables the segmenters read, from the next frame on.
 pub struct BankControl {
     pub bank: Arc<ModelBank>,
@@ -22,7 +20,10 @@ pub struct BankControl {
 
 impl ModelControl for BankControl {
     fn classes(&self, _camera: CameraId) -> Vec<String> {
-        CLASSES.iter().map(|c| c.as_str().to_string()).collect()
+        ColourClass::ALL
+            .iter()
+            .map(|c| c.as_str().to_string())
+            .collect()
     }
 
     fn swap(
@@ -31,14 +32,7 @@ impl ModelControl for BankControl {
         class: &str,
         table: DecisionTable,
     ) -> Result<(), ControlError> {
-        let class = CLASSES
-            .into_iter()
-            .find(|c| c.as_str() == class)
-            .ok_or_else(|| {
-                ControlError::Rejected(format!(
-                    "unknown model class '{class}' (expected 'hand' or 'objects')"
-                ))
-            })?;
+        let class: ColourClass = class.parse().map_err(ControlError::Rejected)?;
         self.bank.swap(camera, class, table);
         Ok(())
     }

@@ -10,6 +10,7 @@ mod render;
 mod serve;
 mod simulate;
 mod train;
+mod train_live;
 
 use clap::{Parser, Subcommand};
 
@@ -36,7 +37,7 @@ pub enum Command {
     Serve(serve::ServeArgs),
     /// Run the whole pipeline headless on a scenario; events as JSON lines, scored against [[expect]].
     Simulate(simulate::SimulateArgs),
-    /// Train a colour model from image + mask pairs, tuned by an ROC sweep.
+    /// Train a colour model from image + mask pairs, or live from a running service (--live); tuned by an ROC sweep.
     Train(train::TrainArgs),
     /// Score a colour model (or the YCrCb baseline) through the segmenter.
     Eval(eval::EvalArgs),

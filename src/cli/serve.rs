@@ -89,6 +89,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
                 model: Arc::clone(&pipeline.situation),
                 live: pipeline.view.clone(),
             })),
+            models_dir: Some(config.models.dir.clone()),
         };
         let state = AppState::open(config.server.clone(), pipeline.view.clone(), controls)?;
         let addr = listener.local_addr()?;

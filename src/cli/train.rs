@@ -2,13 +2,14 @@
 //! prior by an ROC sweep over a held-out split, and writes the model with its sweep.
 
 use super::progress;
+use super::train_live::{self, LiveArgs};
 use anyhow::{Context, bail};
 use regex::Regex;
 use ripley::dataset::{self, LabelledImage, PairPaths};
-use ripley::vision::colour_model::{ColourModel, DEFAULT_BINS, Prior};
+use ripley::vision::colour_model::{ColourModel, DEFAULT_BINS, Prior, sidecar};
 use ripley::vision::roc_plot;
-use ripley::vision::tuning::{self, Criterion, SweepConfig};
-use std::path::{Path, PathBuf};
+use ripley::vision::tuning::{self, SweepConfig};
+use std::path::PathBuf;
 
 /// Where labelled images come from (shared by `train` and `eval`).
 #[derive(clap::Args, Debug, Clone)]
@@ -44,21 +45,30 @@ impl DatasetArgs {
     }
 }
 
-/// `ripley train` options.
+/// `ripley train` options: from image and mask files (`--images --masks --out`), or
+/// from a running service's live view (`--live`).
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Writes MODEL, and beside it MODEL.roc.csv (one line per sweep point) and \
-MODEL.roc.png (the ROC plot), e.g. left-hand.rcm, left-hand.rcm.roc.csv, left-hand.rcm.roc.png."
+    after_help = "From files: writes MODEL, and beside it MODEL.roc.csv (one line per sweep point) and \
+MODEL.roc.png (the ROC plot), e.g. left-hand.rcm, left-hand.rcm.roc.csv, left-hand.rcm.roc.png.\n\
+Live: `ripley train --live --class hand --camera left --seconds 5` samples the middle of the \
+view of a running `ripley serve`, then the background, and the service swaps the retrained \
+model in without a restart (--save also writes it into the service's models directory).",
+    // The dataset's files are what the live form does without.
+    mut_arg("images", |a| a.required(false).required_unless_present("live").conflicts_with("live")),
+    mut_arg("masks", |a| a.required(false).required_unless_present("live").conflicts_with("live"))
 )]
 pub struct TrainArgs {
     #[command(flatten)]
-    pub data: DatasetArgs,
+    pub data: Option<DatasetArgs>,
     /// Model file to write (convention: config/models/<camera>-<class>.rcm).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "live", conflicts_with = "live")]
+    pub out: Option<PathBuf>,
     /// Choose the best TPR with FPR at most this on the held-out split, instead of best F1.
     #[arg(long)]
     pub fpr_max: Option<f64>,
+    #[command(flatten)]
+    pub live: LiveArgs,
     /// Bins per colour channel (power of two, 2..=256).
     #[arg(long, default_value_t = DEFAULT_BINS)]
     pub bins: u32,
@@ -98,11 +108,16 @@ pub fn add_image(model: &mut ColourModel, image: &LabelledImage, stride: usize) 
     }
 }
 
-fn histograms_of(pairs: &[PairPaths], args: &TrainArgs, what: &str) -> anyhow::Result<ColourModel> {
+fn histograms_of(
+    pairs: &[PairPaths],
+    args: &TrainArgs,
+    invert_masks: bool,
+    what: &str,
+) -> anyhow::Result<ColourModel> {
     let mut model = ColourModel::new(args.bins)?;
     let bar = progress::bar(pairs.len(), what);
     for pair in pairs {
-        let image = dataset::load_pair(pair, args.data.invert_masks)?;
+        let image = dataset::load_pair(pair, invert_masks)?;
         add_image(&mut model, &image, args.pixel_stride);
         bar.inc(1);
     }
@@ -110,22 +125,30 @@ fn histograms_of(pairs: &[PairPaths], args: &TrainArgs, what: &str) -> anyhow::R
     Ok(model)
 }
 
-/// The sidecar path `MODEL.<suffix>`.
-pub fn sidecar(model: &Path, suffix: &str) -> PathBuf {
-    let mut s = model.as_os_str().to_owned();
-    s.push(suffix);
-    PathBuf::from(s)
+/// The chosen operating point, as both forms of `ripley train` print it.
+pub fn chosen_line(passes: u64, prior_fg: f64, [tpr, fpr, precision, f1, iou]: [f64; 5]) -> String {
+    format!(
+        "chosen: passes={passes} prior_fg={prior_fg:.4} tpr={tpr:.4} fpr={fpr:.4} precision={precision:.4} f1={f1:.4} iou={iou:.4} (held out, per pixel)"
+    )
 }
 
 /// Runs `ripley train`.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+    if args.live.live {
+        return train_live::run(args.live, args.fpr_max);
+    }
+    let (Some(data), Some(out)) = (&args.data, &args.out) else {
+        bail!(
+            "ripley train needs --images, --masks and --out (or --live to train from a running service)"
+        );
+    };
     if !(0.0..1.0).contains(&args.holdout_fraction) || args.holdout_fraction == 0.0 {
         bail!(
             "--holdout-fraction must be in (0, 1), got {}",
             args.holdout_fraction
         );
     }
-    let pairs = args.data.pairs()?;
+    let pairs = data.pairs()?;
     let split_by = args
         .split_by
         .as_deref()
@@ -149,7 +172,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             .map(|re| format!(" (groups by {re})"))
             .unwrap_or_default()
     );
-    let mut model = histograms_of(&train, &args, "training")?;
+    let mut model = histograms_of(&train, &args, data.invert_masks, "training")?;
     model.set_alpha(args.alpha)?;
     if let Some(path) = &args.extra_pixels {
         let pixels = dataset::load_uci_pixels(path)?;
@@ -160,42 +183,30 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         }
         println!("extra pixels: {} from {}", pixels.len(), path.display());
     }
-    let held_out = histograms_of(&held, &args, "held out")?;
+    let held_out = histograms_of(&held, &args, data.invert_masks, "held out")?;
 
-    let mut priors = tuning::default_priors();
-    priors.push(model.prior_foreground());
-    let config = SweepConfig {
-        passes: args.passes.clone(),
-        priors,
-        criterion: match args.fpr_max {
-            Some(cap) => Criterion::BestTprUnderFpr(cap),
-            None => Criterion::BestF1,
-        },
-    };
+    let config = SweepConfig::for_model(&model, args.passes.clone(), args.fpr_max);
     let sweep = tuning::sweep(&model, &held_out, &config)?;
     let chosen = *sweep.chosen_point();
     let c = chosen.confusion;
     println!(
-        "chosen: passes={} prior_fg={:.4} tpr={:.4} fpr={:.4} precision={:.4} f1={:.4} iou={:.4} (held out, per pixel)",
-        chosen.passes,
-        chosen.prior_fg,
-        c.tpr(),
-        c.fpr(),
-        c.precision(),
-        c.f1(),
-        c.iou()
+        "{}",
+        chosen_line(
+            u64::from(chosen.passes),
+            chosen.prior_fg,
+            [c.tpr(), c.fpr(), c.precision(), c.f1(), c.iou()],
+        )
     );
     model.set_smoothing_passes(chosen.passes);
     model.set_prior(Prior::Foreground(chosen.prior_fg))?;
     if args.refit_all {
         model.merge_counts(&held_out)?;
     }
-    model.save(&args.out)?;
-    let csv = sidecar(&args.out, ".roc.csv");
+    model.save(out)?;
+    let csv = sidecar(out, ".roc.csv");
     std::fs::write(&csv, sweep.to_csv()).with_context(|| format!("writing {}", csv.display()))?;
-    let png = sidecar(&args.out, ".roc.png");
-    let name = args
-        .out
+    let png = sidecar(out, ".roc.png");
+    let name = out
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
@@ -207,7 +218,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     roc_plot::save_png(&sweep, &title, &png)?;
     println!(
         "wrote {}, {}, {}",
-        args.out.display(),
+        out.display(),
         csv.display(),
         png.display()
     );

@@ -13,6 +13,7 @@
 //! * [`routes`] — one file per API area.
 //! * [`stream`] — the WebSocket: filtered events, catch-up from the store, lag notices.
 //! * [`openapi`] — the OpenAPI document generated from the handlers (`api/openapi.json`).
+//! * [`training`] — the online training sessions behind `/v1/training`.
 
 pub mod auth;
 pub mod control;
@@ -26,6 +27,7 @@ pub mod readers;
 pub mod routes;
 pub mod stream;
 pub mod time;
+pub mod training;
 
 use crate::memory::store::{Reader, StoreError};
 use crate::pipeline::live::LiveView;
@@ -183,6 +185,7 @@ struct Shared {
     readers: ReaderPool,
     models: Option<Arc<dyn ModelControl>>,
     scene: Option<Arc<dyn SceneControl>>,
+    training: Arc<training::TrainingDesk>,
     subscribers: AtomicUsize,
     wire: OnceLock<broadcast::Sender<Arc<stream::WireEvent>>>,
 }
@@ -195,6 +198,9 @@ pub struct Controls {
     pub models: Option<Arc<dyn ModelControl>>,
     /// Puts imagined objects into the situation model.
     pub scene: Option<Arc<dyn SceneControl>>,
+    /// Where the running colour models were loaded from: online training merges with
+    /// them and saves into it.
+    pub models_dir: Option<PathBuf>,
 }
 
 impl AppState {
@@ -217,6 +223,7 @@ impl AppState {
                 readers,
                 models: controls.models,
                 scene: controls.scene,
+                training: Arc::new(training::TrainingDesk::new(controls.models_dir)),
                 subscribers: AtomicUsize::new(0),
                 wire: OnceLock::new(),
             }),
@@ -261,6 +268,11 @@ impl AppState {
     /// The situation model's control, when a pipeline attached one.
     pub fn scene(&self) -> Option<&Arc<dyn SceneControl>> {
         self.inner.scene.as_ref()
+    }
+
+    /// The online training sessions.
+    pub fn training(&self) -> &Arc<training::TrainingDesk> {
+        &self.inner.training
     }
 
     /// Stream subscribers connected now.
@@ -320,7 +332,7 @@ pub fn router(state: AppState) -> Router {
         app = app.layer(
             CorsLayer::new()
                 .allow_origin(AllowOrigin::list(origins))
-                .allow_methods([Method::GET, Method::POST])
+                .allow_methods([Method::GET, Method::POST, Method::DELETE])
                 .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE]),
         );
     }

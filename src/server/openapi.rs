@@ -4,7 +4,7 @@
 //! (regenerate with `RIPLEY_BLESS=1 cargo test --test api_specs`).
 
 use super::AppState;
-use super::routes::{ask, events, health, imagine, scene};
+use super::routes::{ask, events, health, imagine, scene, training};
 use super::stream;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
@@ -60,6 +60,10 @@ pub fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(events::event))
         .routes(routes!(ask::ask))
         .routes(routes!(imagine::imagine))
+        .routes(routes!(training::status))
+        .routes(routes!(training::sample, training::clear_samples))
+        .routes(routes!(training::retrain))
+        .routes(routes!(training::roc_png))
         .routes(routes!(stream::upgrade))
 }
 

@@ -293,6 +293,9 @@ pub enum ColourClass {
 }
 
 impl ColourClass {
+    /// Every class, in the order the segmenter runs them.
+    pub const ALL: [ColourClass; 2] = [ColourClass::Hand, ColourClass::Objects];
+
     /// Lower-case name used in file names and config.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -300,6 +303,24 @@ impl ColourClass {
             ColourClass::Objects => "objects",
         }
     }
+}
+
+impl std::str::FromStr for ColourClass {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        ColourClass::ALL
+            .into_iter()
+            .find(|c| c.as_str() == s)
+            .ok_or_else(|| format!("unknown model class '{s}' (expected 'hand' or 'objects')"))
+    }
+}
+
+/// The path of a model's sidecar file, `MODEL<suffix>`: the ROC sweep beside the model
+/// as `left-hand.rcm.roc.csv` and `left-hand.rcm.roc.png`.
+pub fn sidecar(model: &Path, suffix: &str) -> PathBuf {
+    let mut s = model.as_os_str().to_owned();
+    s.push(suffix);
+    PathBuf::from(s)
 }
 
 /// File name of the model of `class` for `camera`: `<camera>-<class>.rcm`, e.g.
@@ -520,9 +541,7 @@ impl ColourModel {
     ) -> Result<(), ColourModelError> {
         check_image(width, height, rgb)?;
         for &rect in foreground.iter().chain(background) {
-            let inside = rect.x.checked_add(rect.width).is_some_and(|r| r <= width)
-                && rect.y.checked_add(rect.height).is_some_and(|b| b <= height);
-            if !inside {
+            if !rect.fits_in(width, height) {
                 return Err(ColourModelError::RectOutside {
                     rect,
                     width,
@@ -749,7 +768,8 @@ fn check_prior(p: f64) -> Result<(), ColourModelError> {
     }
 }
 
-fn check_image(width: u32, height: u32, rgb: &[u8]) -> Result<(), ColourModelError> {
+/// Checks that `rgb` holds a `width × height` RGB8 image.
+pub(crate) fn check_image(width: u32, height: u32, rgb: &[u8]) -> Result<(), ColourModelError> {
     let expected = width as usize * height as usize * 3;
     if rgb.len() != expected {
         return Err(ColourModelError::ImageLength {

@@ -13,5 +13,6 @@ pub mod roc_plot;
 pub mod segmenter;
 pub mod skin_baseline;
 pub mod stereo;
+pub mod training;
 pub mod triangulation;
 pub mod tuning;

@@ -50,6 +50,24 @@ impl PixelBox {
             || self.x + self.width >= image_width
             || self.y + self.height >= image_height
     }
+
+    /// Whether the whole box lies inside an image of `image_width × image_height`
+    /// (without overflow for boxes near `u32::MAX`).
+    pub fn fits_in(&self, image_width: u32, image_height: u32) -> bool {
+        self.x
+            .checked_add(self.width)
+            .is_some_and(|r| r <= image_width)
+            && self
+                .y
+                .checked_add(self.height)
+                .is_some_and(|b| b <= image_height)
+    }
+
+    /// Whether pixel (x, y) lies in the box.
+    #[inline(always)]
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        x >= self.x && x - self.x < self.width && y >= self.y && y - self.y < self.height
+    }
 }
 
 /// One connected region of foreground blocks.

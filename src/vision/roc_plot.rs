@@ -62,6 +62,9 @@ pub enum RocPlotError {
     /// Nothing to draw.
     #[error("the sweep has no points to plot")]
     Empty,
+    /// Encoding the PNG in memory failed.
+    #[error("encoding the ROC plot as PNG: {0}")]
+    Encode(image::ImageError),
     /// Writing the PNG failed.
     #[error("writing ROC plot {path}: {source}")]
     Write {
@@ -205,6 +208,15 @@ pub fn render(sweep: &Sweep, title: &str) -> Result<RgbImage, RocPlotError> {
         ly += 18;
     }
     Ok(img)
+}
+
+/// Draws the sweep as PNG bytes (for an HTTP reply).
+pub fn png_bytes(sweep: &Sweep, title: &str) -> Result<Vec<u8>, RocPlotError> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    render(sweep, title)?
+        .write_to(&mut out, image::ImageFormat::Png)
+        .map_err(RocPlotError::Encode)?;
+    Ok(out.into_inner())
 }
 
 /// Draws the sweep and writes it as a PNG.

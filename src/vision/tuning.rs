@@ -144,6 +144,24 @@ impl Default for SweepConfig {
     }
 }
 
+impl SweepConfig {
+    /// The sweep for `model`: the smoothing amounts `passes`, the default priors plus
+    /// the model's own training ratio (so the untuned model is one of the points), and
+    /// the best TPR under `fpr_max` when a cap is given, else the best F1.
+    pub fn for_model(model: &ColourModel, passes: Vec<u32>, fpr_max: Option<f64>) -> Self {
+        let mut priors = default_priors();
+        priors.push(model.prior_foreground());
+        Self {
+            passes,
+            priors,
+            criterion: match fpr_max {
+                Some(cap) => Criterion::BestTprUnderFpr(cap),
+                None => Criterion::BestF1,
+            },
+        }
+    }
+}
+
 /// [`DEFAULT_PRIOR_STEPS`] priors evenly spaced in log-odds: the ROC curve moves most
 /// where the odds change by a factor, not where p(fg) changes by a step.
 pub fn default_priors() -> Vec<f64> {

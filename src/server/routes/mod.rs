@@ -6,3 +6,4 @@ pub mod events;
 pub mod health;
 pub mod imagine;
 pub mod scene;
+pub mod training;
