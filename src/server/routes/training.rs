@@ -256,10 +256,11 @@ pub struct RetrainReply {
     pub sweep: Vec<OperatingPoint>,
 }
 
-/// A PNG image, for the OpenAPI document (the body is the file's bytes).
+/// A PNG image, for the OpenAPI document only (the body is the file's bytes; the
+/// handler never builds one).
 #[derive(ToSchema)]
 #[schema(value_type = String, format = Binary)]
-pub struct PngImage(Vec<u8>);
+pub struct PngImage(#[allow(dead_code)] Vec<u8>);
 
 /// The camera and class of a training path, checked against what the pipeline runs.
 struct Target {
