@@ -157,6 +157,7 @@ async fn page_and_assets_are_served_with_their_types() {
         "top-view",
         "events",
         "ask-form",
+        "train-panel",
         "stats",
     ] {
         assert!(html.contains(&format!("id=\"{id}\"")), "page lacks #{id}");
@@ -164,7 +165,7 @@ async fn page_and_assets_are_served_with_their_types() {
     let js = get(&format!("{}/dashboard/app.js", s.base)).await;
     assert_eq!(content_type(&js), "text/javascript; charset=utf-8");
     let js = js.text().await.unwrap();
-    assert!(js.contains("/v1/stream") && js.contains("/v1/ask"));
+    assert!(js.contains("/v1/stream") && js.contains("/v1/ask") && js.contains("/v1/training"));
     let css = get(&format!("{}/dashboard/style.css", s.base)).await;
     assert_eq!(content_type(&css), "text/css; charset=utf-8");
 }

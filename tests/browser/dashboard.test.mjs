@@ -125,3 +125,31 @@ test("the page logs no errors, and a screenshot is saved", async () => {
   mkdirSync(dirname(SCREENSHOT), { recursive: true });
   await page.screenshot({ path: SCREENSHOT, fullPage: true });
 });
+
+// Last, because it swaps a live model: the objects model of the right eye, so the
+// hand (and its events) are untouched; not saved (the server's models are the repo's).
+test("the train panel samples, retrains and shows the ROC", { skip: SERVER !== "serve" && "the fixture has no training API" }, async () => {
+  await page.selectOption("#train-camera", "right");
+  await page.selectOption("#train-class", "objects");
+  await page.click("#train-reset");
+  await page.waitForFunction(() => document.querySelector("#train-panel").dataset.foreground === "0",
+    null, { timeout: ANSWER_TIMEOUT_MS });
+  await page.click("#train-fg");
+  await page.waitForFunction(() => document.querySelector("#train-panel").dataset.foreground === "1",
+    null, { timeout: ANSWER_TIMEOUT_MS });
+  await page.click("#train-bg");
+  await page.waitForFunction(() => document.querySelector("#train-panel").dataset.background === "1",
+    null, { timeout: ANSWER_TIMEOUT_MS });
+  await page.click("#train-retrain");
+  await page.waitForFunction(
+    () => ["done", "error"].includes(document.querySelector("#train-result").dataset.state),
+    null, { timeout: ANSWER_TIMEOUT_MS });
+  const result = await page.textContent("#train-result");
+  assert.equal(await page.getAttribute("#train-result", "data-state"), "done", result);
+  assert.match(result, /^in use: smoothing \d+, p\(fg\) [\d.]+ · TPR [\d.]+ FPR [\d.]+ F1 [\d.]+/);
+  await page.waitForFunction(() => document.querySelector("#train-roc").dataset.loaded === "1",
+    null, { timeout: ANSWER_TIMEOUT_MS });
+  const size = await page.$eval("#train-roc", (img) => [img.naturalWidth, img.naturalHeight]);
+  assert.deepEqual(size, [960, 680]);
+  assert.deepEqual(consoleErrors, []);
+});

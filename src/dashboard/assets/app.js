@@ -1,5 +1,6 @@
 // ripley dashboard: plain modern JS, no build step. Reads the dashboard routes
-// (/v1/cameras/*, /v1/dashboard/state) and the API (/v1/stream, /v1/events, /v1/ask).
+// (/v1/cameras/*, /v1/dashboard/state) and the API (/v1/stream, /v1/events, /v1/ask,
+// /v1/training).
 "use strict";
 
 const CAMERA_POLL_MS = 120;      // both eyes refresh at about 8 Hz at most
@@ -132,6 +133,7 @@ async function cameraLoop(cam) {
           ctx.drawImage(frame.bitmap, 0, 0);
           const matched = ov.body.seq === frame.seq;
           if (matched) drawOverlay(ctx, ov.body);
+          if (trainCamera() === cam) drawTrainBox(ctx, canvas);
           shown = frame.seq;
           panel.dataset.seq = String(frame.seq);
           const hands = ov.body.regions.filter((r) => r.class === "hand").length;
@@ -589,6 +591,111 @@ $("#ask-form").addEventListener("submit", (e) => {
   if (q) ask(q);
 });
 
+// ---------------------------------------------------------------- train
+
+// The middle of the view the service samples as foreground by default
+// (DEFAULT_CENTRE_FRACTION in src/vision/training.rs), shown so a person knows where
+// to hold the hand.
+const TRAIN_CENTRE_FRACTION = 0.15;
+
+const trainCamera = () => $("#train-camera").value;
+const trainPath = () => `/v1/training/${trainCamera()}/${$("#train-class").value}`;
+
+function drawTrainBox(ctx, canvas) {
+  const w = Math.round(canvas.width * TRAIN_CENTRE_FRACTION), h = Math.round(canvas.height * TRAIN_CENTRE_FRACTION);
+  ctx.save();
+  ctx.setLineDash([6, 4]);
+  ctx.lineWidth = 2;
+  ctx.strokeStyle = "#ffffff";
+  ctx.strokeRect(Math.floor((canvas.width - w) / 2), Math.floor((canvas.height - h) / 2), w, h);
+  ctx.restore();
+}
+
+function showCounts(status) {
+  const f = status.foreground, b = status.background;
+  $("#train-counts").textContent =
+    `${status.camera}-${status.class}: foreground ${f.samples} samples (${f.pixels} px), ` +
+    `background ${b.samples} samples (${b.pixels} px)`;
+  $("#train-panel").dataset.foreground = String(f.samples);
+  $("#train-panel").dataset.background = String(b.samples);
+}
+
+function showRoc(path) {
+  const img = $("#train-roc");
+  img.onload = () => { img.hidden = false; img.dataset.loaded = "1"; };
+  img.dataset.loaded = "";
+  img.src = `${path}?t=${Date.now()}`;  // a new plot after every retrain
+}
+
+function trainSays(state, message) {
+  const result = $("#train-result");
+  result.dataset.state = state;
+  result.textContent = message;
+}
+
+// One request at a time: the buttons wait for the answer.
+async function trainCall(method, suffix, body) {
+  const buttons = document.querySelectorAll(".train-buttons button");
+  buttons.forEach((b) => { b.disabled = true; });
+  try {
+    const options = { method };
+    if (body !== undefined) {
+      options.headers = { "content-type": "application/json" };
+      options.body = JSON.stringify(body);
+    }
+    const r = await fetchJson(`${trainPath()}${suffix}`, options);
+    if (!r.ok) {
+      trainSays("error", r.body && r.body.error ? r.body.error.message : `the server answered ${r.status}`);
+      return null;
+    }
+    return r.body;
+  } catch (err) {
+    trainSays("error", `could not reach the service: ${err.message}`);
+    return null;
+  } finally {
+    buttons.forEach((b) => { b.disabled = false; });
+  }
+}
+
+async function trainStatus() {
+  const r = await fetchJson(trainPath());
+  if (r.ok) {
+    showCounts(r.body);
+    if (r.body.last_retrain) showRoc(r.body.last_retrain.roc_png);
+    else $("#train-roc").hidden = true;
+  } else {
+    $("#train-counts").textContent = r.body && r.body.error ? r.body.error.message : `error ${r.status}`;
+  }
+}
+
+async function trainSample(label) {
+  const reply = await trainCall("POST", "/samples", { label });
+  if (!reply) return;
+  showCounts(reply.status);
+  trainSays("sampled", `${label}: frame #${reply.frame_seq}, ${reply.added.pixels} px`);
+}
+
+async function trainRetrain() {
+  trainSays("pending", "retraining…");
+  const reply = await trainCall("POST", "/retrain", { merge: $("#train-merge").checked, save: $("#train-save").checked });
+  if (!reply) return;
+  const c = reply.retrain.chosen;
+  const saved = reply.retrain.saved ? ` · saved ${reply.retrain.saved.model}` : "";
+  trainSays("done", `in use: smoothing ${c.passes}, p(fg) ${fmt(c.prior_fg, 3)} · TPR ${fmt(c.tpr, 3)} FPR ${fmt(c.fpr, 3)} F1 ${fmt(c.f1, 3)} (held out)${saved}`);
+  showRoc(reply.retrain.roc_png);
+}
+
+$("#train-fg").addEventListener("click", () => trainSample("foreground"));
+$("#train-bg").addEventListener("click", () => trainSample("background"));
+$("#train-retrain").addEventListener("click", trainRetrain);
+$("#train-reset").addEventListener("click", async () => {
+  const status = await trainCall("DELETE", "/samples");
+  if (status) { showCounts(status); trainSays("idle", "samples cleared"); }
+});
+$("#train-camera").addEventListener("change", trainStatus);
+$("#train-class").addEventListener("change", trainStatus);
+
+trainStatus();
 cameraLoop("left");
 cameraLoop("right");
 stateLoop();
