@@ -112,6 +112,18 @@ async fn call(
     (status, body)
 }
 
+/// POSTs `body` to `/v1/training/{camera_class}/samples` or `.../retrain` (by `template`).
+async fn post(
+    server: &TestServer,
+    template: &str,
+    camera_class: &str,
+    body: Value,
+) -> (StatusCode, Value) {
+    let tail = template.rsplit('/').next().unwrap_or_default();
+    let path = format!("/v1/training/{camera_class}/{tail}");
+    call(server, Method::POST, template, &path, Some(body)).await
+}
+
 const SAMPLES: &str = "/v1/training/{camera}/{class}/samples";
 const RETRAIN: &str = "/v1/training/{camera}/{class}/retrain";
 const STATUS: &str = "/v1/training/{camera}/{class}";
@@ -156,26 +168,18 @@ async fn sample_retrain_and_the_running_model_is_swapped() {
     assert_eq!(status, StatusCode::OK);
     assert_eq!(body["foreground"]["samples"], 0);
     assert!(body["last_retrain"].is_null());
-    let (status, body) = call(
+    let (status, body) = post(
         &server,
-        Method::POST,
         SAMPLES,
-        "/v1/training/left/hand/samples",
-        Some(json!({"label": "foreground"})),
+        "left/hand",
+        json!({"label": "foreground"}),
     )
     .await;
     assert_eq!(
         (status, code(&body)),
         (StatusCode::SERVICE_UNAVAILABLE, "no_frame")
     );
-    let (status, body) = call(
-        &server,
-        Method::POST,
-        RETRAIN,
-        "/v1/training/left/hand/retrain",
-        Some(json!({})),
-    )
-    .await;
+    let (status, body) = post(&server, RETRAIN, "left/hand", json!({})).await;
     assert_eq!(
         (status, code(&body)),
         (StatusCode::CONFLICT, "missing_samples")
@@ -189,12 +193,11 @@ async fn sample_retrain_and_the_running_model_is_swapped() {
 
     // The seed's procedure: the hand in the middle, sample; away, sample the background.
     publish(&server, CameraId::Left, 1, Some(middle));
-    let (status, body) = call(
+    let (status, body) = post(
         &server,
-        Method::POST,
         SAMPLES,
-        "/v1/training/left/hand/samples",
-        Some(json!({"label": "foreground"})),
+        "left/hand",
+        json!({"label": "foreground"}),
     )
     .await;
     assert_eq!(status, StatusCode::OK, "{body}");
@@ -204,25 +207,17 @@ async fn sample_retrain_and_the_running_model_is_swapped() {
     );
     assert_eq!(body["frame_seq"], 1);
     assert_eq!(body["added"]["pixels"], 108 * 72);
-    let (status, body) = call(
-        &server,
-        Method::POST,
-        RETRAIN,
-        "/v1/training/left/hand/retrain",
-        Some(json!({})),
-    )
-    .await;
+    let (status, body) = post(&server, RETRAIN, "left/hand", json!({})).await;
     assert_eq!(
         (status, code(&body)),
         (StatusCode::CONFLICT, "missing_samples")
     );
     publish(&server, CameraId::Left, 2, None);
-    let (status, body) = call(
+    let (status, body) = post(
         &server,
-        Method::POST,
         SAMPLES,
-        "/v1/training/left/hand/samples",
-        Some(json!({"label": "background"})),
+        "left/hand",
+        json!({"label": "background"}),
     )
     .await;
     assert_eq!(status, StatusCode::OK, "{body}");
@@ -233,14 +228,7 @@ async fn sample_retrain_and_the_running_model_is_swapped() {
     assert_eq!(body["status"]["background"]["pixels"], W * H);
     assert_eq!(body["status"]["foreground"]["samples"], 1);
 
-    let (status, body) = call(
-        &server,
-        Method::POST,
-        RETRAIN,
-        "/v1/training/left/hand/retrain",
-        Some(json!({"save": true})),
-    )
-    .await;
+    let (status, body) = post(&server, RETRAIN, "left/hand", json!({"save": true})).await;
     assert_eq!(status, StatusCode::OK, "{body}");
     let chosen = &body["retrain"]["chosen"];
     assert!(chosen["f1"].as_f64().unwrap() > 0.99, "{chosen}");
@@ -291,12 +279,11 @@ async fn sample_retrain_and_the_running_model_is_swapped() {
     assert_eq!(body["last_retrain"]["chosen"], *chosen);
 
     // Merging builds on the model in use: its counts plus the samples'.
-    let (status, body) = call(
+    let (status, body) = post(
         &server,
-        Method::POST,
         RETRAIN,
-        "/v1/training/left/hand/retrain",
-        Some(json!({"merge": true, "fpr_max": 0.01})),
+        "left/hand",
+        json!({"merge": true, "fpr_max": 0.01}),
     )
     .await;
     assert_eq!(status, StatusCode::OK, "{body}");
@@ -317,14 +304,7 @@ async fn sample_retrain_and_the_running_model_is_swapped() {
     assert_eq!(status, StatusCode::OK);
     assert_eq!(body["foreground"]["pixels"], 0);
     assert!(!body["last_retrain"].is_null());
-    let (status, _) = call(
-        &server,
-        Method::POST,
-        RETRAIN,
-        "/v1/training/left/hand/retrain",
-        Some(json!({})),
-    )
-    .await;
+    let (status, _) = post(&server, RETRAIN, "left/hand", json!({})).await;
     assert_eq!(status, StatusCode::CONFLICT);
     server.stop().await;
 }
@@ -405,24 +385,16 @@ async fn bad_training_requests_say_what_is_wrong() {
         ),
         ("background", Value::Null),
     ] {
-        let (status, _) = call(
+        let (status, _) = post(
             &server,
-            Method::POST,
             SAMPLES,
-            "/v1/training/right/objects/samples",
-            Some(json!({"label": label, "rect": rect})),
+            "right/objects",
+            json!({"label": label, "rect": rect}),
         )
         .await;
         assert_eq!(status, StatusCode::OK);
     }
-    let (status, body) = call(
-        &server,
-        Method::POST,
-        RETRAIN,
-        "/v1/training/right/objects/retrain",
-        Some(json!({"merge": true})),
-    )
-    .await;
+    let (status, body) = post(&server, RETRAIN, "right/objects", json!({"merge": true})).await;
     assert_eq!(
         (status, code(&body)),
         (StatusCode::CONFLICT, "no_model_files"),

@@ -63,7 +63,10 @@ async fn live_training_round_trip_swaps_and_saves_the_model() {
         if let Some((200, _)) = get_json(&format!("{url}/v1/ready")).await {
             break;
         }
-        assert!(start.elapsed() < READY_TIMEOUT, "the server did not get ready");
+        assert!(
+            start.elapsed() < READY_TIMEOUT,
+            "the server did not get ready"
+        );
         tokio::time::sleep(Duration::from_millis(250)).await;
     }
 
@@ -88,7 +91,10 @@ async fn live_training_round_trip_swaps_and_saves_the_model() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&output.stderr)
     );
-    assert!(stdout.contains("Place your hand in the middle of the left view"), "{stdout}");
+    assert!(
+        stdout.contains("Place your hand in the middle of the left view"),
+        "{stdout}"
+    );
     assert!(stdout.contains("take it away"), "{stdout}");
     assert!(stdout.contains("chosen: passes="), "{stdout}");
     let saved = models.join("left-hand.rcm");

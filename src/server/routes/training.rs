@@ -21,7 +21,7 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
-use utoipa::ToSchema;
+use utoipa::{IntoParams, ToSchema};
 
 /// What a sample teaches.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
@@ -262,6 +262,16 @@ pub struct RetrainReply {
 #[schema(value_type = String, format = Binary)]
 pub struct PngImage(#[allow(dead_code)] Vec<u8>);
 
+/// The camera and class a training path names.
+#[derive(Clone, Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Path)]
+pub struct TrainingPath {
+    /// `left` or `right`: each eye has its own models.
+    pub camera: String,
+    /// A model class the camera runs: `hand` or `objects`.
+    pub class: String,
+}
+
 /// The camera and class of a training path, checked against what the pipeline runs.
 struct Target {
     camera: CameraId,
@@ -378,10 +388,7 @@ async fn blocking<T: Send + 'static>(
 
 /// Samples the camera's current frame as foreground or background of a class.
 #[utoipa::path(post, path = "/v1/training/{camera}/{class}/samples", tag = "training",
-    params(
-        ("camera" = String, Path, description = "`left` or `right`"),
-        ("class" = String, Path, description = "A model class the camera runs: `hand` or `objects`"),
-    ),
+    params(TrainingPath),
     request_body = SampleRequest,
     responses(
         (status = 200, description = "Sampled", body = SampleReply),
@@ -394,7 +401,7 @@ async fn blocking<T: Send + 'static>(
     ))]
 pub async fn sample(
     State(state): State<AppState>,
-    Path((camera, class)): Path<(String, String)>,
+    Path(TrainingPath { camera, class }): Path<TrainingPath>,
     ApiJson(request): ApiJson<SampleRequest>,
 ) -> Result<Json<SampleReply>, ApiError> {
     let t = target(&state, &camera, &class)?;
@@ -439,10 +446,7 @@ pub async fn sample(
 
 /// Forgets a class's samples (the last retrain and its ROC stay).
 #[utoipa::path(delete, path = "/v1/training/{camera}/{class}/samples", tag = "training",
-    params(
-        ("camera" = String, Path, description = "`left` or `right`"),
-        ("class" = String, Path, description = "`hand` or `objects`"),
-    ),
+    params(TrainingPath),
     responses(
         (status = 200, description = "The samples are gone", body = TrainingStatus),
         (status = 401, description = "A token is required", body = ErrorBody),
@@ -451,7 +455,7 @@ pub async fn sample(
     ))]
 pub async fn clear_samples(
     State(state): State<AppState>,
-    Path((camera, class)): Path<(String, String)>,
+    Path(TrainingPath { camera, class }): Path<TrainingPath>,
 ) -> Result<Json<TrainingStatus>, ApiError> {
     let t = target(&state, &camera, &class)?;
     let status = state
@@ -463,10 +467,7 @@ pub async fn clear_samples(
 
 /// A class's samples so far and its last retrain.
 #[utoipa::path(get, path = "/v1/training/{camera}/{class}", tag = "training",
-    params(
-        ("camera" = String, Path, description = "`left` or `right`"),
-        ("class" = String, Path, description = "`hand` or `objects`"),
-    ),
+    params(TrainingPath),
     responses(
         (status = 200, description = "The session", body = TrainingStatus),
         (status = 401, description = "A token is required", body = ErrorBody),
@@ -475,7 +476,7 @@ pub async fn clear_samples(
     ))]
 pub async fn status(
     State(state): State<AppState>,
-    Path((camera, class)): Path<(String, String)>,
+    Path(TrainingPath { camera, class }): Path<TrainingPath>,
 ) -> Result<Json<TrainingStatus>, ApiError> {
     let t = target(&state, &camera, &class)?;
     let status = state
@@ -488,10 +489,7 @@ pub async fn status(
 /// Retrains a class's model from its samples, tunes it by an ROC sweep on the held-out
 /// pixels and swaps it into the running segmenter (from the next frame on).
 #[utoipa::path(post, path = "/v1/training/{camera}/{class}/retrain", tag = "training",
-    params(
-        ("camera" = String, Path, description = "`left` or `right`"),
-        ("class" = String, Path, description = "`hand` or `objects`"),
-    ),
+    params(TrainingPath),
     request_body = RetrainBody,
     responses(
         (status = 200, description = "Retrained and in use", body = RetrainReply),
@@ -506,7 +504,7 @@ pub async fn status(
     ))]
 pub async fn retrain(
     State(state): State<AppState>,
-    Path((camera, class)): Path<(String, String)>,
+    Path(TrainingPath { camera, class }): Path<TrainingPath>,
     ApiJson(body): ApiJson<RetrainBody>,
 ) -> Result<Json<RetrainReply>, ApiError> {
     let t = target(&state, &camera, &class)?;
@@ -535,10 +533,7 @@ pub async fn retrain(
 /// The ROC plot of a class's last retrain (TPR against FPR, a curve per smoothing
 /// amount, the chosen point circled).
 #[utoipa::path(get, path = "/v1/training/{camera}/{class}/roc.png", tag = "training",
-    params(
-        ("camera" = String, Path, description = "`left` or `right`"),
-        ("class" = String, Path, description = "`hand` or `objects`"),
-    ),
+    params(TrainingPath),
     responses(
         (status = 200, description = "The plot", body = PngImage, content_type = "image/png"),
         (status = 401, description = "A token is required", body = ErrorBody),
@@ -548,7 +543,7 @@ pub async fn retrain(
     ))]
 pub async fn roc_png(
     State(state): State<AppState>,
-    Path((camera, class)): Path<(String, String)>,
+    Path(TrainingPath { camera, class }): Path<TrainingPath>,
 ) -> Result<Response, ApiError> {
     let t = target(&state, &camera, &class)?;
     let last = state
