@@ -38,7 +38,7 @@ pub enum Command {
     /// Run the whole pipeline headless on a scenario; events as JSON lines, scored against [[expect]].
     Simulate(simulate::SimulateArgs),
     /// Train a colour model from image + mask pairs, or live from a running service (--live); tuned by an ROC sweep.
-    Train(train::TrainArgs),
+    Train(Box<train::TrainArgs>),
     /// Score a colour model (or the YCrCb baseline) through the segmenter.
     Eval(eval::EvalArgs),
     /// Segment a folder of frames with a decision table; regions as JSON, ms per frame.
@@ -64,7 +64,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Command::Train(args) => train::run(args),
+        Command::Train(args) => train::run(*args),
         Command::Eval(args) => eval::run(args),
         Command::Record(args) => record::run(args),
     }

@@ -8,7 +8,9 @@ use crate::frame::CameraId;
 use crate::server::AppState;
 use crate::server::control::{ControlError, ModelControl};
 use crate::server::error::{ApiError, ApiJson, ErrorBody};
-use crate::server::training::{DeskError, LastRetrain, RetrainRequest, SavedFiles, SlotStatus};
+use crate::server::training::{
+    DeskError, LastRetrain, RetrainRequest, SavedFiles, SlotStatus, TrainingDesk,
+};
 use crate::vision::colour_model::{ColourClass, centre_rect};
 use crate::vision::region::PixelBox;
 use crate::vision::training::{
@@ -376,6 +378,18 @@ fn status_of(camera: CameraId, class: ColourClass, s: &SlotStatus) -> TrainingSt
     }
 }
 
+/// A desk call that answers with the session of the path's camera and class.
+fn session(
+    state: &AppState,
+    camera: &str,
+    class: &str,
+    call: fn(&TrainingDesk, CameraId, ColourClass) -> Result<SlotStatus, DeskError>,
+) -> Result<Json<TrainingStatus>, ApiError> {
+    let t = target(state, camera, class)?;
+    let status = call(state.training(), t.camera, t.class).map_err(desk_error)?;
+    Ok(Json(status_of(t.camera, t.class, &status)))
+}
+
 /// Runs desk work on a blocking thread (samples and retrains are CPU work).
 async fn blocking<T: Send + 'static>(
     work: impl FnOnce() -> Result<T, DeskError> + Send + 'static,
@@ -417,13 +431,12 @@ pub async fn sample(
     let frame = view.frame.clone();
     let rect = match request.rect {
         Some(r) => PixelBox::from(r),
-        None => match request.label {
-            Label::Foreground => centre_rect(frame.width, frame.height, DEFAULT_CENTRE_FRACTION),
-            Label::Background if request.outside => {
-                centre_rect(frame.width, frame.height, DEFAULT_CENTRE_FRACTION)
-            }
-            Label::Background => SampleArea::whole(frame.width, frame.height).rect(),
-        },
+        // the background with the hand away: all of it
+        None if request.label == Label::Background && !request.outside => {
+            SampleArea::whole(frame.width, frame.height).rect()
+        }
+        // the middle of the view: the hand held there, or what surrounds it
+        None => centre_rect(frame.width, frame.height, DEFAULT_CENTRE_FRACTION),
     };
     let area = if request.outside {
         SampleArea::Outside(rect)
@@ -457,12 +470,7 @@ pub async fn clear_samples(
     State(state): State<AppState>,
     Path(TrainingPath { camera, class }): Path<TrainingPath>,
 ) -> Result<Json<TrainingStatus>, ApiError> {
-    let t = target(&state, &camera, &class)?;
-    let status = state
-        .training()
-        .clear(t.camera, t.class)
-        .map_err(desk_error)?;
-    Ok(Json(status_of(t.camera, t.class, &status)))
+    session(&state, &camera, &class, TrainingDesk::clear)
 }
 
 /// A class's samples so far and its last retrain.
@@ -478,12 +486,7 @@ pub async fn status(
     State(state): State<AppState>,
     Path(TrainingPath { camera, class }): Path<TrainingPath>,
 ) -> Result<Json<TrainingStatus>, ApiError> {
-    let t = target(&state, &camera, &class)?;
-    let status = state
-        .training()
-        .status(t.camera, t.class)
-        .map_err(desk_error)?;
-    Ok(Json(status_of(t.camera, t.class, &status)))
+    session(&state, &camera, &class, TrainingDesk::status)
 }
 
 /// Retrains a class's model from its samples, tunes it by an ROC sweep on the held-out
