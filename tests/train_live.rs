@@ -1,7 +1,7 @@
 //! `ripley train --live` against a real `ripley serve` on the demo scenario: the
 //! command samples the middle of the left view, then the background, the service
 //! retrains, saves into its models directory (a copy, here) and swaps the model in
-//! while it keeps running.
+//! while it keeps running; the next frames are segmented with it.
 
 use ripley::vision::colour_model::ColourModel;
 use serde_json::Value;
@@ -121,6 +121,53 @@ async fn live_training_round_trip_swaps_and_saves_the_model() {
     assert!(models.join("left-hand.rcm.roc.png").exists());
     let png = std::fs::read(&roc).expect("downloaded ROC");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+
+    // The running segmenter reads the swapped table from its next frame: a model
+    // taught that the whole frame is both hand and background can only do best (F1)
+    // by calling everything hand, so the left eye's hand region becomes the frame.
+    let client = reqwest::Client::new();
+    for label in ["foreground", "background"] {
+        let r = client
+            .post(format!("{url}/v1/training/left/hand/samples"))
+            .json(&serde_json::json!({"label": label, "rect": {"x": 0, "y": 0, "width": 720, "height": 480}}))
+            .send()
+            .await
+            .expect("sample");
+        assert_eq!(r.status(), 200);
+    }
+    let r = client
+        .post(format!("{url}/v1/training/left/hand/retrain"))
+        .json(&serde_json::json!({}))
+        .send()
+        .await
+        .expect("retrain");
+    assert_eq!(r.status(), 200);
+    let largest_hand = |overlay: &Value| {
+        overlay["regions"]
+            .as_array()
+            .map(|rs| {
+                rs.iter()
+                    .filter(|r| r["class"] == "hand")
+                    .filter_map(|r| r["area_px"].as_u64())
+                    .max()
+                    .unwrap_or(0)
+            })
+            .unwrap_or(0)
+    };
+    let start = Instant::now();
+    loop {
+        let (_, overlay) = get_json(&format!("{url}/v1/cameras/left/overlay"))
+            .await
+            .expect("overlay");
+        if largest_hand(&overlay) > 720 * 480 * 9 / 10 {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "the swapped model is not in use: {overlay}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
 
     // Still serving on the swapped model, no restart: the left eye keeps delivering.
     let seq = |v: &Value| v["checks"][0]["detail"].as_str().unwrap_or("").to_string();
