@@ -123,6 +123,13 @@ pub async fn start(config: &Config, options: RunOptions) -> Result<Pipeline, Run
     let store_config = options.store.unwrap_or_else(|| config.storage.clone());
     let store = Store::open(store_config, options.session_start)
         .map_err(|e| RuntimeError::Store(e.to_string()))?;
+    // A store file with earlier sessions: ids go on after theirs and the objects the
+    // last run saw keep their ids when they are seen again.
+    let past = store
+        .past_session()
+        .map_err(|e| RuntimeError::Store(e.to_string()))?;
+    let mut situation = SituationModel::new(rig.clone(), config.situation.clone());
+    situation.resume(&past);
     let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())
         .map_err(|e| RuntimeError::Stereo(e.to_string()))?;
     let parts = PipelineParts {
@@ -135,10 +142,7 @@ pub async fn start(config: &Config, options: RunOptions) -> Result<Pipeline, Run
         endpoint: config.endpoint.clone(),
         matcher,
         pair_tolerance: Duration::from_secs_f64(config.pipeline.pair_tolerance_ms / 1000.0),
-        situation: Arc::new(Mutex::new(SituationModel::new(
-            rig,
-            config.situation.clone(),
-        ))),
+        situation: Arc::new(Mutex::new(situation)),
         events: config.events.clone(),
         store: Arc::new(Mutex::new(store)),
         flush_every: Duration::from_millis(config.storage.flush_interval_ms),

@@ -511,3 +511,159 @@ async fn ask_answers_from_the_store_and_says_what_it_did_not_understand() {
     }
     server.stop().await;
 }
+
+/// Reads one HTTP/1.1 response off a raw socket: the status and the JSON body.
+async fn read_response(socket: &mut tokio::net::TcpStream) -> (u16, Value) {
+    use tokio::io::AsyncReadExt;
+    let mut buffer = Vec::new();
+    let mut chunk = [0u8; 4096];
+    let head_end = loop {
+        let n = socket.read(&mut chunk).await.unwrap();
+        assert!(
+            n > 0,
+            "closed before a response: {:?}",
+            String::from_utf8_lossy(&buffer)
+        );
+        buffer.extend_from_slice(&chunk[..n]);
+        if let Some(i) = buffer.windows(4).position(|w| w == b"\r\n\r\n") {
+            break i + 4;
+        }
+    };
+    let head = String::from_utf8_lossy(&buffer[..head_end]).to_lowercase();
+    let status: u16 = head[9..12].parse().unwrap();
+    let length: usize = head
+        .lines()
+        .find_map(|l| l.strip_prefix("content-length:"))
+        .map(|v| v.trim().parse().unwrap())
+        .unwrap_or_else(|| panic!("no content-length: {head}"));
+    while buffer.len() < head_end + length {
+        let n = socket.read(&mut chunk).await.unwrap();
+        assert!(n > 0, "body cut off");
+        buffer.extend_from_slice(&chunk[..n]);
+    }
+    (
+        status,
+        serde_json::from_slice(&buffer[head_end..head_end + length]).unwrap(),
+    )
+}
+
+/// `{"error": {"code", "message"}}` with both non-empty; returns the code.
+fn error_code(body: &Value) -> String {
+    let code = body["error"]["code"].as_str().unwrap_or_default();
+    let message = body["error"]["message"].as_str().unwrap_or_default();
+    assert!(
+        !code.is_empty() && !message.is_empty(),
+        "not an error body: {body}"
+    );
+    code.to_string()
+}
+
+#[tokio::test]
+async fn every_error_the_server_gives_is_json_with_a_code_and_a_message() {
+    use tokio::io::AsyncWriteExt;
+    let server = TestServer::start(ServerConfig {
+        max_body_bytes: 1024,
+        request_timeout_ms: 300,
+        ..ServerConfig::default()
+    })
+    .await;
+    // 408: a body promised and never sent.
+    let mut socket = tokio::net::TcpStream::connect(server.addr).await.unwrap();
+    socket
+        .write_all(
+            b"POST /v1/ask HTTP/1.1\r\nhost: ripley\r\ncontent-type: application/json\r\n\
+              content-length: 100\r\n\r\n{\"question\": ",
+        )
+        .await
+        .unwrap();
+    let began = std::time::Instant::now();
+    let (status, body) = read_response(&mut socket).await;
+    assert_eq!(
+        (status, error_code(&body).as_str()),
+        (408, "timeout"),
+        "{body}"
+    );
+    assert!(began.elapsed() >= std::time::Duration::from_millis(250));
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("300 ms")
+    );
+    // The others, on /v1/ask: each status with its JSON body, over a real socket.
+    let client = reqwest::Client::new();
+    let ask = format!("{}/v1/ask", server.base);
+    let big = format!("{{\"question\": \"{}\"}}", "a".repeat(4096));
+    for (method, url, body, status, want) in [
+        ("POST", ask.as_str(), big.as_str(), 413, "body_too_large"),
+        (
+            "POST",
+            ask.as_str(),
+            "{\"question\": ",
+            400,
+            "malformed_json",
+        ),
+        (
+            "POST",
+            ask.as_str(),
+            "{\"question\": 7}",
+            422,
+            "invalid_body",
+        ),
+        (
+            "POST",
+            ask.as_str(),
+            "{\"question\": \"x\", \"loud\": true}",
+            422,
+            "invalid_body",
+        ),
+        (
+            "POST",
+            ask.as_str(),
+            "{\"question\": \"zorp blat\"}",
+            422,
+            "not_understood",
+        ),
+        ("GET", ask.as_str(), "", 405, "method_not_allowed"),
+        (
+            "PUT",
+            &format!("{}/v1/scene", server.base),
+            "",
+            405,
+            "method_not_allowed",
+        ),
+        (
+            "GET",
+            &format!("{}/v1/nothing/here", server.base),
+            "",
+            404,
+            "not_found",
+        ),
+        (
+            "GET",
+            &format!("{}/v1/events?limit=zero", server.base),
+            "",
+            400,
+            "invalid_parameter",
+        ),
+    ] {
+        let response = client
+            .request(method.parse().unwrap(), url)
+            .header("content-type", "application/json")
+            .body(body.to_string())
+            .send()
+            .await
+            .unwrap();
+        let got = response.status().as_u16();
+        let json: Value = response
+            .json()
+            .await
+            .unwrap_or_else(|e| panic!("{method} {url}: not JSON: {e}"));
+        assert_eq!(
+            (got, error_code(&json)),
+            (status, want.to_string()),
+            "{method} {url} {body:.40}"
+        );
+    }
+    server.stop().await;
+}

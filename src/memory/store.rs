@@ -11,14 +11,25 @@
 //! Times: every row keeps its session time `t_s` and the absolute instant (Unix
 //! seconds), so the session's start instant turns one into the other; time filters are
 //! seconds of the current session.
+//!
+//! Sessions: each `Store::open` starts a session in the same file, and the past of
+//! earlier ones stays queryable. A [`Reader`] answers on the clock of its session:
+//! rows of earlier sessions come back with their times re-based onto it (an event of
+//! the previous run has a negative `t_s`), so orders, time filters and "how long ago"
+//! mean one thing across a restart. Event ids come from `AUTOINCREMENT`: unique and
+//! increasing over every session of the file, never reused, so cursors stay stable.
+//! [`Store::past_session`] hands the situation model what it needs to keep object ids
+//! unique and to recognise the objects of the previous run.
 
 use crate::frame::SessionTime;
 use crate::memory::detectors::{DraftId, EventDraft};
 use crate::memory::event::{Event, EventId, EventKind, Evidence, ThingRef};
+use crate::situation::model::PastSession;
 use crate::situation::moment::Moment;
 use chrono::{DateTime, SecondsFormat, TimeDelta, Utc};
 use rusqlite::{Connection, OpenFlags, OptionalExtension, params, params_from_iter};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -300,7 +311,11 @@ pub struct EventPage {
 pub struct Reader {
     conn: Connection,
     path: PathBuf,
+    /// The session whose clock answers are given on.
+    session: i64,
     session_start: DateTime<Utc>,
+    /// Start instants (Unix seconds) of earlier sessions, read once each.
+    session_starts: RefCell<BTreeMap<i64, f64>>,
 }
 
 impl Reader {
@@ -310,6 +325,30 @@ impl Reader {
 
     fn at_unix(&self, t: SessionTime) -> f64 {
         unix_seconds(self.session_start) + t.0
+    }
+
+    /// Seconds to add to a row's own session times to put them on this reader's clock:
+    /// the row's session start less this one's (zero for its own session, so its times
+    /// come back exactly as stored).
+    fn shift(&self, session: i64) -> Result<f64, StoreError> {
+        if session == self.session {
+            return Ok(0.0);
+        }
+        if let Some(start) = self.session_starts.borrow().get(&session) {
+            return Ok(start - unix_seconds(self.session_start));
+        }
+        let start: Option<f64> = self
+            .conn
+            .prepare_cached("SELECT started_unix FROM sessions WHERE id = ?1")
+            .and_then(|mut s| s.query_row(params![session], |r| r.get(0)).optional())
+            .map_err(|e| self.sql(e))?;
+        let start = start.ok_or_else(|| StoreError::Corrupt {
+            path: self.path.clone(),
+            what: format!("session {session}"),
+            problem: "rows name a session the sessions table does not hold".into(),
+        })?;
+        self.session_starts.borrow_mut().insert(session, start);
+        Ok(start - unix_seconds(self.session_start))
     }
 
     /// A read-only reader on an existing store file, on a connection of its own, for the
@@ -331,15 +370,15 @@ impl Reader {
         conn.busy_timeout(BUSY_TIMEOUT)
             .map_err(|e| sql_error(path, e))?;
         conn.set_prepared_statement_cache_capacity(STATEMENT_CACHE);
-        let started: Option<f64> = conn
+        let newest: Option<(i64, f64)> = conn
             .query_row(
-                "SELECT started_unix FROM sessions ORDER BY id DESC LIMIT 1",
+                "SELECT id, started_unix FROM sessions ORDER BY id DESC LIMIT 1",
                 [],
-                |r| r.get(0),
+                |r| Ok((r.get(0)?, r.get(1)?)),
             )
             .optional()
             .map_err(|e| sql_error(path, e))?;
-        let started = started.ok_or_else(|| StoreError::Corrupt {
+        let (session, started) = newest.ok_or_else(|| StoreError::Corrupt {
             path: path.to_path_buf(),
             what: "sessions".into(),
             problem: "the file holds no session".into(),
@@ -353,7 +392,9 @@ impl Reader {
         Ok(Reader {
             conn,
             path: path.to_path_buf(),
+            session,
             session_start,
+            session_starts: RefCell::default(),
         })
     }
 
@@ -488,26 +529,29 @@ impl Reader {
     }
 
     /// The stored moment at or just before a time of the current session: the scene
-    /// as it was then.
+    /// as it was then, on this session's clock (of any session of the file).
     pub fn moment_at(&self, t: SessionTime) -> Result<Option<Moment>, StoreError> {
         let mut stmt = self
             .conn
             .prepare_cached(
-                "SELECT moment_json FROM moments WHERE at_unix <= ?1 ORDER BY at_unix DESC LIMIT 1",
+                "SELECT session, moment_json FROM moments \
+                 WHERE at_unix <= ?1 ORDER BY at_unix DESC LIMIT 1",
             )
             .map_err(|e| self.sql(e))?;
-        let json: Option<String> = stmt
-            .query_row(params![self.at_unix(t)], |r| r.get(0))
+        let row: Option<(i64, String)> = stmt
+            .query_row(params![self.at_unix(t)], |r| Ok((r.get(0)?, r.get(1)?)))
             .optional()
             .map_err(|e| self.sql(e))?;
-        json.map(|j| {
-            serde_json::from_str(&j).map_err(|e| StoreError::Corrupt {
-                path: self.path.clone(),
-                what: "moment".into(),
-                problem: e.to_string(),
-            })
-        })
-        .transpose()
+        drop(stmt);
+        let Some((session, json)) = row else {
+            return Ok(None);
+        };
+        let moment = serde_json::from_str::<Moment>(&json).map_err(|e| StoreError::Corrupt {
+            path: self.path.clone(),
+            what: "moment".into(),
+            problem: e.to_string(),
+        })?;
+        Ok(Some(moment.shifted(self.shift(session)?)))
     }
 
     /// How many moments are stored.
@@ -537,12 +581,16 @@ impl Reader {
                     subject: r.get(5)?,
                     object: r.get(6)?,
                     evidence: r.get(7)?,
+                    session: r.get(8)?,
                 })
             })
             .map_err(|e| self.sql(e))?;
         let mut events = Vec::new();
         for raw in rows {
-            let raw = raw.map_err(|e| self.sql(e))?;
+            let mut raw = raw.map_err(|e| self.sql(e))?;
+            let shift = self.shift(raw.session)?;
+            raw.t_s += shift;
+            raw.detected_s += shift;
             events.push(raw.into_event().map_err(|problem| StoreError::Corrupt {
                 path: self.path.clone(),
                 what: "event".into(),
@@ -553,8 +601,8 @@ impl Reader {
     }
 }
 
-const EVENT_COLUMNS: &str =
-    "SELECT id, t_s, time, detected_s, kind, subject_json, object_json, evidence_json FROM events";
+const EVENT_COLUMNS: &str = "SELECT id, t_s, time, detected_s, kind, subject_json, object_json, \
+     evidence_json, session FROM events";
 
 /// An event row as SQLite hands it over.
 struct RawEvent {
@@ -566,6 +614,8 @@ struct RawEvent {
     subject: String,
     object: Option<String>,
     evidence: String,
+    /// The session that stored it: to re-base `t_s` onto the reader's clock.
+    session: i64,
 }
 
 impl RawEvent {
@@ -656,7 +706,9 @@ impl Store {
             reader: Reader {
                 conn,
                 path,
+                session,
                 session_start,
+                session_starts: RefCell::default(),
             },
             config,
             session,
@@ -687,7 +739,48 @@ impl Store {
         Ok(Reader {
             conn,
             path,
+            session: self.session,
             session_start: self.reader.session_start,
+            session_starts: RefCell::default(),
+        })
+    }
+
+    /// What earlier sessions of this file leave to this one: the last stored moment
+    /// before it began (on this session's clock) and the first object and hand ids no
+    /// stored event or that moment uses. Read once at start-up (it scans the id
+    /// indexes), before the situation model takes its first frame.
+    pub fn past_session(&self) -> Result<PastSession, StoreError> {
+        let last_moment = self.reader.moment_at(SessionTime(0.0))?;
+        let next = |prefix: &str, in_moment: Option<u32>| -> Result<u32, StoreError> {
+            let mut stmt = self
+                .reader
+                .conn
+                .prepare_cached(
+                    "SELECT MAX(n) FROM ( \
+                     SELECT CAST(substr(subject, ?2) AS INTEGER) AS n FROM events WHERE subject GLOB ?1 \
+                     UNION ALL \
+                     SELECT CAST(substr(object, ?2) AS INTEGER) FROM events WHERE object GLOB ?1)",
+                )
+                .map_err(|e| self.reader.sql(e))?;
+            let stored: Option<i64> = stmt
+                .query_row(
+                    params![format!("{prefix}*"), prefix.len() as i64 + 1],
+                    |r| r.get(0),
+                )
+                .map_err(|e| self.reader.sql(e))?;
+            let stored = stored.and_then(|n| u32::try_from(n).ok()).unwrap_or(0);
+            Ok(stored.max(in_moment.unwrap_or(0)).saturating_add(1))
+        };
+        let moment_objects = last_moment
+            .as_ref()
+            .and_then(|m| m.objects.iter().map(|o| o.id.0).max());
+        let moment_hands = last_moment
+            .as_ref()
+            .and_then(|m| m.hands.iter().map(|h| h.id.0).max());
+        Ok(PastSession {
+            next_object_id: next("obj-", moment_objects)?,
+            next_hand_id: next("hand-", moment_hands)?,
+            last_moment,
         })
     }
 

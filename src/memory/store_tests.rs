@@ -254,6 +254,74 @@ fn reopening_keeps_everything_and_ids_go_on_increasing() {
 }
 
 #[test]
+fn earlier_sessions_answer_on_the_current_clock_with_unique_ids() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = {
+        let mut store = Store::open(config(dir.path()), start()).unwrap();
+        let mut moment = scene(3.0, 0.1);
+        moment.objects.push(crate::situation::moment::ObjectState {
+            id: crate::situation::moment::ObjectId(4),
+            ..demo_object()
+        });
+        store.append_moment(&moment).unwrap();
+        store.append_events(&some_events()).unwrap()
+    };
+    // The next run starts 100 s after the first.
+    let later = start() + TimeDelta::seconds(100);
+    let mut store = Store::open(config(dir.path()), later).unwrap();
+    let past = store.past_session().unwrap();
+    assert_eq!(past.next_object_id, 5, "obj-4 is in the last moment");
+    assert_eq!(past.next_hand_id, 2);
+    let last = past.last_moment.expect("the first run's last moment");
+    assert_eq!(last.t, SessionTime(3.0 - 100.0));
+    assert_eq!(last.hands[0].last_seen, SessionTime(3.0 - 100.0));
+    let now = store
+        .append_events(&[draft(
+            99,
+            EventKind::TouchStart,
+            1.0,
+            "hand-2",
+            Some("obj-5"),
+        )])
+        .unwrap();
+    store.flush().unwrap();
+    let reader = store.open_reader().unwrap();
+    let all = reader.events(&EventQuery::default()).unwrap().events;
+    assert_eq!(all.len(), 31);
+    assert!(all.windows(2).all(|w| w[0].id < w[1].id), "one id order");
+    assert_eq!(all.last(), now.first(), "this session's times as stored");
+    for (old, new) in first.iter().zip(&all) {
+        assert_eq!((old.id, &old.time), (new.id, &new.time));
+        assert_eq!(new.t_s, old.t_s - 100.0, "{}", old.id);
+        assert_eq!(new.detected_s, old.detected_s - 100.0);
+    }
+    // Time filters and the scene at a time reach into the first run.
+    let touches = reader
+        .events(&EventQuery {
+            kinds: vec![EventKind::TouchStart],
+            since: Some(SessionTime(-95.0)),
+            until: Some(SessionTime(-90.0)),
+            ..EventQuery::default()
+        })
+        .unwrap()
+        .events;
+    assert_eq!(
+        touches.iter().map(|e| e.t_s).collect::<Vec<_>>(),
+        vec![-94.0, -91.0]
+    );
+    assert_eq!(
+        reader.moment_at(SessionTime(-50.0)).unwrap().map(|m| m.t),
+        Some(SessionTime(-97.0))
+    );
+    // Ids found only in events count too.
+    assert_eq!(store.past_session().unwrap().next_object_id, 6);
+}
+
+fn demo_object() -> crate::situation::moment::ObjectState {
+    crate::server::demo::moment(0.0).objects[0].clone()
+}
+
+#[test]
 fn a_file_that_is_not_sqlite_is_refused_by_name_and_left_alone() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = config(dir.path());

@@ -167,6 +167,28 @@ pub async fn not_found(uri: axum::http::Uri) -> ApiError {
     ))
 }
 
+/// Answers 408 (JSON) when the request, body and handler included, takes longer than
+/// `limit` (`server.request_timeout_ms`).
+pub async fn time_limit(
+    axum::extract::State(limit): axum::extract::State<std::time::Duration>,
+    request: Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let what = format!("{} {}", request.method(), request.uri().path());
+    match tokio::time::timeout(limit, next.run(request)).await {
+        Ok(response) => response,
+        Err(_) => ApiError::new(
+            StatusCode::REQUEST_TIMEOUT,
+            "timeout",
+            format!(
+                "{what} was not answered within {} ms (server.request_timeout_ms): a body sent too slowly, or a query too long",
+                limit.as_millis()
+            ),
+        )
+        .into_response(),
+    }
+}
+
 /// The answer to a method a route does not take.
 pub async fn method_not_allowed(method: axum::http::Method, uri: axum::http::Uri) -> ApiError {
     ApiError::new(

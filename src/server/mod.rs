@@ -31,7 +31,7 @@ use crate::memory::store::{Reader, StoreError};
 use crate::pipeline::live::LiveView;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
-use axum::http::{HeaderValue, Method, StatusCode, header};
+use axum::http::{HeaderValue, Method, header};
 use serde::{Deserialize, Serialize};
 use std::future::Future;
 use std::net::SocketAddr;
@@ -42,7 +42,6 @@ use std::time::Duration;
 use thiserror::Error;
 use tokio::sync::broadcast;
 use tower_http::cors::{AllowOrigin, CorsLayer};
-use tower_http::timeout::TimeoutLayer;
 
 pub use control::{ModelControl, SceneControl};
 pub use readers::ReaderPool;
@@ -306,9 +305,11 @@ pub fn router(state: AppState) -> Router {
         // The extractors' own limit: an oversized body is rejected by them, so the 413
         // is JSON like every other error.
         .layer(DefaultBodyLimit::max(config.max_body_bytes))
-        .layer(TimeoutLayer::with_status_code(
-            StatusCode::REQUEST_TIMEOUT,
+        // Our own timeout rather than tower-http's, whose 408 has an empty body: every
+        // error the server gives is JSON with a code and a message.
+        .layer(axum::middleware::from_fn_with_state(
             Duration::from_millis(config.request_timeout_ms),
+            error::time_limit,
         ))
         .with_state(state);
     if !config.cors_origins.is_empty() {

@@ -17,6 +17,12 @@
 //! gated. A moved or carried object is followed frame to frame and keeps its id; one
 //! that goes unseen keeps it for `object_hold_frames`, or for as long as a hand hides
 //! it (then it is `Occluded`).
+//!
+//! Across a restart ([`SituationModel::resume`]): ids continue after the highest one
+//! the store holds, so an id never names two things in one store file, and an object
+//! that enters the model where the previous run last saw an object of its colour (and
+//! shape) takes that object's id, as a sensed object takes an imagined one's: "the
+//! green one" then means the same ball before and after the restart.
 
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
@@ -228,6 +234,26 @@ struct HandMeasurement {
     first_seen: SessionTime,
 }
 
+/// What earlier sessions of the store leave to a new one (`Store::past_session`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PastSession {
+    /// The last stored moment before this session began, on this session's clock.
+    pub last_moment: Option<Moment>,
+    /// The first object id no stored event or moment uses.
+    pub next_object_id: u32,
+    /// The first hand id no stored event or moment uses.
+    pub next_hand_id: u32,
+}
+
+/// An object of the previous session, waiting for a sensed object to take its id.
+#[derive(Clone, Debug)]
+struct Remembered {
+    id: ObjectId,
+    colour: ColourName,
+    shape: Shape,
+    position: Point3<f64>,
+}
+
 /// The grounded situation model: objects and hands in the table frame.
 #[derive(Clone, Debug)]
 pub struct SituationModel {
@@ -235,6 +261,8 @@ pub struct SituationModel {
     config: SituationConfig,
     objects: Vec<ModelObject>,
     hands: Vec<ModelHand>,
+    /// Objects of the previous session not yet seen again (see [`Self::resume`]).
+    remembered: Vec<Remembered>,
     next_object_id: u32,
     next_hand_id: u32,
     last_time: Option<SessionTime>,
@@ -250,6 +278,7 @@ impl SituationModel {
             config,
             objects: Vec::new(),
             hands: Vec::new(),
+            remembered: Vec::new(),
             next_object_id: 1,
             next_hand_id: 1,
             last_time: None,
@@ -296,6 +325,27 @@ impl SituationModel {
             moment: self.moment(),
             mono: self.mono_notices(percepts),
         })
+    }
+
+    /// Carries on from an earlier session of the same store: new ids start after the
+    /// stored ones, and the previous session's last sensed objects are remembered, so a
+    /// sensed object entering the model that fits one of them (colour, shape, within
+    /// `imagined_match_radius_m` on the table) takes its id. Call before the first frame.
+    pub fn resume(&mut self, past: &PastSession) {
+        self.next_object_id = self.next_object_id.max(past.next_object_id).max(1);
+        self.next_hand_id = self.next_hand_id.max(past.next_hand_id).max(1);
+        self.remembered = past
+            .last_moment
+            .iter()
+            .flat_map(|m| &m.objects)
+            .filter(|o| o.presence != Presence::Imagined)
+            .map(|o| Remembered {
+                id: o.id,
+                colour: o.colour,
+                shape: o.shape,
+                position: o.position.to_na(),
+            })
+            .collect();
     }
 
     /// Adds an object described in words. It lives in the model as `Imagined` until a
@@ -604,7 +654,7 @@ impl SituationModel {
             }
         }
         for id in entered {
-            self.replace_imagined(id);
+            self.take_known_id(id);
         }
     }
 
@@ -633,8 +683,9 @@ impl SituationModel {
     }
 
     /// A sensed object just entered the model: if it fits an imagined one, it takes
-    /// that one's id and the imagined one goes.
-    fn replace_imagined(&mut self, sensed_id: ObjectId) {
+    /// that one's id and the imagined one goes; else, if it fits an object remembered
+    /// from the previous session, it takes that one's id.
+    fn take_known_id(&mut self, sensed_id: ObjectId) {
         let Some(sensed) = self.objects.iter().position(|o| o.id == sensed_id) else {
             return;
         };
@@ -645,21 +696,39 @@ impl SituationModel {
             object.shape.shape,
         );
         let radius = self.config.imagined_match_radius_m;
-        let best = self
-            .objects
-            .iter()
-            .enumerate()
-            .filter(|(_, o)| o.presence == Presence::Imagined && o.colour.name == colour)
-            .filter(|(_, o)| {
-                o.shape.shape == Shape::Unknown || shape == Shape::Unknown || o.shape.shape == shape
-            })
-            .map(|(i, o)| (i, horizontal_distance(o.kinematics.position, position)))
-            .filter(|(_, d)| *d <= radius)
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((imagined, _)) = best {
+        let fits = |c: ColourName, s: Shape, p: Point3<f64>| {
+            let shape_fits = s == Shape::Unknown || shape == Shape::Unknown || s == shape;
+            let distance = horizontal_distance(p, position);
+            (c == colour && shape_fits && distance <= radius).then_some(distance)
+        };
+        let nearest = |found: &mut dyn Iterator<Item = (usize, f64)>| {
+            found.min_by(|a, b| a.1.total_cmp(&b.1)).map(|(i, _)| i)
+        };
+        let imagined = nearest(&mut self.objects.iter().enumerate().filter_map(|(i, o)| {
+            (o.presence == Presence::Imagined)
+                .then(|| fits(o.colour.name, o.shape.shape, o.kinematics.position))
+                .flatten()
+                .map(|d| (i, d))
+        }));
+        if let Some(imagined) = imagined {
             let id = self.objects[imagined].id;
             self.objects[sensed].id = id;
             self.objects.remove(imagined);
+            return;
+        }
+        let remembered = nearest(
+            &mut self
+                .remembered
+                .iter()
+                .enumerate()
+                .filter_map(|(i, r)| fits(r.colour, r.shape, r.position).map(|d| (i, d))),
+        );
+        if let Some(remembered) = remembered {
+            let id = self.remembered.swap_remove(remembered).id;
+            // An id is never worn twice at once (an imagined object cannot hold an old one).
+            if self.objects.iter().all(|o| o.id != id) {
+                self.objects[sensed].id = id;
+            }
         }
     }
 
@@ -1159,6 +1228,61 @@ mod tests {
         let moment = m.moment();
         assert_eq!(moment.object(other).unwrap().presence, Presence::Imagined);
         assert_eq!(moment.objects.len(), 4);
+    }
+
+    #[test]
+    fn after_a_restart_remembered_objects_keep_their_ids_and_new_ids_are_fresh() {
+        // The previous run: a red and a green ball, ids up to 7 used, hands up to 3.
+        let mut before = model();
+        let red_at = TablePoint::new(0.1, 0.0, 0.03);
+        let green_at = TablePoint::new(-0.1, 0.05, 0.03);
+        let mut last = Moment::default();
+        for frame in 0..4 {
+            last = before
+                .update(&pair(
+                    frame,
+                    vec![
+                        ball(red_at, 0.03, RED, 0.0),
+                        ball(green_at, 0.03, GREEN, 0.0),
+                    ],
+                    vec![],
+                ))
+                .unwrap()
+                .moment;
+        }
+        assert_eq!(last.objects.len(), 2);
+        let mut m = model();
+        m.resume(&PastSession {
+            last_moment: Some(last.clone()),
+            next_object_id: 8,
+            next_hand_id: 4,
+        });
+        // This run: the red ball was nudged 4 cm, the green one is gone, a new red
+        // ball lies far away, and a hand comes in.
+        let nudged = ball(TablePoint::new(0.14, 0.0, 0.03), 0.03, RED, 0.0);
+        let far_red = ball(TablePoint::new(-0.2, 0.2, 0.03), 0.03, RED, 0.0);
+        let tip = TablePoint::new(0.0, 0.2, 0.1);
+        let mut now = Moment::default();
+        for frame in 0..4 {
+            now = m
+                .update(&pair(
+                    frame,
+                    vec![nudged.clone(), far_red.clone()],
+                    vec![hand(tip, Vector3::new(0.0, -1.0, -0.3))],
+                ))
+                .unwrap()
+                .moment;
+        }
+        let red_before = last.objects.iter().find(|o| o.colour == ColourName::Red);
+        let red_now = now
+            .objects
+            .iter()
+            .find(|o| (o.position.x - 0.14).abs() < 0.01)
+            .unwrap();
+        assert_eq!(Some(red_now.id), red_before.map(|o| o.id), "{now:?}");
+        let far = now.objects.iter().find(|o| o.position.x < -0.15).unwrap();
+        assert!(far.id.0 >= 8, "a new object gets a fresh id: {:?}", far.id);
+        assert_eq!(now.hands[0].id, HandId(4), "a new hand gets a fresh id");
     }
 
     #[test]

@@ -214,6 +214,25 @@ impl Moment {
     pub fn hand(&self, id: HandId) -> Option<&HandState> {
         self.hands.iter().find(|h| h.id == id)
     }
+
+    /// The same moment with every time moved by `dt` seconds: a moment of an earlier
+    /// session put on the clock of the current one.
+    pub fn shifted(mut self, dt: f64) -> Self {
+        if dt == 0.0 {
+            return self;
+        }
+        let shift = |t: &mut SessionTime| t.0 += dt;
+        shift(&mut self.t);
+        for o in &mut self.objects {
+            shift(&mut o.first_seen);
+            shift(&mut o.last_seen);
+        }
+        for h in &mut self.hands {
+            shift(&mut h.first_seen);
+            shift(&mut h.last_seen);
+        }
+        self
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,94 @@
+//! A real `ripley serve` child process on the demo scenario, a free loopback port and
+//! a data directory of the test's, and the polling the tests wait with.
+#![allow(dead_code)] // each test file uses its own part
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Longest wait for a server to come up or for the demo to reach a step.
+pub const PATIENCE: Duration = Duration::from_secs(25);
+
+/// The demo scenario the server plays.
+pub const DEMO: &str = "config/scenarios/demo.toml";
+
+/// A `ripley serve` child process, killed (SIGKILL) when dropped.
+pub struct Served {
+    child: Child,
+    /// `http://127.0.0.1:PORT`.
+    pub base: String,
+}
+
+impl Served {
+    pub fn start(data_dir: &Path, log: &Path) -> Served {
+        // A free port: bind one, let it go, hand it over.
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let child = Command::new(env!("CARGO_BIN_EXE_ripley"))
+            .current_dir(&root)
+            .args(["serve", "--scenario", DEMO, "--bind"])
+            .arg(format!("127.0.0.1:{port}"))
+            .arg("--data-dir")
+            .arg(data_dir)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).expect("log file"))
+            .spawn()
+            .expect("ripley serve starts");
+        Served {
+            child,
+            base: format!("http://127.0.0.1:{port}"),
+        }
+    }
+
+    /// SIGKILL (what `Child::kill` sends on unix), and reap it.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// The JSON of a 2xx answer to GET `url`; `None` for anything else (not up yet, 4xx).
+pub async fn get(client: &reqwest::Client, url: &str) -> Option<Value> {
+    let response = client.get(url).send().await.ok()?;
+    response.status().is_success().then_some(())?;
+    response.json().await.ok()
+}
+
+/// Polls `url` until `check` accepts its JSON; panics with the log after `PATIENCE`.
+pub async fn wait_for(
+    client: &reqwest::Client,
+    url: &str,
+    log: &Path,
+    check: impl Fn(&Value) -> bool,
+) -> Value {
+    let began = Instant::now();
+    loop {
+        if let Some(v) = get(client, url).await
+            && check(&v)
+        {
+            return v;
+        }
+        assert!(
+            began.elapsed() < PATIENCE,
+            "{url} did not give what was waited for within {PATIENCE:?}; server log:\n{}",
+            std::fs::read_to_string(log).unwrap_or_default()
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// A touch_start of the green ball, as the API gives events.
+pub fn is_green_touch(e: &Value) -> bool {
+    e["kind"] == "touch_start" && e["object"]["color"] == "green"
+}
