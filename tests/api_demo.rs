@@ -8,7 +8,7 @@ mod served;
 use ripley::camera::synthetic::Scenario;
 use ripley::memory::event::EventKind;
 use serde_json::{Value, json};
-use served::{DEMO, Served, is_green_touch, wait_for};
+use served::{DEMO, Served, is_green_touch, wait_for_green_touch};
 use std::process::{Command, Output};
 
 /// Issue 5's bound on the answer's timing error, seconds.
@@ -55,19 +55,7 @@ async fn the_served_demo_says_when_the_hand_touched_the_green_one() {
     let log = dir.path().join("serve.log");
     let server = Served::start(&dir.path().join("data"), &log);
     let client = reqwest::Client::new();
-    wait_for(
-        &client,
-        &format!("{}/v1/events?kind=touch_start", server.base),
-        &log,
-        |page| {
-            page["events"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .any(is_green_touch)
-        },
-    )
-    .await;
+    wait_for_green_touch(&client, &server, &log).await;
 
     let response = client
         .post(format!("{}/v1/ask", server.base))

@@ -9,7 +9,7 @@ use futures_util::{SinkExt, StreamExt};
 use ripley::frame::SessionTime;
 use ripley::memory::store::{EventQuery, Reader};
 use serde_json::{Value, json};
-use served::{Served, get, is_green_touch, wait_for};
+use served::{Served, get, is_green_touch, wait_for, wait_for_green_touch};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 use tokio_tungstenite::tungstenite::Message;
@@ -55,26 +55,7 @@ async fn a_sigkilled_server_loses_at_most_a_second_and_the_next_one_remembers() 
             }
         })
     };
-    let touches = wait_for(
-        &client,
-        &format!("{}/v1/events?kind=touch_start", first.base),
-        &log1,
-        |page| {
-            page["events"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .any(is_green_touch)
-        },
-    )
-    .await;
-    let touch = touches["events"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|e| is_green_touch(e))
-        .unwrap()
-        .clone();
+    let touch = wait_for_green_touch(&client, &first, &log1).await;
     // The demo goes on (pick-up, lift): events keep coming until the kill.
     tokio::time::sleep(Duration::from_millis(1500)).await;
     let listed = get(&client, &format!("{}/v1/events?limit=1000", first.base))
@@ -129,7 +110,7 @@ async fn a_sigkilled_server_loses_at_most_a_second_and_the_next_one_remembers() 
     let log2 = dir.path().join("second.log");
     let second = Served::start(&data, &log2);
     // Asked as soon as the green ball is in view again.
-    wait_for(&client, &format!("{}/v1/scene", second.base), &log2, |s| {
+    let scene_now = wait_for(&client, &format!("{}/v1/scene", second.base), &log2, |s| {
         s["objects"]
             .as_array()
             .unwrap()
@@ -154,8 +135,19 @@ async fn a_sigkilled_server_loses_at_most_a_second_and_the_next_one_remembers() 
         .collect();
     assert!(
         matched.contains(&&touch["id"]),
-        "the first run's touch {} is not in the answer: {reply:#}",
-        touch["id"]
+        "the first run's touch {} is not in the answer: {reply:#}\nfirst run's events: {:?}\nits last moment: {:?}\nthe scene now: {scene_now}",
+        touch["id"],
+        stored
+            .iter()
+            .map(|e| format!(
+                "{} {} {} {}",
+                e["id"], e["kind"], e["subject"]["id"], e["object"]["id"]
+            ))
+            .collect::<Vec<_>>(),
+        last.objects
+            .iter()
+            .map(|o| (o.id, o.colour, o.position))
+            .collect::<Vec<_>>()
     );
     // The same event through /v1/events, on the new session's clock (it happened
     // before this session started), at the same instant.

@@ -17,8 +17,6 @@ use std::process::ExitCode;
 
 /// Events generated when `--events` is not given.
 const DEFAULT_EVENTS: u64 = 500;
-/// Drafts appended per store transaction while filling.
-const FILL_BATCH: u64 = 1000;
 /// First draft id the fixture uses.
 const FIRST_DRAFT: u64 = 1;
 
@@ -72,22 +70,7 @@ async fn run(args: Args) -> Result<(), String> {
         session_start,
         store_config.path(),
     );
-    let mut done = 0;
-    while done < args.events {
-        let n = FILL_BATCH.min(args.events - done);
-        let drafts: Vec<_> = (done..done + n)
-            .map(|i| demo::draft(i, FIRST_DRAFT))
-            .collect();
-        store.append_events(&drafts).map_err(|e| e.to_string())?;
-        for d in &drafts {
-            store
-                .append_moment(&demo::moment(d.t.0))
-                .map_err(|e| e.to_string())?;
-        }
-        store.flush().map_err(|e| e.to_string())?;
-        done += n;
-    }
-    let last_t = done.saturating_sub(1) as f64 * demo::EVENT_SPACING_S;
+    let last_t = demo::fill(&mut store, args.events, FIRST_DRAFT).map_err(|e| e.to_string())?;
     feed.publish_moment(demo::moment(last_t));
     let config = ServerConfig {
         bind: args.bind,

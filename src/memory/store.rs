@@ -94,6 +94,15 @@ CREATE TABLE moments (
 CREATE INDEX moments_at ON moments(at_unix);
 ";
 
+/// Indexes for a kind and a thing together ("when did the blue one appear": the last
+/// `appeared` of `obj-2`), in (kind, thing, id) order: without them SQLite walks every
+/// event of the thing newest first to find one of the kind, or none. Made at open, so
+/// files written before them get them too (once, on the writer's first open).
+const KIND_THING_INDEXES: &str = "
+CREATE INDEX IF NOT EXISTS events_kind_subject ON events(kind, subject);
+CREATE INDEX IF NOT EXISTS events_kind_object ON events(kind, object);
+";
+
 /// The tables of [`SCHEMA`]: a file with other tables is not ours.
 const OUR_TABLES: [&str; 4] = ["events", "moments", "sessions", "sqlite_sequence"];
 
@@ -689,6 +698,8 @@ impl Store {
             .map_err(|e| sql_error(&path, e))?;
         conn.set_prepared_statement_cache_capacity(STATEMENT_CACHE);
         prepare_schema(&conn, &path)?;
+        conn.execute_batch(KIND_THING_INDEXES)
+            .map_err(|e| sql_error(&path, e))?;
         conn.pragma_update(None, "journal_mode", "WAL")
             .map_err(|e| sql_error(&path, e))?;
         conn.pragma_update(None, "synchronous", "NORMAL")

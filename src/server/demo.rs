@@ -6,6 +6,7 @@
 use crate::frame::SessionTime;
 use crate::memory::detectors::{DraftId, EventDraft};
 use crate::memory::event::{EventKind, Evidence, ThingKind, ThingRef};
+use crate::memory::store::{Store, StoreError};
 use crate::situation::moment::{
     ColourName, HandId, HandState, Moment, ObjectId, ObjectState, Presence, Shape, SizeClass,
 };
@@ -138,6 +139,29 @@ pub fn draft(n: u64, first_draft: u64) -> EventDraft {
         },
         from: Vec::new(),
     }
+}
+
+/// Events appended per transaction by [`fill`].
+const FILL_BATCH: u64 = 10_000;
+
+/// Appends generated events `0..count` (draft ids from `first_draft`) to `store`, with
+/// a moment for each of those in the last `history_retention_s` (older ones the
+/// retention would drop anyway), committed. Returns the last event's session time.
+pub fn fill(store: &mut Store, count: u64, first_draft: u64) -> Result<f64, StoreError> {
+    let last_t = count.saturating_sub(1) as f64 * EVENT_SPACING_S;
+    let history_from = last_t - store.config().history_retention_s;
+    let mut done = 0;
+    while done < count {
+        let n = FILL_BATCH.min(count - done);
+        let drafts: Vec<_> = (done..done + n).map(|i| draft(i, first_draft)).collect();
+        store.append_events(&drafts)?;
+        for d in drafts.iter().filter(|d| d.t.0 >= history_from) {
+            store.append_moment(&moment(d.t.0))?;
+        }
+        store.flush()?;
+        done += n;
+    }
+    Ok(last_t)
 }
 
 /// The scene at session time `t`: the three objects, the hand over the object of the

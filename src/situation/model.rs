@@ -250,7 +250,6 @@ pub struct PastSession {
 struct Remembered {
     id: ObjectId,
     colour: ColourName,
-    shape: Shape,
     position: Point3<f64>,
 }
 
@@ -329,7 +328,7 @@ impl SituationModel {
 
     /// Carries on from an earlier session of the same store: new ids start after the
     /// stored ones, and the previous session's last sensed objects are remembered, so a
-    /// sensed object entering the model that fits one of them (colour, shape, within
+    /// sensed object entering the model that fits one of them (its colour, within
     /// `imagined_match_radius_m` on the table) takes its id. Call before the first frame.
     pub fn resume(&mut self, past: &PastSession) {
         self.next_object_id = self.next_object_id.max(past.next_object_id).max(1);
@@ -342,7 +341,6 @@ impl SituationModel {
             .map(|o| Remembered {
                 id: o.id,
                 colour: o.colour,
-                shape: o.shape,
                 position: o.position.to_na(),
             })
             .collect();
@@ -716,13 +714,15 @@ impl SituationModel {
             self.objects.remove(imagined);
             return;
         }
-        let remembered = nearest(
-            &mut self
-                .remembered
-                .iter()
-                .enumerate()
-                .filter_map(|(i, r)| fits(r.colour, r.shape, r.position).map(|d| (i, d))),
-        );
+        // Shape guesses of an object just entering the model still waver (a ball seen
+        // for three frames may pass for a box): a remembered object is known by its
+        // colour and place alone.
+        let remembered =
+            nearest(
+                &mut self.remembered.iter().enumerate().filter_map(|(i, r)| {
+                    fits(r.colour, Shape::Unknown, r.position).map(|d| (i, d))
+                }),
+            );
         if let Some(remembered) = remembered {
             let id = self.remembered.swap_remove(remembered).id;
             // An id is never worn twice at once (an imagined object cannot hold an old one).

@@ -92,3 +92,23 @@ pub async fn wait_for(
 pub fn is_green_touch(e: &Value) -> bool {
     e["kind"] == "touch_start" && e["object"]["color"] == "green"
 }
+
+/// Waits until `server` lists a touch of the green ball; returns that event.
+pub async fn wait_for_green_touch(client: &reqwest::Client, server: &Served, log: &Path) -> Value {
+    let page = wait_for(
+        client,
+        &format!("{}/v1/events?kind=touch_start", server.base),
+        log,
+        |page| {
+            page["events"]
+                .as_array()
+                .is_some_and(|e| e.iter().any(is_green_touch))
+        },
+    )
+    .await;
+    page["events"]
+        .as_array()
+        .and_then(|e| e.iter().find(|e| is_green_touch(e)))
+        .cloned()
+        .unwrap_or_default()
+}
