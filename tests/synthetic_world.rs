@@ -367,3 +367,28 @@ fn render_command_lays_out_images_and_masks_for_training() {
     assert_eq!(first["objects"][0]["name"], "red");
     assert!(out.path().join("events.json").exists());
 }
+
+#[test]
+fn a_paced_camera_that_falls_behind_skips_to_the_frame_due_now() {
+    let scenario = load("touch");
+    let period = 1.0 / scenario.fps;
+    let mut camera = SyntheticCamera::new(
+        Arc::clone(&scenario),
+        rig(),
+        SyntheticConfig::default(),
+        CameraId::Left,
+    )
+    .paced(true);
+    let first = camera.next_frame().expect("frame").expect("a first frame");
+    assert_eq!(first.captured_at.0, 0.0);
+    // A consumer (or a renderer) busy for five frame periods: a camera does not queue
+    // what it could not deliver; the next frame is the one due now.
+    std::thread::sleep(std::time::Duration::from_secs_f64(5.0 * period));
+    let next = camera.next_frame().expect("frame").expect("a next frame");
+    let skipped_to = (next.captured_at.0 / period).round();
+    assert!(skipped_to >= 5.0, "delivered frame {skipped_to} after 5 periods");
+    // On time again, it delivers frame after frame.
+    let after = camera.next_frame().expect("frame").expect("a frame after");
+    assert!(after.captured_at.0 > next.captured_at.0);
+    assert!(after.captured_at.0 - next.captured_at.0 < 3.5 * period);
+}

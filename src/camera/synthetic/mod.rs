@@ -125,7 +125,8 @@ impl SyntheticConfig {
 /// Frame `k` shows the scene at `k / fps`. Without looping the stream ends after
 /// the scenario's last frame; looping plays it again and again while the capture
 /// time (and the frame sequence number) runs on. Paced sources deliver frames at the
-/// scenario's rate in real time (the service); unpaced ones as fast as asked (tests).
+/// scenario's rate in real time (the service), skipping frames when rendering falls
+/// behind; unpaced ones every frame, as fast as asked (tests).
 pub struct SyntheticCamera {
     scenario: Arc<Scenario>,
     renderer: EyeRenderer,
@@ -210,7 +211,16 @@ impl CameraSource for SyntheticCamera {
 
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
         let per_loop = self.scenario.frame_count();
-        let index = self.next_index;
+        let mut index = self.next_index;
+        if self.paced {
+            let start = *self.paced_since.get_or_insert_with(Instant::now);
+            // A renderer slower than the frame rate skips the frames it missed, as a
+            // real camera's consumer would: both eyes stay on the frame due now, so
+            // their capture times keep pairing. Played frame by frame instead, the
+            // slower eye would fall further behind the other until no pair matched.
+            let due_now = (start.elapsed().as_secs_f64() * self.scenario.fps).floor() as u64;
+            index = index.max(due_now);
+        }
         if !self.looping && index >= per_loop {
             return Ok(None);
         }
@@ -233,7 +243,7 @@ impl CameraSource for SyntheticCamera {
                 camera: self.camera,
                 reason: e.to_string(),
             })?;
-        self.next_index += 1;
+        self.next_index = index + 1;
         self.last_state = Some(state);
         self.last_classes = view.classes;
         Ok(Some(view.frame))
