@@ -16,7 +16,8 @@
 //! distance to each object's predicted position (alpha-beta filter) and colour, both
 //! gated. A moved or carried object is followed frame to frame and keeps its id; one
 //! that goes unseen keeps it for `object_hold_frames`, or for as long as a hand hides
-//! it (then it is `Occluded`).
+//! it (then it is `Occluded`). An object that enters while one of its colour and size
+//! has gone unseen is that object, moved where no frame saw it go: it takes that id.
 //!
 //! Across a restart ([`SituationModel::resume`]): ids continue after the highest one
 //! the store holds, so an id never names two things in one store file, and an object
@@ -83,6 +84,9 @@ const IMAGINED_RADIUS_M: [(SizeClass, f64); 3] = [
 ];
 
 /// Weight of the colour term against the position term in object matching.
+/// Largest ratio of radii at which an object that went unseen and one that appeared
+/// meanwhile can be the same object moved (a ball's measured radius varies ~20%).
+const MOVED_UNSEEN_RADIUS_RATIO: f64 = 1.5;
 const OBJECT_COLOUR_WEIGHT: f64 = 0.5;
 /// Direction a hand is given when no percept says where it points: from the human's
 /// side towards the robot.
@@ -728,7 +732,34 @@ impl SituationModel {
             // An id is never worn twice at once (an imagined object cannot hold an old one).
             if self.objects.iter().all(|o| o.id != id) {
                 self.objects[sensed].id = id;
+                return;
             }
+        }
+        // Moved while nobody saw it: an object of this colour and about this size that
+        // went unseen (not hidden by a hand: that one is `Occluded` and stays put) while
+        // this one appeared is the same object, somewhere else. Without this rule an
+        // object moved fast, or the demo's loop putting the ball back, would become a
+        // second object and make "the green one" ambiguous in every later question.
+        let (radius, last_seen) = (object.radius, object.last_seen);
+        let moved = self
+            .objects
+            .iter()
+            .enumerate()
+            .filter(|(i, o)| {
+                *i != sensed
+                    && o.presence == Presence::Seen
+                    && o.life.is_confirmed()
+                    && o.last_seen < last_seen
+                    && o.colour.name == colour
+                    && (o.radius / radius).max(radius / o.radius) <= MOVED_UNSEEN_RADIUS_RATIO
+            })
+            .max_by(|a, b| a.1.last_seen.0.total_cmp(&b.1.last_seen.0))
+            .map(|(i, _)| i);
+        if let Some(moved) = moved {
+            let (id, first_seen) = (self.objects[moved].id, self.objects[moved].first_seen);
+            self.objects[sensed].id = id;
+            self.objects[sensed].first_seen = first_seen;
+            self.objects.remove(moved);
         }
     }
 
@@ -1010,6 +1041,32 @@ mod tests {
             m.update(&pair(frame, vec![], vec![])).unwrap();
         }
         assert!(m.moment().objects.is_empty());
+    }
+
+    #[test]
+    fn an_object_moved_while_unseen_keeps_its_id_and_another_colour_does_not_take_it() {
+        let mut m = model();
+        let (here, there) = (TablePoint::new(-0.1, 0.0, 0.03), TablePoint::new(0.15, 0.1, 0.03));
+        let red = TablePoint::new(0.0, 0.15, 0.03);
+        for frame in 0..5 {
+            m.update(&pair(frame, vec![ball(here, 0.03, GREEN, 0.0)], vec![])).unwrap();
+        }
+        let green = m.moment().objects[0].id;
+        // The ball is gone from `here` and shows up `there` (beyond the frame-to-frame
+        // gate), while a red ball enters too.
+        for frame in 5..12 {
+            let objects = vec![ball(there, 0.03, GREEN, 0.0), ball(red, 0.03, RED, 0.0)];
+            m.update(&pair(frame, objects, vec![])).unwrap();
+        }
+        let moment = m.moment();
+        assert_eq!(moment.objects.len(), 2, "{:?}", moment.objects);
+        let moved = moment
+            .objects
+            .iter()
+            .find(|o| o.id == green)
+            .expect("the green ball keeps its id");
+        assert!((moved.position.x - there.x).abs() < 0.01, "{:?}", moved.position);
+        assert!(moment.objects.iter().any(|o| o.id != green));
     }
 
     #[test]
