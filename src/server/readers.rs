@@ -32,7 +32,7 @@ impl ReaderPool {
         Ok(Self::new(readers))
     }
 
-    /// Runs `work` with a reader on a blocking thread; waits while every reader is busy.
+    /// Runs `work` with a reader, off the async scheduler; waits while every reader is busy.
     pub async fn run<T, F>(&self, work: F) -> Result<T, ApiError>
     where
         T: Send + 'static,
@@ -43,7 +43,7 @@ impl ReaderPool {
             .await
             .map_err(|_| ApiError::internal("store", "the reader pool is closed"))?;
         let idle = Arc::clone(&self.idle);
-        let joined = tokio::task::spawn_blocking(move || {
+        let query = move || {
             let _permit = permit;
             let reader = idle.lock().unwrap_or_else(|p| p.into_inner()).pop();
             let Some(reader) = reader else {
@@ -56,8 +56,18 @@ impl ReaderPool {
             let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&reader)));
             idle.lock().unwrap_or_else(|p| p.into_inner()).push(reader);
             result.unwrap_or_else(|_| Err(ApiError::internal("store", "a store query panicked")))
-        })
-        .await;
+        };
+        // On the service's multi-threaded runtime the query runs on this worker, its
+        // other tasks handed to the rest: a hop to the blocking pool means waking a
+        // thread, which on a busy machine (the pipeline shares the cores) is what set
+        // the ask's p99 (docs/BENCHMARKS.md). A current-thread runtime cannot block in
+        // place, so there the query goes to the pool.
+        if tokio::runtime::Handle::current().runtime_flavor()
+            == tokio::runtime::RuntimeFlavor::MultiThread
+        {
+            return tokio::task::block_in_place(query);
+        }
+        let joined = tokio::task::spawn_blocking(query).await;
         joined.map_err(|e| ApiError::internal("store", format!("a store query failed: {e}")))?
     }
 }
