@@ -116,10 +116,20 @@ pub struct RunOptions {
 
 /// Builds and starts the pipeline for `config`.
 pub async fn start(config: &Config, options: RunOptions) -> Result<Pipeline, RuntimeError> {
+    let open_source = source_factory(config, options.flow, SessionClock::start_now())?;
+    start_with_source(config, options, open_source).await
+}
+
+/// [`start`] with the frames coming from `open_source` instead of the configured
+/// cameras (the pipeline bench feeds frames rendered beforehand from memory); every
+/// other part is built from `config` exactly as for `serve` and `simulate`.
+pub async fn start_with_source(
+    config: &Config,
+    options: RunOptions,
+    open_source: SourceFactory,
+) -> Result<Pipeline, RuntimeError> {
     let rig = Rig::from_config(&config.rig).map_err(|e| RuntimeError::Rig(e.to_string()))?;
     let models = load_models(&config.models.dir)?;
-    let clock = SessionClock::start_now();
-    let open_source = source_factory(config, options.flow, clock)?;
     let store_config = options.store.unwrap_or_else(|| config.storage.clone());
     let store = Store::open(store_config, options.session_start)
         .map_err(|e| RuntimeError::Store(e.to_string()))?;

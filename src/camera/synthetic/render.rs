@@ -20,8 +20,6 @@ use crate::frame::{CameraId, Frame, FrameError, SessionTime};
 use crate::geometry::Rig;
 use crate::units::{PixelPoint, Rgb8, TablePoint};
 use nalgebra::{Point3, Vector3};
-use rand::{RngCore, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 /// Class-mask value of table (background) pixels.
 pub const CLASS_TABLE: u8 = 0;
@@ -73,11 +71,18 @@ const SPECULAR_SKIN: f32 = 0.06;
 const SHININESS: i32 = 40;
 /// Ignore hits closer than this to the eye, metres (self-intersection guard).
 const MIN_HIT_DISTANCE_M: f64 = 1e-6;
-/// Entries of the linear → sRGB table.
+/// Entries of the linear → sRGB table (a power of two: indices are masked, so the
+/// lookup needs no bounds check).
 const GAMMA_LUT_SIZE: usize = 4096;
 /// Standard deviation of the triangular sum of two uniform bytes, used to scale
 /// it to the configured noise.
 const TRIANGULAR_BYTE_SUM_SIGMA: f32 = 104.2;
+/// Fractional bits of the fixed-point sRGB levels and noise the last pass adds up:
+/// integer arithmetic there instead of float rounding (a library call on the
+/// baseline x86-64 target) three times a pixel.
+const FIXED_BITS: u32 = 8;
+/// Entries of the noise table: every sum of two bytes (0..=510), padded to a power of two.
+const NOISE_LUT_SIZE: usize = 512;
 /// Owner value of pixels where only the table (or nothing) is hit.
 const NO_OWNER: u16 = u16::MAX;
 
@@ -203,30 +208,100 @@ impl Solid {
         }
     }
 
-    /// How much of the light towards `light` reaches `p` past this solid, 0..1.
-    fn light_passing(&self, p: &Point3<f64>, light: &Vector3<f64>) -> f32 {
-        // Work in the plane perpendicular to the light: the shadow ray becomes a point.
-        let flat = |v: Vector3<f64>| v - light * v.dot(light);
-        let (distance, along, radius) = match (self, self.shadow_proxy()) {
-            (_, Some((centre, radius))) => {
-                let v = centre - p;
-                (flat(v).norm(), v.dot(light), radius)
+    /// The solid as its shadow sees it, in the light's coordinates.
+    fn caster(&self, frame: &LightFrame) -> Caster {
+        match (self, self.shadow_proxy()) {
+            (_, Some((centre, radius))) => Caster::Sphere {
+                centre: frame.coords(&centre),
+                radius,
+            },
+            (Solid::Capsule(c), None) => Caster::Capsule {
+                a: frame.coords(&c.a),
+                b: frame.coords(&c.b),
+                radius: c.radius,
+            },
+            _ => Caster::Nothing,
+        }
+    }
+}
+
+/// Coordinates with the light as third axis: a point's first two are its position
+/// across the light, the third how far along it. A shadow test is then 2-D (how far
+/// across the light from the occluder's axis) plus one subtraction, instead of
+/// projecting 3-D vectors onto the plane across the light for every pixel.
+#[derive(Clone, Copy, Debug)]
+struct LightFrame {
+    across: [Vector3<f64>; 2],
+    light: Vector3<f64>,
+}
+
+impl LightFrame {
+    /// `light`: unit, towards the lamp.
+    fn new(light: Vector3<f64>) -> Self {
+        let helper = if light.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let first = light.cross(&helper).normalize();
+        Self {
+            across: [first, light.cross(&first)],
+            light,
+        }
+    }
+
+    fn coords(&self, p: &Point3<f64>) -> [f64; 3] {
+        [
+            p.coords.dot(&self.across[0]),
+            p.coords.dot(&self.across[1]),
+            p.coords.dot(&self.light),
+        ]
+    }
+}
+
+/// What casts a soft shadow, in [`LightFrame`] coordinates.
+#[derive(Clone, Copy, Debug)]
+enum Caster {
+    /// A sphere, or the sphere standing for a box or a cylinder.
+    Sphere { centre: [f64; 3], radius: f64 },
+    Capsule {
+        a: [f64; 3],
+        b: [f64; 3],
+        radius: f64,
+    },
+    Nothing,
+}
+
+impl Caster {
+    /// How much of the light reaches the point `p` (light coordinates) past this
+    /// occluder, 0..1.
+    fn light_passing(&self, p: [f64; 3]) -> f32 {
+        let (across_sq, along, radius) = match *self {
+            Caster::Sphere { centre, radius } => {
+                let (du, dv) = (centre[0] - p[0], centre[1] - p[1]);
+                (du * du + dv * dv, centre[2] - p[2], radius)
             }
-            (Solid::Capsule(c), None) => {
-                let (a, b) = (flat(c.a - p), flat(c.b - p));
-                let ab = b - a;
-                let h = (-a.dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-                let closest_flat = (a + ab * h).norm();
-                let along = ((c.a - p) + (c.b - c.a) * h).dot(light);
-                (closest_flat, along, c.radius)
+            Caster::Capsule { a, b, radius } => {
+                // The point of the axis nearest to p across the light.
+                let (au, av) = (a[0] - p[0], a[1] - p[1]);
+                let (abu, abv) = (b[0] - a[0], b[1] - a[1]);
+                let h = (-(au * abu + av * abv) / (abu * abu + abv * abv).max(f64::MIN_POSITIVE))
+                    .clamp(0.0, 1.0);
+                let (cu, cv) = (au + abu * h, av + abv * h);
+                (cu * cu + cv * cv, (a[2] - p[2]) + (b[2] - a[2]) * h, radius)
             }
-            _ => return 1.0,
+            Caster::Nothing => return 1.0,
         };
         if along <= 0.0 {
             return 1.0;
         }
         let width = radius * PENUMBRA_AT_OCCLUDER + along * PENUMBRA_SPREAD;
-        let lit = smoothstep(radius - width, radius + width, distance) as f32;
+        let edge = radius + width;
+        // Beyond the penumbra's outer edge: fully lit, no square root needed.
+        if across_sq >= edge * edge {
+            return 1.0;
+        }
+        let lit = smoothstep(radius - width, edge, across_sq.sqrt()) as f32;
         1.0 - SHADOW_DARKNESS * (1.0 - lit)
     }
 }
@@ -337,6 +412,8 @@ struct Primitive {
     specular: f32,
     rect: Option<PixelRect>,
     shadow_rect: Option<PixelRect>,
+    /// Its shadow, in the light's coordinates.
+    caster: Caster,
 }
 
 /// One eye's rendered frame and its ground-truth class mask.
@@ -418,8 +495,25 @@ fn value_noise(seed: u64, x: f64, y: f64) -> f64 {
 
 /// Brightness of the lamp's pool of light at a table position, 0..1.
 fn light_pool(x: f64, y: f64) -> f32 {
-    let r = (x - LIGHT_POOL_CENTRE[0]).hypot(y - LIGHT_POOL_CENTRE[1]) / LIGHT_POOL_RADIUS_M;
+    // sqrt, not hypot: no overflow to guard against at table scale, and hypot is a
+    // library call per surface pixel.
+    let (dx, dy) = (x - LIGHT_POOL_CENTRE[0], y - LIGHT_POOL_CENTRE[1]);
+    let r = (dx * dx + dy * dy).sqrt() / LIGHT_POOL_RADIUS_M;
     (1.0 - (1.0 - LIGHT_POOL_EDGE) * r * r).max(LIGHT_POOL_EDGE * 0.5) as f32
+}
+
+/// The sensor noise's random stream (SplitMix64): one 64-bit draw a pixel, a few
+/// instructions each — a cryptographic generator spent more time than the shading.
+struct NoiseStream(u64);
+
+impl NoiseStream {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
 }
 
 fn mix_seed(seed: u64, salt: u64) -> u64 {
@@ -449,15 +543,26 @@ pub struct EyeRenderer {
     /// The cloth's light per pixel, linear RGB: what the ambient and what the lamp give.
     table_ambient: Vec<[f32; 3]>,
     table_direct: Vec<[f32; 3]>,
+    /// Per pixel, the table point it sees in [`LightFrame`] coordinates (for the
+    /// shadows cast on the table; meaningless where the ray misses the table).
+    table_light: Vec<[f32; 3]>,
     /// Towards the lamp, unit, table frame.
     light: Vector3<f64>,
+    light_frame: LightFrame,
     ambient: f32,
-    gain: [f32; 3],
-    noise_scale: f32,
+    /// Per channel, the camera's gain times the last index of `gamma_lut`.
+    gain_steps: [f32; 3],
     shadows: bool,
     seed: u64,
     skin: [f32; 3],
-    gamma_lut: Vec<f32>,
+    /// Linear light → sRGB level, fixed point ([`FIXED_BITS`]); an array, so that a
+    /// masked index needs no bounds check.
+    gamma_lut: Box<[u16; GAMMA_LUT_SIZE]>,
+    /// Sum of two noise bytes → noise in sRGB levels, fixed point ([`FIXED_BITS`]).
+    noise_lut: Box<[i32; NOISE_LUT_SIZE]>,
+    /// Per pixel, the sRGB levels (fixed point) of the unshadowed table through this
+    /// camera: most pixels of most frames are just that plus noise.
+    table_lit: Vec<[u16; 3]>,
     depth: Vec<f64>,
     owner: Vec<u16>,
     shadow: Vec<f32>,
@@ -483,6 +588,8 @@ impl EyeRenderer {
         let mut table_depth = Vec::with_capacity(pixels);
         let mut table_ambient = Vec::with_capacity(pixels);
         let mut table_direct = Vec::with_capacity(pixels);
+        let mut table_light = Vec::with_capacity(pixels);
+        let light_frame = LightFrame::new(light);
         let lamp_on_table = light.z.max(0.0) as f32;
         for y in 0..height {
             for x in 0..width {
@@ -506,11 +613,13 @@ impl EyeRenderer {
                         + CLOTH_GRAIN_DEPTH * (grain - 0.5) * 2.0)
                         as f32;
                     let pool = light_pool(hit.x, hit.y);
+                    table_light.push(light_frame.coords(&hit).map(|v| v as f32));
                     table_depth.push(t);
                     table_ambient.push(cloth.map(|c| c * texture * ambient));
                     table_direct.push(cloth.map(|c| c * texture * lamp_on_table * pool));
                 } else {
                     table_depth.push(f64::INFINITY);
+                    table_light.push([0.0; 3]);
                     table_ambient.push(wall);
                     table_direct.push([0.0; 3]);
                 }
@@ -520,8 +629,24 @@ impl EyeRenderer {
             CameraId::Left => config.left_gain,
             CameraId::Right => config.right_gain,
         };
-        let gamma_lut = (0..GAMMA_LUT_SIZE)
-            .map(|i| linear_to_srgb(i as f32 / (GAMMA_LUT_SIZE - 1) as f32))
+        let fixed_one = (1u32 << FIXED_BITS) as f32;
+        let gamma_lut = Box::new(std::array::from_fn(|i| {
+            let srgb = linear_to_srgb(i as f32 / (GAMMA_LUT_SIZE - 1) as f32);
+            (srgb * fixed_one).round() as u16
+        }));
+        let noise_scale = config.noise_sigma as f32 / TRIANGULAR_BYTE_SUM_SIGMA;
+        let noise_lut = Box::new(std::array::from_fn(|sum| {
+            ((sum as f32 - 255.0) * noise_scale * fixed_one).round() as i32
+        }));
+        let lut_top = (GAMMA_LUT_SIZE - 1) as f32;
+        let gain_steps = gains.map(|g| g as f32 * lut_top);
+        let table_lit = table_ambient
+            .iter()
+            .zip(&table_direct)
+            .map(|(a, d)| {
+                srgb_levels(&gamma_lut, gain_steps, [0, 1, 2].map(|c| a[c] + d[c]))
+                    .map(|v| v as u16)
+            })
             .collect();
         Self {
             rig: rig.clone(),
@@ -533,14 +658,17 @@ impl EyeRenderer {
             table_depth,
             table_ambient,
             table_direct,
+            table_light,
             light,
+            light_frame,
             ambient,
-            gain: gains.map(|g| g as f32),
-            noise_scale: config.noise_sigma as f32 / TRIANGULAR_BYTE_SUM_SIGMA,
+            gain_steps,
             shadows: config.shadows,
             seed,
             skin: srgb_to_linear(SKIN_COLOUR),
             gamma_lut,
+            noise_lut,
+            table_lit,
             depth: vec![f64::INFINITY; pixels],
             owner: vec![NO_OWNER; pixels],
             shadow: vec![1.0; pixels],
@@ -682,6 +810,7 @@ impl EyeRenderer {
             specular,
             rect,
             shadow_rect: shadow_rect.flatten(),
+            caster: solid.caster(&self.light_frame),
         });
     }
 
@@ -752,45 +881,52 @@ impl EyeRenderer {
                     if self.owner[i] != NO_OWNER || !self.table_depth[i].is_finite() {
                         continue;
                     }
-                    let p = self.eye + self.rays[i] * self.table_depth[i];
-                    self.shadow[i] *= primitive.solid.light_passing(&p, &self.light);
+                    let p = self.table_light[i].map(f64::from);
+                    self.shadow[i] *= primitive.caster.light_passing(p);
                 }
             }
         }
     }
 
     fn shade(&self, frame_index: u64, rgb: &mut [u8], classes: &mut [u8]) {
-        let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(
+        let mut rng = NoiseStream(mix_seed(
             mix_seed(self.seed, SALT_NOISE),
             frame_index.wrapping_mul(2) + self.camera as u64,
         ));
-        let lut_top = (GAMMA_LUT_SIZE - 1) as f32;
+        let half = 1i32 << (FIXED_BITS - 1);
         let skin_seed = mix_seed(self.seed, SALT_SKIN);
         let pixels = rgb
             .chunks_exact_mut(3)
             .zip(classes.iter_mut())
             .zip(&self.owner)
-            .zip(self.table_ambient.iter().zip(&self.table_direct))
+            .zip(&self.table_lit)
             .zip(&self.shadow)
             .enumerate();
-        for (i, ((((out, class), &owner), (ambient, direct)), &shadow)) in pixels {
-            let light = match self.primitives.get(owner as usize) {
+        for (i, ((((out, class), &owner), lit), &shadow)) in pixels {
+            let level = match self.primitives.get(owner as usize) {
                 None => {
                     *class = CLASS_TABLE;
-                    [0, 1, 2].map(|c| ambient[c] + direct[c] * shadow)
+                    if shadow == 1.0 {
+                        lit.map(i32::from)
+                    } else {
+                        let (a, d) = (self.table_ambient[i], self.table_direct[i]);
+                        let light = [0, 1, 2].map(|c| a[c] + d[c] * shadow);
+                        srgb_levels(&self.gamma_lut, self.gain_steps, light)
+                    }
                 }
                 Some(primitive) => {
                     *class = primitive.class;
-                    self.shade_surface(primitive, i, skin_seed)
+                    let light = self.shade_surface(primitive, i, skin_seed);
+                    srgb_levels(&self.gamma_lut, self.gain_steps, light)
                 }
             };
-            let noise = rng.next_u64().to_le_bytes();
-            for c in 0..3 {
-                let level = (light[c] * self.gain[c]).clamp(0.0, 1.0) * lut_top;
-                let srgb = self.gamma_lut[level as usize];
-                let n = (noise[2 * c] as f32 + noise[2 * c + 1] as f32 - 255.0) * self.noise_scale;
-                out[c] = (srgb + n).round().clamp(0.0, 255.0) as u8;
-            }
+            let noise = rng.next().to_le_bytes();
+            let px: [u8; 3] = std::array::from_fn(|c| {
+                let sum = usize::from(noise[2 * c]) + usize::from(noise[2 * c + 1]);
+                let n = self.noise_lut[sum & (NOISE_LUT_SIZE - 1)];
+                ((level[c] + n + half) >> FIXED_BITS).clamp(0, 255) as u8
+            });
+            out.copy_from_slice(&px);
         }
     }
 
@@ -801,9 +937,10 @@ impl EyeRenderer {
         let mut lit = 1.0f32;
         if self.shadows && primitive.class != CLASS_HAND {
             // Only the hand shadows the objects: it is the one thing that moves above them.
+            let q = self.light_frame.coords(&p);
             for other in &self.primitives {
                 if other.class == CLASS_HAND {
-                    lit *= other.solid.light_passing(&p, &self.light);
+                    lit *= other.caster.light_passing(q);
                 }
             }
         }
@@ -820,6 +957,23 @@ impl EyeRenderer {
             .albedo
             .map(|a| a * texture * (self.ambient + diffuse) + highlight)
     }
+}
+
+/// Linear light per channel → fixed-point sRGB levels through a camera's gains
+/// (`gain_steps`: gain × the table's last index).
+fn srgb_levels(
+    gamma_lut: &[u16; GAMMA_LUT_SIZE],
+    gain_steps: [f32; 3],
+    light: [f32; 3],
+) -> [i32; 3] {
+    let top = (GAMMA_LUT_SIZE - 1) as f32;
+    // Through i32, not straight to usize: the float-to-u64 conversion is several
+    // instructions more, three times a pixel. The mask lets the compiler see the
+    // index in range (the clamp already keeps it there).
+    [0, 1, 2].map(|c| {
+        let index = (light[c] * gain_steps[c]).clamp(0.0, top) as i32 as usize;
+        i32::from(gamma_lut[index & (GAMMA_LUT_SIZE - 1)])
+    })
 }
 
 fn box_corners(lo: &Point3<f64>, hi: &Point3<f64>) -> [Point3<f64>; 8] {
@@ -886,14 +1040,36 @@ mod tests {
 
     #[test]
     fn shadows_fall_under_an_occluder_and_not_beside_it() {
-        let light = Vector3::z();
+        let frame = LightFrame::new(Vector3::z());
         let ball = Solid::Sphere {
             centre: Point3::new(0.0, 0.0, 0.2),
             radius: 0.03,
-        };
-        assert!(ball.light_passing(&Point3::origin(), &light) < 0.3);
-        assert_eq!(ball.light_passing(&Point3::new(0.2, 0.0, 0.0), &light), 1.0);
+        }
+        .caster(&frame);
+        let at = |x, y, z| frame.coords(&Point3::new(x, y, z));
+        assert!(ball.light_passing(at(0.0, 0.0, 0.0)) < 0.3);
+        assert_eq!(ball.light_passing(at(0.2, 0.0, 0.0)), 1.0);
         // A point above the occluder is not shadowed by it.
-        assert_eq!(ball.light_passing(&Point3::new(0.0, 0.0, 0.5), &light), 1.0);
+        assert_eq!(ball.light_passing(at(0.0, 0.0, 0.5)), 1.0);
+        // A slanted light moves the shadow; a capsule shadows along its whole axis.
+        let slanted = LightFrame::new(Vector3::new(1.0, 0.0, 1.0).normalize());
+        let ball = Solid::Sphere {
+            centre: Point3::new(0.0, 0.0, 0.2),
+            radius: 0.03,
+        }
+        .caster(&slanted);
+        let on = |x, y| slanted.coords(&Point3::new(x, y, 0.0));
+        assert!(ball.light_passing(on(-0.2, 0.0)) < 0.3);
+        assert_eq!(ball.light_passing(on(0.0, 0.0)), 1.0);
+        let arm = Solid::Capsule(Capsule {
+            a: Point3::new(-0.1, 0.0, 0.2),
+            b: Point3::new(0.1, 0.0, 0.2),
+            radius: 0.02,
+        })
+        .caster(&frame);
+        for x in [-0.1, 0.0, 0.1] {
+            assert!(arm.light_passing(at(x, 0.0, 0.0)) < 0.3, "{x}");
+        }
+        assert_eq!(arm.light_passing(at(0.0, 0.15, 0.0)), 1.0);
     }
 }
