@@ -38,8 +38,8 @@ use ripley::runtime::{self, RunOptions};
 use ripley::vision::colour_model::ColourClass;
 use ripley::vision::segmenter::{Segmentation, Segmenter};
 use std::path::Path;
-use std::sync::{Arc, OnceLock};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 
 const TARGET_PAIRS_PER_S: f64 = 300.0;
@@ -218,7 +218,12 @@ fn baseline(config: &Config, held: &Held) -> f64 {
 }
 
 /// Starts the pipeline of `config` on `open_source` with a fresh store in `dir`.
-async fn start(config: &Config, flow: FlowMode, open_source: SourceFactory, dir: &Path) -> Pipeline {
+async fn start(
+    config: &Config,
+    flow: FlowMode,
+    open_source: SourceFactory,
+    dir: &Path,
+) -> Pipeline {
     let store = StoreConfig {
         data_dir: dir.to_path_buf(),
         file_name: format!("bench-{flow:?}.sqlite3"),
@@ -294,7 +299,9 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
     )
     .await;
     let events = count_events(&pipeline);
-    println!("paced run: {pairs} pairs at {fps} fps ({seconds} s); RSS at start {rss_start:.1} MiB");
+    println!(
+        "paced run: {pairs} pairs at {fps} fps ({seconds} s); RSS at start {rss_start:.1} MiB"
+    );
     // A line every tenth of the run: RSS and the latency so far, to see it stay flat.
     let report_every = Duration::from_secs_f64((seconds / 10.0).max(1.0));
     let started = Instant::now();

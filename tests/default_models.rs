@@ -140,8 +140,7 @@ fn train(frames: &[&Labelled], class: ColourClass) -> ColourModel {
             mask: PathBuf::new(),
         })
         .collect();
-    let (train_pairs, held_pairs) =
-        split_by_group(&pairs, None, HOLDOUT_FRACTION).expect("split");
+    let (train_pairs, held_pairs) = split_by_group(&pairs, None, HOLDOUT_FRACTION).expect("split");
     let pick = |chosen: &[PairPaths]| -> Vec<&Labelled> {
         sorted
             .iter()
@@ -166,7 +165,9 @@ fn train(frames: &[&Labelled], class: ColourClass) -> ColourModel {
     .expect("sweep");
     let chosen = *sweep.chosen_point();
     model.set_smoothing_passes(chosen.passes);
-    model.set_prior(Prior::Foreground(chosen.prior_fg)).expect("prior");
+    model
+        .set_prior(Prior::Foreground(chosen.prior_fg))
+        .expect("prior");
     model
 }
 
@@ -202,7 +203,8 @@ fn separation(model: &ColourModel, class: ColourClass, frames: &[&Labelled]) -> 
             let (x, y) = ((i % width) as u32, (i / width) as u32);
             let claimed = segmentation.label_at(x, y) != 0;
             let px = &frame.pixels()[3 * i..3 * i + 3];
-            s.raw.add(table.is_foreground(px[0], px[1], px[2]), is_class(class, c));
+            s.raw
+                .add(table.is_foreground(px[0], px[1], px[2]), is_class(class, c));
             if is_class(class, c) {
                 s.own.add(claimed, true);
             } else if c == CLASS_TABLE {
@@ -297,7 +299,9 @@ fn retrained_and_shipped_models_separate_hand_objects_and_table_on_fresh_frames(
         .collect();
     check("retrained", &retrained, &eval);
     let shipped = |camera: CameraId, class: ColourClass| {
-        let path = root().join("config/models").join(model_file_name(camera, class));
+        let path = root()
+            .join("config/models")
+            .join(model_file_name(camera, class));
         ColourModel::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
     };
     check("shipped", &shipped, &eval);

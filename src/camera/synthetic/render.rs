@@ -263,7 +263,10 @@ impl LightFrame {
 #[derive(Clone, Copy, Debug)]
 enum Caster {
     /// A sphere, or the sphere standing for a box or a cylinder.
-    Sphere { centre: [f64; 3], radius: f64 },
+    Sphere {
+        centre: [f64; 3],
+        radius: f64,
+    },
     Capsule {
         a: [f64; 3],
         b: [f64; 3],
