@@ -11,6 +11,10 @@
 //!   ray at it; a depth buffer keeps the nearest hit (a hand above an object hides it).
 //!   Soft shadows are cast on the table within each solid's projected shadow rectangle.
 //!   A last pass shades the winners, applies the camera's colour gains and sensor noise.
+//! * Shadows are tested in the light's coordinates (2-D across the light), the last
+//!   pass adds fixed-point integers (no float rounding calls), the noise stream is
+//!   SplitMix64, and the unshadowed table's sRGB levels are computed once per eye:
+//!   docs/BENCHMARKS.md has the profile that chose these.
 //! * All buffers live in the renderer and are reused: nothing is allocated per pixel.
 
 use super::SyntheticConfig;
