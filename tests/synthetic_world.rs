@@ -386,7 +386,10 @@ fn a_paced_camera_that_falls_behind_skips_to_the_frame_due_now() {
     std::thread::sleep(std::time::Duration::from_secs_f64(5.0 * period));
     let next = camera.next_frame().expect("frame").expect("a next frame");
     let skipped_to = (next.captured_at.0 / period).round();
-    assert!(skipped_to >= 5.0, "delivered frame {skipped_to} after 5 periods");
+    assert!(
+        skipped_to >= 5.0,
+        "delivered frame {skipped_to} after 5 periods"
+    );
     // On time again, it delivers frame after frame.
     let after = camera.next_frame().expect("frame").expect("a frame after");
     assert!(after.captured_at.0 > next.captured_at.0);

@@ -146,8 +146,20 @@ impl Stage for SegmentStage {
             return Ok(());
         }
         if self.segmenter.config().refine_pixels {
-            refine(&mut hands, &hand_table, frame.width, frame.height, frame.pixels());
-            refine(&mut objects, &object_table, frame.width, frame.height, frame.pixels());
+            refine(
+                &mut hands,
+                &hand_table,
+                frame.width,
+                frame.height,
+                frame.pixels(),
+            );
+            refine(
+                &mut objects,
+                &object_table,
+                frame.width,
+                frame.height,
+                frame.pixels(),
+            );
         }
         self.out.offer(input.map(|frame| Segmented {
             frame,

@@ -1046,10 +1046,14 @@ mod tests {
     #[test]
     fn an_object_moved_while_unseen_keeps_its_id_and_another_colour_does_not_take_it() {
         let mut m = model();
-        let (here, there) = (TablePoint::new(-0.1, 0.0, 0.03), TablePoint::new(0.15, 0.1, 0.03));
+        let (here, there) = (
+            TablePoint::new(-0.1, 0.0, 0.03),
+            TablePoint::new(0.15, 0.1, 0.03),
+        );
         let red = TablePoint::new(0.0, 0.15, 0.03);
         for frame in 0..5 {
-            m.update(&pair(frame, vec![ball(here, 0.03, GREEN, 0.0)], vec![])).unwrap();
+            m.update(&pair(frame, vec![ball(here, 0.03, GREEN, 0.0)], vec![]))
+                .unwrap();
         }
         let green = m.moment().objects[0].id;
         // The ball is gone from `here` and shows up `there` (beyond the frame-to-frame
@@ -1065,7 +1069,11 @@ mod tests {
             .iter()
             .find(|o| o.id == green)
             .expect("the green ball keeps its id");
-        assert!((moved.position.x - there.x).abs() < 0.01, "{:?}", moved.position);
+        assert!(
+            (moved.position.x - there.x).abs() < 0.01,
+            "{:?}",
+            moved.position
+        );
         assert!(moment.objects.iter().any(|o| o.id != green));
     }
 

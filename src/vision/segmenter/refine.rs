@@ -243,7 +243,9 @@ mod tests {
             let mut seg = segmented(&rgb);
             assert_eq!(seg.regions.len(), 1);
             let block = seg.regions[0].ellipse.centre;
-            worst_block = worst_block.max((block.x - tx).abs()).max((block.y - ty).abs());
+            worst_block = worst_block
+                .max((block.x - tx).abs())
+                .max((block.y - ty).abs());
             refine(&mut seg, &table, W, H, &rgb);
             let fine = seg.regions[0].ellipse.centre;
             assert!(
