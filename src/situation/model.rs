@@ -1382,49 +1382,47 @@ mod tests {
 
     #[test]
     fn segment_distance_cases() {
-        let p = |x, y, z| Point3::new(x, y, z);
-        // Crossing at right angles 1 apart.
-        assert!(
-            (segment_distance(
-                p(-1.0, 0.0, 0.0),
-                p(1.0, 0.0, 0.0),
-                p(0.0, -1.0, 1.0),
-                p(0.0, 1.0, 1.0)
-            ) - 1.0)
-                .abs()
-                < 1e-12
-        );
-        // Parallel, offset.
-        assert!(
-            (segment_distance(
-                p(0.0, 0.0, 0.0),
-                p(1.0, 0.0, 0.0),
-                p(0.0, 2.0, 0.0),
-                p(1.0, 2.0, 0.0)
-            ) - 2.0)
-                .abs()
-                < 1e-12
-        );
-        // End to end, and a degenerate segment (a point).
-        assert!(
-            (segment_distance(
-                p(0.0, 0.0, 0.0),
-                p(1.0, 0.0, 0.0),
-                p(3.0, 0.0, 0.0),
-                p(4.0, 0.0, 0.0)
-            ) - 2.0)
-                .abs()
-                < 1e-12
-        );
-        assert!(
-            (segment_distance(
-                p(0.5, 1.0, 0.0),
-                p(0.5, 1.0, 0.0),
-                p(0.0, 0.0, 0.0),
-                p(1.0, 0.0, 0.0)
-            ) - 1.0)
-                .abs()
-                < 1e-12
-        );
+        let cases = [
+            // Crossing at right angles 1 apart.
+            (
+                [-1.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, -1.0, 1.0],
+                [0.0, 1.0, 1.0],
+                1.0,
+            ),
+            // Parallel, offset.
+            (
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 2.0, 0.0],
+                [1.0, 2.0, 0.0],
+                2.0,
+            ),
+            // End to end.
+            (
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [3.0, 0.0, 0.0],
+                [4.0, 0.0, 0.0],
+                2.0,
+            ),
+            // A degenerate segment (a point).
+            (
+                [0.5, 1.0, 0.0],
+                [0.5, 1.0, 0.0],
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                1.0,
+            ),
+        ];
+        let p = |[x, y, z]: [f64; 3]| Point3::new(x, y, z);
+        for (p1, q1, p2, q2, expected) in cases {
+            let d = segment_distance(p(p1), p(q1), p(p2), p(q2));
+            assert!(
+                (d - expected).abs() < 1e-12,
+                "{p1:?}-{q1:?} to {p2:?}-{q2:?}: {d}"
+            );
+        }
     }
 }

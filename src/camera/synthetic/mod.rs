@@ -212,8 +212,10 @@ impl CameraSource for SyntheticCamera {
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
         let per_loop = self.scenario.frame_count();
         let mut index = self.next_index;
-        if self.paced {
-            let start = *self.paced_since.get_or_insert_with(Instant::now);
+        let paced_since = self
+            .paced
+            .then(|| *self.paced_since.get_or_insert_with(Instant::now));
+        if let Some(start) = paced_since {
             // A renderer slower than the frame rate skips the frames it missed, as a
             // real camera's consumer would: both eyes stay on the frame due now, so
             // their capture times keep pairing. Played frame by frame instead, the
@@ -226,8 +228,7 @@ impl CameraSource for SyntheticCamera {
         }
         let scene_index = index % per_loop.max(1);
         let captured_at = SessionTime(index as f64 / self.scenario.fps);
-        if self.paced {
-            let start = *self.paced_since.get_or_insert_with(Instant::now);
+        if let Some(start) = paced_since {
             let due = start + Duration::from_secs_f64(captured_at.0);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);

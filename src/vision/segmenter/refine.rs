@@ -141,16 +141,18 @@ impl RowSums {
             return;
         }
         let y64 = u64::from(y);
-        moments.count += self.count;
-        moments.sum_x += self.sum_x;
-        moments.sum_y += self.count * y64;
-        moments.sum_xx += self.sum_xx;
-        moments.sum_yy += self.count * y64 * y64;
-        moments.sum_xy += self.sum_x * y64;
-        moments.min_x = moments.min_x.min(self.min_x);
-        moments.max_x = moments.max_x.max(self.max_x);
-        moments.min_y = moments.min_y.min(y);
-        moments.max_y = moments.max_y.max(y);
+        moments.merge(&BlockMoments {
+            count: self.count,
+            sum_x: self.sum_x,
+            sum_y: self.count * y64,
+            sum_xx: self.sum_xx,
+            sum_yy: self.count * y64 * y64,
+            sum_xy: self.sum_x * y64,
+            min_x: self.min_x,
+            max_x: self.max_x,
+            min_y: y,
+            max_y: y,
+        });
         for (sum, row) in colour.iter_mut().zip(self.colour) {
             *sum += row;
         }
