@@ -4,12 +4,14 @@
 //!
 //! Frames come from `shared/tools/make_scene_frames.py`, run into a temp dir; the peer
 //! builds the decision table from the scene's histograms and dumps it (`--dump-lut`),
-//! and `ripley segment` reads that very table. Needs python3 with numpy and OpenCV:
-//! under CI (CI=true) their absence fails the test; elsewhere it is skipped loudly.
+//! and `ripley segment` reads that very table. Needs `../shared/tools` and python3 with
+//! numpy and OpenCV: skipped without them, required under CI (CI=true).
 
+mod common;
+
+use common::requirements::{require_python_modules, require_shared};
 use serde_json::Value;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 const INSTALL_HINT: &str = "pip install numpy opencv-python-headless";
@@ -19,28 +21,6 @@ const LENGTH_TOLERANCE: f64 = 2e-4;
 const ANGLE_TOLERANCE: f64 = 2e-6;
 /// Below this axis difference the ellipse is (nearly) a circle and its angle is noise.
 const CIRCLE_AXIS_DIFFERENCE: f64 = 1e-3;
-
-/// The shared tools: `RIPLEY_TOOLS`, or `../shared/tools` from the repository root.
-fn tools_dir() -> PathBuf {
-    std::env::var_os("RIPLEY_TOOLS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools"))
-}
-
-/// Whether python3 can import numpy and cv2; the reason when it cannot.
-fn python_with_opencv() -> Result<(), String> {
-    match Command::new("python3")
-        .args(["-c", "import numpy, cv2"])
-        .output()
-    {
-        Ok(out) if out.status.success() => Ok(()),
-        Ok(out) => Err(format!(
-            "python3 cannot import numpy and cv2: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        )),
-        Err(e) => Err(format!("cannot run python3: {e}")),
-    }
-}
 
 fn run(command: &mut Command) -> String {
     let out = command
@@ -74,8 +54,7 @@ fn angle_difference(a: f64, b: f64) -> f64 {
 
 /// Renders a scene, runs the peer and `ripley segment`, compares; returns the number
 /// of regions compared.
-fn compare_on_scene(dir: &Path, seed: u32, foreground: &str) -> usize {
-    let tools = tools_dir();
+fn compare_on_scene(tools: &Path, dir: &Path, seed: u32, foreground: &str) -> usize {
     let scene = dir.join(format!("scene-{seed}-{foreground}"));
     run(Command::new("python3")
         .arg(tools.join("make_scene_frames.py"))
@@ -167,25 +146,16 @@ fn compare_on_scene(dir: &Path, seed: u32, foreground: &str) -> usize {
 
 #[test]
 fn regions_agree_with_the_opencv_peer() {
-    if let Err(why) = python_with_opencv() {
-        if std::env::var("CI").is_ok_and(|v| v == "true") {
-            panic!(
-                "the peer agreement test needs python3 with numpy and OpenCV ({why}): {INSTALL_HINT}"
-            );
-        }
-        let bar = "!".repeat(78);
-        // Written to stderr directly, not with eprintln!: the test harness captures the
-        // print macros of passing tests, and a skip must be seen.
-        let _ = writeln!(
-            std::io::stderr(),
-            "\n{bar}\n!! SKIPPED peer_agreement: {why}\n!! to run it: {INSTALL_HINT}\n{bar}\n"
-        );
+    let Some(tools) = require_shared("peer_agreement", "tools") else {
+        return;
+    };
+    if !require_python_modules("peer_agreement", &["numpy", "cv2"], INSTALL_HINT) {
         return;
     }
     let dir = tempfile::tempdir().expect("temp dir");
     // The hand alone (few, large regions), then hand and objects (more regions).
-    let hand = compare_on_scene(dir.path(), 5, "hand");
-    let all = compare_on_scene(dir.path(), 11, "all");
+    let hand = compare_on_scene(&tools, dir.path(), 5, "hand");
+    let all = compare_on_scene(&tools, dir.path(), 11, "all");
     assert!(
         hand >= 3,
         "the hand scene must give regions to compare, got {hand}"

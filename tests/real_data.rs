@@ -2,8 +2,12 @@
 //! subject as `ripley train --split-by '_(id\d+)_' --holdout-fraction 0.25` splits
 //! id01–id08 (tuned on id04 and id08, trained on the other six), scored on id09–id12:
 //! no person on two sides. Pixels are subsampled (every `STRIDE`th) to keep the debug build fast;
-//! docs/EVALUATION.md has the full-resolution figures and the commands.
+//! docs/EVALUATION.md has the full-resolution figures and the commands. Skipped on a
+//! clone without `../shared` (required under CI).
 
+mod common;
+
+use common::requirements::require_shared;
 use regex::Regex;
 use ripley::dataset::{self, LabelledImage, PairPaths};
 use ripley::vision::colour_model::{ColourModel, Prior};
@@ -11,7 +15,8 @@ use ripley::vision::skin_baseline;
 use ripley::vision::tuning::{self, Confusion, Criterion, SweepConfig};
 use std::path::Path;
 
-const HGR: &str = "../shared/data/hgr1-skin";
+/// The dataset, under `../shared`.
+const HGR: &str = "data/hgr1-skin";
 /// Every 7th pixel: a prime stride, so it does not alias with image rows.
 const STRIDE: usize = 7;
 /// Measured 0.9657 (stride 7, this split, the run above the assert prints it); the
@@ -21,9 +26,8 @@ const F1_FLOOR: f64 = 0.95;
 /// The FPR cap the evaluation found to transfer across subjects (docs/EVALUATION.md).
 const FPR_CAP: f64 = 0.05;
 
-fn pairs(select: &str) -> Vec<PairPaths> {
+fn pairs(root: &Path, select: &str) -> Vec<PairPaths> {
     let re = Regex::new(select).unwrap();
-    let root = Path::new(HGR);
     dataset::find_pairs(&root.join("images"), &root.join("masks"), Some(&re)).unwrap()
 }
 
@@ -59,15 +63,18 @@ fn score(
 
 #[test]
 fn hgr_model_split_by_subject_beats_a_floor_and_the_ycrcb_threshold() {
+    let Some(hgr) = require_shared("real_data", HGR) else {
+        return;
+    };
     let subject = Regex::new(r"_(id\d+)_").unwrap();
     let (train, tune) =
-        dataset::split_by_group(&pairs("_id0[1-8]_"), Some(&subject), 0.25).unwrap();
+        dataset::split_by_group(&pairs(&hgr, "_id0[1-8]_"), Some(&subject), 0.25).unwrap();
     assert!(
         tune.iter()
             .all(|p| p.stem.contains("id04") || p.stem.contains("id08"))
     );
     let (train, tune) = (load(&train), load(&tune));
-    let test = load(&pairs("_id(09|1[0-2])_"));
+    let test = load(&pairs(&hgr, "_id(09|1[0-2])_"));
     let mut model = histograms(&train, 128);
     let held_out = histograms(&tune, 128);
     let config = SweepConfig {

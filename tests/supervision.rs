@@ -68,7 +68,7 @@ impl Stage for CountingSink {
     type Input = Frame;
     fn process(&mut self, _index: usize, input: Tagged<Frame>) -> Result<(), StageError> {
         let n = self.seen.fetch_add(1, Ordering::SeqCst) + 1;
-        if self.panic_every.is_some_and(|k| n % k == 0) {
+        if self.panic_every.is_some_and(|k| n.is_multiple_of(k)) {
             panic!("sink bug on frame {}", input.value.seq);
         }
         Ok(())

@@ -1,5 +1,8 @@
-//! Builders for moments and events shared by the `ask` tests.
+//! Builders for moments and events shared by the `ask` tests, and what tests need from
+//! outside the repository (`requirements`).
 #![allow(dead_code)]
+
+pub mod requirements;
 
 use ripley::frame::SessionTime;
 use ripley::memory::event::{Event, EventId, EventKind, Evidence, ThingKind, ThingRef};
