@@ -1,7 +1,7 @@
 //! A generated table-top session in events and moments: three objects on the table and
 //! a hand that goes to them in turn, touches, picks up, puts down and points. It fills
-//! the store of the API's fixture server (schemathesis), its benches and its tests
-//! with data that has every event kind's shape, without running the pipeline.
+//! the store of the API's benches and tests with data that has every event kind's
+//! shape, without running the pipeline.
 
 use crate::frame::SessionTime;
 use crate::memory::detectors::{DraftId, EventDraft};

@@ -1,9 +1,7 @@
 // The dashboard in a real browser: Debian's Chromium, driven by playwright-core over
 // the DevTools protocol (never a browser of playwright's own). scripts/browser-test.sh
-// starts the server and sets the environment:
+// starts `ripley serve` on the demo scenario and sets the environment:
 //   RIPLEY_URL         the server's base URL (http://127.0.0.1:PORT)
-//   RIPLEY_SERVER      "serve" (ripley serve: events and /v1/ask exist) or "fixture"
-//                      (examples/dashboard_fixture.rs: cameras and model only)
 //   CHROMIUM           the browser binary (default /usr/bin/chromium)
 //   SCREENSHOT         where to save the screenshot (default docs/dashboard.png)
 import { test, before, after } from "node:test";
@@ -13,8 +11,7 @@ import { tmpdir } from "node:os";
 import { dirname, join } from "node:path";
 import { chromium } from "playwright-core";
 
-const BASE = process.env.RIPLEY_URL ?? "http://127.0.0.1:8089";
-const SERVER = process.env.RIPLEY_SERVER ?? "fixture";
+const BASE = process.env.RIPLEY_URL ?? "http://127.0.0.1:8080";
 const CHROMIUM = process.env.CHROMIUM ?? "/usr/bin/chromium";
 const SCREENSHOT = process.env.SCREENSHOT ?? "docs/dashboard.png";
 const QUESTION = "when did my hand touch the green one";
@@ -25,11 +22,10 @@ const ANSWER_TIMEOUT_MS = 15_000;
 
 let browser, page, profile;
 
-// Chromium logs every 404 as a console error: a camera answers 404 until its first
-// frame, and the fixture has no event API and no stream. Script errors still count.
+// Chromium logs every 404 as a console error, and a camera answers 404 until its first
+// frame. Script errors still count.
 function expectedNetworkNotice(text) {
-  if (/^Failed to load resource: the server responded with a status of 404/.test(text)) return true;
-  return SERVER !== "serve" && /WebSocket connection to .* failed/.test(text);
+  return /^Failed to load resource: the server responded with a status of 404/.test(text);
 }
 const consoleErrors = [];
 
@@ -91,7 +87,7 @@ test("the top view draws the situation model's objects", async () => {
   assert.ok(stages >= 1, "no stage figures shown");
 });
 
-test("a touch event reaches the timeline", { skip: SERVER !== "serve" && "the fixture has no event API" }, async () => {
+test("a touch event reaches the timeline", async () => {
   await page.waitForSelector('#events tr[data-kind="touch_start"]', { timeout: TOUCH_TIMEOUT_MS });
   const row = await page.textContent('#events tr[data-kind="touch_start"]');
   assert.match(row, /green/);
@@ -99,7 +95,7 @@ test("a touch event reaches the timeline", { skip: SERVER !== "serve" && "the fi
   assert.equal(source, "live", "events should come over the WebSocket");
 });
 
-test("a question in the box is answered", { skip: SERVER !== "serve" && "the fixture has no /v1/ask" }, async () => {
+test("a question in the box is answered", async () => {
   await page.fill("#ask-input", QUESTION);
   await page.click("#ask-button");
   await page.waitForFunction(
@@ -127,8 +123,8 @@ test("the page logs no errors, and a screenshot is saved", async () => {
 });
 
 // Last, because it swaps a live model: the objects model of the right eye, so the
-// hand (and its events) are untouched; not saved (the server's models are the repo's).
-test("the train panel samples, retrains and shows the ROC", { skip: SERVER !== "serve" && "the fixture has no training API" }, async () => {
+// hand (and its events) are untouched; not saved.
+test("the train panel samples, retrains and shows the ROC", async () => {
   await page.selectOption("#train-camera", "right");
   await page.selectOption("#train-class", "objects");
   await page.click("#train-reset");
