@@ -3,7 +3,7 @@
 
 mod api_common;
 
-use api_common::{TestServer, check_response};
+use api_common::{TestServer, check_response, read_response};
 use reqwest::StatusCode;
 use ripley::server::ServerConfig;
 use serde_json::{Value, json};
@@ -512,41 +512,6 @@ async fn ask_answers_from_the_store_and_says_what_it_did_not_understand() {
     server.stop().await;
 }
 
-/// Reads one HTTP/1.1 response off a raw socket: the status and the JSON body.
-async fn read_response(socket: &mut tokio::net::TcpStream) -> (u16, Value) {
-    use tokio::io::AsyncReadExt;
-    let mut buffer = Vec::new();
-    let mut chunk = [0u8; 4096];
-    let head_end = loop {
-        let n = socket.read(&mut chunk).await.unwrap();
-        assert!(
-            n > 0,
-            "closed before a response: {:?}",
-            String::from_utf8_lossy(&buffer)
-        );
-        buffer.extend_from_slice(&chunk[..n]);
-        if let Some(i) = buffer.windows(4).position(|w| w == b"\r\n\r\n") {
-            break i + 4;
-        }
-    };
-    let head = String::from_utf8_lossy(&buffer[..head_end]).to_lowercase();
-    let status: u16 = head[9..12].parse().unwrap();
-    let length: usize = head
-        .lines()
-        .find_map(|l| l.strip_prefix("content-length:"))
-        .map(|v| v.trim().parse().unwrap())
-        .unwrap_or_else(|| panic!("no content-length: {head}"));
-    while buffer.len() < head_end + length {
-        let n = socket.read(&mut chunk).await.unwrap();
-        assert!(n > 0, "body cut off");
-        buffer.extend_from_slice(&chunk[..n]);
-    }
-    (
-        status,
-        serde_json::from_slice(&buffer[head_end..head_end + length]).unwrap(),
-    )
-}
-
 /// `{"error": {"code", "message"}}` with both non-empty; returns the code.
 fn error_code(body: &Value) -> String {
     let code = body["error"]["code"].as_str().unwrap_or_default();
@@ -571,13 +536,13 @@ async fn every_error_the_server_gives_is_json_with_a_code_and_a_message() {
     let mut socket = tokio::net::TcpStream::connect(server.addr).await.unwrap();
     socket
         .write_all(
-            b"POST /v1/ask HTTP/1.1\r\nhost: ripley\r\ncontent-type: application/json\r\n\
+            b"POST /v1/ask HTTP/1.1\r\nhost: 127.0.0.1\r\ncontent-type: application/json\r\n\
               content-length: 100\r\n\r\n{\"question\": ",
         )
         .await
         .unwrap();
     let began = std::time::Instant::now();
-    let (status, body) = read_response(&mut socket).await;
+    let (status, _, body) = read_response(&mut socket).await;
     assert_eq!(
         (status, error_code(&body).as_str()),
         (408, "timeout"),

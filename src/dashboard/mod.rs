@@ -20,11 +20,12 @@ pub mod overlay;
 use crate::frame::CameraId;
 use crate::pipeline::live::LiveView;
 use crate::pipeline::stats::StageSnapshot;
+use crate::server::error::ApiPath;
 use crate::situation::moment::Moment;
 use axum::Json;
 use axum::Router;
 use axum::extract::rejection::QueryRejection;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Query, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -199,7 +200,7 @@ async fn style_css() -> Response {
 
 async fn frame_jpg(
     State(live): State<LiveView>,
-    Path(camera): Path<String>,
+    ApiPath(camera): ApiPath<String>,
     params: Result<Query<FrameParams>, QueryRejection>,
 ) -> Result<Response, DashboardError> {
     let camera = camera_of(&camera)?;
@@ -220,7 +221,7 @@ async fn frame_jpg(
 
 async fn camera_overlay(
     State(live): State<LiveView>,
-    Path(camera): Path<String>,
+    ApiPath(camera): ApiPath<String>,
 ) -> Result<Response, DashboardError> {
     let camera = camera_of(&camera)?;
     let view = live.camera(camera).ok_or(DashboardError::NoFrame(camera))?;

@@ -10,6 +10,8 @@
 //! * [`error`] — JSON errors `{"error": {"code", "message"}}` and the JSON/query
 //!   extractors that turn bad input into a clear 4xx.
 //! * [`auth`] — loopback by default; elsewhere a bearer token on every route.
+//! * [`listener`] — the accepted connections: hyper's own error replies made JSON,
+//!   the socket a slow stream subscriber is measured on.
 //! * [`routes`] — one file per API area.
 //! * [`stream`] — the WebSocket: filtered events, catch-up from the store, lag notices.
 //! * [`openapi`] — the OpenAPI document generated from the handlers (`api/openapi.json`).
@@ -20,6 +22,7 @@ pub mod control;
 pub mod demo;
 pub mod describe;
 pub mod error;
+pub mod listener;
 pub mod memory;
 pub mod metrics;
 pub mod openapi;
@@ -323,6 +326,7 @@ pub fn router(state: AppState) -> Router {
             Duration::from_millis(config.request_timeout_ms),
             error::time_limit,
         ))
+        .layer(axum::middleware::from_fn(error::json_errors))
         .with_state(state);
     if !config.cors_origins.is_empty() {
         let origins: Vec<HeaderValue> = config
@@ -351,7 +355,8 @@ pub async fn serve(
     auth::check_exposure(addr, state.token())?;
     metrics::install();
     tracing::info!(%addr, "API listening");
-    axum::serve(listener, router(state))
+    let app = router(state).into_make_service_with_connect_info::<listener::ConnectionInfo>();
+    axum::serve(listener::ApiListener::new(listener), app)
         .with_graceful_shutdown(shutdown)
         .await?;
     Ok(())

@@ -202,3 +202,38 @@ pub fn check_server_message(message: &Value) {
     });
     validate_with(v, message, "stream message");
 }
+
+/// Reads one HTTP/1.1 response off a raw socket: the status, the head (lower case)
+/// and the JSON body.
+pub async fn read_response(socket: &mut tokio::net::TcpStream) -> (u16, String, Value) {
+    use tokio::io::AsyncReadExt;
+    let mut buffer = Vec::new();
+    let mut chunk = [0u8; 4096];
+    let head_end = loop {
+        let n = socket.read(&mut chunk).await.unwrap();
+        assert!(
+            n > 0,
+            "closed before a response: {:?}",
+            String::from_utf8_lossy(&buffer)
+        );
+        buffer.extend_from_slice(&chunk[..n]);
+        if let Some(i) = buffer.windows(4).position(|w| w == b"\r\n\r\n") {
+            break i + 4;
+        }
+    };
+    let head = String::from_utf8_lossy(&buffer[..head_end]).to_lowercase();
+    let status: u16 = head[9..12].parse().unwrap();
+    let length: usize = head
+        .lines()
+        .find_map(|l| l.strip_prefix("content-length:"))
+        .map(|v| v.trim().parse().unwrap())
+        .unwrap_or_else(|| panic!("no content-length: {head}"));
+    while buffer.len() < head_end + length {
+        let n = socket.read(&mut chunk).await.unwrap();
+        assert!(n > 0, "body cut off");
+        buffer.extend_from_slice(&chunk[..n]);
+    }
+    let body = serde_json::from_slice(&buffer[head_end..head_end + length])
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {head}"));
+    (status, head, body)
+}

@@ -5,11 +5,11 @@ use crate::memory::event::{Event, EventId, EventKind};
 use crate::memory::store::EventQuery;
 use crate::server::AppState;
 use crate::server::describe::ThingSelector;
-use crate::server::error::{ApiError, ApiQuery, ErrorBody};
+use crate::server::error::{ApiError, ApiPath, ApiQuery, ErrorBody};
 use crate::server::routes::scene::current_moment;
 use crate::server::time::parse_time;
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
@@ -179,7 +179,7 @@ pub async fn events(
     ))]
 pub async fn event(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<Event>, ApiError> {
     let event_id: EventId = id.parse().map_err(ApiError::invalid_parameter)?;
     state

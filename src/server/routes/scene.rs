@@ -3,11 +3,11 @@
 
 use crate::memory::store::wall_time;
 use crate::server::AppState;
-use crate::server::error::{ApiError, ApiQuery, ErrorBody};
+use crate::server::error::{ApiError, ApiPath, ApiQuery, ErrorBody};
 use crate::server::time::parse_time;
 use crate::situation::moment::{HandState, Moment, ObjectId, ObjectState};
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
@@ -133,7 +133,7 @@ pub async fn objects(State(state): State<AppState>) -> Json<ObjectList> {
     ))]
 pub async fn object(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<Json<ObjectState>, ApiError> {
     let object_id: ObjectId = id.parse().map_err(ApiError::invalid_parameter)?;
     current_moment(&state)

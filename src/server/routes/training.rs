@@ -7,7 +7,7 @@
 use crate::frame::CameraId;
 use crate::server::AppState;
 use crate::server::control::{ControlError, ModelControl};
-use crate::server::error::{ApiError, ApiJson, ErrorBody};
+use crate::server::error::{ApiError, ApiJson, ApiPath, ErrorBody};
 use crate::server::training::{
     DeskError, LastRetrain, RetrainRequest, SavedFiles, SlotStatus, TrainingDesk,
 };
@@ -18,7 +18,7 @@ use crate::vision::training::{
 };
 use crate::vision::tuning::{Criterion, SweepPoint, TuningError};
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
@@ -415,7 +415,7 @@ async fn blocking<T: Send + 'static>(
     ))]
 pub async fn sample(
     State(state): State<AppState>,
-    Path(TrainingPath { camera, class }): Path<TrainingPath>,
+    ApiPath(TrainingPath { camera, class }): ApiPath<TrainingPath>,
     ApiJson(request): ApiJson<SampleRequest>,
 ) -> Result<Json<SampleReply>, ApiError> {
     let t = target(&state, &camera, &class)?;
@@ -468,7 +468,7 @@ pub async fn sample(
     ))]
 pub async fn clear_samples(
     State(state): State<AppState>,
-    Path(TrainingPath { camera, class }): Path<TrainingPath>,
+    ApiPath(TrainingPath { camera, class }): ApiPath<TrainingPath>,
 ) -> Result<Json<TrainingStatus>, ApiError> {
     session(&state, &camera, &class, TrainingDesk::clear)
 }
@@ -484,7 +484,7 @@ pub async fn clear_samples(
     ))]
 pub async fn status(
     State(state): State<AppState>,
-    Path(TrainingPath { camera, class }): Path<TrainingPath>,
+    ApiPath(TrainingPath { camera, class }): ApiPath<TrainingPath>,
 ) -> Result<Json<TrainingStatus>, ApiError> {
     session(&state, &camera, &class, TrainingDesk::status)
 }
@@ -507,7 +507,7 @@ pub async fn status(
     ))]
 pub async fn retrain(
     State(state): State<AppState>,
-    Path(TrainingPath { camera, class }): Path<TrainingPath>,
+    ApiPath(TrainingPath { camera, class }): ApiPath<TrainingPath>,
     ApiJson(body): ApiJson<RetrainBody>,
 ) -> Result<Json<RetrainReply>, ApiError> {
     let t = target(&state, &camera, &class)?;
@@ -546,7 +546,7 @@ pub async fn retrain(
     ))]
 pub async fn roc_png(
     State(state): State<AppState>,
-    Path(TrainingPath { camera, class }): Path<TrainingPath>,
+    ApiPath(TrainingPath { camera, class }): ApiPath<TrainingPath>,
 ) -> Result<Response, ApiError> {
     let t = target(&state, &camera, &class)?;
     let last = state
