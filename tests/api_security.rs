@@ -159,3 +159,181 @@ async fn hypers_own_rejections_are_json_too() {
     assert!(rest.starts_with(b"HTTP/1.1 200 OK"));
     server.stop().await;
 }
+
+/// One request on a fresh connection with `host` as its `Host` line (`None`: no line).
+async fn with_host(server: &TestServer, version: &str, host: Option<&str>) -> (u16, Value) {
+    let host_line = host.map(|h| format!("host: {h}\r\n")).unwrap_or_default();
+    let request = format!("GET /v1/health {version}\r\n{host_line}connection: close\r\n\r\n");
+    let (status, _, body) = raw(server, request.as_bytes()).await;
+    (status, body)
+}
+
+#[tokio::test]
+async fn only_requests_naming_this_server_are_answered() {
+    let server = TestServer::start(ServerConfig {
+        allowed_hosts: vec!["ripley.local".into()],
+        ..ServerConfig::default()
+    })
+    .await;
+    let port = server.addr.port();
+    for host in [
+        format!("127.0.0.1:{port}"),
+        format!("localhost:{port}"),
+        format!("[::1]:{port}"),
+        format!("ripley.local:{port}"),
+        "ripley.local".to_string(),
+    ] {
+        let (status, body) = with_host(&server, "HTTP/1.1", Some(&host)).await;
+        assert_eq!((status, &body["status"]), (200, &"ok".into()), "{host}");
+    }
+    // A page on a rebound name, another port, another machine's address.
+    for host in [
+        format!("rebind.evil.example:{port}"),
+        format!("127.0.0.1:{}", port.wrapping_add(1)),
+        format!("192.168.1.7:{port}"),
+        "not a host".to_string(),
+    ] {
+        let (status, body) = with_host(&server, "HTTP/1.1", Some(&host)).await;
+        assert_eq!(status, 421, "{host}: {body}");
+        let (code, message) = error_of(&body);
+        assert_eq!(code, "host_not_allowed");
+        assert!(
+            message.contains(&host) && message.contains("server.allowed_hosts"),
+            "{message}"
+        );
+    }
+    let (status, body) = with_host(&server, "HTTP/1.1", None).await;
+    assert_eq!((status, error_of(&body).0.as_str()), (400, "missing_host"));
+    let (status, _) = with_host(&server, "HTTP/1.0", None).await;
+    assert_eq!(status, 200, "an HTTP/1.0 request without Host");
+    // The WebSocket upgrade is checked too.
+    let mut request =
+        tokio_tungstenite::tungstenite::client::IntoClientRequest::into_client_request(
+            server.ws.as_str(),
+        )
+        .unwrap();
+    request.headers_mut().insert(
+        "host",
+        format!("rebind.evil.example:{port}").parse().unwrap(),
+    );
+    match tokio_tungstenite::connect_async(request).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(response)) => {
+            assert_eq!(response.status(), 421)
+        }
+        other => panic!("a rebound upgrade was not refused: {other:?}"),
+    }
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn bad_allowed_hosts_are_refused_at_start() {
+    let config = ServerConfig {
+        allowed_hosts: vec!["http://ripley.local".into()],
+        ..ServerConfig::default()
+    };
+    let message = config.validate().unwrap_err().to_string();
+    assert!(
+        message.contains("server.allowed_hosts") && message.contains("http://ripley.local"),
+        "{message}"
+    );
+}
+
+#[tokio::test]
+async fn the_bearer_scheme_is_case_insensitive() {
+    let server = TestServer::start(ServerConfig {
+        token: Some("s3cret".into()),
+        ..ServerConfig::default()
+    })
+    .await;
+    let client = reqwest::Client::new();
+    let url = format!("{}/v1/health", server.base);
+    for (authorization, status) in [
+        ("Bearer s3cret", 200),
+        ("bearer s3cret", 200),
+        ("BEARER s3cret", 200),
+        ("bEaReR    s3cret", 200),
+        ("Bearer s3cre", 401),
+        ("Bearer s3cret s3cret", 401),
+        ("Basic czNjcmV0", 401),
+        ("s3cret", 401),
+    ] {
+        let response = client
+            .get(&url)
+            .header("authorization", authorization)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(response.status().as_u16(), status, "{authorization}");
+        if status == 401 {
+            let body: Value = response.json().await.unwrap();
+            assert_eq!(error_of(&body).0, "unauthorized", "{authorization}");
+        }
+    }
+    server.stop().await;
+}
+
+#[tokio::test]
+async fn a_cross_origin_page_cannot_post_or_read() {
+    let server = TestServer::start(ServerConfig {
+        cors_origins: vec!["https://console.example".into()],
+        ..ServerConfig::default()
+    })
+    .await;
+    let client = reqwest::Client::new();
+    // A form or fetch without preflight can only send text/plain, form or multipart
+    // bodies: every POST takes JSON alone, so it is refused before it does anything.
+    for (path, kind) in [
+        ("/v1/imagine", "text/plain"),
+        ("/v1/ask", "application/x-www-form-urlencoded"),
+        (
+            "/v1/training/left/skin/retrain",
+            "multipart/form-data; boundary=x",
+        ),
+        ("/v1/training/left/skin/samples", "text/plain"),
+    ] {
+        let response = client
+            .post(format!("{}{path}", server.base))
+            .header("origin", "https://evil.example")
+            .header("content-type", kind)
+            .body(r#"{"question": "what did I touch"}"#)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(
+            response.status(),
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "{path}"
+        );
+        assert!(
+            response
+                .headers()
+                .get("access-control-allow-origin")
+                .is_none(),
+            "{path}"
+        );
+    }
+    // The preflight a JSON POST needs is granted to the configured origin only.
+    for (origin, granted) in [
+        ("https://console.example", true),
+        ("https://evil.example", false),
+    ] {
+        let response = client
+            .request(reqwest::Method::OPTIONS, format!("{}/v1/ask", server.base))
+            .header("origin", origin)
+            .header("access-control-request-method", "POST")
+            .header("access-control-request-headers", "content-type")
+            .send()
+            .await
+            .unwrap();
+        let allowed = response
+            .headers()
+            .get("access-control-allow-origin")
+            .map(|v| v.to_str().unwrap().to_string());
+        assert_eq!(
+            allowed.as_deref() == Some(origin),
+            granted,
+            "{origin}: {allowed:?}"
+        );
+    }
+    server.stop().await;
+}

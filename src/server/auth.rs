@@ -1,14 +1,17 @@
 //! Who may talk to the server. Loopback by default; a server reachable from elsewhere
-//! needs a bearer token, checked on every route and on the WebSocket upgrade. Also the
-//! header-size limit (hyper's own limit is far larger than any client of ours needs).
+//! needs a bearer token, checked on every route and on the WebSocket upgrade. Every
+//! request must name this server in its `Host` ([`super::host`]). Also the header-size
+//! limit (hyper's own limit is far larger than any client of ours needs).
 
 use super::error::ApiError;
+use super::host::HostPolicy;
 use super::{AppState, ServerError};
 use axum::extract::{Request, State};
-use axum::http::{StatusCode, header};
+use axum::http::{StatusCode, Version, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use std::net::SocketAddr;
+use std::sync::Arc;
 
 /// Refuses to expose the API off loopback without a token.
 pub fn check_exposure(addr: SocketAddr, token: Option<&str>) -> Result<(), ServerError> {
@@ -41,14 +44,66 @@ pub async fn require_token(
     let given = request
         .headers()
         .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "));
+        .map(|v| v.to_str().ok().and_then(bearer_token));
     match given {
-        Some(token) if same_secret(token.trim().as_bytes(), expected.as_bytes()) => {
+        Some(Some(token)) if same_secret(token.as_bytes(), expected.as_bytes()) => {
             next.run(request).await
         }
-        Some(_) => unauthorized("the bearer token is not the server's"),
+        Some(Some(_)) => unauthorized("the bearer token is not the server's"),
+        Some(None) => unauthorized(
+            "the Authorization header is not 'Bearer <token>' (the scheme, a space, the token)",
+        ),
         None => unauthorized("this server needs 'Authorization: Bearer <token>'"),
+    }
+}
+
+/// The token of `Bearer <token>`: the scheme in any case, one or more spaces, one
+/// token68 (RFC 7235 §2.1, RFC 6750 §2.1); `None` for anything else.
+fn bearer_token(value: &str) -> Option<&str> {
+    let (scheme, rest) = value.trim_matches(' ').split_once(' ')?;
+    let token = rest.trim_start_matches(' ');
+    let token68 = |c: char| c.is_ascii_alphanumeric() || "-._~+/".contains(c);
+    let (body, padding) = token.split_at(token.trim_end_matches('=').len());
+    (scheme.eq_ignore_ascii_case("bearer")
+        && !body.is_empty()
+        && body.chars().all(token68)
+        && padding.chars().all(|c| c == '='))
+    .then_some(token)
+}
+
+/// Middleware: the request must name this server (`Host`, or the authority of an
+/// absolute target); see [`super::host`]. An HTTP/1.1 request without `Host` is
+/// malformed (RFC 9112 §3.2); an HTTP/1.0 one, which no browser sends, passes.
+pub async fn check_host(
+    State(policy): State<Arc<HostPolicy>>,
+    request: Request,
+    next: Next,
+) -> Response {
+    let named = match request.uri().authority() {
+        Some(authority) => Some(authority.as_str().to_string()),
+        None => request
+            .headers()
+            .get(header::HOST)
+            .map(|v| String::from_utf8_lossy(v.as_bytes()).into_owned()),
+    };
+    match named {
+        Some(host) if policy.allows(&host) => next.run(request).await,
+        Some(host) => ApiError::new(
+            StatusCode::MISDIRECTED_REQUEST,
+            "host_not_allowed",
+            format!(
+                "Host '{host}' is not a name of this server (listening on {}); if it is, add it to server.allowed_hosts",
+                policy.bound()
+            ),
+        )
+        .into_response(),
+        None if request.version() <= Version::HTTP_10 => next.run(request).await,
+        None => ApiError::new(
+            StatusCode::BAD_REQUEST,
+            "missing_host",
+            "an HTTP/1.1 request must carry a Host header",
+        )
+        .into_response(),
     }
 }
 
@@ -96,6 +151,26 @@ mod tests {
         assert!(!same_secret(b"ab", b"abc"));
         assert!(!same_secret(b"abcd", b"abc"));
         assert!(!same_secret(b"", b"abc"));
+    }
+
+    #[test]
+    fn the_bearer_scheme_is_case_insensitive_and_the_token_whole() {
+        for (value, token) in [
+            ("Bearer s3cret", Some("s3cret")),
+            ("bearer s3cret", Some("s3cret")),
+            ("BEARER s3cret", Some("s3cret")),
+            ("BeArEr    s3cret  ", Some("s3cret")),
+            ("Bearer abc-._~+/==", Some("abc-._~+/==")),
+            ("Bearer", None),
+            ("Bearer ", None),
+            ("Bearers3cret", None),
+            ("Basic czNjcmV0", None),
+            ("Bearer s3 cret", None),
+            ("Bearer ab=c", None),
+            ("Bearer \ts3cret", None),
+        ] {
+            assert_eq!(bearer_token(value), token, "{value:?}");
+        }
     }
 
     #[test]

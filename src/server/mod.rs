@@ -9,7 +9,8 @@
 //!
 //! * [`error`] — JSON errors `{"error": {"code", "message"}}` and the JSON/query
 //!   extractors that turn bad input into a clear 4xx.
-//! * [`auth`] — loopback by default; elsewhere a bearer token on every route.
+//! * [`auth`] — loopback by default; elsewhere a bearer token on every route; the
+//!   `Host` of every request checked by [`host`] against where the server listens.
 //! * [`listener`] — the accepted connections: hyper's own error replies made JSON,
 //!   the socket a slow stream subscriber is measured on.
 //! * [`routes`] — one file per API area.
@@ -22,6 +23,7 @@ pub mod control;
 pub mod demo;
 pub mod describe;
 pub mod error;
+pub mod host;
 pub mod listener;
 pub mod memory;
 pub mod metrics;
@@ -71,6 +73,10 @@ pub struct ServerConfig {
     pub request_timeout_ms: u64,
     /// Origins allowed by CORS (`https://example.org`); none by default: no CORS headers.
     pub cors_origins: Vec<String>,
+    /// Names this server answers to besides its bound address (and, bound to loopback,
+    /// `localhost`): `ripley.local` (any port) or `ripley.local:8080`. A request whose
+    /// `Host` is none of them is refused (421), which stops DNS rebinding.
+    pub allowed_hosts: Vec<String>,
     /// How often an idle stream subscriber gets a heartbeat, milliseconds.
     pub heartbeat_interval_ms: u64,
     /// Messages waiting for one stream subscriber; beyond that it gets `lagged`.
@@ -90,6 +96,7 @@ impl Default for ServerConfig {
             max_header_bytes: 16 * 1024,
             request_timeout_ms: 10_000,
             cors_origins: Vec::new(),
+            allowed_hosts: Vec::new(),
             heartbeat_interval_ms: 5_000,
             subscriber_queue: 256,
             max_subscribers: 4_096,
@@ -131,6 +138,7 @@ impl ServerConfig {
                 );
             }
         }
+        host::HostPolicy::new(self.bind, &self.allowed_hosts)?;
         if self.token.as_deref().is_some_and(str::is_empty) {
             return bad("token", "must not be empty (leave it out instead)".into());
         }
@@ -166,6 +174,9 @@ pub enum ServerError {
         /// The address the listener is bound to.
         addr: SocketAddr,
     },
+    /// A `server.allowed_hosts` entry that is not a host.
+    #[error("server.allowed_hosts: {0}")]
+    AllowedHost(#[from] host::BadHost),
     /// The listening socket failed.
     #[error("server socket: {0}")]
     Io(#[from] std::io::Error),
@@ -297,8 +308,10 @@ impl AppState {
     }
 }
 
-/// The whole API as a router, with its limits, timeouts, CORS and authentication.
-pub fn router(state: AppState) -> Router {
+/// The whole API as a router, with its limits, timeouts, CORS, `Host` check (for a
+/// server listening on `bound`) and authentication.
+pub fn router(state: AppState, bound: SocketAddr) -> Result<Router, ServerError> {
+    let hosts = host::HostPolicy::new(bound, &state.config().allowed_hosts)?;
     let (api, _) = openapi::api_router().split_for_parts();
     // The dashboard's page and camera views sit behind the same token and limits.
     let dashboard: Router<AppState> = crate::dashboard::routes()
@@ -312,6 +325,10 @@ pub fn router(state: AppState) -> Router {
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
             auth::require_token,
+        ))
+        .layer(axum::middleware::from_fn_with_state(
+            Arc::new(hosts),
+            auth::check_host,
         ))
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
@@ -341,7 +358,7 @@ pub fn router(state: AppState) -> Router {
                 .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE]),
         );
     }
-    app
+    Ok(app)
 }
 
 /// Serves the API on `listener` until `shutdown` completes, then lets open requests
@@ -355,7 +372,8 @@ pub async fn serve(
     auth::check_exposure(addr, state.token())?;
     metrics::install();
     tracing::info!(%addr, "API listening");
-    let app = router(state).into_make_service_with_connect_info::<listener::ConnectionInfo>();
+    let app =
+        router(state, addr)?.into_make_service_with_connect_info::<listener::ConnectionInfo>();
     axum::serve(listener::ApiListener::new(listener), app)
         .with_graceful_shutdown(shutdown)
         .await?;
