@@ -2,10 +2,14 @@
 //! decimation and retention, on real SQLite files in temporary directories.
 
 use super::*;
-use crate::memory::event::ThingKind;
+use crate::memory::detectors::{DraftId, EventDraft};
+use crate::memory::event::{EventId, EventKind, Evidence, ThingKind, ThingRef};
+use crate::situation::moment::Moment;
 use crate::situation::moment::{HandId, HandState};
 use crate::units::TablePoint;
 use chrono::TimeZone;
+use rusqlite::Connection;
+use std::time::Instant;
 
 fn start() -> DateTime<Utc> {
     Utc.with_ymd_and_hms(2026, 3, 1, 12, 0, 0).single().unwrap()

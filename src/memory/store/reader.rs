@@ -1,0 +1,354 @@
+//! The queries: events by filter and page, single events, counts, and moments.
+
+use super::query::{EventPage, EventQuery, MAX_LIMIT};
+use super::schema::check_magic;
+use super::{BUSY_TIMEOUT, STATEMENT_CACHE, StoreError, sql_error, unix_seconds};
+use crate::frame::SessionTime;
+use crate::memory::event::{Event, EventId, EventKind, Evidence, ThingRef};
+use crate::situation::moment::Moment;
+use chrono::{DateTime, Utc};
+use rusqlite::{Connection, OpenFlags, OptionalExtension, params, params_from_iter};
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Read access to a store: the queries. [`Store::read`] gives the writer's own
+/// connection; [`Store::open_reader`] a separate one for another thread.
+pub struct Reader {
+    pub(super) conn: Connection,
+    pub(super) path: PathBuf,
+    /// The session whose clock answers are given on.
+    pub(super) session: i64,
+    pub(super) session_start: DateTime<Utc>,
+    /// Start instants (Unix seconds) of earlier sessions, read once each.
+    pub(super) session_starts: RefCell<BTreeMap<i64, f64>>,
+}
+
+impl Reader {
+    pub(super) fn sql(&self, e: rusqlite::Error) -> StoreError {
+        sql_error(&self.path, e)
+    }
+
+    pub(super) fn at_unix(&self, t: SessionTime) -> f64 {
+        unix_seconds(self.session_start) + t.0
+    }
+
+    /// Seconds to add to a row's own session times to put them on this reader's clock:
+    /// the row's session start less this one's (zero for its own session, so its times
+    /// come back exactly as stored).
+    fn shift(&self, session: i64) -> Result<f64, StoreError> {
+        if session == self.session {
+            return Ok(0.0);
+        }
+        if let Some(start) = self.session_starts.borrow().get(&session) {
+            return Ok(start - unix_seconds(self.session_start));
+        }
+        let start: Option<f64> = self
+            .conn
+            .prepare_cached("SELECT started_unix FROM sessions WHERE id = ?1")
+            .and_then(|mut s| s.query_row(params![session], |r| r.get(0)).optional())
+            .map_err(|e| self.sql(e))?;
+        let start = start.ok_or_else(|| StoreError::Corrupt {
+            path: self.path.clone(),
+            what: format!("session {session}"),
+            problem: "rows name a session the sessions table does not hold".into(),
+        })?;
+        self.session_starts.borrow_mut().insert(session, start);
+        Ok(start - unix_seconds(self.session_start))
+    }
+
+    /// A read-only reader on an existing store file, on a connection of its own, for the
+    /// newest session in it (a server's reader pool, `ripley ask --db`). It sees
+    /// committed rows; it never writes, so a running pipeline's file is safe to open.
+    pub fn open(path: &Path) -> Result<Reader, StoreError> {
+        check_magic(path)?;
+        if !path.is_file() {
+            return Err(StoreError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such store file"),
+            });
+        }
+        let conn = Connection::open_with_flags(
+            path,
+            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )
+        .map_err(|e| sql_error(path, e))?;
+        conn.busy_timeout(BUSY_TIMEOUT)
+            .map_err(|e| sql_error(path, e))?;
+        conn.set_prepared_statement_cache_capacity(STATEMENT_CACHE);
+        let newest: Option<(i64, f64)> = conn
+            .query_row(
+                "SELECT id, started_unix FROM sessions ORDER BY id DESC LIMIT 1",
+                [],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .optional()
+            .map_err(|e| sql_error(path, e))?;
+        let (session, started) = newest.ok_or_else(|| StoreError::Corrupt {
+            path: path.to_path_buf(),
+            what: "sessions".into(),
+            problem: "the file holds no session".into(),
+        })?;
+        let session_start = DateTime::<Utc>::from_timestamp_micros((started * 1e6).round() as i64)
+            .ok_or_else(|| StoreError::Corrupt {
+                path: path.to_path_buf(),
+                what: "session start".into(),
+                problem: format!("{started} is not a representable Unix time"),
+            })?;
+        Ok(Reader {
+            conn,
+            path: path.to_path_buf(),
+            session,
+            session_start,
+            session_starts: RefCell::default(),
+        })
+    }
+
+    /// The file this reads.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The instant the current session started.
+    pub fn session_start(&self) -> DateTime<Utc> {
+        self.session_start
+    }
+
+    /// Events that pass the filter, in id order, one page.
+    pub fn events(&self, query: &EventQuery) -> Result<EventPage, StoreError> {
+        let limit = match query.limit {
+            0 => MAX_LIMIT,
+            n => n.min(MAX_LIMIT),
+        };
+        let mut sql = String::from(EVENT_COLUMNS);
+        let mut values: Vec<rusqlite::types::Value> = Vec::new();
+        let mut clauses: Vec<String> = Vec::new();
+        if !query.kinds.is_empty() {
+            let marks = vec!["?"; query.kinds.len()].join(",");
+            clauses.push(format!("kind IN ({marks})"));
+            values.extend(query.kinds.iter().map(|k| k.as_str().to_string().into()));
+        }
+        if let Some(subject) = &query.subject {
+            clauses.push("subject = ?".into());
+            values.push(subject.clone().into());
+        }
+        if let Some(object) = &query.object {
+            clauses.push("object = ?".into());
+            values.push(object.clone().into());
+        }
+        if let Some(since) = query.since {
+            clauses.push("at_unix >= ?".into());
+            values.push(self.at_unix(since).into());
+        }
+        if let Some(until) = query.until {
+            clauses.push("at_unix <= ?".into());
+            values.push(self.at_unix(until).into());
+        }
+        if let Some(cursor) = query.cursor {
+            clauses.push(
+                if query.newest_first {
+                    "id < ?"
+                } else {
+                    "id > ?"
+                }
+                .into(),
+            );
+            values.push(id_value(cursor)?.into());
+        }
+        if !clauses.is_empty() {
+            sql.push_str(" WHERE ");
+            sql.push_str(&clauses.join(" AND "));
+        }
+        sql.push_str(if query.newest_first {
+            " ORDER BY id DESC LIMIT ?"
+        } else {
+            " ORDER BY id ASC LIMIT ?"
+        });
+        values.push(i64::try_from(limit).unwrap_or(i64::MAX).into());
+        let events = self.collect_events(&sql, params_from_iter(values))?;
+        let next = (events.len() == limit)
+            .then(|| events.last().map(|e| e.id))
+            .flatten();
+        Ok(EventPage { events, next })
+    }
+
+    /// One event by id.
+    pub fn event(&self, id: EventId) -> Result<Option<Event>, StoreError> {
+        let sql = format!("{EVENT_COLUMNS} WHERE id = ?");
+        Ok(self
+            .collect_events(&sql, params![id_value(id)?])?
+            .into_iter()
+            .next())
+    }
+
+    /// Up to `limit` events stored after `id`, oldest first: what a stream subscriber
+    /// that reconnects missed.
+    pub fn events_after(&self, id: EventId, limit: usize) -> Result<Vec<Event>, StoreError> {
+        let query = EventQuery {
+            cursor: Some(id),
+            limit,
+            ..EventQuery::default()
+        };
+        Ok(self.events(&query)?.events)
+    }
+
+    /// The newest event id stored, if any.
+    pub fn last_event_id(&self) -> Result<Option<EventId>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare_cached("SELECT MAX(id) FROM events")
+            .map_err(|e| self.sql(e))?;
+        let max: Option<i64> = stmt.query_row([], |r| r.get(0)).map_err(|e| self.sql(e))?;
+        Ok(max.and_then(|m| u64::try_from(m).ok()).map(EventId))
+    }
+
+    /// How many events of each kind lie in the time range (of the current session).
+    pub fn counts_by_kind(
+        &self,
+        since: Option<SessionTime>,
+        until: Option<SessionTime>,
+    ) -> Result<BTreeMap<EventKind, u64>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare_cached(
+                "SELECT kind, COUNT(*) FROM events WHERE at_unix >= ?1 AND at_unix <= ?2 GROUP BY kind",
+            )
+            .map_err(|e| self.sql(e))?;
+        let from = since.map_or(f64::NEG_INFINITY, |t| self.at_unix(t));
+        let to = until.map_or(f64::INFINITY, |t| self.at_unix(t));
+        let rows = stmt
+            .query_map(params![from, to], |r| {
+                Ok((r.get::<_, String>(0)?, r.get::<_, i64>(1)?))
+            })
+            .map_err(|e| self.sql(e))?;
+        let mut counts = BTreeMap::new();
+        for row in rows {
+            let (kind, n) = row.map_err(|e| self.sql(e))?;
+            let kind = kind.parse().map_err(|problem| StoreError::Corrupt {
+                path: self.path.clone(),
+                what: "event kind".into(),
+                problem,
+            })?;
+            counts.insert(kind, u64::try_from(n).unwrap_or(0));
+        }
+        Ok(counts)
+    }
+
+    /// The stored moment at or just before a time of the current session: the scene
+    /// as it was then, on this session's clock (of any session of the file).
+    pub fn moment_at(&self, t: SessionTime) -> Result<Option<Moment>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare_cached(
+                "SELECT session, moment_json FROM moments \
+                 WHERE at_unix <= ?1 ORDER BY at_unix DESC LIMIT 1",
+            )
+            .map_err(|e| self.sql(e))?;
+        let row: Option<(i64, String)> = stmt
+            .query_row(params![self.at_unix(t)], |r| Ok((r.get(0)?, r.get(1)?)))
+            .optional()
+            .map_err(|e| self.sql(e))?;
+        drop(stmt);
+        let Some((session, json)) = row else {
+            return Ok(None);
+        };
+        let moment = serde_json::from_str::<Moment>(&json).map_err(|e| StoreError::Corrupt {
+            path: self.path.clone(),
+            what: "moment".into(),
+            problem: e.to_string(),
+        })?;
+        Ok(Some(moment.shifted(self.shift(session)?)))
+    }
+
+    /// How many moments are stored.
+    pub fn moment_count(&self) -> Result<u64, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare_cached("SELECT COUNT(*) FROM moments")
+            .map_err(|e| self.sql(e))?;
+        let n: i64 = stmt.query_row([], |r| r.get(0)).map_err(|e| self.sql(e))?;
+        Ok(u64::try_from(n).unwrap_or(0))
+    }
+
+    fn collect_events(
+        &self,
+        sql: &str,
+        params: impl rusqlite::Params,
+    ) -> Result<Vec<Event>, StoreError> {
+        let mut stmt = self.conn.prepare_cached(sql).map_err(|e| self.sql(e))?;
+        let rows = stmt
+            .query_map(params, |r| {
+                Ok(RawEvent {
+                    id: r.get(0)?,
+                    t_s: r.get(1)?,
+                    time: r.get(2)?,
+                    detected_s: r.get(3)?,
+                    kind: r.get(4)?,
+                    subject: r.get(5)?,
+                    object: r.get(6)?,
+                    evidence: r.get(7)?,
+                    session: r.get(8)?,
+                })
+            })
+            .map_err(|e| self.sql(e))?;
+        let mut events = Vec::new();
+        for raw in rows {
+            let mut raw = raw.map_err(|e| self.sql(e))?;
+            let shift = self.shift(raw.session)?;
+            raw.t_s += shift;
+            raw.detected_s += shift;
+            events.push(raw.into_event().map_err(|problem| StoreError::Corrupt {
+                path: self.path.clone(),
+                what: "event".into(),
+                problem,
+            })?);
+        }
+        Ok(events)
+    }
+}
+
+const EVENT_COLUMNS: &str = "SELECT id, t_s, time, detected_s, kind, subject_json, object_json, \
+     evidence_json, session FROM events";
+
+/// An event row as SQLite hands it over.
+struct RawEvent {
+    id: i64,
+    t_s: f64,
+    time: String,
+    detected_s: f64,
+    kind: String,
+    subject: String,
+    object: Option<String>,
+    evidence: String,
+    /// The session that stored it: to re-base `t_s` onto the reader's clock.
+    session: i64,
+}
+
+impl RawEvent {
+    fn into_event(self) -> Result<Event, String> {
+        let json = |what: &str, e: serde_json::Error| format!("event {} {what}: {e}", self.id);
+        Ok(Event {
+            id: EventId(u64::try_from(self.id).map_err(|e| e.to_string())?),
+            t_s: self.t_s,
+            time: self.time.clone(),
+            kind: self.kind.parse()?,
+            subject: serde_json::from_str(&self.subject).map_err(|e| json("subject", e))?,
+            object: self
+                .object
+                .as_deref()
+                .map(serde_json::from_str::<ThingRef>)
+                .transpose()
+                .map_err(|e| json("object", e))?,
+            evidence: serde_json::from_str::<Evidence>(&self.evidence)
+                .map_err(|e| json("evidence", e))?,
+            detected_s: self.detected_s,
+        })
+    }
+}
+
+fn id_value(id: EventId) -> Result<i64, StoreError> {
+    i64::try_from(id.0).map_err(|_| StoreError::BadInput {
+        what: format!("event id {id}"),
+        problem: "beyond the stored id range".into(),
+    })
+}

@@ -1,0 +1,134 @@
+//! The file's layout: the tables, their indexes, and the checks that refuse a file
+//! that is not a ripley store.
+
+use super::{StoreError, sql_error};
+use rusqlite::Connection;
+use std::path::Path;
+
+/// The schema this code writes (`PRAGMA user_version`).
+pub const SCHEMA_VERSION: i64 = 1;
+
+/// The first 16 bytes of every SQLite 3 database file.
+const SQLITE_MAGIC: &[u8; 16] = b"SQLite format 3\0";
+
+const SCHEMA: &str = "
+CREATE TABLE sessions (
+    id INTEGER PRIMARY KEY,
+    started_unix REAL NOT NULL,
+    started_at TEXT NOT NULL
+);
+CREATE TABLE events (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    session INTEGER NOT NULL REFERENCES sessions(id),
+    at_unix REAL NOT NULL,
+    t_s REAL NOT NULL,
+    time TEXT NOT NULL,
+    detected_s REAL NOT NULL,
+    kind TEXT NOT NULL,
+    subject TEXT NOT NULL,
+    object TEXT,
+    subject_json TEXT NOT NULL,
+    object_json TEXT,
+    evidence_json TEXT NOT NULL
+);
+CREATE INDEX events_kind_t ON events(kind, at_unix);
+CREATE INDEX events_subject_t ON events(subject, at_unix);
+CREATE INDEX events_object_t ON events(object, at_unix);
+-- Single-column indexes are (column, id): they give the id order of cursors and of
+-- «the last ...» questions without sorting every event of a kind or a thing.
+CREATE INDEX events_kind ON events(kind);
+CREATE INDEX events_subject ON events(subject);
+CREATE INDEX events_object ON events(object);
+CREATE TABLE moments (
+    at_unix REAL NOT NULL,
+    session INTEGER NOT NULL REFERENCES sessions(id),
+    t_s REAL NOT NULL,
+    moment_json TEXT NOT NULL
+);
+CREATE INDEX moments_at ON moments(at_unix);
+";
+
+/// Indexes for a kind and a thing together ("when did the blue one appear": the last
+/// `appeared` of `obj-2`), in (kind, thing, id) order: without them SQLite walks every
+/// event of the thing newest first to find one of the kind, or none. Made at open, so
+/// files written before them get them too (once, on the writer's first open).
+pub(super) const KIND_THING_INDEXES: &str = "
+CREATE INDEX IF NOT EXISTS events_kind_subject ON events(kind, subject);
+CREATE INDEX IF NOT EXISTS events_kind_object ON events(kind, object);
+";
+
+/// The tables of [`SCHEMA`]: a file with other tables is not ours.
+const OUR_TABLES: [&str; 4] = ["events", "moments", "sessions", "sqlite_sequence"];
+/// Refuses, before SQLite touches it, a file that is not an SQLite database.
+pub(super) fn check_magic(path: &Path) -> Result<(), StoreError> {
+    use std::io::Read;
+    let mut file = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(source) => {
+            return Err(StoreError::Io {
+                path: path.to_path_buf(),
+                source,
+            });
+        }
+    };
+    let mut head = Vec::with_capacity(SQLITE_MAGIC.len());
+    file.by_ref()
+        .take(SQLITE_MAGIC.len() as u64)
+        .read_to_end(&mut head)
+        .map_err(|source| StoreError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    // An empty file is an empty database to SQLite; anything else must start right.
+    if head.is_empty() || head == SQLITE_MAGIC {
+        Ok(())
+    } else {
+        Err(StoreError::NotADatabase {
+            path: path.to_path_buf(),
+        })
+    }
+}
+
+/// Creates the schema in a new file, or checks that an existing one is ours.
+pub(super) fn prepare_schema(conn: &Connection, path: &Path) -> Result<(), StoreError> {
+    let sql = |e| sql_error(path, e);
+    let version: i64 = conn
+        .pragma_query_value(None, "user_version", |r| r.get(0))
+        .map_err(sql)?;
+    let tables: Vec<String> = {
+        let mut stmt = conn
+            .prepare("SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name")
+            .map_err(sql)?;
+        let rows = stmt.query_map([], |r| r.get(0)).map_err(sql)?;
+        rows.collect::<Result<_, _>>().map_err(sql)?
+    };
+    let foreign = || StoreError::Foreign {
+        path: path.to_path_buf(),
+        tables: if tables.is_empty() {
+            format!("none, user_version {version}")
+        } else {
+            tables.join(", ")
+        },
+    };
+    match version {
+        0 if tables.is_empty() => conn
+            .execute_batch(&format!(
+                "BEGIN; {SCHEMA} PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;"
+            ))
+            .map_err(sql),
+        SCHEMA_VERSION => {
+            let ours = tables.iter().all(|t| OUR_TABLES.contains(&t.as_str()))
+                && ["events", "moments", "sessions"]
+                    .iter()
+                    .all(|t| tables.iter().any(|have| have == t));
+            if ours { Ok(()) } else { Err(foreign()) }
+        }
+        found if found > SCHEMA_VERSION => Err(StoreError::NewerSchema {
+            path: path.to_path_buf(),
+            found,
+            supported: SCHEMA_VERSION,
+        }),
+        _ => Err(foreign()),
+    }
+}
