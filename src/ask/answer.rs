@@ -1,11 +1,11 @@
 //! Answers: the reply's JSON shape, and how each kind of question is answered from
 //! the present moment and a few bounded event look-ups.
 
-use super::grammar::{
+use super::memory::{EventQuery, Memory, MemoryError};
+use super::question::{
     Action, Actor, LEFT_RIGHT_CONVENTION, Question, ReferentDescription, Sequence, TimeAnchor,
     sequence_word,
 };
-use super::memory::{EventQuery, Memory, MemoryError};
 use super::referent::{Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence};
 use super::speech::{self, Hedge};
 use crate::memory::event::{Event, EventKind};

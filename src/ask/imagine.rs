@@ -2,8 +2,9 @@
 //! a description in words, parsed with the question grammar's noun phrases and
 //! places, into what the situation model needs to add an object it has not sensed.
 
-use super::grammar::{LateralSide, ParseError, Parser, Relation, Side, Viewer};
+use super::grammar::{ParseError, Parser};
 use super::memory::{Memory, MemoryError};
+use super::question::{LateralSide, Relation, Side, Viewer};
 use super::referent::{Resolution, Resolver};
 use super::speech;
 use crate::situation::moment::{ColourName, Shape, SizeClass};
@@ -225,7 +226,7 @@ pub fn parse_imagined(
 
 /// The parsed words of a description.
 struct ImaginedWords {
-    noun: super::grammar::ReferentDescription,
+    noun: super::question::ReferentDescription,
     place: PlaceWords,
 }
 
@@ -283,7 +284,7 @@ impl Parser {
                 }
                 Some(Relation::Nearest { landmark }) => {
                     towards = Some(match landmark {
-                        super::grammar::Landmark::Robot => Viewer::Robot,
+                        super::question::Landmark::Robot => Viewer::Robot,
                         _ => Viewer::Human,
                     })
                 }

@@ -3,8 +3,9 @@
 //! descriptions of imagined objects ("a small red ball at the left").
 //!
 //! A small grammar, not a language model:
-//! * [`grammar`] parses a question into a [`grammar::Question`] with
-//!   [`grammar::ReferentDescription`]s (colour, size, shape, spatial relation, history);
+//! * [`question`] holds what a question means: a [`question::Question`] with
+//!   [`question::ReferentDescription`]s (colour, size, shape, spatial relation, history);
+//! * [`grammar`] parses words into it;
 //! * [`referent`] resolves descriptions against the present [`Moment`](crate::situation::moment::Moment)
 //!   and the event memory, with confidences and ambiguity;
 //! * [`answer`] turns a question into a [`answer::Reply`]: a sentence to speak, the
@@ -14,20 +15,22 @@
 //!   index-friendly [`memory::EventQuery`]s.
 //!
 //! Left and right are the human's (the speaker's) unless they say "your left"; the
-//! robot sits at −y and the human at +y (see [`grammar`]).
+//! robot sits at −y and the human at +y (see [`question`]).
 
 pub mod answer;
 pub mod grammar;
 pub mod imagine;
 pub mod lexicon;
 pub mod memory;
+pub mod question;
 pub mod referent;
 pub mod speech;
 
 pub use answer::{Match, Outcome, Reply, Understood};
-pub use grammar::{ParseError, Question, ReferentDescription, parse_question};
+pub use grammar::{ParseError, parse_question};
 pub use imagine::{ImagineError, ImaginedObject, parse_imagined};
 pub use memory::{EventQuery, InMemory, Memory, MemoryError, TimeOrder};
+pub use question::{Question, ReferentDescription};
 
 /// Why a question got no reply.
 #[derive(Debug, thiserror::Error)]

@@ -6,8 +6,8 @@
 //! one less again. Candidates scoring near the best are ambiguous and the caller
 //! asks which was meant.
 
-use super::grammar::{History, Landmark, ReferentDescription, Relation, Sequence, Which};
 use super::memory::{EventQuery, Memory, MemoryError};
+use super::question::{History, Landmark, ReferentDescription, Relation, Sequence, Which};
 use crate::memory::event::{Event, ThingKind};
 use crate::situation::moment::{Moment, ObjectId, ObjectState, Presence, Shape};
 use std::collections::HashSet;

@@ -1,8 +1,8 @@
 //! Words for replies: objects, places, times and how sure the robot is, in sentences
 //! a speech synthesiser can say.
 
-use super::grammar::Action;
 use super::lexicon;
+use super::question::Action;
 use crate::frame::SessionTime;
 use crate::memory::event::{Event, ThingKind, ThingRef};
 use crate::situation::moment::{ObjectState, Shape, SizeClass};
