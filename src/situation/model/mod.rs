@@ -1,0 +1,309 @@
+//! The situation model (seed 2.3 "visor", 2.4, 4.5): stereo percepts from the head
+//! frame into table coordinates, 3-D object permanence, smoothed velocities, the
+//! human's hands, occlusion by the hand (seed 7) and imagined objects. One call per
+//! stereo pair gives one [`Moment`].
+//!
+//! Object centres: each eye's region is the object's silhouette, whose centre is (to
+//! within millimetres for a round object) the projection of the object's centre, so the
+//! point triangulated from the two region centres is the centre itself, not a point of
+//! the visible surface (tests/depth_accuracy.rs measures it). An object whose bottom is
+//! within `rest_tolerance_m` of the table, with no hand near
+//! enough to carry it, rests on the table: its centre height is set to table height +
+//! radius (this removes the depth noise, which on the default rig is mostly vertical).
+//! A carried object keeps its measured height, but never sinks below the table.
+//!
+//! Identity: percepts are matched to model objects by an optimal assignment on the
+//! distance to each object's predicted position (alpha-beta filter) and colour, both
+//! gated. A moved or carried object is followed frame to frame and keeps its id; one
+//! that goes unseen keeps it for `object_hold_frames`, or for as long as a hand hides
+//! it (then it is `Occluded`). An object that enters while one of its colour and size
+//! has gone unseen is that object, moved where no frame saw it go: it takes that id.
+//!
+//! Across a restart ([`SituationModel::resume`]): ids continue after the highest one
+//! the store holds, so an id never names two things in one store file, and an object
+//! that enters the model where the previous run last saw an object of its colour (and
+//! shape) takes that object's id, as a sensed object takes an imagined one's: "the
+//! green one" then means the same ball before and after the restart.
+
+mod hands;
+mod identity;
+mod kinematics;
+mod objects;
+#[cfg(test)]
+mod tests;
+
+use crate::frame::{CameraId, SessionTime};
+use crate::geometry::Rig;
+use crate::situation::attributes::{name_colour, size_classes};
+use crate::situation::config::SituationConfig;
+use crate::situation::moment::{ColourName, HandState, Moment, ObjectState, Shape, SizeClass};
+use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8, TablePoint};
+use crate::vision::percept::{MonoSighting, StereoPercepts};
+use hands::ModelHand;
+use identity::Remembered;
+use objects::{ModelObject, ObjectMeasurement};
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+
+/// Bad input to the situation model.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SituationError {
+    /// Stereo pairs must come in capture order.
+    #[error("percepts at {now} s are older than the previous ones at {previous} s")]
+    TimeWentBack { previous: f64, now: f64 },
+    /// A percept whose numbers cannot be used; `index` is its place in its list.
+    #[error("{kind} percept {index}: {problem}")]
+    BadPercept {
+        /// `object` or `hand`.
+        kind: &'static str,
+        /// Its place in its list.
+        index: usize,
+        /// What is wrong with it.
+        problem: &'static str,
+    },
+    /// A description for `imagine` that cannot be placed.
+    #[error("imagined object: {problem}")]
+    BadDescription { problem: &'static str },
+}
+
+/// A description in words of an object that is not (yet) seen (`POST /v1/imagine`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImaginedObject {
+    /// The colour said.
+    pub colour: ColourName,
+    /// The size said (it sets the imagined radius).
+    pub size: SizeClass,
+    /// `Unknown` when the description gives none.
+    pub shape: Shape,
+    /// Approximate place on the table (x, y), metres, table frame.
+    pub at: [f64; 2],
+}
+
+/// A region one eye sees and the other does not: it stays out of the 3-D model, and a
+/// `seen_by_one_eye` notice can go out for it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MonoNotice {
+    /// The eye that sees it.
+    pub camera: CameraId,
+    /// The objecter's track id in that camera.
+    pub track: u32,
+    /// The region's centre in that eye, pixels.
+    pub centre: PixelPoint,
+    /// The region's mean colour.
+    pub mean_colour: Rgb8,
+    /// Its colour name, for the notice's words.
+    pub colour: ColourName,
+    /// The region's area in that eye, pixels.
+    pub area_px: u32,
+    /// A hand rather than an object.
+    pub is_hand: bool,
+    /// Capture time of the first frame that eye saw the region.
+    pub first_seen: SessionTime,
+    /// True on the first frame of this sighting (the track was not mono in the previous
+    /// pair): the frame to send a notice for.
+    pub new: bool,
+}
+
+impl MonoNotice {
+    /// The sighting this notice was made from (what the `seen_by_one_eye` detector takes).
+    pub fn sighting(&self) -> MonoSighting {
+        MonoSighting {
+            camera: self.camera,
+            track: self.track,
+            centre: self.centre,
+            mean_colour: self.mean_colour,
+            area_px: self.area_px,
+            is_hand: self.is_hand,
+            first_seen: self.first_seen,
+        }
+    }
+}
+
+/// What one stereo pair gives.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SituationUpdate {
+    /// The model now. `HandState.touching` and `pointing_at` are left empty: the event
+    /// detectors' relations fill them.
+    pub moment: Moment,
+    /// This pair's one-eye sightings.
+    pub mono: Vec<MonoNotice>,
+}
+
+/// What earlier sessions of the store leave to a new one (`Store::past_session`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PastSession {
+    /// The last stored moment before this session began, on this session's clock.
+    pub last_moment: Option<Moment>,
+    /// The first object id no stored event or moment uses.
+    pub next_object_id: u32,
+    /// The first hand id no stored event or moment uses.
+    pub next_hand_id: u32,
+}
+
+/// The grounded situation model: objects and hands in the table frame.
+#[derive(Clone, Debug)]
+pub struct SituationModel {
+    rig: Rig,
+    config: SituationConfig,
+    objects: Vec<ModelObject>,
+    hands: Vec<ModelHand>,
+    /// Objects of the previous session not yet seen again (see [`Self::resume`]).
+    remembered: Vec<Remembered>,
+    next_object_id: u32,
+    next_hand_id: u32,
+    last_time: Option<SessionTime>,
+    mono_before: HashSet<(CameraId, u32, bool)>,
+}
+
+impl SituationModel {
+    /// An empty model for a rig. The config should have passed
+    /// [`SituationConfig::validate`].
+    pub fn new(rig: Rig, config: SituationConfig) -> Self {
+        Self {
+            rig,
+            config,
+            objects: Vec::new(),
+            hands: Vec::new(),
+            remembered: Vec::new(),
+            next_object_id: 1,
+            next_hand_id: 1,
+            last_time: None,
+            mono_before: HashSet::new(),
+        }
+    }
+
+    /// Takes one stereo pair's percepts and returns the moment and the one-eye notices.
+    /// Bad percepts refuse the whole pair (the model is left as it was).
+    pub fn update(&mut self, percepts: &StereoPercepts) -> Result<SituationUpdate, SituationError> {
+        let t = percepts.t;
+        if !t.0.is_finite() {
+            return Err(SituationError::TimeWentBack {
+                previous: self.last_time.map_or(0.0, |p| p.0),
+                now: t.0,
+            });
+        }
+        if let Some(previous) = self.last_time
+            && t.0 < previous.0
+        {
+            return Err(SituationError::TimeWentBack {
+                previous: previous.0,
+                now: t.0,
+            });
+        }
+        let hands = percepts
+            .hands
+            .iter()
+            .enumerate()
+            .map(|(i, h)| self.measure_hand(i, h))
+            .collect::<Result<Vec<_>, _>>()?;
+        let objects = percepts
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| self.measure_object(i, o))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.last_time = Some(t);
+        self.update_hands(t, &hands);
+        let objects: Vec<ObjectMeasurement> =
+            objects.into_iter().map(|m| self.rest_on_table(m)).collect();
+        self.update_objects(t, &objects);
+        Ok(SituationUpdate {
+            moment: self.moment(),
+            mono: self.mono_notices(percepts),
+        })
+    }
+
+    /// The model now, as a moment at the last percepts' time.
+    pub fn moment(&self) -> Moment {
+        let shown: Vec<&ModelObject> = self
+            .objects
+            .iter()
+            .filter(|o| o.life.is_confirmed())
+            .collect();
+        let radii: Vec<Meters> = shown.iter().map(|o| Meters(o.radius)).collect();
+        let sizes = size_classes(&radii);
+        let mut objects: Vec<ObjectState> = shown
+            .iter()
+            .zip(sizes)
+            .map(|(o, size)| ObjectState {
+                id: o.id,
+                position: TablePoint::from_na(o.kinematics.position),
+                velocity: o.kinematics.velocity.into(),
+                radius: Meters(o.radius),
+                mean_colour: o.mean_colour,
+                colour: o.colour.name,
+                colour_confidence: o.colour.confidence,
+                size,
+                shape: o.shape.shape,
+                presence: o.presence,
+                moving: o.kinematics.moving,
+                first_seen: o.first_seen,
+                last_seen: o.last_seen,
+            })
+            .collect();
+        objects.sort_by_key(|o| o.id);
+        let mut hands: Vec<HandState> = self
+            .hands
+            .iter()
+            .filter(|h| h.life.is_confirmed())
+            .map(|h| HandState {
+                id: h.id,
+                tip: TablePoint::from_na(h.kinematics.position),
+                direction: h.direction.into(),
+                inclination: h.inclination,
+                velocity: h.kinematics.velocity.into(),
+                moving: h.kinematics.moving,
+                touching: Vec::new(),
+                pointing_at: None,
+                first_seen: h.first_seen,
+                last_seen: h.last_seen,
+            })
+            .collect();
+        hands.sort_by_key(|h| h.id);
+        Moment {
+            t: self.last_time.unwrap_or_default(),
+            objects,
+            hands,
+        }
+    }
+
+    fn mono_notices(&mut self, percepts: &StereoPercepts) -> Vec<MonoNotice> {
+        let now: HashSet<(CameraId, u32, bool)> = percepts
+            .mono
+            .iter()
+            .map(|s| (s.camera, s.track, s.is_hand))
+            .collect();
+        let notices = percepts
+            .mono
+            .iter()
+            .map(|s| MonoNotice {
+                camera: s.camera,
+                track: s.track,
+                centre: s.centre,
+                mean_colour: s.mean_colour,
+                colour: name_colour(s.mean_colour).name,
+                area_px: s.area_px,
+                is_hand: s.is_hand,
+                first_seen: s.first_seen,
+                new: !self.mono_before.contains(&(s.camera, s.track, s.is_hand)),
+            })
+            .collect();
+        self.mono_before = now;
+        notices
+    }
+}
+
+/// When a thing entering the model was first seen: its percept's first sighting, never
+/// later than this frame.
+fn seen_since(percept_first_seen: SessionTime, now: SessionTime) -> SessionTime {
+    if percept_first_seen.0 <= now.0 {
+        percept_first_seen
+    } else {
+        now
+    }
+}
+
+fn finite_head(p: HeadPoint) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
+}

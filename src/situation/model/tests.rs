@@ -1,0 +1,525 @@
+use super::*;
+use crate::geometry::RigConfig;
+use crate::situation::moment::{HandId, Presence};
+use crate::vision::percept::{HandPercept, ObjectPercept};
+use crate::vision::region::Ellipse;
+use nalgebra::Vector3;
+use std::f64::consts::FRAC_PI_4;
+
+const FRAME_S: f64 = 1.0 / 15.0;
+const RED: Rgb8 = Rgb8::new(0xc8, 0x22, 0x1e);
+const GREEN: Rgb8 = Rgb8::new(0x2e, 0x9e, 0x4a);
+const BLUE: Rgb8 = Rgb8::new(0x2e, 0x52, 0xd4);
+
+fn rig() -> Rig {
+    Rig::from_config(&RigConfig::default()).unwrap()
+}
+
+fn model() -> SituationModel {
+    SituationModel::new(rig(), SituationConfig::default())
+}
+
+fn at(frame: u32) -> SessionTime {
+    SessionTime(frame as f64 * FRAME_S)
+}
+
+/// What the stereo matcher reports for a ball of `radius` centred at `centre`: the
+/// triangulated silhouette centre, that is its centre, displaced along the viewing ray by
+/// `depth_error` (stereo noise is mostly in depth).
+fn ball(centre: TablePoint, radius: f64, colour: Rgb8, depth_error: f64) -> ObjectPercept {
+    let r = rig();
+    let eye = r.head_to_table(HeadPoint::new(0.0, 0.0, 0.0)).to_na();
+    let ray = (centre.to_na() - eye).normalize();
+    let ranged = centre.to_na() + ray * depth_error;
+    ObjectPercept {
+        left_track: 1,
+        right_track: 1,
+        position: r.table_to_head(TablePoint::from_na(ranged)),
+        radius: Meters(radius),
+        middle: Ellipse {
+            centre: PixelPoint::new(360.0, 240.0),
+            major: 40.0,
+            minor: 40.0,
+            angle: 0.0,
+        },
+        mean_colour: colour,
+        area_px: 1250.0,
+        bbox_fill: FRAC_PI_4,
+        match_cost: 0.1,
+        first_seen: SessionTime(0.0),
+    }
+}
+
+/// A hand whose tip is at `tip`, pointing along `direction` (table frame).
+fn hand(tip: TablePoint, direction: Vector3<f64>) -> HandPercept {
+    let r = rig();
+    let d = direction.normalize();
+    let axis = TablePoint::from_na(tip.to_na() - d * 0.08);
+    let (tip_h, axis_h) = (r.table_to_head(tip), r.table_to_head(axis));
+    let dir_h = (tip_h.to_na() - axis_h.to_na()).normalize();
+    HandPercept {
+        left_track: 1,
+        right_track: 1,
+        tip: tip_h,
+        tip_left: r.project_head(CameraId::Left, tip_h).unwrap(),
+        tip_right: r.project_head(CameraId::Right, tip_h).unwrap(),
+        axis_point: Some(axis_h),
+        direction: dir_h.into(),
+        inclination: None,
+        mean_colour: Rgb8::new(0xd0, 0xa0, 0x80),
+        match_cost: 0.1,
+        first_seen: SessionTime(0.0),
+    }
+}
+
+fn pair(frame: u32, objects: Vec<ObjectPercept>, hands: Vec<HandPercept>) -> StereoPercepts {
+    StereoPercepts {
+        t: at(frame),
+        objects,
+        hands,
+        mono: Vec::new(),
+    }
+}
+
+/// A deterministic jitter in [-1, 1] (no RNG needed for a handful of values).
+fn wobble(frame: u32, phase: f64) -> f64 {
+    (frame as f64 * 2.39 + phase).sin()
+}
+
+#[test]
+fn centre_is_the_triangulated_point_and_rests_on_the_table() {
+    let mut m = model();
+    let truth = TablePoint::new(0.1, 0.05, 0.03);
+    let mut last = Moment::default();
+    for frame in 0..6 {
+        let noise = 0.008 * wobble(frame, 0.0);
+        last = m
+            .update(&pair(frame, vec![ball(truth, 0.03, RED, noise)], vec![]))
+            .unwrap()
+            .moment;
+    }
+    let o = &last.objects[0];
+    assert!(
+        (o.position.z - 0.03).abs() < 1e-9,
+        "rests on the table: {:?}",
+        o.position
+    );
+    let horizontal = ((o.position.x - truth.x).powi(2) + (o.position.y - truth.y).powi(2)).sqrt();
+    assert!(
+        horizontal < 0.006,
+        "centre off by {horizontal} m: {:?}",
+        o.position
+    );
+    assert_eq!(o.colour, ColourName::Red);
+    assert_eq!(o.shape, Shape::Ball);
+    assert_eq!(o.size, SizeClass::Medium);
+}
+
+#[test]
+fn ids_are_stable_under_jitter_and_still_objects_do_not_move() {
+    let mut m = model();
+    let (a, b) = (
+        TablePoint::new(-0.1, 0.0, 0.03),
+        TablePoint::new(0.05, 0.1, 0.02),
+    );
+    let mut ids = None;
+    for frame in 0..40 {
+        let jitter = |p: TablePoint, phase: f64| {
+            TablePoint::new(
+                p.x + 0.006 * wobble(frame, phase),
+                p.y + 0.006 * wobble(frame, phase + 1.0),
+                p.z,
+            )
+        };
+        let percepts = vec![
+            ball(jitter(a, 0.0), 0.03, RED, 0.01 * wobble(frame, 2.0)),
+            ball(jitter(b, 3.0), 0.02, GREEN, 0.01 * wobble(frame, 4.0)),
+        ];
+        let moment = m.update(&pair(frame, percepts, vec![])).unwrap().moment;
+        if frame == 0 {
+            assert!(
+                moment.objects.is_empty(),
+                "not confirmed on its first frame"
+            );
+            continue;
+        }
+        assert_eq!(moment.objects.len(), 2, "frame {frame}");
+        let by_colour = |c| moment.objects.iter().find(|o| o.mean_colour == c).unwrap();
+        let now = (by_colour(RED).id, by_colour(GREEN).id);
+        assert_eq!(*ids.get_or_insert(now), now, "frame {frame}");
+        assert!(
+            moment.objects.iter().all(|o| !o.moving),
+            "frame {frame}: {moment:?}"
+        );
+        assert_eq!(by_colour(RED).size, SizeClass::Large);
+        assert_eq!(by_colour(GREEN).size, SizeClass::Small);
+    }
+}
+
+#[test]
+fn a_one_frame_percept_never_enters_and_a_short_gap_keeps_the_object() {
+    let mut m = model();
+    let p = TablePoint::new(0.0, 0.05, 0.03);
+    let ghost = TablePoint::new(0.2, -0.1, 0.03);
+    for frame in 0..4 {
+        let mut objects = vec![ball(p, 0.03, BLUE, 0.0)];
+        if frame == 2 {
+            objects.push(ball(ghost, 0.03, GREEN, 0.0));
+        }
+        let moment = m.update(&pair(frame, objects, vec![])).unwrap().moment;
+        assert!(moment.objects.len() <= 1, "frame {frame}");
+    }
+    let id = m.moment().objects[0].id;
+    let hold = SituationConfig::default().object_hold_frames;
+    for frame in 4..4 + hold {
+        let moment = m.update(&pair(frame, vec![], vec![])).unwrap().moment;
+        assert_eq!(moment.objects.len(), 1, "held at frame {frame}");
+        assert_eq!(moment.objects[0].presence, Presence::Seen);
+    }
+    let back = m
+        .update(&pair(4 + hold, vec![ball(p, 0.03, BLUE, 0.0)], vec![]))
+        .unwrap();
+    assert_eq!(back.moment.objects[0].id, id);
+    // No hand near: longer than the hold, and it is gone.
+    for frame in 5 + hold..6 + 2 * hold {
+        m.update(&pair(frame, vec![], vec![])).unwrap();
+    }
+    assert!(m.moment().objects.is_empty());
+}
+
+#[test]
+fn an_object_moved_while_unseen_keeps_its_id_and_another_colour_does_not_take_it() {
+    let mut m = model();
+    let (here, there) = (
+        TablePoint::new(-0.1, 0.0, 0.03),
+        TablePoint::new(0.15, 0.1, 0.03),
+    );
+    let red = TablePoint::new(0.0, 0.15, 0.03);
+    for frame in 0..5 {
+        m.update(&pair(frame, vec![ball(here, 0.03, GREEN, 0.0)], vec![]))
+            .unwrap();
+    }
+    let green = m.moment().objects[0].id;
+    // The ball is gone from `here` and shows up `there` (beyond the frame-to-frame
+    // gate), while a red ball enters too.
+    for frame in 5..12 {
+        let objects = vec![ball(there, 0.03, GREEN, 0.0), ball(red, 0.03, RED, 0.0)];
+        m.update(&pair(frame, objects, vec![])).unwrap();
+    }
+    let moment = m.moment();
+    assert_eq!(moment.objects.len(), 2, "{:?}", moment.objects);
+    let moved = moment
+        .objects
+        .iter()
+        .find(|o| o.id == green)
+        .expect("the green ball keeps its id");
+    assert!(
+        (moved.position.x - there.x).abs() < 0.01,
+        "{:?}",
+        moved.position
+    );
+    assert!(moment.objects.iter().any(|o| o.id != green));
+}
+
+#[test]
+fn an_object_under_the_hand_is_occluded_not_gone_and_seen_again_with_its_id() {
+    let mut m = model();
+    let p = TablePoint::new(0.05, 0.05, 0.03);
+    let far_hand = hand(
+        TablePoint::new(0.2, 0.3, 0.12),
+        Vector3::new(0.0, -1.0, -0.3),
+    );
+    let over = hand(
+        TablePoint::new(0.05, 0.03, 0.09),
+        Vector3::new(0.0, -1.0, -0.4),
+    );
+    for frame in 0..5 {
+        m.update(&pair(
+            frame,
+            vec![ball(p, 0.03, RED, 0.0)],
+            vec![far_hand.clone()],
+        ))
+        .unwrap();
+    }
+    let id = m.moment().objects[0].id;
+    // The hand comes over the object and stays there far longer than the hold.
+    for frame in 5..40 {
+        let moment = m
+            .update(&pair(frame, vec![], vec![over.clone()]))
+            .unwrap()
+            .moment;
+        assert_eq!(moment.objects.len(), 1, "frame {frame}");
+        let o = &moment.objects[0];
+        assert_eq!(o.id, id, "frame {frame}");
+        // The hand jumped in from afar: it is a new hand, confirmed on its second frame.
+        if frame > 5 {
+            assert_eq!(o.presence, Presence::Occluded, "frame {frame}");
+        }
+        assert!(!o.moving);
+    }
+    let seen = m
+        .update(&pair(
+            40,
+            vec![ball(p, 0.03, RED, 0.0)],
+            vec![far_hand.clone()],
+        ))
+        .unwrap()
+        .moment;
+    assert_eq!(
+        (seen.objects[0].id, seen.objects[0].presence),
+        (id, Presence::Seen)
+    );
+    // An object that vanishes while the only hand is elsewhere is not occluded.
+    for frame in 41..60 {
+        m.update(&pair(frame, vec![], vec![far_hand.clone()]))
+            .unwrap();
+    }
+    assert!(m.moment().objects.is_empty());
+}
+
+#[test]
+fn a_carried_object_keeps_its_id_moves_and_is_lifted() {
+    let mut m = model();
+    let start = TablePoint::new(-0.05, 0.05, 0.03);
+    let down = Vector3::new(0.0, -1.0, -0.5);
+    for frame in 0..5 {
+        let tip = TablePoint::new(start.x, start.y + 0.02, start.z + 0.03);
+        m.update(&pair(
+            frame,
+            vec![ball(start, 0.03, GREEN, 0.0)],
+            vec![hand(tip, down)],
+        ))
+        .unwrap();
+    }
+    let id = m.moment().objects[0].id;
+    // Lifted and carried at 0.15 m/s up and 0.3 m/s to the right.
+    let mut last = Moment::default();
+    for step in 1..=15 {
+        let frame = 4 + step;
+        let s = step as f64 * FRAME_S;
+        let centre = TablePoint::new(start.x + 0.3 * s, start.y, start.z + 0.15 * s);
+        let tip = TablePoint::new(centre.x, centre.y + 0.02, centre.z + 0.03);
+        last = m
+            .update(&pair(
+                frame,
+                vec![ball(centre, 0.03, GREEN, 0.0)],
+                vec![hand(tip, down)],
+            ))
+            .unwrap()
+            .moment;
+        assert_eq!(last.objects.len(), 1);
+        assert_eq!(last.objects[0].id, id, "step {step}");
+    }
+    let o = &last.objects[0];
+    assert!(o.moving);
+    assert!(o.position.z > 0.1, "lifted: {:?}", o.position);
+    assert!((o.velocity[0] - 0.3).abs() < 0.05, "{:?}", o.velocity);
+    assert!((o.velocity[2] - 0.15).abs() < 0.05, "{:?}", o.velocity);
+    let h = &last.hands[0];
+    assert!(h.moving);
+    assert!((h.velocity[0] - 0.3).abs() < 0.05, "{:?}", h.velocity);
+}
+
+#[test]
+fn hands_get_their_own_ids_direction_and_inclination() {
+    let mut m = model();
+    // Pointing 30° down towards the robot; the other one level, to the left.
+    let pitch = 30.0_f64.to_radians();
+    let down = Vector3::new(0.0, -pitch.cos(), -pitch.sin());
+    let level = Vector3::new(-1.0, 0.0, 0.0);
+    let mut last = Moment::default();
+    for frame in 0..4 {
+        last = m
+            .update(&pair(
+                frame,
+                vec![],
+                vec![
+                    hand(TablePoint::new(0.1, 0.2, 0.1), down),
+                    hand(TablePoint::new(-0.15, 0.15, 0.08), level),
+                ],
+            ))
+            .unwrap()
+            .moment;
+    }
+    assert_eq!(last.hands.len(), 2);
+    assert_ne!(last.hands[0].id, last.hands[1].id);
+    let pointing = last.hands.iter().find(|h| h.tip.x > 0.0).unwrap();
+    let flat = last.hands.iter().find(|h| h.tip.x < 0.0).unwrap();
+    assert!(
+        (pointing.inclination - pitch).abs() < 1e-6,
+        "{}",
+        pointing.inclination
+    );
+    assert!(flat.inclination.abs() < 1e-6);
+    assert!((Vector3::from(pointing.direction) - down).norm() < 1e-6);
+    assert!((pointing.tip.y - 0.2).abs() < 1e-9);
+    assert!(pointing.touching.is_empty() && pointing.pointing_at.is_none());
+}
+
+#[test]
+fn one_eye_sightings_stay_out_of_the_model_and_are_reported_once_as_new() {
+    let mut m = model();
+    let sighting = MonoSighting {
+        camera: CameraId::Left,
+        track: 4,
+        centre: PixelPoint::new(20.0, 200.0),
+        mean_colour: BLUE,
+        area_px: 900,
+        is_hand: false,
+        first_seen: SessionTime(0.0),
+    };
+    for frame in 0..5 {
+        let mut percepts = pair(frame, vec![], vec![]);
+        percepts.mono.push(sighting.clone());
+        let update = m.update(&percepts).unwrap();
+        assert!(update.moment.objects.is_empty());
+        assert_eq!(update.mono.len(), 1);
+        assert_eq!(update.mono[0].new, frame == 0, "frame {frame}");
+        assert_eq!(update.mono[0].colour, ColourName::Blue);
+        assert_eq!(update.mono[0].sighting(), sighting);
+    }
+    assert!(m.update(&pair(5, vec![], vec![])).unwrap().mono.is_empty());
+}
+
+#[test]
+fn an_imagined_object_is_replaced_by_a_matching_sensed_one() {
+    let mut m = model();
+    let red_ball = ImaginedObject {
+        colour: ColourName::Red,
+        size: SizeClass::Medium,
+        shape: Shape::Ball,
+        at: [0.1, 0.0],
+    };
+    let id = m.imagine(&red_ball).unwrap();
+    let moment = m.moment();
+    assert_eq!(moment.objects.len(), 1);
+    assert_eq!(moment.objects[0].presence, Presence::Imagined);
+    assert_eq!(moment.objects[0].colour, ColourName::Red);
+    // A green object near it does not replace it; a red one does, taking its id.
+    let green = ball(TablePoint::new(0.11, 0.01, 0.03), 0.03, GREEN, 0.0);
+    let red = ball(TablePoint::new(0.0, 0.1, 0.03), 0.03, RED, 0.0);
+    for frame in 0..2 {
+        m.update(&pair(frame, vec![green.clone()], vec![])).unwrap();
+    }
+    assert!(
+        m.moment()
+            .objects
+            .iter()
+            .any(|o| o.id == id && o.presence == Presence::Imagined)
+    );
+    let near_red = ball(TablePoint::new(0.13, 0.03, 0.03), 0.03, RED, 0.0);
+    let mut last = Moment::default();
+    for frame in 2..5 {
+        last = m
+            .update(&pair(frame, vec![green.clone(), near_red.clone()], vec![]))
+            .unwrap()
+            .moment;
+    }
+    assert_eq!(last.objects.len(), 2, "{last:?}");
+    let sensed = last.object(id).unwrap();
+    assert_eq!(sensed.presence, Presence::Seen);
+    assert!((sensed.position.x - 0.13).abs() < 0.01);
+    // A red object far from the described place is another object.
+    let other = m
+        .imagine(&ImaginedObject {
+            at: [-0.2, 0.2],
+            ..red_ball
+        })
+        .unwrap();
+    for frame in 5..8 {
+        m.update(&pair(
+            frame,
+            vec![green.clone(), near_red.clone(), red.clone()],
+            vec![],
+        ))
+        .unwrap();
+    }
+    let moment = m.moment();
+    assert_eq!(moment.object(other).unwrap().presence, Presence::Imagined);
+    assert_eq!(moment.objects.len(), 4);
+}
+
+#[test]
+fn after_a_restart_remembered_objects_keep_their_ids_and_new_ids_are_fresh() {
+    // The previous run: a red and a green ball, ids up to 7 used, hands up to 3.
+    let mut before = model();
+    let red_at = TablePoint::new(0.1, 0.0, 0.03);
+    let green_at = TablePoint::new(-0.1, 0.05, 0.03);
+    let mut last = Moment::default();
+    for frame in 0..4 {
+        last = before
+            .update(&pair(
+                frame,
+                vec![
+                    ball(red_at, 0.03, RED, 0.0),
+                    ball(green_at, 0.03, GREEN, 0.0),
+                ],
+                vec![],
+            ))
+            .unwrap()
+            .moment;
+    }
+    assert_eq!(last.objects.len(), 2);
+    let mut m = model();
+    m.resume(&PastSession {
+        last_moment: Some(last.clone()),
+        next_object_id: 8,
+        next_hand_id: 4,
+    });
+    // This run: the red ball was nudged 4 cm, the green one is gone, a new red
+    // ball lies far away, and a hand comes in.
+    let nudged = ball(TablePoint::new(0.14, 0.0, 0.03), 0.03, RED, 0.0);
+    let far_red = ball(TablePoint::new(-0.2, 0.2, 0.03), 0.03, RED, 0.0);
+    let tip = TablePoint::new(0.0, 0.2, 0.1);
+    let mut now = Moment::default();
+    for frame in 0..4 {
+        now = m
+            .update(&pair(
+                frame,
+                vec![nudged.clone(), far_red.clone()],
+                vec![hand(tip, Vector3::new(0.0, -1.0, -0.3))],
+            ))
+            .unwrap()
+            .moment;
+    }
+    let red_before = last.objects.iter().find(|o| o.colour == ColourName::Red);
+    let red_now = now
+        .objects
+        .iter()
+        .find(|o| (o.position.x - 0.14).abs() < 0.01)
+        .unwrap();
+    assert_eq!(Some(red_now.id), red_before.map(|o| o.id), "{now:?}");
+    let far = now.objects.iter().find(|o| o.position.x < -0.15).unwrap();
+    assert!(far.id.0 >= 8, "a new object gets a fresh id: {:?}", far.id);
+    assert_eq!(now.hands[0].id, HandId(4), "a new hand gets a fresh id");
+}
+
+#[test]
+fn bad_input_is_refused_with_a_clear_error() {
+    let mut m = model();
+    m.update(&pair(5, vec![], vec![])).unwrap();
+    let err = m.update(&pair(4, vec![], vec![])).unwrap_err();
+    assert!(err.to_string().contains("older than the previous"), "{err}");
+    let mut broken = ball(TablePoint::new(0.0, 0.0, 0.03), 0.03, RED, 0.0);
+    broken.position.z = f64::NAN;
+    let err = m.update(&pair(6, vec![broken], vec![])).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "object percept 0: position is not a finite point"
+    );
+    let mut broken = ball(TablePoint::new(0.0, 0.0, 0.03), 0.03, RED, 0.0);
+    broken.radius = Meters(-0.01);
+    assert!(m.update(&pair(6, vec![broken], vec![])).is_err());
+    let mut bad_hand = hand(TablePoint::new(0.0, 0.2, 0.1), Vector3::new(0.0, -1.0, 0.0));
+    bad_hand.direction = [f64::INFINITY, 0.0, 0.0];
+    assert!(m.update(&pair(6, vec![], vec![bad_hand])).is_err());
+    assert!(
+        m.imagine(&ImaginedObject {
+            colour: ColourName::Red,
+            size: SizeClass::Small,
+            shape: Shape::Unknown,
+            at: [f64::NAN, 0.0],
+        })
+        .is_err()
+    );
+}
