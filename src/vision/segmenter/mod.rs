@@ -250,7 +250,7 @@ impl BlockMoments {
     }
 
     /// The region at full resolution for block edge `block` (`count` must be > 0).
-    fn to_region(&self, label: u32, block: u32) -> Region {
+    fn region(&self, label: u32, block: u32) -> Region {
         let b = f64::from(block);
         let b2 = b * b;
         let n = self.count as f64;
@@ -586,7 +586,7 @@ impl Segmenter {
                         // survivors ≤ MAX_REGIONS = u16::MAX here.
                         self.final_labels[label] = survivors as u16;
                         out.regions
-                            .push(moments.to_region(survivors as u32, self.config.block));
+                            .push(moments.region(survivors as u32, self.config.block));
                     }
                 }
             } else {

@@ -102,7 +102,7 @@ pub fn refine(seg: &mut Segmentation, table: &DecisionTable, width: u32, height:
         let mean = |sum: u64| ((sum + n / 2) / n) as u8;
         *region = Region {
             mean_colour: Rgb8::new(mean(colour[0]), mean(colour[1]), mean(colour[2])),
-            ..moments.to_region(region.label, 1)
+            ..moments.region(region.label, 1)
         };
         fine.starts.push(fine.points.len());
     }
