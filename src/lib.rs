@@ -18,7 +18,6 @@ pub mod ask;
 pub mod camera;
 pub mod config;
 pub mod config_loader;
-pub mod controls;
 pub mod dashboard;
 pub mod dataset;
 pub mod frame;

@@ -7,13 +7,13 @@ mod api_common;
 
 use api_common::{TestServer, check_response};
 use reqwest::{Method, StatusCode};
-use ripley::controls::BankControl;
 use ripley::frame::{CameraId, Frame, SessionTime};
+use ripley::pipeline::controls::BankControl;
 use ripley::pipeline::live::CameraView;
-use ripley::pipeline::stages::ModelBank;
 use ripley::server::{Controls, ServerConfig};
 use ripley::vision::colour_model::{ColourClass, ColourModel, centre_rect};
 use ripley::vision::decision_table::DecisionTable;
+use ripley::vision::model_bank::ModelBank;
 use ripley::vision::region::PixelBox;
 use ripley::vision::segmenter::{Segmenter, SegmenterConfig};
 use serde_json::{Value, json};

@@ -6,7 +6,8 @@ use ractor::Actor;
 use ripley::camera::{CameraError, CameraSource};
 use ripley::frame::{CameraId, Frame, SessionTime};
 use ripley::pipeline::camera_actor::{CameraActor, SourceFactory};
-use ripley::pipeline::stage::{Inlets, Stage, StageActor, StageError, StageFactory, Tagged};
+use ripley::pipeline::flow::Tagged;
+use ripley::pipeline::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
 use ripley::pipeline::stats::StatsRegistry;
 use ripley::pipeline::supervisor::{
     ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus,

@@ -5,8 +5,8 @@
 use super::common::{init_logging, load_config, runtime};
 use anyhow::Context;
 use ripley::camera::config::SourceKind;
-use ripley::controls::{BankControl, ModelSceneControl};
 use ripley::pipeline::assemble::FlowMode;
+use ripley::pipeline::controls::{BankControl, ModelSceneControl};
 use ripley::runtime::{self, RunOptions};
 use ripley::server::{self, AppState, Controls};
 use std::net::SocketAddr;

@@ -5,10 +5,9 @@
 use super::camera_actor::{CameraActor, SourceFactory};
 use super::flow::Credits;
 use super::live::{LiveView, live_channel};
-use super::stage::{Inlets, Stage, StageActor, StageError, StageFactory};
+use super::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
 use super::stages::{
-    MemoryStage, ModelBank, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage,
-    Tracked,
+    MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked,
 };
 use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
@@ -19,6 +18,7 @@ use crate::memory::store::Store;
 use crate::situation::config::ObjecterConfig;
 use crate::situation::model::{SituationModel, SituationUpdate};
 use crate::vision::endpoint::EndpointConfig;
+use crate::vision::model_bank::ModelBank;
 use crate::vision::percept::StereoPercepts;
 use crate::vision::segmenter::SegmenterConfig;
 use crate::vision::stereo::StereoMatcher;
@@ -150,10 +150,8 @@ impl Pipeline {
             );
             let pipeline_stats = stats.stage(names::PIPELINE);
             let factory: StageFactory<MemoryStage> = Arc::new(move || {
-                let detector = EventDetector::new(events.clone()).map_err(|e| StageError {
-                    stage: names::MEMORY.into(),
-                    message: e.to_string(),
-                })?;
+                let detector = EventDetector::new(events.clone())
+                    .map_err(|e| StageError::new(names::MEMORY, e))?;
                 Ok(MemoryStage::new(
                     detector,
                     Arc::clone(&store),
@@ -279,10 +277,7 @@ impl Pipeline {
         };
         let (supervisor, _) = Actor::spawn(None, supervisor, ())
             .await
-            .map_err(|e| StageError {
-                stage: "supervisor".into(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| StageError::new("supervisor", e))?;
         let flusher = spawn_flusher(Arc::clone(&parts.store), parts.flush_every);
         Ok(Pipeline {
             supervisor,

@@ -2,8 +2,8 @@
 //! offers each frame to its downstream stages (latest wins). A source error or panic
 //! fails the actor, so the supervisor reopens the source after a back-off.
 
-use super::flow::Credits;
-use super::stage::{CreditToken, Inlet, Tagged, panic_message};
+use super::flow::{CreditToken, Credits, Tagged};
+use super::stage_shell::{Inlet, panic_message};
 use super::stats::StageStats;
 use crate::camera::{CameraError, CameraSource};
 use crate::frame::{CameraId, Frame};

@@ -12,7 +12,7 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// A latest-wins input place.
 pub struct Slot<T> {
@@ -131,6 +131,89 @@ impl Credits {
     pub fn close(&self) {
         self.closed.store(true, Ordering::Release);
         self.changed.notify_all();
+    }
+}
+
+/// Gives a permit back to the cameras when the last piece of data derived from a
+/// frame is dropped (processed to the end, or discarded on the way).
+pub struct CreditToken {
+    credits: Arc<Credits>,
+}
+
+impl CreditToken {
+    pub fn new(credits: Arc<Credits>) -> Self {
+        Self { credits }
+    }
+}
+
+impl Drop for CreditToken {
+    fn drop(&mut self) {
+        self.credits.release();
+    }
+}
+
+/// Data on its way through the pipeline, with when its frame entered the pipeline and
+/// the credit it holds (lossless runs only).
+pub struct Tagged<T> {
+    pub value: T,
+    /// When the camera delivered the frame this was derived from.
+    pub born: Instant,
+    credits: Vec<Arc<CreditToken>>,
+}
+
+impl<T> Tagged<T> {
+    pub fn new(value: T, born: Instant, credit: Option<CreditToken>) -> Self {
+        Self {
+            value,
+            born,
+            credits: credit.map(Arc::new).into_iter().collect(),
+        }
+    }
+
+    /// The same provenance, another value.
+    pub fn map<U>(self, f: impl FnOnce(T) -> U) -> Tagged<U> {
+        Tagged {
+            value: f(self.value),
+            born: self.born,
+            credits: self.credits,
+        }
+    }
+
+    /// Shares provenance with another item (e.g. the right frame of a stereo pair):
+    /// the earliest birth counts and both credits travel on.
+    pub fn join<U, V>(self, other: Tagged<U>, f: impl FnOnce(T, U) -> V) -> Tagged<V> {
+        let mut credits = self.credits;
+        credits.extend(other.credits);
+        Tagged {
+            value: f(self.value, other.value),
+            born: self.born.min(other.born),
+            credits,
+        }
+    }
+
+    /// A copy for a second consumer, holding the same credits.
+    pub fn fork<U>(&self, value: U) -> Tagged<U> {
+        Tagged {
+            value,
+            born: self.born,
+            credits: self.credits.clone(),
+        }
+    }
+}
+
+impl<T, E> Tagged<Result<T, E>> {
+    /// `Ok` with the same provenance, or the error (the credits are given back).
+    pub fn transpose(self) -> Result<Tagged<T>, E> {
+        let Tagged {
+            value,
+            born,
+            credits,
+        } = self;
+        value.map(|value| Tagged {
+            value,
+            born,
+            credits,
+        })
     }
 }
 

@@ -5,13 +5,17 @@
 //! situation model ─Moment→ memory (event detectors + store) ─Event→ API / streams
 //!
 //! Algorithms live in plain modules elsewhere; here are only the actor shells
-//! ([`stage`]), flow control ([`flow`]), figures ([`stats`]) and supervision.
+//! ([`stage_shell`], [`camera_actor`]), the stages they run ([`stages`]), flow control
+//! ([`flow`]), supervision ([`supervisor`]), figures ([`stats`]), the live view the API
+//! reads ([`live`]), the wiring ([`assemble`]) and the API's controls over the running
+//! pipeline ([`controls`]).
 
 pub mod assemble;
 pub mod camera_actor;
+pub mod controls;
 pub mod flow;
 pub mod live;
-pub mod stage;
+pub mod stage_shell;
 pub mod stages;
 pub mod stats;
 pub mod supervisor;

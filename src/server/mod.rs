@@ -16,13 +16,13 @@
 //! * [`training`] — the online training sessions behind `/v1/training`.
 
 pub mod auth;
-pub mod control;
 pub mod demo;
 pub mod describe;
 pub mod error;
 pub mod memory;
 pub mod metrics;
 pub mod openapi;
+pub mod pipeline_port;
 pub mod readers;
 pub mod routes;
 pub mod stream;
@@ -45,7 +45,7 @@ use thiserror::Error;
 use tokio::sync::broadcast;
 use tower_http::cors::{AllowOrigin, CorsLayer};
 
-pub use control::{ModelControl, SceneControl};
+pub use pipeline_port::{ModelControl, SceneControl};
 pub use readers::ReaderPool;
 
 /// The environment variable a bearer token may come from when the config has none.

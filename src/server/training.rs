@@ -9,7 +9,7 @@
 //! the retrained one with its ROC beside it, as `ripley train` does).
 
 use crate::frame::{CameraId, Frame};
-use crate::server::control::{ControlError, ModelControl};
+use crate::server::pipeline_port::{ControlError, ModelControl};
 use crate::vision::colour_model::{
     ColourClass, ColourModel, DEFAULT_BINS, model_file_name, sidecar,
 };

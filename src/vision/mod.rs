@@ -7,6 +7,7 @@ pub mod colour_model;
 pub mod decision_table;
 pub mod endpoint;
 pub mod inclination;
+pub mod model_bank;
 pub mod percept;
 pub mod region;
 pub mod roc_plot;

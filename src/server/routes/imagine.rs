@@ -2,8 +2,8 @@
 //! flagged as imagined (not sensed); a sensed object that matches it replaces it.
 
 use crate::server::AppState;
-use crate::server::control::ControlError;
 use crate::server::error::{ApiError, ApiJson, ErrorBody};
+use crate::server::pipeline_port::ControlError;
 use crate::situation::moment::ObjectState;
 use axum::Json;
 use axum::extract::State;

@@ -6,8 +6,8 @@
 
 use crate::frame::CameraId;
 use crate::server::AppState;
-use crate::server::control::{ControlError, ModelControl};
 use crate::server::error::{ApiError, ApiJson, ErrorBody};
+use crate::server::pipeline_port::{ControlError, ModelControl};
 use crate::server::training::{
     DeskError, LastRetrain, RetrainRequest, SavedFiles, SlotStatus, TrainingDesk,
 };

@@ -6,95 +6,12 @@
 //! actor failure that the supervisor answers with a restart. Inputs outlive the actor:
 //! a restarted stage finds whatever arrived meanwhile in its slots.
 
-use super::flow::{Offered, Slot};
+use super::flow::{Offered, Slot, Tagged};
 use super::stats::StageStats;
 use ractor::{Actor, ActorProcessingErr, ActorRef};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::Instant;
-
-/// Gives a permit back to the cameras when the last piece of data derived from a
-/// frame is dropped (processed to the end, or discarded on the way).
-pub struct CreditToken {
-    credits: Arc<super::flow::Credits>,
-}
-
-impl CreditToken {
-    pub fn new(credits: Arc<super::flow::Credits>) -> Self {
-        Self { credits }
-    }
-}
-
-impl Drop for CreditToken {
-    fn drop(&mut self) {
-        self.credits.release();
-    }
-}
-
-/// Data on its way through the pipeline, with when its frame entered the pipeline and
-/// the credit it holds (lossless runs only).
-pub struct Tagged<T> {
-    pub value: T,
-    /// When the camera delivered the frame this was derived from.
-    pub born: Instant,
-    credits: Vec<Arc<CreditToken>>,
-}
-
-impl<T> Tagged<T> {
-    pub fn new(value: T, born: Instant, credit: Option<CreditToken>) -> Self {
-        Self {
-            value,
-            born,
-            credits: credit.map(Arc::new).into_iter().collect(),
-        }
-    }
-
-    /// The same provenance, another value.
-    pub fn map<U>(self, f: impl FnOnce(T) -> U) -> Tagged<U> {
-        Tagged {
-            value: f(self.value),
-            born: self.born,
-            credits: self.credits,
-        }
-    }
-
-    /// Shares provenance with another item (e.g. the right frame of a stereo pair):
-    /// the earliest birth counts and both credits travel on.
-    pub fn join<U, V>(self, other: Tagged<U>, f: impl FnOnce(T, U) -> V) -> Tagged<V> {
-        let mut credits = self.credits;
-        credits.extend(other.credits);
-        Tagged {
-            value: f(self.value, other.value),
-            born: self.born.min(other.born),
-            credits,
-        }
-    }
-
-    /// A copy for a second consumer, holding the same credits.
-    pub fn fork<U>(&self, value: U) -> Tagged<U> {
-        Tagged {
-            value,
-            born: self.born,
-            credits: self.credits.clone(),
-        }
-    }
-}
-
-impl<T, E> Tagged<Result<T, E>> {
-    /// `Ok` with the same provenance, or the error (the credits are given back).
-    pub fn transpose(self) -> Result<Tagged<T>, E> {
-        let Tagged {
-            value,
-            born,
-            credits,
-        } = self;
-        value.map(|value| Tagged {
-            value,
-            born,
-            credits,
-        })
-    }
-}
 
 /// The message that wakes a stage: input `n` has something.
 #[derive(Debug, Clone, Copy)]
@@ -189,10 +106,24 @@ pub trait Stage: Send + 'static {
 
 /// A stage failure: the supervisor restarts the stage.
 #[derive(Debug, thiserror::Error)]
-#[error("{stage}: {message}")]
+#[error("{stage}: {source}")]
 pub struct StageError {
+    /// The stage's name, as in figures and logs.
     pub stage: String,
-    pub message: String,
+    /// What went wrong.
+    pub source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+impl StageError {
+    pub fn new(
+        stage: impl Into<String>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
+        Self {
+            stage: stage.into(),
+            source: source.into(),
+        }
+    }
 }
 
 /// Builds a fresh stage (on first start and on every restart).

@@ -1,7 +1,8 @@
-//! What the API asks of the running pipeline that only the pipeline can do: swap a
-//! colour model without a restart, and put an imagined object into the situation
-//! model. The integrator implements these over the actors; the server holds them as
-//! trait objects so it never depends on how the pipeline is built.
+//! The port through which the API reaches into the running pipeline, for what only
+//! the pipeline can do: swap a colour model without a restart, and put an imagined
+//! object into the situation model. `pipeline::controls` implements these traits over
+//! the running stages; the server holds them as trait objects so it never depends on
+//! how the pipeline is built.
 
 use crate::frame::CameraId;
 use crate::situation::moment::ObjectState;

@@ -1,16 +1,17 @@
-//! The running pipeline's side of the API's controls: hot-swapping colour models
-//! (online training, seed 7) and imagining objects into the situation model.
+//! The running pipeline's side of the API's pipeline port
+//! ([`crate::server::pipeline_port`]): hot-swapping colour models (online training,
+//! seed 7) and imagining objects into the situation model.
 
 use crate::ask::imagine::parse_imagined;
 use crate::ask::memory::InMemory;
 use crate::frame::CameraId;
 use crate::pipeline::live::LiveView;
-use crate::pipeline::stages::ModelBank;
-use crate::server::control::{ControlError, ModelControl, SceneControl};
+use crate::server::pipeline_port::{ControlError, ModelControl, SceneControl};
 use crate::situation::model::{ImaginedObject, SituationModel};
 use crate::situation::moment::{ColourName, ObjectState};
 use crate::vision::colour_model::ColourClass;
 use crate::vision::decision_table::DecisionTable;
+use crate::vision::model_bank::ModelBank;
 use std::sync::{Arc, Mutex};
 
 /// Swaps the tables the segmenters read, from the next frame on.

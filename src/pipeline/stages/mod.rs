@@ -1,0 +1,17 @@
+//! The pipeline's stages: thin shells that call the plain algorithm modules and pass
+//! the results on, one file per stage in data-flow order. Each is a
+//! [`Stage`](super::stage_shell::Stage) run by the
+//! [`StageActor`](super::stage_shell::StageActor) shell; each is built anew (from what
+//! outlives it: models, the situation model, the store) when the supervisor restarts it.
+
+mod memory;
+mod objecter;
+mod segment;
+mod situation;
+mod stereo;
+
+pub use memory::MemoryStage;
+pub use objecter::{ObjecterStage, Tracked};
+pub use segment::{SegmentStage, Segmented};
+pub use situation::SituationStage;
+pub use stereo::StereoStage;

@@ -1,0 +1,42 @@
+//! The situation stage: stereo percepts into the situation model.
+
+use crate::pipeline::flow::Tagged;
+use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
+use crate::situation::model::{SituationModel, SituationUpdate};
+use crate::vision::percept::StereoPercepts;
+use std::sync::{Arc, Mutex};
+
+/// The situation model (seed 2.3–2.4 "visor" + GSM). The model itself outlives the
+/// stage (the API imagines objects into it), so a restart keeps what it knew.
+pub struct SituationStage {
+    model: Arc<Mutex<SituationModel>>,
+    out: Inlet<SituationUpdate>,
+}
+
+impl SituationStage {
+    pub fn new(model: Arc<Mutex<SituationModel>>, out: Inlet<SituationUpdate>) -> Self {
+        Self { model, out }
+    }
+}
+
+impl Stage for SituationStage {
+    type Input = StereoPercepts;
+
+    fn process(&mut self, _index: usize, input: Tagged<StereoPercepts>) -> Result<(), StageError> {
+        let update = {
+            let mut model = self.model.lock().unwrap_or_else(|p| p.into_inner());
+            model.update(&input.value)
+        };
+        match update {
+            Ok(update) => {
+                self.out.offer(input.fork(update));
+                Ok(())
+            }
+            // A percept the model refuses (bad numbers, time running back) is skipped.
+            Err(e) => {
+                tracing::warn!(error = %e, "percepts refused by the situation model");
+                Ok(())
+            }
+        }
+    }
+}
