@@ -132,7 +132,15 @@ async fn a_killed_and_reconnected_subscriber_misses_nothing() {
 
 #[tokio::test]
 async fn a_slow_subscriber_is_told_what_it_missed_and_stalls_no_one() {
-    let mut server = TestServer::start(ServerConfig::default()).await;
+    // A burst far beyond any pipeline's rate, which the fast one takes only with the
+    // kernel's buffers; and the slow one is not closed while it lasts (the byte bound
+    // and the grace period are tests/api_slow_subscriber.rs's business).
+    let mut server = TestServer::start(ServerConfig {
+        subscriber_max_bytes: 4 * 1024 * 1024,
+        subscriber_lag_grace_ms: 600_000,
+        ..ServerConfig::default()
+    })
+    .await;
     let mut slow = connect(&server).await;
     subscribe(&mut slow, json!({})).await;
     let mut fast = connect(&server).await;

@@ -19,6 +19,7 @@
 //! * [`training`] — the online training sessions behind `/v1/training`.
 
 pub mod auth;
+pub mod backlog;
 pub mod control;
 pub mod demo;
 pub mod describe;
@@ -56,6 +57,13 @@ pub use readers::ReaderPool;
 /// The environment variable a bearer token may come from when the config has none.
 pub const TOKEN_ENV: &str = "RIPLEY_API_TOKEN";
 
+/// The smallest `server.subscriber_max_bytes`: a few messages.
+const MIN_SUBSCRIBER_BYTES: usize = 4096;
+/// The longest `server.subscriber_send_timeout_ms`.
+const MAX_SEND_TIMEOUT_MS: u64 = 60_000;
+/// The longest `server.subscriber_lag_grace_ms`: an hour.
+const MAX_LAG_GRACE_MS: u64 = 3_600_000;
+
 /// `[server]` in config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,6 +89,17 @@ pub struct ServerConfig {
     pub heartbeat_interval_ms: u64,
     /// Messages waiting for one stream subscriber; beyond that it gets `lagged`.
     pub subscriber_queue: usize,
+    /// Bytes waiting for one stream subscriber, in its queue and its socket's send
+    /// buffer together; beyond that new messages are missed (and counted in `lagged`).
+    /// At least 4096.
+    pub subscriber_max_bytes: usize,
+    /// Longest a message may wait for a subscriber's socket to take it, milliseconds;
+    /// one that waits longer is missed. 1 to 60000.
+    pub subscriber_send_timeout_ms: u64,
+    /// How long a stream subscriber may stay behind (missing messages, its socket over
+    /// `subscriber_max_bytes`) before it is closed with code 1008 and a reason,
+    /// milliseconds. 1 to 3600000.
+    pub subscriber_lag_grace_ms: u64,
     /// Most stream subscribers at once; more are refused with 503.
     pub max_subscribers: usize,
     /// Store readers (SQLite connections) that serve queries at the same time.
@@ -99,6 +118,9 @@ impl Default for ServerConfig {
             allowed_hosts: Vec::new(),
             heartbeat_interval_ms: 5_000,
             subscriber_queue: 256,
+            subscriber_max_bytes: 1024 * 1024,
+            subscriber_send_timeout_ms: 2_000,
+            subscriber_lag_grace_ms: 10_000,
             max_subscribers: 4_096,
             readers: 4,
         }
@@ -124,6 +146,33 @@ impl ServerConfig {
         if self.subscriber_queue == 0 {
             return bad("subscriber_queue", "must hold at least 1 message".into());
         }
+        if self.subscriber_max_bytes < MIN_SUBSCRIBER_BYTES {
+            return bad(
+                "subscriber_max_bytes",
+                format!(
+                    "must be at least {MIN_SUBSCRIBER_BYTES} bytes, got {}",
+                    self.subscriber_max_bytes
+                ),
+            );
+        }
+        if !(1..=MAX_SEND_TIMEOUT_MS).contains(&self.subscriber_send_timeout_ms) {
+            return bad(
+                "subscriber_send_timeout_ms",
+                format!(
+                    "must be 1 to {MAX_SEND_TIMEOUT_MS} ms, got {}",
+                    self.subscriber_send_timeout_ms
+                ),
+            );
+        }
+        if !(1..=MAX_LAG_GRACE_MS).contains(&self.subscriber_lag_grace_ms) {
+            return bad(
+                "subscriber_lag_grace_ms",
+                format!(
+                    "must be 1 to {MAX_LAG_GRACE_MS} ms, got {}",
+                    self.subscriber_lag_grace_ms
+                ),
+            );
+        }
         if self.max_subscribers == 0 {
             return bad("max_subscribers", "must allow at least 1 subscriber".into());
         }
@@ -143,6 +192,16 @@ impl ServerConfig {
             return bad("token", "must not be empty (leave it out instead)".into());
         }
         Ok(())
+    }
+
+    /// The limits of one stream subscriber.
+    pub fn subscriber_limits(&self) -> backlog::SubscriberLimits {
+        backlog::SubscriberLimits {
+            queue: self.subscriber_queue,
+            max_bytes: self.subscriber_max_bytes,
+            send_timeout: Duration::from_millis(self.subscriber_send_timeout_ms),
+            grace: Duration::from_millis(self.subscriber_lag_grace_ms),
+        }
     }
 
     /// The token in force: the config's, else the environment's (`RIPLEY_API_TOKEN`).

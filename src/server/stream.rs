@@ -11,22 +11,33 @@
 //! * the **writer** drains that queue onto the socket and sends heartbeats when idle;
 //! * the **reader** takes the client's messages and (re)starts the pump.
 //!
+//! A subscriber's backlog is bounded in bytes, its queue and its socket's send buffer
+//! together (`server.subscriber_max_bytes`; the kernel's count of unsent bytes is read,
+//! so megabytes cannot hide there). A message the socket does not take within
+//! `server.subscriber_send_timeout_ms` is dropped and counted. A subscriber still behind
+//! after `server.subscriber_lag_grace_ms` gets a last `lagged` and is closed with 1008
+//! and a reason; the socket's send buffer is sized to keep room for those two.
+//!
 //! Events are serialised once for all subscribers (the fan-out task), so a thousand
 //! subscribers cost a thousand queue pushes per event, not a thousand encodings.
 
 use crate::memory::event::{Event, EventId, EventKind};
 use crate::server::AppState;
+use crate::server::backlog::{LagClock, SubscriberLimits};
 use crate::server::describe::{ThingSelector, event_selected};
 use crate::server::error::{ApiError, ErrorBody};
+use crate::server::listener::{ConnectionInfo, SocketProbe};
 use crate::server::routes::scene::{Scene, SceneSource, current_moment};
-use axum::extract::State;
+use axum::extract::rejection::ExtensionRejection;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
-use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
+use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade, close_code};
+use axum::extract::{ConnectInfo, State};
 use axum::response::Response;
+use futures_util::stream::SplitSink;
 use futures_util::{SinkExt, StreamExt};
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::{broadcast, mpsc};
 use tokio::task::JoinHandle;
@@ -50,6 +61,14 @@ const MAX_CLIENT_MESSAGE_BYTES: usize = 16 * 1024;
 const LAG_NOTICE_RETRY: Duration = Duration::from_millis(50);
 /// Events kept for the pumps between the fan-out task and them.
 const WIRE_CAPACITY: usize = 4096;
+/// Room kept in a subscriber's socket send buffer beyond `subscriber_max_bytes`, for
+/// the last `lagged` notice and the close frame of a subscriber that stopped reading.
+const SOCKET_RESERVE_BYTES: usize = 64 * 1024;
+/// How often a writer looks again at a socket over its byte bound (the kernel wakes
+/// no one when its send queue shrinks below a level).
+const BACKLOG_POLL: Duration = Duration::from_millis(10);
+/// The longest close reason WebSocket frames carry, bytes.
+const MAX_CLOSE_REASON_BYTES: usize = 123;
 
 /// What a client sends.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -186,6 +205,7 @@ fn wire(state: &AppState) -> broadcast::Sender<Arc<WireEvent>> {
     ))]
 pub async fn upgrade(
     State(state): State<AppState>,
+    connection_info: Result<ConnectInfo<ConnectionInfo>, ExtensionRejection>,
     ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
     let ws = ws.map_err(|r| ApiError::new(r.status(), "not_a_websocket", r.body_text()))?;
@@ -198,7 +218,11 @@ pub async fn upgrade(
     }
     Ok(ws
         .max_message_size(MAX_CLIENT_MESSAGE_BYTES)
-        .on_upgrade(move |socket| connection(socket, state)))
+        .on_upgrade(move |socket| {
+            // A router served without `serve` (in-process tests) has no socket to look at.
+            let probe = connection_info.ok().map(|ConnectInfo(info)| info.probe);
+            connection(socket, state, probe)
+        }))
 }
 
 /// Counts a subscriber for as long as it lives.
@@ -217,35 +241,324 @@ impl Drop for SubscriberGuard {
     }
 }
 
-async fn connection(socket: WebSocket, state: AppState) {
-    let _guard = SubscriberGuard::new(state.clone());
-    let (mut sink, mut source) = socket.split();
-    let (queue, mut drain) = mpsc::channel::<Utf8Bytes>(state.config().subscriber_queue);
-    let heartbeat = Duration::from_millis(state.config().heartbeat_interval_ms);
-    let heartbeat_text = encode(&ServerMessage::Heartbeat);
-    let writer = tokio::spawn(async move {
+/// What goes into a subscriber's queue.
+enum Outgoing {
+    /// An encoded message.
+    Text(Utf8Bytes),
+    /// A `lagged` notice for this many missed messages.
+    Lagged(u64),
+}
+
+/// What the pump and the writer of one connection share: the bytes waiting and the
+/// messages missed.
+struct Backlog {
+    limits: SubscriberLimits,
+    /// The connection's socket, when the server was started by `serve`.
+    probe: Option<SocketProbe>,
+    /// Bytes of the messages in the queue.
+    queued_bytes: AtomicUsize,
+    /// Bytes the socket still held when last looked at.
+    in_socket: AtomicUsize,
+    /// Messages the pump missed and has not yet put a notice in the queue for.
+    unreported: AtomicU64,
+    clock: Mutex<LagClock>,
+}
+
+impl Backlog {
+    fn new(limits: SubscriberLimits, probe: Option<SocketProbe>) -> Self {
+        Self {
+            limits,
+            probe,
+            queued_bytes: AtomicUsize::new(0),
+            in_socket: AtomicUsize::new(0),
+            unreported: AtomicU64::new(0),
+            clock: Mutex::new(LagClock::default()),
+        }
+    }
+
+    /// Looks at the socket now.
+    fn in_socket_now(&self) -> usize {
+        let n = self
+            .probe
+            .as_ref()
+            .and_then(SocketProbe::unsent_bytes)
+            .unwrap_or(0);
+        self.in_socket.store(n, Ordering::Relaxed);
+        n
+    }
+
+    /// Whether a message of `len` bytes may be queued; the socket is looked at again
+    /// only when its last count says no.
+    fn admits(&self, len: usize) -> bool {
+        let queued = self.queued_bytes.load(Ordering::Relaxed);
+        self.limits
+            .fits(queued, self.in_socket.load(Ordering::Relaxed), len)
+            || self.limits.fits(queued, self.in_socket_now(), len)
+    }
+
+    fn with_clock<T>(&self, f: impl FnOnce(&mut LagClock) -> T) -> T {
+        // A panic elsewhere cannot leave a clock half-updated: take it as it is.
+        let mut clock = self
+            .clock
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        f(&mut clock)
+    }
+
+    fn fell_behind(&self) {
+        self.with_clock(|c| c.fell_behind(Instant::now()));
+    }
+
+    fn overdue(&self) -> bool {
+        self.with_clock(|c| c.overdue(Instant::now(), self.limits.grace))
+    }
+
+    fn is_behind(&self) -> bool {
+        self.with_clock(|c| c.behind_for(Instant::now()).is_some())
+    }
+
+    fn count_missed(n: u64) {
+        metrics::counter!("ripley_stream_missed_total").increment(n);
+    }
+}
+
+/// The writing half of a connection and what it has not reported yet.
+struct Writer {
+    sink: SplitSink<WebSocket, Message>,
+    drain: mpsc::Receiver<Outgoing>,
+    backlog: Arc<Backlog>,
+    heartbeat: Duration,
+    /// Messages this writer dropped (the socket would not take them in time), not yet
+    /// reported.
+    dropped: u64,
+    last_write: Instant,
+}
+
+/// What a write left the connection as.
+enum Step {
+    Open,
+    /// Behind for longer than the grace period.
+    TooSlow,
+    /// The socket failed: the client is gone.
+    Gone,
+}
+
+impl Writer {
+    async fn run(mut self) {
+        let heartbeat_text = encode(&ServerMessage::Heartbeat);
         loop {
-            let next = tokio::time::timeout(heartbeat, drain.recv()).await;
-            let text = match next {
-                Ok(Some(text)) => text,
-                Ok(None) => break,
-                Err(_idle) => heartbeat_text.clone(),
+            let wait = if self.backlog.is_behind() {
+                BACKLOG_POLL
+            } else {
+                self.heartbeat
             };
-            if sink.send(Message::Text(text)).await.is_err() {
-                break;
+            let step = match tokio::time::timeout(wait, self.drain.recv()).await {
+                Ok(Some(Outgoing::Text(text))) => {
+                    self.backlog
+                        .queued_bytes
+                        .fetch_sub(text.len(), Ordering::Relaxed);
+                    self.deliver(text, true).await
+                }
+                Ok(Some(Outgoing::Lagged(missed))) => {
+                    let missed = missed + std::mem::take(&mut self.dropped);
+                    self.deliver(encode(&ServerMessage::Lagged { missed }), false)
+                        .await
+                }
+                Ok(None) => break,
+                Err(_idle) if self.backlog.overdue() => Step::TooSlow,
+                Err(_idle) if self.dropped > 0 => {
+                    let missed = std::mem::take(&mut self.dropped);
+                    self.deliver(encode(&ServerMessage::Lagged { missed }), false)
+                        .await
+                }
+                Err(_idle) if self.last_write.elapsed() >= self.heartbeat => {
+                    self.deliver(heartbeat_text.clone(), false).await
+                }
+                Err(_idle) => {
+                    self.note_caught_up(self.backlog.in_socket_now());
+                    Step::Open
+                }
+            };
+            match step {
+                Step::Open => {}
+                Step::TooSlow => return self.close_too_slow().await,
+                Step::Gone => return,
             }
         }
-        let _ = sink.close().await;
-    });
+        let _ = self.sink.close().await;
+    }
+
+    /// Writes `text` once the socket has room under the byte bound, within the send
+    /// deadline; otherwise drops it (counted when it is a `counted` message).
+    async fn deliver(&mut self, text: Utf8Bytes, counted: bool) -> Step {
+        let limits = self.backlog.limits;
+        let deadline = Instant::now() + limits.send_timeout;
+        loop {
+            if limits.socket_takes(self.backlog.in_socket_now(), text.len()) {
+                break;
+            }
+            self.backlog.fell_behind();
+            if self.backlog.overdue() {
+                return Step::TooSlow;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                if counted {
+                    self.dropped += 1;
+                    Backlog::count_missed(1);
+                }
+                return Step::Open;
+            }
+            tokio::time::sleep(BACKLOG_POLL.min(deadline - now)).await;
+        }
+        if self.dropped > 0 {
+            let missed = std::mem::take(&mut self.dropped);
+            let notice = encode(&ServerMessage::Lagged { missed });
+            match self.write(Message::Text(notice), deadline).await {
+                Step::Open => {}
+                other => return other,
+            }
+        }
+        match self.write(Message::Text(text), deadline).await {
+            Step::Open if counted || !self.backlog.is_behind() => {
+                self.note_caught_up(self.backlog.in_socket_now());
+                Step::Open
+            }
+            other => other,
+        }
+    }
+
+    /// Hands one frame to the socket by `deadline`. A frame not accepted by then is
+    /// lost (and counted); one accepted but not yet flushed goes out with the next.
+    async fn write(&mut self, message: Message, deadline: Instant) -> Step {
+        let counted = matches!(message, Message::Text(_));
+        match tokio::time::timeout_at(deadline, self.sink.feed(message)).await {
+            Ok(Ok(())) => {}
+            Ok(Err(_)) => return Step::Gone,
+            Err(_late) => {
+                if counted {
+                    self.dropped += 1;
+                    Backlog::count_missed(1);
+                }
+                self.backlog.fell_behind();
+                return Step::Open;
+            }
+        }
+        self.last_write = Instant::now();
+        match tokio::time::timeout_at(deadline, self.sink.flush()).await {
+            Ok(Ok(())) => Step::Open,
+            Ok(Err(_)) => Step::Gone,
+            Err(_late) => {
+                self.backlog.fell_behind();
+                Step::Open
+            }
+        }
+    }
+
+    /// Behind no more once nothing waits: the queue empty, nothing unreported, the
+    /// socket under its bound.
+    fn note_caught_up(&self, in_socket: usize) {
+        let idle = self.drain.is_empty()
+            && self.dropped == 0
+            && self.backlog.unreported.load(Ordering::Relaxed) == 0
+            && self.backlog.limits.socket_takes(in_socket, 1);
+        if idle {
+            self.backlog.with_clock(LagClock::caught_up);
+        }
+    }
+
+    /// The last `lagged` (everything queued counts as missed) and a close frame, 1008
+    /// with the reason; the socket's reserve has room for both.
+    async fn close_too_slow(mut self) {
+        self.drain.close();
+        let mut missed = self.dropped + self.backlog.unreported.swap(0, Ordering::Relaxed);
+        while let Ok(left) = self.drain.try_recv() {
+            missed += match left {
+                Outgoing::Text(_) => 1,
+                Outgoing::Lagged(n) => n,
+            };
+        }
+        let grace = self.backlog.limits.grace;
+        tracing::info!(
+            missed,
+            grace_ms = grace.as_millis(),
+            "closing a stream subscriber that stayed behind"
+        );
+        metrics::counter!("ripley_stream_closed_slow_total").increment(1);
+        let deadline = Instant::now() + self.backlog.limits.send_timeout;
+        if missed > 0 {
+            let notice = encode(&ServerMessage::Lagged { missed });
+            let _ = tokio::time::timeout_at(deadline, self.sink.feed(Message::Text(notice))).await;
+        }
+        let frame = CloseFrame {
+            code: close_code::POLICY,
+            reason: too_slow_reason(grace, missed).into(),
+        };
+        let closing = async {
+            self.sink.feed(Message::Close(Some(frame))).await?;
+            self.sink.flush().await
+        };
+        // The client is not reading: no wait for its half of the close handshake.
+        let _ = tokio::time::timeout_at(deadline, closing).await;
+    }
+}
+
+/// Why a slow subscriber was closed, within the 123 bytes a close frame carries.
+fn too_slow_reason(grace: Duration, missed: u64) -> String {
+    let mut reason = format!(
+        "too slow: behind for {} ms, {missed} messages missed; resubscribe with 'after' to catch up",
+        grace.as_millis()
+    );
+    while reason.len() > MAX_CLOSE_REASON_BYTES {
+        reason.pop();
+    }
+    reason
+}
+
+async fn connection(socket: WebSocket, state: AppState, probe: Option<SocketProbe>) {
+    let _guard = SubscriberGuard::new(state.clone());
+    let config = state.config();
+    let limits = config.subscriber_limits();
+    if let Some(probe) = &probe
+        && let Err(e) = probe.set_send_buffer(limits.max_bytes + SOCKET_RESERVE_BYTES)
+    {
+        tracing::warn!(error = %e, "could not size a stream subscriber's send buffer");
+    }
+    let backlog = Arc::new(Backlog::new(limits, probe));
+    let (sink, mut source) = socket.split();
+    let (queue, drain) = mpsc::channel::<Outgoing>(limits.queue);
+    let mut writer = tokio::spawn(
+        Writer {
+            sink,
+            drain,
+            backlog: Arc::clone(&backlog),
+            heartbeat: Duration::from_millis(config.heartbeat_interval_ms),
+            dropped: 0,
+            last_write: Instant::now(),
+        }
+        .run(),
+    );
+    let outbox = Outbox { queue, backlog };
     let mut pump: Option<JoinHandle<()>> = None;
-    while let Some(Ok(message)) = source.next().await {
+    let mut writer_done = false;
+    loop {
+        let message = tokio::select! {
+            message = source.next() => message,
+            _ = &mut writer => {
+                writer_done = true;
+                break;
+            }
+        };
+        let Some(Ok(message)) = message else { break };
         let text = match message {
             Message::Text(text) => text,
             Message::Close(_) => break,
             // Pings are answered by the protocol layer; binary is not ours.
             Message::Ping(_) | Message::Pong(_) => continue,
             Message::Binary(_) => {
-                reply_error(&queue, "binary_message", "send JSON text messages").await;
+                outbox
+                    .reply_error("binary_message", "send JSON text messages")
+                    .await;
                 continue;
             }
         };
@@ -258,39 +571,72 @@ async fn connection(socket: WebSocket, state: AppState) {
                     }
                     pump = Some(tokio::spawn(run_pump(
                         state.clone(),
-                        queue.clone(),
+                        outbox.clone(),
                         filter,
                         subscription,
                     )));
                 }
-                Err(e) => reply_error(&queue, e.code, &e.message).await,
+                Err(e) => outbox.reply_error(e.code, &e.message).await,
             },
             Ok(ClientMessage::Unsubscribe) => {
                 if let Some(old) = pump.take() {
                     old.abort();
                 }
             }
-            Err(e) => reply_error(&queue, "bad_message", &format!("{e}")).await,
-        }
-        if writer.is_finished() {
-            break;
+            Err(e) => outbox.reply_error("bad_message", &format!("{e}")).await,
         }
     }
     if let Some(old) = pump.take() {
         old.abort();
     }
-    drop(queue);
-    let _ = writer.await;
+    drop(outbox);
+    if !writer_done {
+        let _ = writer.await;
+    }
 }
 
-async fn reply_error(queue: &mpsc::Sender<Utf8Bytes>, code: &str, message: &str) {
-    let text = encode(&ServerMessage::Error {
-        error: crate::server::error::ErrorDetail {
-            code: code.to_string(),
-            message: message.to_string(),
-        },
-    });
-    let _ = queue.send(text).await;
+/// The sending side of a subscriber's queue, with its byte count.
+#[derive(Clone)]
+struct Outbox {
+    queue: mpsc::Sender<Outgoing>,
+    backlog: Arc<Backlog>,
+}
+
+impl Outbox {
+    /// Queues without waiting, when the queue has room and the bytes fit.
+    fn try_push(&self, text: Utf8Bytes) -> bool {
+        let len = text.len();
+        if !self.backlog.admits(len) {
+            return false;
+        }
+        self.backlog.queued_bytes.fetch_add(len, Ordering::Relaxed);
+        if self.queue.try_send(Outgoing::Text(text)).is_err() {
+            self.backlog.queued_bytes.fetch_sub(len, Ordering::Relaxed);
+            return false;
+        }
+        true
+    }
+
+    /// Waits for room in the queue: catch-up from the store and replies are lossless.
+    async fn push(&self, text: Utf8Bytes) -> bool {
+        let len = text.len();
+        self.backlog.queued_bytes.fetch_add(len, Ordering::Relaxed);
+        if self.queue.send(Outgoing::Text(text)).await.is_err() {
+            self.backlog.queued_bytes.fetch_sub(len, Ordering::Relaxed);
+            return false;
+        }
+        true
+    }
+
+    async fn reply_error(&self, code: &str, message: &str) {
+        let text = encode(&ServerMessage::Error {
+            error: crate::server::error::ErrorDetail {
+                code: code.to_string(),
+                message: message.to_string(),
+            },
+        });
+        self.push(text).await;
+    }
 }
 
 /// A subscription's filter, checked.
@@ -333,40 +679,58 @@ impl Filter {
     }
 }
 
-/// One subscription's delivery state: the client's queue, what it missed, where it is.
+/// One subscription's delivery state: the client's queue, where it is.
 struct Delivery {
-    queue: mpsc::Sender<Utf8Bytes>,
-    missed: u64,
+    outbox: Outbox,
     once: bool,
     finished: bool,
 }
 
 impl Delivery {
-    /// Pushes without waiting; a full queue counts the message as missed. A pending
-    /// `lagged` notice goes first, as soon as there is room for it.
+    /// Pushes without waiting; a full queue (or too many bytes waiting) counts the
+    /// message as missed. A pending `lagged` notice goes first, as soon as there is
+    /// room for it, so no message after a gap arrives before the notice of the gap.
     fn offer(&mut self, text: Utf8Bytes) {
         self.flush_missed();
-        if self.missed > 0 || self.queue.try_send(text).is_err() {
-            self.missed += 1;
-            metrics::counter!("ripley_stream_missed_total").increment(1);
+        let unreported = &self.outbox.backlog.unreported;
+        if unreported.load(Ordering::Relaxed) > 0 || !self.outbox.try_push(text) {
+            unreported.fetch_add(1, Ordering::Relaxed);
+            Backlog::count_missed(1);
+            self.outbox.backlog.fell_behind();
         }
+    }
+
+    /// Counts messages missed on the way to this pump.
+    fn missed(&mut self, n: u64) {
+        self.outbox
+            .backlog
+            .unreported
+            .fetch_add(n, Ordering::Relaxed);
+        self.outbox.backlog.fell_behind();
+    }
+
+    fn has_missed(&self) -> bool {
+        self.outbox.backlog.unreported.load(Ordering::Relaxed) > 0
     }
 
     /// Sends a pending `lagged` notice if there is room now.
     fn flush_missed(&mut self) {
-        if self.missed > 0 {
-            let notice = encode(&ServerMessage::Lagged {
-                missed: self.missed,
-            });
-            if self.queue.try_send(notice).is_ok() {
-                self.missed = 0;
-            }
+        let unreported = &self.outbox.backlog.unreported;
+        let missed = unreported.swap(0, Ordering::Relaxed);
+        if missed > 0
+            && self
+                .outbox
+                .queue
+                .try_send(Outgoing::Lagged(missed))
+                .is_err()
+        {
+            unreported.fetch_add(missed, Ordering::Relaxed);
         }
     }
 
     /// Waits for room: catch-up from the store is lossless.
     async fn send(&mut self, text: Utf8Bytes) -> bool {
-        self.queue.send(text).await.is_ok()
+        self.outbox.push(text).await
     }
 
     /// After an event went out: a one-shot subscription ends.
@@ -380,17 +744,11 @@ impl Delivery {
     }
 }
 
-async fn run_pump(
-    state: AppState,
-    queue: mpsc::Sender<Utf8Bytes>,
-    filter: Filter,
-    subscription: Subscription,
-) {
+async fn run_pump(state: AppState, outbox: Outbox, filter: Filter, subscription: Subscription) {
     // Subscribe before reading the store, so nothing falls between the two.
     let mut live = wire(&state).subscribe();
     let mut delivery = Delivery {
-        queue,
-        missed: 0,
+        outbox,
         once: subscription.once,
         finished: false,
     };
@@ -408,7 +766,7 @@ async fn run_pump(
         match catch_up(&state, &filter, &mut delivery, after).await {
             Ok(last) => last_seen = Some(last),
             Err(e) => {
-                reply_error(&delivery.queue, e.code, &e.message).await;
+                delivery.outbox.reply_error(e.code, &e.message).await;
                 return;
             }
         }
@@ -421,7 +779,7 @@ async fn run_pump(
     while !delivery.finished {
         let next = tokio::select! {
             next = live.recv() => next,
-            _ = tokio::time::sleep(LAG_NOTICE_RETRY), if delivery.missed > 0 => {
+            _ = tokio::time::sleep(LAG_NOTICE_RETRY), if delivery.has_missed() => {
                 delivery.flush_missed();
                 continue;
             }
@@ -434,7 +792,7 @@ async fn run_pump(
         let wire = match next {
             Ok(wire) => wire,
             Err(broadcast::error::RecvError::Lagged(n)) => {
-                delivery.missed += n;
+                delivery.missed(n);
                 // What the pump itself missed is gone from the broadcast; do not
                 // try to fill it as a gap.
                 last_seen = None;
@@ -451,10 +809,10 @@ async fn run_pump(
         {
             let wanted = id.0 - seen.0 - 1;
             match fill_gap(&state, &filter, &mut delivery, seen, id).await {
-                Ok(got) if got < wanted => delivery.missed += wanted - got,
+                Ok(got) if got < wanted => delivery.missed(wanted - got),
                 Ok(_) => {}
                 Err(e) => {
-                    reply_error(&delivery.queue, e.code, &e.message).await;
+                    delivery.outbox.reply_error(e.code, &e.message).await;
                     return;
                 }
             }
