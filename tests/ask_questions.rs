@@ -7,7 +7,10 @@ use common::{event, hand, hand_thing, object, thing};
 use ripley::ask::answer::Intent;
 use ripley::ask::{AskError, InMemory, Match, Outcome, Reply, ask, parse_imagined};
 use ripley::frame::SessionTime;
+use ripley::memory::detectors::{DraftId, EventDraft};
 use ripley::memory::event::{EventId, EventKind};
+use ripley::memory::store::{EventQuery, Store, StoreConfig};
+use ripley::server::memory::StoreMemory;
 use ripley::situation::moment::{ColourName, Moment, Presence, Shape, SizeClass};
 
 /// Session seconds at which the questions are asked.
@@ -456,4 +459,78 @@ fn imagined_descriptions_become_objects() {
     assert!(parse_imagined("a red ball next to the purple one", &memory).is_err());
     let err = parse_imagined("a wobbly thing", &memory).unwrap_err();
     assert!(err.to_string().contains("'wobbly'"), "{err}");
+}
+
+/// The scene's events stored in a real store in the order a detector might confirm
+/// them (not the order they happened), and the same stored events in the in-memory
+/// reader: every question, "last" ones above all, gets the same reply from both.
+#[test]
+fn questions_get_the_same_reply_from_the_store_and_from_memory() {
+    use ripley::ask::Memory;
+    let scene_memory = scene();
+    let now = memory_now(&scene_memory);
+    let mut originals = scene_memory.events(&EventQuery::earliest(100)).unwrap();
+    // Confirmation order: a fixed shuffle of the scene's events.
+    originals.sort_by_key(|e| (e.id.0 * 7) % 15);
+    let drafts: Vec<EventDraft> = originals
+        .iter()
+        .enumerate()
+        .map(|(n, e)| EventDraft {
+            draft: DraftId(n as u64),
+            kind: e.kind,
+            t: e.at(),
+            detected: SessionTime(e.detected_s),
+            subject: e.subject.clone(),
+            object: e.object.clone(),
+            evidence: e.evidence.clone(),
+            from: Vec::new(),
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let config = StoreConfig {
+        data_dir: dir.path().to_path_buf(),
+        ..StoreConfig::default()
+    };
+    let session_start = chrono::DateTime::parse_from_rfc3339("2024-05-01T10:00:00Z")
+        .unwrap()
+        .to_utc();
+    let mut store = Store::open(config, session_start).unwrap();
+    let stored = store.append_events(&drafts).unwrap();
+    assert!(
+        stored.windows(2).any(|w| w[0].t_s > w[1].t_s),
+        "ids must disagree with times somewhere, or the comparison proves nothing"
+    );
+    let in_memory = InMemory::new(now.clone()).with_events(stored.clone());
+    let from_store = StoreMemory {
+        reader: store.read(),
+        now: std::sync::Arc::new(now),
+    };
+    let questions = [
+        "when did I touch the red one",
+        "when did my hand touch the green one",
+        "what did I touch",
+        "what did I pick up",
+        "what did I do",
+        "where is the one I touched last",
+        "where is the one I touched first",
+        "what did I touch after the green one",
+        "what did I touch before the red one",
+        "when did my hand start moving",
+        "when did the blue one appear",
+        "where is the one I pointed at",
+    ];
+    for question in questions {
+        let a = ask(question, &from_store).unwrap_or_else(|e| panic!("{question}: {e}"));
+        let b = ask(question, &in_memory).unwrap_or_else(|e| panic!("{question}: {e}"));
+        assert_eq!(a, b, "{question}");
+    }
+    // And "last" means the latest in time, not the latest stored.
+    let reply = ask("when did I touch the red one", &from_store).unwrap();
+    let last = reply.matches.last().and_then(|m| match m {
+        Match::Event(e) => Some(e.t_s),
+        _ => None,
+    });
+    assert_eq!(last, Some(30.0), "{}", reply.answer);
+    let reply = ask("where is the one I touched last", &from_store).unwrap();
+    assert!(matches!(reply.matches.as_slice(), [Match::Object(o)] if o.id.0 == 2));
 }

@@ -165,7 +165,7 @@ async fn a_sigkilled_server_loses_at_most_a_second_and_the_next_one_remembers() 
         .unwrap_or_else(|| panic!("{} not listed after the restart: {page}", touch["id"]));
     assert_eq!(again["time"], touch["time"]);
     assert!(again["t_s"].as_f64().unwrap() < 0.0, "{again}");
-    // One stable id order over both runs: page through everything by cursor.
+    // One stable order over both runs, time then id: page through everything by cursor.
     let mut ids = Vec::new();
     let mut cursor = String::new();
     loop {
@@ -177,14 +177,18 @@ async fn a_sigkilled_server_loses_at_most_a_second_and_the_next_one_remembers() 
         .unwrap();
         for e in page["events"].as_array().unwrap() {
             let id: u64 = e["id"].as_str().unwrap()[3..].parse().unwrap();
-            ids.push(id);
+            ids.push((e["t_s"].as_f64().unwrap(), id));
         }
         match page["next_cursor"].as_str() {
             Some(next) => cursor = format!("&cursor={next}"),
             None => break,
         }
     }
-    assert!(ids.windows(2).all(|w| w[0] < w[1]), "{ids:?}");
+    assert!(
+        ids.windows(2)
+            .all(|w| w[0].0 < w[1].0 || (w[0].0 == w[1].0 && w[0].1 < w[1].1)),
+        "{ids:?}"
+    );
     assert!(ids.len() >= stored.len());
     // The scene at the time of the touch, from the first run's history.
     let at = touch["time"].as_str().unwrap();

@@ -1,7 +1,7 @@
 //! Answers: the reply's JSON shape, and how each kind of question is answered from
 //! the present moment and a few bounded event look-ups.
 
-use super::memory::{EventQuery, Memory, MemoryError};
+use super::memory::{Memory, MemoryError};
 use super::question::{
     Action, Actor, LEFT_RIGHT_CONVENTION, Question, ReferentDescription, Sequence, TimeAnchor,
     sequence_word,
@@ -9,6 +9,7 @@ use super::question::{
 use super::referent::{Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence};
 use super::speech::{self, Hedge};
 use crate::memory::event::{Event, EventKind};
+use crate::memory::store::EventQuery;
 use crate::situation::moment::{HandState, Moment, ObjectState, Presence};
 use serde::{Deserialize, Serialize};
 
@@ -465,8 +466,8 @@ impl Context<'_> {
             )));
         };
         let query = match anchor.sequence {
-            Sequence::Before => EventQuery::latest(HISTORY_WINDOW).before(anchor_event.at()),
-            Sequence::After => EventQuery::earliest(HISTORY_WINDOW).after(anchor_event.at()),
+            Sequence::Before => EventQuery::latest(HISTORY_WINDOW).beyond(anchor_event.id),
+            Sequence::After => EventQuery::earliest(HISTORY_WINDOW).beyond(anchor_event.id),
         };
         let found = self
             .memory

@@ -1,12 +1,14 @@
 //! What the language part needs from the short-term memory, as a trait the store
-//! implements, and the narrow event query it asks with.
+//! implements; it asks with the store's own [`EventQuery`], so a question means one
+//! thing whoever answers it.
 //!
 //! Every question is answered from a handful of indexed look-ups: a query always names
 //! an order and a limit, and its filters (kinds, subject, object, time range) are the
 //! columns a store indexes. Nothing here ever asks for "all events".
 
 use crate::frame::SessionTime;
-use crate::memory::event::{Event, EventKind, ThingKind};
+use crate::memory::event::Event;
+use crate::memory::store::{EventQuery, time_then_id};
 use crate::situation::moment::Moment;
 use std::error::Error as StdError;
 
@@ -40,123 +42,14 @@ impl MemoryError {
     }
 }
 
-/// The order in which a query returns events, by time (`t_s`, then id).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum TimeOrder {
-    /// Oldest first.
-    #[default]
-    Ascending,
-    /// Newest first.
-    Descending,
-}
-
-/// A bounded, index-friendly question to the event store.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EventQuery {
-    /// Kinds to return; empty means any kind.
-    pub kinds: Vec<EventKind>,
-    /// Only events whose subject is of this kind (a hand: "what did I do").
-    pub subject_kind: Option<ThingKind>,
-    /// Only events whose subject has this id (`obj-3`, `hand-1`).
-    pub subject: Option<String>,
-    /// Only events whose object has this id.
-    pub object: Option<String>,
-    /// Only events strictly after this session time, seconds.
-    pub after_s: Option<f64>,
-    /// Only events strictly before this session time, seconds.
-    pub before_s: Option<f64>,
-    /// Which end of the time range to start from.
-    pub order: TimeOrder,
-    /// At most this many events: every query is bounded.
-    pub limit: usize,
-}
-
-impl EventQuery {
-    /// A query over every kind, in `order`, returning at most `limit` events.
-    pub fn new(order: TimeOrder, limit: usize) -> Self {
-        Self {
-            kinds: Vec::new(),
-            subject_kind: None,
-            subject: None,
-            object: None,
-            after_s: None,
-            before_s: None,
-            order,
-            limit,
-        }
-    }
-
-    /// The newest `limit` events (newest first).
-    pub fn latest(limit: usize) -> Self {
-        Self::new(TimeOrder::Descending, limit)
-    }
-
-    /// The oldest `limit` events (oldest first).
-    pub fn earliest(limit: usize) -> Self {
-        Self::new(TimeOrder::Ascending, limit)
-    }
-
-    /// Restricts to these kinds.
-    pub fn kinds(mut self, kinds: &[EventKind]) -> Self {
-        self.kinds = kinds.to_vec();
-        self
-    }
-
-    /// Restricts to events whose subject is a hand.
-    pub fn by_hand(mut self) -> Self {
-        self.subject_kind = Some(ThingKind::Hand);
-        self
-    }
-
-    /// Restricts to events of this subject id.
-    pub fn subject(mut self, id: impl Into<String>) -> Self {
-        self.subject = Some(id.into());
-        self
-    }
-
-    /// Restricts to events with this object id.
-    pub fn object(mut self, id: impl Into<String>) -> Self {
-        self.object = Some(id.into());
-        self
-    }
-
-    /// Restricts to events strictly after `t`.
-    pub fn after(mut self, t: SessionTime) -> Self {
-        self.after_s = Some(t.seconds());
-        self
-    }
-
-    /// Restricts to events strictly before `t`.
-    pub fn before(mut self, t: SessionTime) -> Self {
-        self.before_s = Some(t.seconds());
-        self
-    }
-
-    /// Whether `event` passes every filter (order and limit aside). A store answers
-    /// with an index; this is the reference meaning of the filters.
-    pub fn accepts(&self, event: &Event) -> bool {
-        (self.kinds.is_empty() || self.kinds.contains(&event.kind))
-            && self.subject_kind.is_none_or(|k| event.subject.kind == k)
-            && self
-                .subject
-                .as_deref()
-                .is_none_or(|id| event.subject.id == id)
-            && self
-                .object
-                .as_deref()
-                .is_none_or(|id| event.object.as_ref().is_some_and(|o| o.id == id))
-            && self.after_s.is_none_or(|t| event.t_s > t)
-            && self.before_s.is_none_or(|t| event.t_s < t)
-    }
-}
-
 /// The short-term memory as the language part sees it. The event store implements it;
 /// [`InMemory`] is a small implementation over vectors for tests and tools.
 pub trait Memory {
     /// The situation model's latest moment.
     fn now(&self) -> Result<Moment, MemoryError>;
 
-    /// Events passing `query`'s filters, in its order, at most `query.limit` of them.
+    /// Events passing `query`'s filters, beyond its cursor, in its (time, id) order,
+    /// at most its limit: [`EventQuery::select`] is the meaning every memory keeps.
     fn events(&self, query: &EventQuery) -> Result<Vec<Event>, MemoryError>;
 
     /// The latest stored moment at or before `t`, if any (to describe an object that
@@ -195,8 +88,7 @@ impl InMemory {
     /// Adds events (any order).
     pub fn with_events(mut self, events: impl IntoIterator<Item = Event>) -> Self {
         self.events.extend(events);
-        self.events
-            .sort_by(|a, b| a.t_s.total_cmp(&b.t_s).then(a.id.cmp(&b.id)));
+        self.events.sort_by(time_then_id);
         self
     }
 
@@ -212,12 +104,12 @@ impl Memory for InMemory {
     }
 
     fn events(&self, query: &EventQuery) -> Result<Vec<Event>, MemoryError> {
-        let accepted = self.events.iter().filter(|e| query.accepts(e));
-        let found: Vec<Event> = match query.order {
-            TimeOrder::Ascending => accepted.take(query.limit).cloned().collect(),
-            TimeOrder::Descending => accepted.rev().take(query.limit).cloned().collect(),
-        };
-        Ok(found)
+        query
+            .select(&self.events)
+            .map(|page| page.events)
+            .map_err(|cursor| {
+                MemoryError::message(format!("cursor {cursor} names no event in memory"))
+            })
     }
 
     fn moment_at(&self, t: SessionTime) -> Result<Option<Moment>, MemoryError> {

@@ -12,7 +12,7 @@
 //!   matching events or objects, how it was understood, and a confidence;
 //! * [`imagine`] parses imagined objects for the situation model;
 //! * [`memory`] is the trait the event store implements, queried only with bounded,
-//!   index-friendly [`memory::EventQuery`]s.
+//!   index-friendly [`EventQuery`](crate::memory::store::EventQuery)s.
 //!
 //! Left and right are the human's (the speaker's) unless they say "your left"; the
 //! robot sits at −y and the human at +y (see [`question`]).
@@ -29,7 +29,7 @@ pub mod speech;
 pub use answer::{Match, Outcome, Reply, Understood};
 pub use grammar::{ParseError, parse_question};
 pub use imagine::{ImagineError, ImaginedObject, parse_imagined};
-pub use memory::{EventQuery, InMemory, Memory, MemoryError, TimeOrder};
+pub use memory::{InMemory, Memory, MemoryError};
 pub use question::{Question, ReferentDescription};
 
 /// Why a question got no reply.

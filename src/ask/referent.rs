@@ -6,9 +6,10 @@
 //! one less again. Candidates scoring near the best are ambiguous and the caller
 //! asks which was meant.
 
-use super::memory::{EventQuery, Memory, MemoryError};
+use super::memory::{Memory, MemoryError};
 use super::question::{History, Landmark, ReferentDescription, Relation, Sequence, Which};
 use crate::memory::event::{Event, ThingKind};
+use crate::memory::store::EventQuery;
 use crate::situation::moment::{Moment, ObjectId, ObjectState, Presence, Shape};
 use std::collections::HashSet;
 
@@ -284,12 +285,8 @@ impl<'a> Resolver<'a> {
                     )));
                 };
                 let query = match anchor.sequence {
-                    Sequence::Before => {
-                        EventQuery::latest(HISTORY_WINDOW).before(anchor_event.at())
-                    }
-                    Sequence::After => {
-                        EventQuery::earliest(HISTORY_WINDOW).after(anchor_event.at())
-                    }
+                    Sequence::Before => EventQuery::latest(HISTORY_WINDOW).beyond(anchor_event.id),
+                    Sequence::After => EventQuery::earliest(HISTORY_WINDOW).beyond(anchor_event.id),
                 };
                 self.memory
                     .events(&query.kinds(&[kind]).by_hand())?

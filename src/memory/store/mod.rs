@@ -25,7 +25,7 @@ mod reader;
 mod schema;
 mod writer;
 
-pub use query::{EventPage, EventQuery, MAX_LIMIT};
+pub use query::{EventPage, EventQuery, MAX_LIMIT, TimeOrder, time_then_id};
 pub use reader::Reader;
 pub use schema::SCHEMA_VERSION;
 pub use writer::Store;

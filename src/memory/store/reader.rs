@@ -1,10 +1,10 @@
 //! The queries: events by filter and page, single events, counts, and moments.
 
-use super::query::{EventPage, EventQuery, MAX_LIMIT};
+use super::query::{EventPage, EventQuery, MAX_LIMIT, TimeOrder, time_then_id};
 use super::schema::check_magic;
 use super::{BUSY_TIMEOUT, STATEMENT_CACHE, StoreError, sql_error, unix_seconds};
 use crate::frame::SessionTime;
-use crate::memory::event::{Event, EventId, EventKind, Evidence, ThingRef};
+use crate::memory::event::{Event, EventId, EventKind, Evidence, ThingKind, ThingRef};
 use crate::situation::moment::Moment;
 use chrono::{DateTime, Utc};
 use rusqlite::{Connection, OpenFlags, OptionalExtension, params, params_from_iter};
@@ -114,62 +114,122 @@ impl Reader {
         self.session_start
     }
 
-    /// Events that pass the filter, in id order, one page.
+    /// Events that pass the filter, in (time, id) order, one page. A query over several
+    /// kinds reads each kind down its own index and merges them.
     pub fn events(&self, query: &EventQuery) -> Result<EventPage, StoreError> {
-        let limit = match query.limit {
-            0 => MAX_LIMIT,
-            n => n.min(MAX_LIMIT),
+        let limit = query.bounded_limit();
+        if limit == 0 {
+            return Ok(EventPage::default());
+        }
+        let cursor = query.cursor.map(|id| self.position(id)).transpose()?;
+        let mut kinds = query.kinds.clone();
+        kinds.sort();
+        kinds.dedup();
+        let events = match kinds.as_slice() {
+            [] => self.select_events(query, None, cursor, limit)?,
+            [kind] => self.select_events(query, Some(*kind), cursor, limit)?,
+            several => {
+                let mut merged = Vec::new();
+                for kind in several {
+                    merged.extend(self.select_events(query, Some(*kind), cursor, limit)?);
+                }
+                merged.sort_by(time_then_id);
+                if query.order == TimeOrder::Descending {
+                    merged.reverse();
+                }
+                merged.truncate(limit);
+                merged
+            }
         };
+        Ok(EventPage::of(events, limit))
+    }
+
+    /// Where a cursor's event lies in the order: its instant and id.
+    fn position(&self, id: EventId) -> Result<(f64, i64), StoreError> {
+        let row = id_value(id)?;
+        let at: Option<f64> = self
+            .conn
+            .prepare_cached("SELECT at_unix FROM events WHERE id = ?1")
+            .and_then(|mut s| s.query_row(params![row], |r| r.get(0)).optional())
+            .map_err(|e| self.sql(e))?;
+        let at = at.ok_or_else(|| StoreError::BadInput {
+            what: format!("cursor {id}"),
+            problem: "it names no stored event (never stored, or dropped by the retention); \
+                      start again without a cursor"
+                .into(),
+        })?;
+        Ok((at, row))
+    }
+
+    /// One kind (or any) of the query, in its order, from the index ending in `at_unix`.
+    fn select_events(
+        &self,
+        query: &EventQuery,
+        kind: Option<EventKind>,
+        cursor: Option<(f64, i64)>,
+        limit: usize,
+    ) -> Result<Vec<Event>, StoreError> {
+        let (sql, values) = self.event_sql(query, kind, cursor, limit);
+        self.collect_events(&sql, params_from_iter(values))
+    }
+
+    /// The statement and its values for [`Self::select_events`].
+    pub(super) fn event_sql(
+        &self,
+        query: &EventQuery,
+        kind: Option<EventKind>,
+        cursor: Option<(f64, i64)>,
+        limit: usize,
+    ) -> (String, Vec<rusqlite::types::Value>) {
         let mut sql = String::from(EVENT_COLUMNS);
         let mut values: Vec<rusqlite::types::Value> = Vec::new();
-        let mut clauses: Vec<String> = Vec::new();
-        if !query.kinds.is_empty() {
-            let marks = vec!["?"; query.kinds.len()].join(",");
-            clauses.push(format!("kind IN ({marks})"));
-            values.extend(query.kinds.iter().map(|k| k.as_str().to_string().into()));
+        let mut clauses: Vec<&str> = Vec::new();
+        if let Some(kind) = kind {
+            clauses.push("kind = ?");
+            values.push(kind.as_str().to_string().into());
+        }
+        if let Some(subject_kind) = query.subject_kind {
+            clauses.push("json_extract(subject_json, '$.kind') = ?");
+            values.push(thing_kind_name(subject_kind).to_string().into());
         }
         if let Some(subject) = &query.subject {
-            clauses.push("subject = ?".into());
+            clauses.push("subject = ?");
             values.push(subject.clone().into());
         }
         if let Some(object) = &query.object {
-            clauses.push("object = ?".into());
+            clauses.push("object = ?");
             values.push(object.clone().into());
         }
         if let Some(since) = query.since {
-            clauses.push("at_unix >= ?".into());
+            clauses.push("at_unix >= ?");
             values.push(self.at_unix(since).into());
         }
         if let Some(until) = query.until {
-            clauses.push("at_unix <= ?".into());
+            clauses.push("at_unix <= ?");
             values.push(self.at_unix(until).into());
         }
-        if let Some(cursor) = query.cursor {
-            clauses.push(
-                if query.newest_first {
-                    "id < ?"
-                } else {
-                    "id > ?"
-                }
-                .into(),
-            );
-            values.push(id_value(cursor)?.into());
+        let descending = query.order == TimeOrder::Descending;
+        if let Some((at, id)) = cursor {
+            // The first term bounds the index range; the second steps past the
+            // cursor's own instant by id.
+            clauses.push(if descending {
+                "at_unix <= ? AND (at_unix < ? OR id < ?)"
+            } else {
+                "at_unix >= ? AND (at_unix > ? OR id > ?)"
+            });
+            values.extend([at.into(), at.into(), id.into()]);
         }
         if !clauses.is_empty() {
             sql.push_str(" WHERE ");
             sql.push_str(&clauses.join(" AND "));
         }
-        sql.push_str(if query.newest_first {
-            " ORDER BY id DESC LIMIT ?"
+        sql.push_str(if descending {
+            " ORDER BY at_unix DESC, id DESC LIMIT ?"
         } else {
-            " ORDER BY id ASC LIMIT ?"
+            " ORDER BY at_unix ASC, id ASC LIMIT ?"
         });
         values.push(i64::try_from(limit).unwrap_or(i64::MAX).into());
-        let events = self.collect_events(&sql, params_from_iter(values))?;
-        let next = (events.len() == limit)
-            .then(|| events.last().map(|e| e.id))
-            .flatten();
-        Ok(EventPage { events, next })
+        (sql, values)
     }
 
     /// One event by id.
@@ -181,15 +241,13 @@ impl Reader {
             .next())
     }
 
-    /// Up to `limit` events stored after `id`, oldest first: what a stream subscriber
-    /// that reconnects missed.
+    /// Up to `limit` events stored after `id`, in the order they were stored: what a
+    /// stream subscriber that reconnects missed (the stream sends events as they are
+    /// stored, so its order is the id order, not the time order of queries).
     pub fn events_after(&self, id: EventId, limit: usize) -> Result<Vec<Event>, StoreError> {
-        let query = EventQuery {
-            cursor: Some(id),
-            limit,
-            ..EventQuery::default()
-        };
-        Ok(self.events(&query)?.events)
+        let sql = format!("{EVENT_COLUMNS} WHERE id > ? ORDER BY id ASC LIMIT ?");
+        let limit = i64::try_from(limit.min(MAX_LIMIT)).unwrap_or(i64::MAX);
+        self.collect_events(&sql, params![id_value(id)?, limit])
     }
 
     /// The newest event id stored, if any.
@@ -351,4 +409,12 @@ fn id_value(id: EventId) -> Result<i64, StoreError> {
         what: format!("event id {id}"),
         problem: "beyond the stored id range".into(),
     })
+}
+
+/// A thing kind as the stored JSON spells it (serde's snake_case).
+fn thing_kind_name(kind: ThingKind) -> &'static str {
+    match kind {
+        ThingKind::Hand => "hand",
+        ThingKind::Object => "object",
+    }
 }

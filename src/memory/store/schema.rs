@@ -34,11 +34,6 @@ CREATE TABLE events (
 CREATE INDEX events_kind_t ON events(kind, at_unix);
 CREATE INDEX events_subject_t ON events(subject, at_unix);
 CREATE INDEX events_object_t ON events(object, at_unix);
--- Single-column indexes are (column, id): they give the id order of cursors and of
--- «the last ...» questions without sorting every event of a kind or a thing.
-CREATE INDEX events_kind ON events(kind);
-CREATE INDEX events_subject ON events(subject);
-CREATE INDEX events_object ON events(object);
 CREATE TABLE moments (
     at_unix REAL NOT NULL,
     session INTEGER NOT NULL REFERENCES sessions(id),
@@ -48,17 +43,25 @@ CREATE TABLE moments (
 CREATE INDEX moments_at ON moments(at_unix);
 ";
 
-/// Indexes for a kind and a thing together ("when did the blue one appear": the last
-/// `appeared` of `obj-2`), in (kind, thing, id) order: without them SQLite walks every
-/// event of the thing newest first to find one of the kind, or none. Made at open, so
-/// files written before them get them too (once, on the writer's first open).
-pub(super) const KIND_THING_INDEXES: &str = "
-CREATE INDEX IF NOT EXISTS events_kind_subject ON events(kind, subject);
-CREATE INDEX IF NOT EXISTS events_kind_object ON events(kind, object);
+/// The indexes of the one event order, (time, id): every index ends in `at_unix`, and
+/// SQLite appends the id, so "the last touch of obj-2" is one step down an index, and
+/// a page after a cursor one range. Made at open, so files written before them get
+/// them too (once, on the writer's first open); the indexes of the id order the store
+/// once kept go.
+pub(super) const ORDER_INDEXES: &str = "
+CREATE INDEX IF NOT EXISTS events_t ON events(at_unix);
+CREATE INDEX IF NOT EXISTS events_kind_subject_t ON events(kind, subject, at_unix);
+CREATE INDEX IF NOT EXISTS events_kind_object_t ON events(kind, object, at_unix);
+DROP INDEX IF EXISTS events_kind;
+DROP INDEX IF EXISTS events_subject;
+DROP INDEX IF EXISTS events_object;
+DROP INDEX IF EXISTS events_kind_subject;
+DROP INDEX IF EXISTS events_kind_object;
 ";
 
 /// The tables of [`SCHEMA`]: a file with other tables is not ours.
 const OUR_TABLES: [&str; 4] = ["events", "moments", "sessions", "sqlite_sequence"];
+
 /// Refuses, before SQLite touches it, a file that is not an SQLite database.
 pub(super) fn check_magic(path: &Path) -> Result<(), StoreError> {
     use std::io::Read;

@@ -8,7 +8,7 @@ use crate::situation::moment::Moment;
 use crate::situation::moment::{HandId, HandState};
 use crate::units::TablePoint;
 use chrono::TimeZone;
-use rusqlite::Connection;
+use rusqlite::{Connection, params_from_iter};
 use std::time::Instant;
 
 fn start() -> DateTime<Utc> {
@@ -127,7 +127,7 @@ fn filters_by_kind_subject_object_and_time() {
 
     let newest = q(EventQuery {
         kinds: vec![EventKind::TouchStart],
-        newest_first: true,
+        order: TimeOrder::Descending,
         limit: 1,
         ..Default::default()
     });
@@ -292,7 +292,10 @@ fn earlier_sessions_answer_on_the_current_clock_with_unique_ids() {
     let reader = store.open_reader().unwrap();
     let all = reader.events(&EventQuery::default()).unwrap().events;
     assert_eq!(all.len(), 31);
-    assert!(all.windows(2).all(|w| w[0].id < w[1].id), "one id order");
+    assert!(
+        all.windows(2).all(|w| time_then_id(&w[0], &w[1]).is_lt()),
+        "one order: time, then id"
+    );
     assert_eq!(all.last(), now.first(), "this session's times as stored");
     for (old, new) in first.iter().zip(&all) {
         assert_eq!((old.id, &old.time), (new.id, &new.time));
@@ -616,7 +619,7 @@ fn million_events_queries_stay_within_the_ask_budget() {
             "last touch_start",
             EventQuery {
                 kinds: vec![EventKind::TouchStart],
-                newest_first: true,
+                order: TimeOrder::Descending,
                 limit: 1,
                 ..Default::default()
             },
@@ -626,7 +629,7 @@ fn million_events_queries_stay_within_the_ask_budget() {
             EventQuery {
                 kinds: vec![EventKind::PickUp],
                 object: Some("obj-7".into()),
-                newest_first: true,
+                order: TimeOrder::Descending,
                 limit: 1,
                 ..Default::default()
             },
@@ -681,4 +684,187 @@ fn million_events_queries_stay_within_the_ask_budget() {
     reader.moment_at(SessionTime(1000.0)).unwrap();
     println!("moment_at: {:?}", t0.elapsed());
     assert!(worst <= Duration::from_millis(2), "worst median {worst:?}");
+}
+
+/// 60 events stored out of time order (a detector confirms an event after later ones
+/// were stored), three to an instant, by two hands and by objects.
+fn shuffled_events() -> Vec<EventDraft> {
+    (0..60u64)
+        .map(|n| {
+            let t = ((n * 7) % 20) as f64;
+            let object = format!("obj-{}", n % 3);
+            match n % 4 {
+                0 => draft(n, EventKind::TouchStart, t, "hand-1", Some(&object)),
+                1 => draft(n, EventKind::PickUp, t, "hand-2", Some(&object)),
+                2 => draft(n, EventKind::Appeared, t, &object, None),
+                _ => draft(n, EventKind::TouchStart, t, &object, Some("obj-9")),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_store_and_the_in_memory_reader_answer_every_query_alike() {
+    use crate::ask::{InMemory, Memory};
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(config(dir.path()), start()).unwrap();
+    let stored = store.append_events(&shuffled_events()).unwrap();
+    store.flush().unwrap();
+    assert!(
+        stored.windows(2).any(|w| w[0].t_s > w[1].t_s),
+        "the ids must disagree with the times somewhere, or the test proves nothing"
+    );
+    let reader = store.open_reader().unwrap();
+    let memory = InMemory::new(Moment::default()).with_events(stored.clone());
+    let mut ordered = stored.clone();
+    ordered.sort_by(time_then_id);
+
+    let kind_sets: [&[EventKind]; 4] = [
+        &[],
+        &[EventKind::TouchStart],
+        &[EventKind::TouchStart, EventKind::PickUp],
+        &[
+            EventKind::Appeared,
+            EventKind::PickUp,
+            EventKind::TouchStart,
+        ],
+    ];
+    let cursors = [None, Some(stored[5].id), Some(stored[42].id)];
+    let mut compared = 0;
+    for order in [TimeOrder::Ascending, TimeOrder::Descending] {
+        for kinds in kind_sets {
+            for by_hand in [false, true] {
+                for object in [None, Some("obj-2")] {
+                    // Bounds on instants that hold events: inclusive at both ends.
+                    for (since, until) in [(None, None), (Some(3.0), Some(9.0)), (None, Some(0.0))]
+                    {
+                        for limit in [1, 4, 100] {
+                            for cursor in cursors {
+                                let mut query = EventQuery::new(order, limit).kinds(kinds);
+                                query.subject_kind = by_hand.then_some(ThingKind::Hand);
+                                query.object = object.map(str::to_owned);
+                                query.since = since.map(SessionTime);
+                                query.until = until.map(SessionTime);
+                                query.cursor = cursor;
+                                let from_store = reader.events(&query).unwrap();
+                                let from_memory = memory.events(&query).unwrap();
+                                let reference = query.select(&ordered).unwrap();
+                                assert_eq!(from_store, reference, "{query:?}");
+                                assert_eq!(from_memory, reference.events, "{query:?}");
+                                compared += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(compared, 2 * 4 * 2 * 2 * 3 * 3 * 3);
+    // The inclusive bounds did include the events at 3 s and 9 s.
+    let bounded = reader
+        .events(
+            &EventQuery::default()
+                .since(SessionTime(3.0))
+                .until(SessionTime(9.0)),
+        )
+        .unwrap();
+    assert_eq!(bounded.events.len(), 7 * 3);
+    assert_eq!(bounded.events[0].t_s, 3.0);
+    assert_eq!(bounded.events.last().map(|e| e.t_s), Some(9.0));
+}
+
+#[test]
+fn a_cursor_naming_no_stored_event_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(config(dir.path()), start()).unwrap();
+    store.append_events(&some_events()).unwrap();
+    let err = store
+        .read()
+        .events(&EventQuery::default().beyond(EventId(777)))
+        .unwrap_err();
+    assert!(matches!(err, StoreError::BadInput { .. }), "{err}");
+    assert!(err.to_string().contains("cursor ev-777"), "{err}");
+}
+
+#[test]
+fn old_files_get_the_time_order_indexes_and_lose_the_id_order_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(dir.path());
+    drop(Store::open(cfg.clone(), start()).unwrap());
+    {
+        let conn = Connection::open(cfg.path()).unwrap();
+        conn.execute_batch(
+            "DROP INDEX events_t; CREATE INDEX events_kind ON events(kind); \
+             CREATE INDEX events_kind_object ON events(kind, object);",
+        )
+        .unwrap();
+    }
+    drop(Store::open(cfg.clone(), start()).unwrap());
+    let conn = Connection::open(cfg.path()).unwrap();
+    let mut stmt = conn
+        .prepare("SELECT name FROM sqlite_master WHERE type = 'index' AND tbl_name = 'events' ORDER BY name")
+        .unwrap();
+    let names: Vec<String> = stmt
+        .query_map([], |r| r.get(0))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(
+        names,
+        [
+            "events_kind_object_t",
+            "events_kind_subject_t",
+            "events_kind_t",
+            "events_object_t",
+            "events_subject_t",
+            "events_t"
+        ]
+    );
+}
+
+#[test]
+fn every_query_shape_walks_an_index_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(config(dir.path()), start()).unwrap();
+    store.append_events(&shuffled_events()).unwrap();
+    let reader = store.read();
+    let hand = EventQuery::latest(1).by_hand();
+    let shapes: Vec<(EventQuery, Option<EventKind>)> = vec![
+        (EventQuery::latest(1), None),
+        (EventQuery::latest(1), Some(EventKind::TouchStart)),
+        (
+            EventQuery::latest(1).object("obj-2"),
+            Some(EventKind::PickUp),
+        ),
+        (
+            EventQuery::latest(1).subject("obj-2"),
+            Some(EventKind::Appeared),
+        ),
+        (EventQuery::earliest(50).subject("hand-1"), None),
+        (EventQuery::earliest(50).object("obj-1"), None),
+        (hand.clone(), Some(EventKind::TouchStart)),
+        (
+            EventQuery::earliest(50)
+                .since(SessionTime(3.0))
+                .until(SessionTime(9.0)),
+            None,
+        ),
+    ];
+    for (query, kind) in shapes {
+        for cursor in [None, Some((unix_seconds(start()) + 4.0, 7))] {
+            let (sql, values) = reader.event_sql(&query, kind, cursor, 10);
+            let mut stmt = reader
+                .conn
+                .prepare(&format!("EXPLAIN QUERY PLAN {sql}"))
+                .unwrap();
+            let plan: Vec<String> = stmt
+                .query_map(params_from_iter(values), |r| r.get::<_, String>(3))
+                .unwrap()
+                .collect::<Result<_, _>>()
+                .unwrap();
+            let plan = plan.join("; ");
+            assert!(plan.contains("USING INDEX"), "{query:?} {kind:?}: {plan}");
+            assert!(!plan.contains("TEMP B-TREE"), "{query:?} {kind:?}: {plan}");
+        }
+    }
 }

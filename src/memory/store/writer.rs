@@ -1,7 +1,7 @@
 //! The writer: batched appends of events and moments, sessions, and retention.
 
 use super::reader::Reader;
-use super::schema::{KIND_THING_INDEXES, check_magic, prepare_schema};
+use super::schema::{ORDER_INDEXES, check_magic, prepare_schema};
 use super::{
     BUSY_TIMEOUT, STATEMENT_CACHE, StoreConfig, StoreError, sql_error, unix_seconds, wall_time,
 };
@@ -56,7 +56,7 @@ impl Store {
             .map_err(|e| sql_error(&path, e))?;
         conn.set_prepared_statement_cache_capacity(STATEMENT_CACHE);
         prepare_schema(&conn, &path)?;
-        conn.execute_batch(KIND_THING_INDEXES)
+        conn.execute_batch(ORDER_INDEXES)
             .map_err(|e| sql_error(&path, e))?;
         conn.pragma_update(None, "journal_mode", "WAL")
             .map_err(|e| sql_error(&path, e))?;

@@ -1,8 +1,8 @@
-//! `GET /v1/events` (filters and cursor paging in a stable id order) and
+//! `GET /v1/events` (filters and cursor paging in the store's one order: time, then id) and
 //! `GET /v1/events/{id}`.
 
 use crate::memory::event::{Event, EventId, EventKind};
-use crate::memory::store::EventQuery;
+use crate::memory::store::{EventQuery, TimeOrder};
 use crate::server::AppState;
 use crate::server::describe::ThingSelector;
 use crate::server::error::{ApiError, ApiQuery, ErrorBody};
@@ -21,13 +21,13 @@ pub const MAX_PAGE: u64 = 1000;
 /// One page of events.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct EventPage {
-    /// The events, in id order (ascending, or descending with `order=desc`).
+    /// The events, by time and then id (ascending, or descending with `order=desc`).
     pub events: Vec<Event>,
     /// Pass as `cursor` for the next page; null when this page was the last.
     pub next_cursor: Option<EventId>,
 }
 
-/// Ascending or descending ids.
+/// Oldest or newest first, by time and then id.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Order {
@@ -133,10 +133,14 @@ impl EventParams {
                 .unwrap_or_default(),
             subject: resolve("subject", &self.subject)?,
             object: resolve("object", &self.object)?,
+            subject_kind: None,
             since,
             until,
             cursor,
-            newest_first: self.order.unwrap_or_default() == Order::Desc,
+            order: match self.order.unwrap_or_default() {
+                Order::Asc => TimeOrder::Ascending,
+                Order::Desc => TimeOrder::Descending,
+            },
             limit: usize::try_from(limit).unwrap_or(usize::MAX),
         })
     }
