@@ -7,8 +7,9 @@
 //! line printed is `ms_per_frame=<median over all timed frames>`. With 100 frames
 //! (~100 MB) the pixels come from DRAM each time, as a new camera frame would.
 
-use anyhow::{Context, bail, ensure};
+use anyhow::{Context, ensure};
 use indicatif::{ProgressBar, ProgressStyle};
+use ripley::vision::colour_model::ColourModel;
 use ripley::vision::decision_table::DecisionTable;
 use ripley::vision::region::Region;
 use ripley::vision::segmenter::{Segmentation, Segmenter, SegmenterConfig};
@@ -219,14 +220,21 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
 }
 
 /// The decision table in `path`: a raw table of exactly bins³ bytes, or else a colour
-/// model file.
+/// model file (`ripley train` writes them), compiled to its decision table.
 fn load_table(path: &Path) -> anyhow::Result<DecisionTable> {
     let bytes =
         std::fs::read(path).with_context(|| format!("cannot read model {}", path.display()))?;
     match raw_table_bins(bytes.len()) {
         Some(bins) => DecisionTable::from_cells(bins, bytes)
             .with_context(|| format!("bad decision table {}", path.display())),
-        None => load_colour_model(path),
+        None => ColourModel::from_bytes(&bytes)
+            .map(|model| model.decision_table())
+            .with_context(|| {
+                format!(
+                    "{} is neither a colour model nor a raw decision table (bins³ bytes: 32768 for 32 bins)",
+                    path.display()
+                )
+            }),
     }
 }
 
@@ -236,21 +244,6 @@ fn raw_table_bins(len: usize) -> Option<u32> {
     (1..=8)
         .map(|bits: u32| 1u32 << bits)
         .find(|&bins| (bins as usize).pow(3) == len)
-}
-
-// ---------------------------------------------------------------------------------------
-// PLUG-IN POINT for the colour-model file format (src/vision/colour_model.rs, being
-// written by another engineer). When it lands, the body becomes:
-//     Ok(ripley::vision::colour_model::ColourModel::load(path)?.decision_table())
-// (with the error context). Until then only raw decision tables are understood.
-// ---------------------------------------------------------------------------------------
-/// Loads a colour-model file and compiles it to its decision table.
-fn load_colour_model(path: &Path) -> anyhow::Result<DecisionTable> {
-    bail!(
-        "{} is not a raw decision table (bins³ bytes: 32768 for 32 bins) and colour-model \
-         files are not readable by this build yet",
-        path.display()
-    )
 }
 
 /// Frame files in `dir`, sorted by name.
@@ -398,17 +391,36 @@ mod tests {
     }
 
     #[test]
-    fn a_file_that_is_no_raw_table_names_the_problem() {
+    fn a_file_that_is_neither_model_nor_table_names_the_problem() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("model.bin");
         std::fs::write(&path, [0u8; 100]).unwrap();
-        let err = load_table(&path).unwrap_err().to_string();
-        assert!(err.contains("not a raw decision table"), "{err}");
+        let err = format!("{:#}", load_table(&path).unwrap_err());
+        assert!(
+            err.contains("neither a colour model nor a raw decision table"),
+            "{err}"
+        );
         let path = dir.path().join("lut.bin");
         let mut cells = vec![0u8; 32768];
         cells[5] = 1;
         std::fs::write(&path, &cells).unwrap();
         let table = load_table(&path).unwrap();
         assert_eq!((table.bins(), table.foreground_cells()), (32, 1));
+    }
+
+    #[test]
+    fn a_colour_model_file_loads_as_its_decision_table() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("skin.rcm");
+        let mut model = ColourModel::new(32).unwrap();
+        for _ in 0..50 {
+            model.add_pixel(200, 120, 90, true);
+            model.add_pixel(20, 30, 120, false);
+        }
+        model.save(&path).unwrap();
+        let table = load_table(&path).unwrap();
+        assert_eq!(table.bins(), 32);
+        assert!(table.is_foreground(200, 120, 90));
+        assert!(!table.is_foreground(20, 30, 120));
     }
 }
