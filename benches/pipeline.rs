@@ -155,7 +155,7 @@ fn render_demo(config: &Config, pairs: u64) -> Held {
     let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let rig = Rig::from_config(&config.rig).unwrap_or_else(|e| panic!("{e}"));
     let total = scenario.frame_count();
-    let mut world = SyntheticWorld::new(Arc::new(scenario), rig, &config.synthetic);
+    let mut world = SyntheticWorld::new(Arc::new(scenario), rig, &config.cameras.synthetic);
     let (mut left, mut right) = (Vec::new(), Vec::new());
     for k in 0..pairs {
         let view = world
@@ -191,7 +191,9 @@ fn pipeline_stage(stages: &[StageSnapshot]) -> Option<&StageSnapshot> {
 
 /// Segmentation alone: both classes of both eyes of every held pair, one thread.
 fn baseline(config: &Config, held: &Held) -> f64 {
-    let models = runtime::load_models(&config.models.dir).unwrap_or_else(|e| panic!("{e}"));
+    let models = runtime::locate_config_models(config)
+        .and_then(|location| runtime::load_models(&location))
+        .unwrap_or_else(|e| panic!("{e}"));
     let mut segmenter = Segmenter::new(config.segmenter.clone()).unwrap_or_else(|e| panic!("{e}"));
     let mut out = Segmentation::default();
     let mut pass = |frames: &[Frame]| {
@@ -344,7 +346,7 @@ fn main() {
     let seconds: f64 = env_or("RIPLEY_BENCH_SECONDS", 20.0);
     let fps: f64 = env_or("RIPLEY_BENCH_FPS", 30.0);
     let mut config = Config::default();
-    config.models.dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/models");
+    config.models.dir = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/models"));
     let rendering = Instant::now();
     let held = render_demo(&config, frames);
     println!(

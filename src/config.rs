@@ -1,13 +1,14 @@
 //! The whole configuration: one section per subsystem, each owned (with its defaults
 //! and its checks) by the module it configures. `config/default.toml` documents every
-//! key; `docs/CONFIG.md` lists them.
+//! key (generated from these types by `scripts/gen-default-config.py`).
 //!
 //! Loading is raw TOML + `RIPLEY__SECTION__KEY` environment overrides → typed
 //! sections (unknown keys are errors, with file and line: [`crate::config_loader`])
 //! → [`Config::validate`], which runs every section's own checks and names the key.
+//! Relative paths in a config file are taken from the file's folder; from the
+//! environment or the command line, from the working directory ([`Config::PATH_KEYS`]).
 
 use crate::camera::config::CameraConfig;
-use crate::camera::synthetic::SyntheticConfig;
 use crate::config_loader::{ConfigError, load_layered, parse_layered};
 use crate::geometry::{Rig, RigConfig};
 use crate::memory::detectors::EventsConfig;
@@ -22,21 +23,13 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// `[models]`: where the colour models are.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelsConfig {
     /// Folder of `<camera>-<class>.rcm` files (left-hand.rcm, left-objects.rcm, …),
-    /// relative to the working directory. Trained by `scripts/train-default-models.sh`
-    /// or `ripley train`.
-    pub dir: PathBuf,
-}
-
-impl Default for ModelsConfig {
-    fn default() -> Self {
-        Self {
-            dir: PathBuf::from("config/models"),
-        }
-    }
+    /// relative to the config file's folder; trained by `ripley train`. Unset: the
+    /// shipped models, searched as README "Configuration" says.
+    pub dir: Option<PathBuf>,
 }
 
 /// `[pipeline]`: flow between stages.
@@ -66,10 +59,11 @@ pub enum LogFormat {
     Json,
 }
 
-/// `[logging]`.
+/// `[logging]`: what the service logs, and how.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LoggingConfig {
+    /// `text` (human-readable lines) or `json` (one object a line).
     pub format: LogFormat,
     /// A `tracing` filter, e.g. `info` or `ripley=debug,info`; `RUST_LOG` wins when set.
     pub filter: String,
@@ -84,23 +78,35 @@ impl Default for LoggingConfig {
     }
 }
 
-/// The whole configuration.
+/// The whole configuration: one field per `[section]`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
+    /// `[server]`: the HTTP API, stream and dashboard.
     pub server: ServerConfig,
+    /// `[cameras]`: which source feeds the eyes (synthetic world, V4L, replay).
     pub cameras: CameraConfig,
+    /// `[rig]`: the stereo head's geometry.
     pub rig: RigConfig,
-    pub synthetic: SyntheticConfig,
+    /// `[models]`: the colour models.
     pub models: ModelsConfig,
+    /// `[segmenter]`: blocks and regions.
     pub segmenter: SegmenterConfig,
+    /// `[endpoint]`: the hand tip.
     pub endpoint: EndpointConfig,
+    /// `[stereo]`: matching regions across the eyes.
     pub stereo: StereoConfig,
+    /// `[situation]`: the situation model.
     pub situation: SituationConfig,
+    /// `[events]`: the event detectors.
     pub events: EventsConfig,
+    /// `[storage]`: the SQLite store.
     pub storage: StoreConfig,
+    /// `[pipeline]`: flow between stages.
     pub pipeline: PipelineConfig,
+    /// `[supervision]`: restarting failed stages.
     pub supervision: RestartPolicy,
+    /// `[logging]`: log format and filter.
     pub logging: LoggingConfig,
 }
 
@@ -108,9 +114,20 @@ pub struct Config {
 const BUILT_IN: &str = "<built-in defaults>";
 
 impl Config {
+    /// The keys that hold file-system paths: relative values in a config file are
+    /// taken from the file's folder.
+    pub const PATH_KEYS: [&'static str; 6] = [
+        "models.dir",
+        "cameras.synthetic.scenario",
+        "cameras.replay.dir",
+        "cameras.v4l.left.device",
+        "cameras.v4l.right.device",
+        "storage.data_dir",
+    ];
+
     /// Reads `path` (with environment overrides) and checks every section.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let config: Config = load_layered(path)?;
+        let config: Config = load_layered(path, &Self::PATH_KEYS)?;
         config.validate(path)?;
         Ok(config)
     }
@@ -118,7 +135,19 @@ impl Config {
     /// The built-in defaults with environment overrides, checked.
     pub fn defaults_with_env() -> Result<Config, ConfigError> {
         let path = Path::new(BUILT_IN);
-        let config: Config = parse_layered(path, "", std::env::vars())?;
+        let config: Config = parse_layered(path, "", std::env::vars(), &Self::PATH_KEYS)?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    /// Parses config text as if read from the file `path`, with the overrides in `env`,
+    /// and checks it.
+    pub fn parse(
+        path: &Path,
+        text: &str,
+        env: impl IntoIterator<Item = (String, String)>,
+    ) -> Result<Config, ConfigError> {
+        let config: Config = parse_layered(path, text, env, &Self::PATH_KEYS)?;
         config.validate(path)?;
         Ok(config)
     }
@@ -134,7 +163,6 @@ impl Config {
         self.cameras
             .validate(&self.rig)
             .map_err(|e| bad(e.to_string()))?;
-        self.synthetic.validate().map_err(|e| bad(e.to_string()))?;
         crate::vision::segmenter::Segmenter::new(self.segmenter.clone())
             .map_err(|e| bad(format!("segmenter: {e}")))?;
         self.endpoint.validate().map_err(|e| bad(e.to_string()))?;
@@ -170,7 +198,8 @@ mod tests {
         ] {
             let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(f);
             let text = std::fs::read_to_string(&path).unwrap();
-            let c: Config = parse_layered(&path, &text, Vec::<(String, String)>::new()).unwrap();
+            let c: Config =
+                parse_layered(&path, &text, Vec::<(String, String)>::new(), &[]).unwrap();
             // The replay folder and the devices need not exist to be a valid config.
             if c.cameras.source == crate::camera::config::SourceKind::Synthetic {
                 c.validate(&path).unwrap();
@@ -186,7 +215,7 @@ mod tests {
         // changes in the code, regenerate it.
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml");
         let text = std::fs::read_to_string(&path).unwrap();
-        let c: Config = parse_layered(&path, &text, Vec::<(String, String)>::new()).unwrap();
+        let c: Config = parse_layered(&path, &text, Vec::<(String, String)>::new(), &[]).unwrap();
         assert_eq!(
             c,
             Config::default(),
@@ -200,6 +229,7 @@ mod tests {
             Path::new("c.toml"),
             "[rig]\nbaseline_m = 0.1\nhfov = 60\n",
             Vec::<(String, String)>::new(),
+            &[],
         )
         .unwrap_err()
         .to_string();
@@ -213,9 +243,30 @@ mod tests {
             Path::new("c.toml"),
             "[rig]\nbaseline_m = -0.1\n",
             Vec::<(String, String)>::new(),
+            &[],
         )
         .unwrap();
         let e = c.validate(Path::new("c.toml")).unwrap_err().to_string();
         assert!(e.contains("rig.baseline_m"), "{e}");
+    }
+
+    #[test]
+    fn every_path_key_of_a_file_is_taken_from_its_folder() {
+        let text = "[models]\ndir = \"m\"\n[cameras]\nsource = \"replay\"\n\
+                    [cameras.synthetic]\nscenario = \"s.toml\"\n[cameras.replay]\ndir = \"r\"\n\
+                    [cameras.v4l.left]\ndevice = \"l\"\n[cameras.v4l.right]\ndevice = \"d\"\n\
+                    [storage]\ndata_dir = \"data\"\n";
+        let c = Config::parse(Path::new("/srv/ripley/ripley.toml"), text, Vec::new()).unwrap();
+        let at = |name: &str| PathBuf::from("/srv/ripley").join(name);
+        assert_eq!(c.models.dir, Some(at("m")));
+        assert_eq!(c.cameras.synthetic.scenario, Some(at("s.toml")));
+        assert_eq!(c.cameras.replay.dir, at("r"));
+        assert_eq!(c.cameras.v4l.left.device, at("l"));
+        assert_eq!(c.cameras.v4l.right.device, at("d"));
+        assert_eq!(c.storage.data_dir, at("data"));
+        // From the environment: relative to the working directory.
+        let env = vec![("RIPLEY__MODELS__DIR".to_string(), "mine".to_string())];
+        let c = Config::parse(Path::new("/srv/ripley/ripley.toml"), text, env).unwrap();
+        assert_eq!(c.models.dir, Some(PathBuf::from("mine")));
     }
 }

@@ -5,6 +5,10 @@
 //! then environment variables `RIPLEY__SECTION__KEY=value` (nested tables by more
 //! `__`; the value is read as a TOML value — `0.1`, `true`, `"text"`, `[1, 2]` — and
 //! as a plain string when it does not parse as one).
+//!
+//! Relative paths: a path key's relative value in the file is taken from the file's
+//! folder (so a config works from any working directory); a value from the
+//! environment stays relative to the working directory, as on a command line.
 
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
@@ -57,15 +61,22 @@ fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> ConfigError {
 }
 
 /// Parses `text` (from `path`, for messages) into `T`, then applies the environment
-/// overrides found in `env` (pairs of name and value).
+/// overrides found in `env` (pairs of name and value). The values of `path_keys`
+/// (dotted, e.g. `models.dir`) that are relative paths in `text` are joined to the
+/// folder of `path`; those from `env` are left as given.
 pub fn parse_layered<T: DeserializeOwned>(
     path: &Path,
     text: &str,
     env: impl IntoIterator<Item = (String, String)>,
+    path_keys: &[&str],
 ) -> Result<T, ConfigError> {
     // First on the text itself, so that an error in the file gets its line.
-    let from_file: Result<T, _> = toml::from_str(text);
+    toml::from_str::<T>(text).map_err(|e| toml_error(path, text, &e))?;
     let mut table: toml::Table = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    let folder = path.parent().unwrap_or(Path::new(""));
+    for key in path_keys {
+        resolve_path(&mut table, key, folder);
+    }
     let mut overridden = Vec::new();
     for (var, value) in env {
         let Some(rest) = var.strip_prefix(ENV_PREFIX) else {
@@ -85,31 +96,54 @@ pub fn parse_layered<T: DeserializeOwned>(
         })?;
         overridden.push(var);
     }
-    if overridden.is_empty() {
-        return from_file.map_err(|e| toml_error(path, text, &e));
-    }
-    from_file.map_err(|e| toml_error(path, text, &e))?;
-    let merged = toml::to_string(&table).map_err(|e| ConfigError::InvalidNoLine {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    toml::from_str(&merged).map_err(|e| ConfigError::InvalidNoLine {
-        path: path.to_path_buf(),
-        message: format!(
-            "{} (after environment overrides {})",
-            e.message().trim(),
-            overridden.join(", ")
-        ),
-    })
+    toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| {
+            let after = if overridden.is_empty() {
+                String::new()
+            } else {
+                format!(" (after environment overrides {})", overridden.join(", "))
+            };
+            ConfigError::InvalidNoLine {
+                path: path.to_path_buf(),
+                message: format!("{}{after}", e.message().trim()),
+            }
+        })
 }
 
-/// Reads and parses a config file with the process environment's overrides.
-pub fn load_layered<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
+/// Joins the relative path at dotted `key` of `table`, if it is a non-empty string,
+/// to `folder`.
+fn resolve_path(table: &mut toml::Table, key: &str, folder: &Path) {
+    let mut keys = key.split('.').peekable();
+    let mut current = table;
+    while let Some(k) = keys.next() {
+        if keys.peek().is_none() {
+            if let Some(toml::Value::String(value)) = current.get_mut(k) {
+                let relative = Path::new(value.as_str());
+                if !value.is_empty() && relative.is_relative() {
+                    *value = folder.join(relative).to_string_lossy().into_owned();
+                }
+            }
+            return;
+        }
+        match current.get_mut(k) {
+            Some(toml::Value::Table(inner)) => current = inner,
+            _ => return,
+        }
+    }
+}
+
+/// Reads and parses a config file with the process environment's overrides; relative
+/// paths at `path_keys` in the file are taken from its folder.
+pub fn load_layered<T: DeserializeOwned>(
+    path: &Path,
+    path_keys: &[&str],
+) -> Result<T, ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    parse_layered(path, &text, std::env::vars())
+    parse_layered(path, &text, std::env::vars(), path_keys)
 }
 
 fn parse_env_value(raw: &str) -> toml::Value {
@@ -161,7 +195,7 @@ mod tests {
 
     #[test]
     fn typo_is_an_error_with_line() {
-        let e = parse_layered::<Cfg>(p(), "[section]\nspeed = 1.0\nnmae = \"x\"\n", vec![])
+        let e = parse_layered::<Cfg>(p(), "[section]\nspeed = 1.0\nnmae = \"x\"\n", vec![], &[])
             .unwrap_err();
         let s = e.to_string();
         assert!(s.starts_with("config test.toml, line 3:"), "{s}");
@@ -170,7 +204,8 @@ mod tests {
 
     #[test]
     fn wrong_type_names_line() {
-        let e = parse_layered::<Cfg>(p(), "[section]\n\nspeed = \"fast\"\n", vec![]).unwrap_err();
+        let e =
+            parse_layered::<Cfg>(p(), "[section]\n\nspeed = \"fast\"\n", vec![], &[]).unwrap_err();
         assert!(e.to_string().contains("line 3"), "{e}");
     }
 
@@ -184,7 +219,7 @@ mod tests {
             ),
             ("OTHER".to_string(), "x".to_string()),
         ];
-        let c: Cfg = parse_layered(p(), "[section]\nspeed = 1.0\n", env).unwrap();
+        let c: Cfg = parse_layered(p(), "[section]\nspeed = 1.0\n", env, &[]).unwrap();
         assert_eq!(
             c.section,
             Section {
@@ -197,7 +232,42 @@ mod tests {
     #[test]
     fn env_typo_is_an_error_naming_the_variable() {
         let env = vec![("RIPLEY__SECTION__SPED".to_string(), "2".to_string())];
-        let e = parse_layered::<Cfg>(p(), "", env).unwrap_err();
+        let e = parse_layered::<Cfg>(p(), "", env, &[]).unwrap_err();
         assert!(e.to_string().contains("RIPLEY__SECTION__SPED"), "{e}");
+    }
+
+    #[test]
+    fn relative_paths_in_a_file_are_taken_from_its_folder_not_from_the_environment() {
+        let text = "[section]\nname = \"models\"\n";
+        let path = Path::new("/etc/ripley/ripley.toml");
+        let c: Cfg = parse_layered(path, text, vec![], &["section.name"]).unwrap();
+        assert_eq!(c.section.name, "/etc/ripley/models");
+        for (value, expected) in [("/abs/models", "/abs/models"), ("", "")] {
+            let text = format!("[section]\nname = {value:?}\n");
+            let c: Cfg = parse_layered(path, &text, vec![], &["section.name"]).unwrap();
+            assert_eq!(c.section.name, expected);
+        }
+        let env = vec![("RIPLEY__SECTION__NAME".to_string(), "mine".to_string())];
+        let c: Cfg = parse_layered(path, text, env, &["section.name"]).unwrap();
+        assert_eq!(c.section.name, "mine");
+        // A file beside the working directory's: the path stays relative.
+        let c: Cfg =
+            parse_layered(Path::new("ripley.toml"), text, vec![], &["section.name"]).unwrap();
+        assert_eq!(c.section.name, "models");
+        // Keys that are absent or not strings are left alone.
+        let c: Cfg = parse_layered(
+            path,
+            "[section]\nspeed = 2.0\n",
+            vec![],
+            &["section.name", "section.speed", "other.key"],
+        )
+        .unwrap();
+        assert_eq!(
+            c.section,
+            Section {
+                speed: 2.0,
+                name: String::new()
+            }
+        );
     }
 }

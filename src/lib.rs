@@ -13,6 +13,7 @@
 //! * [`memory`] — event detectors and the event/moment store.
 //! * [`ask`] — questions in words and imagined objects: grammar, referents, answers.
 //! * [`dashboard`] — the page at `/` and its routes: camera frames and overlays, state, figures.
+//! * [`shipped`] — the shipped colour models and demo scenario, and where they are found.
 
 pub mod ask;
 pub mod camera;
@@ -27,6 +28,7 @@ pub mod memory;
 pub mod pipeline;
 pub mod runtime;
 pub mod server;
+pub mod shipped;
 pub mod simulation;
 pub mod situation;
 pub mod units;

@@ -1,86 +1,109 @@
 //! From a validated [`Config`] to a running pipeline: loads the colour models, opens
 //! the store, builds the camera sources, the matcher and the situation model. One
 //! builder serves `ripley serve` (live) and `ripley simulate` (lossless), so both run
-//! the same actors and code paths.
+//! the same actors and code paths; [`source_factory`] is the one place cameras are
+//! opened (`ripley record` too).
 
 use crate::camera::clock::SessionClock;
-use crate::camera::config::{SourceKind, open_stereo};
-use crate::camera::synthetic::{Scenario, SyntheticCamera};
+use crate::camera::config::{CameraConfig, SourceKind, check_recorded_rig};
+use crate::camera::replay::{Replay, ReplayOptions};
+use crate::camera::synthetic::SyntheticCamera;
 use crate::camera::{CameraError, CameraSource};
 use crate::config::Config;
 use crate::frame::CameraId;
-use crate::geometry::Rig;
+use crate::geometry::{Rig, RigConfig, RigError};
 use crate::memory::store::{Store, StoreConfig};
 use crate::pipeline::assemble::{FlowMode, Pipeline, PipelineParts};
 use crate::pipeline::camera_actor::SourceFactory;
 use crate::pipeline::stages::ModelBank;
+use crate::shipped::{ModelsLocation, SearchPlaces, ShippedError, locate_models, locate_scenario};
 use crate::situation::model::SituationModel;
-use crate::vision::colour_model::{ColourClass, ColourModel, model_file_name};
-use crate::vision::stereo::StereoMatcher;
+use crate::units::Seconds;
+use crate::vision::colour_model::ColourClass;
+use crate::vision::stereo::{StereoError, StereoMatcher};
 use chrono::{DateTime, Utc};
-use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use thiserror::Error;
 
+/// Why a run cannot start.
 #[derive(Debug, Error)]
 pub enum RuntimeError {
-    #[error(
-        "colour model {path}: {message} (train one with scripts/train-default-models.sh or `ripley train`)"
-    )]
-    Model { path: PathBuf, message: String },
-    #[error("scenario: {0}")]
-    Scenario(String),
+    /// The colour models or the scenario cannot be had.
+    #[error(transparent)]
+    Shipped(#[from] ShippedError),
+    /// The cameras cannot be opened.
+    #[error("cameras: {0}")]
+    Camera(#[from] CameraError),
+    /// The rig description is unusable.
     #[error("rig: {0}")]
-    Rig(String),
+    Rig(#[from] RigError),
+    /// The stereo matcher's settings are unusable.
     #[error("stereo: {0}")]
-    Stereo(String),
+    Stereo(#[from] StereoError),
+    /// The store cannot be opened or read.
     #[error("store: {0}")]
     Store(String),
+    /// The actors did not start or ended badly.
     #[error("pipeline: {0}")]
     Pipeline(String),
 }
 
-/// Loads `<dir>/<camera>-<class>.rcm` for both cameras and classes.
-pub fn load_models(dir: &Path) -> Result<Arc<ModelBank>, RuntimeError> {
+/// Where the colour models of `config` are: `models.dir`, else the search of
+/// [`crate::shipped`] from this process's working directory and executable.
+pub fn locate_config_models(config: &Config) -> Result<ModelsLocation, RuntimeError> {
+    Ok(locate_models(
+        config.models.dir.as_deref(),
+        &SearchPlaces::of_this_process(),
+    )?)
+}
+
+/// Loads the models of both cameras and classes from `location`.
+pub fn load_models(location: &ModelsLocation) -> Result<Arc<ModelBank>, RuntimeError> {
     let bank = ModelBank::new();
     for camera in CameraId::BOTH {
-        for class in [ColourClass::Hand, ColourClass::Objects] {
-            let path = dir.join(model_file_name(camera, class));
-            let model = ColourModel::load(&path).map_err(|e| RuntimeError::Model {
-                path: path.clone(),
-                message: e.to_string(),
-            })?;
-            bank.swap(camera, class, model.decision_table());
+        for class in ColourClass::ALL {
+            bank.swap(
+                camera,
+                class,
+                location.load(camera, class)?.decision_table(),
+            );
         }
     }
     Ok(bank)
 }
 
-/// Opens a camera's source (again, after a failure). Live synthetic sources run on
-/// the session clock; lossless ones deliver frame after frame as fast as asked.
+/// The one place cameras are opened, for every command: a factory that opens a
+/// camera's source, again after a failure. Live synthetic sources run on the session
+/// clock; lossless ones deliver frame after frame as fast as asked. A replay is one
+/// reader for both eyes, so an eye opened again rejoins the other on the same pair.
+/// Real cameras come wrapped in [`crate::camera::retry::Retrying`]: a missing or
+/// unplugged device is retried with back-off when frames are asked for, not here.
 pub fn source_factory(
     config: &Config,
     flow: FlowMode,
     clock: SessionClock,
 ) -> Result<SourceFactory, RuntimeError> {
-    let rig = Rig::from_config(&config.rig).map_err(|e| RuntimeError::Rig(e.to_string()))?;
-    match config.cameras.source {
+    let cameras = &config.cameras;
+    cameras.validate(&config.rig).map_err(CameraError::from)?;
+    match cameras.source {
         SourceKind::Synthetic => {
-            let settings = &config.cameras.synthetic;
-            let scenario = Arc::new(
-                Scenario::load(&settings.scenario)
-                    .map_err(|e| RuntimeError::Scenario(e.to_string()))?,
+            let rig = Rig::from_config(&config.rig)?;
+            let settings = cameras.synthetic.clone();
+            let location = locate_scenario(
+                settings.scenario.as_deref(),
+                &SearchPlaces::of_this_process(),
             );
-            let (synthetic, looping) = (config.synthetic.clone(), settings.looping);
+            let scenario = Arc::new(location.load()?);
+            tracing::info!(scenario = %location, "synthetic cameras");
             Ok(Arc::new(move |camera| {
                 let source = SyntheticCamera::new(
                     Arc::clone(&scenario),
                     rig.clone(),
-                    synthetic.clone(),
+                    settings.clone(),
                     camera,
                 )
-                .looping(looping);
+                .looping(settings.looping);
                 let source = match flow {
                     FlowMode::Live => source.on_clock(&clock),
                     FlowMode::Lossless => source,
@@ -88,21 +111,71 @@ pub fn source_factory(
                 Ok(Box::new(source) as Box<dyn CameraSource>)
             }))
         }
-        SourceKind::V4l | SourceKind::Replay => {
-            let (cameras, rig_config) = (config.cameras.clone(), config.rig.clone());
-            Ok(Arc::new(
-                move |camera| -> Result<Box<dyn CameraSource>, CameraError> {
-                    // Each eye reopens on its own; the other eye's half is dropped unopened
-                    // (V4L sources open lazily).
-                    let (left, right) = open_stereo(&cameras, &rig_config, &clock)?;
-                    Ok(match camera {
-                        CameraId::Left => left,
-                        CameraId::Right => right,
-                    })
+        SourceKind::V4l => v4l_factory(cameras, &config.rig, clock),
+        SourceKind::Replay => {
+            let settings = &cameras.replay;
+            let replay = Replay::open(
+                &settings.dir,
+                ReplayOptions {
+                    speed: settings.speed,
+                    pair_tolerance: Seconds(settings.pair_tolerance_ms / 1_000.0),
                 },
-            ))
+            )
+            .map_err(|e| CameraError::Unavailable {
+                camera: CameraId::Left,
+                source_name: settings.dir.display().to_string(),
+                reason: e.to_string(),
+            })?;
+            check_recorded_rig(&settings.dir, &replay.manifest().rig, &config.rig)
+                .map_err(CameraError::from)?;
+            Ok(Arc::new(move |camera| {
+                Ok(Box::new(replay.source(camera)) as Box<dyn CameraSource>)
+            }))
         }
     }
+}
+
+#[cfg(feature = "v4l")]
+fn v4l_factory(
+    cameras: &CameraConfig,
+    rig: &RigConfig,
+    clock: SessionClock,
+) -> Result<SourceFactory, RuntimeError> {
+    use crate::camera::retry::Retrying;
+    use crate::camera::v4l::{V4lCamera, V4lOptions};
+    let (cameras, rig) = (cameras.clone(), rig.clone());
+    Ok(Arc::new(move |camera| {
+        let device = cameras.v4l.device(camera);
+        let (width, height) = device.size(&rig);
+        let options = V4lOptions {
+            device: device.device.clone(),
+            width,
+            height,
+            fps: device.fps,
+            format: device.format,
+            buffers: cameras.v4l.buffers,
+            frame_timeout: Duration::from_millis(cameras.v4l.frame_timeout_ms),
+        };
+        Ok(Box::new(Retrying::new(
+            camera,
+            device.device.display().to_string(),
+            cameras.retry.clone(),
+            move || V4lCamera::open(camera, &options, &clock),
+        )) as Box<dyn CameraSource>)
+    }))
+}
+
+#[cfg(not(feature = "v4l"))]
+fn v4l_factory(
+    _cameras: &CameraConfig,
+    _rig: &RigConfig,
+    _clock: SessionClock,
+) -> Result<SourceFactory, RuntimeError> {
+    Err(CameraError::Unsupported {
+        camera: CameraId::Left,
+        reason: crate::camera::config::V4L_FEATURE_MISSING.to_owned(),
+    }
+    .into())
 }
 
 /// What a run needs besides the config.
@@ -116,8 +189,18 @@ pub struct RunOptions {
 
 /// Builds and starts the pipeline for `config`.
 pub async fn start(config: &Config, options: RunOptions) -> Result<Pipeline, RuntimeError> {
+    start_with_models(config, options, &locate_config_models(config)?).await
+}
+
+/// [`start`] with the colour models from `models` (`ripley serve` keeps the location
+/// to save trained models there).
+pub async fn start_with_models(
+    config: &Config,
+    options: RunOptions,
+    models: &ModelsLocation,
+) -> Result<Pipeline, RuntimeError> {
     let open_source = source_factory(config, options.flow, SessionClock::start_now())?;
-    start_with_source(config, options, open_source).await
+    launch(config, options, open_source, models).await
 }
 
 /// [`start`] with the frames coming from `open_source` instead of the configured
@@ -128,8 +211,18 @@ pub async fn start_with_source(
     options: RunOptions,
     open_source: SourceFactory,
 ) -> Result<Pipeline, RuntimeError> {
-    let rig = Rig::from_config(&config.rig).map_err(|e| RuntimeError::Rig(e.to_string()))?;
-    let models = load_models(&config.models.dir)?;
+    launch(config, options, open_source, &locate_config_models(config)?).await
+}
+
+async fn launch(
+    config: &Config,
+    options: RunOptions,
+    open_source: SourceFactory,
+    models: &ModelsLocation,
+) -> Result<Pipeline, RuntimeError> {
+    tracing::info!(models = %models, "colour models");
+    let rig = Rig::from_config(&config.rig)?;
+    let models = load_models(models)?;
     let store_config = options.store.unwrap_or_else(|| config.storage.clone());
     let store = Store::open(store_config, options.session_start)
         .map_err(|e| RuntimeError::Store(e.to_string()))?;
@@ -140,8 +233,7 @@ pub async fn start_with_source(
         .map_err(|e| RuntimeError::Store(e.to_string()))?;
     let mut situation = SituationModel::new(rig.clone(), config.situation.clone());
     situation.resume(&past);
-    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())
-        .map_err(|e| RuntimeError::Stereo(e.to_string()))?;
+    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())?;
     let parts = PipelineParts {
         rig: rig.clone(),
         open_source,
@@ -162,4 +254,116 @@ pub async fn start_with_source(
     Pipeline::start(parts)
         .await
         .map_err(|e| RuntimeError::Pipeline(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::record::{RecordOptions, Recorder};
+    use crate::frame::{Frame, SessionTime};
+
+    fn config(text: &str) -> Config {
+        Config::parse(std::path::Path::new("ripley.toml"), text, Vec::new()).unwrap()
+    }
+
+    fn open(config: &Config) -> Result<SourceFactory, RuntimeError> {
+        source_factory(config, FlowMode::Lossless, SessionClock::start_now())
+    }
+
+    #[test]
+    fn replay_opens_through_the_factory_and_checks_the_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let rig = RigConfig {
+            width: 16,
+            height: 16,
+            ..RigConfig::default()
+        };
+        let mut recorder = Recorder::create(
+            dir.path(),
+            &rig,
+            ["l".into(), "r".into()],
+            serde_json::Value::Null,
+            RecordOptions::default(),
+        )
+        .unwrap();
+        for camera in CameraId::BOTH {
+            recorder
+                .write(&Frame::new(camera, 0, SessionTime(0.0), 16, 16, vec![9; 768]).unwrap())
+                .unwrap();
+        }
+        recorder.finish(0).unwrap();
+        let replay = format!(
+            "[cameras]\nsource = \"replay\"\n[cameras.replay]\ndir = {:?}\nspeed = \"fast\"\n",
+            dir.path().display().to_string()
+        );
+        let small = config(&format!("{replay}[rig]\nwidth = 16\nheight = 16\n"));
+        let factory = open(&small).unwrap();
+        let (mut left, mut right) = (
+            factory(CameraId::Left).unwrap(),
+            factory(CameraId::Right).unwrap(),
+        );
+        assert_eq!(left.next_frame().unwrap().map(|f| f.pixels()[0]), Some(9));
+        assert_eq!(
+            right.next_frame().unwrap().map(|f| f.camera),
+            Some(CameraId::Right)
+        );
+        assert!(left.next_frame().unwrap().is_none());
+        let error = open(&config(&replay)).err().unwrap().to_string();
+        assert!(error.contains("cameras.replay.dir:"), "{error}");
+        assert!(
+            error.contains("recorded at 16x16, the rig is 720x480"),
+            "{error}"
+        );
+    }
+
+    #[test]
+    fn a_missing_recording_fails_at_start_naming_the_folder() {
+        let error = open(&config(
+            "[cameras]\nsource = \"replay\"\n[cameras.replay]\ndir = \"/nonexistent/ripley-rec\"\n",
+        ))
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(error.contains("/nonexistent/ripley-rec"), "{error}");
+    }
+
+    #[test]
+    fn the_synthetic_factory_plays_the_demo_on_both_eyes() {
+        let factory = open(&Config::default()).unwrap();
+        for camera in CameraId::BOTH {
+            let mut source = factory(camera).unwrap();
+            assert!(source.describe().contains("demo"), "{}", source.describe());
+            let frame = source.next_frame().unwrap().unwrap();
+            assert_eq!((frame.camera, frame.seq, frame.width), (camera, 0, 720));
+        }
+    }
+
+    #[cfg(not(feature = "v4l"))]
+    #[test]
+    fn v4l_without_the_feature_says_how_to_build_it() {
+        let error = open(&config("[cameras]\nsource = \"v4l\"\n"))
+            .err()
+            .unwrap();
+        assert!(
+            error
+                .to_string()
+                .contains(crate::camera::config::V4L_FEATURE_MISSING),
+            "{error}"
+        );
+    }
+
+    #[cfg(feature = "v4l")]
+    #[test]
+    fn v4l_with_a_missing_device_fails_when_read_not_at_open() {
+        let factory = open(&config(
+            "[cameras]\nsource = \"v4l\"\n[cameras.retry]\ninitial_ms = 1\nmax_ms = 1\ngive_up_after = 2\n[cameras.v4l.left]\ndevice = \"/dev/video-ripley-missing-l\"\n[cameras.v4l.right]\ndevice = \"/dev/video-ripley-missing-r\"",
+        ))
+        .unwrap();
+        let error = factory(CameraId::Left).unwrap().next_frame().unwrap_err();
+        assert!(matches!(error, CameraError::Unavailable { .. }), "{error}");
+        assert!(
+            error.to_string().contains("/dev/video-ripley-missing-l"),
+            "{error}"
+        );
+    }
 }

@@ -45,7 +45,7 @@ pub async fn simulate(
 ) -> Result<SimulationRun, RuntimeError> {
     let mut config = config.clone();
     config.cameras.source = SourceKind::Synthetic;
-    config.cameras.synthetic.scenario = scenario_path.to_path_buf();
+    config.cameras.synthetic.scenario = Some(scenario_path.to_path_buf());
     config.cameras.synthetic.looping = false;
     let store = StoreConfig {
         data_dir: db.parent().map(Path::to_path_buf).unwrap_or_default(),

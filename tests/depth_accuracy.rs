@@ -11,7 +11,7 @@ use ripley::camera::synthetic::{Scenario, SceneState, SyntheticWorld};
 use ripley::config::Config;
 use ripley::frame::{CameraId, SessionTime};
 use ripley::geometry::Rig;
-use ripley::runtime::load_models;
+use ripley::runtime::{load_models, locate_config_models};
 use ripley::units::HeadPoint;
 use ripley::vision::colour_model::ColourClass;
 use ripley::vision::endpoint::hand_ends;
@@ -54,9 +54,11 @@ fn perceive(text: &str) -> (Rig, StereoPercepts, SceneState) {
     let config = Config::load(Path::new("config/default.toml")).expect("shipped config");
     let rig = Rig::from_config(&config.rig).expect("default rig");
     let scenario = Arc::new(Scenario::parse(text, "depth").expect("scene parses"));
-    let mut world = SyntheticWorld::new(scenario, rig.clone(), &config.synthetic);
+    let mut world = SyntheticWorld::new(scenario, rig.clone(), &config.cameras.synthetic);
     let view = world.render(0).expect("render");
-    let models = load_models(&config.models.dir).expect("shipped models");
+    let models = locate_config_models(&config)
+        .and_then(|location| load_models(&location))
+        .expect("shipped models");
     let mut segmenter = Segmenter::new(config.segmenter.clone()).expect("segmenter");
     let mut per_eye = |camera: CameraId| -> Vec<StereoInput> {
         let frame = &view.eye(camera).frame;

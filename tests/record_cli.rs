@@ -43,7 +43,7 @@ fn write_source_recording(dir: &std::path::Path, frames: u64) {
 
 fn config_text(replay_dir: &std::path::Path, speed: &str) -> String {
     format!(
-        "[server]\nport = 1\n\n[cameras]\nsource = \"replay\"\n\n[cameras.replay]\ndir = {:?}\nspeed = \"{speed}\"\n\n[rig]\nwidth = 32\nheight = 24\n",
+        "[cameras]\nsource = \"replay\"\n\n[cameras.replay]\ndir = {:?}\nspeed = \"{speed}\"\n\n[rig]\nwidth = 32\nheight = 24\n",
         replay_dir.display().to_string()
     )
 }

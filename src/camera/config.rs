@@ -1,6 +1,6 @@
 //! `[cameras]` configuration: which source feeds the two eyes and each kind's
-//! settings, validated with errors that name the key, and the factory
-//! [`open_stereo`] that turns it into two sources.
+//! settings, validated with errors that name the key. `runtime::source_factory` is
+//! what turns it into sources.
 //!
 //! ```toml
 //! [cameras]
@@ -15,17 +15,15 @@
 //! device = "/dev/video2"
 //!
 //! [cameras.replay]
-//! dir = "recordings/2024-05-01"
+//! dir = "recordings/2024-05-01"  # relative to the config file's folder
 //! speed = "recorded"             # recorded | fast
 //! ```
 
-use super::clock::SessionClock;
-use super::replay::{Replay, ReplayOptions, ReplaySpeed};
+use super::replay::ReplaySpeed;
 use super::retry::RetryPolicy;
-use super::{CameraError, CameraSource};
+use super::synthetic::{SyntheticConfig, SyntheticConfigError};
 use crate::frame::CameraId;
 use crate::geometry::RigConfig;
-use crate::units::Seconds;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -75,33 +73,14 @@ pub enum SourceKind {
 pub struct CameraConfig {
     /// Which kind of source feeds the eyes; only that kind's table is used.
     pub source: SourceKind,
-    /// `[cameras.synthetic]`: the synthetic world's settings.
-    pub synthetic: SyntheticSettings,
+    /// `[cameras.synthetic]`: the synthetic world's scenario, sensor and light.
+    pub synthetic: SyntheticConfig,
     /// `[cameras.v4l]`: the real cameras' settings.
     pub v4l: V4lSettings,
     /// `[cameras.replay]`: the recording to play.
     pub replay: ReplaySettings,
     /// `[cameras.retry]`: reconnecting a real camera that is missing or unplugged.
     pub retry: RetryPolicy,
-}
-
-/// `[cameras.synthetic]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SyntheticSettings {
-    /// The scenario file the world plays.
-    pub scenario: PathBuf,
-    /// Start over when the scenario ends (a demo that runs forever).
-    pub looping: bool,
-}
-
-impl Default for SyntheticSettings {
-    fn default() -> Self {
-        Self {
-            scenario: PathBuf::from("config/scenarios/demo.toml"),
-            looping: true,
-        }
-    }
 }
 
 /// `[cameras.v4l]`.
@@ -212,7 +191,7 @@ impl V4lDevice {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReplaySettings {
-    /// The folder `ripley record` wrote.
+    /// The folder `ripley record` wrote (relative to the config file's folder).
     pub dir: PathBuf,
     /// `recorded` (the captured pace) or `fast` (as fast as frames decode).
     pub speed: ReplaySpeed,
@@ -236,14 +215,7 @@ impl CameraConfig {
     pub fn validate(&self, rig: &RigConfig) -> Result<(), ConfigError> {
         validate_retry(&self.retry)?;
         match self.source {
-            SourceKind::Synthetic => {
-                if self.synthetic.scenario.as_os_str().is_empty() {
-                    return Err(invalid(
-                        "cameras.synthetic.scenario",
-                        "is empty: name a scenario file",
-                    ));
-                }
-            }
+            SourceKind::Synthetic => validate_synthetic(&self.synthetic)?,
             SourceKind::V4l => validate_v4l(&self.v4l, rig)?,
             SourceKind::Replay => {
                 let replay = &self.replay;
@@ -266,6 +238,24 @@ impl CameraConfig {
         }
         Ok(())
     }
+}
+
+fn validate_synthetic(synthetic: &SyntheticConfig) -> Result<(), ConfigError> {
+    if synthetic
+        .scenario
+        .as_ref()
+        .is_some_and(|s| s.as_os_str().is_empty())
+    {
+        return Err(invalid(
+            "cameras.synthetic.scenario",
+            "is empty: name a scenario file, or leave the key out for the demo",
+        ));
+    }
+    synthetic
+        .validate()
+        .map_err(|SyntheticConfigError::Invalid { key, problem }| {
+            invalid(format!("cameras.synthetic.{key}"), problem)
+        })
 }
 
 fn validate_retry(retry: &RetryPolicy) -> Result<(), ConfigError> {
@@ -366,133 +356,9 @@ fn validate_v4l(v4l: &V4lSettings, rig: &RigConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// A boxed source, as the camera actors hold them.
-pub type BoxedSource = Box<dyn CameraSource>;
-
-/// Opens the left and right sources that `config` selects. Real cameras come wrapped
-/// in [`super::retry::Retrying`]: a missing or unplugged device is retried with
-/// back-off when frames are asked for, not here.
-pub fn open_stereo(
-    config: &CameraConfig,
-    rig: &RigConfig,
-    clock: &SessionClock,
-) -> Result<(BoxedSource, BoxedSource), CameraError> {
-    config.validate(rig)?;
-    match config.source {
-        SourceKind::Synthetic => open_synthetic(&config.synthetic, rig),
-        SourceKind::V4l => open_v4l(config, rig, clock),
-        SourceKind::Replay => open_replay(&config.replay, rig),
-    }
-}
-
-// ---------------------------------------------------------------------------------
-// INTEGRATOR: the synthetic world (`src/camera/synthetic/`) is written on another
-// branch. Once it is merged, replace this body with:
-//
-//     let scenario = std::sync::Arc::new(
-//         super::synthetic::Scenario::load(&settings.scenario).map_err(|e| {
-//             CameraError::Unavailable {
-//                 camera: CameraId::Left,
-//                 source_name: settings.scenario.display().to_string(),
-//                 reason: e.to_string(),
-//             }
-//         })?,
-//     );
-//     let rig = crate::geometry::Rig::from_config(rig)
-//         .map_err(|e| ConfigError { key: "rig".into(), problem: e.to_string() })?;
-//     let eye = |camera| -> BoxedSource {
-//         Box::new(
-//             super::synthetic::SyntheticCamera::new(
-//                 std::sync::Arc::clone(&scenario),
-//                 rig.clone(),
-//                 super::synthetic::SyntheticConfig::default(),
-//                 camera,
-//             )
-//             .looping(settings.looping),
-//         )
-//     };
-//     Ok((eye(CameraId::Left), eye(CameraId::Right)))
-// ---------------------------------------------------------------------------------
-fn open_synthetic(
-    settings: &SyntheticSettings,
-    _rig: &RigConfig,
-) -> Result<(BoxedSource, BoxedSource), CameraError> {
-    Err(CameraError::Unsupported {
-        camera: CameraId::Left,
-        reason: format!(
-            "the synthetic world is not part of this build yet (cameras.synthetic.scenario = {})",
-            settings.scenario.display()
-        ),
-    })
-}
-
-#[cfg(feature = "v4l")]
-fn open_v4l(
-    config: &CameraConfig,
-    rig: &RigConfig,
-    clock: &SessionClock,
-) -> Result<(BoxedSource, BoxedSource), CameraError> {
-    use super::retry::Retrying;
-    use super::v4l::{V4lCamera, V4lOptions};
-    let eye = |camera: CameraId| -> BoxedSource {
-        let device = config.v4l.device(camera);
-        let (width, height) = device.size(rig);
-        let options = V4lOptions {
-            device: device.device.clone(),
-            width,
-            height,
-            fps: device.fps,
-            format: device.format,
-            buffers: config.v4l.buffers,
-            frame_timeout: std::time::Duration::from_millis(config.v4l.frame_timeout_ms),
-        };
-        let clock = *clock;
-        Box::new(Retrying::new(
-            camera,
-            device.device.display().to_string(),
-            config.retry.clone(),
-            move || V4lCamera::open(camera, &options, &clock),
-        ))
-    };
-    Ok((eye(CameraId::Left), eye(CameraId::Right)))
-}
-
-#[cfg(not(feature = "v4l"))]
-fn open_v4l(
-    _config: &CameraConfig,
-    _rig: &RigConfig,
-    _clock: &SessionClock,
-) -> Result<(BoxedSource, BoxedSource), CameraError> {
-    Err(CameraError::Unsupported {
-        camera: CameraId::Left,
-        reason: V4L_FEATURE_MISSING.to_owned(),
-    })
-}
-
-fn open_replay(
-    settings: &ReplaySettings,
-    rig: &RigConfig,
-) -> Result<(BoxedSource, BoxedSource), CameraError> {
-    let replay = Replay::open(
-        &settings.dir,
-        ReplayOptions {
-            speed: settings.speed,
-            pair_tolerance: Seconds(settings.pair_tolerance_ms / 1_000.0),
-        },
-    )
-    .map_err(|e| CameraError::Unavailable {
-        camera: CameraId::Left,
-        source_name: settings.dir.display().to_string(),
-        reason: e.to_string(),
-    })?;
-    check_recorded_rig(&settings.dir, &replay.manifest().rig, rig)?;
-    let (left, right) = replay.sources();
-    Ok((Box::new(left), Box::new(right)))
-}
-
 /// A recording's frames must have the rig's size; other rig differences (pose,
 /// baseline) are allowed but logged, since the recording's geometry then differs.
-fn check_recorded_rig(
+pub fn check_recorded_rig(
     dir: &Path,
     recorded: &RigConfig,
     rig: &RigConfig,
@@ -600,82 +466,17 @@ mod tests {
             .unwrap();
     }
 
-    #[cfg(not(feature = "v4l"))]
     #[test]
-    fn v4l_without_the_feature_says_how_to_build_it() {
-        let config = parse("source = \"v4l\"").unwrap();
-        let error = open_stereo(&config, &RigConfig::default(), &SessionClock::start_now())
-            .err()
-            .unwrap();
-        assert!(!error.is_transient());
-        assert!(error.to_string().contains(V4L_FEATURE_MISSING), "{error}");
-    }
-
-    #[cfg(feature = "v4l")]
-    #[test]
-    fn v4l_with_a_missing_device_fails_when_read_not_at_open() {
-        let config = parse(
-            "source = \"v4l\"\n[retry]\ninitial_ms = 1\nmax_ms = 1\ngive_up_after = 2\n[v4l.left]\ndevice = \"/dev/video-ripley-missing-l\"\n[v4l.right]\ndevice = \"/dev/video-ripley-missing-r\"",
-        )
-        .unwrap();
-        let (mut left, _right) =
-            open_stereo(&config, &RigConfig::default(), &SessionClock::start_now()).unwrap();
-        let error = left.next_frame().unwrap_err();
-        assert!(matches!(error, CameraError::Unavailable { .. }), "{error}");
-        assert!(
-            error.to_string().contains("/dev/video-ripley-missing-l"),
-            "{error}"
-        );
-    }
-
-    #[test]
-    fn replay_opens_through_the_factory_and_checks_the_size() {
-        use crate::camera::record::{RecordOptions, Recorder};
-        use crate::frame::{Frame, SessionTime};
-        let dir = tempfile::tempdir().unwrap();
-        let rig = RigConfig {
-            width: 4,
-            height: 2,
-            ..RigConfig::default()
-        };
-        let mut recorder = Recorder::create(
-            dir.path(),
-            &rig,
-            ["l".into(), "r".into()],
-            serde_json::Value::Null,
-            RecordOptions::default(),
-        )
-        .unwrap();
-        for camera in CameraId::BOTH {
-            recorder
-                .write(&Frame::new(camera, 0, SessionTime(0.0), 4, 2, vec![9; 24]).unwrap())
-                .unwrap();
-        }
-        recorder.finish(0).unwrap();
-        let text = format!(
-            "source = \"replay\"\n[replay]\ndir = {:?}\nspeed = \"fast\"",
-            dir.path().display().to_string()
-        );
-        let config = parse(&text).unwrap();
-        let (mut left, mut right) = open_stereo(&config, &rig, &SessionClock::start_now()).unwrap();
-        assert_eq!(left.next_frame().unwrap().map(|f| f.pixels()[0]), Some(9));
+    fn synthetic_settings_are_checked_under_their_full_key() {
         assert_eq!(
-            right.next_frame().unwrap().map(|f| f.camera),
-            Some(CameraId::Right)
+            problem("[synthetic]\nnoise_sigma = 100.0"),
+            "cameras.synthetic.noise_sigma: 100 is not between 0 and 64"
         );
-        assert!(left.next_frame().unwrap().is_none());
-        let error = open_stereo(&config, &RigConfig::default(), &SessionClock::start_now())
-            .err()
-            .unwrap();
-        assert!(
-            error.to_string().starts_with("cameras.replay.dir:"),
-            "{error}"
-        );
-        assert!(
-            error
-                .to_string()
-                .contains("recorded at 4x2, the rig is 720x480"),
-            "{error}"
-        );
+        assert!(problem("[synthetic]\nscenario = \"\"").starts_with("cameras.synthetic.scenario"));
+        let config =
+            parse("[synthetic]\nscenario = \"touch.toml\"\nlooping = false\nshadows = false")
+                .unwrap();
+        assert_eq!(config.synthetic.scenario, Some(PathBuf::from("touch.toml")));
+        assert!(!config.synthetic.looping && !config.synthetic.shadows);
     }
 }

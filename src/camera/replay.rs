@@ -6,6 +6,10 @@
 //! missing or does not decode (or has the wrong size) is skipped and counted, as is an
 //! index line that does not parse (the last line of a cut-off recording): a damaged
 //! recording plays what it has.
+//!
+//! One [`Replay`] is one reader for the stereo pair: both eyes' sources share it, and
+//! a source opened again (an eye restarted after a failure) carries on at the pair the
+//! eyes have reached, so the two eyes stay on the same pairs.
 
 use super::record::{INDEX_FILE, INDEX_HEADER, MANIFEST_FILE, RecordingManifest};
 use super::{CameraError, CameraSource};
@@ -13,7 +17,7 @@ use crate::frame::{CameraId, Frame, SessionTime};
 use crate::units::Seconds;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 use thiserror::Error;
@@ -204,6 +208,8 @@ struct Shared {
     /// The playback clock: the wall instant the first frame was due, and its capture
     /// time. Set by whichever side starts first, so both sides keep one pace.
     epoch: OnceLock<(Instant, f64)>,
+    /// Per side: the pair its source plays next (kept when the source is dropped).
+    next_pairs: [AtomicUsize; 2],
     unpaired: [u64; 2],
     bad_index_lines: u64,
     missing_frames: AtomicU64,
@@ -290,6 +296,7 @@ impl Replay {
                 speed: options.speed,
                 pairs,
                 epoch: OnceLock::new(),
+                next_pairs: [AtomicUsize::new(0), AtomicUsize::new(0)],
                 unpaired: [
                     pairing.unpaired_left.len() as u64,
                     pairing.unpaired_right.len() as u64,
@@ -311,12 +318,22 @@ impl Replay {
         self.shared.stats()
     }
 
-    /// The source of one eye.
+    /// The source of one eye. It starts at the furthest pair either eye has reached:
+    /// pair 0 on a fresh replay, and for an eye opened again after a failure the pair
+    /// the other eye plays next (or its own, if the other is behind), so the two eyes
+    /// deliver the same pairs again.
     pub fn source(&self, camera: CameraId) -> ReplaySource {
+        let reached = self
+            .shared
+            .next_pairs
+            .iter()
+            .map(|p| p.load(Ordering::Acquire))
+            .max()
+            .unwrap_or(0);
         ReplaySource {
             shared: Arc::clone(&self.shared),
             camera,
-            next_pair: 0,
+            next_pair: reached,
         }
     }
 
@@ -428,6 +445,7 @@ impl CameraSource for ReplaySource {
         while let Some(pair) = self.shared.pairs.get(self.next_pair) {
             let seq = self.next_pair as u64;
             self.next_pair += 1;
+            self.shared.next_pairs[side].store(self.next_pair, Ordering::Release);
             let frame = &pair[side];
             match self.load(frame, seq) {
                 Ok(loaded) => {
@@ -698,6 +716,35 @@ mod tests {
         assert_eq!(drain(&mut left).len(), 4);
         let elapsed = start.elapsed().as_secs_f64();
         assert!(elapsed >= 0.19, "played 0.2 s of frames in {elapsed} s");
+    }
+
+    #[test]
+    fn a_source_opened_again_starts_where_the_eyes_are() {
+        let dir = tempfile::tempdir().unwrap();
+        record(dir.path(), FrameImageFormat::Png, 8);
+        let replay = Replay::open(dir.path(), fast()).unwrap();
+        let (mut left, mut right) = replay.sources();
+        let play = |source: &mut ReplaySource, n: usize| {
+            for _ in 0..n {
+                source.next_frame().unwrap();
+            }
+        };
+        play(&mut left, 2);
+        play(&mut right, 4);
+        // The left eye fails and is opened again: it joins the right eye at pair 4.
+        drop(left);
+        let mut left = replay.source(CameraId::Left);
+        assert_eq!(left.next_frame().unwrap().map(|f| f.seq), Some(4));
+        assert_eq!(right.next_frame().unwrap().map(|f| f.seq), Some(4));
+        // Now the right eye fails while ahead: it carries on from its own place.
+        play(&mut right, 2);
+        drop(right);
+        let mut right = replay.source(CameraId::Right);
+        assert_eq!(right.next_frame().unwrap().map(|f| f.seq), Some(7));
+        assert_eq!(
+            left.next_frame().unwrap().map(|f| (f.seq, f.camera)),
+            Some((5, CameraId::Left))
+        );
     }
 
     #[test]

@@ -1,17 +1,19 @@
 //! `ripley record --config C --out DIR --seconds N`: writes what the configured
 //! cameras deliver into a folder that `[cameras] source = "replay"` plays back.
 
+use super::common::{init_logging, load_config};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use ripley::camera::clock::SessionClock;
-use ripley::camera::config::{CameraConfig, open_stereo};
 use ripley::camera::record::{
     DEFAULT_JPEG_QUALITY, FrameImageFormat, RecordOptions, RecordProgress, Recorder, record_stereo,
 };
-use ripley::geometry::RigConfig;
+use ripley::frame::CameraId;
+use ripley::pipeline::assemble::FlowMode;
+use ripley::runtime::source_factory;
 use ripley::units::Seconds;
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Progress bar resolution: tenths of a second of capture time.
 const PROGRESS_TICKS_PER_SECOND: f64 = 10.0;
@@ -28,7 +30,7 @@ pub enum ImageFormatArg {
 /// Record both cameras into a folder (frames plus a timestamps file per camera).
 #[derive(clap::Args, Debug)]
 pub struct RecordArgs {
-    /// The TOML config file; its [cameras] and [rig] tables are used.
+    /// The config file (with `RIPLEY__…` overrides); its cameras and rig are recorded.
     #[arg(long)]
     pub config: PathBuf,
     /// The output folder: new or empty (recordings are never overwritten).
@@ -45,27 +47,6 @@ pub struct RecordArgs {
     pub jpeg_quality: u8,
 }
 
-/// The two tables `record` needs from the config file.
-#[derive(serde::Deserialize, Default)]
-#[serde(default)]
-struct CameraAndRigTables {
-    cameras: CameraConfig,
-    rig: RigConfig,
-}
-
-// ---------------------------------------------------------------------------------
-// INTEGRATOR: until the service's full config type lands, `record` reads only the
-// [cameras] and [rig] tables (other tables are ignored). Replace this function with
-// the full config's loader and take `.cameras` and `.rig` from it.
-fn read_camera_and_rig_tables(path: &Path) -> anyhow::Result<(CameraConfig, RigConfig)> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let tables: CameraAndRigTables =
-        toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-    Ok((tables.cameras, tables.rig))
-}
-// ---------------------------------------------------------------------------------
-
 /// Runs the command.
 pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
@@ -74,10 +55,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             args.seconds
         );
     }
-    let (cameras, rig) = read_camera_and_rig_tables(&args.config)?;
-    ripley::geometry::Rig::from_config(&rig).context("the [rig] table")?;
-    let clock = SessionClock::start_now();
-    let (mut left, mut right) = open_stereo(&cameras, &rig, &clock)?;
+    let config = load_config(Some(&args.config))?;
+    init_logging(&config);
+    // Lossless: the synthetic world renders every frame of both eyes one after the
+    // other, so its recording is complete and pairs throughout (paced on the clock, an
+    // eye that falls behind skips frames the other may not). Real cameras and replays
+    // deliver at their own pace either way.
+    let open = source_factory(&config, FlowMode::Lossless, SessionClock::start_now())?;
+    let (mut left, mut right) = (open(CameraId::Left)?, open(CameraId::Right)?);
     let options = RecordOptions {
         image_format: match args.format {
             ImageFormatArg::Png => FrameImageFormat::Png,
@@ -87,9 +72,9 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     };
     let recorder = Recorder::create(
         &args.out,
-        &rig,
+        &config.rig,
         [left.describe(), right.describe()],
-        serde_json::to_value(&cameras).context("serialising [cameras]")?,
+        serde_json::to_value(&config.cameras).context("serialising [cameras]")?,
         options,
     )?;
     let bar = progress_bar(args.seconds);

@@ -12,12 +12,12 @@
 //! DIR/events.json                          the ground-truth events of the geometry
 //! ```
 
+use super::common::load_config;
 use anyhow::{Context, bail};
 use ripley::camera::synthetic::truth::{TruthThresholds, ground_truth_events};
-use ripley::camera::synthetic::{RenderedView, Scenario, SyntheticConfig, SyntheticWorld};
+use ripley::camera::synthetic::{RenderedView, Scenario, SyntheticWorld};
 use ripley::frame::CameraId;
-use ripley::geometry::{Rig, RigConfig};
-use serde::Deserialize;
+use ripley::geometry::Rig;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -34,18 +34,10 @@ pub struct RenderArgs {
     /// Render only this many frames, spread evenly over the scenario (default: all).
     #[arg(long)]
     pub frames: Option<u64>,
-    /// A config file whose `[rig]` and `[synthetic]` tables replace the defaults.
+    /// A config file (with `RIPLEY__…` overrides): its `[rig]` and `[cameras.synthetic]`
+    /// are drawn.
     #[arg(long)]
     pub config: Option<PathBuf>,
-}
-
-/// The parts of the service's config file that rendering needs; other tables are ignored.
-#[derive(Deserialize, Default)]
-struct RenderConfig {
-    #[serde(default)]
-    rig: RigConfig,
-    #[serde(default)]
-    synthetic: SyntheticConfig,
 }
 
 /// One line of `truth.jsonl`.
@@ -133,25 +125,9 @@ fn write_eye(dir: &Path, stem: &str, view: &RenderedView) -> anyhow::Result<()> 
 /// Runs the command.
 pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     let scenario = Arc::new(Scenario::load(&args.scenario)?);
-    let config: RenderConfig = match &args.config {
-        None => RenderConfig::default(),
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read config {}", path.display()))?;
-            let table: toml::Table =
-                toml::from_str(&text).with_context(|| format!("{} is not TOML", path.display()))?;
-            let mut wanted = toml::Table::new();
-            for key in ["rig", "synthetic"] {
-                if let Some(value) = table.get(key) {
-                    wanted.insert(key.to_string(), value.clone());
-                }
-            }
-            wanted
-                .try_into()
-                .with_context(|| format!("{}: bad [rig] or [synthetic]", path.display()))?
-        }
-    };
-    config.synthetic.validate()?;
+    let config = load_config(args.config.as_deref())?;
+    let synthetic = &config.cameras.synthetic;
+    synthetic.validate()?;
     let rig = Rig::from_config(&config.rig)?;
 
     let frames = frame_selection(scenario.frame_count(), args.frames);
@@ -171,7 +147,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot create {}", truth_path.display()))?,
     );
 
-    let mut world = SyntheticWorld::new(Arc::clone(&scenario), rig.clone(), &config.synthetic);
+    let mut world = SyntheticWorld::new(Arc::clone(&scenario), rig.clone(), synthetic);
     let progress = indicatif::ProgressBar::new(frames.len() as u64);
     for &index in &frames {
         let view = world.render(index)?;

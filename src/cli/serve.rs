@@ -31,6 +31,10 @@ pub struct ServeArgs {
     /// Keep the store under this folder (overrides storage.data_dir).
     #[arg(long)]
     data_dir: Option<PathBuf>,
+    /// Read the colour models from this folder (overrides models.dir); trained models
+    /// are saved there.
+    #[arg(long)]
+    models_dir: Option<PathBuf>,
 }
 
 async fn signal() {
@@ -55,13 +59,16 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let mut config = load_config(args.config.as_deref())?;
     if let Some(s) = args.scenario {
         config.cameras.source = SourceKind::Synthetic;
-        config.cameras.synthetic.scenario = s;
+        config.cameras.synthetic.scenario = Some(s);
     }
     if let Some(b) = args.bind {
         config.server.bind = b;
     }
     if let Some(d) = args.data_dir {
         config.storage.data_dir = d;
+    }
+    if let Some(d) = args.models_dir {
+        config.models.dir = Some(d);
     }
     init_logging(&config);
     runtime()?.block_on(async move {
@@ -71,13 +78,15 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         let listener = tokio::net::TcpListener::bind(bind).await.with_context(|| {
             format!("cannot listen on {bind} (server.bind): is the port in use?")
         })?;
-        let pipeline = runtime::start(
+        let models = runtime::locate_config_models(&config)?;
+        let pipeline = runtime::start_with_models(
             &config,
             RunOptions {
                 flow: FlowMode::Live,
                 store: None,
                 session_start: chrono::Utc::now(),
             },
+            &models,
         )
         .await
         .context("cannot start the pipeline")?;
@@ -89,7 +98,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
                 model: Arc::clone(&pipeline.situation),
                 live: pipeline.view.clone(),
             })),
-            models_dir: Some(config.models.dir.clone()),
+            models_dir: models.dir().map(PathBuf::from),
         };
         let state = AppState::open(config.server.clone(), pipeline.view.clone(), controls)?;
         let addr = listener.local_addr()?;

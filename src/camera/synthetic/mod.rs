@@ -21,14 +21,20 @@ use crate::frame::{CameraId, Frame, SessionTime};
 use crate::geometry::Rig;
 use crate::units::Seconds;
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// How the synthetic cameras look (`[synthetic]` in config). The geometry is the
-/// rig's (`[rig]`); this is the sensor and the light.
+/// `[cameras.synthetic]`: the synthetic world the cameras see — the scenario it plays,
+/// and how its cameras look (sensor and light; the geometry is the rig's, `[rig]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SyntheticConfig {
+    /// The scenario file the world plays (relative to the config file's folder); unset:
+    /// the demo scenario shipped with ripley (README, "Configuration").
+    pub scenario: Option<PathBuf>,
+    /// Start over when the scenario ends (a demo that runs forever).
+    pub looping: bool,
     /// Standard deviation of the per-pixel sensor noise, in 8-bit levels (0 = none).
     pub noise_sigma: f64,
     /// Per-channel (R, G, B) gain of the left camera: its colour tuning.
@@ -48,6 +54,8 @@ pub struct SyntheticConfig {
 impl Default for SyntheticConfig {
     fn default() -> Self {
         Self {
+            scenario: None,
+            looping: true,
             noise_sigma: 3.0,
             left_gain: [1.0, 1.0, 1.0],
             right_gain: [1.12, 0.98, 0.90],
@@ -62,7 +70,7 @@ impl Default for SyntheticConfig {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SyntheticConfigError {
     /// A value out of its range.
-    #[error("synthetic.{key}: {problem}")]
+    #[error("cameras.synthetic.{key}: {problem}")]
     Invalid {
         /// The key.
         key: &'static str,
