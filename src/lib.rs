@@ -7,6 +7,7 @@
 //!
 //! Layout (docs/ARCHITECTURE.md has the picture):
 //! * [`units`], [`frame`], [`geometry`] — typed quantities, frames, the stereo rig.
+//! * [`assignment`] — the gated optimal assignment stereo matching and tracking share.
 //! * [`vision`] — colour models, segmenter, hand endpoint, stereo, inclination.
 //! * [`camera`] — frame sources: synthetic stereo world, V4L, replay.
 //! * [`situation`] — the situation model and its moments.
@@ -15,6 +16,7 @@
 //! * [`dashboard`] — the page at `/` and its routes: camera frames and overlays, state, figures.
 
 pub mod ask;
+pub mod assignment;
 pub mod camera;
 pub mod config;
 pub mod config_loader;

@@ -4,13 +4,14 @@
 //! thing, and it hides flicker: a region must be seen for a few frames before its
 //! track is reported, and a reported track survives a few frames unseen.
 //!
-//! Matching: regions to tracks by an optimal assignment (Kuhn–Munkres) on a cost of
+//! Matching: regions to tracks by the gated optimal assignment ([`crate::assignment`]) on a cost of
 //! position (against the track's predicted centre), size and colour, each term gated.
 
+use crate::assignment::assign;
 use crate::frame::SessionTime;
 use crate::situation::attributes::delta_e;
 use crate::situation::config::ObjecterConfig;
-use crate::situation::track::{TrackLife, assign};
+use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::units::PixelPoint;
 use crate::vision::region::Region;
 
@@ -115,15 +116,13 @@ impl Objecter {
             .iter()
             .map(|tr| tr.predicted_centre(t))
             .collect();
-        let pairs = assign(regions.len(), self.tracks.len(), |r, c| {
-            self.cost(&regions[r], &self.tracks[c], predicted[c])
-        });
-
-        let mut region_taken = vec![false; regions.len()];
-        let mut track_hit = vec![false; self.tracks.len()];
-        for &(r, c) in &pairs {
-            region_taken[r] = true;
-            track_hit[c] = true;
+        let assignment = assign(
+            regions.len(),
+            self.tracks.len(),
+            |r, c| self.cost(&regions[r], &self.tracks[c], predicted[c]),
+            &TRACKING_GATE,
+        );
+        for &(r, c, _) in &assignment.pairs {
             let smoothing = self.config.velocity_smoothing;
             let track = &mut self.tracks[c];
             let dt = t.0 - track.last_seen.0;
@@ -139,20 +138,11 @@ impl Objecter {
             track.last_seen = t;
             track.life.hit(rules);
         }
-        for (track, _) in self
-            .tracks
-            .iter_mut()
-            .zip(&track_hit)
-            .filter(|(_, hit)| !**hit)
-        {
-            track.life.miss();
+        for &c in &assignment.unpaired_columns {
+            self.tracks[c].life.miss();
         }
         self.tracks.retain(|track| !track.life.is_expired(rules));
-        for (region, _) in regions
-            .iter()
-            .zip(&region_taken)
-            .filter(|(_, taken)| !**taken)
-        {
+        for region in assignment.unpaired_rows.iter().map(|&r| &regions[r]) {
             let id = self.next_id;
             self.next_id = self.next_id.wrapping_add(1).max(1);
             self.tracks.push(Track {

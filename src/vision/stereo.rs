@@ -7,13 +7,14 @@
 //!   disparity near that of the working depth (horizontal offset weighted lightly),
 //!   and never left-to-right (negative disparity punished hard).
 //! * **Assignment.** Hands with hands, objects with objects, each an optimal
-//!   assignment (Kuhn–Munkres) with a cost gate: the matrix is padded so that leaving
-//!   an item unmatched costs half the gate, so a pair is only made when it costs less
-//!   than leaving both sides alone. Unmatched items become [`MonoSighting`]s.
+//!   assignment with a cost gate ([`crate::assignment`]) where leaving an item
+//!   unmatched costs half the gate, so a pair is only made when it costs less than
+//!   leaving both sides alone. Unmatched items become [`MonoSighting`]s.
 //! * **Ranging.** Objects by their ellipse centres; hands by their endpoints (seed 5.2,
 //!   approximation 3): the tip in each eye, and the axis point behind it for the
 //!   inclination. A hand that one eye sees wholly takes its direction from the other.
 
+use crate::assignment::{Assignment, Gate, assign};
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8};
@@ -24,14 +25,9 @@ use crate::vision::region::{Ellipse, Region};
 use crate::vision::triangulation::{disparity, middle_eye, triangulate};
 use palette::color_difference::DeltaE;
 use palette::{IntoColor, Lab, Srgb};
-use pathfinding::prelude::{Matrix, kuhn_munkres_min};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 use thiserror::Error;
-
-/// Costs are compared as integers by the assignment: this many units per unit of cost
-/// keeps six decimals, far below any difference that matters.
-const COST_SCALE: f64 = 1e6;
 
 /// Hand widths are compared as ratios; a degenerate ellipse counts as this wide.
 const MIN_WIDTH_PX: f64 = 1.0;
@@ -175,12 +171,6 @@ struct Candidate<'a> {
 }
 
 /// Index pairs `(left, right)` with their cost, and the unmatched indices per eye.
-struct Assignment {
-    pairs: Vec<(usize, usize, f64)>,
-    left_only: Vec<usize>,
-    right_only: Vec<usize>,
-}
-
 fn to_lab(c: Rgb8) -> Lab {
     Srgb::new(c.r, c.g, c.b).into_format::<f32>().into_color()
 }
@@ -359,58 +349,24 @@ impl StereoMatcher {
             + c.negative_disparity_weight * negative
     }
 
-    /// Optimal gated assignment between two lists of one kind.
+    /// Optimal gated assignment between two lists of one kind. An item left alone
+    /// costs half the gate, so a pair is only made when it costs less than leaving
+    /// both sides alone.
     fn assign(&self, left: &[Candidate], right: &[Candidate]) -> Assignment {
-        let (nl, nr) = (left.len(), right.len());
-        let gate = self.config.max_cost;
-        let costs: Vec<Vec<f64>> = left
-            .iter()
-            .map(|l| {
-                right
-                    .iter()
-                    .map(|r| self.cost_lab(l.input, l.lab, r.input, r.lab))
-                    .collect()
-            })
-            .collect();
-        // Rows: left items then one dummy per right item; columns: right items then
-        // one dummy per left item. An item left alone costs half the gate, so a pair
-        // above the gate always loses to leaving both alone, which the padding allows.
-        let scaled = |c: f64| (c * COST_SCALE).round() as i64;
-        let unmatched = scaled(gate / 2.0);
-        let forbidden = scaled(gate) + 1;
-        let n = nl + nr;
-        let weights = Matrix::from_fn(n, n, |(i, j)| match (i < nl, j < nr) {
-            (true, true) => {
-                let c = costs[i][j];
-                if c.is_finite() && c <= gate {
-                    scaled(c)
-                } else {
-                    forbidden
-                }
-            }
-            (true, false) | (false, true) => unmatched,
-            (false, false) => 0,
-        });
-        let mut assignment = Assignment {
-            pairs: Vec::new(),
-            left_only: Vec::new(),
-            right_only: Vec::new(),
+        let gate = Gate {
+            max_cost: self.config.max_cost,
+            unpaired_row: self.config.max_cost / 2.0,
+            unpaired_column: self.config.max_cost / 2.0,
         };
-        let mut right_taken = vec![false; nr];
-        if n > 0 {
-            let (_, columns) = kuhn_munkres_min(&weights);
-            for (i, &j) in columns.iter().enumerate().take(nl) {
-                match costs.get(i).and_then(|row| row.get(j)) {
-                    Some(&c) if c <= gate => {
-                        assignment.pairs.push((i, j, c));
-                        right_taken[j] = true;
-                    }
-                    _ => assignment.left_only.push(i),
-                }
-            }
-        }
-        assignment.right_only = (0..nr).filter(|&j| !right_taken[j]).collect();
-        assignment
+        assign(
+            left.len(),
+            right.len(),
+            |i, j| {
+                let (l, r) = (&left[i], &right[j]);
+                Some(self.cost_lab(l.input, l.lab, r.input, r.lab))
+            },
+            &gate,
+        )
     }
 
     /// Matches one stereo pair of frames captured at `t`: the items of the left and
@@ -447,13 +403,13 @@ impl StereoMatcher {
             }
             out.mono.extend(
                 assignment
-                    .left_only
+                    .unpaired_rows
                     .iter()
                     .map(|&i| mono(CameraId::Left, l[i].input)),
             );
             out.mono.extend(
                 assignment
-                    .right_only
+                    .unpaired_columns
                     .iter()
                     .map(|&j| mono(CameraId::Right, r[j].input)),
             );

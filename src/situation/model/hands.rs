@@ -4,9 +4,10 @@
 
 use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
+use crate::assignment::assign;
 use crate::frame::SessionTime;
 use crate::situation::moment::HandId;
-use crate::situation::track::{TrackLife, assign};
+use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::vision::percept::HandPercept;
 use nalgebra::{Point3, Vector3};
 
@@ -88,15 +89,16 @@ impl SituationModel {
     pub(super) fn update_hands(&mut self, t: SessionTime, measured: &[HandMeasurement]) {
         let rules = self.config.hand_hysteresis();
         let gate = self.config.hand_gate_m;
-        let pairs = assign(measured.len(), self.hands.len(), |r, c| {
-            let predicted = self.hands[c].kinematics.predicted(t);
-            Some((measured[r].tip - predicted).norm() / gate)
-        });
-        let mut taken = vec![false; measured.len()];
-        let mut hit = vec![false; self.hands.len()];
-        for &(r, c) in &pairs {
-            taken[r] = true;
-            hit[c] = true;
+        let assignment = assign(
+            measured.len(),
+            self.hands.len(),
+            |r, c| {
+                let predicted = self.hands[c].kinematics.predicted(t);
+                Some((measured[r].tip - predicted).norm() / gate)
+            },
+            &TRACKING_GATE,
+        );
+        for &(r, c, _) in &assignment.pairs {
             let m = &measured[r];
             let hand = &mut self.hands[c];
             hand.kinematics.correct(m.tip, t, &self.config);
@@ -109,11 +111,11 @@ impl SituationModel {
             hand.life.hit(rules);
             hand.last_seen = t;
         }
-        for (hand, _) in self.hands.iter_mut().zip(&hit).filter(|(_, h)| !**h) {
-            hand.life.miss();
+        for &c in &assignment.unpaired_columns {
+            self.hands[c].life.miss();
         }
         self.hands.retain(|h| !h.life.is_expired(rules));
-        for (m, _) in measured.iter().zip(&taken).filter(|(_, t)| !**t) {
+        for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
             let id = HandId(self.next_hand_id);
             self.next_hand_id = self.next_hand_id.wrapping_add(1).max(1);
             self.hands.push(ModelHand {

@@ -4,10 +4,11 @@
 
 use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
+use crate::assignment::assign;
 use crate::frame::SessionTime;
 use crate::situation::attributes::{ColourGuess, ShapeGuess, delta_e, guess_shape, name_colour};
 use crate::situation::moment::{ObjectId, Presence};
-use crate::situation::track::{TrackLife, assign};
+use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::units::{HeadPoint, Rgb8};
 use crate::vision::percept::ObjectPercept;
 use nalgebra::Point3;
@@ -85,15 +86,16 @@ impl SituationModel {
         let sensed: Vec<usize> = (0..self.objects.len())
             .filter(|&i| self.objects[i].presence != Presence::Imagined)
             .collect();
-        let pairs = assign(measured.len(), sensed.len(), |r, c| {
-            self.object_cost(&measured[r], &self.objects[sensed[c]], t)
-        });
-        let mut taken = vec![false; measured.len()];
+        let assignment = assign(
+            measured.len(),
+            sensed.len(),
+            |r, c| self.object_cost(&measured[r], &self.objects[sensed[c]], t),
+            &TRACKING_GATE,
+        );
         let mut hit = vec![false; self.objects.len()];
         let mut entered = Vec::new();
-        for &(r, c) in &pairs {
+        for &(r, c, _) in &assignment.pairs {
             let index = sensed[c];
-            taken[r] = true;
             hit[index] = true;
             let m = &measured[r];
             let config = &self.config;
@@ -143,7 +145,7 @@ impl SituationModel {
         }
         self.objects
             .retain(|o| o.presence == Presence::Imagined || !o.life.is_expired(rules));
-        for (m, _) in measured.iter().zip(&taken).filter(|(_, t)| !**t) {
+        for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
             let id = self.new_object_id();
             self.objects.push(ModelObject {
                 id,
