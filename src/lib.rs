@@ -7,6 +7,7 @@
 //!
 //! Layout (docs/ARCHITECTURE.md has the picture):
 //! * [`units`], [`frame`], [`geometry`] — typed quantities, frames, the stereo rig.
+//! * [`assignment`] — the gated optimal assignment stereo matching and tracking share.
 //! * [`vision`] — colour models, segmenter, hand endpoint, stereo, inclination.
 //! * [`camera`] — frame sources: synthetic stereo world, V4L, replay.
 //! * [`situation`] — the situation model and its moments.
@@ -16,6 +17,7 @@
 //! * [`shipped`] — the shipped colour models and demo scenario, and where they are found.
 
 pub mod ask;
+pub mod assignment;
 pub mod camera;
 pub mod config;
 pub mod config_loader;
