@@ -155,23 +155,21 @@ impl ServerConfig {
                 ),
             );
         }
-        if !(1..=MAX_SEND_TIMEOUT_MS).contains(&self.subscriber_send_timeout_ms) {
-            return bad(
+        for (key, value, max) in [
+            (
                 "subscriber_send_timeout_ms",
-                format!(
-                    "must be 1 to {MAX_SEND_TIMEOUT_MS} ms, got {}",
-                    self.subscriber_send_timeout_ms
-                ),
-            );
-        }
-        if !(1..=MAX_LAG_GRACE_MS).contains(&self.subscriber_lag_grace_ms) {
-            return bad(
+                self.subscriber_send_timeout_ms,
+                MAX_SEND_TIMEOUT_MS,
+            ),
+            (
                 "subscriber_lag_grace_ms",
-                format!(
-                    "must be 1 to {MAX_LAG_GRACE_MS} ms, got {}",
-                    self.subscriber_lag_grace_ms
-                ),
-            );
+                self.subscriber_lag_grace_ms,
+                MAX_LAG_GRACE_MS,
+            ),
+        ] {
+            if !(1..=max).contains(&value) {
+                return bad(key, format!("must be 1 to {max} ms, got {value}"));
+            }
         }
         if self.max_subscribers == 0 {
             return bad("max_subscribers", "must allow at least 1 subscriber".into());
@@ -442,4 +440,40 @@ pub async fn serve(
 /// Where the generated OpenAPI document is kept in the repository.
 pub fn openapi_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("api/openapi.json")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subscriber_bounds_are_checked_by_key() {
+        let cases = [
+            (
+                ServerConfig {
+                    subscriber_max_bytes: 100,
+                    ..ServerConfig::default()
+                },
+                "server.subscriber_max_bytes: must be at least 4096 bytes, got 100",
+            ),
+            (
+                ServerConfig {
+                    subscriber_send_timeout_ms: 0,
+                    ..ServerConfig::default()
+                },
+                "server.subscriber_send_timeout_ms: must be 1 to 60000 ms, got 0",
+            ),
+            (
+                ServerConfig {
+                    subscriber_lag_grace_ms: 3_600_001,
+                    ..ServerConfig::default()
+                },
+                "server.subscriber_lag_grace_ms: must be 1 to 3600000 ms, got 3600001",
+            ),
+        ];
+        for (config, message) in cases {
+            assert_eq!(config.validate().unwrap_err().to_string(), message);
+        }
+        assert!(ServerConfig::default().validate().is_ok());
+    }
 }

@@ -117,8 +117,8 @@ pub enum ServerMessage {
     },
     /// One event that passes the filter.
     Event {
-        /// The event, as `GET /v1/events` gives it.
-        event: Event,
+        /// The event, as `GET /v1/events` gives it (boxed: the other messages are small).
+        event: Box<Event>,
     },
     /// Messages this subscriber missed because it read too slowly.
     Lagged {
@@ -175,7 +175,7 @@ fn wire(state: &AppState) -> broadcast::Sender<Arc<WireEvent>> {
                     match events.recv().await {
                         Ok(event) => {
                             let text = encode(&ServerMessage::Event {
-                                event: (*event).clone(),
+                                event: Box::new((*event).clone()),
                             });
                             // No pump listening is not an error.
                             let _ = out.send(Arc::new(WireEvent { event, text }));
@@ -343,6 +343,33 @@ enum Step {
     Gone,
 }
 
+/// What the writer has to send.
+enum Payload {
+    /// A message of the subscription: missed if it cannot go.
+    Message(Utf8Bytes),
+    /// A heartbeat: nothing is missed without it.
+    Heartbeat(Utf8Bytes),
+    /// Only the pending `lagged` notice.
+    Notice,
+}
+
+/// Whether the socket has room under the byte bound.
+enum Room {
+    Free,
+    /// Not before the send deadline.
+    None,
+    /// The subscriber has been behind for longer than the grace period.
+    TooSlow,
+}
+
+/// What became of one frame handed to the socket.
+enum Sent {
+    Accepted,
+    /// Not taken by the deadline: lost.
+    Late,
+    Gone,
+}
+
 impl Writer {
     async fn run(mut self) {
         let heartbeat_text = encode(&ServerMessage::Heartbeat);
@@ -357,25 +384,21 @@ impl Writer {
                     self.backlog
                         .queued_bytes
                         .fetch_sub(text.len(), Ordering::Relaxed);
-                    self.deliver(text, true).await
+                    self.deliver(Payload::Message(text)).await
                 }
                 Ok(Some(Outgoing::Lagged(missed))) => {
-                    let missed = missed + std::mem::take(&mut self.dropped);
-                    self.deliver(encode(&ServerMessage::Lagged { missed }), false)
-                        .await
+                    self.dropped += missed;
+                    self.deliver(Payload::Notice).await
                 }
                 Ok(None) => break,
                 Err(_idle) if self.backlog.overdue() => Step::TooSlow,
-                Err(_idle) if self.dropped > 0 => {
-                    let missed = std::mem::take(&mut self.dropped);
-                    self.deliver(encode(&ServerMessage::Lagged { missed }), false)
+                Err(_idle) if self.dropped > 0 => self.deliver(Payload::Notice).await,
+                Err(_idle) if self.last_write.elapsed() >= self.heartbeat => {
+                    self.deliver(Payload::Heartbeat(heartbeat_text.clone()))
                         .await
                 }
-                Err(_idle) if self.last_write.elapsed() >= self.heartbeat => {
-                    self.deliver(heartbeat_text.clone(), false).await
-                }
                 Err(_idle) => {
-                    self.note_caught_up(self.backlog.in_socket_now());
+                    self.note_caught_up();
                     Step::Open
                 }
             };
@@ -388,80 +411,113 @@ impl Writer {
         let _ = self.sink.close().await;
     }
 
-    /// Writes `text` once the socket has room under the byte bound, within the send
-    /// deadline; otherwise drops it (counted when it is a `counted` message).
-    async fn deliver(&mut self, text: Utf8Bytes, counted: bool) -> Step {
-        let limits = self.backlog.limits;
-        let deadline = Instant::now() + limits.send_timeout;
-        loop {
-            if limits.socket_takes(self.backlog.in_socket_now(), text.len()) {
-                break;
-            }
-            self.backlog.fell_behind();
-            if self.backlog.overdue() {
-                return Step::TooSlow;
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                if counted {
-                    self.dropped += 1;
-                    Backlog::count_missed(1);
-                }
-                return Step::Open;
-            }
-            tokio::time::sleep(BACKLOG_POLL.min(deadline - now)).await;
+    /// Writes the pending `lagged` notice, then the payload, once the socket has room
+    /// under the byte bound and within the send deadline; a message that cannot go is
+    /// counted as missed.
+    async fn deliver(&mut self, payload: Payload) -> Step {
+        let deadline = Instant::now() + self.backlog.limits.send_timeout;
+        let len = match &payload {
+            Payload::Message(text) | Payload::Heartbeat(text) => text.len(),
+            Payload::Notice => 0,
+        };
+        match self.room(len, deadline).await {
+            Room::Free => {}
+            Room::None => return self.lost(&payload),
+            Room::TooSlow => return Step::TooSlow,
         }
         if self.dropped > 0 {
             let missed = std::mem::take(&mut self.dropped);
             let notice = encode(&ServerMessage::Lagged { missed });
             match self.write(Message::Text(notice), deadline).await {
-                Step::Open => {}
-                other => return other,
+                Sent::Accepted => {}
+                Sent::Late => {
+                    self.dropped += missed;
+                    return self.lost(&payload);
+                }
+                Sent::Gone => return Step::Gone,
             }
         }
+        let text = match payload {
+            Payload::Message(ref text) | Payload::Heartbeat(ref text) => text.clone(),
+            Payload::Notice => {
+                self.note_caught_up();
+                return Step::Open;
+            }
+        };
         match self.write(Message::Text(text), deadline).await {
-            Step::Open if counted || !self.backlog.is_behind() => {
-                self.note_caught_up(self.backlog.in_socket_now());
+            Sent::Accepted => {
+                self.note_caught_up();
                 Step::Open
             }
-            other => other,
+            Sent::Late => self.lost(&payload),
+            Sent::Gone => Step::Gone,
         }
     }
 
-    /// Hands one frame to the socket by `deadline`. A frame not accepted by then is
-    /// lost (and counted); one accepted but not yet flushed goes out with the next.
-    async fn write(&mut self, message: Message, deadline: Instant) -> Step {
-        let counted = matches!(message, Message::Text(_));
+    /// Counts a message that could not go.
+    fn lost(&mut self, payload: &Payload) -> Step {
+        if let Payload::Message(_) = payload {
+            self.dropped += 1;
+            Backlog::count_missed(1);
+        }
+        Step::Open
+    }
+
+    /// Waits, until `deadline`, for the socket to hold few enough bytes to take `len`
+    /// more.
+    async fn room(&self, len: usize, deadline: Instant) -> Room {
+        let limits = self.backlog.limits;
+        loop {
+            if limits.socket_takes(self.backlog.in_socket_now(), len) {
+                return Room::Free;
+            }
+            self.backlog.fell_behind();
+            if self.backlog.overdue() {
+                return Room::TooSlow;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Room::None;
+            }
+            tokio::time::sleep(BACKLOG_POLL.min(deadline - now)).await;
+        }
+    }
+
+    /// Hands one frame to the socket by `deadline`. One accepted but not yet flushed by
+    /// then goes out with the next flush.
+    async fn write(&mut self, message: Message, deadline: Instant) -> Sent {
         match tokio::time::timeout_at(deadline, self.sink.feed(message)).await {
             Ok(Ok(())) => {}
-            Ok(Err(_)) => return Step::Gone,
+            Ok(Err(_)) => return Sent::Gone,
             Err(_late) => {
-                if counted {
-                    self.dropped += 1;
-                    Backlog::count_missed(1);
-                }
                 self.backlog.fell_behind();
-                return Step::Open;
+                return Sent::Late;
             }
         }
         self.last_write = Instant::now();
         match tokio::time::timeout_at(deadline, self.sink.flush()).await {
-            Ok(Ok(())) => Step::Open,
-            Ok(Err(_)) => Step::Gone,
+            Ok(Ok(())) => Sent::Accepted,
+            Ok(Err(_)) => Sent::Gone,
             Err(_late) => {
                 self.backlog.fell_behind();
-                Step::Open
+                Sent::Accepted
             }
         }
     }
 
     /// Behind no more once nothing waits: the queue empty, nothing unreported, the
     /// socket under its bound.
-    fn note_caught_up(&self, in_socket: usize) {
+    fn note_caught_up(&self) {
+        if !self.backlog.is_behind() {
+            return;
+        }
         let idle = self.drain.is_empty()
             && self.dropped == 0
             && self.backlog.unreported.load(Ordering::Relaxed) == 0
-            && self.backlog.limits.socket_takes(in_socket, 1);
+            && self
+                .backlog
+                .limits
+                .socket_takes(self.backlog.in_socket_now(), 1);
         if idle {
             self.backlog.with_clock(LagClock::caught_up);
         }
@@ -854,7 +910,12 @@ async fn catch_up(
             return Ok(last);
         };
         for event in page.into_iter().filter(|e| filter.passes(e)) {
-            if !delivery.send(encode(&ServerMessage::Event { event })).await {
+            if !delivery
+                .send(encode(&ServerMessage::Event {
+                    event: Box::new(event),
+                }))
+                .await
+            {
                 return Ok(newest);
             }
             delivery.delivered_event();
@@ -891,7 +952,9 @@ async fn fill_gap(
         if complete || Instant::now() >= give_up {
             let got = found.len() as u64;
             for event in found.into_iter().filter(|e| filter.passes(e)) {
-                delivery.offer(encode(&ServerMessage::Event { event }));
+                delivery.offer(encode(&ServerMessage::Event {
+                    event: Box::new(event),
+                }));
                 delivery.delivered_event();
                 if delivery.finished {
                     break;
