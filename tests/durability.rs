@@ -205,3 +205,85 @@ async fn a_sigkilled_server_loses_at_most_a_second_and_the_next_one_remembers() 
     assert_eq!(green["id"], touch["object"]["id"]);
     assert!(!scene["hands"].as_array().unwrap().is_empty(), "{scene}");
 }
+
+/// Every event of `base`'s `/v1/events`, id → event.
+async fn listed_events(client: &reqwest::Client, base: &str) -> Vec<Value> {
+    get(client, &format!("{base}/v1/events?limit=1000"))
+        .await
+        .and_then(|page| page["events"].as_array().cloned())
+        .unwrap_or_default()
+}
+
+fn id_number(event: &Value) -> u64 {
+    event["id"].as_str().unwrap()[3..].parse().unwrap()
+}
+
+/// An id streamed a few milliseconds before a SIGKILL (so not committed yet) must not
+/// name another event after the restart.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ids_streamed_just_before_a_sigkill_never_name_other_events() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let client = reqwest::Client::new();
+    let log1 = dir.path().join("first.log");
+    let mut first = Served::start(&data, &log1);
+    wait_for(&client, &format!("{}/v1/health", first.base), &log1, |_| {
+        true
+    })
+    .await;
+    let ws = first.base.replace("http://", "ws://") + "/v1/stream";
+    let (mut socket, _) = tokio_tungstenite::connect_async(&ws).await.unwrap();
+    socket
+        .send(Message::text(json!({"type": "subscribe"}).to_string()))
+        .await
+        .unwrap();
+    // Kill the moment an event arrives after the green touch: it is younger than the
+    // store's flush interval, so its row is still uncommitted.
+    wait_for_green_touch(&client, &first, &log1).await;
+    let mut streamed = Vec::new();
+    while let Some(Ok(message)) = socket.next().await {
+        let Message::Text(text) = message else {
+            continue;
+        };
+        let v: Value = serde_json::from_str(&text).unwrap();
+        if v["type"] == "event" {
+            streamed.push(v["event"].clone());
+            first.kill();
+            break;
+        }
+    }
+    let last_streamed = streamed.last().expect("an event before the kill").clone();
+
+    let log2 = dir.path().join("second.log");
+    let second = Served::start(&data, &log2);
+    // The second run makes events of its own (the demo starts again).
+    let after_restart = wait_for(
+        &client,
+        &format!("{}/v1/events?limit=1000", second.base),
+        &log2,
+        |page| {
+            page["events"]
+                .as_array()
+                .is_some_and(|e| e.iter().any(|e| e["t_s"].as_f64().unwrap() >= 0.0))
+        },
+    )
+    .await;
+    let events = after_restart["events"].as_array().unwrap();
+    for event in events.iter().filter(|e| e["t_s"].as_f64().unwrap() >= 0.0) {
+        assert!(
+            id_number(event) > id_number(&last_streamed),
+            "{} was streamed before the kill as {last_streamed}, and after it names {event}",
+            last_streamed["id"]
+        );
+    }
+    // The streamed event is either kept as it was (then on the new clock) or gone.
+    if let Some(kept) = listed_events(&client, &second.base)
+        .await
+        .iter()
+        .find(|e| e["id"] == last_streamed["id"])
+    {
+        assert_eq!(kept["time"], last_streamed["time"]);
+        assert_eq!(kept["kind"], last_streamed["kind"]);
+        assert_eq!(kept["subject"]["id"], last_streamed["subject"]["id"]);
+    }
+}

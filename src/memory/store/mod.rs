@@ -16,8 +16,11 @@
 //! earlier ones stays queryable. A [`Reader`] answers on the clock of its session:
 //! rows of earlier sessions come back with their times re-based onto it (an event of
 //! the previous run has a negative `t_s`), so orders, time filters and "how long ago"
-//! mean one thing across a restart. Event ids come from `AUTOINCREMENT`: unique and
-//! increasing over every session of the file, never reused, so cursors stay stable.
+//! mean one thing across a restart. Event ids are unique and increasing over every
+//! session of the file and never reused, so cursors stay stable: the writer hands out
+//! ids from blocks it has claimed durably beforehand (the `events` row of
+//! `sqlite_sequence` is raised and committed before any id above the old claim is
+//! given), so an event streamed and then lost in a crash leaves its id unused.
 //! [`Store::past_session`] hands the situation model what it needs to keep object ids
 
 mod query;

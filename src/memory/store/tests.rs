@@ -258,6 +258,35 @@ fn reopening_keeps_everything_and_ids_go_on_increasing() {
 }
 
 #[test]
+fn ids_handed_out_before_a_crash_are_never_given_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut handed_out = Vec::new();
+    for _ in 0..3 {
+        let mut store = Store::open(config(dir.path()), start()).unwrap();
+        // One batch committed, one handed out and lost with the open transaction.
+        handed_out.extend(store.append_events(&some_events()[..2]).unwrap());
+        store.flush().unwrap();
+        handed_out.extend(store.append_events(&some_events()[2..5]).unwrap());
+        store.crash();
+    }
+    let mut store = Store::open(config(dir.path()), start()).unwrap();
+    let after = store.append_events(&some_events()[..1]).unwrap();
+    let highest = handed_out.iter().map(|e| e.id).max().unwrap();
+    assert!(after[0].id > highest, "{:?} after {highest:?}", after[0].id);
+    let ids: Vec<EventId> = handed_out.iter().map(|e| e.id).collect();
+    let mut unique = ids.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), ids.len(), "an id named two events: {ids:?}");
+    // Only the committed batches are in the file, with the ids they were given.
+    let kept = store.read().events(&EventQuery::default()).unwrap().events;
+    assert_eq!(kept.len(), 3 * 2 + 1);
+    for event in &kept[..6] {
+        assert!(handed_out.contains(event), "{event:?}");
+    }
+}
+
+#[test]
 fn earlier_sessions_answer_on_the_current_clock_with_unique_ids() {
     let dir = tempfile::tempdir().unwrap();
     let first = {

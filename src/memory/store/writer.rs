@@ -24,6 +24,10 @@ const DRAFT_MEMORY: usize = 65_536;
 /// Session seconds between two retention passes.
 const RETENTION_EVERY_S: f64 = 10.0;
 
+/// Event ids claimed per durable reservation. Each claim costs one extra commit; a
+/// crash leaves at most this many ids unused (a gap, never a reuse).
+const ID_BLOCK: i64 = 1024;
+
 /// The writer: appends events and moments in batched transactions, and keeps the
 /// retention. One per data file.
 pub struct Store {
@@ -38,6 +42,12 @@ pub struct Store {
     /// The latest session time appended: "now" for retention.
     latest: Option<SessionTime>,
     last_retention: Option<SessionTime>,
+    /// The id the next event gets.
+    next_event_id: i64,
+    /// The highest id whose claim is committed (`sqlite_sequence` of `events`): no id
+    /// above it is handed out before a new claim reaches the file, so ids published
+    /// before a crash are never given to other events after it.
+    reserved_through: i64,
 }
 
 impl Store {
@@ -71,6 +81,14 @@ impl Store {
         )
         .map_err(|e| sql_error(&path, e))?;
         let session = conn.last_insert_rowid();
+        let claimed: i64 = conn
+            .query_row(
+                "SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'events'), 0), \
+                 COALESCE((SELECT MAX(id) FROM events), 0))",
+                [],
+                |r| r.get(0),
+            )
+            .map_err(|e| sql_error(&path, e))?;
         Ok(Self {
             reader: Reader {
                 conn,
@@ -86,6 +104,8 @@ impl Store {
             last_moment: None,
             latest: None,
             last_retention: None,
+            next_event_id: claimed + 1,
+            reserved_through: claimed,
         })
     }
 
@@ -167,6 +187,7 @@ impl Store {
         if drafts.is_empty() {
             return Ok(Vec::new());
         }
+        self.claim_ids(drafts.len())?;
         self.begin()?;
         self.reader
             .conn
@@ -183,6 +204,7 @@ impl Store {
             .execute_batch(end)
             .map_err(|e| self.reader.sql(e))?;
         let events = stored?;
+        self.next_event_id += events.len() as i64;
         for (draft, event) in drafts.iter().zip(&events) {
             self.drafts.insert(draft.draft, event.id);
             self.note_time(draft.detected);
@@ -192,6 +214,31 @@ impl Store {
         }
         self.commit_if_due()?;
         Ok(events)
+    }
+
+    /// Makes sure the next `count` ids are claimed durably: when they are not, raises
+    /// the claim by a block and commits it (with whatever else waits) before any of
+    /// them is handed out.
+    fn claim_ids(&mut self, count: usize) -> Result<(), StoreError> {
+        let last_needed = self.next_event_id + count as i64 - 1;
+        if last_needed <= self.reserved_through {
+            return Ok(());
+        }
+        let claim = last_needed.max(self.reserved_through) + ID_BLOCK;
+        self.begin()?;
+        let conn = &self.reader.conn;
+        let updated = conn
+            .prepare_cached("UPDATE sqlite_sequence SET seq = ?1 WHERE name = 'events'")
+            .and_then(|mut s| s.execute(params![claim]))
+            .map_err(|e| self.reader.sql(e))?;
+        if updated == 0 {
+            conn.prepare_cached("INSERT INTO sqlite_sequence (name, seq) VALUES ('events', ?1)")
+                .and_then(|mut s| s.execute(params![claim]))
+                .map_err(|e| self.reader.sql(e))?;
+        }
+        self.commit()?;
+        self.reserved_through = claim;
+        Ok(())
     }
 
     fn insert_events(&mut self, drafts: &[EventDraft]) -> Result<Vec<Event>, StoreError> {
@@ -204,11 +251,11 @@ impl Store {
             .conn
             .prepare_cached(
                 "INSERT INTO events (session, at_unix, t_s, time, detected_s, kind, subject, object, \
-                 subject_json, object_json, evidence_json) \
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+                 subject_json, object_json, evidence_json, id) \
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
             )
             .map_err(|e| sql_error(&path, e))?;
-        for draft in drafts {
+        for (draft, id) in drafts.iter().zip(self.next_event_id..) {
             let mut evidence = draft.evidence.clone();
             evidence.from_events = draft
                 .from
@@ -234,9 +281,10 @@ impl Store {
                 to_json(&draft.subject)?,
                 draft.object.as_ref().map(to_json).transpose()?,
                 to_json(&evidence)?,
+                id,
             ])
             .map_err(|e| sql_error(&path, e))?;
-            let id = EventId(u64::try_from(self.reader.conn.last_insert_rowid()).unwrap_or(0));
+            let id = EventId(u64::try_from(id).unwrap_or(0));
             batch.insert(draft.draft, id);
             events.push(Event {
                 id,
@@ -365,6 +413,16 @@ impl Store {
             self.commit()?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+impl Store {
+    /// What a SIGKILL leaves: the open transaction is lost, nothing else is done.
+    pub(super) fn crash(mut self) {
+        if self.open_since.take().is_some() {
+            let _ = self.reader.conn.execute_batch("ROLLBACK");
+        }
     }
 }
 
