@@ -130,6 +130,10 @@ pub async fn start_with_source(
 ) -> Result<Pipeline, RuntimeError> {
     let rig = Rig::from_config(&config.rig).map_err(|e| RuntimeError::Rig(e.to_string()))?;
     let models = load_models(&config.models.dir)?;
+    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())
+        .map_err(|e| RuntimeError::Stereo(e.to_string()))?;
+    // The store is opened last: it writes the session row, so a start refused for
+    // anything else leaves the file as it was.
     let store_config = options.store.unwrap_or_else(|| config.storage.clone());
     let store = Store::open(store_config, options.session_start)
         .map_err(|e| RuntimeError::Store(e.to_string()))?;
@@ -140,8 +144,6 @@ pub async fn start_with_source(
         .map_err(|e| RuntimeError::Store(e.to_string()))?;
     let mut situation = SituationModel::new(rig.clone(), config.situation.clone());
     situation.resume(&past);
-    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())
-        .map_err(|e| RuntimeError::Stereo(e.to_string()))?;
     let parts = PipelineParts {
         rig: rig.clone(),
         open_source,

@@ -65,12 +65,18 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     init_logging(&config);
     runtime()?.block_on(async move {
-        // Start-up checks fail fast, before any actor runs: the port, then the models,
-        // the data directory and the cameras (in runtime::start).
+        // Start-up checks fail fast, before any actor runs and before the store is
+        // written to: the port and its exposure, then the models, the data directory
+        // and the cameras (in runtime::start).
         let bind = config.server.bind;
         let listener = tokio::net::TcpListener::bind(bind).await.with_context(|| {
             format!("cannot listen on {bind} (server.bind): is the port in use?")
         })?;
+        // Refused here rather than by the server, so a refused start writes nothing.
+        server::auth::check_exposure(
+            listener.local_addr()?,
+            config.server.resolved_token().as_deref(),
+        )?;
         let pipeline = runtime::start(
             &config,
             RunOptions {

@@ -164,6 +164,20 @@ pub enum StoreError {
         /// The file.
         path: PathBuf,
     },
+    /// An SQLite store whose pages fail `PRAGMA quick_check`: refused before anything
+    /// is written to it, so the damage does not spread.
+    #[error(
+        "{path} is damaged (SQLite quick_check: {problems}); it was left untouched. To recover: \
+         stop ripley, keep a copy of the file, salvage what reads with \
+         `sqlite3 {path} .recover | sqlite3 recovered.sqlite3` and point storage.file_name at \
+         the result, or move the file away to start an empty store"
+    )]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// The first problems SQLite names, joined by "; ".
+        problems: String,
+    },
     /// An SQLite database that belongs to something else.
     #[error(
         "{path} is an SQLite database of something else (tables: {tables}); it was left untouched"

@@ -90,6 +90,40 @@ pub(super) fn check_magic(path: &Path) -> Result<(), StoreError> {
     }
 }
 
+/// How many of `quick_check`'s complaints an error quotes.
+const PROBLEMS_QUOTED: usize = 3;
+
+/// Refuses a file whose pages do not pass `PRAGMA quick_check` (b-tree structure, page
+/// and record formats; it reads every page, so it costs a pass over the file at open).
+pub(super) fn check_integrity(conn: &Connection, path: &Path) -> Result<(), StoreError> {
+    let sql = |e: rusqlite::Error| {
+        if e.sqlite_error_code() == Some(rusqlite::ErrorCode::DatabaseCorrupt) {
+            StoreError::Damaged {
+                path: path.to_path_buf(),
+                problems: e.to_string(),
+            }
+        } else {
+            sql_error(path, e)
+        }
+    };
+    let mut stmt = conn
+        .prepare(&format!("PRAGMA quick_check({PROBLEMS_QUOTED})"))
+        .map_err(sql)?;
+    let found: Vec<String> = stmt
+        .query_map([], |r| r.get(0))
+        .map_err(sql)?
+        .collect::<Result<_, _>>()
+        .map_err(sql)?;
+    if found.iter().all(|line| line == "ok") {
+        Ok(())
+    } else {
+        Err(StoreError::Damaged {
+            path: path.to_path_buf(),
+            problems: found.join("; "),
+        })
+    }
+}
+
 /// Creates the schema in a new file, or checks that an existing one is ours.
 pub(super) fn prepare_schema(conn: &Connection, path: &Path) -> Result<(), StoreError> {
     let sql = |e| sql_error(path, e);

@@ -394,6 +394,41 @@ fn a_damaged_store_is_refused_by_name() {
 }
 
 #[test]
+fn a_garbage_page_in_the_middle_is_refused_with_the_way_to_recover_and_left_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(dir.path());
+    {
+        let mut store = Store::open(cfg.clone(), start()).unwrap();
+        for _ in 0..100 {
+            store.append_events(&some_events()).unwrap();
+        }
+        // Closing the last connection checkpoints the WAL into the file.
+    }
+    let mut bytes = std::fs::read(cfg.path()).unwrap();
+    let page = 4096;
+    let pages = bytes.len() / page;
+    assert!(pages > 8, "{pages} pages");
+    let middle = pages / 2 * page;
+    for (i, b) in bytes[middle..middle + page].iter_mut().enumerate() {
+        *b = (i * 151 % 251) as u8;
+    }
+    std::fs::write(cfg.path(), &bytes).unwrap();
+    let err = Store::open(cfg.clone(), start()).err().unwrap();
+    assert!(matches!(err, StoreError::Damaged { .. }), "{err}");
+    let message = err.to_string();
+    assert!(
+        message.contains(&cfg.path().display().to_string()),
+        "{message}"
+    );
+    assert!(message.contains(".recover"), "{message}");
+    assert_eq!(
+        std::fs::read(cfg.path()).unwrap(),
+        bytes,
+        "the file was written to"
+    );
+}
+
+#[test]
 fn another_programs_database_is_refused_and_left_alone() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = config(dir.path());

@@ -1,7 +1,7 @@
 //! The writer: batched appends of events and moments, sessions, and retention.
 
 use super::reader::Reader;
-use super::schema::{KIND_THING_INDEXES, check_magic, prepare_schema};
+use super::schema::{KIND_THING_INDEXES, check_integrity, check_magic, prepare_schema};
 use super::{
     BUSY_TIMEOUT, STATEMENT_CACHE, StoreConfig, StoreError, sql_error, unix_seconds, wall_time,
 };
@@ -65,6 +65,8 @@ impl Store {
         conn.busy_timeout(BUSY_TIMEOUT)
             .map_err(|e| sql_error(&path, e))?;
         conn.set_prepared_statement_cache_capacity(STATEMENT_CACHE);
+        // Every check that can refuse the file runs before the first write to it.
+        check_integrity(&conn, &path)?;
         prepare_schema(&conn, &path)?;
         conn.execute_batch(KIND_THING_INDEXES)
             .map_err(|e| sql_error(&path, e))?;
