@@ -223,6 +223,9 @@ async fn launch(
     tracing::info!(models = %models, "colour models");
     let rig = Rig::from_config(&config.rig)?;
     let models = load_models(models)?;
+    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())?;
+    // The store is opened last: it writes the session row, so a start refused for
+    // anything else leaves the file as it was.
     let store_config = options.store.unwrap_or_else(|| config.storage.clone());
     let store = Store::open(store_config, options.session_start)
         .map_err(|e| RuntimeError::Store(e.to_string()))?;
@@ -233,7 +236,6 @@ async fn launch(
         .map_err(|e| RuntimeError::Store(e.to_string()))?;
     let mut situation = SituationModel::new(rig.clone(), config.situation.clone());
     situation.resume(&past);
-    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())?;
     let parts = PipelineParts {
         rig: rig.clone(),
         open_source,

@@ -9,6 +9,7 @@ use crate::frame::SessionTime;
 use crate::memory::event::{EventKind, Evidence, ThingRef};
 use crate::situation::moment::Presence;
 use crate::units::{Meters, TablePoint};
+use std::collections::btree_map::Entry;
 use std::collections::{BTreeMap, BTreeSet};
 
 /// One thing the model has shown, with how it was when last seen.
@@ -132,18 +133,14 @@ impl PresenceDetector {
     }
 
     fn entry(&mut self, sighting: &Sighting) -> Option<&mut Tracked> {
-        if !self.things.contains_key(&sighting.key) {
-            let now = sighting.now.clone()?;
-            self.things.insert(
-                sighting.key,
-                Tracked {
-                    latch: Latch::default(),
-                    last: now,
-                    footprint: sighting.footprint,
-                },
-            );
+        match self.things.entry(sighting.key) {
+            Entry::Occupied(tracked) => Some(tracked.into_mut()),
+            Entry::Vacant(slot) => Some(slot.insert(Tracked {
+                latch: Latch::default(),
+                last: sighting.now.clone()?,
+                footprint: sighting.footprint,
+            })),
         }
-        self.things.get_mut(&sighting.key)
     }
 
     /// Whether the thing has appeared and not disappeared since.

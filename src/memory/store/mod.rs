@@ -16,8 +16,11 @@
 //! earlier ones stays queryable. A [`Reader`] answers on the clock of its session:
 //! rows of earlier sessions come back with their times re-based onto it (an event of
 //! the previous run has a negative `t_s`), so orders, time filters and "how long ago"
-//! mean one thing across a restart. Event ids come from `AUTOINCREMENT`: unique and
-//! increasing over every session of the file, never reused, so cursors stay stable.
+//! mean one thing across a restart. Event ids are unique and increasing over every
+//! session of the file and never reused, so cursors stay stable: the writer hands out
+//! ids from blocks it has claimed durably beforehand (the `events` row of
+//! `sqlite_sequence` is raised and committed before any id above the old claim is
+//! given), so an event streamed and then lost in a crash leaves its id unused.
 //! [`Store::past_session`] hands the situation model what it needs to keep object ids
 
 mod query;
@@ -160,6 +163,20 @@ pub enum StoreError {
     NotADatabase {
         /// The file.
         path: PathBuf,
+    },
+    /// An SQLite store whose pages fail `PRAGMA quick_check`: refused before anything
+    /// is written to it, so the damage does not spread.
+    #[error(
+        "{path} is damaged (SQLite quick_check: {problems}); it was left untouched. To recover: \
+         stop ripley, keep a copy of the file, salvage what reads with \
+         `sqlite3 {path} .recover | sqlite3 recovered.sqlite3` and point storage.file_name at \
+         the result, or move the file away to start an empty store"
+    )]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// The first problems SQLite names, joined by "; ".
+        problems: String,
     },
     /// An SQLite database that belongs to something else.
     #[error(

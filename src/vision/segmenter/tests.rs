@@ -52,10 +52,12 @@ fn config(block: u32, min_area_blocks: u32) -> SegmenterConfig {
 
 /// A slow, obviously-right segmentation: full mask, block counts, BFS labelling in
 /// raster order, moments summed over the region's pixels in floating point.
+/// area_px, bbox, cx, cy, var_x, var_y, cov_xy, mean colour
+type ReferenceRegion = (u32, PixelBox, f64, f64, f64, f64, f64, Rgb8);
+
 struct Reference {
     labels: Vec<u16>,
-    /// area_px, bbox, cx, cy, var_x, var_y, cov_xy, mean colour
-    regions: Vec<(u32, PixelBox, f64, f64, f64, f64, f64, Rgb8)>,
+    regions: Vec<ReferenceRegion>,
 }
 
 fn reference(
