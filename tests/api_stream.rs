@@ -7,6 +7,8 @@ use api_common::{TestServer, check_server_message};
 use futures_util::{SinkExt, StreamExt};
 use ripley::server::ServerConfig;
 use serde_json::{Value, json};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 
@@ -152,16 +154,30 @@ async fn a_slow_subscriber_is_told_what_it_missed_and_stalls_no_one() {
     assert_eq!(next_news(&mut fast).await["type"], "event");
     let total = 20_000u64;
     let burst = 200u64;
-    let reader = tokio::spawn(async move {
-        let mut n = 0u64;
-        while n < total {
-            let m = next_news(&mut fast).await;
-            assert_eq!(m["type"], "event", "the fast subscriber lagged: {m}");
-            n += 1;
-        }
-        n
-    });
+    // The fast one sets the pace (a burst goes out once it has read all but the last
+    // one), so "fast" means "reads as it comes", whatever else loads the machine; the
+    // slow one, reading nothing, falls behind all the same.
+    let fast_read = Arc::new(AtomicU64::new(0));
+    let reader = {
+        let fast_read = Arc::clone(&fast_read);
+        tokio::spawn(async move {
+            let mut n = 0u64;
+            while n < total {
+                let m = next_news(&mut fast).await;
+                assert_eq!(m["type"], "event", "the fast subscriber lagged: {m}");
+                n += 1;
+                fast_read.store(n, Ordering::Release);
+            }
+            n
+        })
+    };
     for b in 0..(total / burst) {
+        let pace = tokio::time::timeout(Duration::from_secs(30), async {
+            while fast_read.load(Ordering::Acquire) + burst < b * burst {
+                tokio::time::sleep(Duration::from_millis(1)).await;
+            }
+        });
+        assert!(pace.await.is_ok(), "the fast subscriber stalled at burst {b}");
         let events: Vec<_> = (0..burst)
             .map(|i| {
                 let mut e = template.clone();
