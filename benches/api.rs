@@ -381,6 +381,6 @@ async fn fan_out(sizes: &Sizes) -> Result<(), Failure> {
         "stream: pipeline frame rate (demo, live): {alone:.2} /s alone ({alone_drops} dropped), {with:.2} /s with the subscribers ({with_drops} dropped): {:.3}x",
         with / alone
     );
-    pipeline.shutdown().await;
+    pipeline.shutdown().await.expect("the store commits");
     Ok(())
 }

@@ -284,7 +284,7 @@ async fn throughput(config: &Config, held: &Held, pairs: u64, fps: f64, dir: &Pa
         events.load(Ordering::Relaxed)
     );
     print_stages(&stages);
-    pipeline.shutdown().await;
+    pipeline.shutdown().await.expect("the store commits");
     rate
 }
 
@@ -334,7 +334,7 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
         );
     }
     print_stages(&stages);
-    pipeline.shutdown().await;
+    pipeline.shutdown().await.expect("the store commits");
 }
 
 fn main() {

@@ -87,7 +87,10 @@ pub async fn simulate(
         }
         all
     };
-    pipeline.shutdown().await;
+    pipeline
+        .shutdown()
+        .await
+        .map_err(|e| RuntimeError::Store(e.to_string()))?;
     if let Some(stage) = status.failed.first() {
         return Err(RuntimeError::Pipeline(format!(
             "stage {stage} kept failing and was given up on"

@@ -1,6 +1,7 @@
 //! `ripley serve`: the pipeline and the API (and the dashboard at `/`) until SIGINT or
-//! SIGTERM; then the server stops taking requests, the pipeline stops, and the store is
-//! committed, in that order.
+//! SIGTERM; then the cameras stop taking frames, every stage finishes what reached it,
+//! the store is committed, and the server closes, in that order: every event the API
+//! streamed is in the store when the process exits (with 0).
 
 use super::common::{init_logging, load_config, runtime};
 use anyhow::Context;
@@ -102,15 +103,17 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             _ = signal() => {}
             // The server refused to start (e.g. off loopback without a token) or failed.
             ended = &mut server => {
-                pipeline.shutdown().await;
+                let committed = pipeline.shutdown().await;
                 return match ended {
-                    Ok(Ok(())) => Ok(()),
+                    Ok(Ok(())) => committed.context("cannot commit the store"),
                     Ok(Err(e)) => Err(e.into()),
                     Err(e) => Err(anyhow::anyhow!("the server task failed: {e}")),
                 };
             }
         }
-        tracing::info!("stopping: no new requests, then the pipeline, then the store");
+        tracing::info!("stopping: no new frames; the stages finish, the store is committed");
+        let committed = pipeline.shutdown().await;
+        tracing::info!("pipeline stopped; closing the server");
         let _ = stop_tx.send(());
         match tokio::time::timeout(DRAIN, server).await {
             Ok(Ok(Err(e))) => tracing::error!(error = %e, "server stopped with an error"),
@@ -119,7 +122,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
                 tracing::warn!("open connections did not close within {DRAIN:?}; closing them")
             }
         }
-        pipeline.shutdown().await;
+        committed.context("cannot commit the store at shutdown")?;
         tracing::info!("stopped; the store is committed");
         Ok(())
     })

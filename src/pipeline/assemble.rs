@@ -14,7 +14,7 @@ use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, Sup
 use crate::frame::{CameraId, Frame};
 use crate::geometry::Rig;
 use crate::memory::detectors::{EventDetector, EventsConfig};
-use crate::memory::store::Store;
+use crate::memory::store::{Store, StoreError};
 use crate::situation::config::ObjecterConfig;
 use crate::situation::model::{SituationModel, SituationUpdate};
 use crate::vision::endpoint::EndpointConfig;
@@ -27,6 +27,9 @@ use ractor::{Actor, ActorRef};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::watch;
+
+/// How long one stage may take at shutdown to finish what reached it.
+pub const STAGE_DRAIN: Duration = Duration::from_secs(5);
 
 /// How frames flow.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -312,19 +315,36 @@ impl Pipeline {
         }
     }
 
-    /// Stops every stage, then commits the store (mini-redis order: inputs first).
-    pub async fn shutdown(self) {
-        let _ = self.supervisor.send_message(SupervisorMsg::StopAll);
+    /// Stops the cameras, lets every stage finish what reached it, then commits the
+    /// store. Stages are drained with the data flow: a stage's last output is in its
+    /// consumer's input before that consumer is drained, so every event published
+    /// before this returns is in the committed store. A stage that takes longer than
+    /// [`STAGE_DRAIN`] is stopped where it is.
+    pub async fn shutdown(self) -> Result<(), StoreError> {
         for c in &self.credits {
             c.close();
         }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-        self.supervisor.stop(None);
+        match ractor::call!(self.supervisor, SupervisorMsg::Wind) {
+            Ok(children) => {
+                for (name, child) in children {
+                    if let Err(e) = child.drain_and_wait(Some(STAGE_DRAIN)).await {
+                        tracing::warn!(stage = %name, error = %e, "stage did not drain; stopping it");
+                        child.stop(Some("shutdown".into()));
+                    }
+                }
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "the supervisor did not answer; stopping every stage");
+                let _ = self.supervisor.send_message(SupervisorMsg::StopAll);
+            }
+        }
+        self.supervisor
+            .stop_and_wait(Some("shutdown".into()), Some(STAGE_DRAIN))
+            .await
+            .unwrap_or_else(|e| tracing::warn!(error = %e, "the supervisor did not stop"));
         self.flusher.abort();
         let mut store = self.store.lock().unwrap_or_else(|p| p.into_inner());
-        if let Err(e) = store.flush() {
-            tracing::error!(error = %e, "final store flush failed");
-        }
+        store.flush()
     }
 }
 

@@ -35,9 +35,15 @@ pub struct CameraActor {
     pub stats: Arc<StageStats>,
 }
 
+/// The running source's thread, and the flag that tells it to stop.
 pub struct CameraState {
     stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
+
+/// How long a stopping camera waits for its thread to leave the source (a blocking
+/// read returns within a frame interval; a hung device is left behind).
+const THREAD_JOIN: Duration = Duration::from_secs(2);
 
 impl Actor for CameraActor {
     type Msg = CameraMsg;
@@ -58,7 +64,7 @@ impl Actor for CameraActor {
             stats: Arc::clone(&self.stats),
             stop: Arc::clone(&stop),
         };
-        std::thread::Builder::new()
+        let thread = std::thread::Builder::new()
             .name(format!("camera-{}", self.camera))
             .spawn(move || {
                 let camera = run.camera;
@@ -73,7 +79,10 @@ impl Actor for CameraActor {
                 };
                 let _ = myself.send_message(msg);
             })?;
-        Ok(CameraState { stop })
+        Ok(CameraState {
+            stop,
+            thread: Some(thread),
+        })
     }
 
     async fn post_stop(
@@ -82,6 +91,14 @@ impl Actor for CameraActor {
         state: &mut CameraState,
     ) -> Result<(), ActorProcessingErr> {
         state.stop.store(true, Ordering::Release);
+        // No frame leaves this camera once it is stopped: the next stage may be
+        // drained right after.
+        if let Some(thread) = state.thread.take() {
+            let joined = tokio::task::spawn_blocking(move || thread.join());
+            if tokio::time::timeout(THREAD_JOIN, joined).await.is_err() {
+                tracing::warn!(camera = %self.camera, "camera thread did not stop in time");
+            }
+        }
         Ok(())
     }
 

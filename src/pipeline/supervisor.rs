@@ -4,7 +4,10 @@
 //! given up on (and says so in the log and in `/v1/ready`).
 
 use super::stats::StageStats;
-use ractor::{Actor, ActorCell, ActorId, ActorProcessingErr, ActorRef, SpawnErr, SupervisionEvent};
+use ractor::{
+    Actor, ActorCell, ActorId, ActorProcessingErr, ActorRef, RpcReplyPort, SpawnErr,
+    SupervisionEvent,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
 use std::future::Future;
@@ -61,6 +64,9 @@ pub enum SupervisorMsg {
     Start(String),
     /// Stop every child for good (shutdown): no more restarts.
     StopAll,
+    /// No more restarts; replies with the running children, named, in drain order
+    /// (the reverse of their start order), for the owner to drain one after another.
+    Wind(RpcReplyPort<Vec<(String, ActorCell)>>),
 }
 
 /// What the supervisor reports to the pipeline's owner.
@@ -73,14 +79,21 @@ pub struct SupervisorStatus {
     pub restarts: u64,
 }
 
+/// The supervisor actor: starts its children, restarts failed ones, reports status.
 pub struct Supervisor {
+    /// When to restart and when to give up.
     pub policy: RestartPolicy,
+    /// Started in this order, and drained at shutdown in the reverse order: list a
+    /// stage before the stages that feed it, so each stage's consumers are up before
+    /// it produces and are drained after it.
     pub children: Vec<ChildSpec>,
+    /// Where the supervisor reports finished and failed children.
     pub status: watch::Sender<SupervisorStatus>,
 }
 
+/// The supervisor's book of its children.
 pub struct SupervisorState {
-    running: HashMap<ActorId, String>,
+    running: HashMap<ActorId, (String, ActorCell)>,
     history: HashMap<String, VecDeque<Instant>>,
     backoff: HashMap<String, Duration>,
     stopping: bool,
@@ -100,7 +113,9 @@ impl Supervisor {
         let Some(spec) = self.spec(name) else { return };
         match (spec.spawn)(myself.get_cell()).await {
             Ok(cell) => {
-                state.running.insert(cell.get_id(), name.to_string());
+                state
+                    .running
+                    .insert(cell.get_id(), (name.to_string(), cell));
             }
             Err(e) => {
                 tracing::warn!(stage = name, error = %e, "stage failed to start");
@@ -203,6 +218,24 @@ impl Actor for Supervisor {
                 state.stopping = true;
                 myself.stop_children(Some("shutdown".into()));
             }
+            SupervisorMsg::Wind(reply) => {
+                state.stopping = true;
+                let mut running: Vec<(usize, String, ActorCell)> = state
+                    .running
+                    .values()
+                    .filter_map(|(name, cell)| {
+                        let order = self.children.iter().position(|c| &c.name == name)?;
+                        Some((order, name.clone(), cell.clone()))
+                    })
+                    .collect();
+                running.sort_by_key(|(order, _, _)| std::cmp::Reverse(*order));
+                let _ = reply.send(
+                    running
+                        .into_iter()
+                        .map(|(_, name, cell)| (name, cell))
+                        .collect(),
+                );
+            }
         }
         Ok(())
     }
@@ -218,13 +251,13 @@ impl Actor for Supervisor {
         }
         match evt {
             SupervisionEvent::ActorFailed(cell, err) => {
-                if let Some(name) = state.running.remove(&cell.get_id()) {
+                if let Some((name, _)) = state.running.remove(&cell.get_id()) {
                     tracing::warn!(stage = %name, error = %err, "stage failed; restarting");
                     self.schedule_restart(&myself, &name, state);
                 }
             }
             SupervisionEvent::ActorTerminated(cell, _, reason) => {
-                if let Some(name) = state.running.remove(&cell.get_id()) {
+                if let Some((name, _)) = state.running.remove(&cell.get_id()) {
                     let ends_run = self.spec(&name).is_some_and(|s| s.ends_run);
                     tracing::info!(stage = %name, reason = ?reason, "stage ended");
                     if ends_run {

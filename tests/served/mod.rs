@@ -4,7 +4,7 @@
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 /// Longest wait for a server to come up or for the demo to reach a step.
@@ -42,6 +42,30 @@ impl Served {
         Served {
             child,
             base: format!("http://127.0.0.1:{port}"),
+        }
+    }
+
+    /// SIGTERM, then waits up to `patience` for the exit; panics (after a SIGKILL) if
+    /// the server is still running then.
+    pub fn terminate(&mut self, patience: Duration) -> ExitStatus {
+        let sent = Command::new("kill")
+            .arg("-TERM")
+            .arg(self.child.id().to_string())
+            .status();
+        assert!(
+            sent.as_ref().is_ok_and(|s| s.success()),
+            "kill -TERM failed: {sent:?}"
+        );
+        let began = Instant::now();
+        loop {
+            if let Some(status) = self.child.try_wait().expect("the child can be waited for") {
+                return status;
+            }
+            if began.elapsed() > patience {
+                self.kill();
+                panic!("ripley serve did not exit within {patience:?} of SIGTERM");
+            }
+            std::thread::sleep(Duration::from_millis(50));
         }
     }
 
