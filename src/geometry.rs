@@ -269,8 +269,10 @@ mod tests {
 
     #[test]
     fn bad_config_names_key() {
-        let mut c = RigConfig::default();
-        c.baseline_m = -1.0;
+        let c = RigConfig {
+            baseline_m: -1.0,
+            ..RigConfig::default()
+        };
         assert!(
             Rig::from_config(&c)
                 .unwrap_err()

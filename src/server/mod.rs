@@ -9,16 +9,22 @@
 //!
 //! * [`error`] — JSON errors `{"error": {"code", "message"}}` and the JSON/query
 //!   extractors that turn bad input into a clear 4xx.
-//! * [`auth`] — loopback by default; elsewhere a bearer token on every route.
+//! * [`auth`] — loopback by default; elsewhere a bearer token on every route; the
+//!   `Host` of every request checked by [`host`] against where the server listens.
+//! * [`listener`] — the accepted connections: hyper's own error replies made JSON,
+//!   the socket a slow stream subscriber is measured on.
 //! * [`routes`] — one file per API area.
 //! * [`stream`] — the WebSocket: filtered events, catch-up from the store, lag notices.
 //! * [`openapi`] — the OpenAPI document generated from the handlers (`api/openapi.json`).
 //! * [`training`] — the online training sessions behind `/v1/training`.
 
 pub mod auth;
+pub mod backlog;
 pub mod demo;
 pub mod describe;
 pub mod error;
+pub mod host;
+pub mod listener;
 pub mod memory;
 pub mod metrics;
 pub mod openapi;
@@ -51,6 +57,13 @@ pub use readers::ReaderPool;
 /// The environment variable a bearer token may come from when the config has none.
 pub const TOKEN_ENV: &str = "RIPLEY_API_TOKEN";
 
+/// The smallest `server.subscriber_max_bytes`: a few messages.
+const MIN_SUBSCRIBER_BYTES: usize = 4096;
+/// The longest `server.subscriber_send_timeout_ms`.
+const MAX_SEND_TIMEOUT_MS: u64 = 60_000;
+/// The longest `server.subscriber_lag_grace_ms`: an hour.
+const MAX_LAG_GRACE_MS: u64 = 3_600_000;
+
 /// `[server]` in config.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -68,10 +81,25 @@ pub struct ServerConfig {
     pub request_timeout_ms: u64,
     /// Origins allowed by CORS (`https://example.org`); none by default: no CORS headers.
     pub cors_origins: Vec<String>,
+    /// Names this server answers to besides its bound address (and, bound to loopback,
+    /// `localhost`): `ripley.local` (any port) or `ripley.local:8080`. A request whose
+    /// `Host` is none of them is refused (421), which stops DNS rebinding.
+    pub allowed_hosts: Vec<String>,
     /// How often an idle stream subscriber gets a heartbeat, milliseconds.
     pub heartbeat_interval_ms: u64,
     /// Messages waiting for one stream subscriber; beyond that it gets `lagged`.
     pub subscriber_queue: usize,
+    /// Bytes waiting for one stream subscriber, in its queue and its socket's send
+    /// buffer together; beyond that new messages are missed (and counted in `lagged`).
+    /// At least 4096.
+    pub subscriber_max_bytes: usize,
+    /// Longest a message may wait for a subscriber's socket to take it, milliseconds;
+    /// one that waits longer is missed. 1 to 60000.
+    pub subscriber_send_timeout_ms: u64,
+    /// How long a stream subscriber may stay behind (missing messages, its socket over
+    /// `subscriber_max_bytes`) before it is closed with code 1008 and a reason,
+    /// milliseconds. 1 to 3600000.
+    pub subscriber_lag_grace_ms: u64,
     /// Most stream subscribers at once; more are refused with 503.
     pub max_subscribers: usize,
     /// Store readers (SQLite connections) that serve queries at the same time.
@@ -87,8 +115,12 @@ impl Default for ServerConfig {
             max_header_bytes: 16 * 1024,
             request_timeout_ms: 10_000,
             cors_origins: Vec::new(),
+            allowed_hosts: Vec::new(),
             heartbeat_interval_ms: 5_000,
             subscriber_queue: 256,
+            subscriber_max_bytes: 1024 * 1024,
+            subscriber_send_timeout_ms: 2_000,
+            subscriber_lag_grace_ms: 10_000,
             max_subscribers: 4_096,
             readers: 4,
         }
@@ -114,6 +146,31 @@ impl ServerConfig {
         if self.subscriber_queue == 0 {
             return bad("subscriber_queue", "must hold at least 1 message".into());
         }
+        if self.subscriber_max_bytes < MIN_SUBSCRIBER_BYTES {
+            return bad(
+                "subscriber_max_bytes",
+                format!(
+                    "must be at least {MIN_SUBSCRIBER_BYTES} bytes, got {}",
+                    self.subscriber_max_bytes
+                ),
+            );
+        }
+        for (key, value, max) in [
+            (
+                "subscriber_send_timeout_ms",
+                self.subscriber_send_timeout_ms,
+                MAX_SEND_TIMEOUT_MS,
+            ),
+            (
+                "subscriber_lag_grace_ms",
+                self.subscriber_lag_grace_ms,
+                MAX_LAG_GRACE_MS,
+            ),
+        ] {
+            if !(1..=max).contains(&value) {
+                return bad(key, format!("must be 1 to {max} ms, got {value}"));
+            }
+        }
         if self.max_subscribers == 0 {
             return bad("max_subscribers", "must allow at least 1 subscriber".into());
         }
@@ -128,10 +185,21 @@ impl ServerConfig {
                 );
             }
         }
+        host::HostPolicy::new(self.bind, &self.allowed_hosts)?;
         if self.token.as_deref().is_some_and(str::is_empty) {
             return bad("token", "must not be empty (leave it out instead)".into());
         }
         Ok(())
+    }
+
+    /// The limits of one stream subscriber.
+    pub fn subscriber_limits(&self) -> backlog::SubscriberLimits {
+        backlog::SubscriberLimits {
+            queue: self.subscriber_queue,
+            max_bytes: self.subscriber_max_bytes,
+            send_timeout: Duration::from_millis(self.subscriber_send_timeout_ms),
+            grace: Duration::from_millis(self.subscriber_lag_grace_ms),
+        }
     }
 
     /// The token in force: the config's, else the environment's (`RIPLEY_API_TOKEN`).
@@ -163,6 +231,9 @@ pub enum ServerError {
         /// The address the listener is bound to.
         addr: SocketAddr,
     },
+    /// A `server.allowed_hosts` entry that is not a host.
+    #[error("server.allowed_hosts: {0}")]
+    AllowedHost(#[from] host::BadHost),
     /// The listening socket failed.
     #[error("server socket: {0}")]
     Io(#[from] std::io::Error),
@@ -294,8 +365,10 @@ impl AppState {
     }
 }
 
-/// The whole API as a router, with its limits, timeouts, CORS and authentication.
-pub fn router(state: AppState) -> Router {
+/// The whole API as a router, with its limits, timeouts, CORS, `Host` check (for a
+/// server listening on `bound`) and authentication.
+pub fn router(state: AppState, bound: SocketAddr) -> Result<Router, ServerError> {
+    let hosts = host::HostPolicy::new(bound, &state.config().allowed_hosts)?;
     let (api, _) = openapi::api_router().split_for_parts();
     // The dashboard's page and camera views sit behind the same token and limits.
     let dashboard: Router<AppState> = crate::dashboard::routes()
@@ -311,6 +384,10 @@ pub fn router(state: AppState) -> Router {
             auth::require_token,
         ))
         .layer(axum::middleware::from_fn_with_state(
+            Arc::new(hosts),
+            auth::check_host,
+        ))
+        .layer(axum::middleware::from_fn_with_state(
             state.clone(),
             auth::limit_headers,
         ))
@@ -323,6 +400,7 @@ pub fn router(state: AppState) -> Router {
             Duration::from_millis(config.request_timeout_ms),
             error::time_limit,
         ))
+        .layer(axum::middleware::from_fn(error::json_errors))
         .with_state(state);
     if !config.cors_origins.is_empty() {
         let origins: Vec<HeaderValue> = config
@@ -337,7 +415,7 @@ pub fn router(state: AppState) -> Router {
                 .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE]),
         );
     }
-    app
+    Ok(app)
 }
 
 /// Serves the API on `listener` until `shutdown` completes, then lets open requests
@@ -351,7 +429,9 @@ pub async fn serve(
     auth::check_exposure(addr, state.token())?;
     metrics::install();
     tracing::info!(%addr, "API listening");
-    axum::serve(listener, router(state))
+    let app =
+        router(state, addr)?.into_make_service_with_connect_info::<listener::ConnectionInfo>();
+    axum::serve(listener::ApiListener::new(listener), app)
         .with_graceful_shutdown(shutdown)
         .await?;
     Ok(())
@@ -360,4 +440,40 @@ pub async fn serve(
 /// Where the generated OpenAPI document is kept in the repository.
 pub fn openapi_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("api/openapi.json")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subscriber_bounds_are_checked_by_key() {
+        let cases = [
+            (
+                ServerConfig {
+                    subscriber_max_bytes: 100,
+                    ..ServerConfig::default()
+                },
+                "server.subscriber_max_bytes: must be at least 4096 bytes, got 100",
+            ),
+            (
+                ServerConfig {
+                    subscriber_send_timeout_ms: 0,
+                    ..ServerConfig::default()
+                },
+                "server.subscriber_send_timeout_ms: must be 1 to 60000 ms, got 0",
+            ),
+            (
+                ServerConfig {
+                    subscriber_lag_grace_ms: 3_600_001,
+                    ..ServerConfig::default()
+                },
+                "server.subscriber_lag_grace_ms: must be 1 to 3600000 ms, got 3600001",
+            ),
+        ];
+        for (config, message) in cases {
+            assert_eq!(config.validate().unwrap_err().to_string(), message);
+        }
+        assert!(ServerConfig::default().validate().is_ok());
+    }
 }

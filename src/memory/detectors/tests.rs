@@ -529,7 +529,7 @@ fn pick_and_place(s: &mut Script) {
         };
         z += vz * DT;
         let object = ball(1, [0.0, 0.0, z]);
-        let tip = if frame < 10 || frame >= 75 {
+        let tip = if !(10..75).contains(&frame) {
             AWAY
         } else {
             [0.03, 0.0, z + 0.02]
@@ -687,15 +687,19 @@ fn mono_observation_meets_the_table_along_the_eye_ray() {
 
 #[test]
 fn config_errors_name_the_key() {
-    let mut c = EventsConfig::default();
-    c.touch_margin = f64::NAN;
+    let c = EventsConfig {
+        touch_margin: f64::NAN,
+        ..EventsConfig::default()
+    };
     let e = EventDetector::new(c).err().map(|e| e.to_string());
     assert_eq!(
         e.as_deref(),
         Some("events.touch_margin: must be a finite number ≥ 0, got NaN")
     );
-    let mut c = EventsConfig::default();
-    c.still_speed = 0.1;
+    let c = EventsConfig {
+        still_speed: 0.1,
+        ..EventsConfig::default()
+    };
     assert!(
         c.validate()
             .unwrap_err()
