@@ -117,7 +117,8 @@ pub enum ServerMessage {
     },
     /// One event that passes the filter.
     Event {
-        /// The event, as `GET /v1/events` gives it (boxed: the other messages are small).
+        /// The event, as `GET /v1/events` gives it.
+        // Boxed: every other message is a few words.
         event: Box<Event>,
     },
     /// Messages this subscriber missed because it read too slowly.
