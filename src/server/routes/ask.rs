@@ -50,7 +50,7 @@ pub struct AskReply {
 #[serde(rename_all = "snake_case")]
 pub enum AskMatch {
     /// An event from the memory.
-    Event(Event),
+    Event(Box<Event>),
     /// An object of the situation model.
     Object(ObjectState),
     /// A hand of the situation model.
