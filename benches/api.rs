@@ -1,4 +1,4 @@
-//! The API's speed figures (issue 5), printed, each beside a baseline measured in the
+//! The API's speed figures, printed, each beside a baseline measured in the
 //! same run (docs/BENCHMARKS.md "API"):
 //!
 //! * `POST /v1/ask` latency, p50/p99, over a real server on loopback with many events
@@ -10,7 +10,7 @@
 //!   with the subscribers.
 //!
 //! `cargo bench --bench api` runs a short version (100,000 events, 100 subscribers);
-//! `RIPLEY_BENCH_FULL=1 cargo bench --bench api` (or `-- --full`) runs issue 5's sizes
+//! `RIPLEY_BENCH_FULL=1 cargo bench --bench api` (or `-- --full`) runs the full sizes
 //! (1,000,000 events, 1,000 subscribers).
 
 use chrono::Utc;
@@ -29,7 +29,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 
-/// Set to 1 for issue 5's full sizes.
+/// Set to 1 for the full sizes.
 const FULL_ENV: &str = "RIPLEY_BENCH_FULL";
 /// Draft ids of generated events, apart from the pipeline's own detectors'.
 const FIRST_DRAFT: u64 = 1 << 40;
@@ -37,7 +37,7 @@ const FIRST_DRAFT: u64 = 1 << 40;
 const DRAIN: Duration = Duration::from_secs(10);
 /// The stream's rate, events a second.
 const STREAM_RATE_HZ: f64 = 30.0;
-/// Questions asked in turn, the forms of issue 5 (present and past).
+/// Questions asked in turn, the documented forms (present and past).
 const QUESTIONS: [&str; 8] = [
     "when did my hand touch the green one",
     "what did I pick up",

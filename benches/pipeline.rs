@@ -1,4 +1,4 @@
-//! The whole actor pipeline's speed (issue 4, "Speed"): the actors of `ripley serve` and
+//! The whole actor pipeline's speed: the actors of `ripley serve` and
 //! `ripley simulate` (built by `runtime::start_with_source`, so the same stages, flow
 //! and store), fed stereo pairs of the synthetic demo rendered beforehand and held in
 //! memory, so the renderer's cost is out of the figures.

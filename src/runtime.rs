@@ -12,9 +12,10 @@ use crate::camera::{CameraError, CameraSource};
 use crate::config::Config;
 use crate::frame::CameraId;
 use crate::geometry::{Rig, RigConfig, RigError};
-use crate::memory::store::{Store, StoreConfig};
+use crate::memory::store::{Store, StoreConfig, StoreError};
 use crate::pipeline::assemble::{FlowMode, Pipeline, PipelineParts};
 use crate::pipeline::camera_actor::SourceFactory;
+use crate::pipeline::stage_shell::StageError;
 use crate::shipped::{ModelsLocation, SearchPlaces, ShippedError, locate_models, locate_scenario};
 use crate::situation::model::SituationModel;
 use crate::units::Seconds;
@@ -22,6 +23,7 @@ use crate::vision::colour_model::ColourClass;
 use crate::vision::model_bank::ModelBank;
 use crate::vision::stereo::{StereoError, StereoMatcher};
 use chrono::{DateTime, Utc};
+use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use thiserror::Error;
@@ -41,12 +43,18 @@ pub enum RuntimeError {
     /// The stereo matcher's settings are unusable.
     #[error("stereo: {0}")]
     Stereo(#[from] StereoError),
-    /// The store cannot be opened or read.
+    /// The store cannot be opened, read or flushed.
     #[error("store: {0}")]
-    Store(String),
-    /// The actors did not start or ended badly.
+    Store(#[from] StoreError),
+    /// A store path that names no file (`ripley simulate --db /`).
+    #[error("store: {} is not a file path", .0.display())]
+    StoreFile(PathBuf),
+    /// The actors did not start.
     #[error("pipeline: {0}")]
-    Pipeline(String),
+    Pipeline(#[from] StageError),
+    /// A stage kept failing and its supervisor gave up on it.
+    #[error("pipeline: stage {stage} kept failing and was given up on")]
+    GaveUp { stage: String },
 }
 
 /// Where the colour models of `config` are: `models.dir`, else the search of
@@ -227,13 +235,10 @@ async fn launch(
     // The store is opened last: it writes the session row, so a start refused for
     // anything else leaves the file as it was.
     let store_config = options.store.unwrap_or_else(|| config.storage.clone());
-    let store = Store::open(store_config, options.session_start)
-        .map_err(|e| RuntimeError::Store(e.to_string()))?;
+    let store = Store::open(store_config, options.session_start)?;
     // A store file with earlier sessions: ids go on after theirs and the objects the
     // last run saw keep their ids when they are seen again.
-    let past = store
-        .past_session()
-        .map_err(|e| RuntimeError::Store(e.to_string()))?;
+    let past = store.past_session()?;
     let mut situation = SituationModel::new(rig.clone(), config.situation.clone());
     situation.resume(&past);
     let parts = PipelineParts {
@@ -253,9 +258,7 @@ async fn launch(
         restart: config.supervision.clone(),
         session_start: options.session_start,
     };
-    Pipeline::start(parts)
-        .await
-        .map_err(|e| RuntimeError::Pipeline(e.to_string()))
+    Pipeline::start(parts).await.map_err(RuntimeError::from)
 }
 
 #[cfg(test)]

@@ -52,7 +52,7 @@ pub async fn simulate(
         file_name: db
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
-            .ok_or_else(|| RuntimeError::Store(format!("{} is not a file path", db.display())))?,
+            .ok_or_else(|| RuntimeError::StoreFile(db.to_path_buf()))?,
         ..config.storage.clone()
     };
     let pipeline = runtime::start(
@@ -69,16 +69,11 @@ pub async fn simulate(
     let stages = pipeline.view.stats.snapshot();
     let events = {
         let mut store = pipeline.store.lock().unwrap_or_else(|p| p.into_inner());
-        store
-            .flush()
-            .map_err(|e| RuntimeError::Store(e.to_string()))?;
+        store.flush()?;
         let mut all = Vec::new();
         let mut query = EventQuery::default();
         loop {
-            let page = store
-                .read()
-                .events(&query)
-                .map_err(|e| RuntimeError::Store(e.to_string()))?;
+            let page = store.read().events(&query)?;
             all.extend(page.events);
             match page.next {
                 Some(next) => query.cursor = Some(next),
@@ -87,14 +82,11 @@ pub async fn simulate(
         }
         all
     };
-    pipeline
-        .shutdown()
-        .await
-        .map_err(|e| RuntimeError::Store(e.to_string()))?;
+    pipeline.shutdown().await?;
     if let Some(stage) = status.failed.first() {
-        return Err(RuntimeError::Pipeline(format!(
-            "stage {stage} kept failing and was given up on"
-        )));
+        return Err(RuntimeError::GaveUp {
+            stage: stage.to_string(),
+        });
     }
     Ok(SimulationRun { events, stages })
 }

@@ -1,4 +1,4 @@
-//! The served demo end to end (issue 5): the real `ripley serve` plays the demo scenario
+//! The served demo end to end: the real `ripley serve` plays the demo scenario
 //! on the synthetic cameras; `POST /v1/ask` "when did my hand touch the green one" gives
 //! the time of that touch within 0.2 s of the scenario's truth, and `ripley ask --url`
 //! asks the same server from the command line.

@@ -177,7 +177,10 @@ async fn a_slow_subscriber_is_told_what_it_missed_and_stalls_no_one() {
                 tokio::time::sleep(Duration::from_millis(1)).await;
             }
         });
-        assert!(pace.await.is_ok(), "the fast subscriber stalled at burst {b}");
+        assert!(
+            pace.await.is_ok(),
+            "the fast subscriber stalled at burst {b}"
+        );
         let events: Vec<_> = (0..burst)
             .map(|i| {
                 let mut e = template.clone();
