@@ -278,10 +278,11 @@ fn ids_handed_out_before_a_crash_are_never_given_again() {
     unique.sort();
     unique.dedup();
     assert_eq!(unique.len(), ids.len(), "an id named two events: {ids:?}");
-    // Only the committed batches are in the file, with the ids they were given.
+    // Only the committed batches are in the file, with the ids they were given (the
+    // sessions share a start, so in time order their events interleave).
     let kept = store.read().events(&EventQuery::default()).unwrap().events;
     assert_eq!(kept.len(), 3 * 2 + 1);
-    for event in &kept[..6] {
+    for event in kept.iter().filter(|e| e.id != after[0].id) {
         assert!(handed_out.contains(event), "{event:?}");
     }
 }
