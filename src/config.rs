@@ -44,7 +44,7 @@ impl Default for ModelsConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct PipelineConfig {
     /// Left and right results further apart in capture time than this are not a
-    /// stereo pair, milliseconds.
+    /// stereo pair, milliseconds (0 to 1000).
     pub pair_tolerance_ms: f64,
 }
 
@@ -72,6 +72,7 @@ pub enum LogFormat {
 pub struct LoggingConfig {
     pub format: LogFormat,
     /// A `tracing` filter, e.g. `info` or `ripley=debug,info`; `RUST_LOG` wins when set.
+    /// One that does not parse is refused.
     pub filter: String,
 }
 
@@ -103,6 +104,9 @@ pub struct Config {
     pub supervision: RestartPolicy,
     pub logging: LoggingConfig,
 }
+
+/// A second between the eyes' frames is no stereo pair at any frame rate.
+const MAX_PAIR_TOLERANCE_MS: f64 = 1000.0;
 
 /// Where a config came from, for messages.
 const BUILT_IN: &str = "<built-in defaults>";
@@ -142,12 +146,23 @@ impl Config {
         self.situation.validate().map_err(|e| bad(e.to_string()))?;
         self.events.validate().map_err(|e| bad(e.to_string()))?;
         self.storage.validate().map_err(|e| bad(e.to_string()))?;
-        if !(self.pipeline.pair_tolerance_ms.is_finite() && self.pipeline.pair_tolerance_ms >= 0.0)
-        {
-            return Err(bad(
-                "pipeline.pair_tolerance_ms: must be a number ≥ 0".into()
-            ));
+        let tolerance = self.pipeline.pair_tolerance_ms;
+        if !(0.0..=MAX_PAIR_TOLERANCE_MS).contains(&tolerance) {
+            return Err(bad(format!(
+                "pipeline.pair_tolerance_ms = {tolerance}: must be 0 to {MAX_PAIR_TOLERANCE_MS} ms"
+            )));
         }
+        self.supervision
+            .validate()
+            .map_err(|e| bad(e.to_string()))?;
+        tracing_subscriber::EnvFilter::builder()
+            .parse(&self.logging.filter)
+            .map_err(|e| {
+                bad(format!(
+                    "logging.filter = {:?}: not a tracing filter: {e}",
+                    self.logging.filter
+                ))
+            })?;
         Ok(())
     }
 }
@@ -205,6 +220,36 @@ mod tests {
         .to_string();
         assert!(e.starts_with("config c.toml, line 3"), "{e}");
         assert!(e.contains("hfov"), "{e}");
+    }
+
+    #[test]
+    fn supervision_pair_tolerance_and_log_filter_are_checked() {
+        let refused = |edit: fn(&mut Config), key: &str| {
+            let mut c = Config::default();
+            edit(&mut c);
+            let e = c.validate(Path::new("c.toml")).unwrap_err().to_string();
+            assert!(e.contains(key), "{key}: {e}");
+        };
+        refused(
+            |c| c.pipeline.pair_tolerance_ms = 1e308,
+            "pipeline.pair_tolerance_ms",
+        );
+        refused(
+            |c| c.supervision.window_s = f64::INFINITY,
+            "supervision.window_s",
+        );
+        refused(
+            |c| c.supervision.initial_backoff_ms = 0,
+            "supervision.initial_backoff_ms",
+        );
+        refused(
+            |c| c.supervision.max_restarts = 0,
+            "supervision.max_restarts",
+        );
+        refused(
+            |c| c.logging.filter = "ripley=loud".into(),
+            "logging.filter",
+        );
     }
 
     #[test]

@@ -31,9 +31,10 @@ pub struct RigConfig {
     pub width: u32,
     /// Image height, pixels.
     pub height: u32,
-    /// The middle eye's position in the table frame, metres.
+    /// The middle eye's position in the table frame, metres (each coordinate within
+    /// ±100).
     pub head_position: [f64; 3],
-    /// The table point the head looks at, metres.
+    /// The table point the head looks at, metres (each coordinate within ±100).
     pub look_at: [f64; 3],
 }
 
@@ -101,6 +102,10 @@ pub struct Rig {
     head_to_table: Isometry3<f64>,
 }
 
+/// How far from the table centre a rig point may be, metres: beyond it a table-top rig
+/// is a typo, and products of such coordinates lose every digit that matters.
+const MAX_RIG_REACH_M: f64 = 100.0;
+
 impl Rig {
     pub fn from_config(c: &RigConfig) -> Result<Self, RigError> {
         let bad = |key, problem: &str| RigError::Invalid {
@@ -118,8 +123,18 @@ impl Rig {
         }
         let pos = Point3::from(c.head_position);
         let target = Point3::from(c.look_at);
-        if !pos.iter().chain(target.iter()).all(|v| v.is_finite()) {
-            return Err(bad("head_position/look_at", "must be finite numbers"));
+        let within_reach = |p: &Point3<f64>| p.iter().all(|v| v.abs() <= MAX_RIG_REACH_M);
+        if !within_reach(&pos) {
+            return Err(bad(
+                "head_position",
+                "must be finite, within 100 m of the table centre",
+            ));
+        }
+        if !within_reach(&target) {
+            return Err(bad(
+                "look_at",
+                "must be finite, within 100 m of the table centre",
+            ));
         }
         let forward = target - pos;
         if forward.norm() < 1e-6 {

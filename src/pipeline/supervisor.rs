@@ -17,14 +17,63 @@ use tokio::sync::watch;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RestartPolicy {
-    /// Wait before the first restart, milliseconds.
+    /// Wait before the first restart, milliseconds (10 to 60000: below, a stage that
+    /// fails at once restarts in a storm).
     pub initial_backoff_ms: u64,
-    /// The back-off doubles up to this, milliseconds.
+    /// The back-off doubles up to this, milliseconds (`initial_backoff_ms` to 600000).
     pub max_backoff_ms: u64,
-    /// Restarts allowed within `window_s` before the stage is given up on.
+    /// Restarts allowed within `window_s` before the stage is given up on (1 to 10000).
     pub max_restarts: u32,
-    /// The window for `max_restarts`, seconds.
+    /// The window for `max_restarts`, seconds (1 to 86400).
     pub window_s: f64,
+}
+
+/// A `[supervision]` value out of its bounds.
+#[derive(Debug, thiserror::Error)]
+#[error("supervision.{key} = {value}: must be {bounds}")]
+pub struct RestartPolicyError {
+    /// The key under `[supervision]`.
+    pub key: &'static str,
+    /// The value found.
+    pub value: f64,
+    /// The bounds, in words.
+    pub bounds: &'static str,
+}
+
+impl RestartPolicy {
+    /// Checks every key against the bounds in its doc comment.
+    pub fn validate(&self) -> Result<(), RestartPolicyError> {
+        let check = |key, value: f64, low: f64, high: f64, bounds| {
+            if (low..=high).contains(&value) {
+                Ok(())
+            } else {
+                Err(RestartPolicyError { key, value, bounds })
+            }
+        };
+        check(
+            "initial_backoff_ms",
+            self.initial_backoff_ms as f64,
+            10.0,
+            60_000.0,
+            "10 to 60000 ms",
+        )?;
+        check(
+            "max_backoff_ms",
+            self.max_backoff_ms as f64,
+            self.initial_backoff_ms as f64,
+            600_000.0,
+            "initial_backoff_ms to 600000 ms",
+        )?;
+        check(
+            "max_restarts",
+            f64::from(self.max_restarts),
+            1.0,
+            10_000.0,
+            "1 to 10000",
+        )?;
+        // NaN is outside every range.
+        check("window_s", self.window_s, 1.0, 86_400.0, "1 to 86400 s")
+    }
 }
 
 impl Default for RestartPolicy {

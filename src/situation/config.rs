@@ -88,10 +88,11 @@ impl ObjecterConfig {
             "situation.objecter.max_colour_delta_e",
             self.max_colour_delta_e,
         )?;
-        weights(
-            "situation.objecter.position_weight",
-            [self.position_weight, self.size_weight, self.colour_weight],
-        )?;
+        weights([
+            ("situation.objecter.position_weight", self.position_weight),
+            ("situation.objecter.size_weight", self.size_weight),
+            ("situation.objecter.colour_weight", self.colour_weight),
+        ])?;
         fraction(
             "situation.objecter.velocity_smoothing",
             self.velocity_smoothing,
@@ -286,17 +287,17 @@ fn fraction(key: &'static str, value: f64) -> Result<(), SituationConfigError> {
     }
 }
 
-/// Cost weights: none negative, not all zero.
-fn weights(key: &'static str, values: [f64; 3]) -> Result<(), SituationConfigError> {
-    let sum: f64 = values.iter().sum();
-    match values.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
-        Some(&bad) => Err(SituationConfigError::OutOfRange {
+/// Cost weights (key, value): none negative, not all zero.
+fn weights(weights: [(&'static str, f64); 3]) -> Result<(), SituationConfigError> {
+    let sum: f64 = weights.iter().map(|(_, w)| w).sum();
+    match weights.iter().find(|(_, w)| !(w.is_finite() && *w >= 0.0)) {
+        Some(&(key, bad)) => Err(SituationConfigError::OutOfRange {
             key,
             value: bad,
             problem: "cost weights must be finite and not below 0",
         }),
         None if sum <= 0.0 => Err(SituationConfigError::OutOfRange {
-            key,
+            key: weights[0].0,
             value: sum,
             problem: "cost weights must not all be 0",
         }),
