@@ -106,6 +106,13 @@ impl StageStats {
         self.restarts.load(Ordering::Relaxed)
     }
 
+    /// How long ago the stage last finished an item (`None`: never).
+    pub fn since_last(&self) -> Option<Duration> {
+        let w = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        // `record` pushes before it trims, so the back is always the latest item.
+        w.done_at.back().map(Instant::elapsed)
+    }
+
     pub fn snapshot(&self) -> StageSnapshot {
         let w = self.inner.lock().unwrap_or_else(|p| p.into_inner());
         let mut lat: Vec<u64> = w.latencies_us.iter().copied().collect();
@@ -152,6 +159,13 @@ impl StatsRegistry {
         let s = StageStats::new(name);
         v.push(Arc::clone(&s));
         s
+    }
+
+    /// How long ago stage `name` last finished an item; `None` when it never did or
+    /// does not exist.
+    pub fn since_last(&self, name: &str) -> Option<Duration> {
+        let v = self.stages.lock().unwrap_or_else(|p| p.into_inner());
+        v.iter().find(|s| s.name == name)?.since_last()
     }
 
     pub fn snapshot(&self) -> Vec<StageSnapshot> {

@@ -1,6 +1,7 @@
 //! `GET /v1/health`, `GET /v1/ready`, `GET /metrics`.
 
 use crate::frame::CameraId;
+use crate::pipeline::assemble::names;
 use crate::server::AppState;
 use crate::server::error::{ApiError, ErrorBody};
 use crate::server::metrics::{install, push_gauge, push_help};
@@ -10,6 +11,7 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::Ordering;
+use std::time::Duration;
 use utoipa::ToSchema;
 
 /// The server is up.
@@ -21,6 +23,47 @@ pub struct Health {
     pub version: String,
     /// When the current session started, RFC 3339.
     pub session_start: String,
+    /// Seconds since the left eye last delivered a frame (absent: never).
+    pub left_frame_age_s: Option<f64>,
+    /// Seconds since the right eye last delivered a frame (absent: never).
+    pub right_frame_age_s: Option<f64>,
+    /// Seconds since the situation model last took a stereo pair's percepts (absent:
+    /// never).
+    pub percept_age_s: Option<f64>,
+}
+
+/// A camera or the percepts older than this make the pipeline not ready: a frozen or
+/// ended camera, or a model that refuses every pair, delivers nothing new.
+pub const STALE_AFTER: Duration = Duration::from_secs(2);
+
+/// Seconds since the newest frame of `camera`.
+fn frame_age(state: &AppState, camera: CameraId) -> Option<Duration> {
+    state.live().stats.since_last(&names::camera(camera))
+}
+
+/// Seconds since the situation model last took percepts.
+fn percept_age(state: &AppState) -> Option<Duration> {
+    state.live().stats.since_last(names::SITUATION)
+}
+
+/// A readiness check on the age of the newest item of something.
+fn freshness(name: String, what: &str, age: Option<Duration>) -> ReadinessCheck {
+    match age {
+        None => ReadinessCheck {
+            name,
+            ok: false,
+            detail: format!("no {what} yet"),
+        },
+        Some(age) => ReadinessCheck {
+            name,
+            ok: age <= STALE_AFTER,
+            detail: format!(
+                "newest {what} {:.3} s old (stale after {} s)",
+                age.as_secs_f64(),
+                STALE_AFTER.as_secs()
+            ),
+        },
+    }
 }
 
 /// Whether the pipeline delivers, and each check behind the verdict.
@@ -35,7 +78,7 @@ pub struct Readiness {
 /// One readiness check.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct ReadinessCheck {
-    /// `camera_left`, `camera_right`, `models`, `stages`.
+    /// `camera_left`, `camera_right`, `percepts`, `models`, `stages`.
     pub name: String,
     /// Whether it passes.
     pub ok: bool,
@@ -57,6 +100,9 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
             .live()
             .session_start
             .to_rfc3339_opts(chrono::SecondsFormat::Millis, true),
+        left_frame_age_s: frame_age(&state, CameraId::Left).map(|d| d.as_secs_f64()),
+        right_frame_age_s: frame_age(&state, CameraId::Right).map(|d| d.as_secs_f64()),
+        percept_age_s: percept_age(&state).map(|d| d.as_secs_f64()),
     })
 }
 
@@ -66,20 +112,25 @@ pub fn readiness(state: &AppState) -> Readiness {
     let mut checks: Vec<ReadinessCheck> = CameraId::BOTH
         .into_iter()
         .map(|camera| {
-            let view = live.camera(camera);
-            ReadinessCheck {
-                name: format!("camera_{camera}"),
-                ok: view.is_some(),
-                detail: match view {
-                    Some(v) => format!(
-                        "frame {} captured at {:.3} s",
-                        v.frame.seq, v.frame.captured_at.0
-                    ),
-                    None => "no frame delivered yet".into(),
-                },
+            let mut check = freshness(
+                format!("camera_{camera}"),
+                "frame",
+                frame_age(state, camera),
+            );
+            if let Some(v) = live.camera(camera) {
+                check.detail = format!(
+                    "{}; frame {} captured at {:.3} s",
+                    check.detail, v.frame.seq, v.frame.captured_at.0
+                );
             }
+            check
         })
         .collect();
+    checks.push(freshness(
+        "percepts".into(),
+        "stereo percepts taken by the situation model",
+        percept_age(state),
+    ));
     let models = state.models().map(|m| {
         CameraId::BOTH
             .into_iter()
@@ -129,7 +180,8 @@ pub fn readiness(state: &AppState) -> Readiness {
     }
 }
 
-/// Readiness: 200 once both cameras deliver and the colour models are loaded, else 503.
+/// Readiness: 200 while both cameras deliver fresh frames, the situation model takes
+/// fresh percepts and the colour models are loaded, else 503.
 #[utoipa::path(get, path = "/v1/ready", tag = "health",
     responses(
         (status = 200, description = "Ready", body = Readiness),
@@ -201,6 +253,34 @@ pub async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError
         for s in &stages {
             push_gauge(&mut out, name, &[("stage", &s.stage)], pick(s));
         }
+    }
+    push_help(
+        &mut out,
+        "ripley_newest_frame_age_seconds",
+        "Seconds since a camera last delivered a frame (absent: never).",
+    );
+    for camera in CameraId::BOTH {
+        if let Some(age) = frame_age(&state, camera) {
+            push_gauge(
+                &mut out,
+                "ripley_newest_frame_age_seconds",
+                &[("camera", &camera.to_string())],
+                age.as_secs_f64(),
+            );
+        }
+    }
+    push_help(
+        &mut out,
+        "ripley_newest_percept_age_seconds",
+        "Seconds since the situation model last took stereo percepts (absent: never).",
+    );
+    if let Some(age) = percept_age(&state) {
+        push_gauge(
+            &mut out,
+            "ripley_newest_percept_age_seconds",
+            &[],
+            age.as_secs_f64(),
+        );
     }
     push_help(
         &mut out,

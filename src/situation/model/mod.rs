@@ -45,6 +45,10 @@ use objects::{ModelObject, ObjectMeasurement};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
+/// Pairs at most this much older than the previous ones are out of order and refused;
+/// further back, the source restarted or its clock jumped, seconds.
+const MAX_REORDER_S: f64 = 1.0;
+
 /// Bad input to the situation model.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SituationError {
@@ -173,6 +177,21 @@ impl SituationModel {
         }
     }
 
+    /// Forgets the timeline (tracks, their times), keeping what a restart keeps.
+    fn restart_timeline(&mut self) {
+        tracing::warn!(
+            previous_s = self.last_time.map(|t| t.0),
+            "percept time jumped back: the situation model starts a new timeline"
+        );
+        let past = PastSession {
+            last_moment: Some(self.moment()),
+            next_object_id: self.next_object_id,
+            next_hand_id: self.next_hand_id,
+        };
+        *self = Self::new(self.rig.clone(), self.config.clone());
+        self.resume(&past);
+    }
+
     /// Takes one stereo pair's percepts and returns the moment and the one-eye notices.
     /// Bad percepts refuse the whole pair (the model is left as it was).
     pub fn update(&mut self, percepts: &StereoPercepts) -> Result<SituationUpdate, SituationError> {
@@ -186,10 +205,16 @@ impl SituationModel {
         if let Some(previous) = self.last_time
             && t.0 < previous.0
         {
-            return Err(SituationError::TimeWentBack {
-                previous: previous.0,
-                now: t.0,
-            });
+            if previous.0 - t.0 <= MAX_REORDER_S {
+                return Err(SituationError::TimeWentBack {
+                    previous: previous.0,
+                    now: t.0,
+                });
+            }
+            // A source that restarted (at t = 0) or whose clock jumped: every later
+            // pair would be "too old" for ever. Start a new timeline, as a restarted
+            // process does: things seen again where they were keep their ids.
+            self.restart_timeline();
         }
         let hands = percepts
             .hands

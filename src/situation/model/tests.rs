@@ -523,3 +523,27 @@ fn bad_input_is_refused_with_a_clear_error() {
         .is_err()
     );
 }
+
+#[test]
+fn a_clock_jump_or_a_restarted_source_does_not_leave_the_model_refusing_everything() {
+    let mut m = model();
+    let red = || ball(TablePoint::new(0.05, 0.05, 0.03), 0.03, RED, 0.0);
+    for frame in 0..20 {
+        m.update(&pair(frame, vec![red()], vec![])).unwrap();
+    }
+    let before = m.moment().objects[0].id;
+    // A corrupt timestamp far in the future, then the source restarts at t = 0.
+    let mut future = pair(20, vec![red()], vec![]);
+    future.t = SessionTime(1e300);
+    m.update(&future).unwrap();
+    let mut accepted = 0;
+    for frame in 0..40 {
+        if m.update(&pair(frame, vec![red()], vec![])).is_ok() {
+            accepted += 1;
+        }
+    }
+    assert_eq!(accepted, 40, "pairs after the restart were refused");
+    let after = m.moment();
+    assert_eq!(after.objects.len(), 1, "{after:?}");
+    assert_eq!(after.objects[0].id, before, "the ball kept its id");
+}
