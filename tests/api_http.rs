@@ -45,7 +45,10 @@ async fn health_is_up_and_ready_says_why_not() {
         .filter(|c| c["ok"] == false)
         .map(|c| c["name"].as_str().unwrap())
         .collect();
-    assert_eq!(failing, ["camera_left", "camera_right", "percepts", "models"]);
+    assert_eq!(
+        failing,
+        ["camera_left", "camera_right", "percepts", "models"]
+    );
     server.stop().await;
 }
 

@@ -366,19 +366,23 @@ impl ReplaySource {
             std::io::ErrorKind::NotFound => Skip::Missing,
             _ => Skip::Corrupt(e.to_string()),
         })?;
+        // The size from the header, before decoding: a small file may claim a huge
+        // image, and decoding it would allocate all of it.
+        let (header_width, header_height) = image::ImageReader::new(std::io::Cursor::new(&bytes))
+            .with_guessed_format()
+            .map_err(|e| Skip::Corrupt(e.to_string()))?
+            .into_dimensions()
+            .map_err(|e| Skip::Corrupt(e.to_string()))?;
+        let rig = &self.shared.manifest.rig;
+        if (header_width, header_height) != (rig.width, rig.height) {
+            return Err(Skip::Corrupt(format!(
+                "{header_width}x{header_height} frame, the recording's rig is {}x{}",
+                rig.width, rig.height
+            )));
+        }
         let image = image::load_from_memory(&bytes)
             .map_err(|e| Skip::Corrupt(e.to_string()))?
             .into_rgb8();
-        let rig = &self.shared.manifest.rig;
-        if (image.width(), image.height()) != (rig.width, rig.height) {
-            return Err(Skip::Corrupt(format!(
-                "{}x{} frame, the recording's rig is {}x{}",
-                image.width(),
-                image.height(),
-                rig.width,
-                rig.height
-            )));
-        }
         let (width, height) = image.dimensions();
         Frame::new(
             self.camera,
