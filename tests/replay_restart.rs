@@ -146,7 +146,7 @@ async fn a_restarted_replay_eye_rejoins_the_other_in_step() {
     let recorded = Duration::from_secs_f64(PAIRS as f64 / FPS);
     let _ = tokio::time::timeout(recorded * 4, pipeline.finished()).await;
     let stages = pipeline.view.stats.snapshot();
-    pipeline.shutdown().await;
+    pipeline.shutdown().await.expect("the store commits");
 
     assert!(
         failed_once.load(Ordering::Acquire),

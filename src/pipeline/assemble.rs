@@ -42,21 +42,35 @@ pub enum FlowMode {
 
 /// Everything a pipeline is made of.
 pub struct PipelineParts {
+    /// The stereo rig every stage shares.
     pub rig: Rig,
+    /// Opens (and, after a failure, reopens) each camera's source.
     pub open_source: SourceFactory,
+    /// Live (latest wins) or lossless.
     pub flow: FlowMode,
+    /// The decision tables the segmenters read.
     pub models: Arc<ModelBank>,
+    /// `[segmenter]`.
     pub segmenter: SegmenterConfig,
+    /// `[situation.objecter]`: the 2-D trackers.
     pub objecter: ObjecterConfig,
+    /// `[endpoint]`: the hand tip in each eye.
     pub endpoint: EndpointConfig,
+    /// The stereo matcher, configured.
     pub matcher: StereoMatcher,
     /// Left and right results further apart in capture time are not a pair.
     pub pair_tolerance: Duration,
+    /// The situation model; it outlives the stage (the API imagines objects into it).
     pub situation: Arc<Mutex<SituationModel>>,
+    /// `[events]`: the event detectors.
     pub events: EventsConfig,
+    /// The store; it outlives the memory stage.
     pub store: Arc<Mutex<Store>>,
+    /// How often the store commits.
     pub flush_every: Duration,
+    /// `[supervision]`.
     pub restart: RestartPolicy,
+    /// The wall-clock instant of session time 0.
     pub session_start: DateTime<Utc>,
 }
 
@@ -64,9 +78,13 @@ pub struct PipelineParts {
 pub struct Pipeline {
     supervisor: ActorRef<SupervisorMsg>,
     status: watch::Receiver<SupervisorStatus>,
+    /// What the API reads of the running pipeline.
     pub view: LiveView,
+    /// The decision tables in use (swapped by online training).
     pub models: Arc<ModelBank>,
+    /// The situation model the stages update.
     pub situation: Arc<Mutex<SituationModel>>,
+    /// The store the memory stage writes.
     pub store: Arc<Mutex<Store>>,
     credits: Vec<Arc<Credits>>,
     flusher: tokio::task::JoinHandle<()>,
@@ -75,17 +93,23 @@ pub struct Pipeline {
 /// The stage names, as they appear in figures and logs.
 pub mod names {
     use crate::frame::CameraId;
+    /// `camera-left`, `camera-right`.
     pub fn camera(c: CameraId) -> String {
         format!("camera-{c}")
     }
+    /// `segmenter-left`, `segmenter-right`.
     pub fn segmenter(c: CameraId) -> String {
         format!("segmenter-{c}")
     }
+    /// `objecter-left`, `objecter-right`.
     pub fn objecter(c: CameraId) -> String {
         format!("objecter-{c}")
     }
+    /// The stereo matcher.
     pub const STEREO: &str = "stereo";
+    /// The situation model.
     pub const SITUATION: &str = "situation";
+    /// The event detectors and the store.
     pub const MEMORY: &str = "memory";
     /// Capture to stored events: the whole pipeline.
     pub const PIPELINE: &str = "pipeline";
@@ -294,6 +318,7 @@ impl Pipeline {
         })
     }
 
+    /// The supervisor's report: finished, failed, restarts.
     pub fn status(&self) -> SupervisorStatus {
         self.status.borrow().clone()
     }

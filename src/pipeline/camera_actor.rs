@@ -19,19 +19,41 @@ pub type SourceFactory =
 /// How long a camera thread waits for a credit before checking whether it should stop.
 const CREDIT_POLL: Duration = Duration::from_millis(200);
 
+/// What the source's thread tells its actor.
 pub enum CameraMsg {
     /// The source's stream is over (scenario or recording done).
     Ended,
     /// The source failed or panicked.
-    Failed(String),
+    Failed(CameraFailure),
 }
 
+/// Why a camera's source stopped delivering.
+#[derive(Debug, thiserror::Error)]
+pub enum CameraFailure {
+    /// The source reported an error (device gone, bad recording, ...).
+    #[error(transparent)]
+    Source(#[from] CameraError),
+    /// The source's code panicked.
+    #[error("camera {camera} source panicked: {message}")]
+    Panicked {
+        /// Which eye.
+        camera: CameraId,
+        /// The panic's message.
+        message: String,
+    },
+}
+
+/// The actor of one camera: it runs the source's thread and fails when the source does.
 pub struct CameraActor {
+    /// Which eye.
     pub camera: CameraId,
+    /// Opens the source (on every start).
     pub open: SourceFactory,
+    /// Where each frame is offered (the segmenter).
     pub outputs: Vec<Inlet<Frame>>,
     /// Lossless runs: one permit per frame in flight.
     pub credits: Option<Arc<Credits>>,
+    /// This camera's figures.
     pub stats: Arc<StageStats>,
 }
 
@@ -71,11 +93,11 @@ impl Actor for CameraActor {
                 let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run.run()));
                 let msg = match outcome {
                     Ok(Ok(())) => CameraMsg::Ended,
-                    Ok(Err(e)) => CameraMsg::Failed(e.to_string()),
-                    Err(p) => CameraMsg::Failed(format!(
-                        "camera {camera} source panicked: {}",
-                        panic_message(&p)
-                    )),
+                    Ok(Err(e)) => CameraMsg::Failed(e.into()),
+                    Err(p) => CameraMsg::Failed(CameraFailure::Panicked {
+                        camera,
+                        message: panic_message(&p),
+                    }),
                 };
                 let _ = myself.send_message(msg);
             })?;
@@ -113,9 +135,9 @@ impl Actor for CameraActor {
                 myself.stop(Some("end of stream".into()));
                 Ok(())
             }
-            CameraMsg::Failed(reason) => {
+            CameraMsg::Failed(failure) => {
                 self.stats.add_error();
-                Err(reason.into())
+                Err(Box::new(failure))
             }
         }
     }

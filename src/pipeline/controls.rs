@@ -16,6 +16,7 @@ use std::sync::{Arc, Mutex};
 
 /// Swaps the tables the segmenters read, from the next frame on.
 pub struct BankControl {
+    /// The bank the segmenters read.
     pub bank: Arc<ModelBank>,
 }
 
@@ -41,7 +42,9 @@ impl ModelControl for BankControl {
 
 /// Imagines described objects into the live situation model.
 pub struct ModelSceneControl {
+    /// The model the situation stage updates.
     pub model: Arc<Mutex<SituationModel>>,
+    /// The scene now, for placements relative to what is seen.
     pub live: LiveView,
 }
 

@@ -39,6 +39,7 @@ pub enum Offered {
 }
 
 impl<T> Slot<T> {
+    /// An empty slot.
     pub fn new() -> Arc<Self> {
         Arc::new(Self::default())
     }
@@ -83,6 +84,7 @@ pub struct Credits {
 }
 
 impl Credits {
+    /// `in_flight` permits (at least one).
     pub fn new(in_flight: usize) -> Arc<Self> {
         Arc::new(Self {
             capacity: in_flight.max(1),
@@ -141,6 +143,7 @@ pub struct CreditToken {
 }
 
 impl CreditToken {
+    /// Holds one permit of `credits`, given back when dropped.
     pub fn new(credits: Arc<Credits>) -> Self {
         Self { credits }
     }
@@ -155,6 +158,7 @@ impl Drop for CreditToken {
 /// Data on its way through the pipeline, with when its frame entered the pipeline and
 /// the credit it holds (lossless runs only).
 pub struct Tagged<T> {
+    /// The data.
     pub value: T,
     /// When the camera delivered the frame this was derived from.
     pub born: Instant,
@@ -162,6 +166,7 @@ pub struct Tagged<T> {
 }
 
 impl<T> Tagged<T> {
+    /// Data born at `born`, holding `credit` (lossless runs) until its last piece is dropped.
     pub fn new(value: T, born: Instant, credit: Option<CreditToken>) -> Self {
         Self {
             value,

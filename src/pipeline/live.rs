@@ -20,8 +20,11 @@ pub const EVENT_BROADCAST_CAPACITY: usize = 4096;
 /// One camera's latest view, for the dashboard's overlays.
 #[derive(Clone, Debug)]
 pub struct CameraView {
+    /// The frame as the camera delivered it.
     pub frame: Frame,
+    /// The hand regions the segmenter found in it.
     pub hand_regions: Vec<Region>,
+    /// The object regions the segmenter found in it.
     pub object_regions: Vec<Region>,
     /// Hand tips found in this eye, pixels.
     pub hand_tips: Vec<crate::units::PixelPoint>,
@@ -34,9 +37,13 @@ pub struct LiveView {
     pub events: broadcast::Sender<Arc<Event>>,
     /// The situation model now (after the event detectors filled its relations).
     pub moment: watch::Receiver<Arc<Moment>>,
+    /// The left camera's latest view.
     pub left: Arc<RwLock<Option<Arc<CameraView>>>>,
+    /// The right camera's latest view.
     pub right: Arc<RwLock<Option<Arc<CameraView>>>>,
+    /// Every stage's figures.
     pub stats: StatsRegistry,
+    /// The supervisor's report.
     pub status: watch::Receiver<SupervisorStatus>,
     /// The wall-clock instant of session time 0.
     pub session_start: DateTime<Utc>,
@@ -47,13 +54,18 @@ pub struct LiveView {
 /// The write side, held by the pipeline's last stages.
 #[derive(Clone)]
 pub struct LiveFeed {
+    /// Where stored events go out, in id order.
     pub events: broadcast::Sender<Arc<Event>>,
+    /// Where the latest moment goes out.
     pub moment: Arc<watch::Sender<Arc<Moment>>>,
+    /// The left camera's latest view.
     pub left: Arc<RwLock<Option<Arc<CameraView>>>>,
+    /// The right camera's latest view.
     pub right: Arc<RwLock<Option<Arc<CameraView>>>>,
 }
 
 impl LiveFeed {
+    /// Sends stored events to the subscribers.
     pub fn publish_events(&self, events: &[Event]) {
         for e in events {
             // No subscriber is not an error.
@@ -61,10 +73,12 @@ impl LiveFeed {
         }
     }
 
+    /// Makes `moment` the model now.
     pub fn publish_moment(&self, moment: Moment) {
         self.moment.send_replace(Arc::new(moment));
     }
 
+    /// Makes `view` the latest of `camera`.
     pub fn publish_view(&self, camera: CameraId, view: CameraView) {
         let slot = match camera {
             CameraId::Left => &self.left,
@@ -105,6 +119,7 @@ pub fn live_channel(
 }
 
 impl LiveView {
+    /// The latest view of `camera`, if a frame went through.
     pub fn camera(&self, camera: CameraId) -> Option<Arc<CameraView>> {
         let slot = match camera {
             CameraId::Left => &self.left,

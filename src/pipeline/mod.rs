@@ -10,6 +10,8 @@
 //! reads ([`live`]), the wiring ([`assemble`]) and the API's controls over the running
 //! pipeline ([`controls`]).
 
+#![warn(missing_docs)]
+
 pub mod assemble;
 pub mod camera_actor;
 pub mod controls;

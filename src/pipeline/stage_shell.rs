@@ -47,6 +47,7 @@ impl<T: Send + 'static> Inlet<T> {
         }
     }
 
+    /// Values overwritten before the stage took them.
     pub fn dropped(&self) -> u64 {
         self.slot.dropped()
     }
@@ -71,6 +72,7 @@ impl<T> Clone for Inlets<T> {
 }
 
 impl<T: Send + 'static> Inlets<T> {
+    /// `count` inputs of one stage.
     pub fn new(count: usize) -> Self {
         let waker = Arc::new(RwLock::new(None));
         let inlets = (0..count)
@@ -87,6 +89,7 @@ impl<T: Send + 'static> Inlets<T> {
         }
     }
 
+    /// Input `index` (the last one for an index past the end).
     pub fn inlet(&self, index: usize) -> Inlet<T> {
         self.inlets[index.min(self.inlets.len() - 1)].clone()
     }
@@ -98,6 +101,7 @@ impl<T: Send + 'static> Inlets<T> {
 
 /// A processing stage: plain code, no actor machinery.
 pub trait Stage: Send + 'static {
+    /// What arrives on the inlets.
     type Input: Send + 'static;
 
     /// Handles one input that arrived on inlet `index`.
@@ -115,6 +119,7 @@ pub struct StageError {
 }
 
 impl StageError {
+    /// A failure of `stage` caused by `source`.
     pub fn new(
         stage: impl Into<String>,
         source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
@@ -131,12 +136,17 @@ pub type StageFactory<S> = Arc<dyn Fn() -> Result<S, StageError> + Send + Sync>;
 
 /// The actor shell around a [`Stage`].
 pub struct StageActor<S: Stage> {
+    /// The stage's name, as in figures and logs.
     pub name: String,
+    /// Its inputs, which outlive every incarnation.
     pub inlets: Inlets<S::Input>,
+    /// Builds the stage on every (re)start.
     pub factory: StageFactory<S>,
+    /// Its figures.
     pub stats: Arc<StageStats>,
 }
 
+/// One incarnation's stage.
 pub struct StageState<S> {
     stage: S,
 }

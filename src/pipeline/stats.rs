@@ -15,6 +15,7 @@ const RATE_WINDOW: Duration = Duration::from_secs(2);
 /// Figures of one stage.
 #[derive(Debug)]
 pub struct StageStats {
+    /// The stage's name, as in logs and `/v1/stats`.
     pub name: String,
     processed: AtomicU64,
     dropped: AtomicU64,
@@ -32,18 +33,26 @@ struct Window {
 /// A point-in-time copy of a stage's figures.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct StageSnapshot {
+    /// The stage's name.
     pub stage: String,
+    /// Items processed.
     pub processed: u64,
+    /// Items dropped (latest wins) before the stage took them.
     pub dropped: u64,
+    /// Failures (errors and panics).
     pub errors: u64,
+    /// Restarts by the supervisor.
     pub restarts: u64,
     /// Items a second over the last two seconds.
     pub rate_hz: f64,
+    /// Median latency over the last `LATENCY_WINDOW` items, milliseconds.
     pub latency_p50_ms: f64,
+    /// 99th percentile latency over the last `LATENCY_WINDOW` items, milliseconds.
     pub latency_p99_ms: f64,
 }
 
 impl StageStats {
+    /// Figures for the stage `name`, all zero.
     pub fn new(name: impl Into<String>) -> Arc<Self> {
         Arc::new(Self {
             name: name.into(),
@@ -80,6 +89,7 @@ impl StageStats {
             .record(latency.as_secs_f64());
     }
 
+    /// Counts `n` dropped items.
     pub fn add_dropped(&self, n: u64) {
         if n > 0 {
             self.dropped.fetch_add(n, Ordering::Relaxed);
@@ -88,24 +98,29 @@ impl StageStats {
         }
     }
 
+    /// Counts a failure.
     pub fn add_error(&self) {
         self.errors.fetch_add(1, Ordering::Relaxed);
         metrics::counter!("ripley_stage_errors_total", "stage" => self.name.clone()).increment(1);
     }
 
+    /// Counts a restart.
     pub fn add_restart(&self) {
         self.restarts.fetch_add(1, Ordering::Relaxed);
         metrics::counter!("ripley_stage_restarts_total", "stage" => self.name.clone()).increment(1);
     }
 
+    /// Items processed so far.
     pub fn processed(&self) -> u64 {
         self.processed.load(Ordering::Relaxed)
     }
 
+    /// Restarts so far.
     pub fn restarts(&self) -> u64 {
         self.restarts.load(Ordering::Relaxed)
     }
 
+    /// The figures now.
     pub fn snapshot(&self) -> StageSnapshot {
         let w = self.inner.lock().unwrap_or_else(|p| p.into_inner());
         let mut lat: Vec<u64> = w.latencies_us.iter().copied().collect();
@@ -154,6 +169,7 @@ impl StatsRegistry {
         s
     }
 
+    /// Every stage's figures now, in the order the stages were registered.
     pub fn snapshot(&self) -> Vec<StageSnapshot> {
         let v = self.stages.lock().unwrap_or_else(|p| p.into_inner());
         v.iter().map(|s| s.snapshot()).collect()

@@ -51,8 +51,11 @@ pub type SpawnFn = Arc<
 /// How to (re)start one child.
 #[derive(Clone)]
 pub struct ChildSpec {
+    /// The child's name, as in figures and logs.
     pub name: String,
+    /// Spawns one incarnation.
     pub spawn: SpawnFn,
+    /// The child's figures (restarts are counted here).
     pub stats: Arc<StageStats>,
     /// A child whose normal end finishes the run (a camera at the end of its stream).
     pub ends_run: bool,
@@ -76,6 +79,7 @@ pub struct SupervisorStatus {
     pub finished: Vec<String>,
     /// Children given up on after too many restarts.
     pub failed: Vec<String>,
+    /// Restarts so far, over every child.
     pub restarts: u64,
 }
 

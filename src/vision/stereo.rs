@@ -709,7 +709,11 @@ mod tests {
         let m = matcher();
         let (l, r) = ball(7, TablePoint::new(0.0, 0.05, 0.03), 0.03, GREEN);
         assert_eq!(
-            m.match_pair(SessionTime(0.0), &[l.clone(), l.clone()], &[r.clone()]),
+            m.match_pair(
+                SessionTime(0.0),
+                &[l.clone(), l.clone()],
+                std::slice::from_ref(&r)
+            ),
             Err(StereoError::DuplicateTrack {
                 camera: CameraId::Left,
                 track: 7

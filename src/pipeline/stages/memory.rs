@@ -25,6 +25,7 @@ pub struct MemoryStage {
 }
 
 impl MemoryStage {
+    /// A memory stage over what outlives it (store, feed, figures).
     pub fn new(
         detector: EventDetector,
         store: Arc<Mutex<Store>>,

@@ -14,8 +14,11 @@ use crate::vision::stereo::StereoInput;
 
 /// One eye's tracked items, ready for the stereo matcher.
 pub struct Tracked {
+    /// Which eye.
     pub camera: CameraId,
+    /// Capture time of the frame.
     pub t: SessionTime,
+    /// The items seen in this frame, in track order.
     pub items: Vec<StereoInput>,
 }
 
@@ -34,6 +37,7 @@ pub struct ObjecterStage {
 const HAND_TRACK_BASE: u32 = 1 << 20;
 
 impl ObjecterStage {
+    /// An objecter stage for `camera`, offering to `out` and showing each frame on `feed`.
     pub fn new(
         camera: CameraId,
         config: ObjecterConfig,

@@ -12,13 +12,17 @@ use std::sync::Arc;
 
 /// A frame with both classes' segmentations.
 pub struct Segmented {
+    /// The frame segmented.
     pub frame: Frame,
+    /// Its hand regions.
     pub hands: Segmentation,
+    /// Its object regions.
     pub objects: Segmentation,
 }
 
 /// Segments each frame with the hand and the object model of its camera.
 pub struct SegmentStage {
+    /// Which eye.
     pub camera: CameraId,
     segmenter: Segmenter,
     models: Arc<ModelBank>,
@@ -26,6 +30,7 @@ pub struct SegmentStage {
 }
 
 impl SegmentStage {
+    /// A segmenter stage for `camera`; refuses a bad segmenter config.
     pub fn new(
         camera: CameraId,
         config: SegmenterConfig,

@@ -14,6 +14,7 @@ pub struct SituationStage {
 }
 
 impl SituationStage {
+    /// A situation stage over the shared model, offering to `out`.
     pub fn new(model: Arc<Mutex<SituationModel>>, out: Inlet<SituationUpdate>) -> Self {
         Self { model, out }
     }

@@ -21,6 +21,7 @@ pub struct StereoStage {
 }
 
 impl StereoStage {
+    /// A stereo stage; pairs further apart than `pair_tolerance` are not pairs.
     pub fn new(
         matcher: StereoMatcher,
         pair_tolerance: Duration,
