@@ -1,4 +1,4 @@
-//! Command-line commands, one file each. Every command keeps the form its issue fixed
+//! Command-line commands, one file each. Every command keeps its documented form
 //! (scripts and CI call them).
 
 mod ask;
