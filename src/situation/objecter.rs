@@ -4,8 +4,9 @@
 //! thing, and it hides flicker: a region must be seen for a few frames before its
 //! track is reported, and a reported track survives a few frames unseen.
 //!
-//! Matching: regions to tracks by the gated optimal assignment ([`crate::assignment`]) on a cost of
-//! position (against the track's predicted centre), size and colour, each term gated.
+//! Matching: regions to tracks by the gated optimal assignment ([`crate::assignment`])
+//! on a cost of position (against the track's predicted centre), size and colour, each
+//! term gated.
 
 use crate::assignment::assign;
 use crate::frame::SessionTime;
