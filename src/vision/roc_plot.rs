@@ -58,7 +58,7 @@ const PALETTE: [Rgb<u8>; 7] = [
 pub enum RocPlotError {
     /// The embedded font failed to parse (a build problem, not an input one).
     #[error("embedded plot font is unreadable: {0}")]
-    Font(String),
+    Font(#[source] ab_glyph::InvalidFont),
     /// Nothing to draw.
     #[error("the sweep has no points to plot")]
     Empty,
@@ -99,8 +99,7 @@ pub fn render(sweep: &Sweep, title: &str) -> Result<RgbImage, RocPlotError> {
     if sweep.points.is_empty() {
         return Err(RocPlotError::Empty);
     }
-    let font =
-        FontRef::try_from_slice(FONT_BYTES).map_err(|e| RocPlotError::Font(e.to_string()))?;
+    let font = FontRef::try_from_slice(FONT_BYTES).map_err(RocPlotError::Font)?;
     let chosen = *sweep.chosen_point();
     let shown_max = sweep
         .points
