@@ -4,8 +4,8 @@
 mod common;
 
 use common::{event, hand, hand_thing, object, thing};
-use ripley::ask::answer::Intent;
-use ripley::ask::{AskError, InMemory, Match, Outcome, Reply, ask, parse_imagined};
+use ripley::ask::question::Asked;
+use ripley::ask::{AskError, InMemory, Match, Outcome, Reply, Utterance, ask, parse_imagined};
 use ripley::frame::SessionTime;
 use ripley::memory::detectors::{DraftId, EventDraft};
 use ripley::memory::event::{EventId, EventKind};
@@ -97,6 +97,10 @@ fn ask_ok(memory: &InMemory, question: &str) -> Reply {
     ask(question, memory).unwrap_or_else(|e| panic!("{question:?}: {e}"))
 }
 
+fn asked(reply: &Reply) -> Asked {
+    reply.understood.query.as_ref().map(|q| q.ask).unwrap()
+}
+
 fn event_ids(reply: &Reply) -> Vec<EventId> {
     reply
         .matches
@@ -124,8 +128,7 @@ fn when_did_my_hand_touch_the_green_one() {
             reply.answer,
             "You touched the small green ball 30 seconds ago."
         );
-        assert_eq!(reply.understood.intent, Intent::When);
-        assert_eq!(reply.understood.event_kind, Some(EventKind::TouchStart));
+        assert_eq!(asked(&reply), Asked::When);
     }
     // Touched twice: both, the latest spoken.
     let reply = ask_ok(&memory, "when did I touch the red one");
@@ -174,11 +177,11 @@ fn where_is_the_red_one() {
 fn present_state_of_the_hand() {
     let memory = scene();
     let reply = ask_ok(&memory, "what is my hand touching");
-    assert_eq!(reply.answer, "Your hand is touching the big red box.");
+    assert_eq!(reply.answer, "You are touching the big red box.");
     assert_eq!(ask_ok(&memory, "what am I touching").answer, reply.answer);
     let reply = ask_ok(&memory, "what am I pointing at");
     assert_eq!(reply.outcome, Outcome::NotFound);
-    assert_eq!(reply.answer, "Your hand isn't pointing at anything.");
+    assert_eq!(reply.answer, "You aren't pointing at anything.");
     let reply = ask_ok(&memory, "is my hand moving");
     assert_eq!(reply.answer, "Yes, your hand is moving.");
     assert!(matches!(reply.matches.as_slice(), [Match::Hand(_)]));
@@ -226,7 +229,7 @@ fn touches_before_and_after_another() {
     assert_eq!(reply.outcome, Outcome::NotFound);
     assert_eq!(
         reply.answer,
-        "I don't remember you touching anything before the small green ball."
+        "I don't remember you touching anything before you touched the green one."
     );
 }
 
@@ -251,7 +254,7 @@ fn what_did_i_do_is_a_procedure() {
             EventId(14)
         ]
     );
-    assert_eq!(reply.understood.intent, Intent::Procedure);
+    assert_eq!(asked(&reply), Asked::WhatHappened);
 }
 
 #[test]
@@ -381,7 +384,7 @@ fn ambiguity_lists_the_candidates() {
     assert_eq!(reply.outcome, Outcome::Clarify);
     assert_eq!(
         reply.answer,
-        "Do you mean the big red box or the small red ball?"
+        "Which red one do you mean: the big red box or the small red ball?"
     );
     assert_eq!(reply.matches.len(), 2);
     assert_eq!(
@@ -402,14 +405,15 @@ fn unparsable_questions_say_what_was_not_understood() {
     );
     let err = ask("where is the green one dancing", &memory).unwrap_err();
     assert!(
-        err.to_string().contains("did not understand 'dancing'"),
+        err.to_string()
+            .contains("expected the end of the question at word 6 ('dancing')"),
         "{err}"
     );
     assert!(matches!(ask("  ?? ", &memory), Err(AskError::Empty)));
     let err = ask("why is the sky blue", &memory).unwrap_err();
     assert!(err.to_string().contains("'why'"), "{err}");
     let err = ask("where is the red green one", &memory).unwrap_err();
-    assert!(err.to_string().contains("two different colours"), "{err}");
+    assert!(err.to_string().contains("one colour"), "{err}");
 }
 
 #[test]
@@ -420,9 +424,13 @@ fn reply_serialises_to_the_contract() {
     assert!(json["answer"].is_string());
     assert_eq!(json["matches"][0]["event"]["id"], "ev-6");
     assert_eq!(json["matches"][0]["event"]["kind"], "touch_start");
-    assert_eq!(json["understood"]["intent"], "when");
-    assert_eq!(json["understood"]["referent"]["colour"], "green");
-    assert_eq!(json["understood"]["time"]["relation"], "latest");
+    assert_eq!(json["understood"]["query"]["ask"], "when");
+    assert_eq!(
+        json["understood"]["query"]["event"]["target"]["colour"],
+        "green"
+    );
+    assert_eq!(json["value"]["kind"], "time");
+    assert_eq!(json["value"]["t_s"], 10.0);
     assert!(json["confidence"].as_f64().is_some());
     let back: Reply = serde_json::from_value(json).unwrap();
     assert_eq!(back, reply);
@@ -533,4 +541,307 @@ fn questions_get_the_same_reply_from_the_store_and_from_memory() {
     assert_eq!(last, Some(30.0), "{}", reply.answer);
     let reply = ask("where is the one I touched last", &from_store).unwrap();
     assert!(matches!(reply.matches.as_slice(), [Match::Object(o)] if o.id.0 == 2));
+}
+
+// ---- the kinds of question of the dialogue, over the same remembered scene ----
+
+use ripley::ask::trigger::TriggerBook;
+use ripley::ask::{Heard, Value, arm_trigger, hear, parse};
+use ripley::situation::moment::ObjectId;
+
+/// The scene, and a stored moment from before the green ball was carried: it sat in
+/// the middle of the table then.
+fn scene_with_history() -> InMemory {
+    let memory = scene();
+    let mut before = memory_now(&memory);
+    before.t = SessionTime(5.0);
+    before.hands.clear();
+    before.objects[0].position.x = 0.02;
+    before.objects[0].position.y = 0.06;
+    memory.with_history([before])
+}
+
+fn value(memory: &InMemory, question: &str) -> Value {
+    ask_ok(memory, question).value
+}
+
+fn yes(memory: &InMemory, question: &str) -> bool {
+    match value(memory, question) {
+        Value::YesNo { yes } => yes,
+        other => panic!("{question}: not a yes/no: {other:?}"),
+    }
+}
+
+fn objects(value: &Value) -> Vec<u32> {
+    match value {
+        Value::Objects { objects } => objects.iter().map(|o| o.0).collect(),
+        Value::Place {
+            object: Some(o), ..
+        } => vec![o.0],
+        other => panic!("not objects: {other:?}"),
+    }
+}
+
+#[test]
+fn yes_no_about_the_past_and_the_present() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        ("Did I touch the green one?", true),
+        ("Have I touched the blue cylinder at all?", false),
+        ("did I point at the blue one", true),
+        ("has the green ball been moved", true),
+        ("Has the red box been moved?", false),
+        ("did you see me pick up the green ball", true),
+        ("did I grab the red box", false),
+        ("did I set down the green one", true),
+        ("did I tap the big box", true),
+        ("am I touching the red box", true),
+        ("am I holding anything", false),
+        ("is there a purple one", false),
+        ("is there a green ball", true),
+        ("is the red box on your left", true),
+        ("is the red box on my left", false),
+        ("is the ball green", true),
+        ("is the cylinder the biggest", false),
+        ("did I touch the red one in the last 15 seconds", true),
+        ("did I touch the green one in the last 15 seconds", false),
+        (
+            "did I touch the red one before I pointed at the blue one",
+            true,
+        ),
+        ("did I pick up anything after I touched the red box", false),
+    ] {
+        assert_eq!(yes(&memory, question), want, "{question}");
+    }
+    let no = ask_ok(&memory, "have I touched the blue cylinder");
+    assert_eq!(
+        no.answer,
+        "No, I haven't seen you touch the medium-sized blue cylinder."
+    );
+    assert!(no.matches.is_empty(), "a denial rests on no event");
+    let yes = ask_ok(&memory, "did I touch the green one");
+    assert_eq!(
+        yes.answer,
+        "Yes, you touched the small green ball 30 seconds ago."
+    );
+    assert_eq!(event_ids(&yes), [EventId(6)]);
+}
+
+#[test]
+fn which_one_by_superlative_ordinal_and_identity() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        ("which one is the biggest", 2),
+        ("what is the smallest object", 1),
+        ("the smallest object", 1),
+        ("which one is closest to me", 1),
+        ("which is nearest to you", 3),
+        ("which one is the leftmost", 1),
+        ("which is the rightmost one", 2),
+        ("which one is the red one", 2),
+        ("which did I touch first", 1),
+        ("which did I touch last", 2),
+        ("which one did I touch second", 2),
+    ] {
+        assert_eq!(objects(&value(&memory, question)), [want], "{question}");
+    }
+    assert_eq!(objects(&value(&memory, "which object did I move")), [1]);
+    assert_eq!(objects(&value(&memory, "what did I point at")), [3]);
+    assert_eq!(
+        objects(&value(&memory, "what did I touch 20 seconds ago")),
+        [2]
+    );
+    let reply = ask_ok(&memory, "which one is the biggest");
+    assert_eq!(reply.answer, "It is the big red box, on your right.");
+}
+
+#[test]
+fn attributes_of_objects_now_and_remembered() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        ("what colour is the cylinder", "blue"),
+        ("what color is the box", "red"),
+        ("what shape is the red one", "box"),
+        ("what colour was the thing I put down", "green"),
+        ("what size is the green ball", "small"),
+        ("what is the colour of the one I pointed at", "blue"),
+    ] {
+        match value(&memory, question) {
+            Value::Attribute { value, .. } => assert_eq!(value, want, "{question}"),
+            other => panic!("{question}: {other:?}"),
+        }
+    }
+    assert_eq!(
+        ask_ok(&memory, "what colour is the cylinder").answer,
+        "The cylinder is blue."
+    );
+}
+
+#[test]
+fn durations_and_places() {
+    let memory = scene_with_history();
+    for (question, seconds, ongoing) in [
+        ("how long did I point at the blue one", 3.0, false),
+        ("how long did I hold the green ball", 3.0, false),
+        ("how long did I touch the green one", 6.0, false),
+        ("how long have I been touching the red box", 10.0, true),
+    ] {
+        match value(&memory, question) {
+            Value::Duration {
+                seconds: got,
+                ongoing: still,
+            } => {
+                assert!((got - seconds).abs() < 1e-9, "{question}: {got}");
+                assert_eq!(still, ongoing, "{question}");
+            }
+            other => panic!("{question}: {other:?}"),
+        }
+    }
+    let put = ask_ok(&memory, "where did I put the green ball");
+    assert_eq!(objects(&put.value), [1]);
+    assert!(
+        put.answer.contains("on your left, near you"),
+        "{}",
+        put.answer
+    );
+    let start = ask_ok(&memory, "where was the green one at the start");
+    assert!(start.answer.contains("in the middle"), "{}", start.answer);
+    let reply = hear("where was it before I moved it", &memory, &[ObjectId(1)]).unwrap();
+    let Heard::Answer(before) = reply else {
+        panic!("not a question")
+    };
+    assert!(before.answer.contains("in the middle"), "{}", before.answer);
+}
+
+#[test]
+fn what_is_happening_now() {
+    let memory = scene_with_history();
+    assert_eq!(
+        ask_ok(&memory, "what is my hand doing").answer,
+        "Your hand is touching the big red box and moving."
+    );
+    let holding = ask_ok(&memory, "what am I holding");
+    assert_eq!(holding.outcome, Outcome::NotFound);
+    assert_eq!(holding.answer, "You aren't holding anything.");
+    assert_eq!(objects(&value(&memory, "what do you see")), [1, 2, 3]);
+    assert_eq!(objects(&value(&memory, "what is on my left")), [1]);
+    assert_eq!(objects(&value(&memory, "what is on your left")), [2]);
+    assert_eq!(objects(&value(&memory, "what is near the red one")), [3]);
+}
+
+#[test]
+fn counts_with_attributes_and_histories() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        ("how many red things are there", 1),
+        ("how many balls do you see", 1),
+        ("how many objects are there", 3),
+        ("how many did I touch", 2),
+        ("how many times did I touch the red box", 2),
+        ("how often did I touch the green one", 1),
+        ("how many things are on my left", 1),
+    ] {
+        match value(&memory, question) {
+            Value::Count { count } => assert_eq!(count, want, "{question}"),
+            other => panic!("{question}: {other:?}"),
+        }
+    }
+}
+
+fn heard(memory: &InMemory, text: &str, focus: &[ObjectId]) -> Reply {
+    match hear(text, memory, focus) {
+        Ok(Heard::Answer(reply)) => reply,
+        other => panic!("{text}: {other:?}"),
+    }
+}
+
+#[test]
+fn follow_ups_carry_the_referent() {
+    let memory = scene_with_history();
+    let first = heard(&memory, "where is the red box", &[]);
+    let focus = first.focus();
+    assert_eq!(focus, [ObjectId(2)]);
+    let again = heard(&memory, "where is it now", &focus);
+    assert_eq!(objects(&again.value), [2]);
+    let colour = heard(&memory, "what colour is it", &focus);
+    assert!(matches!(colour.value, Value::Attribute { ref value, .. } if value == "red"));
+    let other = heard(&memory, "did I touch anything else", &focus);
+    assert_eq!(other.value, Value::YesNo { yes: true });
+    assert_eq!(event_ids(&other), [EventId(6)], "the green ball's touch");
+    // Without a conversation "it" is asked about, never guessed.
+    let unknown = heard(&memory, "where is it", &[]);
+    assert_eq!(unknown.outcome, Outcome::Clarify);
+    assert_eq!(unknown.matches.len(), 3);
+}
+
+#[test]
+fn words_not_understood_are_named_with_a_nearer_form() {
+    let memory = scene();
+    let Err(AskError::NotUnderstood(problem)) = ask("did I tuch the green one", &memory) else {
+        panic!("understood a slip")
+    };
+    assert_eq!(problem.word.as_deref(), Some("tuch"));
+    assert_eq!(problem.position, Some(3));
+    assert_eq!(problem.suggestion.as_deref(), Some("touch"));
+    assert!(!problem.example.is_empty());
+    let Err(AskError::NotUnderstood(problem)) = ask("why is the sky blue", &memory) else {
+        panic!("understood an out-of-domain question")
+    };
+    assert_eq!(problem.word.as_deref(), Some("why"));
+    assert_eq!(problem.suggestion, None);
+}
+
+#[test]
+fn a_conditional_command_waits_for_its_event() {
+    let memory = scene();
+    let Ok(Utterance::Trigger(request)) = parse("When I touch the blue one, give me the red one")
+    else {
+        panic!("not a trigger")
+    };
+    assert!(!request.repeat);
+    let armed = arm_trigger(&request, &memory, &[]).unwrap().unwrap();
+    let mut book = TriggerBook::default();
+    let trigger = book.add(armed).unwrap();
+    assert_eq!(trigger.objects, [ObjectId(2)]);
+    assert_eq!(trigger.targets, [ObjectId(3)]);
+    let blue = memory_now(&memory).objects[2].clone();
+    let red = memory_now(&memory).objects[1].clone();
+    let touch = |id, object| {
+        event(
+            id,
+            41.0,
+            EventKind::TouchStart,
+            hand_thing(),
+            Some(thing(object)),
+        )
+    };
+    assert!(
+        book.on_event(&touch(20, &red)).is_empty(),
+        "the red one is not the blue one"
+    );
+    let fired = book.on_event(&touch(21, &blue));
+    assert_eq!(fired.len(), 1);
+    assert_eq!(fired[0].command, "give me the red one");
+    assert_eq!(fired[0].objects, [ObjectId(2)]);
+    assert!(book.list().is_empty(), "it fires once");
+
+    let Ok(Utterance::Trigger(every)) = parse("whenever I point at the green ball, say hello")
+    else {
+        panic!("not a trigger")
+    };
+    assert!(every.repeat);
+    let green = memory_now(&memory).objects[0].clone();
+    book.add(arm_trigger(&every, &memory, &[]).unwrap().unwrap());
+    let point = |id| {
+        event(
+            id,
+            42.0,
+            EventKind::PointingStart,
+            hand_thing(),
+            Some(thing(&green)),
+        )
+    };
+    assert_eq!(book.on_event(&point(22)).len(), 1);
+    assert_eq!(book.on_event(&point(23)).len(), 1, "every time");
+    assert_eq!(book.list()[0].fired, 2);
 }

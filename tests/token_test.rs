@@ -191,7 +191,9 @@ fn partial_descriptions_ask_which_object_was_meant() {
             got.sort();
             assert_eq!(got, expected, "{question}");
             assert!(
-                reply.answer.starts_with("Do you mean the "),
+                reply
+                    .answer
+                    .starts_with(&format!("Which {} ", colour.as_str())),
                 "{}",
                 reply.answer
             );

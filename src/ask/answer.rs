@@ -1,16 +1,24 @@
-//! Answers: the reply's JSON shape, and how each kind of question is answered from
-//! the present moment and a few bounded event look-ups.
+//! The evaluator: a typed [`Query`] answered from the present moment, the stored
+//! moments and a few bounded event look-ups, as a [`Reply`] — a sentence to speak,
+//! a typed value, the events and objects it rests on, how the question was
+//! understood, and a confidence. Nothing is made up: an answer names only stored
+//! events and objects of the situation model; an ambiguous referent gets a question
+//! back with the candidates; "no" is said only when the memory was searched.
 
 use super::memory::{Memory, MemoryError};
 use super::question::{
-    Action, Actor, LEFT_RIGHT_CONVENTION, Question, ReferentDescription, Sequence, TimeAnchor,
-    sequence_word,
+    Action, Actor, Asked, Attribute, CountOf, EventPattern, LEFT_RIGHT_CONVENTION, Query,
+    ReferentDescription, Role, TimeSpec, TriggerRequest, shape_noun, size_word,
 };
-use super::referent::{Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence};
+use super::referent::{
+    COUNT_WINDOW, Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence,
+};
 use super::speech::{self, Hedge};
-use crate::memory::event::{Event, EventKind};
-use crate::memory::store::EventQuery;
-use crate::situation::moment::{HandState, Moment, ObjectState, Presence};
+use crate::frame::SessionTime;
+use crate::memory::event::{Event, EventId, EventKind, ThingKind, ThingRef};
+use crate::memory::store::{EventQuery, time_then_id};
+use crate::situation::moment::{HandState, Moment, ObjectId, ObjectState, Presence};
+use crate::units::TablePoint;
 use serde::{Deserialize, Serialize};
 
 /// How many of the hand's latest steps "what did I do" recounts.
@@ -22,14 +30,27 @@ pub const PROCEDURE_KINDS: [EventKind; 4] = [
     EventKind::PutDown,
     EventKind::PointingStart,
 ];
+/// "ten seconds ago" looks at events this fraction of the span around that instant
+/// (at least [`AGO_MIN_TOLERANCE_S`]).
+pub const AGO_TOLERANCE: f64 = 0.25;
+/// The narrowest window around "… seconds ago", seconds either side.
+pub const AGO_MIN_TOLERANCE_S: f64 = 2.0;
+/// "At the start" means the first this many seconds of the memory.
+pub const START_SPAN_S: f64 = 2.0;
+/// An object moved when its motion took it at least this far across the table, metres.
+pub const MOVED_M: f64 = 0.03;
+/// "Before" a happening: the scene this long before it began, seconds.
+pub const BEFORE_S: f64 = 0.2;
 
-/// The reply to a question: `{"answer", "matches", "understood", "confidence", "outcome"}`.
+/// The reply to a question.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Reply {
     /// A sentence for speech synthesis.
     pub answer: String,
-    /// What the answer is about: events (with ids and times) or objects.
+    /// What the answer rests on: events (with ids and times) and objects (with ids).
     pub matches: Vec<Match>,
+    /// The answer as data: yes/no, objects, a time, a place, a duration, a count, …
+    pub value: Value,
     /// How the question was understood.
     pub understood: Understood,
     /// How sure the answer is, 0..1 (said in words in `answer`).
@@ -39,18 +60,15 @@ pub struct Reply {
     pub outcome: Outcome,
 }
 
-/// One thing an answer is about.
-// An event is far larger than the other variants; replies are built once and
-// serialised, so the size costs nothing worth an indirection in every pattern.
-#[allow(clippy::large_enum_variant)]
+/// One thing an answer rests on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Match {
     /// An event from the memory.
-    Event(Event),
+    Event(Box<Event>),
     /// An object of the situation model.
     Object(ObjectState),
-    /// A hand of the situation model ("is my hand moving").
+    /// A hand of the situation model.
     Hand(HandState),
 }
 
@@ -67,223 +85,233 @@ pub enum Outcome {
     NotFound,
 }
 
-/// The intent of a question.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Intent {
-    /// "when did …".
-    When,
-    /// "what did I …".
-    WhatDid,
-    /// "what did I do": the hand's steps in order.
-    Procedure,
-    /// "where is …".
-    Where,
-    /// "what is my hand touching".
-    Touching,
-    /// "what am I pointing at".
-    PointingAt,
-    /// "is … moving".
-    IsMoving,
-    /// "how many …".
-    Count,
-    /// "what do you see".
-    Scene,
-}
-
-/// How a question relates to time.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TimeRelationKind {
-    /// The present moment.
-    Now,
-    /// The latest occurrence.
-    Latest,
-    /// The recent occurrences, in order.
-    Recent,
-    /// Just before an anchoring action.
-    Before,
-    /// Just after an anchoring action.
-    After,
-    /// The hand's steps, in order.
-    Sequence,
-}
-
-/// The time a question asks about.
+/// The answer as data, for a dialogue system that does not read the sentence.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TimeRelation {
-    /// Now, latest, before …, after ….
-    pub relation: TimeRelationKind,
-    /// The anchoring action, in words ("you touched the red one").
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub anchor: Option<String>,
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Value {
+    /// No value: a clarifying question, or nothing found.
+    None,
+    /// Yes or no.
+    YesNo {
+        /// The answer.
+        yes: bool,
+    },
+    /// Objects, in the order spoken of.
+    Objects {
+        /// Their ids.
+        objects: Vec<ObjectId>,
+    },
+    /// A time.
+    Time {
+        /// Session seconds.
+        t_s: f64,
+        /// Seconds before the question.
+        ago_s: f64,
+    },
+    /// A place on the table.
+    Place {
+        /// The object that is (or was) there.
+        #[serde(skip_serializing_if = "Option::is_none", default)]
+        object: Option<ObjectId>,
+        /// Table frame, metres.
+        position: TablePoint,
+        /// As the human sees it ("on your left, near you").
+        words: String,
+    },
+    /// A duration.
+    Duration {
+        /// Seconds.
+        seconds: f64,
+        /// Whether it is still going on.
+        ongoing: bool,
+    },
+    /// A count.
+    Count {
+        /// How many.
+        count: usize,
+    },
+    /// An attribute's value.
+    Attribute {
+        /// Which attribute.
+        attribute: Attribute,
+        /// Its value ("green", "ball", "small").
+        value: String,
+    },
+    /// Events, in time order (what happened).
+    Steps {
+        /// Their ids.
+        events: Vec<EventId>,
+    },
+    /// A conditional command was armed.
+    Trigger {
+        /// Its id under `/v1/triggers`.
+        trigger: String,
+        /// The objects its command names.
+        objects: Vec<ObjectId>,
+    },
 }
 
-/// How the question was understood, for the dialogue system and for debugging.
+/// How the question was understood: the typed query itself, and in words.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Understood {
-    /// What is asked.
-    pub intent: Intent,
-    /// The event kind asked about.
+    /// The query that was evaluated (for `/v1/ask`, what the English was parsed into).
     #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub event_kind: Option<EventKind>,
-    /// Who acted: "your hand" or an object's description.
+    pub query: Option<Query>,
+    /// The conditional command, when the sentence was one.
     #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub subject: Option<String>,
-    /// The object the question is about, as described.
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub referent: Option<ReferentDescription>,
-    /// The same description in words.
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub referent_words: Option<String>,
-    /// The time asked about.
-    pub time: TimeRelation,
+    pub trigger: Option<TriggerRequest>,
+    /// The query in the robot's words.
+    pub words: String,
     /// Whose left and right the words mean.
     pub left_right: String,
 }
 
-fn understood(question: &Question) -> Understood {
-    let time = |relation| TimeRelation {
-        relation,
-        anchor: None,
-    };
-    let anchored = |anchor: &Option<TimeAnchor>, action: Action| match anchor {
-        Some(anchor) => TimeRelation {
-            relation: match anchor.sequence {
-                Sequence::Before => TimeRelationKind::Before,
-                Sequence::After => TimeRelationKind::After,
-            },
-            anchor: Some(format!("you {} {}", action.past(), anchor.referent)),
-        },
-        None => time(TimeRelationKind::Recent),
-    };
-    let subject_of = |actor: &Actor| match actor {
-        Actor::Hand => "your hand".to_owned(),
-        Actor::Object(d) => d.to_string(),
-    };
-    let (intent, event_kind, subject, referent, time) = match question {
-        Question::When {
-            actor,
-            action,
-            target,
-        } => (
-            Intent::When,
-            Some(action.event_kind()),
-            Some(subject_of(actor)),
-            target.clone().or_else(|| match actor {
-                Actor::Object(d) => Some(d.clone()),
-                Actor::Hand => None,
-            }),
-            time(TimeRelationKind::Latest),
-        ),
-        Question::WhatDid { action, anchor } => (
-            Intent::WhatDid,
-            Some(action.event_kind()),
-            Some("your hand".to_owned()),
-            anchor.as_ref().map(|a| (*a.referent).clone()),
-            anchored(anchor, *action),
-        ),
-        Question::WhatDidIDo => (
-            Intent::Procedure,
-            None,
-            Some("your hand".to_owned()),
-            None,
-            time(TimeRelationKind::Sequence),
-        ),
-        Question::Where { target } => (
-            Intent::Where,
-            None,
-            None,
-            Some(target.clone()),
-            time(TimeRelationKind::Now),
-        ),
-        Question::WhatTouching => (
-            Intent::Touching,
-            None,
-            Some("your hand".to_owned()),
-            None,
-            time(TimeRelationKind::Now),
-        ),
-        Question::WhatPointing => (
-            Intent::PointingAt,
-            None,
-            Some("your hand".to_owned()),
-            None,
-            time(TimeRelationKind::Now),
-        ),
-        Question::IsMoving { actor } => (
-            Intent::IsMoving,
-            None,
-            Some(subject_of(actor)),
-            match actor {
-                Actor::Object(d) => Some(d.clone()),
-                Actor::Hand => None,
-            },
-            time(TimeRelationKind::Now),
-        ),
-        Question::HowMany { filter } => (
-            Intent::Count,
-            None,
-            None,
-            Some(filter.clone()),
-            time(TimeRelationKind::Now),
-        ),
-        Question::WhatDoYouSee => (Intent::Scene, None, None, None, time(TimeRelationKind::Now)),
-    };
-    Understood {
-        intent,
-        event_kind,
-        subject,
-        referent_words: referent.as_ref().map(ToString::to_string),
-        referent,
-        time,
-        left_right: LEFT_RIGHT_CONVENTION.to_owned(),
+impl Reply {
+    /// The objects the reply is about, for a follow-up's "it": the value's, else the
+    /// matches'.
+    pub fn focus(&self) -> Vec<ObjectId> {
+        let mut ids: Vec<ObjectId> = match &self.value {
+            Value::Objects { objects } => objects.clone(),
+            Value::Place {
+                object: Some(id), ..
+            } => vec![*id],
+            _ => Vec::new(),
+        };
+        if ids.is_empty() && self.outcome == Outcome::Answered {
+            for m in &self.matches {
+                match m {
+                    Match::Object(o) => ids.push(o.id),
+                    Match::Event(e) => ids.extend(
+                        acted_on(e)
+                            .filter(|t| t.kind == ThingKind::Object)
+                            .and_then(|t| t.id.parse::<ObjectId>().ok()),
+                    ),
+                    Match::Hand(_) => {}
+                }
+            }
+        }
+        let mut unique = Vec::new();
+        for id in ids {
+            if !unique.contains(&id) {
+                unique.push(id);
+            }
+        }
+        unique
     }
 }
 
-/// Answers a parsed question from the memory.
-pub fn answer(question: &Question, memory: &dyn Memory) -> Result<Reply, MemoryError> {
+/// The thing an event's action was done to: its object, or its subject for an
+/// object's own happening (appeared, started moving).
+pub fn acted_on(event: &Event) -> Option<&ThingRef> {
+    match event.object.as_ref() {
+        Some(object) => Some(object),
+        None => Some(&event.subject),
+    }
+}
+
+/// Answers a query from the memory; `focus` is what the conversation spoke of last
+/// (for "it").
+pub fn evaluate(
+    query: &Query,
+    memory: &dyn Memory,
+    focus: &[ObjectId],
+) -> Result<Reply, MemoryError> {
     let now = memory.now()?;
     let context = Context {
         memory,
         now: &now,
-        resolver: Resolver::new(memory, &now),
-        understood: understood(question),
-    };
-    match question {
-        Question::When {
-            actor,
-            action,
-            target,
-        } => context.when(actor, *action, target.as_ref()),
-        Question::WhatDid { action, anchor } => match anchor {
-            Some(anchor) => context.what_did_around(*action, anchor),
-            None => context.what_did(*action),
+        focus,
+        understood: Understood {
+            query: Some(query.clone()),
+            trigger: None,
+            words: words_of(query),
+            left_right: LEFT_RIGHT_CONVENTION.to_owned(),
         },
-        Question::WhatDidIDo => context.procedure(),
-        Question::Where { target } => context.where_is(target),
-        Question::WhatTouching => Ok(context.hand_contact(Contact::Touching)),
-        Question::WhatPointing => Ok(context.hand_contact(Contact::Pointing)),
-        Question::IsMoving { actor } => context.is_moving(actor),
-        Question::HowMany { filter } => Ok(context.count(filter)),
-        Question::WhatDoYouSee => Ok(context.scene()),
+    };
+    let reply = match query.ask {
+        Asked::YesNo => context.yes_no(query),
+        Asked::Which => context.which(query),
+        Asked::When => context.when(query),
+        Asked::Where => context.where_is(query),
+        Asked::HowLong => context.how_long(query),
+        Asked::HowMany => context.how_many(query),
+        Asked::Attribute => context.attribute(query),
+        Asked::WhatHappened => context.what_happened(query),
+        Asked::Doing => Ok(Ok(context.doing())),
+        Asked::Scene => context.scene(query),
+    }?;
+    Ok(reply.unwrap_or_else(|stop| stop))
+}
+
+/// A step that either goes on with a value or ends the answer with a reply (ask
+/// which, nothing found).
+type Step<T> = Result<Result<T, Reply>, MemoryError>;
+
+/// Where events may lie: time bounds and happenings they must come before or after.
+#[derive(Clone, Debug, Default)]
+struct Window {
+    since: Option<f64>,
+    until: Option<f64>,
+    before: Option<Event>,
+    after: Option<Event>,
+}
+
+impl Window {
+    fn admits(&self, event: &Event) -> bool {
+        self.since.is_none_or(|t| event.t_s >= t)
+            && self.until.is_none_or(|t| event.t_s <= t)
+            && self
+                .before
+                .as_ref()
+                .is_none_or(|anchor| time_then_id(event, anchor).is_lt())
+            && self
+                .after
+                .as_ref()
+                .is_none_or(|anchor| time_then_id(event, anchor).is_gt())
+    }
+
+    fn bound(&self, mut query: EventQuery) -> EventQuery {
+        let until = self
+            .until
+            .into_iter()
+            .chain(self.before.as_ref().map(|e| e.t_s))
+            .reduce(f64::min);
+        let since = self
+            .since
+            .into_iter()
+            .chain(self.after.as_ref().map(|e| e.t_s))
+            .reduce(f64::max);
+        query.since = since.map(SessionTime);
+        query.until = until.map(SessionTime);
+        query
     }
 }
 
-/// The hand's relation to objects asked about in the present.
-#[derive(Clone, Copy)]
-enum Contact {
-    Touching,
-    Pointing,
+/// Occurrences of a happening, and what the answer says of its target.
+struct Occurrences {
+    /// In time order, oldest first.
+    events: Vec<Event>,
+    /// How sure the referents were.
+    confidence: f64,
+    /// "the small green ball", "something", "" (an action without an object).
+    target_words: String,
+    /// "you", "the blue box", "someone".
+    actor_words: String,
+    /// Notes to add (an object only described, never seen).
+    notes: String,
 }
 
-/// A resolved referent, or the reply that ends the answer (ask which, or not found).
-type Resolved = Result<Candidate, Reply>;
+/// How a target description is resolved: as one object, or every object it fits.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Targets {
+    One,
+    All,
+}
 
 struct Context<'a> {
     memory: &'a dyn Memory,
     now: &'a Moment,
-    resolver: Resolver<'a>,
+    focus: &'a [ObjectId],
     understood: Understood,
 }
 
@@ -292,42 +320,56 @@ impl Context<'_> {
         &self,
         answer: String,
         matches: Vec<Match>,
+        value: Value,
         confidence: f64,
         outcome: Outcome,
     ) -> Reply {
         Reply {
             answer,
             matches,
+            value,
             understood: self.understood.clone(),
             confidence: confidence.clamp(0.0, 1.0),
             outcome,
         }
     }
 
-    fn not_found(&self, sentence: String) -> Reply {
-        self.reply(sentence, Vec::new(), 1.0, Outcome::NotFound)
+    fn answered(
+        &self,
+        answer: String,
+        matches: Vec<Match>,
+        value: Value,
+        confidence: f64,
+    ) -> Reply {
+        let answer = Hedge::of(confidence).apply(&answer);
+        self.reply(answer, matches, value, confidence, Outcome::Answered)
     }
 
-    /// A referent that must be one object; otherwise the clarifying or not-found reply.
-    fn one(&self, description: &ReferentDescription) -> Result<Resolved, MemoryError> {
-        Ok(match self.resolver.resolve(description)? {
+    fn not_found(&self, sentence: String) -> Reply {
+        self.reply(sentence, Vec::new(), Value::None, 1.0, Outcome::NotFound)
+    }
+
+    fn resolver<'s>(&'s self, scene: &'s Moment) -> Resolver<'s> {
+        Resolver::new(self.memory, scene, self.focus)
+    }
+
+    fn unresolved(&self, resolution: Resolution, description: &ReferentDescription) -> Reply {
+        unresolved_reply(resolution, description, &self.understood)
+    }
+
+    fn one(&self, description: &ReferentDescription, scene: &Moment) -> Step<Candidate> {
+        Ok(match self.resolver(scene).resolve(description)? {
             Resolution::Found(found) => Ok(found),
-            Resolution::NotFound(sentence) => Err(self.not_found(sentence)),
-            Resolution::Ambiguous(candidates) => Err(self.clarify(&candidates)),
+            other => Err(self.unresolved(other, description)),
         })
     }
 
-    fn clarify(&self, candidates: &[Candidate]) -> Reply {
-        let objects: Vec<&ObjectState> = candidates.iter().map(|c| &c.object).collect();
-        let phrases = speech::distinct_phrases(&objects);
-        let answer = format!("Do you mean {}?", speech::join(&phrases, "or"));
-        let matches = candidates
-            .iter()
-            .map(|c| Match::Object(c.object.clone()))
-            .collect();
-        // A guess among n would be right one time in n.
-        let confidence = 1.0 / candidates.len().max(1) as f64;
-        self.reply(answer, matches, confidence, Outcome::Clarify)
+    fn all(&self, description: &ReferentDescription, scene: &Moment) -> Step<Vec<Candidate>> {
+        Ok(match self.resolver(scene).filter(description)? {
+            Ok(found) => Ok(found),
+            Err(Resolution::NotFound(_)) => Ok(Vec::new()),
+            Err(other) => Err(self.unresolved(other, description)),
+        })
     }
 
     /// A sentence noting that an object was only described, never seen.
@@ -342,63 +384,768 @@ impl Context<'_> {
         }
     }
 
-    fn when(
+    // ---- time ----
+
+    /// The first instant of the memory: its earliest event, or now.
+    fn memory_start(&self) -> Result<f64, MemoryError> {
+        Ok(self
+            .memory
+            .events(&EventQuery::earliest(1))?
+            .first()
+            .map_or(self.now.t.0, |e| e.t_s))
+    }
+
+    /// The latest occurrence of a happening, to put a time relative to it.
+    fn anchor(&self, pattern: &EventPattern) -> Step<Event> {
+        let found = match self.occurrences(pattern, &Window::default(), Targets::One)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        Ok(match found.events.last() {
+            Some(event) => Ok(event.clone()),
+            None => Err(self.not_found(format!(
+                "I don't remember {} {}{}.",
+                found.actor_words,
+                speech::gerund(pattern.action),
+                found.target_words
+            ))),
+        })
+    }
+
+    /// Where events of a question about `time` may lie.
+    fn window(&self, time: &TimeSpec) -> Step<Window> {
+        let now = self.now.t.0;
+        Ok(Ok(match time {
+            TimeSpec::Default | TimeSpec::Now => Window::default(),
+            TimeSpec::Start => Window {
+                until: Some(self.memory_start()? + START_SPAN_S),
+                ..Window::default()
+            },
+            TimeSpec::Ago { seconds } => {
+                let at = now - seconds;
+                let tolerance = (seconds * AGO_TOLERANCE).max(AGO_MIN_TOLERANCE_S);
+                Window {
+                    since: Some(at - tolerance),
+                    until: Some(at + tolerance),
+                    ..Window::default()
+                }
+            }
+            TimeSpec::Within { seconds } => Window {
+                since: Some(now - seconds),
+                ..Window::default()
+            },
+            TimeSpec::Before { event } => match self.anchor(event)? {
+                Ok(anchor) => Window {
+                    before: Some(anchor),
+                    ..Window::default()
+                },
+                Err(stop) => return Ok(Err(stop)),
+            },
+            TimeSpec::After { event } => match self.anchor(event)? {
+                Ok(anchor) => Window {
+                    after: Some(anchor),
+                    ..Window::default()
+                },
+                Err(stop) => return Ok(Err(stop)),
+            },
+        }))
+    }
+
+    /// The scene at `time`: now, or a stored moment of the past.
+    fn scene_at(&self, time: &TimeSpec) -> Step<Moment> {
+        let now = self.now.t.0;
+        let at = match time {
+            TimeSpec::Default | TimeSpec::Now | TimeSpec::Within { .. } => {
+                return Ok(Ok(self.now.clone()));
+            }
+            TimeSpec::Start => {
+                // The scene once the first objects were in it: the memory's first
+                // seconds, or its first stored moment.
+                let start = self.memory_start()?;
+                let settled = match self.memory.moment_at(SessionTime(start + START_SPAN_S))? {
+                    Some(moment) => Some(moment),
+                    None => self.memory.moment_after(SessionTime(start))?,
+                };
+                return Ok(match settled {
+                    Some(moment) => Ok(moment),
+                    None => Err(self.not_found("I don't remember the start.".to_owned())),
+                });
+            }
+            TimeSpec::Ago { seconds } => now - seconds,
+            TimeSpec::Before { event } => match self.anchor(event)? {
+                Ok(anchor) => anchor.t_s - BEFORE_S,
+                Err(stop) => return Ok(Err(stop)),
+            },
+            TimeSpec::After { event } => match self.anchor(event)? {
+                Ok(anchor) => self.end_of(&anchor)?.map_or(anchor.t_s, |e| e.t_s) + BEFORE_S,
+                Err(stop) => return Ok(Err(stop)),
+            },
+        };
+        Ok(match self.memory.moment_at(SessionTime(at))? {
+            Some(moment) => Ok(moment),
+            None => Err(self.not_found("I don't remember the table that far back.".to_owned())),
+        })
+    }
+
+    // ---- happenings ----
+
+    /// Occurrences of `pattern` within `window`, oldest first.
+    fn occurrences(
         &self,
-        actor: &Actor,
-        action: Action,
-        target: Option<&ReferentDescription>,
-    ) -> Result<Reply, MemoryError> {
-        let mut query = EventQuery::latest(HISTORY_WINDOW).kinds(&[action.event_kind()]);
+        pattern: &EventPattern,
+        window: &Window,
+        targets: Targets,
+    ) -> Step<Occurrences> {
         let mut confidence = 1.0;
         let mut notes = String::new();
-        let subject_words = match actor {
-            Actor::Hand => {
-                query = query.by_hand();
-                "you".to_owned()
-            }
-            Actor::Object(description) => {
-                let subject = match self.one(description)? {
-                    Ok(subject) => subject,
-                    Err(reply) => return Ok(reply),
-                };
-                query = query.subject(subject.object.id.to_string());
-                confidence *= subject.confidence;
-                notes.push_str(&Self::imagined_note(&subject));
-                speech::object_phrase(&subject.object)
-            }
+        let (actor_id, actor_words) = match &pattern.actor {
+            Actor::Hand => (None, "you".to_owned()),
+            Actor::Anyone => (None, "anyone".to_owned()),
+            Actor::Object(description) => match self.one(description, self.now)? {
+                Ok(found) => {
+                    confidence *= found.confidence;
+                    notes.push_str(&Self::imagined_note(&found));
+                    (
+                        Some(found.object.id.to_string()),
+                        speech::object_phrase(&found.object),
+                    )
+                }
+                Err(stop) => return Ok(Err(stop)),
+            },
         };
-        let target_words = match target {
-            Some(description) => {
-                let object = match self.one(description)? {
-                    Ok(object) => object,
-                    Err(reply) => return Ok(reply),
+        let (target_ids, target_words): (Option<Vec<String>>, String) = match &pattern.target {
+            Some(description) if !description.is_any() => {
+                let resolved = if targets == Targets::One && description.except.is_none() {
+                    self.one(description, self.now)?.map(|c| vec![c])
+                } else {
+                    self.all(description, self.now)?
                 };
-                query = query.object(object.object.id.to_string());
-                confidence *= object.confidence;
-                notes.push_str(&Self::imagined_note(&object));
-                format!(" {}", speech::object_phrase(&object.object))
+                match resolved {
+                    // "anything else" with nothing else there: no occurrence can fit.
+                    Ok(found) if found.is_empty() && description.except.is_some() => {
+                        (Some(Vec::new()), " anything else".to_owned())
+                    }
+                    Ok(found) if found.is_empty() => {
+                        return Ok(Err(self.not_found(format!("I don't see {description}."))));
+                    }
+                    Ok(found) => {
+                        confidence *= found.iter().map(|c| c.confidence).fold(1.0, f64::min);
+                        for c in &found {
+                            notes.push_str(&Self::imagined_note(c));
+                        }
+                        let words = if found.len() == 1 {
+                            format!(" {}", speech::object_phrase(&found[0].object))
+                        } else {
+                            format!(" {description}")
+                        };
+                        (
+                            Some(found.iter().map(|c| c.object.id.to_string()).collect()),
+                            words,
+                        )
+                    }
+                    Err(stop) => return Ok(Err(stop)),
+                }
             }
-            None if action.takes_object() => " something".to_owned(),
-            None => String::new(),
+            _ if pattern.action.takes_object() => (None, " anything".to_owned()),
+            _ => (None, String::new()),
         };
-        let mut events = self.memory.events(&query)?;
-        let Some(latest) = events.first() else {
-            let who = if subject_words == "you" {
-                "you".to_owned()
-            } else {
-                subject_words
+        let mut events: Vec<Event> = Vec::new();
+        for (kind, role) in pattern.action.events() {
+            let base = window.bound(EventQuery::latest(COUNT_WINDOW).kinds(&[*kind]));
+            let base = match (role, &pattern.actor) {
+                (Role::Object, Actor::Hand) => base.by_hand(),
+                (Role::Object, Actor::Object(_)) => match &actor_id {
+                    Some(id) => base.subject(id.clone()),
+                    None => base,
+                },
+                (Role::Subject, Actor::Hand) if pattern.action == Action::Move => {
+                    let mut q = base;
+                    q.subject_kind = Some(ThingKind::Object);
+                    q
+                }
+                (Role::Subject, Actor::Hand) => base.by_hand(),
+                (Role::Subject, Actor::Object(_)) => match &actor_id {
+                    Some(id) => base.subject(id.clone()),
+                    None => base,
+                },
+                (_, Actor::Anyone) => base,
             };
-            return Ok(self.not_found(format!(
-                "I don't remember {who} {}{target_words}.{notes}",
-                speech::gerund(action)
-            )));
+            let queries: Vec<EventQuery> = match (&target_ids, role) {
+                (Some(ids), Role::Object) => ids
+                    .iter()
+                    .map(|id| base.clone().object(id.clone()))
+                    .collect(),
+                (Some(ids), Role::Subject) => ids
+                    .iter()
+                    .map(|id| base.clone().subject(id.clone()))
+                    .collect(),
+                (None, _) => vec![base],
+            };
+            for query in queries {
+                events.extend(
+                    self.memory
+                        .events(&query)?
+                        .into_iter()
+                        .filter(|e| window.admits(e))
+                        .filter(|e| {
+                            // A touch or a pick-up is done to an object; an object's own
+                            // happening is about an object.
+                            let thing = match role {
+                                Role::Object => e.object.as_ref(),
+                                Role::Subject => Some(&e.subject),
+                            };
+                            !pattern.action.takes_object()
+                                || thing.is_some_and(|t| t.kind == ThingKind::Object)
+                        }),
+                );
+            }
+        }
+        events.sort_by(time_then_id);
+        events.dedup_by_key(|e| e.id);
+        if pattern.action == Action::Move {
+            // An object that "started moving" but ended where it was (a hand passing
+            // over it shifts its estimate) was not moved.
+            let mut moved = Vec::with_capacity(events.len());
+            for event in events {
+                if event.kind != EventKind::StartedMoving || self.displaced(&event)? {
+                    moved.push(event);
+                }
+            }
+            events = moved;
+        }
+        Ok(Ok(Occurrences {
+            events,
+            confidence,
+            target_words,
+            actor_words,
+            notes,
+        }))
+    }
+
+    /// Whether an object's motion that began with `start` left it elsewhere: its
+    /// stop (or, still moving, where it is now) lies at least [`MOVED_M`] away.
+    fn displaced(&self, start: &Event) -> Result<bool, MemoryError> {
+        let from = start.subject.position;
+        let to = match self.end_of(start)? {
+            Some(stop) => stop.subject.position,
+            None => match start
+                .subject
+                .id
+                .parse::<ObjectId>()
+                .ok()
+                .and_then(|id| self.now.object(id))
+            {
+                Some(object) => [object.position.x, object.position.y, object.position.z],
+                None => return Ok(true),
+            },
         };
-        let when = speech::time_phrase(latest, self.now.t);
-        let what = format!("{subject_words} {}{target_words}", action.past());
-        let sentence = match events.len() {
+        let d = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2)).sqrt();
+        Ok(d >= MOVED_M)
+    }
+
+    /// The event that ended an occurrence (a touch's end, a pick-up's put-down).
+    fn end_of(&self, start: &Event) -> Result<Option<Event>, MemoryError> {
+        let Some(end) = Action::end_of(start.kind) else {
+            return Ok(None);
+        };
+        let mut query = EventQuery::earliest(1).kinds(&[end]).beyond(start.id);
+        query = match &start.object {
+            Some(object) => query
+                .object(object.id.clone())
+                .subject(start.subject.id.clone()),
+            None => query.subject(start.subject.id.clone()),
+        };
+        Ok(self.memory.events(&query)?.into_iter().next())
+    }
+
+    // ---- the kinds of question ----
+
+    fn yes_no(&self, query: &Query) -> Step<Reply> {
+        if let Some(event) = &query.event {
+            if query.time == TimeSpec::Now {
+                return self.state_yes_no(event);
+            }
+            let window = match self.window(&query.time)? {
+                Ok(w) => w,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let found = match self.occurrences(event, &window, Targets::One)? {
+                Ok(found) => found,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let Occurrences {
+                events,
+                confidence,
+                target_words,
+                actor_words,
+                notes,
+            } = found;
+            let when_words = time_words(&query.time);
+            return Ok(Ok(match events.last() {
+                Some(latest) => {
+                    let sentence = format!(
+                        "Yes, {actor_words} {}{target_words} {}.{notes}",
+                        event.action.past(),
+                        speech::time_phrase(latest, self.now.t)
+                    );
+                    self.answered(
+                        sentence,
+                        events.iter().rev().cloned().map(boxed).collect(),
+                        Value::YesNo { yes: true },
+                        confidence,
+                    )
+                }
+                None => {
+                    let sentence = format!(
+                        "No, I haven't seen {actor_words} {}{target_words}{when_words}.{notes}",
+                        speech::infinitive(event.action)
+                    );
+                    self.answered(
+                        sentence,
+                        Vec::new(),
+                        Value::YesNo { yes: false },
+                        confidence,
+                    )
+                }
+            }));
+        }
+        let referent = query.referent.clone().unwrap_or_default();
+        let scene = match self.scene_at(&query.time)? {
+            Ok(scene) => scene,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        if let Some(predicate) = &query.predicate {
+            return self.check_predicate(&referent, predicate, &scene);
+        }
+        // Existence: "is there a purple one".
+        let found = match self.all(&referent, &scene)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let then = if scene.t.0 < self.now.t.0 - 0.5 {
+            " then"
+        } else {
+            ""
+        };
+        Ok(Ok(if found.is_empty() {
+            self.answered(
+                format!(
+                    "No, I don't see {}{then}.",
+                    indefinite_description(&referent)
+                ),
+                Vec::new(),
+                Value::YesNo { yes: false },
+                1.0,
+            )
+        } else {
+            let objects: Vec<&ObjectState> = found.iter().map(|c| &c.object).collect();
+            let phrases = speech::distinct_phrases(&objects);
+            let confidence = found.iter().map(|c| c.confidence).fold(0.0, f64::max);
+            let verb = if found.len() == 1 { "is" } else { "are" };
+            let verb = if then.is_empty() {
+                verb
+            } else if found.len() == 1 {
+                "was"
+            } else {
+                "were"
+            };
+            self.answered(
+                format!("Yes, there {verb} {}{then}.", speech::join(&phrases, "and")),
+                found
+                    .iter()
+                    .map(|c| Match::Object(c.object.clone()))
+                    .collect(),
+                Value::YesNo { yes: true },
+                confidence,
+            )
+        }))
+    }
+
+    /// "is the ball red", "is it on my left", "is the red one the biggest".
+    fn check_predicate(
+        &self,
+        subject: &ReferentDescription,
+        predicate: &ReferentDescription,
+        scene: &Moment,
+    ) -> Step<Reply> {
+        let found = match self.one(subject, scene)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let fitting = match self.all(predicate, scene)? {
+            Ok(fitting) => fitting,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let yes = fitting.iter().any(|c| c.object.id == found.object.id);
+        let phrase = speech::object_phrase(&found.object);
+        let said = predicate_words(predicate);
+        let sentence = if yes {
+            format!("Yes, {phrase} is {said}.")
+        } else {
+            format!(
+                "No, {phrase} is not {said}; it is {}.",
+                speech::location_phrase(found.object.position)
+            )
+        };
+        Ok(Ok(self.answered(
+            sentence,
+            vec![Match::Object(found.object.clone())],
+            Value::YesNo { yes },
+            found.confidence,
+        )))
+    }
+
+    /// The hand's (or an object's) state now, as a yes/no.
+    fn state_yes_no(&self, event: &EventPattern) -> Step<Reply> {
+        let state = match self.state_now(event)? {
+            Ok(state) => state,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        Ok(Ok(match state {
+            State::Motion {
+                moving,
+                words,
+                subject,
+            } => {
+                let yes = if event.action == Action::StopMoving {
+                    !moving
+                } else {
+                    moving
+                };
+                let sentence = if moving {
+                    format!("{}, {words} is moving.", yes_word(yes))
+                } else {
+                    format!("{}, {words} is still.", yes_word(yes))
+                };
+                self.answered(sentence, subject, Value::YesNo { yes }, 1.0)
+            }
+            State::Contact { objects, verb } => {
+                let target = match &event.target {
+                    Some(description) if !description.is_any() => {
+                        match self.one(description, self.now)? {
+                            Ok(found) => Some(found),
+                            Err(stop) => return Ok(Err(stop)),
+                        }
+                    }
+                    _ => None,
+                };
+                let phrases = |objects: &[ObjectState]| {
+                    let refs: Vec<&ObjectState> = objects.iter().collect();
+                    speech::join(&speech::distinct_phrases(&refs), "and")
+                };
+                let (yes, sentence, confidence) = match &target {
+                    Some(target) => {
+                        let yes = objects.iter().any(|o| o.id == target.object.id);
+                        let phrase = speech::object_phrase(&target.object);
+                        let sentence = if yes {
+                            format!("Yes, you are {verb} {phrase}.")
+                        } else if objects.is_empty() {
+                            format!("No, you aren't {verb} anything.")
+                        } else {
+                            format!("No, you are {verb} {}.", phrases(&objects))
+                        };
+                        (yes, sentence, target.confidence)
+                    }
+                    None => {
+                        let yes = !objects.is_empty();
+                        let sentence = if yes {
+                            format!("Yes, you are {verb} {}.", phrases(&objects))
+                        } else {
+                            format!("No, you aren't {verb} anything.")
+                        };
+                        (yes, sentence, 1.0)
+                    }
+                };
+                self.answered(
+                    sentence,
+                    objects.into_iter().map(Match::Object).collect(),
+                    Value::YesNo { yes },
+                    confidence,
+                )
+            }
+        }))
+    }
+
+    /// What the hand touches, holds or points at now, or whether something moves.
+    fn state_now(&self, event: &EventPattern) -> Step<State> {
+        let hands = &self.now.hands;
+        let motion_of_object = matches!(event.actor, Actor::Object(_))
+            || (event.target.is_some() && matches!(event.action, Action::Move));
+        if matches!(
+            event.action,
+            Action::Move | Action::StartMoving | Action::StopMoving
+        ) {
+            if motion_of_object {
+                let description = match (&event.actor, &event.target) {
+                    (Actor::Object(d), _) => d.clone(),
+                    (_, Some(d)) => d.clone(),
+                    _ => ReferentDescription::default(),
+                };
+                let found = match self.one(&description, self.now)? {
+                    Ok(found) => found,
+                    Err(stop) => return Ok(Err(stop)),
+                };
+                return Ok(Ok(State::Motion {
+                    moving: found.object.moving,
+                    words: speech::object_phrase(&found.object),
+                    subject: vec![Match::Object(found.object.clone())],
+                }));
+            }
+            if hands.is_empty() {
+                return Ok(Err(self.not_found("I don't see your hand.".to_owned())));
+            }
+            return Ok(Ok(State::Motion {
+                moving: hands.iter().any(|h| h.moving),
+                words: "your hand".to_owned(),
+                subject: hands.iter().cloned().map(Match::Hand).collect(),
+            }));
+        }
+        if hands.is_empty() {
+            return Ok(Err(self.not_found("I don't see your hand.".to_owned())));
+        }
+        let mut ids: Vec<ObjectId> = Vec::new();
+        let verb = match event.action {
+            Action::PointAt => {
+                ids.extend(hands.iter().filter_map(|h| h.pointing_at));
+                "pointing at"
+            }
+            Action::Hold | Action::PickUp | Action::PutDown => {
+                ids.extend(hands.iter().flat_map(|h| h.touching.iter().copied()));
+                ids.retain(|id| self.now.object(*id).is_some_and(speech::is_lifted));
+                "holding"
+            }
+            _ => {
+                ids.extend(hands.iter().flat_map(|h| h.touching.iter().copied()));
+                "touching"
+            }
+        };
+        ids.sort();
+        ids.dedup();
+        let objects = ids
+            .iter()
+            .filter_map(|id| self.now.object(*id).cloned())
+            .collect();
+        Ok(Ok(State::Contact { objects, verb }))
+    }
+
+    fn which(&self, query: &Query) -> Step<Reply> {
+        if let Some(event) = &query.event {
+            if query.time == TimeSpec::Now {
+                let state = match self.state_now(event)? {
+                    Ok(state) => state,
+                    Err(stop) => return Ok(Err(stop)),
+                };
+                return Ok(Ok(match state {
+                    State::Contact { objects, verb } => {
+                        let objects = match &event.target {
+                            Some(d) if !d.is_any() => {
+                                let fitting = match self.all(d, self.now)? {
+                                    Ok(f) => f,
+                                    Err(stop) => return Ok(Err(stop)),
+                                };
+                                objects
+                                    .into_iter()
+                                    .filter(|o| fitting.iter().any(|c| c.object.id == o.id))
+                                    .collect()
+                            }
+                            _ => objects,
+                        };
+                        self.objects_reply(
+                            &objects,
+                            &format!("You are {verb}"),
+                            &format!("You aren't {verb} anything."),
+                        )
+                    }
+                    State::Motion {
+                        moving,
+                        words,
+                        subject,
+                    } => self.answered(
+                        format!(
+                            "{} is {}.",
+                            speech::capitalise(&words),
+                            if moving { "moving" } else { "still" }
+                        ),
+                        subject,
+                        Value::YesNo { yes: moving },
+                        1.0,
+                    ),
+                }));
+            }
+            let window = match self.window(&query.time)? {
+                Ok(w) => w,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let found = match self.occurrences(event, &window, Targets::All)? {
+                Ok(found) => found,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let mut events = found.events;
+            // Just after (or just before) a happening: the nearest one to it, on
+            // another object than the anchor's.
+            let anchor_object = window
+                .after
+                .as_ref()
+                .or(window.before.as_ref())
+                .and_then(acted_on)
+                .map(|t| t.id.clone());
+            if let Some(anchor) = &anchor_object {
+                events.retain(|e| acted_on(e).is_some_and(|t| &t.id != anchor));
+                if window.after.is_some() {
+                    events.truncate(1);
+                } else if let Some(last) = events.pop() {
+                    events = vec![last];
+                }
+            }
+            let mut objects: Vec<String> = Vec::new();
+            for e in &events {
+                if let Some(t) = acted_on(e).filter(|t| t.kind == ThingKind::Object)
+                    && !objects.contains(&t.id)
+                {
+                    objects.push(t.id.clone());
+                }
+            }
+            if objects.is_empty() {
+                return Ok(Ok(self.not_found(format!(
+                    "I don't remember {} {} anything{}.",
+                    found.actor_words,
+                    speech::gerund(event.action),
+                    time_words(&query.time)
+                ))));
+            }
+            let items: Vec<String> = objects
+                .iter()
+                .filter_map(|id| {
+                    let last = events
+                        .iter()
+                        .rev()
+                        .find(|e| acted_on(e).is_some_and(|t| &t.id == id))?;
+                    let thing = acted_on(last)?;
+                    Some(format!(
+                        "{} {}",
+                        speech::thing_phrase(thing),
+                        speech::time_phrase(last, self.now.t)
+                    ))
+                })
+                .collect();
+            let who = capitalise_you(&found.actor_words);
+            let anchor = window
+                .after
+                .as_ref()
+                .map(|a| ("After", a))
+                .or(window.before.as_ref().map(|a| ("Before", a)));
+            let sentence = match (anchor, events.as_slice()) {
+                // "After you touched the green ball, you touched the red box, 20 seconds ago."
+                (Some((word, anchor)), [only]) => format!(
+                    "{word} {} {} {}, {} {} {}, {}.{}",
+                    found.actor_words,
+                    anchor_verb(anchor),
+                    acted_on(anchor)
+                        .map(speech::thing_phrase)
+                        .unwrap_or_default(),
+                    found.actor_words,
+                    event.action.past(),
+                    acted_on(only).map(speech::thing_phrase).unwrap_or_default(),
+                    speech::time_phrase(only, self.now.t),
+                    found.notes
+                ),
+                _ => format!(
+                    "{who} {} {}.{}",
+                    event.action.past(),
+                    speech::join(&items, "and"),
+                    found.notes
+                ),
+            };
+            let ids = objects.iter().filter_map(|id| id.parse().ok()).collect();
+            return Ok(Ok(self.answered(
+                sentence,
+                events.into_iter().map(boxed).collect(),
+                Value::Objects { objects: ids },
+                found.confidence,
+            )));
+        }
+        let referent = query.referent.clone().unwrap_or_default();
+        let scene = match self.scene_at(&query.time)? {
+            Ok(scene) => scene,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let found = match self.one(&referent, &scene)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let phrase = speech::object_phrase(&found.object);
+        let place = speech::location_phrase(found.object.position);
+        let sentence = if found.present {
+            format!("It is {phrase}, {place}.")
+        } else {
+            format!("It was {phrase}, {place}; I don't see it now.")
+        };
+        let mut matches = vec![Match::Object(found.object.clone())];
+        matches.extend(found.event.clone().map(boxed));
+        Ok(Ok(self.answered(
+            format!("{sentence}{}", Self::imagined_note(&found)),
+            matches,
+            Value::Objects {
+                objects: vec![found.object.id],
+            },
+            found.confidence,
+        )))
+    }
+
+    /// "You are holding the red box." / "You aren't holding anything."
+    fn objects_reply(&self, objects: &[ObjectState], lead: &str, none: &str) -> Reply {
+        if objects.is_empty() {
+            return self.not_found(none.to_owned());
+        }
+        let refs: Vec<&ObjectState> = objects.iter().collect();
+        let confidence = objects
+            .iter()
+            .map(|o| presence_confidence(o.presence))
+            .fold(1.0, f64::min);
+        let sentence = format!(
+            "{lead} {}.",
+            speech::join(&speech::distinct_phrases(&refs), "and")
+        );
+        self.answered(
+            sentence,
+            objects.iter().cloned().map(Match::Object).collect(),
+            Value::Objects {
+                objects: objects.iter().map(|o| o.id).collect(),
+            },
+            confidence,
+        )
+    }
+
+    fn when(&self, query: &Query) -> Step<Reply> {
+        let Some(event) = &query.event else {
+            return Ok(Ok(
+                self.not_found("When what? Say what happened.".to_owned())
+            ));
+        };
+        let window = match self.window(&query.time)? {
+            Ok(w) => w,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let found = match self.occurrences(event, &window, Targets::One)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let Some(latest) = found.events.last().cloned() else {
+            return Ok(Ok(self.not_found(format!(
+                "I don't remember {} {}{}.{}",
+                found.actor_words,
+                speech::gerund(event.action),
+                found.target_words,
+                found.notes
+            ))));
+        };
+        let when = speech::time_phrase(&latest, self.now.t);
+        let who = capitalise_you(&found.actor_words);
+        let what = format!("{who} {}{}", event.action.past(), found.target_words);
+        let sentence = match found.events.len() {
             1 => format!("{what} {when}."),
             n => {
-                let count = if n >= HISTORY_WINDOW {
+                let count = if n >= COUNT_WINDOW {
                     format!("at least {n} times")
                 } else {
                     format!("{} times", speech::number_word(n))
@@ -406,100 +1153,404 @@ impl Context<'_> {
                 format!("{what} {count}; the last time was {when}.")
             }
         };
-        events.reverse();
-        Ok(self.reply(
-            format!("{}{notes}", Hedge::of(confidence).apply(&sentence)),
-            events.into_iter().map(Match::Event).collect(),
-            confidence,
-            Outcome::Answered,
-        ))
+        let recent: Vec<Match> = found
+            .events
+            .iter()
+            .rev()
+            .take(HISTORY_WINDOW)
+            .rev()
+            .cloned()
+            .map(boxed)
+            .collect();
+        Ok(Ok(self.answered(
+            format!("{sentence}{}", found.notes),
+            recent,
+            Value::Time {
+                t_s: latest.t_s,
+                ago_s: self.now.t.0 - latest.t_s,
+            },
+            found.confidence,
+        )))
     }
 
-    fn what_did(&self, action: Action) -> Result<Reply, MemoryError> {
-        let query = EventQuery::latest(HISTORY_WINDOW)
-            .kinds(&[action.event_kind()])
-            .by_hand();
-        let mut events = self.memory.events(&query)?;
-        events.retain(|e| e.object.is_some());
-        if events.is_empty() {
-            return Ok(self.not_found(format!(
-                "I don't remember you {} anything.",
-                speech::gerund(action)
+    fn where_is(&self, query: &Query) -> Step<Reply> {
+        if let Some(event) = &query.event {
+            // "where did I put the red box": where the latest occurrence left it.
+            let window = match self.window(&query.time)? {
+                Ok(w) => w,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let found = match self.occurrences(event, &window, Targets::One)? {
+                Ok(found) => found,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let Some(latest) = found.events.last().cloned() else {
+                return Ok(Ok(self.not_found(format!(
+                    "I don't remember {} {}{}.",
+                    found.actor_words,
+                    speech::gerund(event.action),
+                    found.target_words
+                ))));
+            };
+            let Some(mut thing) = acted_on(&latest).cloned() else {
+                return Ok(Ok(self.not_found("I don't remember where.".to_owned())));
+            };
+            if event.action == Action::Move {
+                // Where a move left it: where it was put down, or came to rest.
+                if let Some(end) = self.end_of(&latest)?
+                    && let Some(rest) = acted_on(&end)
+                {
+                    thing.position = rest.position;
+                }
+            }
+            let at = TablePoint::new(thing.position[0], thing.position[1], thing.position[2]);
+            let place = speech::location_phrase(at);
+            let who = capitalise_you(&found.actor_words);
+            let sentence = format!(
+                "{who} {} {} {place}, {}.",
+                event.action.past(),
+                speech::thing_phrase(&thing),
+                speech::time_phrase(&latest, self.now.t)
+            );
+            return Ok(Ok(self.answered(
+                sentence,
+                vec![boxed(latest)],
+                Value::Place {
+                    object: thing.id.parse().ok(),
+                    position: at,
+                    words: place,
+                },
+                found.confidence,
             )));
         }
-        events.reverse();
-        let items: Vec<String> = events
-            .iter()
-            .filter_map(|e| {
-                e.object.as_ref().map(|o| {
-                    format!(
-                        "{} {}",
-                        speech::thing_phrase(o),
-                        speech::time_phrase(e, self.now.t)
-                    )
-                })
-            })
-            .collect();
-        let sentence = format!("You {} {}.", action.past(), speech::join(&items, "and"));
-        Ok(self.reply(
+        let referent = query.referent.clone().unwrap_or_default();
+        let past = !matches!(
+            query.time,
+            TimeSpec::Default | TimeSpec::Now | TimeSpec::Within { .. }
+        );
+        // The object is named as it is now; its place is taken from the scene then.
+        let found = match self.one(&referent, self.now)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let (object, present_then) = if past {
+            let scene = match self.scene_at(&query.time)? {
+                Ok(scene) => scene,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            match scene.object(found.object.id) {
+                Some(o) => (o.clone(), true),
+                None => {
+                    return Ok(Ok(self.not_found(format!(
+                        "{} was not on the table then.",
+                        speech::capitalise(&speech::object_phrase(&found.object))
+                    ))));
+                }
+            }
+        } else {
+            (found.object.clone(), found.present)
+        };
+        let phrase = speech::object_phrase(&object);
+        let place = speech::location_phrase(object.position);
+        let sentence = if past && present_then {
+            format!("{phrase} was {place}{}.", time_words(&query.time))
+        } else if !found.present {
+            format!("{phrase} was {place}; I don't see it now.")
+        } else if self.held(&object) {
+            format!("{phrase} is in your hand.")
+        } else {
+            match object.presence {
+                Presence::Imagined => format!(
+                    "You told me there is {} {place}.",
+                    speech::indefinite(&speech::object_noun(&object))
+                ),
+                Presence::Occluded => format!(
+                    "{phrase} is {place}, but I can't see it right now: I think your hand is covering it."
+                ),
+                Presence::Seen => format!("{phrase} is {place}."),
+            }
+        };
+        let value = Value::Place {
+            object: Some(object.id),
+            position: object.position,
+            words: place,
+        };
+        let matches = vec![Match::Object(object.clone())];
+        if object.presence == Presence::Imagined && found.present && !past {
+            return Ok(Ok(self.reply(
+                sentence,
+                matches,
+                value,
+                found.confidence,
+                Outcome::Answered,
+            )));
+        }
+        Ok(Ok(self.answered(
             sentence,
-            events.into_iter().map(Match::Event).collect(),
-            1.0,
-            Outcome::Answered,
-        ))
+            matches,
+            value,
+            found.confidence,
+        )))
     }
 
-    fn what_did_around(&self, action: Action, anchor: &TimeAnchor) -> Result<Reply, MemoryError> {
-        let anchor_object = match self.one(&anchor.referent)? {
+    fn held(&self, object: &ObjectState) -> bool {
+        speech::is_lifted(object)
+            && self
+                .now
+                .hands
+                .iter()
+                .any(|h| h.touching.contains(&object.id))
+    }
+
+    fn how_long(&self, query: &Query) -> Step<Reply> {
+        let Some(event) = &query.event else {
+            return Ok(Ok(
+                self.not_found("How long what? Say what happened.".to_owned())
+            ));
+        };
+        let window = match self.window(&query.time)? {
+            Ok(w) => w,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let found = match self.occurrences(event, &window, Targets::One)? {
             Ok(found) => found,
-            Err(reply) => return Ok(reply),
+            Err(stop) => return Ok(Err(stop)),
         };
-        let anchor_id = anchor_object.object.id.to_string();
-        let anchor_words = speech::object_phrase(&anchor_object.object);
-        let Some(anchor_event) = self
-            .resolver
-            .latest_action(action.event_kind(), &anchor_id)?
-        else {
-            return Ok(self.not_found(format!(
-                "I don't remember you {} {anchor_words}.",
-                speech::gerund(action)
-            )));
+        let Some(start) = found.events.last().cloned() else {
+            return Ok(Ok(self.not_found(format!(
+                "I don't remember {} {}{}.",
+                found.actor_words,
+                speech::gerund(event.action),
+                found.target_words
+            ))));
         };
-        let query = match anchor.sequence {
-            Sequence::Before => EventQuery::latest(HISTORY_WINDOW).beyond(anchor_event.id),
-            Sequence::After => EventQuery::earliest(HISTORY_WINDOW).beyond(anchor_event.id),
+        let end = self.end_of(&start)?;
+        let (seconds, ongoing) = match &end {
+            Some(end) => (end.t_s - start.t_s, false),
+            None => (self.now.t.0 - start.t_s, true),
         };
-        let found = self
-            .memory
-            .events(&query.kinds(&[action.event_kind()]).by_hand())?
-            .into_iter()
-            .find(|e| e.object.as_ref().is_some_and(|o| o.id != anchor_id));
-        let seq = sequence_word(anchor.sequence);
-        let Some(event) = found else {
-            return Ok(self.not_found(format!(
-                "I don't remember you {} anything {seq} {anchor_words}.",
-                speech::gerund(action)
-            )));
+        let who = capitalise_you(&found.actor_words);
+        let verb = match event.action {
+            Action::PickUp | Action::Hold | Action::Move if start.kind == EventKind::PickUp => {
+                "held".to_owned()
+            }
+            other => other.past().to_owned(),
         };
-        let what = event
-            .object
-            .as_ref()
-            .map(speech::thing_phrase)
+        let thing = acted_on(&start)
+            .filter(|t| t.kind == ThingKind::Object)
+            .map(|t| format!(" {}", speech::thing_phrase(t)))
             .unwrap_or_default();
-        let sentence = format!(
-            "{} you {} {anchor_words}, you {} {what}, {}.",
-            speech::capitalise(seq),
-            action.past(),
-            action.past(),
-            speech::time_phrase(&event, self.now.t)
-        );
-        let confidence = anchor_object.confidence;
-        Ok(self.reply(
-            Hedge::of(confidence).apply(&sentence),
-            vec![Match::Event(event)],
+        let sentence = if ongoing {
+            format!(
+                "{who} have {verb}{thing} for {} so far.",
+                speech::seconds_phrase(seconds)
+            )
+        } else {
+            format!(
+                "{who} {verb}{thing} for {}, {}.",
+                speech::seconds_phrase(seconds),
+                speech::time_phrase(&start, self.now.t)
+            )
+        };
+        let mut matches = vec![boxed(start)];
+        matches.extend(end.map(boxed));
+        Ok(Ok(self.answered(
+            sentence,
+            matches,
+            Value::Duration { seconds, ongoing },
+            found.confidence,
+        )))
+    }
+
+    fn how_many(&self, query: &Query) -> Step<Reply> {
+        if let Some(event) = &query.event {
+            let window = match self.window(&query.time)? {
+                Ok(w) => w,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let times = query.count == Some(CountOf::Times);
+            let targets = if times { Targets::One } else { Targets::All };
+            let found = match self.occurrences(event, &window, targets)? {
+                Ok(found) => found,
+                Err(stop) => return Ok(Err(stop)),
+            };
+            let who = capitalise_you(&found.actor_words);
+            if times {
+                let n = found.events.len();
+                let sentence = format!(
+                    "{who} {}{} {}.",
+                    event.action.past(),
+                    found.target_words,
+                    times_phrase(n)
+                );
+                return Ok(Ok(self.answered(
+                    sentence,
+                    found.events.into_iter().map(boxed).collect(),
+                    Value::Count { count: n },
+                    found.confidence,
+                )));
+            }
+            let mut objects: Vec<String> = Vec::new();
+            for e in &found.events {
+                if let Some(t) = acted_on(e).filter(|t| t.kind == ThingKind::Object)
+                    && !objects.contains(&t.id)
+                {
+                    objects.push(t.id.clone());
+                }
+            }
+            let n = objects.len();
+            let noun = plural_noun(event.target.as_ref(), n);
+            let sentence = format!(
+                "{who} {} {} {noun}.",
+                event.action.past(),
+                speech::number_word(n)
+            );
+            return Ok(Ok(self.answered(
+                sentence,
+                found.events.into_iter().map(boxed).collect(),
+                Value::Count { count: n },
+                found.confidence,
+            )));
+        }
+        let filter = query.referent.clone().unwrap_or_default();
+        let scene = match self.scene_at(&query.time)? {
+            Ok(scene) => scene,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let candidates = match self.all(&filter, &scene)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let (imagined, sensed): (Vec<&Candidate>, Vec<&Candidate>) = candidates
+            .iter()
+            .partition(|c| c.object.presence == Presence::Imagined);
+        let occluded = sensed
+            .iter()
+            .filter(|c| c.object.presence == Presence::Occluded)
+            .count();
+        let noun = plural_noun(Some(&filter), sensed.len());
+        let saw = if scene.t.0 < self.now.t.0 - 0.5 {
+            "saw"
+        } else {
+            "see"
+        };
+        let mut sentence = format!("I {saw} {} {noun}.", speech::number_word(sensed.len()));
+        if occluded > 0 {
+            sentence.push_str(&format!(
+                " {} of them {} hidden under your hand right now.",
+                speech::capitalise(&speech::number_word(occluded)),
+                if occluded == 1 { "is" } else { "are" }
+            ));
+        }
+        if !imagined.is_empty() {
+            sentence.push_str(&format!(
+                " You also told me about {} more.",
+                speech::number_word(imagined.len())
+            ));
+        }
+        let confidence = sensed.iter().map(|c| c.confidence).fold(1.0, f64::min);
+        Ok(Ok(self.answered(
+            sentence,
+            candidates
+                .iter()
+                .map(|c| Match::Object(c.object.clone()))
+                .collect(),
+            Value::Count {
+                count: sensed.len(),
+            },
             confidence,
-            Outcome::Answered,
-        ))
+        )))
+    }
+
+    fn attribute(&self, query: &Query) -> Step<Reply> {
+        let referent = query.referent.clone().unwrap_or_default();
+        let scene = match self.scene_at(&query.time)? {
+            Ok(scene) => scene,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let found = match self.one(&referent, &scene)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let object = &found.object;
+        let attribute = query.attribute.unwrap_or(Attribute::Colour);
+        let (value, words) = match attribute {
+            Attribute::Colour => (
+                object.colour.as_str().to_owned(),
+                object.colour.as_str().to_owned(),
+            ),
+            Attribute::Shape => (
+                object.shape.as_str().to_owned(),
+                format!("a {}", shape_noun(object.shape)),
+            ),
+            Attribute::Size => (
+                object.size.as_str().to_owned(),
+                size_word(object.size).to_owned(),
+            ),
+        };
+        let is = if found.present { "is" } else { "was" };
+        let sentence = format!(
+            "{} {is} {words}.",
+            speech::capitalise(&described_without(&referent, object, attribute))
+        );
+        let mut matches = vec![Match::Object(object.clone())];
+        matches.extend(found.event.clone().map(boxed));
+        Ok(Ok(self.answered(
+            sentence,
+            matches,
+            Value::Attribute { attribute, value },
+            found.confidence,
+        )))
+    }
+
+    fn what_happened(&self, query: &Query) -> Step<Reply> {
+        let Some(referent) = &query.referent else {
+            return Ok(Ok(self.procedure()?));
+        };
+        let found = match self.one(referent, self.now)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let id = found.object.id.to_string();
+        let mut events = self
+            .memory
+            .events(&EventQuery::latest(HISTORY_WINDOW).object(id.clone()))?;
+        events.extend(
+            self.memory
+                .events(&EventQuery::latest(HISTORY_WINDOW).subject(id))?,
+        );
+        events.sort_by(time_then_id);
+        events.dedup_by_key(|e| e.id);
+        let phrase = speech::object_phrase(&found.object);
+        if events.is_empty() {
+            return Ok(Ok(self.not_found(format!(
+                "Nothing has happened to {phrase} that I remember."
+            ))));
+        }
+        let steps: Vec<String> = events
+            .iter()
+            .filter_map(|e| {
+                let action = Action::of_event(e.kind)?;
+                let step = if e.object.is_some() {
+                    format!("you {} it", action.past())
+                } else {
+                    format!("it {}", action.past())
+                };
+                Some(format!("{step} {}", speech::time_phrase(e, self.now.t)))
+            })
+            .collect();
+        let sentence = format!(
+            "{}: {}.",
+            speech::capitalise(&phrase),
+            speech::join(&steps, "and")
+        );
+        let ids = events.iter().map(|e| e.id).collect();
+        Ok(Ok(self.answered(
+            sentence,
+            events.into_iter().map(boxed).collect(),
+            Value::Steps { events: ids },
+            found.confidence,
+        )))
     }
 
     fn procedure(&self) -> Result<Reply, MemoryError> {
@@ -515,10 +1566,9 @@ impl Context<'_> {
         let mut steps = Vec::with_capacity(events.len());
         let mut previous_object: Option<&str> = None;
         for event in &events {
-            let Some(object) = event.object.as_ref() else {
-                continue;
-            };
-            let Some(action) = Action::of_event(event.kind) else {
+            let (Some(object), Some(action)) =
+                (event.object.as_ref(), Action::of_event(event.kind))
+            else {
                 continue;
             };
             // The same object as the step before is "it": "then you picked it up".
@@ -552,185 +1602,73 @@ impl Context<'_> {
         } else {
             sentence
         };
+        let ids = events.iter().map(|e| e.id).collect();
         Ok(self.reply(
             sentence,
-            events.into_iter().map(Match::Event).collect(),
+            events.into_iter().map(boxed).collect(),
+            Value::Steps { events: ids },
             1.0,
             Outcome::Answered,
         ))
     }
 
-    fn held(&self, object: &ObjectState) -> bool {
-        speech::is_lifted(object)
-            && self
-                .now
-                .hands
-                .iter()
-                .any(|h| h.touching.contains(&object.id))
-    }
-
-    fn where_is(&self, target: &ReferentDescription) -> Result<Reply, MemoryError> {
-        let found = match self.one(target)? {
-            Ok(found) => found,
-            Err(reply) => return Ok(reply),
-        };
-        let object = &found.object;
-        let phrase = speech::object_phrase(object);
-        let place = speech::location_phrase(object.position);
-        let sentence = if !found.present {
-            format!("{phrase} was {place}; I don't see it now.")
-        } else if self.held(object) {
-            format!("{phrase} is in your hand.")
-        } else {
-            match object.presence {
-                Presence::Imagined => {
-                    format!(
-                        "You told me there is {} {place}.",
-                        speech::indefinite(&speech::object_noun(object))
-                    )
-                }
-                Presence::Occluded => format!(
-                    "{phrase} is {place}, but I can't see it right now: I think your hand is covering it."
-                ),
-                Presence::Seen => format!("{phrase} is {place}."),
-            }
-        };
-        let answer = if object.presence == Presence::Imagined && found.present {
-            sentence
-        } else {
-            Hedge::of(found.confidence).apply(&sentence)
-        };
-        Ok(self.reply(
-            answer,
-            vec![Match::Object(object.clone())],
-            found.confidence,
-            Outcome::Answered,
-        ))
-    }
-
-    fn hand_contact(&self, contact: Contact) -> Reply {
+    /// What the hand is doing now: holding, touching, pointing, moving.
+    fn doing(&self) -> Reply {
         if self.now.hands.is_empty() {
             return self.not_found("I don't see your hand.".to_owned());
         }
-        let mut ids = Vec::new();
+        let mut parts: Vec<String> = Vec::new();
+        let mut objects: Vec<ObjectState> = Vec::new();
         for hand in &self.now.hands {
-            match contact {
-                Contact::Touching => ids.extend(hand.touching.iter().copied()),
-                Contact::Pointing => ids.extend(hand.pointing_at),
-            }
-        }
-        ids.sort();
-        ids.dedup();
-        let objects: Vec<&ObjectState> = ids.iter().filter_map(|id| self.now.object(*id)).collect();
-        let verb = match contact {
-            Contact::Touching => "touching",
-            Contact::Pointing => "pointing at",
-        };
-        if objects.is_empty() {
-            return self.not_found(format!("Your hand isn't {verb} anything."));
-        }
-        let confidence = objects
-            .iter()
-            .map(|o| presence_confidence(o.presence))
-            .fold(1.0, f64::min);
-        let phrases = speech::distinct_phrases(&objects);
-        let sentence = format!("Your hand is {verb} {}.", speech::join(&phrases, "and"));
-        self.reply(
-            Hedge::of(confidence).apply(&sentence),
-            objects
-                .into_iter()
-                .map(|o| Match::Object(o.clone()))
-                .collect(),
-            confidence,
-            Outcome::Answered,
-        )
-    }
-
-    fn is_moving(&self, actor: &Actor) -> Result<Reply, MemoryError> {
-        match actor {
-            Actor::Hand => {
-                if self.now.hands.is_empty() {
-                    return Ok(self.not_found("I don't see your hand.".to_owned()));
+            for id in &hand.touching {
+                if let Some(object) = self.now.object(*id) {
+                    let verb = if speech::is_lifted(object) {
+                        "holding"
+                    } else {
+                        "touching"
+                    };
+                    parts.push(format!("{verb} {}", speech::object_phrase(object)));
+                    objects.push(object.clone());
                 }
-                let moving = self.now.hands.iter().any(|h| h.moving);
-                let sentence = if moving {
-                    "Yes, your hand is moving."
-                } else {
-                    "No, your hand is still."
-                };
-                Ok(self.reply(
-                    sentence.to_owned(),
-                    self.now.hands.iter().cloned().map(Match::Hand).collect(),
-                    1.0,
-                    Outcome::Answered,
-                ))
             }
-            Actor::Object(description) => {
-                let found = match self.one(description)? {
-                    Ok(found) => found,
-                    Err(reply) => return Ok(reply),
-                };
-                let phrase = speech::object_phrase(&found.object);
-                let sentence = if found.object.moving {
-                    format!("Yes, {phrase} is moving.")
-                } else {
-                    format!("No, {phrase} is still.")
-                };
-                Ok(self.reply(
-                    format!(
-                        "{}{}",
-                        Hedge::of(found.confidence).apply(&sentence),
-                        Self::imagined_note(&found)
-                    ),
-                    vec![Match::Object(found.object.clone())],
-                    found.confidence,
-                    Outcome::Answered,
-                ))
+            if let Some(object) = hand.pointing_at.and_then(|id| self.now.object(id)) {
+                parts.push(format!("pointing at {}", speech::object_phrase(object)));
+                objects.push(object.clone());
             }
         }
-    }
-
-    fn count(&self, filter: &ReferentDescription) -> Reply {
-        let candidates = self.resolver.candidates(filter);
-        let (imagined, sensed): (Vec<&Candidate>, Vec<&Candidate>) = candidates
-            .iter()
-            .partition(|c| c.object.presence == Presence::Imagined);
-        let occluded = sensed
-            .iter()
-            .filter(|c| c.object.presence == Presence::Occluded)
-            .count();
-        let noun = plural_noun(filter, sensed.len());
-        let mut sentence = format!("I see {} {noun}.", speech::number_word(sensed.len()));
-        if occluded > 0 {
-            sentence.push_str(&format!(
-                " {} of them {} hidden under your hand right now.",
-                speech::capitalise(&speech::number_word(occluded)),
-                if occluded == 1 { "is" } else { "are" }
-            ));
+        let moving = self.now.hands.iter().any(|h| h.moving);
+        if parts.is_empty() {
+            parts.push(if moving { "moving" } else { "resting, still" }.to_owned());
+        } else if moving {
+            parts.push("moving".to_owned());
         }
-        if !imagined.is_empty() {
-            sentence.push_str(&format!(
-                " You also told me about {} more.",
-                speech::number_word(imagined.len())
-            ));
-        }
-        let confidence = sensed.iter().map(|c| c.confidence).fold(1.0, f64::min);
+        let sentence = format!("Your hand is {}.", speech::join(&parts, "and"));
+        let mut matches: Vec<Match> = self.now.hands.iter().cloned().map(Match::Hand).collect();
+        matches.extend(objects.iter().cloned().map(Match::Object));
         self.reply(
-            Hedge::of(confidence).apply(&sentence),
-            candidates
-                .iter()
-                .map(|c| Match::Object(c.object.clone()))
-                .collect(),
-            confidence,
+            sentence,
+            matches,
+            Value::Objects {
+                objects: objects.iter().map(|o| o.id).collect(),
+            },
+            1.0,
             Outcome::Answered,
         )
     }
 
-    fn scene(&self) -> Reply {
-        let (imagined, sensed): (Vec<&ObjectState>, Vec<&ObjectState>) = self
-            .now
-            .objects
+    fn scene(&self, query: &Query) -> Step<Reply> {
+        let scene = match self.scene_at(&query.time)? {
+            Ok(scene) => scene,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let filter = query.referent.clone().unwrap_or_default();
+        let found = match self.all(&filter, &scene)? {
+            Ok(found) => found,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let (imagined, sensed): (Vec<&ObjectState>, Vec<&ObjectState>) = found
             .iter()
+            .map(|c| &c.object)
             .partition(|o| o.presence == Presence::Imagined);
         let describe = |objects: &[&ObjectState]| -> Vec<String> {
             objects
@@ -744,10 +1682,22 @@ impl Context<'_> {
                 })
                 .collect()
         };
-        let mut sentence = if sensed.is_empty() {
-            "I don't see anything on the table.".to_owned()
+        let saw = if scene.t.0 < self.now.t.0 - 0.5 {
+            "saw"
         } else {
-            format!("I see {}.", speech::join(&describe(&sensed), "and"))
+            "see"
+        };
+        let place = match &filter.relation {
+            Some(_) => format!(" {}", filter.to_string().trim_start_matches("the one ")),
+            None => " on the table".to_owned(),
+        };
+        let mut sentence = if sensed.is_empty() {
+            format!(
+                "I don't {} anything{place}.",
+                if saw == "saw" { "remember" } else { "see" }
+            )
+        } else {
+            format!("I {saw} {}.", speech::join(&describe(&sensed), "and"))
         };
         if !imagined.is_empty() {
             sentence.push_str(&format!(
@@ -755,33 +1705,250 @@ impl Context<'_> {
                 speech::join(&describe(&imagined), "and")
             ));
         }
-        self.reply(
+        let ids = found.iter().map(|c| c.object.id).collect();
+        Ok(Ok(self.reply(
             sentence,
-            self.now
-                .objects
-                .iter()
-                .cloned()
-                .map(Match::Object)
-                .collect(),
+            found.into_iter().map(|c| Match::Object(c.object)).collect(),
+            Value::Objects { objects: ids },
             1.0,
             Outcome::Answered,
-        )
+        )))
     }
 }
 
+/// The reply when a referent is not one object: which one (with the candidates), or
+/// that there is none.
+pub fn unresolved_reply(
+    resolution: Resolution,
+    description: &ReferentDescription,
+    understood: &Understood,
+) -> Reply {
+    let reply = |answer: String, matches: Vec<Match>, confidence: f64, outcome| Reply {
+        answer,
+        matches,
+        value: Value::None,
+        understood: understood.clone(),
+        confidence,
+        outcome,
+    };
+    let clarify = |candidates: &[Candidate], description: &ReferentDescription| {
+        let objects: Vec<&ObjectState> = candidates.iter().map(|c| &c.object).collect();
+        let phrases = speech::distinct_phrases(&objects);
+        let which = if description.has_attributes() {
+            description.attribute_words()
+        } else {
+            "one".to_owned()
+        };
+        let answer = format!(
+            "Which {which} do you mean: {}?",
+            speech::join(&phrases, "or")
+        );
+        let matches = candidates
+            .iter()
+            .map(|c| Match::Object(c.object.clone()))
+            .collect();
+        // A guess among n would be right one time in n.
+        let confidence = 1.0 / candidates.len().max(1) as f64;
+        reply(answer, matches, confidence, Outcome::Clarify)
+    };
+    match resolution {
+        Resolution::Found(found) => clarify(&[found], description),
+        Resolution::Ambiguous(candidates) => clarify(&candidates, description),
+        Resolution::NoAntecedent(candidates) if !candidates.is_empty() => {
+            clarify(&candidates, &ReferentDescription::default())
+        }
+        Resolution::NoAntecedent(_) => reply(
+            "I don't know which object you mean.".to_owned(),
+            Vec::new(),
+            1.0,
+            Outcome::NotFound,
+        ),
+        Resolution::NotFound(sentence) => reply(sentence, Vec::new(), 1.0, Outcome::NotFound),
+    }
+}
+
+/// A state of the present, for yes/no and "what am I …".
+enum State {
+    /// Whether something moves.
+    Motion {
+        moving: bool,
+        words: String,
+        subject: Vec<Match>,
+    },
+    /// The objects the hand touches, holds or points at.
+    Contact {
+        objects: Vec<ObjectState>,
+        verb: &'static str,
+    },
+}
+
+/// The past tense of the action an event records ("touched", "picked up").
+fn anchor_verb(event: &Event) -> &'static str {
+    Action::of_event(event.kind).map_or("did something to", Action::past)
+}
+
+fn boxed(event: Event) -> Match {
+    Match::Event(Box::new(event))
+}
+
+fn yes_word(yes: bool) -> &'static str {
+    if yes { "Yes" } else { "No" }
+}
+
+/// "you" → "You" at the start of a sentence; object phrases too.
+fn capitalise_you(words: &str) -> String {
+    speech::capitalise(words)
+}
+
+/// "once", "twice", "three times".
+fn times_phrase(n: usize) -> String {
+    match n {
+        0 => "no times".to_owned(),
+        1 => "once".to_owned(),
+        2 => "twice".to_owned(),
+        n => format!("{} times", speech::number_word(n)),
+    }
+}
+
+/// "a purple one", "a small red ball on your left": an indefinite description.
+fn indefinite_description(d: &ReferentDescription) -> String {
+    let words = d.to_string();
+    let rest = words.strip_prefix("the ").unwrap_or(&words);
+    speech::indefinite(rest)
+}
+
+/// A predicate in words: "red", "on your left", "the biggest".
+fn predicate_words(predicate: &ReferentDescription) -> String {
+    if let Some(relation) = &predicate.relation
+        && !predicate.has_attributes()
+        && predicate.superlative.is_none()
+    {
+        let full = ReferentDescription {
+            relation: Some(relation.clone()),
+            ..ReferentDescription::default()
+        }
+        .to_string();
+        return full.trim_start_matches("the one ").to_owned();
+    }
+    if predicate.superlative.is_some() {
+        return predicate.to_string();
+    }
+    let mut words = Vec::new();
+    if let Some(size) = predicate.size {
+        words.push(size_word(size).to_owned());
+    }
+    if let Some(colour) = predicate.colour {
+        words.push(colour.as_str().to_owned());
+    }
+    if let Some(shape) = predicate.shape {
+        words.push(format!("a {}", shape_noun(shape)));
+    }
+    words.join(" ")
+}
+
+/// The object as the question called it, without the attribute asked for: "the
+/// cylinder" for "what colour is the cylinder".
+fn described_without(
+    referent: &ReferentDescription,
+    object: &ObjectState,
+    attribute: Attribute,
+) -> String {
+    let mut words: Vec<&str> = vec!["the"];
+    if attribute != Attribute::Size && referent.size.is_some() {
+        words.push(size_word(object.size));
+    }
+    if attribute != Attribute::Colour {
+        words.push(object.colour.as_str());
+    }
+    let noun = if attribute == Attribute::Shape {
+        "one"
+    } else {
+        shape_noun(object.shape)
+    };
+    words.push(noun);
+    words.join(" ")
+}
+
+/// " then", " ten seconds ago", " before you picked up the red one": the time of a
+/// question, for a reply.
+fn time_words(time: &TimeSpec) -> String {
+    match time {
+        TimeSpec::Default => String::new(),
+        TimeSpec::Now => " now".to_owned(),
+        TimeSpec::Start => " at the start".to_owned(),
+        TimeSpec::Ago { seconds } => format!(" {} ago", speech::seconds_phrase(*seconds)),
+        TimeSpec::Within { seconds } => {
+            format!(" in the last {}", speech::seconds_phrase(*seconds))
+        }
+        TimeSpec::Before { event } => format!(" before {}", pattern_words(event)),
+        TimeSpec::After { event } => format!(" after {}", pattern_words(event)),
+    }
+}
+
+/// "you touched the red one", "the blue one appeared".
+fn pattern_words(pattern: &EventPattern) -> String {
+    let actor = match &pattern.actor {
+        Actor::Hand => "you".to_owned(),
+        Actor::Anyone => "someone".to_owned(),
+        Actor::Object(d) => d.to_string(),
+    };
+    let target = pattern
+        .target
+        .as_ref()
+        .map(|t| format!(" {t}"))
+        .unwrap_or_default();
+    format!("{actor} {}{target}", pattern.action.past())
+}
+
+/// The query in words, for `understood.words`.
+fn words_of(query: &Query) -> String {
+    let ask = match query.ask {
+        Asked::YesNo => "yes or no",
+        Asked::Which => "which",
+        Asked::When => "when",
+        Asked::Where => "where",
+        Asked::HowLong => "how long",
+        Asked::HowMany => "how many",
+        Asked::Attribute => "what attribute",
+        Asked::WhatHappened => "what happened",
+        Asked::Doing => "what your hand is doing",
+        Asked::Scene => "what is on the table",
+    };
+    let mut parts = vec![ask.to_owned()];
+    if let Some(event) = &query.event {
+        parts.push(pattern_words(event));
+    }
+    if let Some(attribute) = query.attribute {
+        parts.push(format!("{attribute:?}").to_lowercase());
+    }
+    if let Some(referent) = &query.referent {
+        parts.push(referent.to_string());
+    }
+    if let Some(predicate) = &query.predicate {
+        parts.push(format!("is {}", predicate_words(predicate)));
+    }
+    let time = time_words(&query.time);
+    if !time.is_empty() {
+        parts.push(time.trim().to_owned());
+    }
+    parts.join(": ")
+}
+
 /// "objects", "red balls", "small boxes", for a count.
-fn plural_noun(filter: &ReferentDescription, count: usize) -> String {
+fn plural_noun(filter: Option<&ReferentDescription>, count: usize) -> String {
     let mut words: Vec<&str> = Vec::new();
+    let empty = ReferentDescription::default();
+    let filter = filter.unwrap_or(&empty);
     if let Some(size) = filter.size {
-        words.push(super::lexicon::size_word(size));
+        words.push(size_word(size));
     }
     if let Some(colour) = filter.colour {
         words.push(colour.as_str());
     }
     let noun = match (filter.shape, count == 1) {
         (Some(crate::situation::moment::Shape::Box), false) => "boxes".to_owned(),
-        (Some(shape), false) => format!("{}s", super::lexicon::shape_noun(shape)),
-        (Some(shape), true) => super::lexicon::shape_noun(shape).to_owned(),
+        (Some(shape), false) => format!("{}s", shape_noun(shape)),
+        (Some(shape), true) => shape_noun(shape).to_owned(),
         (None, true) => "object".to_owned(),
         (None, false) => "objects".to_owned(),
     };

@@ -1,27 +1,56 @@
-//! A small grammar for the questions Ripley's dialogue asks and for descriptions of
-//! objects: a recursive-descent parser over normalised words, no language model.
+//! The grammar: English, read through the [lexicon](super::lexicon), into a typed
+//! [`Query`] (or a conditional command). A recursive-descent parser over the lexicon's
+//! words, no language model; every synonym is the lexicon's, so the rules below speak
+//! of canonical words (a verb's action, a colour, "it").
 //!
 //! ```text
-//! question  := "when" AUX clause | "what" … | "where" BE referent
-//!            | BE subject ("moving"|"still") | "how many" referent [there-phrase]
-//! clause    := human verb-phrase [referent] | referent verb-phrase [referent]
-//! referent  := DET* premod* [noun] postmod*
-//! premod    := colour | size | "nearest" | "leftmost" | "last" | "first"
-//! postmod   := side "of" referent | "next to" referent | "nearest to" landmark
-//!            | "on the" side | ["that"] human verb-phrase ["last"|"first"]
-//!              [("before"|"after") referent]
+//! utterance := trigger | question
+//! trigger   := ("when"|"whenever"|"if"|"once") "i" VERB [referent] command-words
+//! question  := "when" AUX clause [time]              | "how long" AUX clause [time]
+//!            | "how many" [referent] (AUX clause | BE "there"|relation)? | "how often" AUX clause
+//!            | "where" BE referent [time]            | "where" AUX clause
+//!            | ("what"|"which") ATTRIBUTE BE referent [time]
+//!            | ("what"|"which") [noun-phrase] AUX clause [ORDINAL] [time]
+//!            | ("what"|"which") [noun-phrase] BE ("i" VERB [referent] | "i doing" | predicate)
+//!            | "what do you see" | "what did i do" | "what happened to" referent
+//!            | AUX clause [time]                       (yes/no: did I touch …)
+//!            | BE ("there" referent | "i" VERB [referent] | referent (VERB|"moving"|predicate))
+//!            | referent                                (which: "the smallest object")
+//! clause    := "i" ["been"] VERB [referent] | referent ["been"] VERB [referent]
+//! referent  := DET* (PRONOUN | ANYTHING | premod* [NOUN|SHAPE]) postmod*
+//! premod    := COLOUR | SIZE | SUPERLATIVE | ORDINAL
+//! postmod   := side ["of" referent] | "near" (landmark|referent) | SUPERLATIVE ["to"|"from"] landmark
+//!            | ["that"] "i" [ORDINAL] VERB [ORDINAL] | "except" referent
+//! time      := "now" | "at the start" | DURATION "ago" | "in the last" DURATION | "recently"
+//!            | ("before"|"after"|"since") (clause | referent)
 //! ```
 //!
 //! The meaning it builds is in [`super::question`].
 
-use super::lexicon;
+use super::lexicon::{Lexicon, LexiconError, OrdinalWord, SuperlativeWord, Token, Word, lexicon};
 use super::question::{
-    Action, Actor, History, Landmark, LateralSide, Question, ReferentDescription, Relation,
-    Sequence, Side, TimeAnchor, Viewer, Which,
+    Action, Actor, Asked, CommandWords, CountOf, EventPattern, History, HistoryAnchor, Landmark,
+    LateralSide, Query, ReferentDescription, Relation, Sequence, Side, Superlative, TimeSpec,
+    TriggerRequest, Utterance, Viewer, Which,
 };
 
-/// A question or description the grammar could not take: which words, and what it
-/// expected there.
+/// "recently", "just now": this many seconds back.
+pub const RECENT_S: f64 = 30.0;
+
+/// An example of each kind of question, offered when a question is not understood.
+const EXAMPLES: &[(&str, &str)] = &[
+    ("when", "when did I touch the green one"),
+    ("how", "how long did I hold the red box"),
+    ("where", "where is the red box"),
+    ("what", "what colour is the cylinder"),
+    ("which", "which one did I touch first"),
+    ("did", "did I touch the green one"),
+    ("is", "is there a purple one"),
+    ("yes_no", "did I pick up the blue box"),
+];
+
+/// A question or description the grammar could not take: which word, what it
+/// expected there, and the nearest form it does understand.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("could not understand \"{text}\": {problem}")]
 pub struct ParseError {
@@ -29,70 +58,176 @@ pub struct ParseError {
     pub text: String,
     /// What was not understood, naming the word and what was expected instead.
     pub problem: String,
-}
-/// Parses a question.
-pub fn parse_question(text: &str) -> Result<Question, ParseError> {
-    let mut parser = Parser::new(text);
-    parser
-        .question()
-        .and_then(|q| parser.finish().map(|()| q))
-        .map_err(|problem| parser.error(problem))
+    /// The word that could not be placed (absent when the sentence ended too soon).
+    pub word: Option<String>,
+    /// Where that word is, counting words from 1.
+    pub position: Option<usize>,
+    /// A known word spelt like it ("touch" for "tuch"), when there is one.
+    pub suggestion: Option<String>,
+    /// A question of the same kind that is understood, to rephrase by.
+    pub example: String,
 }
 
-/// Auxiliaries that may follow a question word ("when did", "what has").
-const AUXILIARIES: [&str; 10] = [
-    "did", "do", "does", "has", "have", "had", "was", "were", "is", "are",
-];
-/// Forms of "be" that open a present-tense question.
-const BE: [&str; 4] = ["is", "am", "are", "was"];
-/// Words that may close a question without changing it.
-const TRAILING_FILLERS: [&str; 4] = ["please", "now", "ripley", "exactly"];
+/// Why a sentence cannot be parsed at all.
+#[derive(Debug, thiserror::Error)]
+pub enum GrammarError {
+    /// The words were not understood.
+    #[error(transparent)]
+    NotUnderstood(#[from] ParseError),
+    /// The lexicon file is broken (a build defect).
+    #[error(transparent)]
+    Lexicon(#[from] &'static LexiconError),
+}
 
-/// The parser's cursor over one sentence's words. Shared with [`super::imagine`].
+/// Parses a question or a conditional command.
+pub fn parse(text: &str) -> Result<Utterance, GrammarError> {
+    let mut parser = Parser::new(text)?;
+    let utterance = match parser.trigger() {
+        Ok(Some(trigger)) => Ok(Utterance::Trigger(trigger)),
+        Ok(None) => parser
+            .question()
+            .and_then(|q| parser.finish().map(|()| Utterance::Question(q))),
+        Err(problem) => Err(problem),
+    };
+    utterance.map_err(|problem| parser.error(problem).into())
+}
+
+/// Parses a question (a conditional command is refused).
+pub fn parse_question(text: &str) -> Result<Query, GrammarError> {
+    match parse(text)? {
+        Utterance::Question(query) => Ok(query),
+        Utterance::Trigger(_) => {
+            let parser = Parser::new(text)?;
+            Err(parser
+                .error(Problem {
+                    at: 0,
+                    expected: "a question, not a command to wait for something".to_owned(),
+                })
+                .into())
+        }
+    }
+}
+
+/// What the parser expected where it stopped (a token index).
+#[derive(Clone, Debug)]
+pub(crate) struct Problem {
+    at: usize,
+    expected: String,
+}
+
+/// Inside the parser a failure is a [`Problem`]; [`Parser::error`] adds the sentence.
+pub(crate) type Parse<T> = Result<T, Problem>;
+
+/// The parser's cursor over one sentence's tokens. Shared with [`super::imagine`].
 pub(crate) struct Parser {
     text: String,
-    words: Vec<String>,
+    tokens: Vec<Token>,
     pos: usize,
+    lexicon: &'static Lexicon,
 }
 
-/// Inside the parser a failure is the problem's description; [`Parser::error`]
-/// adds the sentence.
-pub(crate) type Parse<T> = Result<T, String>;
+/// Auxiliaries of the past and of the present simple.
+const AUXILIARIES: [&str; 7] = ["did", "do", "does", "have", "has", "had", "can"];
+/// Forms of "be".
+const BE: [&str; 5] = ["is", "am", "are", "was", "were"];
+/// Words that may close a question without changing it.
+const TRAILING_FILLERS: [&str; 7] = ["please", "then", "there", "thanks", "too", "anyway", "for"];
+/// Words a sentence may open with that add nothing.
+const OPENERS: [&str; 7] = ["and", "also", "well", "um", "uh", "hmm", "now"];
 
 impl Parser {
-    pub(crate) fn new(text: &str) -> Self {
-        Self {
+    pub(crate) fn new(text: &str) -> Result<Self, GrammarError> {
+        let lexicon = lexicon()?;
+        Ok(Self {
             text: text.trim().to_owned(),
-            words: lexicon::tokens(text),
+            tokens: lexicon.read(text),
             pos: 0,
+            lexicon,
+        })
+    }
+
+    pub(crate) fn error(&self, problem: Problem) -> ParseError {
+        let token = self.tokens.get(problem.at);
+        let example = self.example();
+        match token {
+            Some(token) => {
+                let first = token.source.split(' ').next().unwrap_or(&token.source);
+                let suggestion = if self.lexicon.knows(first) {
+                    None
+                } else {
+                    self.lexicon.nearest(first).map(str::to_owned)
+                };
+                let slip = suggestion
+                    .as_deref()
+                    .map(|s| format!(" (did you mean '{s}'?)"))
+                    .unwrap_or_default();
+                ParseError {
+                    text: self.text.clone(),
+                    problem: format!(
+                        "expected {} at word {} ('{}'){slip}",
+                        problem.expected, token.position, token.source
+                    ),
+                    word: Some(token.source.clone()),
+                    position: Some(token.position),
+                    suggestion,
+                    example,
+                }
+            }
+            None => ParseError {
+                text: self.text.clone(),
+                problem: format!("expected {}, but the sentence ended", problem.expected),
+                word: None,
+                position: None,
+                suggestion: None,
+                example,
+            },
         }
     }
 
-    pub(crate) fn error(&self, problem: String) -> ParseError {
-        ParseError {
-            text: self.text.clone(),
-            problem,
+    /// An understood question of the kind this sentence seems to be.
+    fn example(&self) -> String {
+        let opener = self.tokens.iter().find_map(Token::plain).unwrap_or("");
+        let kind = match opener {
+            "did" | "do" | "does" | "have" | "has" | "had" => "did",
+            "is" | "are" | "am" | "was" | "were" => "is",
+            other => other,
+        };
+        EXAMPLES
+            .iter()
+            .find(|(k, _)| *k == kind)
+            .or_else(|| EXAMPLES.iter().find(|(k, _)| *k == "yes_no"))
+            .map_or_else(String::new, |(_, e)| (*e).to_owned())
+    }
+
+    pub(crate) fn expected(&self, what: &str) -> Problem {
+        Problem {
+            at: self.pos,
+            expected: what.to_owned(),
         }
     }
 
-    pub(crate) fn peek(&self) -> Option<&str> {
-        self.words.get(self.pos).map(String::as_str)
+    fn peek(&self) -> Option<&Word> {
+        self.tokens.get(self.pos).map(|t| &t.word)
     }
 
-    fn peek_at(&self, ahead: usize) -> Option<&str> {
-        self.words.get(self.pos + ahead).map(String::as_str)
+    fn peek_plain(&self) -> Option<&str> {
+        self.tokens.get(self.pos).and_then(Token::plain)
+    }
+
+    fn peek_plain_at(&self, ahead: usize) -> Option<&str> {
+        self.tokens.get(self.pos + ahead).and_then(Token::plain)
     }
 
     pub(crate) fn at_end(&self) -> bool {
-        self.pos >= self.words.len()
+        self.pos >= self.tokens.len()
     }
 
-    pub(crate) fn bump(&mut self) {
+    fn bump(&mut self) {
         self.pos += 1;
     }
 
     pub(crate) fn eat(&mut self, word: &str) -> bool {
-        let hit = self.peek() == Some(word);
+        let hit = self.peek_plain() == Some(word);
         if hit {
             self.bump();
         }
@@ -100,7 +235,7 @@ impl Parser {
     }
 
     pub(crate) fn eat_any(&mut self, words: &[&str]) -> bool {
-        let hit = self.peek().is_some_and(|w| words.contains(&w));
+        let hit = self.peek_plain().is_some_and(|w| words.contains(&w));
         if hit {
             self.bump();
         }
@@ -112,281 +247,728 @@ impl Parser {
         let hit = words
             .iter()
             .enumerate()
-            .all(|(i, w)| self.peek_at(i) == Some(w));
+            .all(|(i, w)| self.peek_plain_at(i) == Some(w));
         if hit {
             self.pos += words.len();
         }
         hit
     }
 
-    /// "expected X, found 'w'" naming the word and its place.
-    pub(crate) fn expected(&self, what: &str) -> String {
+    /// Eats a verb of this action ("put", "place" for putting down).
+    pub(crate) fn eat_verb(&mut self, action: Action) -> bool {
+        self.eat_word(&Word::Verb(action))
+    }
+
+    fn eat_word(&mut self, word: &Word) -> bool {
+        let hit = self.peek() == Some(word);
+        if hit {
+            self.bump();
+        }
+        hit
+    }
+
+    /// A verb, if one comes next (a leading "been"/"being"/"get" of a passive, and
+    /// adverbs that change nothing — "just", "ever", "last" — aside).
+    fn verb(&mut self) -> Option<Action> {
+        let start = self.pos;
+        while self.eat_any(&["just", "ever", "already", "also", "actually", "really"])
+            || self.eat_word(&Word::Ordinal(OrdinalWord::Last))
+        {}
+        self.eat_any(&["been", "being", "get", "got", "gotten"]);
         match self.peek() {
-            Some(word) => format!("expected {what} at word {} ('{word}')", self.pos + 1),
-            None => format!("expected {what}, but the sentence ended"),
+            Some(Word::Verb(action)) => {
+                let action = *action;
+                self.bump();
+                Some(action)
+            }
+            _ => {
+                self.pos = start;
+                None
+            }
+        }
+    }
+
+    fn ordinal(&mut self) -> Option<Which> {
+        let which = match self.peek() {
+            Some(Word::Ordinal(o)) => ordinal_which(*o),
+            _ => return None,
+        };
+        self.bump();
+        Some(which)
+    }
+
+    /// Particles trailing a verb or its object ("pick it up").
+    fn particles(&mut self) {
+        while let Some(word) = self.peek_plain() {
+            let ends_phrase = !matches!(self.peek_plain_at(1), Some("the" | "my" | "your"));
+            if self.lexicon.is_particle(word) && ends_phrase {
+                self.bump();
+            } else {
+                break;
+            }
         }
     }
 
     /// Accepts trailing fillers and then the end of the sentence.
     pub(crate) fn finish(&mut self) -> Parse<()> {
-        while self.eat_any(&TRAILING_FILLERS) || self.eat_seq(&["right", "now"]) {}
+        while self.eat_any(&TRAILING_FILLERS) {}
         if self.at_end() {
             Ok(())
         } else {
-            let rest = self.words[self.pos..].join(" ");
-            Err(format!(
-                "did not understand '{rest}' (from word {})",
-                self.pos + 1
-            ))
+            Err(self.expected("the end of the question"))
         }
     }
 
-    fn skip_politeness(&mut self) {
-        while self.eat_any(&["ripley", "please", "so", "and", "ok", "okay"])
-            || self.eat_seq(&["can", "you", "tell", "me"])
-            || self.eat_seq(&["could", "you", "tell", "me"])
-            || self.eat_seq(&["tell", "me"])
-            || self.eat_seq(&["do", "you", "know"])
-        {}
+    /// "I" (the lexicon reads "my hand", "my finger" as "i").
+    fn human(&mut self) -> bool {
+        self.eat("i")
     }
 
-    fn question(&mut self) -> Parse<Question> {
-        self.skip_politeness();
+    // ---- conditional commands ----
+
+    /// "when I touch the blue one, give me the red one"; `None` when the sentence is
+    /// not one (the cursor is back where it was).
+    fn trigger(&mut self) -> Parse<Option<TriggerRequest>> {
+        let start = self.pos;
+        while self.eat_any(&OPENERS) {}
+        let repeat = if self.eat("whenever") || self.eat_seq(&["every", "time"]) {
+            true
+        } else if self.eat_any(&["when", "if", "once"]) || self.eat_seq(&["as", "soon", "as"]) {
+            false
+        } else {
+            self.pos = start;
+            return Ok(None);
+        };
+        let clause_start = self.pos;
+        let Ok(when) = self.clause() else {
+            self.pos = start;
+            return Ok(None);
+        };
+        if self.at_end() || !matches!(when.actor, Actor::Hand) || clause_start == self.pos {
+            self.pos = start;
+            return Ok(None);
+        }
+        let command_start = self.pos;
+        while self.eat_any(&["then", "please"]) {}
+        let words: Vec<String> = self.tokens[self.pos..]
+            .iter()
+            .map(|t| t.source.clone())
+            .collect();
+        let mut objects = Vec::new();
+        while !self.at_end() {
+            let at = self.pos;
+            match self.referent() {
+                Ok(referent) if self.pos > at => objects.push(referent),
+                _ => self.pos = at + 1,
+            }
+        }
+        if words.is_empty() || command_start == self.tokens.len() {
+            return Err(self.expected("what to do then (\"…, give me the red one\")"));
+        }
+        Ok(Some(TriggerRequest {
+            when,
+            then: CommandWords {
+                words: words.join(" "),
+                objects,
+            },
+            repeat,
+        }))
+    }
+
+    // ---- questions ----
+
+    fn question(&mut self) -> Parse<Query> {
+        while self.eat_any(&OPENERS) {}
         if self.eat("when") {
-            self.eat_any(&AUXILIARIES);
-            return self.when_clause();
+            let _ = self.eat_any(&AUXILIARIES) || self.eat_any(&BE);
+            let event = self.clause()?;
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::When).event(event).at(time));
+        }
+        if self.eat("how") {
+            return self.how();
+        }
+        if self.eat("where") {
+            return self.where_question();
         }
         if self.eat_any(&["what", "which"]) {
             return self.what();
         }
-        if self.eat("where") {
-            if !self.eat_any(&BE) {
-                return Err(self.expected("'is' after 'where'"));
+        if self.eat_verb(Action::PointAt) && self.starts_referent() {
+            // "show me the red one", "point to the biggest": where it is.
+            let referent = self.referent()?;
+            let time = self.time(None)?;
+            return Ok(Query::new(Asked::Where).referent(referent).at(time));
+        }
+        if self.eat("who") {
+            // "who touched the red box": the hand is the only one who can.
+            let action = self
+                .verb()
+                .ok_or_else(|| self.expected("a verb after 'who'"))?;
+            let target = self.target(action)?;
+            let event = EventPattern {
+                actor: Actor::Hand,
+                action,
+                target,
+            };
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::YesNo).event(event).at(time));
+        }
+        if let Some(aux) = self.peek_plain().map(str::to_owned)
+            && AUXILIARIES.contains(&aux.as_str())
+        {
+            self.bump();
+            return self.did(&aux);
+        }
+        if let Some(be) = self.peek_plain().map(str::to_owned)
+            && BE.contains(&be.as_str())
+        {
+            self.bump();
+            return self.be(&be);
+        }
+        if self.starts_referent() {
+            // "the smallest object?": which one that is.
+            let referent = self.referent()?;
+            return Ok(Query::new(Asked::Which).referent(referent));
+        }
+        Err(self.expected(
+            "a question starting with 'when', 'what', 'which', 'where', 'how', 'did', 'is' \
+             or 'is there'",
+        ))
+    }
+
+    /// After "how": "how long", "how many", "how often".
+    fn how(&mut self) -> Parse<Query> {
+        if self.eat("long") {
+            let _ = self.eat_any(&AUXILIARIES) || self.eat_any(&BE);
+            let event = self.clause()?;
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::HowLong).event(event).at(time));
+        }
+        if self.eat("often") {
+            let _ = self.eat_any(&AUXILIARIES) || self.eat_any(&BE);
+            let event = self.clause()?;
+            let time = self.time(Some(&event))?;
+            let mut query = Query::new(Asked::HowMany).event(event).at(time);
+            query.count = Some(CountOf::Times);
+            return Ok(query);
+        }
+        if !self.eat("many") {
+            return Err(self.expected("'long', 'many' or 'often' after 'how'"));
+        }
+        let mut filter = if self.starts_referent() {
+            self.referent()?
+        } else {
+            ReferentDescription::default()
+        };
+        let mut query = Query::new(Asked::HowMany);
+        if self.eat_any(&AUXILIARIES) {
+            let mut event = self.clause()?;
+            event.target = Some(filter);
+            let time = self.time(Some(&event))?;
+            query.count = Some(CountOf::Objects);
+            return Ok(query.event(event).at(time));
+        }
+        let be = self.eat_any(&BE);
+        if be && let Some(action) = self.verb() {
+            let event = EventPattern {
+                actor: Actor::Anyone,
+                action,
+                target: Some(filter),
+            };
+            let time = self.time(Some(&event))?;
+            query.count = Some(CountOf::Objects);
+            return Ok(query.event(event).at(time));
+        }
+        self.eat("there");
+        self.predicate_into(&mut filter)?;
+        let time = self.time(None)?;
+        Ok(query.referent(filter).at(time))
+    }
+
+    fn where_question(&mut self) -> Parse<Query> {
+        if self.eat_any(&AUXILIARIES) {
+            let event = self.clause()?;
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::Where).event(event).at(time));
+        }
+        if !self.eat_any(&BE) {
+            return Err(self.expected("'is' or 'did' after 'where'"));
+        }
+        let referent = self.referent()?;
+        // "where was it put", "where is the red one placed": the place it was left.
+        if let Some(action) = self.verb() {
+            let event = EventPattern {
+                actor: Actor::Anyone,
+                action,
+                target: Some(referent),
+            };
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::Where).event(event).at(time));
+        }
+        let time = self.time(None)?;
+        Ok(Query::new(Asked::Where).referent(referent).at(time))
+    }
+
+    /// After "what"/"which".
+    fn what(&mut self) -> Parse<Query> {
+        if let Some(Word::Attribute(attribute)) = self.peek() {
+            let attribute = *attribute;
+            self.bump();
+            if !self.eat_any(&BE) && !self.eat_any(&["does", "do", "did"]) {
+                return Err(self.expected("'is' after the attribute ('what colour is …')"));
             }
-            return Ok(Question::Where {
-                target: self.referent()?,
+            let referent = self.referent()?;
+            self.eat_any(&["have", "has"]);
+            let time = self.time(None)?;
+            let mut query = Query::new(Asked::Attribute).referent(referent).at(time);
+            query.attribute = Some(attribute);
+            return Ok(query);
+        }
+        if self.eat_seq(&["do", "you", "see"]) || self.eat_seq(&["is", "there"]) {
+            let time = self.time(None)?;
+            return Ok(Query::new(Asked::Scene).at(time));
+        }
+        if self.eat("happened") {
+            if self.eat("to") {
+                let referent = self.referent()?;
+                let time = self.time(None)?;
+                return Ok(Query::new(Asked::WhatHappened).referent(referent).at(time));
+            }
+            let time = self.time(None)?;
+            return Ok(Query::new(Asked::WhatHappened).at(time));
+        }
+        // "which of them", "which of the objects".
+        if self.eat("of") {
+            while self
+                .peek_plain()
+                .is_some_and(|w| self.lexicon.is_determiner(w))
+            {
+                self.bump();
+            }
+            let _ = self.eat_word(&Word::Noun) || self.eat_word(&Word::Pronoun);
+        }
+        // An optional noun phrase: "which red one", "what object".
+        let mut head = if self.starts_noun_phrase() {
+            self.noun_phrase()?.description
+        } else {
+            ReferentDescription::default()
+        };
+        if let Some(aux) = self.peek_plain().map(str::to_owned)
+            && AUXILIARIES.contains(&aux.as_str())
+        {
+            self.bump();
+            if self.peek_plain() == Some("i")
+                && matches!(self.peek_plain_at(1), Some("do" | "done" | "did"))
+            {
+                self.pos += 2;
+                let time = self.time(None)?;
+                return Ok(Query::new(Asked::WhatHappened).at(time));
+            }
+            if aux != "did" && aux != "do" && aux != "does" {
+                // "which one has been moved": back to the passive.
+                self.pos -= 1;
+            }
+            return self.which_event(head);
+        }
+        if let Some(be) = self.peek_plain().map(str::to_owned)
+            && BE.contains(&be.as_str())
+        {
+            self.bump();
+            let present = matches!(be.as_str(), "is" | "am" | "are");
+            if self.human() {
+                if self.eat("doing") {
+                    return Ok(Query::new(Asked::Doing));
+                }
+                let action = self
+                    .verb()
+                    .ok_or_else(|| self.expected("a verb ('what am I holding')"))?;
+                self.particles();
+                let event = EventPattern {
+                    actor: Actor::Hand,
+                    action,
+                    target: (!head.is_any()).then_some(head),
+                };
+                let time = match self.time(Some(&event))? {
+                    TimeSpec::Default if present => TimeSpec::Now,
+                    other => other,
+                };
+                return Ok(Query::new(Asked::Which).event(event).at(time));
+            }
+            if self.eat("happening") {
+                return Ok(Query::new(Asked::Doing));
+            }
+            if let Some(action) = self.verb() {
+                // "which one was moved", "what was picked up".
+                let event = EventPattern {
+                    actor: Actor::Anyone,
+                    action,
+                    target: (!head.is_any()).then_some(head),
+                };
+                let time = self.time(Some(&event))?;
+                return Ok(Query::new(Asked::Which).event(event).at(time));
+            }
+            let set_question = head.is_any() && !self.starts_noun_phrase();
+            self.predicate_into(&mut head)?;
+            let time = self.time(None)?;
+            // "what is on my left": every object there; "which one is on my left": one.
+            let only_location =
+                head.superlative.is_none() && !head.has_attributes() && !head.pronoun;
+            if set_question && only_location && head.relation.is_some() {
+                return Ok(Query::new(Asked::Scene).referent(head).at(time));
+            }
+            if head.is_any() {
+                return Err(self.expected("an object ('which one is the biggest')"));
+            }
+            return Ok(Query::new(Asked::Which).referent(head).at(time));
+        }
+        if let Some(action) = self.verb() {
+            // "which one moved", "what touched the red box".
+            let event = EventPattern {
+                actor: Actor::Anyone,
+                action,
+                target: (!head.is_any()).then_some(head),
+            };
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::Which).event(event).at(time));
+        }
+        Err(self.expected("'did I', 'is' or an attribute after 'what'/'which'"))
+    }
+
+    /// "[which one] did I touch first", "what did I pick up after the green one".
+    fn which_event(&mut self, head: ReferentDescription) -> Parse<Query> {
+        let mut event = self.clause()?;
+        let ordinal = self.ordinal();
+        let time = self.time(Some(&event))?;
+        let ordinal = ordinal.or_else(|| self.ordinal());
+        if !head.is_any() {
+            event.target = Some(head.clone());
+        }
+        if let Some(which) = ordinal {
+            // "which did I touch first": the object of that occurrence.
+            let mut referent = head;
+            referent.history = Some(History {
+                action: event.action,
+                which,
+                anchor: None,
+            });
+            return Ok(Query::new(Asked::Which).referent(referent).at(time));
+        }
+        Ok(Query::new(Asked::Which).event(event).at(time))
+    }
+
+    /// After an auxiliary: "did I touch …", "has the red box been moved".
+    fn did(&mut self, aux: &str) -> Parse<Query> {
+        let event = self.clause()?;
+        let time = self.time(Some(&event))?;
+        let time = match (aux, &time) {
+            ("do" | "does", TimeSpec::Default) if event_is_state(&event) => TimeSpec::Now,
+            _ => time,
+        };
+        Ok(Query::new(Asked::YesNo).event(event).at(time))
+    }
+
+    /// After a form of "be": existence, the hand's state, an object's state.
+    fn be(&mut self, be: &str) -> Parse<Query> {
+        let present = matches!(be, "is" | "am" | "are");
+        if self.eat("there") {
+            let mut referent = if self.starts_referent() {
+                self.referent()?
+            } else {
+                ReferentDescription::default()
+            };
+            self.predicate_into(&mut referent)?;
+            let time = self.time(None)?;
+            let time = match time {
+                TimeSpec::Default if !present => TimeSpec::Start,
+                other => other,
+            };
+            return Ok(Query::new(Asked::YesNo).referent(referent).at(time));
+        }
+        if self.human() {
+            let action = self
+                .verb()
+                .ok_or_else(|| self.expected("a verb ('am I touching …')"))?;
+            let target = self.target(action)?;
+            let event = EventPattern {
+                actor: Actor::Hand,
+                action,
+                target,
+            };
+            let time = self.time(Some(&event))?;
+            let time = match time {
+                TimeSpec::Default if present => TimeSpec::Now,
+                other => other,
+            };
+            return Ok(Query::new(Asked::YesNo).event(event).at(time));
+        }
+        let subject = self.referent()?;
+        if self.eat("still") {
+            let event = EventPattern {
+                actor: Actor::Object(subject),
+                action: Action::StopMoving,
+                target: None,
+            };
+            return Ok(Query::new(Asked::YesNo).event(event).at(TimeSpec::Now));
+        }
+        if let Some(action) = self.verb() {
+            let event = if action == Action::Move && present {
+                // "is the red one moving": its motion now.
+                EventPattern {
+                    actor: Actor::Object(subject),
+                    action,
+                    target: None,
+                }
+            } else {
+                EventPattern {
+                    actor: Actor::Anyone,
+                    action,
+                    target: Some(subject),
+                }
+            };
+            self.particles();
+            let time = self.time(Some(&event))?;
+            let time = match time {
+                TimeSpec::Default if present && action == Action::Move => TimeSpec::Now,
+                other => other,
+            };
+            return Ok(Query::new(Asked::YesNo).event(event).at(time));
+        }
+        // "is the red one on my left", "is the ball green", "is it the biggest".
+        let mut subject = subject;
+        let mut predicate = ReferentDescription::default();
+        self.predicate_into(&mut predicate)?;
+        if predicate.is_any() {
+            // The relation or superlative went to the subject's noun phrase ("the red
+            // box on my left"): it is what is asked.
+            predicate.relation = subject.relation.take();
+            predicate.superlative = subject.superlative.take();
+        }
+        let time = self.time(None)?;
+        let query = Query::new(Asked::YesNo).referent(subject).at(time);
+        if predicate.is_any() {
+            // "is the green ball (on the table)": whether it is there.
+            return Ok(query);
+        }
+        Ok(with_predicate(query, predicate))
+    }
+
+    /// Who did what to which object: "I touched the red one", "the blue one appeared",
+    /// "the red box been moved" (a passive: anyone moved it).
+    fn clause(&mut self) -> Parse<EventPattern> {
+        if self.human() {
+            self.eat_any(&["been", "being"]);
+            let action = self.verb().ok_or_else(|| {
+                self.expected("a verb (touch, pick up, put down, point at, move, hold, …)")
+            })?;
+            let target = self.target(action)?;
+            return Ok(EventPattern {
+                actor: Actor::Hand,
+                action,
+                target,
             });
         }
-        if self.eat_seq(&["how", "many"]) {
-            let filter = self.count_phrase()?;
-            return Ok(Question::HowMany { filter });
+        if !self.starts_referent() {
+            return Err(self.expected("'I' or an object ('the red box')"));
         }
-        if self.eat_any(&BE) {
-            let actor = self.actor()?;
-            if !self.eat_any(&["moving", "still"]) && !self.eat_seq(&["in", "motion"]) {
-                return Err(self.expected("'moving'"));
-            }
-            return Ok(Question::IsMoving { actor });
+        let subject = self.referent()?;
+        let action = self.verb().ok_or_else(|| {
+            self.expected("a verb (touch, pick up, put down, point at, move, appear, …)")
+        })?;
+        self.particles();
+        if action.takes_object() {
+            // "the red box (was) moved": done to it, by anyone.
+            let by_hand = self.eat("by") && self.human();
+            return Ok(EventPattern {
+                actor: if by_hand { Actor::Hand } else { Actor::Anyone },
+                action,
+                target: Some(subject),
+            });
         }
-        Err(self.expected("a question starting with 'when', 'what', 'where', 'is', or 'how many'"))
-    }
-
-    /// "I", "my hand", "my finger", "the hand".
-    pub(crate) fn human(&mut self) -> bool {
-        self.eat("i")
-            || self.eat_seq(&["my", "hand"])
-            || self.eat_seq(&["my", "hands"])
-            || self.eat_seq(&["my", "finger"])
-            || self.eat_seq(&["the", "hand"])
-    }
-
-    fn actor(&mut self) -> Parse<Actor> {
-        if self.human() {
-            Ok(Actor::Hand)
-        } else {
-            Ok(Actor::Object(self.referent()?))
-        }
-    }
-
-    fn when_clause(&mut self) -> Parse<Question> {
-        let actor = self.actor()?;
-        let (action, target) = self.verb_phrase(true)?;
-        Ok(Question::When {
-            actor,
+        Ok(EventPattern {
+            actor: Actor::Object(subject),
             action,
-            target,
+            target: None,
         })
     }
 
-    fn what(&mut self) -> Parse<Question> {
-        self.eat_any(&["one", "object", "thing"]);
-        if self.eat_seq(&["do", "you"]) || self.eat_seq(&["can", "you"]) {
-            if self.eat_any(&["see", "notice"]) {
-                return Ok(Question::WhatDoYouSee);
-            }
-            return Err(self.expected("'see' after 'what do you'"));
-        }
-        if self.eat_any(&BE) {
-            if self.eat_seq(&["on", "the", "table"]) || self.eat("there") {
-                return Ok(Question::WhatDoYouSee);
-            }
-            if !self.human() {
-                return Err(self.expected("'I' or 'my hand'"));
-            }
-            if self.eat_any(&["touching", "holding", "tapping"]) {
-                return Ok(Question::WhatTouching);
-            }
-            if self.eat("pointing") {
-                self.eat_any(&["at", "to", "towards", "toward"]);
-                return Ok(Question::WhatPointing);
-            }
-            return Err(self.expected("'touching' or 'pointing at'"));
-        }
-        let present = self.peek().is_some_and(|w| w == "do" || w == "does");
-        if !self.eat_any(&AUXILIARIES) {
-            return Err(self.expected("'did', 'is' or 'am' after 'what'"));
-        }
-        if !self.human() {
-            return Err(self.expected("'I' or 'my hand'"));
-        }
-        if self.eat_any(&["do", "done", "did"]) {
-            return Ok(Question::WhatDidIDo);
-        }
-        let (action, _) = self.verb_phrase(false)?;
-        if present {
-            match action {
-                Action::Touch => return Ok(Question::WhatTouching),
-                Action::PointAt => return Ok(Question::WhatPointing),
-                _ => {}
-            }
-        }
-        let anchor = self.time_anchor()?;
-        Ok(Question::WhatDid { action, anchor })
-    }
-
-    /// "before the red one" / "after the green one", if present.
-    fn time_anchor(&mut self) -> Parse<Option<TimeAnchor>> {
-        let sequence = if self.eat_any(&["before", "earlier"]) {
-            Sequence::Before
-        } else if self.eat_any(&["after", "later"]) {
-            Sequence::After
-        } else {
-            return Ok(None);
-        };
-        self.eat("than");
-        self.eat_seq(&["i", "touched"]);
-        Ok(Some(TimeAnchor {
-            sequence,
-            referent: Box::new(self.referent()?),
-        }))
-    }
-
-    /// A verb with its particle and, when `with_object`, the object it names.
-    fn verb_phrase(&mut self, with_object: bool) -> Parse<(Action, Option<ReferentDescription>)> {
-        let Some(verb) = self.peek().map(str::to_owned) else {
-            return Err(self.expected("a verb (touch, pick up, put down, point at, …)"));
-        };
-        // (action, particle that must come, particle words that may come)
-        let (action, required, optional): (Action, &[&str], &[&str]) = match verb.as_str() {
-            "touch" | "touched" | "touching" | "touches" | "tap" | "tapped" => {
-                (Action::Touch, &[], &[])
-            }
-            "pick" | "picked" | "picking" | "picks" => (Action::PickUp, &["up"], &[]),
-            "lift" | "lifted" | "lifting" | "lifts" | "grab" | "grabbed" | "grabs" => {
-                (Action::PickUp, &[], &["up"])
-            }
-            "put" | "puts" | "putting" | "set" | "sets" => (Action::PutDown, &["down"], &[]),
-            "drop" | "dropped" | "drops" | "place" | "placed" | "places" => {
-                (Action::PutDown, &[], &["down"])
-            }
-            "point" | "pointed" | "pointing" | "points" => {
-                (Action::PointAt, &["at", "to", "towards", "toward"], &[])
-            }
-            "start" | "started" | "starts" | "begin" | "began" | "begins" => {
-                self.bump();
-                if self.eat("moving") || self.eat_seq(&["to", "move"]) {
-                    return Ok((Action::StartMoving, None));
-                }
-                return Err(self.expected("'moving' after 'start'"));
-            }
-            "stop" | "stopped" | "stops" => {
-                self.bump();
-                if self.eat("moving") {
-                    return Ok((Action::StopMoving, None));
-                }
-                return Err(self.expected("'moving' after 'stop'"));
-            }
-            "move" | "moved" => (Action::StartMoving, &[], &[]),
-            "appear" | "appeared" | "appears" => (Action::Appear, &[], &[]),
-            "disappear" | "disappeared" | "disappears" | "vanish" | "vanished" => {
-                (Action::Disappear, &[], &[])
-            }
-            _ => {
-                return Err(self.expected(
-                    "a verb (touch, pick up, put down, point at, start moving, stop moving, \
-                     appear, disappear)",
-                ));
-            }
-        };
-        self.bump();
-        let mut particle_done = self.eat_any(required) || required.is_empty();
-        self.eat_any(optional);
-        let object = if with_object && action.takes_object() && self.starts_referent() {
-            Some(self.referent()?)
+    /// The object of a verb, if it names one ("touch the red one"; "touch" alone: any).
+    fn target(&mut self, action: Action) -> Parse<Option<ReferentDescription>> {
+        let target = if action.takes_object() && self.starts_referent() {
+            let referent = self.referent()?;
+            (!referent.is_any()).then_some(referent)
         } else {
             None
         };
-        if !particle_done {
-            particle_done = self.eat_any(required);
+        self.particles();
+        Ok(target)
+    }
+
+    /// A time phrase, if one follows; `event` is the question's own happening, for
+    /// "before the red one" (= before the same action on it).
+    fn time(&mut self, event: Option<&EventPattern>) -> Parse<TimeSpec> {
+        if self.eat("now") {
+            return Ok(TimeSpec::Now);
         }
-        self.eat_any(optional);
-        if !particle_done {
-            return Err(self.expected(&format!("'{}' after '{verb}'", required.join("' or '"))));
+        if self.eat_seq(&["at", "the", "start"]) {
+            return Ok(TimeSpec::Start);
         }
-        Ok((action, object))
+        if let Some(Word::Duration(seconds)) = self.peek() {
+            let seconds = *seconds;
+            let start = self.pos;
+            self.bump();
+            if self.eat_any(&["ago", "back", "before", "earlier"]) {
+                return Ok(TimeSpec::Ago { seconds });
+            }
+            self.pos = start;
+        }
+        let start = self.pos;
+        if self.eat_any(&["in", "during", "within", "over", "for"]) {
+            self.eat("the");
+            let last = self.eat_word(&Word::Ordinal(OrdinalWord::Last)) || self.eat("past");
+            if let Some(Word::Duration(seconds)) = self.peek() {
+                let seconds = *seconds;
+                self.bump();
+                return Ok(TimeSpec::Within { seconds });
+            }
+            if last && let Some(seconds) = self.peek_plain().and_then(unit_seconds) {
+                self.bump();
+                return Ok(TimeSpec::Within { seconds });
+            }
+            self.pos = start;
+        }
+        if self.eat("recently") {
+            return Ok(TimeSpec::Within { seconds: RECENT_S });
+        }
+        let sequence = if self.eat("before") {
+            Some(false)
+        } else if self.eat_any(&["after", "since"]) {
+            Some(true)
+        } else {
+            None
+        };
+        if let Some(after) = sequence {
+            self.eat("that");
+            let anchor = if self.peek_plain() == Some("i") {
+                self.clause()?
+            } else {
+                let referent = self.referent()?;
+                let action = event.map_or(Action::Touch, |e| e.action);
+                EventPattern {
+                    actor: Actor::Hand,
+                    action,
+                    target: Some(referent),
+                }
+            };
+            let event = Box::new(anchor);
+            return Ok(if after {
+                TimeSpec::After { event }
+            } else {
+                TimeSpec::Before { event }
+            });
+        }
+        Ok(TimeSpec::Default)
     }
 
-    /// Whether the next word can open a referent (so "when did I touch" with
-    /// nothing after it is a question about any touch).
-    fn starts_referent(&self) -> bool {
-        self.peek().is_some_and(|w| {
-            !TRAILING_FILLERS.contains(&w)
-                && !matches!(w, "before" | "after" | "up" | "down" | "last" | "first")
-        })
+    /// Predicates after "is": a relation, a superlative, an attribute or a noun
+    /// phrase ("on my left", "the biggest", "red", "the red one"), merged into `into`.
+    fn predicate_into(&mut self, into: &mut ReferentDescription) -> Parse<()> {
+        loop {
+            let start = self.pos;
+            if let Some(relation) = self.relation_phrase()? {
+                match relation {
+                    Phrase::Relation(r) => set_once(&mut into.relation, r, "relation", start)?,
+                    Phrase::Superlative(s) => {
+                        set_once(&mut into.superlative, s, "superlative", start)?
+                    }
+                }
+                continue;
+            }
+            if self.starts_noun_phrase() {
+                let phrase = self.referent()?;
+                merge(into, phrase, start)?;
+                continue;
+            }
+            break;
+        }
+        Ok(())
     }
 
-    /// "how many" + "objects" / "red balls" / "things do you see".
-    fn count_phrase(&mut self) -> Parse<ReferentDescription> {
-        let filter = self.referent()?;
-        let _ = self.eat_seq(&["are", "there"])
-            || self.eat_seq(&["is", "there"])
-            || self.eat_seq(&["do", "you", "see"])
-            || self.eat_seq(&["can", "you", "see"])
-            || self.eat_seq(&["are", "on", "the", "table"])
-            || self.eat_seq(&["there", "are"]);
-        self.eat_seq(&["on", "the", "table"]);
-        Ok(filter)
+    // ---- referents ----
+
+    fn starts_noun_phrase(&self) -> bool {
+        matches!(
+            self.peek(),
+            Some(
+                Word::Colour(_)
+                    | Word::Size(_)
+                    | Word::Shape(_)
+                    | Word::Noun
+                    | Word::Superlative(_)
+                    | Word::Pronoun
+                    | Word::Anything
+            )
+        ) || self
+            .peek_plain()
+            .is_some_and(|w| self.lexicon.is_determiner(w) && w != "that")
+            || matches!(self.peek(), Some(Word::Ordinal(_)))
+                && matches!(
+                    self.tokens.get(self.pos + 1).map(|t| &t.word),
+                    Some(Word::Noun | Word::Shape(_) | Word::Colour(_) | Word::Size(_))
+                )
     }
 
-    /// One noun phrase describing an object, with its relations and history.
+    /// Whether the next word can open a referent.
+    pub(crate) fn starts_referent(&self) -> bool {
+        self.starts_noun_phrase()
+            || (self.peek_plain() == Some("that") && self.pos + 1 < self.tokens.len())
+    }
+
+    /// One noun phrase describing objects, with its relations and history.
     pub(crate) fn referent(&mut self) -> Parse<ReferentDescription> {
+        let start = self.pos;
         let NounPhrase {
             mut description,
             has_head,
             which,
         } = self.noun_phrase()?;
-        // Postmodifiers.
         loop {
-            if let Some(relation) = self.relation_phrase()? {
-                set_once(&mut description.relation, relation, "relation")?;
+            let at = self.pos;
+            if let Some(phrase) = self.relation_phrase()? {
+                match phrase {
+                    Phrase::Relation(r) => set_once(&mut description.relation, r, "relation", at)?,
+                    Phrase::Superlative(s) => {
+                        set_once(&mut description.superlative, s, "superlative", at)?
+                    }
+                }
             } else if let Some(history) = self.history_clause(which)? {
-                set_once(&mut description.history, history, "history clause")?;
+                set_once(&mut description.history, history, "history clause", at)?;
+            } else if self.eat("except") {
+                let except = self.referent()?;
+                description.except = Some(Box::new(except));
+            } else if self.eat_seq(&["of", "them"]) || self.eat_seq(&["of", "all"]) {
             } else {
                 break;
             }
         }
         if which.is_some() && description.history.is_none() {
-            return Err(self.expected("'I touched', 'I picked up' or similar after 'last'/'first'"));
+            return Err(Problem {
+                at: self.pos,
+                expected: "'I touched', 'I picked up' or similar after 'first'/'last'".to_owned(),
+            });
         }
-        if !(has_head
+        let described = has_head
             || description.has_attributes()
             || description.relation.is_some()
-            || description.history.is_some())
-        {
-            return Err(self.expected(
-                "an object (a colour, size or shape, such as 'the small red ball', or \
-                 'the one I touched')",
-            ));
+            || description.superlative.is_some()
+            || description.history.is_some();
+        if !described {
+            return Err(Problem {
+                at: start.max(self.pos),
+                expected: "an object (a colour, size or shape, such as 'the small red ball', \
+                           or 'the one I touched')"
+                    .to_owned(),
+            });
         }
         Ok(description)
     }
@@ -396,54 +978,61 @@ impl Parser {
         let mut description = ReferentDescription::default();
         let mut has_head = false;
         let mut which = None;
-        // "the nearest (red) one [to …]": the landmark, if any, follows the noun.
-        let mut nearest_premodifier = false;
-        while self.peek().is_some_and(lexicon::is_determiner) {
+        while self
+            .peek_plain()
+            .is_some_and(|w| self.lexicon.is_determiner(w))
+            && !(self.peek_plain() == Some("that")
+                && self.peek_plain_at(1).is_some_and(|w| w == "i"))
+        {
             self.bump();
         }
-        // Premodifiers, in any order.
-        while let Some(word) = self.peek() {
-            if let Some(colour) = lexicon::colour(word) {
-                set_once(&mut description.colour, colour, "colour")?;
-            } else if let Some(size) = lexicon::size(word) {
-                set_once(&mut description.size, size, "size")?;
-            } else if matches!(word, "nearest" | "closest") {
-                nearest_premodifier = true;
-            } else if let Some(side) = outermost_word(word) {
-                set_once(
-                    &mut description.relation,
-                    Relation::Outermost { side },
-                    "relation",
-                )?;
-            } else if matches!(word, "last" | "latest") {
-                which = Some(Which::Last);
-            } else if matches!(word, "first" | "earliest") {
-                which = Some(Which::First);
-            } else {
-                break;
-            }
-            self.bump();
+        if self.eat_word(&Word::Pronoun) {
+            description.pronoun = true;
+            return Ok(NounPhrase {
+                description,
+                has_head: true,
+                which,
+            });
         }
-        // The head noun.
-        if let Some(word) = self.peek() {
-            if let Some(shape) = lexicon::shape(word) {
-                description.shape = Some(shape);
-                has_head = true;
-                self.bump();
-            } else if lexicon::is_object_noun(word) {
-                has_head = true;
-                self.bump();
-            }
+        if self.eat_word(&Word::Anything) {
+            return Ok(NounPhrase {
+                description,
+                has_head: true,
+                which,
+            });
         }
-        if nearest_premodifier {
-            let relation = if self.peek() == Some("to") {
-                self.nearest_tail()?
-            } else {
-                Relation::Nearest {
-                    landmark: Landmark::Human,
+        loop {
+            let at = self.pos;
+            match self.peek().cloned() {
+                Some(Word::Colour(colour)) => {
+                    set_once(&mut description.colour, colour, "colour", at)?
                 }
-            };
-            set_once(&mut description.relation, relation, "relation")?;
+                Some(Word::Size(size)) => set_once(&mut description.size, size, "size", at)?,
+                Some(Word::Superlative(word)) => {
+                    self.bump();
+                    let superlative = self.superlative_tail(word)?;
+                    set_once(&mut description.superlative, superlative, "superlative", at)?;
+                    continue;
+                }
+                Some(Word::Ordinal(ordinal)) => which = Some(ordinal_which(ordinal)),
+                Some(Word::Plain(w)) if w == "other" || w == "another" => {
+                    description.except = Some(Box::new(ReferentDescription::it()));
+                }
+                _ => break,
+            }
+            self.bump();
+        }
+        match self.peek() {
+            Some(Word::Shape(shape)) => {
+                description.shape = Some(*shape);
+                has_head = true;
+                self.bump();
+            }
+            Some(Word::Noun) => {
+                has_head = true;
+                self.bump();
+            }
+            _ => {}
         }
         Ok(NounPhrase {
             description,
@@ -452,55 +1041,89 @@ impl Parser {
         })
     }
 
-    /// After "nearest"/"closest": "to me", "you", "my hand", or an object.
-    fn nearest_tail(&mut self) -> Parse<Relation> {
-        // "the nearest one" / "the one nearest to me": the noun may come first.
-        self.eat_any(&["one", "object", "thing"]);
-        self.eat("to");
-        if self.eat_any(&["me", "i"]) {
-            return Ok(Relation::Nearest {
-                landmark: Landmark::Human,
-            });
-        }
-        if self.eat_any(&["you", "ripley"]) || self.eat_seq(&["the", "robot"]) {
-            return Ok(Relation::Nearest {
-                landmark: Landmark::Robot,
-            });
-        }
-        if self.eat_seq(&["my", "hand"]) || self.eat_seq(&["my", "finger"]) {
-            return Ok(Relation::Nearest {
-                landmark: Landmark::Hand,
-            });
-        }
-        if self.at_end() {
-            // Bare "the nearest one": nearest to the speaker.
-            return Ok(Relation::Nearest {
-                landmark: Landmark::Human,
-            });
-        }
-        Ok(Relation::Near {
-            anchor: Box::new(self.referent()?),
+    /// After a superlative word: its landmark, when one follows ("nearest to me").
+    fn superlative_tail(&mut self, word: SuperlativeWord) -> Parse<Superlative> {
+        Ok(match word {
+            SuperlativeWord::Biggest => Superlative::Largest,
+            SuperlativeWord::Smallest => Superlative::Smallest,
+            SuperlativeWord::Leftmost => Superlative::Outermost {
+                side: self.side_viewer(Side::Left),
+            },
+            SuperlativeWord::Rightmost => Superlative::Outermost {
+                side: self.side_viewer(Side::Right),
+            },
+            SuperlativeWord::Nearest => Superlative::Nearest {
+                landmark: self.landmark_tail().unwrap_or(Landmark::Human),
+            },
+            SuperlativeWord::Farthest => Superlative::Farthest {
+                landmark: self.landmark_tail().unwrap_or(Landmark::Human),
+            },
         })
     }
 
-    pub(crate) fn relation_phrase(&mut self) -> Parse<Option<Relation>> {
-        if self.eat_any(&["nearest", "closest", "nearer", "closer"]) {
-            return self.nearest_tail().map(Some);
-        }
-        if self.eat_any(&["near", "beside", "by"]) || self.eat_seq(&["next", "to"]) {
-            if matches!(self.peek(), Some("me" | "you")) || self.peek() == Some("my") {
-                return self.nearest_tail().map(Some);
-            }
-            return Ok(Some(Relation::Near {
-                anchor: Box::new(self.referent()?),
-            }));
-        }
+    /// "leftmost from your side": whose side, after an outermost word.
+    fn side_viewer(&mut self, side: Side) -> LateralSide {
+        let viewer = if self.eat_seq(&["from", "your", "side"]) || self.eat_seq(&["for", "you"]) {
+            Viewer::Robot
+        } else {
+            Viewer::Human
+        };
+        LateralSide { side, viewer }
+    }
+
+    /// "to me", "from you", "to my hand" after nearest/farthest, when one follows and
+    /// names a person (not an object).
+    fn landmark_tail(&mut self) -> Option<Landmark> {
         let start = self.pos;
-        let on = self.eat_any(&["on", "to", "at"]);
+        self.eat_any(&["to", "from"]);
+        if self.eat("me") {
+            return Some(Landmark::Human);
+        }
+        if self.eat("you") {
+            return Some(Landmark::Robot);
+        }
+        if self.eat("i") {
+            return Some(Landmark::Hand);
+        }
+        self.pos = start;
+        None
+    }
+
+    /// A relation or superlative after the noun: "on my left", "left of the red one",
+    /// "near the green one", "nearest to me", "closest to the red one".
+    pub(crate) fn relation_phrase(&mut self) -> Parse<Option<Phrase>> {
+        let start = self.pos;
+        if let Some(Word::Superlative(word)) = self.peek().cloned() {
+            self.bump();
+            if matches!(word, SuperlativeWord::Nearest | SuperlativeWord::Farthest)
+                && self.landmark_tail().is_none()
+                && self.eat_any(&["to", "from"])
+            {
+                // "the one nearest to the red box": next to it.
+                let anchor = self.referent()?;
+                return Ok(Some(Phrase::Relation(Relation::Near {
+                    anchor: Box::new(anchor),
+                })));
+            }
+            self.pos = start + 1;
+            return self
+                .superlative_tail(word)
+                .map(|s| Some(Phrase::Superlative(s)));
+        }
+        if self.eat("near") {
+            self.eat("to");
+            if let Some(landmark) = self.landmark_tail() {
+                return Ok(Some(Phrase::Superlative(Superlative::Nearest { landmark })));
+            }
+            let anchor = self.referent()?;
+            return Ok(Some(Phrase::Relation(Relation::Near {
+                anchor: Box::new(anchor),
+            })));
+        }
+        let on = self.eat_any(&["on", "to", "at", "towards", "toward", "in"]);
         let viewer = if self.eat("your") {
             Viewer::Robot
         } else {
-            // "the left", "my left", and a bare "left" are the human's.
             let _ = self.eat("the") || self.eat("my");
             Viewer::Human
         };
@@ -512,51 +1135,81 @@ impl Parser {
             self.pos = start;
             return Ok(None);
         };
-        self.eat_seq(&["hand", "side"]);
-        self.eat("side");
         let side = LateralSide { side, viewer };
         if self.eat("of") {
-            return Ok(Some(Relation::SideOf {
+            let anchor = self.referent()?;
+            return Ok(Some(Phrase::Relation(Relation::SideOf {
                 side,
-                anchor: Box::new(self.referent()?),
-            }));
+                anchor: Box::new(anchor),
+            })));
         }
         if on {
-            return Ok(Some(Relation::Outermost { side }));
+            return Ok(Some(Phrase::Relation(Relation::OnSide { side })));
         }
         self.pos = start;
         Ok(None)
     }
 
-    /// "[that] I touched [last]", "I picked up", "I touched before the red one".
+    /// "[that] I touched [first]", "I picked up", "I touched second".
     fn history_clause(&mut self, which: Option<Which>) -> Parse<Option<History>> {
         let start = self.pos;
         self.eat_any(&["that", "which"]);
-        let human = self.human();
-        if !human {
+        if !self.human() {
             self.pos = start;
             return Ok(None);
         }
         let mut which = which;
-        if self.eat("last") || self.eat("just") {
-            which = Some(Which::Last);
-        } else if self.eat("first") {
-            which = Some(Which::First);
+        if let Some(w) = self.ordinal() {
+            which = Some(w);
         }
-        let (action, _) = self.verb_phrase(false)?;
+        self.eat("just");
+        let Some(action) = self.verb() else {
+            self.pos = start;
+            return Ok(None);
+        };
         if !action.takes_object() {
-            return Err(format!(
-                "'the one I {}' does not name an object: say what you did to it \
-                 (touched, picked up, put down, pointed at)",
-                action.past()
-            ));
+            return Err(Problem {
+                at: start,
+                expected: format!(
+                    "what you did to it (touched, picked up, put down, pointed at), not '{}'",
+                    action.past()
+                ),
+            });
         }
-        if self.eat("last") {
-            which = Some(Which::Last);
-        } else if self.eat("first") {
-            which = Some(Which::First);
+        self.particles();
+        if let Some(w) = self.ordinal() {
+            which = Some(w);
         }
-        let anchor = self.time_anchor()?;
+        let sequence = if self.eat("before") {
+            Some(Sequence::Before)
+        } else if self.eat("after") {
+            Some(Sequence::After)
+        } else {
+            None
+        };
+        let anchor = match sequence {
+            Some(sequence) => {
+                self.eat("that");
+                let restart = self.pos;
+                // "before I touched the red one" or "before the red one".
+                let object = if self.human() {
+                    match self.verb() {
+                        Some(_) => self.referent()?,
+                        None => {
+                            self.pos = restart;
+                            self.referent()?
+                        }
+                    }
+                } else {
+                    self.referent()?
+                };
+                Some(HistoryAnchor {
+                    sequence,
+                    object: Box::new(object),
+                })
+            }
+            None => None,
+        };
         Ok(Some(History {
             action,
             which: which.unwrap_or_default(),
@@ -565,36 +1218,92 @@ impl Parser {
     }
 }
 
+/// A relation or a superlative, as a postmodifier gives it.
+pub(crate) enum Phrase {
+    Relation(Relation),
+    Superlative(Superlative),
+}
+
 /// The part of a referent before its postmodifiers.
 pub(crate) struct NounPhrase {
-    /// Colour, size, shape, and a "nearest" premodifier.
+    /// Colour, size, shape, superlative.
     pub(crate) description: ReferentDescription,
     /// Whether a noun ("ball", "one") was given.
     pub(crate) has_head: bool,
-    /// "last"/"first" before the noun, for a history clause after it.
+    /// An ordinal before the noun, for a history clause after it.
     pub(crate) which: Option<Which>,
 }
 
-fn outermost_word(word: &str) -> Option<LateralSide> {
-    let side = match word {
-        "leftmost" => Side::Left,
-        "rightmost" => Side::Right,
-        _ => return None,
-    };
-    Some(LateralSide {
-        side,
-        viewer: Viewer::Human,
-    })
+fn ordinal_which(ordinal: OrdinalWord) -> Which {
+    match ordinal {
+        OrdinalWord::First => Which::First,
+        OrdinalWord::Second => Which::Nth(2),
+        OrdinalWord::Third => Which::Nth(3),
+        OrdinalWord::Fourth => Which::Nth(4),
+        OrdinalWord::Fifth => Which::Nth(5),
+        OrdinalWord::Last => Which::Last,
+    }
 }
 
-fn set_once<T: PartialEq>(slot: &mut Option<T>, value: T, what: &str) -> Parse<()> {
+fn unit_seconds(word: &str) -> Option<f64> {
+    match word {
+        "second" | "seconds" => Some(1.0),
+        "minute" | "minutes" => Some(60.0),
+        "hour" | "hours" => Some(3600.0),
+        _ => None,
+    }
+}
+
+/// Whether a happening is also a state the present can be asked about.
+fn event_is_state(event: &EventPattern) -> bool {
+    matches!(
+        event.action,
+        Action::Touch | Action::Hold | Action::PointAt | Action::Move
+    )
+}
+
+/// "is X Y": the yes/no about X, with Y to check it against.
+fn with_predicate(mut query: Query, predicate: ReferentDescription) -> Query {
+    query.predicate = Some(predicate);
+    query
+}
+
+fn set_once<T: PartialEq>(slot: &mut Option<T>, value: T, what: &str, at: usize) -> Parse<()> {
     match slot {
-        Some(existing) if *existing != value => {
-            Err(format!("the description has two different {what}s"))
-        }
+        Some(existing) if *existing != value => Err(Problem {
+            at,
+            expected: format!("one {what} (the description has two different ones)"),
+        }),
         _ => {
             *slot = Some(value);
             Ok(())
         }
     }
+}
+
+/// Merges a predicate noun phrase into a description ("is the ball red").
+fn merge(into: &mut ReferentDescription, from: ReferentDescription, at: usize) -> Parse<()> {
+    if let Some(c) = from.colour {
+        set_once(&mut into.colour, c, "colour", at)?;
+    }
+    if let Some(s) = from.size {
+        set_once(&mut into.size, s, "size", at)?;
+    }
+    if let Some(s) = from.shape {
+        set_once(&mut into.shape, s, "shape", at)?;
+    }
+    if let Some(r) = from.relation {
+        set_once(&mut into.relation, r, "relation", at)?;
+    }
+    if let Some(s) = from.superlative {
+        set_once(&mut into.superlative, s, "superlative", at)?;
+    }
+    if let Some(h) = from.history {
+        set_once(&mut into.history, h, "history clause", at)?;
+    }
+    into.pronoun |= from.pronoun;
+    if from.except.is_some() {
+        into.except = from.except;
+    }
+    Ok(())
 }

@@ -2,9 +2,10 @@
 //! a description in words, parsed with the question grammar's noun phrases and
 //! places, into what the situation model needs to add an object it has not sensed.
 
-use super::grammar::{ParseError, Parser};
+use super::grammar::{GrammarError, ParseError, Parser, Phrase};
+use super::lexicon::LexiconError;
 use super::memory::{Memory, MemoryError};
-use super::question::{LateralSide, Relation, Side, Viewer};
+use super::question::{Action, Landmark, LateralSide, Relation, Side, Superlative, Viewer};
 use super::referent::{Resolution, Resolver};
 use super::speech;
 use crate::situation::moment::{ColourName, Shape, SizeClass};
@@ -46,6 +47,18 @@ pub enum ImagineError {
     /// The memory could not be read.
     #[error(transparent)]
     Memory(#[from] MemoryError),
+    /// The lexicon file is broken (a build defect).
+    #[error(transparent)]
+    Lexicon(&'static LexiconError),
+}
+
+impl From<GrammarError> for ImagineError {
+    fn from(e: GrammarError) -> Self {
+        match e {
+            GrammarError::NotUnderstood(p) => ImagineError::NotUnderstood(p),
+            GrammarError::Lexicon(l) => ImagineError::Lexicon(l),
+        }
+    }
 }
 
 /// Where on the table the words put the object.
@@ -129,7 +142,7 @@ pub fn parse_imagined(
     description: &str,
     memory: &dyn Memory,
 ) -> Result<ImaginedObject, ImagineError> {
-    let mut parser = Parser::new(description);
+    let mut parser = Parser::new(description)?;
     let words = parser.parse_imagined().map_err(|p| parser.error(p))?;
     let ImaginedWords { noun, place } = words;
     let size = noun.size.unwrap_or(SizeClass::Medium);
@@ -153,7 +166,7 @@ pub fn parse_imagined(
         PlaceWords::Relative(relation) => {
             let anchor_description = match &relation {
                 Relation::SideOf { anchor, .. } | Relation::Near { anchor } => anchor,
-                Relation::Nearest { .. } | Relation::Outermost { .. } => {
+                Relation::OnSide { .. } => {
                     return Err(ImagineError::Anchor {
                         description: description.to_owned(),
                         problem: "a place needs an object to be beside".to_owned(),
@@ -161,7 +174,7 @@ pub fn parse_imagined(
                 }
             };
             let now = memory.now()?;
-            let anchor = match Resolver::new(memory, &now).resolve(anchor_description)? {
+            let anchor = match Resolver::new(memory, &now, &[]).resolve(anchor_description)? {
                 Resolution::Found(found) => found.object,
                 Resolution::NotFound(sentence) => {
                     return Err(ImagineError::Anchor {
@@ -169,7 +182,7 @@ pub fn parse_imagined(
                         problem: sentence,
                     });
                 }
-                Resolution::Ambiguous(candidates) => {
+                Resolution::Ambiguous(candidates) | Resolution::NoAntecedent(candidates) => {
                     let objects: Vec<_> = candidates.iter().map(|c| &c.object).collect();
                     return Err(ImagineError::Anchor {
                         description: description.to_owned(),
@@ -201,10 +214,10 @@ pub fn parse_imagined(
         noun.colour
             .map(|c| format!("{} ", c.as_str()))
             .unwrap_or_default(),
-        crate::ask::lexicon::shape_noun(shape)
+        super::question::shape_noun(shape)
     );
     let noun_words = match noun.size {
-        Some(size) => format!("{} {noun_words}", crate::ask::lexicon::size_word(size)),
+        Some(size) => format!("{} {noun_words}", super::question::size_word(size)),
         None => noun_words,
     };
     let words = format!(
@@ -239,10 +252,10 @@ enum PlaceWords {
 }
 
 impl Parser {
-    fn parse_imagined(&mut self) -> Result<ImaginedWords, String> {
-        while self.eat_any(&[
-            "imagine", "pretend", "put", "add", "place", "please", "suppose",
-        ]) || self.eat_seq(&["there", "is"])
+    fn parse_imagined(&mut self) -> super::grammar::Parse<ImaginedWords> {
+        while self.eat_any(&["imagine", "pretend", "add", "please", "suppose"])
+            || self.eat_verb(Action::PutDown)
+            || self.eat_seq(&["there", "is"])
             || self.eat_seq(&["that", "there", "is"])
         {}
         let noun = self.noun_phrase()?.description;
@@ -260,33 +273,19 @@ impl Parser {
                 self.eat_seq(&["of", "the", "table"]);
                 continue;
             }
-            if self.eat_any(&["near", "close", "nearer", "closer"])
-                || self.eat_seq(&["in", "front", "of"])
-            {
-                self.eat("to");
-                if self.eat("me") {
-                    towards = Some(Viewer::Human);
-                    continue;
-                }
-                if self.eat("you") {
-                    towards = Some(Viewer::Robot);
-                    continue;
-                }
-                relative = Some(Relation::Near {
-                    anchor: Box::new(self.referent()?),
-                });
-                continue;
-            }
             match self.relation_phrase()? {
-                Some(Relation::Outermost { side }) => lateral = Some(side),
-                Some(relation @ (Relation::SideOf { .. } | Relation::Near { .. })) => {
-                    relative = Some(relation)
-                }
-                Some(Relation::Nearest { landmark }) => {
+                Some(Phrase::Relation(Relation::OnSide { side })) => lateral = Some(side),
+                Some(Phrase::Relation(relation)) => relative = Some(relation),
+                Some(Phrase::Superlative(Superlative::Nearest { landmark })) => {
                     towards = Some(match landmark {
-                        super::question::Landmark::Robot => Viewer::Robot,
+                        Landmark::Robot => Viewer::Robot,
                         _ => Viewer::Human,
                     })
+                }
+                Some(Phrase::Superlative(Superlative::Outermost { side })) => lateral = Some(side),
+                Some(Phrase::Superlative(_)) => {
+                    return Err(self
+                        .expected("a place ('at the left', 'near me', 'next to the green one')"));
                 }
                 None => {
                     // A bare "left"/"right" ("a red ball left").

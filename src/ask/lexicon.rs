@@ -1,7 +1,427 @@
-//! The words the grammar knows: normalising a sentence into tokens, and the word
-//! classes (colour, size, shape, object nouns) shared by questions and descriptions.
+//! The words the grammar knows, as data ([`lexicon.toml`](../../src/ask/lexicon.toml)):
+//! normalising a sentence into words, rewriting phrasings into shorter forms, and
+//! reading each phrase as a typed [`Word`] (a verb's action, a colour, a shape, …).
+//! The grammar sees only these words; synonyms live in the file, not in code.
 
+use super::question::{Action, Attribute};
 use crate::situation::moment::{ColourName, Shape, SizeClass};
+use serde::Deserialize;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::sync::LazyLock;
+
+/// The lexicon file, compiled in.
+const LEXICON_TOML: &str = include_str!("lexicon.toml");
+
+/// A superlative word.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SuperlativeWord {
+    /// biggest, largest.
+    Biggest,
+    /// smallest, tiniest.
+    Smallest,
+    /// nearest, closest.
+    Nearest,
+    /// farthest, furthest.
+    Farthest,
+    /// leftmost.
+    Leftmost,
+    /// rightmost.
+    Rightmost,
+}
+
+/// An ordinal word.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OrdinalWord {
+    /// first, earliest.
+    First,
+    /// second.
+    Second,
+    /// third.
+    Third,
+    /// fourth.
+    Fourth,
+    /// fifth.
+    Fifth,
+    /// last, latest.
+    Last,
+}
+
+/// A time unit, in seconds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unit {
+    /// One second.
+    Second,
+    /// Sixty seconds.
+    Minute,
+    /// An hour.
+    Hour,
+}
+
+impl Unit {
+    /// Seconds in one unit.
+    pub fn seconds(self) -> f64 {
+        match self {
+            Unit::Second => 1.0,
+            Unit::Minute => 60.0,
+            Unit::Hour => 3600.0,
+        }
+    }
+}
+
+/// What a phrase means to the grammar.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Word {
+    /// A word the lexicon has no class for ("when", "is", "of"): the grammar reads it as is.
+    Plain(String),
+    /// A verb.
+    Verb(Action),
+    /// A colour.
+    Colour(ColourName),
+    /// A shape noun.
+    Shape(Shape),
+    /// A size word.
+    Size(SizeClass),
+    /// A noun standing for any object.
+    Noun,
+    /// An attribute noun ("colour").
+    Attribute(Attribute),
+    /// A superlative.
+    Superlative(SuperlativeWord),
+    /// An ordinal.
+    Ordinal(OrdinalWord),
+    /// A span of time ("ten seconds", "a minute"), seconds.
+    Duration(f64),
+    /// "it", "that one".
+    Pronoun,
+    /// "anything", "something".
+    Anything,
+}
+
+/// One word of a sentence as the grammar reads it, with the words it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Token {
+    /// What it means.
+    pub word: Word,
+    /// The speaker's words it stands for.
+    pub source: String,
+    /// Where they began in the sentence, counting words from 1.
+    pub position: usize,
+}
+
+impl Token {
+    /// The plain word, if it is one.
+    pub fn plain(&self) -> Option<&str> {
+        match &self.word {
+            Word::Plain(w) => Some(w),
+            _ => None,
+        }
+    }
+}
+
+/// Why the lexicon file could not be read (a build defect, caught by its test).
+#[derive(Debug, thiserror::Error)]
+pub enum LexiconError {
+    /// The TOML does not parse into the sections.
+    #[error("src/ask/lexicon.toml: {0}")]
+    Toml(#[from] toml::de::Error),
+    /// A number section key that is not a number.
+    #[error("src/ask/lexicon.toml: [numbers] key '{0}' is not a number")]
+    Number(String),
+    /// A section key that names nothing the grammar knows (a colour, shape, …).
+    #[error("src/ask/lexicon.toml: key '{0}' names no class of its section")]
+    Key(String),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LexiconFile {
+    rewrite: BTreeMap<String, String>,
+    verbs: BTreeMap<Action, Vec<String>>,
+    particles: WordList,
+    colours: BTreeMap<String, Vec<String>>,
+    shapes: BTreeMap<String, Vec<String>>,
+    sizes: BTreeMap<String, Vec<String>>,
+    nouns: BTreeMap<String, Vec<String>>,
+    attributes: BTreeMap<String, Vec<String>>,
+    superlatives: BTreeMap<String, Vec<String>>,
+    ordinals: BTreeMap<String, Vec<String>>,
+    numbers: BTreeMap<String, Vec<String>>,
+    units: BTreeMap<String, Vec<String>>,
+    pronouns: BTreeMap<String, Vec<String>>,
+    determiners: WordList,
+    anything: BTreeMap<String, Vec<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WordList {
+    words: Vec<String>,
+}
+
+/// Phrases keyed by their first word, longest first.
+struct Phrasebook<T> {
+    by_first: HashMap<String, Vec<(Vec<String>, T)>>,
+}
+
+impl<T: Clone> Phrasebook<T> {
+    fn new() -> Self {
+        Self {
+            by_first: HashMap::new(),
+        }
+    }
+
+    fn insert(&mut self, phrase: &str, value: T) {
+        let words = tokens(phrase);
+        let Some(first) = words.first().cloned() else {
+            return;
+        };
+        let entries = self.by_first.entry(first).or_default();
+        entries.push((words, value));
+        entries.sort_by_key(|(w, _)| std::cmp::Reverse(w.len()));
+    }
+
+    /// The longest phrase starting at `words[at]`: its value and length.
+    fn longest(&self, words: &[String], at: usize) -> Option<(T, usize)> {
+        let entries = self.by_first.get(words.get(at)?)?;
+        entries.iter().find_map(|(phrase, value)| {
+            let fits = words.len() >= at + phrase.len()
+                && phrase.iter().zip(&words[at..]).all(|(a, b)| a == b);
+            fits.then(|| (value.clone(), phrase.len()))
+        })
+    }
+
+    fn phrases(&self) -> impl Iterator<Item = String> + '_ {
+        self.by_first
+            .values()
+            .flatten()
+            .map(|(words, _)| words.join(" "))
+    }
+}
+
+/// The lexicon, read from [`LEXICON_TOML`].
+pub struct Lexicon {
+    rewrites: Phrasebook<Vec<String>>,
+    words: Phrasebook<Word>,
+    numbers: Phrasebook<f64>,
+    units: Phrasebook<Unit>,
+    particles: HashSet<String>,
+    determiners: HashSet<String>,
+    /// Every word the lexicon and the grammar know, for "did you mean …".
+    known: Vec<String>,
+}
+
+/// Words the grammar itself reads (question words, auxiliaries, prepositions): known,
+/// so they are offered as suggestions too.
+pub const GRAMMAR_WORDS: &[&str] = &[
+    "when", "whenever", "what", "which", "where", "how", "long", "many", "often", "did", "do",
+    "does", "have", "has", "had", "was", "were", "is", "am", "are", "i", "you", "me", "my", "your",
+    "there", "left", "right", "of", "on", "to", "near", "before", "after", "ago", "start", "now",
+    "recently", "last", "in", "the", "doing", "see", "happened", "moving", "still", "holding",
+    "else", "except", "been", "being", "times", "if", "once", "give", "bring", "hand", "pass",
+    "fetch", "then", "at", "from", "it",
+];
+
+impl Lexicon {
+    fn load() -> Result<Self, LexiconError> {
+        let file: LexiconFile = toml::from_str(LEXICON_TOML)?;
+        let mut rewrites = Phrasebook::new();
+        for (phrase, replacement) in &file.rewrite {
+            rewrites.insert(phrase, tokens(replacement));
+        }
+        let mut words = Phrasebook::new();
+        for (action, phrases) in &file.verbs {
+            for p in phrases {
+                words.insert(p, Word::Verb(*action));
+            }
+        }
+        let mut classed = |section: &BTreeMap<String, Vec<String>>,
+                           word: &dyn Fn(&str) -> Option<Word>|
+         -> Result<(), LexiconError> {
+            for (key, phrases) in section {
+                let value = word(key).ok_or_else(|| LexiconError::Key(key.clone()))?;
+                for p in phrases {
+                    words.insert(p, value.clone());
+                }
+            }
+            Ok(())
+        };
+        classed(&file.colours, &|k| named(k).map(Word::Colour))?;
+        classed(&file.shapes, &|k| named(k).map(Word::Shape))?;
+        classed(&file.sizes, &|k| named(k).map(Word::Size))?;
+        classed(&file.nouns, &|_| Some(Word::Noun))?;
+        classed(&file.attributes, &|k| named(k).map(Word::Attribute))?;
+        classed(&file.superlatives, &|k| named(k).map(Word::Superlative))?;
+        classed(&file.ordinals, &|k| named(k).map(Word::Ordinal))?;
+        classed(&file.pronouns, &|_| Some(Word::Pronoun))?;
+        classed(&file.anything, &|_| Some(Word::Anything))?;
+        let mut numbers = Phrasebook::new();
+        for (key, phrases) in &file.numbers {
+            let n: f64 = key.parse().map_err(|_| LexiconError::Number(key.clone()))?;
+            for p in phrases {
+                numbers.insert(p, n);
+            }
+        }
+        let mut units = Phrasebook::new();
+        for (key, phrases) in &file.units {
+            let unit: Unit = named(key).ok_or_else(|| LexiconError::Key(key.clone()))?;
+            for p in phrases {
+                units.insert(p, unit);
+            }
+        }
+        let particles: HashSet<String> = file.particles.words.iter().cloned().collect();
+        let determiners: HashSet<String> = file.determiners.words.iter().cloned().collect();
+        let mut known: Vec<String> = words
+            .phrases()
+            .chain(numbers.phrases())
+            .chain(units.phrases())
+            .chain(GRAMMAR_WORDS.iter().map(|w| (*w).to_owned()))
+            .chain(determiners.iter().cloned())
+            .collect();
+        known.sort();
+        known.dedup();
+        Ok(Self {
+            rewrites,
+            words,
+            numbers,
+            units,
+            particles,
+            determiners,
+            known,
+        })
+    }
+
+    /// The sentence as the grammar reads it: normalised, rewritten, classified.
+    pub fn read(&self, text: &str) -> Vec<Token> {
+        let words = tokens(text);
+        // Rewrites first: each output word remembers the speaker's words it came from.
+        let mut rewritten: Vec<(String, String, usize)> = Vec::new();
+        let mut at = 0;
+        while at < words.len() {
+            match self.rewrites.longest(&words, at) {
+                Some((replacement, len)) => {
+                    let source = words[at..at + len].join(" ");
+                    for w in replacement {
+                        rewritten.push((w, source.clone(), at + 1));
+                    }
+                    at += len;
+                }
+                None => {
+                    rewritten.push((words[at].clone(), words[at].clone(), at + 1));
+                    at += 1;
+                }
+            }
+        }
+        let plain: Vec<String> = rewritten.iter().map(|(w, _, _)| w.clone()).collect();
+        let mut out = Vec::new();
+        let mut at = 0;
+        while at < plain.len() {
+            let (_, source_start, position) = &rewritten[at];
+            let source_of = |len: usize| -> String {
+                let mut sources: Vec<&str> = Vec::new();
+                for (_, s, _) in &rewritten[at..at + len] {
+                    if sources.last() != Some(&s.as_str()) {
+                        sources.push(s);
+                    }
+                }
+                sources.join(" ")
+            };
+            // A number counts only before a unit: "ten seconds", "a minute".
+            if let Some((n, len)) = self.numbers.longest(&plain, at)
+                && let Some((unit, unit_len)) = self.units.longest(&plain, at + len)
+            {
+                out.push(Token {
+                    word: Word::Duration(n * unit.seconds()),
+                    source: source_of(len + unit_len),
+                    position: *position,
+                });
+                at += len + unit_len;
+                continue;
+            }
+            if let Some((word, len)) = self.words.longest(&plain, at) {
+                out.push(Token {
+                    word,
+                    source: source_of(len),
+                    position: *position,
+                });
+                at += len;
+                continue;
+            }
+            out.push(Token {
+                word: Word::Plain(plain[at].clone()),
+                source: source_start.clone(),
+                position: *position,
+            });
+            at += 1;
+        }
+        out
+    }
+
+    /// Whether a word is a particle that may trail a verb ("up", "down").
+    pub fn is_particle(&self, word: &str) -> bool {
+        self.particles.contains(word)
+    }
+
+    /// Whether a word opens a noun phrase and adds nothing ("the", "a").
+    pub fn is_determiner(&self, word: &str) -> bool {
+        self.determiners.contains(word)
+    }
+
+    /// Whether the lexicon or the grammar knows the word.
+    pub fn knows(&self, word: &str) -> bool {
+        self.known
+            .binary_search_by(|k| k.as_str().cmp(word))
+            .is_ok()
+            || self.known.iter().any(|k| k.split(' ').any(|w| w == word))
+    }
+
+    /// The known word or phrase nearest to `word` in spelling, when it is close enough
+    /// to be a slip ("tuch" → "touch").
+    pub fn nearest(&self, word: &str) -> Option<&str> {
+        let limit = match word.chars().count() {
+            0..=3 => 1,
+            _ => 2,
+        };
+        self.known
+            .iter()
+            .map(|k| (edit_distance(word, k), k))
+            .filter(|(d, _)| *d <= limit && *d > 0)
+            .min_by_key(|(d, k)| (*d, k.len()))
+            .map(|(_, k)| k.as_str())
+    }
+}
+
+/// The enum value a section key names, by its serde name ("pick_up", "green").
+fn named<T: serde::de::DeserializeOwned>(key: &str) -> Option<T> {
+    serde_json::from_value(serde_json::Value::String(key.to_owned())).ok()
+}
+
+/// Levenshtein distance over characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let above = row[j + 1];
+            row[j + 1] = (above + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != *cb));
+            diagonal = above;
+        }
+    }
+    row[b.len()]
+}
+
+static LEXICON: LazyLock<Result<Lexicon, LexiconError>> = LazyLock::new(Lexicon::load);
+
+/// The lexicon (read once).
+pub fn lexicon() -> Result<&'static Lexicon, &'static LexiconError> {
+    LEXICON.as_ref()
+}
 
 /// Lower-cases, expands the contractions a spoken question carries ("what's",
 /// "I'm", "haven't"), and splits into words; punctuation other than the hyphen of
@@ -15,6 +435,8 @@ pub fn tokens(text: &str) -> Vec<String> {
         .replace("'m", " am")
         .replace("'re", " are")
         .replace("'ve", " have")
+        .replace("'ll", " will")
+        .replace("'d", " did")
         .replace("'s", " is");
     expanded
         .split(|c: char| !(c.is_alphanumeric() || c == '-'))
@@ -24,94 +446,24 @@ pub fn tokens(text: &str) -> Vec<String> {
         .collect()
 }
 
-/// The colour a word names.
-pub fn colour(word: &str) -> Option<ColourName> {
-    Some(match word {
-        "red" => ColourName::Red,
-        "orange" => ColourName::Orange,
-        "yellow" => ColourName::Yellow,
-        "green" => ColourName::Green,
-        "blue" => ColourName::Blue,
-        "purple" | "violet" => ColourName::Purple,
-        "pink" => ColourName::Pink,
-        "brown" => ColourName::Brown,
-        "white" => ColourName::White,
-        "grey" | "gray" => ColourName::Grey,
-        "black" => ColourName::Black,
-        _ => return None,
-    })
-}
-
-/// The size class a word names.
-pub fn size(word: &str) -> Option<SizeClass> {
-    Some(match word {
-        "small" | "little" | "tiny" | "smaller" => SizeClass::Small,
-        "medium" | "medium-sized" | "middle-sized" | "mid-sized" => SizeClass::Medium,
-        "big" | "large" | "huge" | "bigger" | "larger" => SizeClass::Large,
-        _ => return None,
-    })
-}
-
-/// The shape a noun names (singular or plural). A square or cube is a box, a sphere
-/// a ball, a can a cylinder: the shape classes the situation model tells apart.
-pub fn shape(word: &str) -> Option<Shape> {
-    Some(match word {
-        "ball" | "balls" | "sphere" | "spheres" => Shape::Ball,
-        "box" | "boxes" | "cube" | "cubes" | "square" | "squares" | "block" | "blocks" => {
-            Shape::Box
-        }
-        "can" | "cans" | "cylinder" | "cylinders" | "tin" | "tins" => Shape::Cylinder,
-        _ => return None,
-    })
-}
-
-/// Nouns that stand for any object ("the green one", "how many objects").
-pub fn is_object_noun(word: &str) -> bool {
-    matches!(
-        word,
-        "one"
-            | "ones"
-            | "object"
-            | "objects"
-            | "thing"
-            | "things"
-            | "toy"
-            | "toys"
-            | "item"
-            | "items"
-    )
-}
-
-/// Articles and demonstratives that open a noun phrase and add nothing to it.
-pub fn is_determiner(word: &str) -> bool {
-    matches!(
-        word,
-        "the" | "a" | "an" | "that" | "this" | "those" | "these"
-    )
-}
-
-/// The word a speaker uses for a size class, in the robot's replies.
-pub fn size_word(size: SizeClass) -> &'static str {
-    match size {
-        SizeClass::Small => "small",
-        SizeClass::Medium => "medium-sized",
-        SizeClass::Large => "big",
-    }
-}
-
-/// The noun for a shape, in the robot's replies ("object" when the shape is unknown).
-pub fn shape_noun(shape: Shape) -> &'static str {
-    match shape {
-        Shape::Ball => "ball",
-        Shape::Box => "box",
-        Shape::Cylinder => "cylinder",
-        Shape::Unknown => "object",
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn words(text: &str) -> Vec<Word> {
+        lexicon()
+            .unwrap()
+            .read(text)
+            .into_iter()
+            .map(|t| t.word)
+            .collect()
+    }
+
+    #[test]
+    fn the_lexicon_file_loads() {
+        let lexicon = lexicon().unwrap();
+        assert!(lexicon.known.len() > 300, "{}", lexicon.known.len());
+    }
 
     #[test]
     fn contractions_and_punctuation_are_normalised() {
@@ -133,15 +485,57 @@ mod tests {
     }
 
     #[test]
-    fn synonyms_map_to_the_model_classes() {
-        assert_eq!(shape("square"), Some(Shape::Box));
-        assert_eq!(shape("cube"), Some(Shape::Box));
-        assert_eq!(shape("sphere"), Some(Shape::Ball));
-        assert_eq!(shape("can"), Some(Shape::Cylinder));
-        assert_eq!(shape("green"), None);
-        assert_eq!(size("little"), Some(SizeClass::Small));
-        assert_eq!(size("large"), Some(SizeClass::Large));
-        assert_eq!(colour("gray"), Some(ColourName::Grey));
-        assert_eq!(colour("ball"), None);
+    fn synonyms_are_read_as_one_word() {
+        for verb in ["picked up", "lifted", "grabbed", "took", "raised"] {
+            assert_eq!(words(verb), [Word::Verb(Action::PickUp)], "{verb}");
+        }
+        for verb in ["set down", "placed", "dropped", "put back"] {
+            assert_eq!(words(verb), [Word::Verb(Action::PutDown)], "{verb}");
+        }
+        for verb in ["tapped", "poked", "touched"] {
+            assert_eq!(words(verb), [Word::Verb(Action::Touch)], "{verb}");
+        }
+        for verb in ["pointed at", "showed me", "indicated"] {
+            assert_eq!(words(verb), [Word::Verb(Action::PointAt)], "{verb}");
+        }
+        for verb in ["pushed", "slid", "moved"] {
+            assert_eq!(words(verb), [Word::Verb(Action::Move)], "{verb}");
+        }
+        assert_eq!(words("colour"), words("color"));
+        assert_eq!(words("cube"), [Word::Shape(Shape::Box)]);
+        assert_eq!(words("gray"), [Word::Colour(ColourName::Grey)]);
+        assert_eq!(words("thing"), [Word::Noun]);
+        assert_eq!(words("little"), [Word::Size(SizeClass::Small)]);
+    }
+
+    #[test]
+    fn numbers_count_only_before_a_unit() {
+        assert_eq!(words("ten seconds"), [Word::Duration(10.0)]);
+        assert_eq!(words("a minute"), [Word::Duration(60.0)]);
+        assert_eq!(
+            words("the green one"),
+            [
+                Word::Plain("the".into()),
+                Word::Colour(ColourName::Green),
+                Word::Noun
+            ]
+        );
+    }
+
+    #[test]
+    fn rewrites_keep_the_speakers_words() {
+        let tokens = lexicon().unwrap().read("did you see me grab the cube");
+        assert_eq!(tokens[0].word, Word::Plain("did".into()));
+        assert_eq!(tokens[0].source, "did you see me");
+        assert_eq!(tokens[2].source, "grab");
+        assert_eq!(tokens[2].position, 5);
+    }
+
+    #[test]
+    fn slips_get_the_nearest_known_word() {
+        let lexicon = lexicon().unwrap();
+        assert_eq!(lexicon.nearest("tuched"), Some("touched"));
+        assert_eq!(lexicon.nearest("gren"), Some("green"));
+        assert_eq!(lexicon.nearest("xylophone"), None);
     }
 }

@@ -55,6 +55,9 @@ pub trait Memory {
     /// The latest stored moment at or before `t`, if any (to describe an object that
     /// has since gone).
     fn moment_at(&self, t: SessionTime) -> Result<Option<Moment>, MemoryError>;
+
+    /// The earliest stored moment at or after `t`, if any ("at the start").
+    fn moment_after(&self, t: SessionTime) -> Result<Option<Moment>, MemoryError>;
 }
 
 /// A memory held in vectors: the present moment, a history of moments and events.
@@ -110,6 +113,16 @@ impl Memory for InMemory {
             .map_err(|cursor| {
                 MemoryError::message(format!("cursor {cursor} names no event in memory"))
             })
+    }
+
+    fn moment_after(&self, t: SessionTime) -> Result<Option<Moment>, MemoryError> {
+        let later = self
+            .history
+            .iter()
+            .chain(std::iter::once(&self.now))
+            .filter(|m| m.t.seconds() >= t.seconds())
+            .min_by(|a, b| a.t.seconds().total_cmp(&b.t.seconds()));
+        Ok(later.cloned())
     }
 
     fn moment_at(&self, t: SessionTime) -> Result<Option<Moment>, MemoryError> {

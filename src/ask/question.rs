@@ -1,23 +1,27 @@
-//! What a question means, as types: the actions, referents (colour, size, shape,
-//! relation, history) and the kinds of question, independent of the words that said it.
+//! What a question means, as types: the typed query a dialogue system may send as
+//! JSON (`POST /v1/query`) and that English is parsed into (`POST /v1/ask`). A query
+//! says what is asked ([`Asked`]), about which happening ([`EventPattern`]: who did
+//! what to which object) and which objects ([`ReferentDescription`]: colour, size,
+//! shape, relation, superlative, history and ordinal, pronoun), over which time
+//! ([`TimeSpec`]: now, a moment in the past, before or after a happening, a span).
 //!
 //! Left and right: the robot sits at −y and the human at +y, facing each other, so
 //! their lefts are opposite. A bare "left" is the human's (the speaker's) left, as is
 //! "my left"; "your left" is the robot's. The robot answers in the same frame
 //! ("on your left"), and every reply says so in its `understood` value.
 
-use super::lexicon;
 use crate::memory::event::EventKind;
 use crate::situation::moment::{ColourName, Shape, SizeClass};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use utoipa::ToSchema;
 
 /// The sentence explaining the left/right convention, carried in every reply.
-pub const LEFT_RIGHT_CONVENTION: &str =
-    "left and right are as you (the human) see the table, unless you say 'your left'";
+pub const LEFT_RIGHT_CONVENTION: &str = "left and right are as you (the human, across the table from me) see \
+     the table, unless you say 'your left': your left is my right";
 
 /// Whose left and right a side word means.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Viewer {
     /// The human, at +y facing the robot: their left is table +x.
@@ -27,7 +31,7 @@ pub enum Viewer {
 }
 
 /// Left or right.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Side {
     /// Left.
@@ -37,12 +41,18 @@ pub enum Side {
 }
 
 /// A side as seen by one viewer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct LateralSide {
     /// Left or right.
     pub side: Side,
-    /// Whose.
+    /// Whose (default: the human's).
+    #[serde(default = "human")]
     pub viewer: Viewer,
+}
+
+fn human() -> Viewer {
+    Viewer::Human
 }
 
 impl LateralSide {
@@ -54,12 +64,12 @@ impl LateralSide {
         }
     }
 
-    fn words(self) -> String {
+    /// "your left", "my right": the robot speaks, so the human's side is "your".
+    pub fn words(self) -> String {
         let side = match self.side {
             Side::Left => "left",
             Side::Right => "right",
         };
-        // The robot speaks: the human's side is "your", its own is "my".
         match self.viewer {
             Viewer::Human => format!("your {side}"),
             Viewer::Robot => format!("my {side}"),
@@ -68,7 +78,7 @@ impl LateralSide {
 }
 
 /// What "nearest to …" measures from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Landmark {
     /// The human's side of the table (+y): "nearest to me".
@@ -79,46 +89,75 @@ pub enum Landmark {
     Hand,
 }
 
-/// A spatial relation that picks one object.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+/// A spatial relation to something else. Asked for one object it picks the best
+/// fit; asked for a set ("what is on my left") it filters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Relation {
-    /// The nearest object on that side of the anchor.
+    /// On that side of the anchor (one: the nearest such).
     SideOf {
         /// Which side.
         side: LateralSide,
         /// The object it is beside.
+        #[schema(no_recursion)]
         anchor: Box<ReferentDescription>,
     },
-    /// The object nearest the anchor ("next to", "beside").
+    /// Near the anchor ("next to", "beside"; one: the nearest to it).
     Near {
         /// The object it is next to.
+        #[schema(no_recursion)]
         anchor: Box<ReferentDescription>,
     },
-    /// The object nearest a landmark.
+    /// On that side of the table ("on my left"; one: the outermost there).
+    OnSide {
+        /// Which side.
+        side: LateralSide,
+    },
+}
+
+/// A superlative: the one object that is most so.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Superlative {
+    /// The biggest.
+    Largest,
+    /// The smallest.
+    Smallest,
+    /// The nearest to a landmark.
     Nearest {
         /// What distance is measured from.
         landmark: Landmark,
     },
-    /// The object farthest towards a side ("the one on the left").
+    /// The farthest from a landmark.
+    Farthest {
+        /// What distance is measured from.
+        landmark: Landmark,
+    },
+    /// The farthest towards a side ("the leftmost").
     Outermost {
         /// Which side.
         side: LateralSide,
     },
 }
 
-/// Something the hand (or an object) does, as the questions name it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// Something the hand (or an object) does, as questions name it.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, ToSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Action {
-    /// touch / touched / touching.
+    /// touch / tap / poke.
     Touch,
-    /// pick up / lift / grab.
+    /// pick up / lift / grab / take / raise.
     PickUp,
-    /// put down / set down / drop.
+    /// put down / set down / place / drop / put back.
     PutDown,
-    /// point at / to.
+    /// point at / show / indicate.
     PointAt,
+    /// move / push / slide: an object picked up, or set moving.
+    Move,
+    /// hold / carry: from a pick-up to the put-down.
+    Hold,
     /// start moving.
     StartMoving,
     /// stop moving.
@@ -129,26 +168,62 @@ pub enum Action {
     Disappear,
 }
 
+/// Whether an event's object (the second thing) or its subject is what an action is
+/// done to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The event's object: a touch's, a pick-up's.
+    Object,
+    /// The event's subject: an object that appeared, or started moving.
+    Subject,
+}
+
 impl Action {
-    /// The event that records this action.
-    pub fn event_kind(self) -> EventKind {
+    /// The events that record the action (its start, for an action that lasts), with
+    /// the role of the thing it is done to.
+    pub fn events(self) -> &'static [(EventKind, Role)] {
         match self {
-            Action::Touch => EventKind::TouchStart,
-            Action::PickUp => EventKind::PickUp,
-            Action::PutDown => EventKind::PutDown,
-            Action::PointAt => EventKind::PointingStart,
-            Action::StartMoving => EventKind::StartedMoving,
-            Action::StopMoving => EventKind::StoppedMoving,
-            Action::Appear => EventKind::Appeared,
-            Action::Disappear => EventKind::Disappeared,
+            Action::Touch => &[(EventKind::TouchStart, Role::Object)],
+            Action::PickUp | Action::Hold => &[(EventKind::PickUp, Role::Object)],
+            Action::PutDown => &[(EventKind::PutDown, Role::Object)],
+            Action::PointAt => &[(EventKind::PointingStart, Role::Object)],
+            Action::Move => &[
+                (EventKind::PickUp, Role::Object),
+                (EventKind::StartedMoving, Role::Subject),
+            ],
+            Action::StartMoving => &[(EventKind::StartedMoving, Role::Subject)],
+            Action::StopMoving => &[(EventKind::StoppedMoving, Role::Subject)],
+            Action::Appear => &[(EventKind::Appeared, Role::Subject)],
+            Action::Disappear => &[(EventKind::Disappeared, Role::Subject)],
         }
     }
 
-    /// Whether the action is done to an object (and so can name one).
+    /// The event kinds of [`Self::events`].
+    pub fn event_kinds(self) -> Vec<EventKind> {
+        self.events().iter().map(|(k, _)| *k).collect()
+    }
+
+    /// The event that ends an occurrence begun by `start`, for durations.
+    pub fn end_of(start: EventKind) -> Option<EventKind> {
+        match start {
+            EventKind::TouchStart => Some(EventKind::TouchEnd),
+            EventKind::PickUp => Some(EventKind::PutDown),
+            EventKind::PointingStart => Some(EventKind::PointingEnd),
+            EventKind::StartedMoving => Some(EventKind::StoppedMoving),
+            _ => None,
+        }
+    }
+
+    /// Whether the hand does it to an object (and so a question can name one).
     pub fn takes_object(self) -> bool {
         matches!(
             self,
-            Action::Touch | Action::PickUp | Action::PutDown | Action::PointAt
+            Action::Touch
+                | Action::PickUp
+                | Action::PutDown
+                | Action::PointAt
+                | Action::Move
+                | Action::Hold
         )
     }
 
@@ -159,6 +234,8 @@ impl Action {
             Action::PickUp => "picked up",
             Action::PutDown => "put down",
             Action::PointAt => "pointed at",
+            Action::Move => "moved",
+            Action::Hold => "held",
             Action::StartMoving => "started moving",
             Action::StopMoving => "stopped moving",
             Action::Appear => "appeared",
@@ -179,12 +256,12 @@ impl Action {
             Action::Disappear,
         ]
         .into_iter()
-        .find(|a| a.event_kind() == kind)
+        .find(|a| a.events().first().is_some_and(|(k, _)| *k == kind))
     }
 }
 
-/// Which of several past occurrences.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// Which of several past occurrences, in time order.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Which {
     /// The most recent ("the one I touched last", and the default).
@@ -192,10 +269,12 @@ pub enum Which {
     Last,
     /// The earliest ("the one I touched first").
     First,
+    /// The n-th, counting from 1 ("the one I touched second").
+    Nth(u32),
 }
 
 /// Before or after.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Sequence {
     /// Just before.
@@ -204,29 +283,34 @@ pub enum Sequence {
     After,
 }
 
-/// "before the red one": a time relative to the hand's (latest) action on an object.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TimeAnchor {
+/// "before the red one": just before (or after) the same action on another object.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct HistoryAnchor {
     /// Before or after.
     pub sequence: Sequence,
     /// The object of the anchoring action.
-    pub referent: Box<ReferentDescription>,
+    #[schema(no_recursion)]
+    pub object: Box<ReferentDescription>,
 }
 
 /// "the one I touched last": an object picked by the hand's history.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct History {
     /// What the hand did to it.
     pub action: Action,
-    /// Which occurrence, when there is no anchor.
+    /// Which occurrence (default: the last).
+    #[serde(default)]
     pub which: Which,
     /// Just before / after the same action on another object.
     #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub anchor: Option<TimeAnchor>,
+    pub anchor: Option<HistoryAnchor>,
 }
 
-/// A description of one object, as the question gave it.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// A description of objects, as the question gave it. Empty fields do not restrict.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
 pub struct ReferentDescription {
     /// Colour word.
     #[serde(skip_serializing_if = "Option::is_none", default)]
@@ -240,123 +324,363 @@ pub struct ReferentDescription {
     /// Spatial relation.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub relation: Option<Relation>,
-    /// History clause.
+    /// "the biggest", "the leftmost", "the nearest to me".
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub superlative: Option<Superlative>,
+    /// "the one I touched first": history and ordinal.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub history: Option<History>,
+    /// "it", "that one": the object the conversation last spoke of.
+    #[serde(skip_serializing_if = "std::ops::Not::not", default)]
+    pub pronoun: bool,
+    /// "anything else", "the other one": not these.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    #[schema(no_recursion)]
+    pub except: Option<Box<ReferentDescription>>,
 }
 
 impl ReferentDescription {
+    /// The referent "it".
+    pub fn it() -> Self {
+        Self {
+            pronoun: true,
+            ..Self::default()
+        }
+    }
+
     /// Whether the description names colour, size or shape.
     pub fn has_attributes(&self) -> bool {
         self.colour.is_some() || self.size.is_some() || self.shape.is_some()
     }
 
+    /// Whether the description restricts at all ("anything" does not).
+    pub fn is_any(&self) -> bool {
+        !(self.has_attributes()
+            || self.relation.is_some()
+            || self.superlative.is_some()
+            || self.history.is_some()
+            || self.pronoun
+            || self.except.is_some())
+    }
+
     /// "small red ball", "red one", "one": the attribute words and the noun.
-    fn attribute_words(&self) -> String {
+    pub fn attribute_words(&self) -> String {
         let mut words: Vec<&str> = Vec::new();
         if let Some(size) = self.size {
-            words.push(lexicon::size_word(size));
+            words.push(size_word(size));
         }
         if let Some(colour) = self.colour {
             words.push(colour.as_str());
         }
-        words.push(self.shape.map_or("one", lexicon::shape_noun));
+        words.push(self.shape.map_or("one", shape_noun));
         words.join(" ")
     }
 }
 
+/// The word a speaker uses for a size class, in the robot's replies.
+pub fn size_word(size: SizeClass) -> &'static str {
+    match size {
+        SizeClass::Small => "small",
+        SizeClass::Medium => "medium-sized",
+        SizeClass::Large => "big",
+    }
+}
+
+/// The noun for a shape, in the robot's replies ("object" when the shape is unknown).
+pub fn shape_noun(shape: Shape) -> &'static str {
+    match shape {
+        Shape::Ball => "ball",
+        Shape::Box => "box",
+        Shape::Cylinder => "cylinder",
+        Shape::Unknown => "object",
+    }
+}
+
+fn landmark_words(landmark: Landmark) -> &'static str {
+    match landmark {
+        Landmark::Human => "you",
+        Landmark::Robot => "me",
+        Landmark::Hand => "your hand",
+    }
+}
+
 impl fmt::Display for ReferentDescription {
-    /// The description in the robot's words ("the small red ball to your left of
-    /// the green one"), for the `understood` value.
+    /// The description in the robot's words ("the biggest red ball you touched
+    /// first"), for the `understood` value.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "the {}", self.attribute_words())?;
+        if self.pronoun && !self.has_attributes() {
+            return f.write_str("it");
+        }
+        f.write_str("the ")?;
+        match self.superlative {
+            Some(Superlative::Largest) => f.write_str("biggest ")?,
+            Some(Superlative::Smallest) => f.write_str("smallest ")?,
+            _ => {}
+        }
+        f.write_str(&self.attribute_words())?;
+        match self.superlative {
+            Some(Superlative::Nearest { landmark }) => {
+                write!(f, " nearest to {}", landmark_words(landmark))?
+            }
+            Some(Superlative::Farthest { landmark }) => {
+                write!(f, " farthest from {}", landmark_words(landmark))?
+            }
+            Some(Superlative::Outermost { side }) => write!(f, " farthest to {}", side.words())?,
+            _ => {}
+        }
         match &self.relation {
             Some(Relation::SideOf { side, anchor }) => {
                 write!(f, " to {} of {anchor}", side.words())?
             }
             Some(Relation::Near { anchor }) => write!(f, " next to {anchor}")?,
-            Some(Relation::Nearest { landmark }) => f.write_str(match landmark {
-                Landmark::Human => " nearest to you",
-                Landmark::Robot => " nearest to me",
-                Landmark::Hand => " nearest to your hand",
-            })?,
-            Some(Relation::Outermost { side }) => write!(f, " farthest to {}", side.words())?,
+            Some(Relation::OnSide { side }) => write!(f, " on {}", side.words())?,
             None => {}
         }
         if let Some(history) = &self.history {
             write!(f, " you {}", history.action.past())?;
-            match &history.anchor {
-                Some(anchor) => {
-                    write!(f, " {} {}", sequence_word(anchor.sequence), anchor.referent)?
+            match (&history.anchor, history.which) {
+                (Some(anchor), _) => {
+                    let word = match anchor.sequence {
+                        Sequence::Before => "before",
+                        Sequence::After => "after",
+                    };
+                    write!(f, " {word} {}", anchor.object)?
                 }
-                None => f.write_str(match history.which {
-                    Which::Last => " last",
-                    Which::First => " first",
-                })?,
+                (None, Which::Last) => f.write_str(" last")?,
+                (None, Which::First) => f.write_str(" first")?,
+                (None, Which::Nth(n)) => write!(f, " {}", ordinal_word(n))?,
             }
+        }
+        if let Some(except) = &self.except {
+            write!(f, " other than {except}")?;
         }
         Ok(())
     }
 }
 
-/// "before" / "after".
-pub fn sequence_word(sequence: Sequence) -> &'static str {
-    match sequence {
-        Sequence::Before => "before",
-        Sequence::After => "after",
+/// "second", "third", … for replies.
+pub fn ordinal_word(n: u32) -> String {
+    match n {
+        1 => "first".to_owned(),
+        2 => "second".to_owned(),
+        3 => "third".to_owned(),
+        4 => "fourth".to_owned(),
+        5 => "fifth".to_owned(),
+        n => format!("{n}th"),
     }
 }
 
-/// Who a question is about.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// Who acts in a happening.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Actor {
     /// The human's hand ("I", "my hand").
+    #[default]
     Hand,
-    /// An object.
+    /// Anyone or anything ("has the red box been moved").
+    Anyone,
+    /// An object ("when did the blue one appear").
     Object(ReferentDescription),
 }
 
-/// A parsed question.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Question {
-    /// "when did my hand touch the green one", "when did the blue one appear".
-    When {
-        /// Who acted.
-        actor: Actor,
-        /// What they did.
-        action: Action,
-        /// To which object, if the action takes one and the question named it.
-        target: Option<ReferentDescription>,
+/// A happening: who did what, to which object.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EventPattern {
+    /// Who acted (default: the hand).
+    #[serde(default)]
+    pub actor: Actor,
+    /// What was done.
+    pub action: Action,
+    /// To which object (absent: any).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub target: Option<ReferentDescription>,
+}
+
+/// When a question looks.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum TimeSpec {
+    /// The natural time of the question: now for "where is", "am I holding"; the
+    /// whole memory for "did I", "when did".
+    #[default]
+    Default,
+    /// The present moment.
+    Now,
+    /// The start of the memory ("at the start").
+    Start,
+    /// A moment this many seconds before now ("ten seconds ago").
+    Ago {
+        /// Seconds before now.
+        seconds: f64,
     },
-    /// "what did I pick up", "what did I touch after the green one".
-    WhatDid {
-        /// What the hand did.
-        action: Action,
-        /// Just before / after the same action on another object.
-        anchor: Option<TimeAnchor>,
+    /// The last this many seconds ("in the last minute", "recently").
+    Within {
+        /// Seconds before now.
+        seconds: f64,
     },
-    /// "what did I do": the hand's actions in order, as steps to imitate.
-    WhatDidIDo,
-    /// "where is the red one".
-    Where {
-        /// The object asked about.
-        target: ReferentDescription,
+    /// Just before a happening ("before I picked up the red one").
+    Before {
+        /// The happening (its latest occurrence).
+        #[schema(no_recursion)]
+        event: Box<EventPattern>,
     },
-    /// "what is my hand touching".
-    WhatTouching,
-    /// "what am I pointing at".
-    WhatPointing,
-    /// "is my hand moving", "is the red one moving".
-    IsMoving {
-        /// Whose motion.
-        actor: Actor,
+    /// Just after a happening ("after I touched the green one").
+    After {
+        /// The happening (its latest occurrence).
+        #[schema(no_recursion)]
+        event: Box<EventPattern>,
     },
-    /// "how many objects are there", "how many red balls do you see".
-    HowMany {
-        /// Which objects to count (an empty description counts all).
-        filter: ReferentDescription,
-    },
-    /// "what do you see", "what is on the table".
-    WhatDoYouSee,
+}
+
+/// What is asked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Asked {
+    /// Yes or no: did a happening occur, does a state hold, is there such an object.
+    YesNo,
+    /// Which object: identified by the referent, or the objects of a happening.
+    Which,
+    /// When a happening was.
+    When,
+    /// Where an object is or was (or where a happening left it).
+    Where,
+    /// How long a happening lasted.
+    HowLong,
+    /// How many objects (or occurrences).
+    HowMany,
+    /// An attribute of an object: colour, shape or size.
+    Attribute,
+    /// What happened: the hand's steps, or what happened to an object.
+    WhatHappened,
+    /// What the hand is doing now.
+    Doing,
+    /// What is on the table (optionally: only what fits the referent).
+    Scene,
+}
+
+/// The attribute an attribute question asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Attribute {
+    /// Its colour name.
+    Colour,
+    /// Its shape.
+    Shape,
+    /// Its size class.
+    Size,
+}
+
+/// What a count counts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum CountOf {
+    /// Objects ("how many red things", "how many did I touch").
+    #[default]
+    Objects,
+    /// Occurrences of a happening ("how often did I touch it").
+    Times,
+}
+
+/// A question as a typed query: what is asked, about which happening and objects,
+/// over which time. `POST /v1/query` takes it as JSON; `POST /v1/ask` parses English
+/// into it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Query {
+    /// What is asked.
+    pub ask: Asked,
+    /// The happening asked about (did, when, how long, which did I …).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub event: Option<EventPattern>,
+    /// The objects asked about (where, which, what colour, how many, is there).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub referent: Option<ReferentDescription>,
+    /// For `attribute`: which one.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub attribute: Option<Attribute>,
+    /// For `how_many`: objects or occurrences.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub count: Option<CountOf>,
+    /// For a `yes_no` about an object: what to check it against ("is the ball red",
+    /// "is it on my left", "is the red one the biggest").
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub predicate: Option<ReferentDescription>,
+    /// When.
+    #[serde(default, skip_serializing_if = "TimeSpec::is_default")]
+    pub time: TimeSpec,
+}
+
+impl TimeSpec {
+    fn is_default(&self) -> bool {
+        *self == TimeSpec::Default
+    }
+}
+
+impl Query {
+    /// A query asking `ask`, with nothing else said.
+    pub fn new(ask: Asked) -> Self {
+        Self {
+            ask,
+            event: None,
+            referent: None,
+            attribute: None,
+            count: None,
+            predicate: None,
+            time: TimeSpec::Default,
+        }
+    }
+
+    /// With the happening.
+    pub fn event(mut self, event: EventPattern) -> Self {
+        self.event = Some(event);
+        self
+    }
+
+    /// With the referent.
+    pub fn referent(mut self, referent: ReferentDescription) -> Self {
+        self.referent = Some(referent);
+        self
+    }
+
+    /// With the time.
+    pub fn at(mut self, time: TimeSpec) -> Self {
+        self.time = time;
+        self
+    }
+}
+
+/// What a conditional command asks the robot to do: the words, and the objects they name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CommandWords {
+    /// The command as said ("give me the red one").
+    pub words: String,
+    /// The objects it names.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<ReferentDescription>,
+}
+
+/// "When I touch the blue one, give me the red one": a happening to wait for and what
+/// to do then.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TriggerRequest {
+    /// What to wait for.
+    pub when: EventPattern,
+    /// What to do.
+    pub then: CommandWords,
+    /// Fire every time ("whenever"), not only once.
+    #[serde(default)]
+    pub repeat: bool,
+}
+
+/// What a sentence was understood as: a question, or a conditional command.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Utterance {
+    /// A question.
+    Question(Query),
+    /// A conditional command.
+    Trigger(TriggerRequest),
 }

@@ -1,15 +1,22 @@
-//! Resolving a [`ReferentDescription`] to an object of the situation model: by
-//! attributes (colour, size, shape), by spatial relation, and by the hand's history.
+//! Resolving a [`ReferentDescription`] to objects of the situation model: by
+//! attributes (colour, size, shape), by spatial relation, by superlative, by the
+//! hand's history, and by the conversation ("it").
+//!
+//! Asked for one object ([`Resolver::resolve`]) a relation picks the best fit and
+//! near-equal candidates are ambiguous; asked for a set ([`Resolver::filter`]) a
+//! relation filters ("what is on my left").
 //!
 //! Scores are confidences in 0..1: a colour match counts as sure as the model's
 //! `colour_confidence`, an occluded object is less sure than a seen one, an imagined
-//! one less again. Candidates scoring near the best are ambiguous and the caller
-//! asks which was meant.
+//! one less again.
 
 use super::memory::{Memory, MemoryError};
-use super::question::{History, Landmark, ReferentDescription, Relation, Sequence, Which};
+use super::question::{
+    Action, History, Landmark, ReferentDescription, Relation, Sequence, Superlative, Which,
+};
+use super::speech;
 use crate::memory::event::{Event, ThingKind};
-use crate::memory::store::EventQuery;
+use crate::memory::store::{EventQuery, time_then_id};
 use crate::situation::moment::{Moment, ObjectId, ObjectState, Presence, Shape};
 use std::collections::HashSet;
 
@@ -25,19 +32,24 @@ pub const AMBIGUITY_RATIO: f64 = 0.5;
 /// How far to one side (table x) an object must be to count as on that side of
 /// another, metres: a row of objects is rarely laid out exactly.
 pub const SIDE_MARGIN_M: f64 = 0.02;
+/// Objects at most this far apart are "near" each other, metres (centre to centre).
+pub const NEAR_M: f64 = 0.15;
 /// How many events one history look-up reads at most (the store's `LIMIT`).
 pub const HISTORY_WINDOW: usize = 16;
+/// How many events a count or an ordinal reads at most.
+pub const COUNT_WINDOW: usize = 512;
 
 /// One object a description may mean.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Candidate {
-    /// The object's state: now, or when the event that picked it happened.
+    /// The object's state: in the scene resolved against, or when the event that
+    /// picked it happened.
     pub object: ObjectState,
     /// How sure the match is, 0..1.
     pub confidence: f64,
     /// The event that picked it, for history referents ("the one I touched last").
     pub event: Option<Event>,
-    /// Whether the object is in the present moment (a history referent may be gone).
+    /// Whether the object is in the scene resolved against (a history referent may be gone).
     pub present: bool,
 }
 
@@ -52,6 +64,15 @@ pub enum Resolution {
     Ambiguous(Vec<Candidate>),
     /// Nothing fits; the sentence says so for speech ("I don't see the red ball.").
     NotFound(String),
+    /// "it" with nothing spoken of before: the candidates to choose from.
+    NoAntecedent(Vec<Candidate>),
+}
+
+/// One object or every object a description fits.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    One,
+    All,
 }
 
 /// Either a narrowed candidate list or a final answer (an anchor that did not resolve).
@@ -61,13 +82,12 @@ enum Step {
     Stop(Resolution),
 }
 
-/// What a relation minimises over the candidates (distance, or a signed coordinate).
-type RelationKey = Box<dyn Fn(&Candidate) -> f64>;
-
-/// Resolves descriptions against one present moment and the memory behind it.
+/// Resolves descriptions against one scene (now, or a moment of the past), the
+/// memory behind it and the objects the conversation spoke of last.
 pub struct Resolver<'a> {
     memory: &'a dyn Memory,
-    now: &'a Moment,
+    scene: &'a Moment,
+    focus: &'a [ObjectId],
 }
 
 /// A value in 0..1 (a non-finite confidence counts as no confidence).
@@ -89,9 +109,11 @@ pub fn presence_confidence(presence: Presence) -> f64 {
 }
 
 /// How well `object` fits the description's colour, size and shape, or `None` when
-/// it does not fit.
+/// it does not fit. A hand over an object hides its outline: an occluded object's
+/// shape and size guesses do not rule it out, they only make the match less sure.
 pub fn attribute_score(object: &ObjectState, description: &ReferentDescription) -> Option<f64> {
     let mut score = presence_confidence(object.presence);
+    let outline_hidden = object.presence == Presence::Occluded;
     if let Some(colour) = description.colour {
         if object.colour != colour {
             return None;
@@ -99,10 +121,13 @@ pub fn attribute_score(object: &ObjectState, description: &ReferentDescription) 
         score *= unit(object.colour_confidence);
     }
     if description.size.is_some_and(|size| size != object.size) {
-        return None;
+        if !outline_hidden {
+            return None;
+        }
+        score *= UNKNOWN_SHAPE_CONFIDENCE;
     }
     if let Some(shape) = description.shape {
-        if object.shape == Shape::Unknown {
+        if object.shape == Shape::Unknown || (outline_hidden && object.shape != shape) {
             score *= UNKNOWN_SHAPE_CONFIDENCE;
         } else if object.shape != shape {
             return None;
@@ -115,16 +140,46 @@ fn by_confidence(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
     b.confidence.total_cmp(&a.confidence)
 }
 
+/// What a superlative minimises over the candidates.
+fn superlative_key(
+    superlative: Superlative,
+    hand: Option<crate::units::TablePoint>,
+) -> Box<dyn Fn(&ObjectState) -> f64> {
+    // The human sits at +y, the robot at −y: nearness to a person is measured
+    // along the table's depth.
+    let towards = move |landmark: Landmark, o: &ObjectState| -> f64 {
+        match landmark {
+            Landmark::Human => -o.position.y,
+            Landmark::Robot => o.position.y,
+            Landmark::Hand => hand.map_or(f64::INFINITY, |tip| o.position.distance(tip).0),
+        }
+    };
+    match superlative {
+        Superlative::Largest => Box::new(|o| -o.radius.0),
+        Superlative::Smallest => Box::new(|o| o.radius.0),
+        Superlative::Nearest { landmark } => Box::new(move |o| towards(landmark, o)),
+        Superlative::Farthest { landmark } => Box::new(move |o| -towards(landmark, o)),
+        Superlative::Outermost { side } => {
+            let sign = side.table_x_sign();
+            Box::new(move |o| -o.position.x * sign)
+        }
+    }
+}
+
 impl<'a> Resolver<'a> {
-    /// A resolver over `now` (the memory's present) and `memory`'s history.
-    pub fn new(memory: &'a dyn Memory, now: &'a Moment) -> Self {
-        Self { memory, now }
+    /// A resolver over `scene`, `memory`'s history and the conversation's `focus`.
+    pub fn new(memory: &'a dyn Memory, scene: &'a Moment, focus: &'a [ObjectId]) -> Self {
+        Self {
+            memory,
+            scene,
+            focus,
+        }
     }
 
-    /// The present objects fitting the description's attributes, surest first.
+    /// The scene's objects fitting the description's attributes, surest first.
     pub fn candidates(&self, description: &ReferentDescription) -> Vec<Candidate> {
         let mut found: Vec<Candidate> = self
-            .now
+            .scene
             .objects
             .iter()
             .filter_map(|object| {
@@ -142,17 +197,111 @@ impl<'a> Resolver<'a> {
 
     /// Resolves a description to one object, several, or none.
     pub fn resolve(&self, description: &ReferentDescription) -> Result<Resolution, MemoryError> {
+        Ok(match self.narrow(description, Mode::One)? {
+            Step::Stop(resolution) => resolution,
+            Step::Narrowed(candidates) => choose(candidates, description),
+        })
+    }
+
+    /// Every object the description fits, surest first; `Err` is the reply-ending
+    /// resolution (an anchor or "it" that did not resolve).
+    pub fn filter(
+        &self,
+        description: &ReferentDescription,
+    ) -> Result<Result<Vec<Candidate>, Resolution>, MemoryError> {
+        Ok(match self.narrow(description, Mode::All)? {
+            Step::Stop(resolution) => Err(resolution),
+            Step::Narrowed(candidates) => Ok(candidates),
+        })
+    }
+
+    fn narrow(&self, description: &ReferentDescription, mode: Mode) -> Result<Step, MemoryError> {
         let mut candidates = self.candidates(description);
-        if let Some(relation) = &description.relation {
-            match self.apply_relation(relation, candidates, description)? {
-                Step::Narrowed(narrowed) => candidates = narrowed,
-                Step::Stop(resolution) => return Ok(resolution),
+        if description.pronoun {
+            if self.focus.is_empty() {
+                return Ok(Step::Stop(Resolution::NoAntecedent(candidates)));
             }
+            candidates.retain(|c| self.focus.contains(&c.object.id));
+            if candidates.is_empty() {
+                return Ok(Step::Stop(self.absent_focus(description)?));
+            }
+        }
+        if let Some(except) = &description.except {
+            let excluded: HashSet<ObjectId> = if except.pronoun && except.is_any_but_pronoun() {
+                self.focus.iter().copied().collect()
+            } else {
+                match self.filter(except)? {
+                    Ok(found) => found.into_iter().map(|c| c.object.id).collect(),
+                    Err(_) => HashSet::new(),
+                }
+            };
+            candidates.retain(|c| !excluded.contains(&c.object.id));
+        }
+        if let Some(relation) = &description.relation {
+            match self.apply_relation(relation, candidates, mode)? {
+                Step::Narrowed(narrowed) => candidates = narrowed,
+                stop => return Ok(stop),
+            }
+        }
+        if let Some(superlative) = description.superlative {
+            let hand = self.scene.hands.first().map(|h| h.tip);
+            if matches!(
+                superlative,
+                Superlative::Nearest {
+                    landmark: Landmark::Hand
+                }
+            ) && hand.is_none()
+            {
+                return Ok(Step::Stop(Resolution::NotFound(
+                    "I don't see your hand.".to_owned(),
+                )));
+            }
+            let key = superlative_key(superlative, hand);
+            candidates = candidates
+                .into_iter()
+                .min_by(|a, b| key(&a.object).total_cmp(&key(&b.object)))
+                .into_iter()
+                .collect();
         }
         if let Some(history) = &description.history {
             return self.apply_history(description, history, candidates);
         }
-        Ok(choose(candidates, description))
+        if candidates.is_empty() {
+            return Ok(Step::Stop(Resolution::NotFound(format!(
+                "I don't see {description}."
+            ))));
+        }
+        Ok(Step::Narrowed(candidates))
+    }
+
+    /// "it" names objects the scene no longer holds: as they were last remembered.
+    fn absent_focus(&self, description: &ReferentDescription) -> Result<Resolution, MemoryError> {
+        for id in self.focus {
+            let query = EventQuery::latest(1).object(id.to_string());
+            let subject = EventQuery::latest(1).subject(id.to_string());
+            let latest = self
+                .memory
+                .events(&query)?
+                .into_iter()
+                .chain(self.memory.events(&subject)?)
+                .max_by(time_then_id);
+            if let Some(event) = latest
+                && let Some(object) = self
+                    .memory
+                    .moment_at(event.at())?
+                    .and_then(|m| m.object(*id).cloned())
+            {
+                return Ok(Resolution::Found(Candidate {
+                    confidence: presence_confidence(object.presence),
+                    object,
+                    event: Some(event),
+                    present: false,
+                }));
+            }
+        }
+        Ok(Resolution::NotFound(format!(
+            "I don't see {description} now."
+        )))
     }
 
     /// Resolves an anchor that must be one object.
@@ -170,9 +319,9 @@ impl<'a> Resolver<'a> {
         &self,
         relation: &Relation,
         candidates: Vec<Candidate>,
-        description: &ReferentDescription,
+        mode: Mode,
     ) -> Result<Step, MemoryError> {
-        let (pool, anchor_confidence, key): (Vec<Candidate>, f64, RelationKey) = match relation {
+        let narrowed = match relation {
             Relation::SideOf { side, anchor } => {
                 let anchor = match self.anchor(anchor)? {
                     Ok(anchor) => anchor,
@@ -180,18 +329,18 @@ impl<'a> Resolver<'a> {
                 };
                 let sign = side.table_x_sign();
                 let at = anchor.object.position;
-                let pool = candidates
+                let pool: Vec<Candidate> = candidates
                     .into_iter()
                     .filter(|c| {
                         c.object.id != anchor.object.id
                             && (c.object.position.x - at.x) * sign > SIDE_MARGIN_M
                     })
+                    .map(|mut c| {
+                        c.confidence *= anchor.confidence;
+                        c
+                    })
                     .collect();
-                (
-                    pool,
-                    anchor.confidence,
-                    Box::new(move |c| c.object.position.distance(at).0),
-                )
+                pick(pool, mode, |c| c.object.position.distance(at).0)
             }
             Relation::Near { anchor } => {
                 let anchor = match self.anchor(anchor)? {
@@ -199,56 +348,27 @@ impl<'a> Resolver<'a> {
                     Err(stop) => return Ok(Step::Stop(stop)),
                 };
                 let at = anchor.object.position;
-                let pool = candidates
+                let pool: Vec<Candidate> = candidates
                     .into_iter()
                     .filter(|c| c.object.id != anchor.object.id)
+                    .filter(|c| mode == Mode::One || c.object.position.distance(at).0 <= NEAR_M)
+                    .map(|mut c| {
+                        c.confidence *= anchor.confidence;
+                        c
+                    })
                     .collect();
-                (
-                    pool,
-                    anchor.confidence,
-                    Box::new(move |c| c.object.position.distance(at).0),
-                )
+                pick(pool, mode, |c| c.object.position.distance(at).0)
             }
-            // The human sits at +y, the robot at −y: nearness to a person is
-            // measured along the table's depth.
-            Relation::Nearest {
-                landmark: Landmark::Human,
-            } => (candidates, 1.0, Box::new(|c| -c.object.position.y)),
-            Relation::Nearest {
-                landmark: Landmark::Robot,
-            } => (candidates, 1.0, Box::new(|c| c.object.position.y)),
-            Relation::Nearest {
-                landmark: Landmark::Hand,
-            } => {
-                let Some(hand) = self.now.hands.first() else {
-                    return Ok(Step::Stop(Resolution::NotFound(
-                        "I don't see your hand.".to_owned(),
-                    )));
-                };
-                let tip = hand.tip;
-                (
-                    candidates,
-                    1.0,
-                    Box::new(move |c| c.object.position.distance(tip).0),
-                )
-            }
-            Relation::Outermost { side } => {
+            Relation::OnSide { side } => {
                 let sign = side.table_x_sign();
-                (
-                    candidates,
-                    1.0,
-                    Box::new(move |c| -c.object.position.x * sign),
-                )
+                let pool: Vec<Candidate> = candidates
+                    .into_iter()
+                    .filter(|c| c.object.position.x * sign > speech::LATERAL_BAND_M)
+                    .collect();
+                pick(pool, mode, |c| -c.object.position.x * sign)
             }
         };
-        let best = pool.into_iter().min_by(|a, b| key(a).total_cmp(&key(b)));
-        Ok(match best {
-            Some(mut best) => {
-                best.confidence *= anchor_confidence;
-                Step::Narrowed(vec![best])
-            }
-            None => Step::Stop(Resolution::NotFound(format!("I don't see {description}."))),
-        })
+        Ok(Step::Narrowed(narrowed))
     }
 
     fn apply_history(
@@ -256,11 +376,16 @@ impl<'a> Resolver<'a> {
         description: &ReferentDescription,
         history: &History,
         candidates: Vec<Candidate>,
-    ) -> Result<Resolution, MemoryError> {
-        let kind = history.action.event_kind();
-        let constrained = description.has_attributes() || description.relation.is_some();
+    ) -> Result<Step, MemoryError> {
+        let constrained = description.has_attributes()
+            || description.relation.is_some()
+            || description.superlative.is_some()
+            || description.except.is_some()
+            || description.pronoun;
         if constrained && candidates.is_empty() {
-            return Ok(Resolution::NotFound(format!("I don't see {description}.")));
+            return Ok(Step::Stop(Resolution::NotFound(format!(
+                "I don't see {description}."
+            ))));
         }
         let allowed: Option<HashSet<String>> =
             constrained.then(|| candidates.iter().map(|c| c.object.id.to_string()).collect());
@@ -272,97 +397,108 @@ impl<'a> Resolver<'a> {
         };
         let event = match &history.anchor {
             Some(anchor) => {
-                let anchor_object = match self.anchor(&anchor.referent)? {
-                    Ok(found) => found,
-                    Err(stop) => return Ok(stop),
+                let anchor_object = match self.resolve(&anchor.object)? {
+                    Resolution::Found(found) => found,
+                    other => return Ok(Step::Stop(other)),
                 };
                 let anchor_id = anchor_object.object.id.to_string();
-                let Some(anchor_event) = self.latest_action(kind, &anchor_id)? else {
-                    return Ok(Resolution::NotFound(format!(
+                let kinds = history.action.event_kinds();
+                let latest = EventQuery::latest(1)
+                    .kinds(&kinds)
+                    .by_hand()
+                    .object(anchor_id.clone());
+                let Some(anchor_event) = self.memory.events(&latest)?.into_iter().next() else {
+                    return Ok(Step::Stop(Resolution::NotFound(format!(
                         "I don't remember you {} {}.",
-                        super::speech::gerund(history.action),
-                        super::speech::object_phrase(&anchor_object.object)
-                    )));
+                        speech::gerund(history.action),
+                        speech::object_phrase(&anchor_object.object)
+                    ))));
                 };
                 let query = match anchor.sequence {
-                    Sequence::Before => EventQuery::latest(HISTORY_WINDOW).beyond(anchor_event.id),
-                    Sequence::After => EventQuery::earliest(HISTORY_WINDOW).beyond(anchor_event.id),
+                    Sequence::Before => EventQuery::latest(HISTORY_WINDOW),
+                    Sequence::After => EventQuery::earliest(HISTORY_WINDOW),
                 };
                 self.memory
-                    .events(&query.kinds(&[kind]).by_hand())?
+                    .events(&query.kinds(&kinds).by_hand().beyond(anchor_event.id))?
                     .into_iter()
                     .find(|e| fits(e) && e.object.as_ref().is_some_and(|o| o.id != anchor_id))
             }
-            None => match &allowed {
-                // Few candidates: one indexed look-up each, then the latest (or earliest).
-                Some(ids) => {
-                    let mut found = Vec::new();
-                    for id in ids {
-                        let query = match history.which {
-                            Which::Last => EventQuery::latest(1),
-                            Which::First => EventQuery::earliest(1),
-                        };
-                        found.extend(
-                            self.memory
-                                .events(&query.kinds(&[kind]).by_hand().object(id))?,
-                        );
-                    }
-                    let order =
-                        |a: &Event, b: &Event| a.t_s.total_cmp(&b.t_s).then(a.id.cmp(&b.id));
-                    match history.which {
-                        Which::Last => found.into_iter().max_by(order),
-                        Which::First => found.into_iter().min_by(order),
-                    }
-                }
-                None => {
-                    let query = match history.which {
-                        Which::Last => EventQuery::latest(HISTORY_WINDOW),
-                        Which::First => EventQuery::earliest(HISTORY_WINDOW),
-                    };
-                    self.memory
-                        .events(&query.kinds(&[kind]).by_hand())?
-                        .into_iter()
-                        .find(|e| fits(e))
-                }
-            },
+            None => self.nth_action(history.action, history.which, &fits)?,
         };
         let Some(event) = event else {
-            return Ok(Resolution::NotFound(format!(
+            return Ok(Step::Stop(Resolution::NotFound(format!(
                 "I don't remember {description}."
-            )));
+            ))));
         };
-        self.candidate_of_event(description, event)
+        Ok(match self.candidate_of_event(description, event)? {
+            Resolution::Found(found) => Step::Narrowed(vec![found]),
+            other => Step::Stop(other),
+        })
     }
 
-    /// The hand's latest event of `kind` on the object with id `object_id`.
-    pub fn latest_action(
+    /// The hand's occurrence of `action` that `which` names, among events `fits`
+    /// accepts: the latest, the earliest, or the n-th distinct object's first.
+    fn nth_action(
         &self,
-        kind: crate::memory::event::EventKind,
-        object_id: &str,
+        action: Action,
+        which: Which,
+        fits: &dyn Fn(&Event) -> bool,
     ) -> Result<Option<Event>, MemoryError> {
-        let query = EventQuery::latest(1)
-            .kinds(&[kind])
-            .by_hand()
-            .object(object_id);
-        Ok(self.memory.events(&query)?.into_iter().next())
+        let kinds = action.event_kinds();
+        Ok(match which {
+            Which::Last => self
+                .memory
+                .events(&EventQuery::latest(HISTORY_WINDOW).kinds(&kinds).by_hand())?
+                .into_iter()
+                .find(|e| fits(e)),
+            Which::First => self
+                .memory
+                .events(&EventQuery::earliest(HISTORY_WINDOW).kinds(&kinds).by_hand())?
+                .into_iter()
+                .find(|e| fits(e)),
+            Which::Nth(n) => {
+                let events = self
+                    .memory
+                    .events(&EventQuery::earliest(COUNT_WINDOW).kinds(&kinds).by_hand())?;
+                let mut seen: Vec<&str> = Vec::new();
+                let mut found = None;
+                for event in events.iter().filter(|e| fits(e)) {
+                    let Some(object) = event.object.as_ref() else {
+                        continue;
+                    };
+                    if seen.contains(&object.id.as_str()) {
+                        continue;
+                    }
+                    seen.push(&object.id);
+                    if seen.len() == n as usize {
+                        found = Some(event.clone());
+                        break;
+                    }
+                }
+                found
+            }
+        })
     }
 
-    /// The object an event was about: as it is now, or as it was then if it has gone.
-    fn candidate_of_event(
+    /// The object an event was about: as it is in the scene, or as it was then if it
+    /// has gone.
+    pub fn candidate_of_event(
         &self,
         description: &ReferentDescription,
         event: Event,
     ) -> Result<Resolution, MemoryError> {
-        let Some(id) = event
+        let id = event
             .object
             .as_ref()
-            .and_then(|o| o.id.parse::<ObjectId>().ok())
-        else {
+            .filter(|o| o.kind == ThingKind::Object)
+            .or(Some(&event.subject).filter(|s| s.kind == ThingKind::Object))
+            .and_then(|o| o.id.parse::<ObjectId>().ok());
+        let Some(id) = id else {
             return Ok(Resolution::NotFound(format!(
                 "I don't remember {description}."
             )));
         };
-        let (object, present) = match self.now.object(id) {
+        let (object, present) = match self.scene.object(id) {
             Some(object) => (object.clone(), true),
             None => match self
                 .memory
@@ -386,6 +522,24 @@ impl<'a> Resolver<'a> {
             present,
         }))
     }
+}
+
+impl ReferentDescription {
+    /// "it" and nothing else.
+    fn is_any_but_pronoun(&self) -> bool {
+        let mut plain = self.clone();
+        plain.pronoun = false;
+        plain.is_any()
+    }
+}
+
+/// The best candidate by `key` (one object), or all of them by `key` (a set).
+fn pick(mut pool: Vec<Candidate>, mode: Mode, key: impl Fn(&Candidate) -> f64) -> Vec<Candidate> {
+    pool.sort_by(|a, b| key(a).total_cmp(&key(b)));
+    if mode == Mode::One {
+        pool.truncate(1);
+    }
+    pool
 }
 
 /// One clear winner, several close ones, or none.

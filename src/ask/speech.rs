@@ -1,8 +1,7 @@
 //! Words for replies: objects, places, times and how sure the robot is, in sentences
 //! a speech synthesiser can say.
 
-use super::lexicon;
-use super::question::Action;
+use super::question::{Action, shape_noun, size_word};
 use crate::frame::SessionTime;
 use crate::memory::event::{Event, ThingKind, ThingRef};
 use crate::situation::moment::{ObjectState, Shape, SizeClass};
@@ -89,6 +88,8 @@ pub fn gerund(action: Action) -> &'static str {
         Action::PickUp => "picking up",
         Action::PutDown => "putting down",
         Action::PointAt => "pointing at",
+        Action::Move => "moving",
+        Action::Hold => "holding",
         Action::StartMoving => "starting to move",
         Action::StopMoving => "stopping",
         Action::Appear => "appearing",
@@ -96,12 +97,39 @@ pub fn gerund(action: Action) -> &'static str {
     }
 }
 
+/// The bare verb, for "I haven't seen you pick up the green ball".
+pub fn infinitive(action: Action) -> &'static str {
+    match action {
+        Action::Touch => "touch",
+        Action::PickUp => "pick up",
+        Action::PutDown => "put down",
+        Action::PointAt => "point at",
+        Action::Move => "move",
+        Action::Hold => "hold",
+        Action::StartMoving => "start moving",
+        Action::StopMoving => "stop moving",
+        Action::Appear => "appear",
+        Action::Disappear => "disappear",
+    }
+}
+
+/// A span of seconds for speech: "half a second", "3.2 seconds", "a minute", "2 minutes".
+pub fn seconds_phrase(seconds: f64) -> String {
+    if seconds < 0.75 {
+        "less than a second".to_owned()
+    } else if seconds < 1.5 {
+        "about a second".to_owned()
+    } else if seconds < 10.0 {
+        format!("{:.1} seconds", seconds)
+    } else if seconds < 90.0 {
+        format!("{} seconds", seconds.round())
+    } else {
+        format!("{} minutes", (seconds / 60.0).round())
+    }
+}
+
 fn noun_words(size: SizeClass, colour: &str, shape: Shape) -> String {
-    format!(
-        "{} {colour} {}",
-        lexicon::size_word(size),
-        lexicon::shape_noun(shape)
-    )
+    format!("{} {colour} {}", size_word(size), shape_noun(shape))
 }
 
 /// "small red ball".

@@ -31,6 +31,14 @@ impl Memory for StoreMemory<'_> {
             .map(|page| page.events)
             .map_err(memory_error)
     }
+    fn moment_after(&self, t: SessionTime) -> Result<Option<Moment>, MemoryError> {
+        match self.reader.moment_after(t).map_err(memory_error)? {
+            Some(moment) if moment.t.0 <= self.now.t.0 => Ok(Some(moment)),
+            _ if t.0 <= self.now.t.0 => Ok(Some((*self.now).clone())),
+            _ => Ok(None),
+        }
+    }
+
     fn moment_at(&self, t: SessionTime) -> Result<Option<Moment>, MemoryError> {
         if t.0 >= self.now.t.0 {
             return Ok(Some((*self.now).clone()));

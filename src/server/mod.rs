@@ -187,6 +187,7 @@ struct Shared {
     training: Arc<training::TrainingDesk>,
     subscribers: AtomicUsize,
     wire: OnceLock<broadcast::Sender<Arc<stream::WireEvent>>>,
+    dialogue: Arc<routes::dialogue::Dialogue>,
 }
 
 /// The pipeline's controls the API drives; either may be absent (a server over a
@@ -225,6 +226,7 @@ impl AppState {
                 training: Arc::new(training::TrainingDesk::new(controls.models_dir)),
                 subscribers: AtomicUsize::new(0),
                 wire: OnceLock::new(),
+                dialogue: Arc::default(),
             }),
         })
     }
@@ -282,6 +284,11 @@ impl AppState {
     /// The encoded-event broadcast the stream's pumps read (see [`stream`]).
     pub(crate) fn wire(&self) -> &OnceLock<broadcast::Sender<Arc<stream::WireEvent>>> {
         &self.inner.wire
+    }
+
+    /// The conversations and triggers of `/v1/ask`, `/v1/query`, `/v1/triggers`.
+    pub fn dialogue(&self) -> &Arc<routes::dialogue::Dialogue> {
+        &self.inner.dialogue
     }
 
     /// Runs a store query on a blocking thread with a pooled reader.

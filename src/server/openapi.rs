@@ -4,7 +4,7 @@
 //! (regenerate with `RIPLEY_BLESS=1 cargo test --test api_specs`).
 
 use super::AppState;
-use super::routes::{ask, events, health, imagine, scene, training};
+use super::routes::{ask, events, health, imagine, query, scene, training, triggers};
 use super::stream;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
@@ -23,7 +23,7 @@ use utoipa_axum::routes;
         (name = "health", description = "Liveness, readiness, metrics"),
         (name = "scene", description = "The situation model: now, in the past, imagined"),
         (name = "events", description = "The event memory"),
-        (name = "ask", description = "Questions in words"),
+        (name = "ask", description = "Questions in words or as typed queries; conditional commands"),
         (name = "training", description = "Colour models tuned online"),
         (name = "stream", description = "Events over WebSocket"),
     )
@@ -59,6 +59,9 @@ pub fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(events::events))
         .routes(routes!(events::event))
         .routes(routes!(ask::ask))
+        .routes(routes!(query::query))
+        .routes(routes!(triggers::list, triggers::arm))
+        .routes(routes!(triggers::disarm))
         .routes(routes!(imagine::imagine))
         .routes(routes!(training::status))
         .routes(routes!(training::sample, training::clear_samples))

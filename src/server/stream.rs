@@ -118,6 +118,11 @@ pub enum ServerMessage {
         /// Why it ended.
         reason: String,
     },
+    /// A conditional command (`/v1/triggers`) fired: sent to every subscriber.
+    Trigger {
+        /// Which trigger, the command's words and the ids of the objects they name.
+        fired: crate::ask::trigger::Fired,
+    },
     /// A client message that was not understood; the connection stays open.
     Error {
         /// As in HTTP error bodies.
@@ -388,6 +393,7 @@ async fn run_pump(
 ) {
     // Subscribe before reading the store, so nothing falls between the two.
     let mut live = wire(&state).subscribe();
+    let mut triggers = state.dialogue().subscribe_fired();
     let mut delivery = Delivery {
         queue,
         missed: 0,
@@ -423,6 +429,12 @@ async fn run_pump(
             next = live.recv() => next,
             _ = tokio::time::sleep(LAG_NOTICE_RETRY), if delivery.missed > 0 => {
                 delivery.flush_missed();
+                continue;
+            }
+            fired = triggers.recv() => {
+                if let Ok(fired) = fired {
+                    delivery.offer(encode(&ServerMessage::Trigger { fired: (*fired).clone() }));
+                }
                 continue;
             }
             _ = tick(&mut scenes) => {

@@ -295,13 +295,16 @@ impl Reader {
     /// The stored moment at or just before a time of the current session: the scene
     /// as it was then, on this session's clock (of any session of the file).
     pub fn moment_at(&self, t: SessionTime) -> Result<Option<Moment>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare_cached(
-                "SELECT session, moment_json FROM moments \
-                 WHERE at_unix <= ?1 ORDER BY at_unix DESC LIMIT 1",
-            )
-            .map_err(|e| self.sql(e))?;
+        self.moment_where(
+            "SELECT session, moment_json FROM moments \
+             WHERE at_unix <= ?1 ORDER BY at_unix DESC LIMIT 1",
+            t,
+        )
+    }
+
+    /// The one moment `sql` selects for time `t`, re-based onto this session's clock.
+    fn moment_where(&self, sql: &str, t: SessionTime) -> Result<Option<Moment>, StoreError> {
+        let mut stmt = self.conn.prepare_cached(sql).map_err(|e| self.sql(e))?;
         let row: Option<(i64, String)> = stmt
             .query_row(params![self.at_unix(t)], |r| Ok((r.get(0)?, r.get(1)?)))
             .optional()
@@ -316,6 +319,16 @@ impl Reader {
             problem: e.to_string(),
         })?;
         Ok(Some(moment.shifted(self.shift(session)?)))
+    }
+
+    /// The stored moment at or just after a time of the current session (the first
+    /// scene of a run, "at the start"), on this session's clock.
+    pub fn moment_after(&self, t: SessionTime) -> Result<Option<Moment>, StoreError> {
+        self.moment_where(
+            "SELECT session, moment_json FROM moments \
+             WHERE at_unix >= ?1 ORDER BY at_unix ASC LIMIT 1",
+            t,
+        )
     }
 
     /// How many moments are stored.

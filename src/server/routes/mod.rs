@@ -2,8 +2,11 @@
 //! OpenAPI document ([`super::openapi`]) and answers errors as [`super::error::ApiError`].
 
 pub mod ask;
+pub mod dialogue;
 pub mod events;
 pub mod health;
 pub mod imagine;
+pub mod query;
 pub mod scene;
 pub mod training;
+pub mod triggers;
