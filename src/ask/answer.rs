@@ -308,6 +308,15 @@ enum Targets {
     All,
 }
 
+/// How many occurrences a question needs: the recent few (did, when, how long), many
+/// (how often), or the latest of each object (which, how many objects).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Reach {
+    Recent,
+    Many,
+    EachObject,
+}
+
 struct Context<'a> {
     memory: &'a dyn Memory,
     now: &'a Moment,
@@ -397,10 +406,11 @@ impl Context<'_> {
 
     /// The latest occurrence of a happening, to put a time relative to it.
     fn anchor(&self, pattern: &EventPattern) -> Step<Event> {
-        let found = match self.occurrences(pattern, &Window::default(), Targets::One)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let found =
+            match self.occurrences(pattern, &Window::default(), Targets::One, Reach::Recent)? {
+                Ok(found) => found,
+                Err(stop) => return Ok(Err(stop)),
+            };
         Ok(match found.events.last() {
             Some(event) => Ok(event.clone()),
             None => Err(self.not_found(format!(
@@ -495,6 +505,7 @@ impl Context<'_> {
         pattern: &EventPattern,
         window: &Window,
         targets: Targets,
+        reach: Reach,
     ) -> Step<Occurrences> {
         let mut confidence = 1.0;
         let mut notes = String::new();
@@ -549,9 +560,31 @@ impl Context<'_> {
             _ if pattern.action.takes_object() => (None, " anything".to_owned()),
             _ => (None, String::new()),
         };
+        // How far back to read: a few recent occurrences, many (a count), or the latest
+        // one of each object — of the target set, or of every object in the scene (and
+        // a few recent ones, for objects since gone).
+        let after_anchor = window.after.is_some();
+        let each_object = reach == Reach::EachObject && !after_anchor && window.before.is_none();
+        let limit = match reach {
+            Reach::Many => COUNT_WINDOW,
+            _ => HISTORY_WINDOW,
+        };
+        let scene_ids: Vec<String> = self.now.objects.iter().map(|o| o.id.to_string()).collect();
+        let per_object: Option<&Vec<String>> = match &target_ids {
+            Some(ids) => Some(ids),
+            None if each_object && pattern.action.takes_object() => Some(&scene_ids),
+            None => None,
+        };
+        let order = |n: usize| {
+            if after_anchor {
+                EventQuery::earliest(n)
+            } else {
+                EventQuery::latest(n)
+            }
+        };
         let mut events: Vec<Event> = Vec::new();
         for (kind, role) in pattern.action.events() {
-            let base = window.bound(EventQuery::latest(COUNT_WINDOW).kinds(&[*kind]));
+            let base = window.bound(order(limit).kinds(&[*kind]));
             let base = match (role, &pattern.actor) {
                 (Role::Object, Actor::Hand) => base.by_hand(),
                 (Role::Object, Actor::Object(_)) => match &actor_id {
@@ -570,17 +603,26 @@ impl Context<'_> {
                 },
                 (_, Actor::Anyone) => base,
             };
-            let queries: Vec<EventQuery> = match (&target_ids, role) {
+            let one_each = |mut q: EventQuery| {
+                if each_object {
+                    q.limit = 1;
+                }
+                q
+            };
+            let mut queries: Vec<EventQuery> = match (per_object, role) {
                 (Some(ids), Role::Object) => ids
                     .iter()
-                    .map(|id| base.clone().object(id.clone()))
+                    .map(|id| one_each(base.clone().object(id.clone())))
                     .collect(),
                 (Some(ids), Role::Subject) => ids
                     .iter()
-                    .map(|id| base.clone().subject(id.clone()))
+                    .map(|id| one_each(base.clone().subject(id.clone())))
                     .collect(),
-                (None, _) => vec![base],
+                (None, _) => vec![base.clone()],
             };
+            if each_object && target_ids.is_none() && per_object.is_some() {
+                queries.push(base);
+            }
             for query in queries {
                 events.extend(
                     self.memory
@@ -669,7 +711,7 @@ impl Context<'_> {
                 Ok(w) => w,
                 Err(stop) => return Ok(Err(stop)),
             };
-            let found = match self.occurrences(event, &window, Targets::One)? {
+            let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
                 Ok(found) => found,
                 Err(stop) => return Ok(Err(stop)),
             };
@@ -976,7 +1018,7 @@ impl Context<'_> {
                 Ok(w) => w,
                 Err(stop) => return Ok(Err(stop)),
             };
-            let found = match self.occurrences(event, &window, Targets::All)? {
+            let found = match self.occurrences(event, &window, Targets::All, Reach::EachObject)? {
                 Ok(found) => found,
                 Err(stop) => return Ok(Err(stop)),
             };
@@ -1028,7 +1070,7 @@ impl Context<'_> {
                     ))
                 })
                 .collect();
-            let who = capitalise_you(&found.actor_words);
+            let who = speech::capitalise(&found.actor_words);
             let anchor = window
                 .after
                 .as_ref()
@@ -1126,7 +1168,7 @@ impl Context<'_> {
             Ok(w) => w,
             Err(stop) => return Ok(Err(stop)),
         };
-        let found = match self.occurrences(event, &window, Targets::One)? {
+        let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
             Ok(found) => found,
             Err(stop) => return Ok(Err(stop)),
         };
@@ -1140,12 +1182,12 @@ impl Context<'_> {
             ))));
         };
         let when = speech::time_phrase(&latest, self.now.t);
-        let who = capitalise_you(&found.actor_words);
+        let who = speech::capitalise(&found.actor_words);
         let what = format!("{who} {}{}", event.action.past(), found.target_words);
         let sentence = match found.events.len() {
             1 => format!("{what} {when}."),
             n => {
-                let count = if n >= COUNT_WINDOW {
+                let count = if n >= HISTORY_WINDOW {
                     format!("at least {n} times")
                 } else {
                     format!("{} times", speech::number_word(n))
@@ -1180,7 +1222,7 @@ impl Context<'_> {
                 Ok(w) => w,
                 Err(stop) => return Ok(Err(stop)),
             };
-            let found = match self.occurrences(event, &window, Targets::One)? {
+            let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
                 Ok(found) => found,
                 Err(stop) => return Ok(Err(stop)),
             };
@@ -1205,7 +1247,7 @@ impl Context<'_> {
             }
             let at = TablePoint::new(thing.position[0], thing.position[1], thing.position[2]);
             let place = speech::location_phrase(at);
-            let who = capitalise_you(&found.actor_words);
+            let who = speech::capitalise(&found.actor_words);
             let sentence = format!(
                 "{who} {} {} {place}, {}.",
                 event.action.past(),
@@ -1312,7 +1354,7 @@ impl Context<'_> {
             Ok(w) => w,
             Err(stop) => return Ok(Err(stop)),
         };
-        let found = match self.occurrences(event, &window, Targets::One)? {
+        let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
             Ok(found) => found,
             Err(stop) => return Ok(Err(stop)),
         };
@@ -1329,7 +1371,7 @@ impl Context<'_> {
             Some(end) => (end.t_s - start.t_s, false),
             None => (self.now.t.0 - start.t_s, true),
         };
-        let who = capitalise_you(&found.actor_words);
+        let who = speech::capitalise(&found.actor_words);
         let verb = match event.action {
             Action::PickUp | Action::Hold | Action::Move if start.kind == EventKind::PickUp => {
                 "held".to_owned()
@@ -1369,12 +1411,16 @@ impl Context<'_> {
                 Err(stop) => return Ok(Err(stop)),
             };
             let times = query.count == Some(CountOf::Times);
-            let targets = if times { Targets::One } else { Targets::All };
-            let found = match self.occurrences(event, &window, targets)? {
+            let (targets, reach) = if times {
+                (Targets::One, Reach::Many)
+            } else {
+                (Targets::All, Reach::EachObject)
+            };
+            let found = match self.occurrences(event, &window, targets, reach)? {
                 Ok(found) => found,
                 Err(stop) => return Ok(Err(stop)),
             };
-            let who = capitalise_you(&found.actor_words);
+            let who = speech::capitalise(&found.actor_words);
             if times {
                 let n = found.events.len();
                 let sentence = format!(
@@ -1795,17 +1841,13 @@ fn yes_word(yes: bool) -> &'static str {
     if yes { "Yes" } else { "No" }
 }
 
-/// "you" → "You" at the start of a sentence; object phrases too.
-fn capitalise_you(words: &str) -> String {
-    speech::capitalise(words)
-}
-
 /// "once", "twice", "three times".
 fn times_phrase(n: usize) -> String {
     match n {
         0 => "no times".to_owned(),
         1 => "once".to_owned(),
         2 => "twice".to_owned(),
+        n if n >= COUNT_WINDOW => format!("at least {n} times"),
         n => format!("{} times", speech::number_word(n)),
     }
 }
@@ -1919,7 +1961,14 @@ fn words_of(query: &Query) -> String {
         parts.push(pattern_words(event));
     }
     if let Some(attribute) = query.attribute {
-        parts.push(format!("{attribute:?}").to_lowercase());
+        parts.push(
+            match attribute {
+                Attribute::Colour => "colour",
+                Attribute::Shape => "shape",
+                Attribute::Size => "size",
+            }
+            .to_owned(),
+        );
     }
     if let Some(referent) = &query.referent {
         parts.push(referent.to_string());

@@ -36,8 +36,9 @@ pub const SIDE_MARGIN_M: f64 = 0.02;
 pub const NEAR_M: f64 = 0.15;
 /// How many events one history look-up reads at most (the store's `LIMIT`).
 pub const HISTORY_WINDOW: usize = 16;
-/// How many events a count or an ordinal reads at most.
-pub const COUNT_WINDOW: usize = 512;
+/// How many events a count or an ordinal reads at most (a count beyond it is said
+/// as "at least").
+pub const COUNT_WINDOW: usize = 128;
 
 /// One object a description may mean.
 #[derive(Clone, Debug, PartialEq)]
