@@ -37,16 +37,26 @@ const FIRST_DRAFT: u64 = 1 << 40;
 const DRAIN: Duration = Duration::from_secs(10);
 /// The stream's rate, events a second.
 const STREAM_RATE_HZ: f64 = 30.0;
-/// Questions asked in turn, the forms of issue 5 (present and past).
-const QUESTIONS: [&str; 8] = [
-    "when did my hand touch the green one",
-    "what did I pick up",
-    "where is the red one",
-    "what did I do",
-    "when did the blue one appear",
-    "what did I touch after the green one",
-    "is my hand moving",
-    "how many objects are there",
+/// Questions asked in turn: every kind the dialogue answers (issue "The dialogue a
+/// robot needs"), present and past; each is also sent as its typed query to
+/// `POST /v1/query` (the query `/v1/ask` echoes).
+const QUESTIONS: [(&str, &str); 16] = [
+    ("when", "when did my hand touch the green one"),
+    ("which (history)", "what did I pick up"),
+    ("where (now)", "where is the red one"),
+    ("what happened", "what did I do"),
+    ("when (object)", "when did the blue one appear"),
+    ("which (after)", "what did I touch after the green one"),
+    ("yes/no (now)", "is my hand moving"),
+    ("how many (now)", "how many objects are there"),
+    ("yes/no (past)", "did I touch the green one"),
+    ("yes/no (moved)", "has the red cylinder been moved"),
+    ("which (superlative)", "which one is the biggest"),
+    ("which (ordinal)", "which one did I touch second"),
+    ("attribute", "what colour was the thing I put down"),
+    ("how long", "how long did I hold the blue box"),
+    ("where (past)", "where was the green ball at the start"),
+    ("how many (past)", "how many did I touch"),
 ];
 
 struct Sizes {
@@ -137,19 +147,19 @@ async fn ask_latency(sizes: &Sizes) -> Result<(), Failure> {
     let base = format!("http://{}", listener.local_addr()?);
     let server = tokio::spawn(serve(listener, state, std::future::pending()));
     let client = reqwest::Client::new();
-    let ask = |question: &'static str| {
-        let request = client
-            .post(format!("{base}/v1/ask"))
-            .json(&serde_json::json!({ "question": question }));
+    let post = |path: &str, body: serde_json::Value| {
+        let request = client.post(format!("{base}{path}")).json(&body);
         async move {
             let t0 = Instant::now();
             let response = request.send().await?;
             let ok = response.status().is_success();
             let body = response.bytes().await?;
             if !ok {
-                return Err(format!("{question}: {}", String::from_utf8_lossy(&body)).into());
+                return Err(format!("{}", String::from_utf8_lossy(&body)).into());
             }
-            Ok::<Duration, Failure>(t0.elapsed())
+            let took = t0.elapsed();
+            let reply: serde_json::Value = serde_json::from_slice(&body)?;
+            Ok::<(Duration, serde_json::Value), Failure>((took, reply))
         }
     };
     let health = || {
@@ -160,22 +170,32 @@ async fn ask_latency(sizes: &Sizes) -> Result<(), Failure> {
             Ok::<Duration, Failure>(t0.elapsed())
         }
     };
-    for question in QUESTIONS {
-        ask(question).await?;
+    // Each question's typed query, as `/v1/ask` understood it.
+    let mut queries: HashMap<&str, serde_json::Value> = HashMap::new();
+    for (kind, question) in QUESTIONS {
+        let (_, reply) = post("/v1/ask", serde_json::json!({ "question": question })).await?;
+        queries.insert(kind, reply["understood"]["query"].clone());
         health().await?;
     }
     let mut asks = Vec::new();
+    let mut typed = Vec::new();
     let mut healths = Vec::new();
-    let mut by_question: HashMap<&str, Vec<Duration>> = HashMap::new();
+    let mut by_kind: HashMap<&str, (Vec<Duration>, Vec<Duration>)> = HashMap::new();
     for _ in 0..sizes.ask_rounds {
-        for question in QUESTIONS {
-            let took = ask(question).await?;
+        for (kind, question) in QUESTIONS {
+            let (took, _) = post("/v1/ask", serde_json::json!({ "question": question })).await?;
             asks.push(took);
-            by_question.entry(question).or_default().push(took);
+            let query = serde_json::json!({ "query": queries[kind] });
+            let (took_typed, _) = post("/v1/query", query).await?;
+            typed.push(took_typed);
+            let entry = by_kind.entry(kind).or_default();
+            entry.0.push(took);
+            entry.1.push(took_typed);
             healths.push(health().await?);
         }
     }
     let (a50, a99, n) = percentiles(&mut asks);
+    let (q50, q99, _) = percentiles(&mut typed);
     let (h50, h99, _) = percentiles(&mut healths);
     println!(
         "ask: POST /v1/ask over loopback, {} events stored, {n} requests: p50 {:.3} ms, p99 {:.3} ms",
@@ -184,18 +204,27 @@ async fn ask_latency(sizes: &Sizes) -> Result<(), Failure> {
         ms(a99)
     );
     println!(
+        "ask: POST /v1/query, same questions as typed queries, {n} requests: p50 {:.3} ms, p99 {:.3} ms",
+        ms(q50),
+        ms(q99)
+    );
+    println!(
         "ask: baseline GET /v1/health, same run: p50 {:.3} ms, p99 {:.3} ms; ask/health p50 {:.2}x, p99 {:.2}x",
         ms(h50),
         ms(h99),
         ms(a50) / ms(h50),
         ms(a99) / ms(h99)
     );
-    for question in QUESTIONS {
-        let (q50, q99, _) = percentiles(by_question.entry(question).or_default());
+    for (kind, question) in QUESTIONS {
+        let (ask_times, query_times) = by_kind.entry(kind).or_default();
+        let (k50, k99, _) = percentiles(ask_times);
+        let (t50, t99, _) = percentiles(query_times);
         println!(
-            "ask:   {question:40} p50 {:.3} ms, p99 {:.3} ms",
-            ms(q50),
-            ms(q99)
+            "ask:   {kind:20} {question:40} ask p50 {:.3} p99 {:.3} ms; query p50 {:.3} p99 {:.3} ms",
+            ms(k50),
+            ms(k99),
+            ms(t50),
+            ms(t99)
         );
     }
     server.abort();
