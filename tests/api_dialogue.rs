@@ -160,13 +160,7 @@ async fn a_trigger_fires_once_to_every_subscriber() {
         armed["answer"].as_str().unwrap().contains("blue"),
         "{armed}"
     );
-    let list: Value = reqwest::get(format!("{}/v1/triggers", server.base))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
-    check_response("get", "/v1/triggers", 200, &list);
+    let list = armed_triggers(&server).await;
     assert_eq!(list["triggers"][0]["id"], id.as_str());
 
     let mut sockets = Vec::new();
@@ -195,12 +189,7 @@ async fn a_trigger_fires_once_to_every_subscriber() {
         assert_eq!(fired["fired"]["objects"], json!(["obj-3"]));
         assert_eq!(fired["fired"]["event"], "ev-11");
     }
-    let list: Value = reqwest::get(format!("{}/v1/triggers", server.base))
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let list = armed_triggers(&server).await;
     assert_eq!(list["triggers"], json!([]), "it fired once");
 
     // A standing trigger, armed as JSON, then disarmed.
@@ -221,6 +210,17 @@ async fn a_trigger_fires_once_to_every_subscriber() {
     let gone = client.delete(&url).send().await.unwrap();
     assert_eq!(gone.status(), StatusCode::NOT_FOUND);
     server.stop().await;
+}
+
+/// `GET /v1/triggers`, checked against the spec.
+async fn armed_triggers(server: &TestServer) -> Value {
+    let response = reqwest::get(format!("{}/v1/triggers", server.base))
+        .await
+        .unwrap();
+    let status = response.status().as_u16();
+    let list: Value = response.json().await.unwrap();
+    check_response("get", "/v1/triggers", status, &list);
+    list
 }
 
 type Socket =

@@ -750,7 +750,7 @@ fn counts_with_attributes_and_histories() {
 
 fn heard(memory: &InMemory, text: &str, focus: &[ObjectId]) -> Reply {
     match hear(text, memory, focus) {
-        Ok(Heard::Answer(reply)) => reply,
+        Ok(Heard::Answer(reply)) => *reply,
         other => panic!("{text}: {other:?}"),
     }
 }

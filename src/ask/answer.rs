@@ -247,6 +247,16 @@ pub fn evaluate(
 /// which, nothing found).
 type Step<T> = Result<Result<T, Reply>, MemoryError>;
 
+/// The value of a [`Step`], or the end of the answer with its reply.
+macro_rules! go_on {
+    ($step:expr) => {
+        match $step? {
+            Ok(value) => value,
+            Err(reply) => return Ok(Err(reply)),
+        }
+    };
+}
+
 /// Where events may lie: time bounds and happenings they must come before or after.
 #[derive(Clone, Debug, Default)]
 struct Window {
@@ -299,6 +309,19 @@ struct Occurrences {
     actor_words: String,
     /// Notes to add (an object only described, never seen).
     notes: String,
+}
+
+impl Occurrences {
+    /// "I don't remember you touching the small green ball."
+    fn none_said(&self, action: Action) -> String {
+        format!(
+            "I don't remember {} {}{}.{}",
+            self.actor_words,
+            speech::gerund(action),
+            self.target_words,
+            self.notes
+        )
+    }
 }
 
 /// How a target description is resolved: as one object, or every object it fits.
@@ -407,18 +430,10 @@ impl Context<'_> {
     /// The latest occurrence of a happening, to put a time relative to it.
     fn anchor(&self, pattern: &EventPattern) -> Step<Event> {
         let found =
-            match self.occurrences(pattern, &Window::default(), Targets::One, Reach::Recent)? {
-                Ok(found) => found,
-                Err(stop) => return Ok(Err(stop)),
-            };
+            go_on!(self.occurrences(pattern, &Window::default(), Targets::One, Reach::Recent));
         Ok(match found.events.last() {
             Some(event) => Ok(event.clone()),
-            None => Err(self.not_found(format!(
-                "I don't remember {} {}{}.",
-                found.actor_words,
-                speech::gerund(pattern.action),
-                found.target_words
-            ))),
+            None => Err(self.not_found(found.none_said(pattern.action))),
         })
     }
 
@@ -444,19 +459,13 @@ impl Context<'_> {
                 since: Some(now - seconds),
                 ..Window::default()
             },
-            TimeSpec::Before { event } => match self.anchor(event)? {
-                Ok(anchor) => Window {
-                    before: Some(anchor),
-                    ..Window::default()
-                },
-                Err(stop) => return Ok(Err(stop)),
+            TimeSpec::Before { event } => Window {
+                before: Some(go_on!(self.anchor(event))),
+                ..Window::default()
             },
-            TimeSpec::After { event } => match self.anchor(event)? {
-                Ok(anchor) => Window {
-                    after: Some(anchor),
-                    ..Window::default()
-                },
-                Err(stop) => return Ok(Err(stop)),
+            TimeSpec::After { event } => Window {
+                after: Some(go_on!(self.anchor(event))),
+                ..Window::default()
             },
         }))
     }
@@ -482,14 +491,11 @@ impl Context<'_> {
                 });
             }
             TimeSpec::Ago { seconds } => now - seconds,
-            TimeSpec::Before { event } => match self.anchor(event)? {
-                Ok(anchor) => anchor.t_s - BEFORE_S,
-                Err(stop) => return Ok(Err(stop)),
-            },
-            TimeSpec::After { event } => match self.anchor(event)? {
-                Ok(anchor) => self.end_of(&anchor)?.map_or(anchor.t_s, |e| e.t_s) + BEFORE_S,
-                Err(stop) => return Ok(Err(stop)),
-            },
+            TimeSpec::Before { event } => go_on!(self.anchor(event)).t_s - BEFORE_S,
+            TimeSpec::After { event } => {
+                let anchor = go_on!(self.anchor(event));
+                self.end_of(&anchor)?.map_or(anchor.t_s, |e| e.t_s) + BEFORE_S
+            }
         };
         Ok(match self.memory.moment_at(SessionTime(at))? {
             Some(moment) => Ok(moment),
@@ -707,14 +713,8 @@ impl Context<'_> {
             if query.time == TimeSpec::Now {
                 return self.state_yes_no(event);
             }
-            let window = match self.window(&query.time)? {
-                Ok(w) => w,
-                Err(stop) => return Ok(Err(stop)),
-            };
-            let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
-                Ok(found) => found,
-                Err(stop) => return Ok(Err(stop)),
-            };
+            let window = go_on!(self.window(&query.time));
+            let found = go_on!(self.occurrences(event, &window, Targets::One, Reach::Recent));
             let Occurrences {
                 events,
                 confidence,
@@ -752,18 +752,12 @@ impl Context<'_> {
             }));
         }
         let referent = query.referent.clone().unwrap_or_default();
-        let scene = match self.scene_at(&query.time)? {
-            Ok(scene) => scene,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let scene = go_on!(self.scene_at(&query.time));
         if let Some(predicate) = &query.predicate {
             return self.check_predicate(&referent, predicate, &scene);
         }
         // Existence: "is there a purple one".
-        let found = match self.all(&referent, &scene)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let found = go_on!(self.all(&referent, &scene));
         let then = if scene.t.0 < self.now.t.0 - 0.5 {
             " then"
         } else {
@@ -810,14 +804,8 @@ impl Context<'_> {
         predicate: &ReferentDescription,
         scene: &Moment,
     ) -> Step<Reply> {
-        let found = match self.one(subject, scene)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
-        let fitting = match self.all(predicate, scene)? {
-            Ok(fitting) => fitting,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let found = go_on!(self.one(subject, scene));
+        let fitting = go_on!(self.all(predicate, scene));
         let yes = fitting.iter().any(|c| c.object.id == found.object.id);
         let phrase = speech::object_phrase(&found.object);
         let said = predicate_words(predicate);
@@ -839,10 +827,7 @@ impl Context<'_> {
 
     /// The hand's (or an object's) state now, as a yes/no.
     fn state_yes_no(&self, event: &EventPattern) -> Step<Reply> {
-        let state = match self.state_now(event)? {
-            Ok(state) => state,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let state = go_on!(self.state_now(event));
         Ok(Ok(match state {
             State::Motion {
                 moving,
@@ -923,10 +908,7 @@ impl Context<'_> {
                     (_, Some(d)) => d.clone(),
                     _ => ReferentDescription::default(),
                 };
-                let found = match self.one(&description, self.now)? {
-                    Ok(found) => found,
-                    Err(stop) => return Ok(Err(stop)),
-                };
+                let found = go_on!(self.one(&description, self.now));
                 return Ok(Ok(State::Motion {
                     moving: found.object.moving,
                     words: speech::object_phrase(&found.object),
@@ -973,18 +955,12 @@ impl Context<'_> {
     fn which(&self, query: &Query) -> Step<Reply> {
         if let Some(event) = &query.event {
             if query.time == TimeSpec::Now {
-                let state = match self.state_now(event)? {
-                    Ok(state) => state,
-                    Err(stop) => return Ok(Err(stop)),
-                };
+                let state = go_on!(self.state_now(event));
                 return Ok(Ok(match state {
                     State::Contact { objects, verb } => {
                         let objects = match &event.target {
                             Some(d) if !d.is_any() => {
-                                let fitting = match self.all(d, self.now)? {
-                                    Ok(f) => f,
-                                    Err(stop) => return Ok(Err(stop)),
-                                };
+                                let fitting = go_on!(self.all(d, self.now));
                                 objects
                                     .into_iter()
                                     .filter(|o| fitting.iter().any(|c| c.object.id == o.id))
@@ -1014,14 +990,8 @@ impl Context<'_> {
                     ),
                 }));
             }
-            let window = match self.window(&query.time)? {
-                Ok(w) => w,
-                Err(stop) => return Ok(Err(stop)),
-            };
-            let found = match self.occurrences(event, &window, Targets::All, Reach::EachObject)? {
-                Ok(found) => found,
-                Err(stop) => return Ok(Err(stop)),
-            };
+            let window = go_on!(self.window(&query.time));
+            let found = go_on!(self.occurrences(event, &window, Targets::All, Reach::EachObject));
             let mut events = found.events;
             // Just after (or just before) a happening: the nearest one to it, on
             // another object than the anchor's.
@@ -1107,14 +1077,8 @@ impl Context<'_> {
             )));
         }
         let referent = query.referent.clone().unwrap_or_default();
-        let scene = match self.scene_at(&query.time)? {
-            Ok(scene) => scene,
-            Err(stop) => return Ok(Err(stop)),
-        };
-        let found = match self.one(&referent, &scene)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let scene = go_on!(self.scene_at(&query.time));
+        let found = go_on!(self.one(&referent, &scene));
         let phrase = speech::object_phrase(&found.object);
         let place = speech::location_phrase(found.object.position);
         let sentence = if found.present {
@@ -1164,22 +1128,10 @@ impl Context<'_> {
                 self.not_found("When what? Say what happened.".to_owned())
             ));
         };
-        let window = match self.window(&query.time)? {
-            Ok(w) => w,
-            Err(stop) => return Ok(Err(stop)),
-        };
-        let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let window = go_on!(self.window(&query.time));
+        let found = go_on!(self.occurrences(event, &window, Targets::One, Reach::Recent));
         let Some(latest) = found.events.last().cloned() else {
-            return Ok(Ok(self.not_found(format!(
-                "I don't remember {} {}{}.{}",
-                found.actor_words,
-                speech::gerund(event.action),
-                found.target_words,
-                found.notes
-            ))));
+            return Ok(Ok(self.not_found(found.none_said(event.action))));
         };
         let when = speech::time_phrase(&latest, self.now.t);
         let who = speech::capitalise(&found.actor_words);
@@ -1218,21 +1170,10 @@ impl Context<'_> {
     fn where_is(&self, query: &Query) -> Step<Reply> {
         if let Some(event) = &query.event {
             // "where did I put the red box": where the latest occurrence left it.
-            let window = match self.window(&query.time)? {
-                Ok(w) => w,
-                Err(stop) => return Ok(Err(stop)),
-            };
-            let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
-                Ok(found) => found,
-                Err(stop) => return Ok(Err(stop)),
-            };
+            let window = go_on!(self.window(&query.time));
+            let found = go_on!(self.occurrences(event, &window, Targets::One, Reach::Recent));
             let Some(latest) = found.events.last().cloned() else {
-                return Ok(Ok(self.not_found(format!(
-                    "I don't remember {} {}{}.",
-                    found.actor_words,
-                    speech::gerund(event.action),
-                    found.target_words
-                ))));
+                return Ok(Ok(self.not_found(found.none_said(event.action))));
             };
             let Some(mut thing) = acted_on(&latest).cloned() else {
                 return Ok(Ok(self.not_found("I don't remember where.".to_owned())));
@@ -1271,15 +1212,9 @@ impl Context<'_> {
             TimeSpec::Default | TimeSpec::Now | TimeSpec::Within { .. }
         );
         // The object is named as it is now; its place is taken from the scene then.
-        let found = match self.one(&referent, self.now)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let found = go_on!(self.one(&referent, self.now));
         let (object, present_then) = if past {
-            let scene = match self.scene_at(&query.time)? {
-                Ok(scene) => scene,
-                Err(stop) => return Ok(Err(stop)),
-            };
+            let scene = go_on!(self.scene_at(&query.time));
             match scene.object(found.object.id) {
                 Some(o) => (o.clone(), true),
                 None => {
@@ -1350,21 +1285,10 @@ impl Context<'_> {
                 self.not_found("How long what? Say what happened.".to_owned())
             ));
         };
-        let window = match self.window(&query.time)? {
-            Ok(w) => w,
-            Err(stop) => return Ok(Err(stop)),
-        };
-        let found = match self.occurrences(event, &window, Targets::One, Reach::Recent)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let window = go_on!(self.window(&query.time));
+        let found = go_on!(self.occurrences(event, &window, Targets::One, Reach::Recent));
         let Some(start) = found.events.last().cloned() else {
-            return Ok(Ok(self.not_found(format!(
-                "I don't remember {} {}{}.",
-                found.actor_words,
-                speech::gerund(event.action),
-                found.target_words
-            ))));
+            return Ok(Ok(self.not_found(found.none_said(event.action))));
         };
         let end = self.end_of(&start)?;
         let (seconds, ongoing) = match &end {
@@ -1406,20 +1330,14 @@ impl Context<'_> {
 
     fn how_many(&self, query: &Query) -> Step<Reply> {
         if let Some(event) = &query.event {
-            let window = match self.window(&query.time)? {
-                Ok(w) => w,
-                Err(stop) => return Ok(Err(stop)),
-            };
+            let window = go_on!(self.window(&query.time));
             let times = query.count == Some(CountOf::Times);
             let (targets, reach) = if times {
                 (Targets::One, Reach::Many)
             } else {
                 (Targets::All, Reach::EachObject)
             };
-            let found = match self.occurrences(event, &window, targets, reach)? {
-                Ok(found) => found,
-                Err(stop) => return Ok(Err(stop)),
-            };
+            let found = go_on!(self.occurrences(event, &window, targets, reach));
             let who = speech::capitalise(&found.actor_words);
             if times {
                 let n = found.events.len();
@@ -1459,14 +1377,8 @@ impl Context<'_> {
             )));
         }
         let filter = query.referent.clone().unwrap_or_default();
-        let scene = match self.scene_at(&query.time)? {
-            Ok(scene) => scene,
-            Err(stop) => return Ok(Err(stop)),
-        };
-        let candidates = match self.all(&filter, &scene)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let scene = go_on!(self.scene_at(&query.time));
+        let candidates = go_on!(self.all(&filter, &scene));
         let (imagined, sensed): (Vec<&Candidate>, Vec<&Candidate>) = candidates
             .iter()
             .partition(|c| c.object.presence == Presence::Imagined);
@@ -1510,14 +1422,8 @@ impl Context<'_> {
 
     fn attribute(&self, query: &Query) -> Step<Reply> {
         let referent = query.referent.clone().unwrap_or_default();
-        let scene = match self.scene_at(&query.time)? {
-            Ok(scene) => scene,
-            Err(stop) => return Ok(Err(stop)),
-        };
-        let found = match self.one(&referent, &scene)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let scene = go_on!(self.scene_at(&query.time));
+        let found = go_on!(self.one(&referent, &scene));
         let object = &found.object;
         let attribute = query.attribute.unwrap_or(Attribute::Colour);
         let (value, words) = match attribute {
@@ -1553,10 +1459,7 @@ impl Context<'_> {
         let Some(referent) = &query.referent else {
             return Ok(Ok(self.procedure()?));
         };
-        let found = match self.one(referent, self.now)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let found = go_on!(self.one(referent, self.now));
         let id = found.object.id.to_string();
         let mut events = self
             .memory
@@ -1703,15 +1606,9 @@ impl Context<'_> {
     }
 
     fn scene(&self, query: &Query) -> Step<Reply> {
-        let scene = match self.scene_at(&query.time)? {
-            Ok(scene) => scene,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let scene = go_on!(self.scene_at(&query.time));
         let filter = query.referent.clone().unwrap_or_default();
-        let found = match self.all(&filter, &scene)? {
-            Ok(found) => found,
-            Err(stop) => return Ok(Err(stop)),
-        };
+        let found = go_on!(self.all(&filter, &scene));
         let (imagined, sensed): (Vec<&ObjectState>, Vec<&ObjectState>) = found
             .iter()
             .map(|c| &c.object)

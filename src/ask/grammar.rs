@@ -73,7 +73,7 @@ pub struct ParseError {
 pub enum GrammarError {
     /// The words were not understood.
     #[error(transparent)]
-    NotUnderstood(#[from] ParseError),
+    NotUnderstood(#[from] Box<ParseError>),
     /// The lexicon file is broken (a build defect).
     #[error(transparent)]
     Lexicon(#[from] &'static LexiconError),
@@ -89,7 +89,7 @@ pub fn parse(text: &str) -> Result<Utterance, GrammarError> {
             .and_then(|q| parser.finish().map(|()| Utterance::Question(q))),
         Err(problem) => Err(problem),
     };
-    utterance.map_err(|problem| parser.error(problem).into())
+    utterance.map_err(|problem| Box::new(parser.error(problem)).into())
 }
 
 /// Parses a question (a conditional command is refused).
@@ -98,12 +98,11 @@ pub fn parse_question(text: &str) -> Result<Query, GrammarError> {
         Utterance::Question(query) => Ok(query),
         Utterance::Trigger(_) => {
             let parser = Parser::new(text)?;
-            Err(parser
-                .error(Problem {
-                    at: 0,
-                    expected: "a question, not a command to wait for something".to_owned(),
-                })
-                .into())
+            Err(Box::new(parser.error(Problem {
+                at: 0,
+                expected: "a question, not a command to wait for something".to_owned(),
+            }))
+            .into())
         }
     }
 }
@@ -402,15 +401,7 @@ impl Parser {
         }
         if self.eat("who") {
             // "who touched the red box": the hand is the only one who can.
-            let action = self
-                .verb()
-                .ok_or_else(|| self.expected("a verb after 'who'"))?;
-            let target = self.target(action)?;
-            let event = EventPattern {
-                actor: Actor::Hand,
-                action,
-                target,
-            };
+            let event = self.hand_does("a verb after 'who'")?;
             let time = self.time(Some(&event))?;
             return Ok(Query::new(Asked::YesNo).event(event).at(time));
         }
@@ -686,15 +677,7 @@ impl Parser {
             return Ok(Query::new(Asked::YesNo).referent(referent).at(time));
         }
         if self.human() {
-            let action = self
-                .verb()
-                .ok_or_else(|| self.expected("a verb ('am I touching …')"))?;
-            let target = self.target(action)?;
-            let event = EventPattern {
-                actor: Actor::Hand,
-                action,
-                target,
-            };
+            let event = self.hand_does("a verb ('am I touching …')")?;
             let time = self.time(Some(&event))?;
             let time = match time {
                 TimeSpec::Default if present => TimeSpec::Now,
@@ -758,15 +741,7 @@ impl Parser {
     fn clause(&mut self) -> Parse<EventPattern> {
         if self.human() {
             self.eat_any(&["been", "being"]);
-            let action = self.verb().ok_or_else(|| {
-                self.expected("a verb (touch, pick up, put down, point at, move, hold, …)")
-            })?;
-            let target = self.target(action)?;
-            return Ok(EventPattern {
-                actor: Actor::Hand,
-                action,
-                target,
-            });
+            return self.hand_does("a verb (touch, pick up, put down, point at, move, hold, …)");
         }
         if !self.starts_referent() {
             return Err(self.expected("'I' or an object ('the red box')"));
@@ -789,6 +764,17 @@ impl Parser {
             actor: Actor::Object(subject),
             action,
             target: None,
+        })
+    }
+
+    /// After "I": the verb and its object.
+    fn hand_does(&mut self, expected: &str) -> Parse<EventPattern> {
+        let action = self.verb().ok_or_else(|| self.expected(expected))?;
+        let target = self.target(action)?;
+        Ok(EventPattern {
+            actor: Actor::Hand,
+            action,
+            target,
         })
     }
 

@@ -34,7 +34,7 @@ pub const BESIDE_OFFSET_M: f64 = 0.10;
 pub enum ImagineError {
     /// The words were not understood (the API maps it to 422).
     #[error(transparent)]
-    NotUnderstood(#[from] ParseError),
+    NotUnderstood(#[from] Box<ParseError>),
     /// The place names an object that is not there, or not only one ("next to the
     /// green one" with two green objects); the sentence says which.
     #[error("cannot place \"{description}\": {problem}")]
@@ -143,7 +143,9 @@ pub fn parse_imagined(
     memory: &dyn Memory,
 ) -> Result<ImaginedObject, ImagineError> {
     let mut parser = Parser::new(description)?;
-    let words = parser.parse_imagined().map_err(|p| parser.error(p))?;
+    let words = parser
+        .parse_imagined()
+        .map_err(|p| Box::new(parser.error(p)))?;
     let ImaginedWords { noun, place } = words;
     let size = noun.size.unwrap_or(SizeClass::Medium);
     let shape = noun.shape.unwrap_or(Shape::Unknown);

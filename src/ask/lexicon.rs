@@ -535,7 +535,7 @@ mod tests {
     fn slips_get_the_nearest_known_word() {
         let lexicon = lexicon().unwrap();
         assert_eq!(lexicon.nearest("tuched"), Some("touched"));
-        assert_eq!(lexicon.nearest("gren"), Some("green"));
+        assert_eq!(lexicon.nearest("yelow"), Some("yellow"));
         assert_eq!(lexicon.nearest("xylophone"), None);
     }
 }

@@ -49,7 +49,7 @@ pub enum AskError {
     Empty,
     /// The words were not understood: the error names them (the API answers 422).
     #[error(transparent)]
-    NotUnderstood(#[from] ParseError),
+    NotUnderstood(#[from] Box<ParseError>),
     /// The lexicon file is broken (a build defect; the API answers 5xx).
     #[error(transparent)]
     Lexicon(&'static lexicon::LexiconError),
@@ -78,7 +78,7 @@ impl AskError {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Heard {
     /// A question, answered.
-    Answer(Reply),
+    Answer(Box<Reply>),
     /// A conditional command, for the caller to arm ([`trigger::arm`]).
     Trigger(TriggerRequest),
 }
@@ -90,7 +90,7 @@ pub fn hear(text: &str, memory: &dyn Memory, focus: &[ObjectId]) -> Result<Heard
         return Err(AskError::Empty);
     }
     Ok(match parse(text)? {
-        Utterance::Question(query) => Heard::Answer(evaluate(&query, memory, focus)?),
+        Utterance::Question(query) => Heard::Answer(Box::new(evaluate(&query, memory, focus)?)),
         Utterance::Trigger(request) => Heard::Trigger(request),
     })
 }

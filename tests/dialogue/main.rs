@@ -772,7 +772,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
                         if !said.is_empty() {
                             focus = said;
                         }
-                        Ok(reply)
+                        Ok(*reply)
                     }
                     Ok(Heard::Trigger(_)) => Err("heard as a command".to_owned()),
                     Err(e) => Err(e.to_string()),

@@ -146,7 +146,7 @@ pub async fn ask(
         .query(move |reader| {
             let memory = StoreMemory { reader, now };
             Ok(match hear(&text, &memory, &focus) {
-                Ok(Heard::Answer(reply)) => Ok(Said::Reply(reply)),
+                Ok(Heard::Answer(reply)) => Ok(Said::Reply(*reply)),
                 Ok(Heard::Trigger(request)) => match arm_trigger(&request, &memory, &focus) {
                     Ok(Ok(armed)) => Ok(Said::Armed(request, armed)),
                     Ok(Err(reply)) => Ok(Said::Reply(reply)),

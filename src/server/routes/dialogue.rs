@@ -163,7 +163,7 @@ pub struct NotUnderstoodDetail {
 /// An error of a dialogue route: a 422 naming a word, or any other API error.
 pub enum DialogueError {
     /// The words were not understood.
-    NotUnderstood(ParseError),
+    NotUnderstood(Box<ParseError>),
     /// Anything else.
     Api(ApiError),
 }
@@ -184,10 +184,10 @@ impl IntoResponse for DialogueError {
                     error: NotUnderstoodDetail {
                         code: "not_understood".to_owned(),
                         message: p.to_string(),
-                        word: p.word,
+                        word: p.word.clone(),
                         position: p.position,
-                        suggestion: p.suggestion,
-                        example: Some(p.example),
+                        suggestion: p.suggestion.clone(),
+                        example: Some(p.example.clone()),
                     },
                 }),
             )

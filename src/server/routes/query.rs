@@ -87,11 +87,8 @@ fn check_referent(referent: &ReferentDescription, depth: usize) -> Result<(), Ap
     {
         return Err(bad("history.which.nth counts from 1".to_owned()));
     }
-    match &referent.relation {
-        Some(Relation::SideOf { anchor, .. } | Relation::Near { anchor }) => {
-            check_referent(anchor, depth + 1)?
-        }
-        _ => {}
+    if let Some(Relation::SideOf { anchor, .. } | Relation::Near { anchor }) = &referent.relation {
+        check_referent(anchor, depth + 1)?;
     }
     if let Some(except) = &referent.except {
         check_referent(except, depth + 1)?;
