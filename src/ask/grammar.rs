@@ -417,6 +417,19 @@ impl Parser {
             self.bump();
             return self.be(&be);
         }
+        if let Some(Word::Attribute(attribute)) = self.tokens.get(self.pos + 1).map(|t| &t.word)
+            && self.peek_plain() == Some("the")
+            && self.peek_plain_at(2) == Some("of")
+        {
+            // "(tell me) the colour of the ball".
+            let attribute = *attribute;
+            self.pos += 3;
+            let referent = self.referent()?;
+            let time = self.time(None)?;
+            let mut query = Query::new(Asked::Attribute).referent(referent).at(time);
+            query.attribute = Some(attribute);
+            return Ok(query);
+        }
         if self.starts_referent() {
             // "the smallest object?": which one that is.
             let referent = self.referent()?;
@@ -479,6 +492,18 @@ impl Parser {
 
     fn where_question(&mut self) -> Parse<Query> {
         if self.eat_any(&AUXILIARIES) {
+            let start = self.pos;
+            // "where did the ball start": where it was at the start.
+            if self.peek_plain() != Some("i") && self.starts_referent() {
+                let referent = self.referent()?;
+                if self.eat_any(&["start", "begin", "started", "begun"]) {
+                    self.eat("out");
+                    return Ok(Query::new(Asked::Where)
+                        .referent(referent)
+                        .at(TimeSpec::Start));
+                }
+                self.pos = start;
+            }
             let event = self.clause()?;
             let time = self.time(Some(&event))?;
             return Ok(Query::new(Asked::Where).event(event).at(time));
@@ -545,10 +570,7 @@ impl Parser {
         } else {
             ReferentDescription::default()
         };
-        if let Some(aux) = self.peek_plain().map(str::to_owned)
-            && AUXILIARIES.contains(&aux.as_str())
-        {
-            self.bump();
+        if self.eat_any(&AUXILIARIES) {
             if self.peek_plain() == Some("i")
                 && matches!(self.peek_plain_at(1), Some("do" | "done" | "did"))
             {
@@ -556,9 +578,17 @@ impl Parser {
                 let time = self.time(None)?;
                 return Ok(Query::new(Asked::WhatHappened).at(time));
             }
-            if aux != "did" && aux != "do" && aux != "does" {
-                // "which one has been moved": back to the passive.
-                self.pos -= 1;
+            if self.peek_plain() != Some("i")
+                && let Some(action) = self.verb()
+            {
+                // "which one has been moved": done to it, by anyone.
+                let event = EventPattern {
+                    actor: Actor::Anyone,
+                    action,
+                    target: (!head.is_any()).then_some(head),
+                };
+                let time = self.time(Some(&event))?;
+                return Ok(Query::new(Asked::Which).event(event).at(time));
             }
             return self.which_event(head);
         }
@@ -743,6 +773,17 @@ impl Parser {
             self.eat_any(&["been", "being"]);
             return self.hand_does("a verb (touch, pick up, put down, point at, move, hold, …)");
         }
+        if self.eat_any(&["anyone", "anybody", "someone", "somebody"]) {
+            let action = self
+                .verb()
+                .ok_or_else(|| self.expected("a verb after 'anyone'"))?;
+            let target = self.target(action)?;
+            return Ok(EventPattern {
+                actor: Actor::Anyone,
+                action,
+                target,
+            });
+        }
         if !self.starts_referent() {
             return Err(self.expected("'I' or an object ('the red box')"));
         }
@@ -753,7 +794,7 @@ impl Parser {
         self.particles();
         if action.takes_object() {
             // "the red box (was) moved": done to it, by anyone.
-            let by_hand = self.eat("by") && self.human();
+            let by_hand = self.eat("by") && (self.human() || self.eat("me"));
             return Ok(EventPattern {
                 actor: if by_hand { Actor::Hand } else { Actor::Anyone },
                 action,
@@ -894,14 +935,13 @@ impl Parser {
                     | Word::Pronoun
                     | Word::Anything
             )
-        ) || self
-            .peek_plain()
-            .is_some_and(|w| self.lexicon.is_determiner(w) && w != "that")
-            || matches!(self.peek(), Some(Word::Ordinal(_)))
-                && matches!(
-                    self.tokens.get(self.pos + 1).map(|t| &t.word),
-                    Some(Word::Noun | Word::Shape(_) | Word::Colour(_) | Word::Size(_))
-                )
+        ) || self.peek_plain().is_some_and(|w| {
+            (self.lexicon.is_determiner(w) && w != "that") || matches!(w, "other" | "another")
+        }) || matches!(self.peek(), Some(Word::Ordinal(_)))
+            && matches!(
+                self.tokens.get(self.pos + 1).map(|t| &t.word),
+                Some(Word::Noun | Word::Shape(_) | Word::Colour(_) | Word::Size(_))
+            )
     }
 
     /// Whether the next word can open a referent.
@@ -1121,6 +1161,7 @@ impl Parser {
             self.pos = start;
             return Ok(None);
         };
+        let _ = self.eat_seq(&["hand", "side"]) || self.eat("side");
         let side = LateralSide { side, viewer };
         if self.eat("of") {
             let anchor = self.referent()?;
