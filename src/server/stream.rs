@@ -138,6 +138,11 @@ pub enum ServerMessage {
         /// Why it ended.
         reason: String,
     },
+    /// A conditional command (`/v1/triggers`) fired: sent to every subscriber.
+    Trigger {
+        /// Which trigger, the command's words and the ids of the objects they name.
+        fired: crate::ask::trigger::Fired,
+    },
     /// A client message that was not understood; the connection stays open.
     Error {
         /// As in HTTP error bodies.
@@ -804,6 +809,7 @@ impl Delivery {
 async fn run_pump(state: AppState, outbox: Outbox, filter: Filter, subscription: Subscription) {
     // Subscribe before reading the store, so nothing falls between the two.
     let mut live = wire(&state).subscribe();
+    let mut triggers = state.dialogue().subscribe_fired();
     let mut delivery = Delivery {
         outbox,
         once: subscription.once,
@@ -838,6 +844,12 @@ async fn run_pump(state: AppState, outbox: Outbox, filter: Filter, subscription:
             next = live.recv() => next,
             _ = tokio::time::sleep(LAG_NOTICE_RETRY), if delivery.has_missed() => {
                 delivery.flush_missed();
+                continue;
+            }
+            fired = triggers.recv() => {
+                if let Ok(fired) = fired {
+                    delivery.offer(encode(&ServerMessage::Trigger { fired: (*fired).clone() }));
+                }
                 continue;
             }
             _ = tick(&mut scenes) => {
