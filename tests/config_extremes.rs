@@ -4,7 +4,6 @@
 
 use proptest::prelude::*;
 use ripley::config::Config;
-use ripley::config_loader::parse_layered;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -90,10 +89,7 @@ fn with_value(key: &NumericKey, value: &toml::Value) -> String {
 /// How the config loader answers a value: a clean refusal's message, or the config.
 fn load(text: &str) -> Result<Config, String> {
     let path = Path::new("extreme.toml");
-    let config: Config =
-        parse_layered(path, text, Vec::<(String, String)>::new()).map_err(|e| e.to_string())?;
-    config.validate(path).map_err(|e| e.to_string())?;
-    Ok(config)
+    Config::parse(path, text, Vec::<(String, String)>::new()).map_err(|e| e.to_string())
 }
 
 /// The name a refusal must carry: the key itself (an array element's key).
@@ -164,7 +160,7 @@ proptest! {
         let (what, config) = &taken[pick.index(taken.len())];
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
         let mut config = config.clone();
-        config.models.dir = root.join(&config.models.dir);
+        config.models.dir = config.models.dir.as_ref().map(|dir| root.join(dir));
         let dir = tempfile::tempdir().unwrap();
         let db = dir.path().join("x.sqlite3");
         let runtime = tokio::runtime::Builder::new_multi_thread()
