@@ -605,7 +605,7 @@ fn check_answer(request: &CurlRequest, bytes: &[u8], line: &str) {
     }
     let json: Value = serde_json::from_slice(bytes).unwrap_or_else(|e| panic!("{line}: {e}"));
     let required: &[&str] = match path {
-        "ask" => &["answer", "matches", "understood"],
+        "ask" | "query" => &["answer", "matches", "understood"],
         "events" => &["events"],
         "scene" => &["objects", "hands"],
         "imagine" => &["object"],
