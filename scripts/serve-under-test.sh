@@ -35,7 +35,10 @@ serve_log_tail() {
 start_serve() {
   command -v curl >/dev/null || { echo "curl not found (apt-get install -y curl)" >&2; return 1; }
   echo "== building ripley"
-  cargo build --quiet --locked --bin ripley
+  # As `cargo test` builds it (the same features, dev-dependencies unified), so that after
+  # the test suite this is no rebuild; `cargo build --bin ripley` would resolve features
+  # without the dev-dependencies and rebuild much of the tree.
+  cargo test --quiet --locked --no-run
   serve_work="$(mktemp -d)"
   SERVE_LOG="$serve_work/server.log"
   cp -r config/models "$serve_work/models"

@@ -45,6 +45,7 @@ async fn bad_path_parameters_answer_json_naming_the_parameter() {
         ("DELETE", "/v1/training/left/%ff/samples", "class"),
         ("POST", "/v1/training/%ff/skin/samples", "camera"),
         ("POST", "/v1/training/left/%ff/retrain", "class"),
+        ("DELETE", "/v1/triggers/%ff", "id"),
     ] {
         let response = client
             .request(method.parse().unwrap(), format!("{}{path}", server.base))

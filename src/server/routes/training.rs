@@ -462,6 +462,7 @@ pub async fn sample(
     params(TrainingPath),
     responses(
         (status = 200, description = "The samples are gone", body = TrainingStatus),
+        (status = 400, description = "A path parameter that is not valid UTF-8 text", body = ErrorBody),
         (status = 401, description = "A token is required", body = ErrorBody),
         (status = 422, description = "Unknown camera or class", body = ErrorBody),
         (status = 503, description = "No pipeline models", body = ErrorBody),
@@ -478,6 +479,7 @@ pub async fn clear_samples(
     params(TrainingPath),
     responses(
         (status = 200, description = "The session", body = TrainingStatus),
+        (status = 400, description = "A path parameter that is not valid UTF-8 text", body = ErrorBody),
         (status = 401, description = "A token is required", body = ErrorBody),
         (status = 422, description = "Unknown camera or class", body = ErrorBody),
         (status = 503, description = "No pipeline models", body = ErrorBody),
@@ -539,6 +541,7 @@ pub async fn retrain(
     params(TrainingPath),
     responses(
         (status = 200, description = "The plot", body = PngImage, content_type = "image/png"),
+        (status = 400, description = "A path parameter that is not valid UTF-8 text", body = ErrorBody),
         (status = 401, description = "A token is required", body = ErrorBody),
         (status = 404, description = "No retrain has run for this camera and class", body = ErrorBody),
         (status = 422, description = "Unknown camera or class", body = ErrorBody),

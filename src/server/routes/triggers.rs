@@ -6,14 +6,14 @@ use crate::ask::question::TriggerRequest;
 use crate::ask::trigger::Trigger;
 use crate::ask::{AskError, arm_trigger, trigger_reply};
 use crate::server::AppState;
-use crate::server::error::{ApiError, ApiJson, ErrorBody};
+use crate::server::error::{ApiError, ApiJson, ApiPath, ErrorBody};
 use crate::server::memory::StoreMemory;
 use crate::server::routes::ask::{AskReply, DialogueReply, ask_error};
 use crate::server::routes::dialogue::DialogueError;
 use crate::server::routes::query::check_query;
 use crate::server::routes::scene::current_moment;
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -43,6 +43,7 @@ pub async fn list(State(state): State<AppState>) -> Json<TriggerList> {
         (status = 200, description = "Armed (value.trigger is its id), or a question back: which object was meant", body = AskReply),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
         (status = 401, description = "A token is required", body = ErrorBody),
+        (status = 415, description = "Not JSON", body = ErrorBody),
         (status = 422, description = "Not a trigger request, or too many are armed", body = ErrorBody),
         (status = 500, description = "The store could not be read", body = ErrorBody),
     ))]
@@ -80,12 +81,13 @@ pub async fn arm(
     params(("id" = String, Path, description = "A trigger id, `trg-N`")),
     responses(
         (status = 204, description = "Disarmed"),
+        (status = 400, description = "Not a trigger id", body = ErrorBody),
         (status = 401, description = "A token is required", body = ErrorBody),
         (status = 404, description = "No such trigger is armed", body = ErrorBody),
     ))]
 pub async fn disarm(
     State(state): State<AppState>,
-    Path(id): Path<String>,
+    ApiPath(id): ApiPath<String>,
 ) -> Result<StatusCode, ApiError> {
     if state.dialogue().disarm(&id) {
         Ok(StatusCode::NO_CONTENT)
