@@ -183,6 +183,7 @@ pub fn ground_truth_events(
     let mut object_motion: Vec<Motion> = (0..n_objects).map(|_| Motion::default()).collect();
     let mut hand_touching = vec![false; n_objects];
     let mut picked = vec![false; n_objects];
+    let mut lifted = vec![false; n_objects];
     let mut pair_touching = vec![vec![false; n_objects]; n_objects];
     let mut pointing_at: Option<usize> = None;
     let mut pointing_candidate: Option<(usize, (u64, Seconds))> = None;
@@ -287,13 +288,22 @@ pub fn ground_truth_events(
             {
                 *was_picked = true;
                 emit(EventKind::PickUp, TruthSubject::Hand, Some(i), now);
-            } else if *touching
-                && *was_picked
-                && hand_vz < -th.vertical_speed
-                && object_vz < -th.vertical_speed
-            {
-                *was_picked = false;
-                emit(EventKind::PutDown, TruthSubject::Hand, Some(i), now);
+            } else if *touching && *was_picked {
+                // Put down once it rests on the table again, not when the lowering starts.
+                let rest = scenario.objects.get(i).map_or(0.0, |o| o.rest_height().0);
+                let above_rest = placement.centre.z - rest;
+                let lifted = lifted.get_mut(i).is_some_and(|l| {
+                    *l |= above_rest > th.rest_height_m;
+                    *l
+                });
+                if lifted && above_rest <= th.rest_height_m && object_vz.abs() <= th.vertical_speed
+                {
+                    *was_picked = false;
+                    emit(EventKind::PutDown, TruthSubject::Hand, Some(i), now);
+                }
+            }
+            if !*was_picked && let Some(l) = lifted.get_mut(i) {
+                *l = false;
             }
         }
         for i in 0..n_objects {
@@ -524,8 +534,8 @@ wrist = [0.0, 0.28, 0.17]
         assert!((touch[0] - 2.0).abs() < 0.11, "{touch:?}");
         // Both rise from t = 2: the first frame with upward velocity is 2.1.
         assert_eq!(times(&events, EventKind::PickUp), vec![2.1]);
-        // Both go down from t = 3.
-        assert_eq!(times(&events, EventKind::PutDown), vec![3.1]);
+        // Both go down from t = 3; the ball is on the table again, still, at 4.1.
+        assert_eq!(times(&events, EventKind::PutDown), vec![4.1]);
         // The hand leaves upward after releasing at t = 4: the touch ends then.
         let end = times(&events, EventKind::TouchEnd);
         assert_eq!(end.len(), 1);

@@ -1,21 +1,41 @@
 //! pick_up / put_down: composite events built on the primary ones (seed 4.5). A hand
-//! picks an object up when the two touch and both move up; after a pick-up, it puts
-//! the object down when the two touch and both move down. A composite event is dated
-//! to the first frame in which all its parts held: the latest of its parts' times.
+//! picks an object up when the two touch and both move up. After a pick-up, the hand
+//! puts the object down when, still touching it, the object that was off the table
+//! rests on it again: its centre within `rest_height_m` of its resting height and its
+//! vertical speed no more than `vertical_speed`, for `confirm_frames`. A hand that
+//! starts lowering what it carries has not put it down: that is a carry that goes on
+//! until the object lands. A composite event is dated to the first frame in which all
+//! its parts held: the latest of its parts' times.
 
+use super::latch::{Confirm, Latch};
 use super::motion::MotionDetector;
 use super::touch::TouchDetector;
-use super::{Dated, Drafts, Sensed, ThingKey, hand_ref, object_ref};
+use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
 use crate::memory::event::{EventKind, Evidence};
-use crate::situation::moment::{HandId, ObjectId};
+use crate::situation::moment::{HandId, ObjectId, ObjectState};
 use std::collections::BTreeMap;
+
+/// What a touching hand–object pair carries over from frame to frame.
+#[derive(Debug, Default)]
+struct Hold {
+    /// The pick_up in force (picked up, not yet put down).
+    picked: Option<Dated>,
+    /// Whether the object has been off the table since the pick-up.
+    lifted: bool,
+    /// The debounce of "rests on the table again" while picked up.
+    landing: Latch<()>,
+}
 
 /// The pick-up / put-down detector.
 #[derive(Debug, Default)]
 pub struct CompositeDetector {
-    /// The pick_up in force for each hand–object pair that touches.
-    held: BTreeMap<(HandId, ObjectId), Option<Dated>>,
+    holds: BTreeMap<(HandId, ObjectId), Hold>,
+}
+
+/// How far the object's centre is above its resting height, metres.
+fn height_above_rest(object: &ObjectState) -> f64 {
+    object.position.z - object.radius.0
 }
 
 impl CompositeDetector {
@@ -23,6 +43,7 @@ impl CompositeDetector {
     pub(crate) fn observe(
         &mut self,
         sensed: &Sensed<'_>,
+        cfg: &EventsConfig,
         motion: &MotionDetector,
         touch: &TouchDetector,
         drafts: &mut Drafts,
@@ -33,62 +54,81 @@ impl CompositeDetector {
                 continue;
             };
             let pair = (hand_id, object_id);
-            let picked = self.held.get(&pair).copied().flatten();
-            touching.insert(pair, picked);
-            let (Some(hand), Some(object)) = (sensed.hand(hand_id), sensed.object(object_id))
-            else {
-                continue;
-            };
-            let hand_key = ThingKey::Hand(hand_id);
-            let object_key = ThingKey::Object(object_id);
-            let parts = match picked {
-                None => [motion.rising(hand_key), motion.rising(object_key)],
-                Some(_) => [motion.falling(hand_key), motion.falling(object_key)],
-            };
-            let [Some(hand_part), Some(object_part)] = parts else {
-                continue;
-            };
-            let mut from: Vec<Dated> = picked.into_iter().collect();
-            from.extend([touch_start, hand_part, object_part]);
-            let t = from
-                .iter()
-                .map(|d| d.t)
-                .fold(SessionTime(f64::NEG_INFINITY), |a, b| {
-                    if b.0 > a.0 { b } else { a }
-                });
-            let kind = if picked.is_none() {
-                EventKind::PickUp
-            } else {
-                EventKind::PutDown
-            };
-            let evidence = Evidence {
-                distance_m: Some(hand.tip.distance(object.position).0),
-                vz_m_s: Some(object.velocity[2]),
-                ..Evidence::default()
-            };
-            let event = drafts.push(
-                kind,
-                t,
-                hand_ref(hand),
-                Some(object_ref(object)),
-                evidence,
-                from.iter().map(|d| d.draft).collect(),
-            );
-            touching.insert(pair, (kind == EventKind::PickUp).then_some(event));
+            let mut hold = self.holds.remove(&pair).unwrap_or_default();
+            if let (Some(hand), Some(object)) = (sensed.hand(hand_id), sensed.object(object_id)) {
+                let object_key = ThingKey::Object(object_id);
+                // The events it is built from, and when its own condition began.
+                let parts: Option<(Vec<Dated>, SessionTime)> = match hold.picked {
+                    None => match [
+                        motion.rising(ThingKey::Hand(hand_id)),
+                        motion.rising(object_key),
+                    ] {
+                        [Some(hand_part), Some(object_part)] => {
+                            Some((vec![hand_part, object_part], object_part.t))
+                        }
+                        _ => None,
+                    },
+                    Some(picked) => {
+                        let height = height_above_rest(object);
+                        hold.lifted |= height > cfg.rest_height_m;
+                        let vz = motion.vertical_velocity(object_key);
+                        let rests = hold.lifted
+                            && height <= cfg.rest_height_m
+                            && vz.is_some_and(|vz| vz.abs() <= cfg.vertical_speed);
+                        let confirm = Confirm::Frames(cfg.confirm_frames);
+                        hold.landing
+                            .update(sensed.t, rests, !rests, confirm, confirm, || ())
+                            .filter(|flip| flip.active)
+                            .map(|flip| (vec![picked], flip.first))
+                    }
+                };
+                if let Some((mut from, since)) = parts {
+                    from.push(touch_start);
+                    let t = from
+                        .iter()
+                        .map(|d| d.t)
+                        .fold(since, |a, b| if b.0 > a.0 { b } else { a });
+                    let kind = if hold.picked.is_none() {
+                        EventKind::PickUp
+                    } else {
+                        EventKind::PutDown
+                    };
+                    let evidence = Evidence {
+                        distance_m: Some(hand.tip.distance(object.position).0),
+                        vz_m_s: Some(object.velocity[2]),
+                        ..Evidence::default()
+                    };
+                    let event = drafts.push(
+                        kind,
+                        t,
+                        hand_ref(hand),
+                        Some(object_ref(object)),
+                        evidence,
+                        from.iter().map(|d| d.draft).collect(),
+                    );
+                    hold = Hold {
+                        picked: (kind == EventKind::PickUp).then_some(event),
+                        ..Hold::default()
+                    };
+                }
+            }
+            touching.insert(pair, hold);
         }
         // A pair that stopped touching is no longer holding anything.
-        self.held = touching;
+        self.holds = touching;
     }
 
     /// Drops the pairs of a thing that left the model.
     pub(crate) fn forget(&mut self, key: ThingKey) {
-        self.held.retain(|(hand, object), _| {
+        self.holds.retain(|(hand, object), _| {
             ThingKey::Hand(*hand) != key && ThingKey::Object(*object) != key
         });
     }
 
     /// Whether the hand holds the object (picked up, not yet put down).
     pub fn holds(&self, hand: HandId, object: ObjectId) -> bool {
-        self.held.get(&(hand, object)).is_some_and(Option::is_some)
+        self.holds
+            .get(&(hand, object))
+            .is_some_and(|h| h.picked.is_some())
     }
 }

@@ -54,6 +54,9 @@ pub struct EventsConfig {
     pub touch_hysteresis: f64,
     /// Added to the object radius to decide that the pointing ray meets it, metres.
     pub pointing_margin: f64,
+    /// How far above its resting height (its radius, over the table) an object's centre
+    /// may be and still be on the table again, for a put-down, metres.
+    pub rest_height_m: f64,
     /// Seconds the pointing condition must hold before pointing starts: a hand slowing
     /// down on its way to a touch is briefly still and aimed at its goal.
     pub pointing_dwell_s: f64,
@@ -75,6 +78,7 @@ impl Default for EventsConfig {
             touch_margin: 0.025,
             touch_hysteresis: 0.01,
             pointing_margin: 0.03,
+            rest_height_m: 0.015,
             pointing_dwell_s: POINTING_DWELL_S,
             confirm_frames: 2,
             speed_window_frames: 3,
@@ -123,6 +127,7 @@ impl EventsConfig {
             ("touch_margin", self.touch_margin),
             ("touch_hysteresis", self.touch_hysteresis),
             ("pointing_margin", self.pointing_margin),
+            ("rest_height_m", self.rest_height_m),
             ("pointing_dwell_s", self.pointing_dwell_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
@@ -370,7 +375,7 @@ impl EventDetector {
             self.pointing
                 .observe(&sensed, cfg, &self.motion, &self.touch, &mut drafts);
             self.composite
-                .observe(&sensed, &self.motion, &self.touch, &mut drafts);
+                .observe(&sensed, cfg, &self.motion, &self.touch, &mut drafts);
             self.mono.observe(moment.t, mono, cfg, &mut drafts);
         }
         for hand in &mut moment.hands {

@@ -71,6 +71,12 @@ impl MotionDetector {
         self.things.get(&key).map(|k| norm(k.smoothed))
     }
 
+    /// The thing's smoothed vertical velocity, metres a second (up is positive), if it
+    /// has been measured.
+    pub fn vertical_velocity(&self, key: ThingKey) -> Option<f64> {
+        self.things.get(&key).map(|k| k.smoothed[2])
+    }
+
     /// Whether the thing is confirmed as moving.
     pub fn is_moving(&self, key: ThingKey) -> bool {
         self.things.get(&key).is_some_and(|k| k.moving.is_active())

@@ -1,7 +1,9 @@
 //! pointing_start / pointing_end. A still hand (smoothed speed below `still_speed`)
 //! points at the nearest object along the ray from its tip in its direction that the
 //! ray passes within the object's radius + `pointing_margin` of, and that it does not
-//! touch. Pointing ends when that no longer holds.
+//! touch. A hand that touches any object points at nothing: a hand resting on the thing
+//! it is about to lift is still and may well be aimed along the table at another one.
+//! Pointing ends when that no longer holds.
 
 use super::latch::{Confirm, Latch};
 use super::motion::MotionDetector;
@@ -86,6 +88,7 @@ impl PointingDetector {
             let still = motion
                 .speed(ThingKey::Hand(hand.id))
                 .is_some_and(|s| s < cfg.still_speed);
+            let free = touch.touched_by(hand.id).is_empty();
             let offsets: Vec<(&ObjectState, Option<RayOffset>)> = sensed
                 .objects
                 .iter()
@@ -93,7 +96,7 @@ impl PointingDetector {
                 .collect();
             let target = offsets
                 .iter()
-                .filter(|(o, _)| still && touch.contact((ThingKey::Hand(hand.id), o.id)).is_none())
+                .filter(|_| still && free)
                 .filter_map(|(o, off)| {
                     off.filter(|off| off.off_m < o.radius.0 + cfg.pointing_margin)
                         .map(|off| (o.id, off.along_m))

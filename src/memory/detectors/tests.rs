@@ -472,6 +472,31 @@ fn pointing_at_the_nearest_object_along_the_ray() {
 }
 
 #[test]
+fn a_hand_resting_on_an_object_points_at_nothing() {
+    // The tip rests on ball 1; the hand is still and its ray runs on to ball 2, 14 cm
+    // along the table.
+    let mut s = Script::new();
+    let tip = [0.0, 0.1, 2.0 * BALL_RADIUS];
+    let to_far = {
+        let v = [0.0f64, -0.14, BALL_RADIUS - tip[2]];
+        let n = (v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|c| c / n)
+    };
+    for _ in 0..15 {
+        s.step(
+            vec![
+                ball(1, [0.0, 0.1, BALL_RADIUS]),
+                ball(2, [0.0, -0.04, BALL_RADIUS]),
+            ],
+            vec![hand(1, tip, to_far)],
+        );
+    }
+    assert_eq!(s.of(EventKind::TouchStart).len(), 1);
+    assert!(s.of(EventKind::PointingStart).is_empty(), "{:#?}", s.drafts);
+    assert_eq!(s.last_moment.hands[0].pointing_at, None);
+}
+
+#[test]
 fn a_moving_hand_does_not_point() {
     let mut s = Script::new();
     for frame in 0..20u32 {
@@ -577,8 +602,12 @@ fn pick_up_and_put_down_are_built_from_their_primaries() {
         put.from.contains(&pick.draft),
         "a put-down names its pick-up"
     );
-    assert!(downs.iter().all(|d| put.from.contains(&d.draft)));
-    assert!(put.t.0 > pick.t.0);
+    assert!(put.from.contains(&touch.draft));
+    // Not when the lowering starts (frame 50) but when the ball rests on the table:
+    // back at its resting height by frame 59, its smoothed vertical speed (frames
+    // 60..62) within `vertical_speed` from frame 62, confirmed at 63.
+    assert_time(put, 62, 63);
+    assert!(downs.iter().all(|d| d.t.0 < put.t.0));
     // The composite comes after its parts in the draft order.
     let position = |id: DraftId| s.drafts.iter().position(|d| d.draft == id);
     assert!(
@@ -586,6 +615,27 @@ fn pick_up_and_put_down_are_built_from_their_primaries() {
             .iter()
             .all(|&id| position(id) < position(put.draft))
     );
+}
+
+#[test]
+fn lowering_a_carried_object_in_mid_air_is_no_put_down() {
+    // Lifted 20 cm, lowered 10 cm, held still there: it never rests on the table.
+    let mut s = Script::new();
+    let mut z = BALL_RADIUS;
+    for frame in 0..80u32 {
+        z += match frame {
+            20..40 => 0.15,
+            50..60 => -0.15,
+            _ => 0.0,
+        } * DT;
+        s.step(
+            vec![ball(1, [0.0, 0.0, z])],
+            vec![hand(1, [0.03, 0.0, z + 0.02], [-1.0, 0.0, -0.5])],
+        );
+    }
+    assert_eq!(s.of(EventKind::PickUp).len(), 1);
+    assert!(!s.of(EventKind::MovingDown).is_empty());
+    assert!(s.of(EventKind::PutDown).is_empty(), "{:#?}", s.drafts);
 }
 
 #[test]
@@ -752,12 +802,8 @@ fn stored_composites_name_their_parts_by_event_id() {
                 EventKind::MovingUp,
                 EventKind::TouchStart,
             ],
-            _ => vec![
-                EventKind::MovingDown,
-                EventKind::MovingDown,
-                EventKind::TouchStart,
-                EventKind::PickUp,
-            ],
+            // Put down on landing: the touch and the pick-up it ends.
+            _ => vec![EventKind::TouchStart, EventKind::PickUp],
         };
         assert_eq!(parts, expected, "{kind}");
         assert!(
