@@ -1,5 +1,5 @@
 //! What a dialogue needs to speak of an object: a colour name decided in a perceptual
-//! colour space (CIE LCh), a size class relative to the other objects, a shape guess
+//! colour space (CIE LCh), a size class from its width in centimetres, a shape guess
 //! from the outline, and position words.
 //!
 //! Colour naming uses hue sectors of CIE LCh(ab) with chroma and lightness rules rather
@@ -7,9 +7,11 @@
 //! moves a colour mostly along lightness and chroma and keeps its LCh hue within a few
 //! degrees, so a red ball in the hand's shadow is still red.
 
+use crate::geometry::Rig;
 use crate::situation::moment::{ColourName, ObjectId, ObjectState, Shape, SizeClass};
 use crate::units::{Meters, Rgb8, TablePoint};
 use crate::vision::region::Ellipse;
+use nalgebra::Vector3;
 use palette::color_difference::Ciede2000;
 use palette::white_point::D65;
 use palette::{IntoColor, Lab, Lch, Srgb};
@@ -151,40 +153,74 @@ fn confidence_from(margin: f64) -> f64 {
     0.5 + 0.5 * margin.clamp(0.0, 1.0)
 }
 
-/// Objects whose radius is below this fraction of the median radius are small.
-const SMALL_BELOW_MEDIAN: f64 = 0.85;
-/// Objects whose radius is above this multiple of the median radius are large.
-const LARGE_ABOVE_MEDIAN: f64 = 1.15;
+/// Objects narrower than this (diameter or edge) are small, metres.
+pub const SMALL_BELOW_M: f64 = 0.045;
+/// Objects wider than this are large; in between they are medium, metres.
+pub const LARGE_ABOVE_M: f64 = 0.065;
 
-/// Size classes relative to the other objects: each radius against the median of all
-/// (so "the small one" means small among these). One object alone, or objects all of
-/// a size, are medium. The result is in the order of `radii`.
-pub fn size_classes(radii: &[Meters]) -> Vec<SizeClass> {
-    let mut sorted: Vec<f64> = radii
-        .iter()
-        .map(|r| r.0)
-        .filter(|r| r.is_finite())
-        .collect();
-    sorted.sort_by(f64::total_cmp);
-    let median = match sorted.len() {
-        0 => return vec![SizeClass::Medium; radii.len()],
-        n if n % 2 == 1 => sorted[n / 2],
-        n => (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0,
+/// The size class of an object of this radius (half its width as both eyes measure
+/// it), by centimetres (docs/EVENTS.md, "Sizes"): one scale for every scene, so a 7 cm
+/// ball is large and a 5 cm box medium wherever they stand, and "the small one" means
+/// the same thing before and after another object arrives.
+pub fn size_class(radius: Meters) -> SizeClass {
+    let width = 2.0 * radius.0;
+    if !width.is_finite() {
+        SizeClass::Medium
+    } else if width < SMALL_BELOW_M {
+        SizeClass::Small
+    } else if width > LARGE_ABOVE_M {
+        SizeClass::Large
+    } else {
+        SizeClass::Medium
+    }
+}
+
+/// Points sampled round each of a cylinder's two rims for its outline.
+const RIM_SAMPLES: usize = 24;
+
+/// How much wider than the object itself its outline is across the middle eye's image,
+/// for an object of `shape` and `size` centred at `centre`: the outline's width in
+/// pixels over `size` × focal length / depth of the centre. A box's near edge and a
+/// cylinder's near rim are nearer the eyes than its centre, and off the image's middle
+/// a side face shows too, so their outlines are wider than they are (a 5 cm box looks
+/// 5.6 cm wide at the depth of its centre); a ball's outline is its width. Dividing a
+/// width measured at the centre's depth by this gives the object's size.
+pub fn outline_width_factor(rig: &Rig, centre: TablePoint, size: Meters, shape: Shape) -> f64 {
+    let h = size.0 / 2.0;
+    let c = centre.to_na();
+    let corners: Vec<Vector3<f64>> = match shape {
+        Shape::Box => (0..8)
+            .map(|i| {
+                let sign = |bit: usize| if i & bit == 0 { -h } else { h };
+                Vector3::new(sign(1), sign(2), sign(4))
+            })
+            .collect(),
+        Shape::Cylinder => (0..2 * RIM_SAMPLES)
+            .map(|i| {
+                let angle = std::f64::consts::TAU * (i % RIM_SAMPLES) as f64 / RIM_SAMPLES as f64;
+                let z = if i < RIM_SAMPLES { -h } else { h };
+                Vector3::new(h * angle.cos(), h * angle.sin(), z)
+            })
+            .collect(),
+        Shape::Ball | Shape::Unknown => return 1.0,
     };
-    radii
-        .iter()
-        .map(|r| {
-            if median <= 0.0 || !r.0.is_finite() {
-                SizeClass::Medium
-            } else if r.0 < SMALL_BELOW_MEDIAN * median {
-                SizeClass::Small
-            } else if r.0 > LARGE_ABOVE_MEDIAN * median {
-                SizeClass::Large
-            } else {
-                SizeClass::Medium
-            }
-        })
-        .collect()
+    let depth = rig.table_to_head(centre).z;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for corner in corners {
+        let p = rig.table_to_head(TablePoint::from_na(c + corner));
+        if p.z <= f64::EPSILON {
+            return 1.0;
+        }
+        let x = p.x / p.z;
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    let factor = (hi - lo) * depth / size.0;
+    if factor.is_finite() && factor > 0.0 {
+        factor
+    } else {
+        1.0
+    }
 }
 
 /// Outlines whose minor/major axis ratio is at least this are round: their ellipse
@@ -481,31 +517,32 @@ mod tests {
     }
 
     #[test]
-    fn size_classes_are_relative() {
-        let m = |v: f64| Meters(v);
-        assert_eq!(size_classes(&[m(0.03)]), vec![SizeClass::Medium]);
-        assert_eq!(
-            size_classes(&[m(0.02), m(0.03), m(0.045)]),
-            vec![SizeClass::Small, SizeClass::Medium, SizeClass::Large]
-        );
-        assert_eq!(
-            size_classes(&[m(0.03), m(0.031), m(0.029)]),
-            vec![SizeClass::Medium; 3]
-        );
-        assert_eq!(
-            size_classes(&[m(0.03), m(0.02)]),
-            vec![SizeClass::Large, SizeClass::Small]
-        );
-        // The same 3 cm object is large among small ones and small among large ones.
-        assert_eq!(
-            size_classes(&[m(0.03), m(0.015), m(0.015)])[0],
-            SizeClass::Large
-        );
-        assert_eq!(
-            size_classes(&[m(0.03), m(0.06), m(0.06)])[0],
-            SizeClass::Small
-        );
-        assert!(size_classes(&[]).is_empty());
+    fn outline_width_factor_undoes_a_box_s_near_edge_and_side() {
+        use crate::geometry::RigConfig;
+        let rig = Rig::from_config(&RigConfig::default()).unwrap();
+        let at = TablePoint::new(0.06, 0.03, 0.025);
+        let size = Meters(0.05);
+        assert_eq!(outline_width_factor(&rig, at, size, Shape::Ball), 1.0);
+        let cube = outline_width_factor(&rig, at, size, Shape::Box);
+        let cylinder = outline_width_factor(&rig, at, size, Shape::Cylinder);
+        // Both outlines are wider than the object, the cube's most (its corners).
+        assert!(cube > cylinder && cylinder > 1.0, "{cube} {cylinder}");
+        assert!(cube < 1.25, "{cube}");
+        // Off to the side a face more shows.
+        let aside = outline_width_factor(&rig, TablePoint::new(0.2, 0.03, 0.025), size, Shape::Box);
+        assert!(aside > cube, "{aside} {cube}");
+    }
+
+    #[test]
+    fn size_classes_follow_centimetres() {
+        let m = Meters;
+        assert_eq!(size_class(m(0.02)), SizeClass::Small);
+        assert_eq!(size_class(m(0.0224)), SizeClass::Small);
+        assert_eq!(size_class(m(0.025)), SizeClass::Medium);
+        assert_eq!(size_class(m(0.03)), SizeClass::Medium);
+        assert_eq!(size_class(m(0.0325)), SizeClass::Medium);
+        assert_eq!(size_class(m(0.035)), SizeClass::Large);
+        assert_eq!(size_class(m(f64::NAN)), SizeClass::Medium);
     }
 
     /// Region statistics of a rasterised shape, as the segmenter computes them: the

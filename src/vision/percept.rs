@@ -14,7 +14,7 @@ pub struct ObjectPercept {
     pub right_track: u32,
     /// Triangulated position of the region centres, head frame.
     pub position: HeadPoint,
-    /// Apparent radius at that depth (from the ellipse axes), metres.
+    /// Half its width at that depth (the regions' widths in both eyes), metres.
     pub radius: Meters,
     /// The virtual middle eye's view of the ellipse (seed 2.3).
     pub middle: Ellipse,

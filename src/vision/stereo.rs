@@ -418,10 +418,14 @@ impl StereoMatcher {
         Ok(out)
     }
 
-    /// Apparent radius in metres of an ellipse at depth `z`: the mean of the half
-    /// axes (the axes are full lengths: a disc's are its diameter).
-    fn radius_at(&self, e: &Ellipse, z: f64) -> Meters {
-        Meters((e.major + e.minor) / 4.0 * z / self.rig.intrinsics.focal_px)
+    /// Half an object's width in metres at depth `z`, from the width of its region in
+    /// both eyes. Across the image an outline is as wide as the object (a ball's or a
+    /// cylinder's diameter, a box's edge); its axes are not: seen from above and in
+    /// front, a box shows its top and its front, and a 5 cm box's outline is as large
+    /// as a 7 cm ball's.
+    fn half_width_at(&self, left: &Region, right: &Region, z: f64) -> Meters {
+        let width_px = (f64::from(left.bbox.width) + f64::from(right.bbox.width)) / 2.0;
+        Meters(width_px / 2.0 * z / self.rig.intrinsics.focal_px)
     }
 
     fn range_object(&self, l: &StereoInput, r: &StereoInput, cost: f64) -> Option<ObjectPercept> {
@@ -432,7 +436,7 @@ impl StereoMatcher {
             left_track: l.track,
             right_track: r.track,
             position,
-            radius: self.radius_at(&middle, position.z),
+            radius: self.half_width_at(&l.region, &r.region, position.z),
             middle,
             mean_colour: mean_colour(l.region.mean_colour, r.region.mean_colour),
             area_px: (f64::from(l.region.area_px) + f64::from(r.region.area_px)) / 2.0,

@@ -34,7 +34,7 @@ mod tests;
 
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
-use crate::situation::attributes::{name_colour, size_classes};
+use crate::situation::attributes::{name_colour, size_class};
 use crate::situation::config::SituationConfig;
 use crate::situation::moment::{ColourName, HandState, Moment, ObjectState, Shape, SizeClass};
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8, TablePoint};
@@ -246,12 +246,9 @@ impl SituationModel {
             .iter()
             .filter(|o| o.life.is_confirmed())
             .collect();
-        let radii: Vec<Meters> = shown.iter().map(|o| Meters(o.radius)).collect();
-        let sizes = size_classes(&radii);
         let mut objects: Vec<ObjectState> = shown
             .iter()
-            .zip(sizes)
-            .map(|(o, size)| ObjectState {
+            .map(|o| ObjectState {
                 id: o.id,
                 position: TablePoint::from_na(o.kinematics.position),
                 velocity: o.kinematics.velocity.into(),
@@ -259,7 +256,7 @@ impl SituationModel {
                 mean_colour: o.mean_colour,
                 colour: o.colour.name,
                 colour_confidence: o.colour.confidence,
-                size,
+                size: size_class(Meters(o.radius)),
                 shape: o.shape.shape,
                 presence: o.presence,
                 moving: o.kinematics.moving,

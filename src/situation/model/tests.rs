@@ -151,7 +151,8 @@ fn ids_are_stable_under_jitter_and_still_objects_do_not_move() {
             moment.objects.iter().all(|o| !o.moving),
             "frame {frame}: {moment:?}"
         );
-        assert_eq!(by_colour(RED).size, SizeClass::Large);
+        // Sizes by centimetres: 6 cm is medium, 4 cm small.
+        assert_eq!(by_colour(RED).size, SizeClass::Medium);
         assert_eq!(by_colour(GREEN).size, SizeClass::Small);
     }
 }
