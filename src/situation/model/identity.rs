@@ -1,6 +1,8 @@
 //! Which id an object entering the model takes: an imagined object's it fits, an
-//! object's remembered from the previous session, or that of an object of its colour
-//! and size that went unseen meanwhile (moved where no frame saw it go).
+//! object's remembered from the previous session (where it was, or anywhere when it
+//! alone has that colour, shape and size), or that of an object of its colour and size
+//! that went unseen meanwhile (moved where no frame saw it go, or carried out from
+//! under the hand that hid it).
 
 use super::kinematics::Kinematics;
 use super::objects::ModelObject;
@@ -21,12 +23,22 @@ const IMAGINED_RADIUS_M: [(SizeClass, f64); 3] = [
 /// meanwhile can be the same object moved (a ball's measured radius varies ~20%).
 const MOVED_UNSEEN_RADIUS_RATIO: f64 = 1.5;
 
+/// Largest ratio of radii at which an object of the previous session and one entering
+/// the model elsewhere are the same size.
+const REMEMBERED_RADIUS_RATIO: f64 = 1.3;
+
 /// An object of the previous session, waiting for a sensed object to take its id.
 #[derive(Clone, Debug)]
 pub(super) struct Remembered {
     pub(super) id: ObjectId,
     pub(super) colour: ColourName,
+    pub(super) shape: Shape,
+    pub(super) radius: f64,
     pub(super) position: Point3<f64>,
+}
+
+fn radius_ratio(a: f64, b: f64) -> f64 {
+    (a / b).max(b / a)
 }
 
 impl SituationModel {
@@ -45,6 +57,8 @@ impl SituationModel {
             .map(|o| Remembered {
                 id: o.id,
                 colour: o.colour,
+                shape: o.shape,
+                radius: o.radius.0,
                 position: o.position.to_na(),
             })
             .collect();
@@ -85,6 +99,7 @@ impl SituationModel {
             life: TrackLife::confirmed(),
             first_seen: t,
             last_seen: t,
+            carry_offset: None,
         });
         Ok(id)
     }
@@ -126,13 +141,35 @@ impl SituationModel {
         // Shape guesses of an object just entering the model still waver (a ball seen
         // for three frames may pass for a box): a remembered object is known by its
         // colour and place alone.
-        let remembered =
+        let by_place =
             nearest(
                 &mut self.remembered.iter().enumerate().filter_map(|(i, r)| {
                     fits(r.colour, Shape::Unknown, r.position).map(|d| (i, d))
                 }),
             );
-        if let Some(remembered) = remembered {
+        // Elsewhere, it is known by its colour, shape and size, when it alone has them
+        // and no object in the model could be it instead.
+        let radius = object.radius;
+        let alike = |c: ColourName, s: Shape, r: f64| {
+            c == colour
+                && (s == Shape::Unknown || shape == Shape::Unknown || s == shape)
+                && radius_ratio(r, radius) <= REMEMBERED_RADIUS_RATIO
+        };
+        let anywhere = || {
+            let mut matching = self
+                .remembered
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| alike(r.colour, r.shape, r.radius));
+            let only = matching.next().filter(|_| matching.next().is_none())?.0;
+            let rival = self.objects.iter().enumerate().any(|(i, o)| {
+                i != sensed
+                    && o.presence != Presence::Imagined
+                    && alike(o.colour.name, o.shape.shape, o.radius)
+            });
+            (!rival).then_some(only)
+        };
+        if let Some(remembered) = by_place.or_else(anywhere) {
             let id = self.remembered.swap_remove(remembered).id;
             // An id is never worn twice at once (an imagined object cannot hold an old one).
             if self.objects.iter().all(|o| o.id != id) {
@@ -145,27 +182,59 @@ impl SituationModel {
         // this one appeared is the same object, somewhere else. Without this rule an
         // object moved fast, or the demo's loop putting the ball back, would become a
         // second object and make "the green one" ambiguous in every later question.
-        let (radius, last_seen) = (object.radius, object.last_seen);
-        let moved = self
+        // Carried out from under the hand: the only `Occluded` object of this colour and
+        // size, lost while a hand carried it, is this object when it enters near a hand
+        // (a ball carried high shows the eyes a silhouette cut by the fingers, and its
+        // measured centre can jump beyond the tracking gate).
+        let last_seen = object.last_seen;
+        let near_hand = self.confirmed_hands().any(|h| {
+            (h.kinematics.position - position).norm()
+                <= radius + self.config.carry_distance_m + self.config.object_gate_m
+        });
+        let candidate = |o: &ModelObject| {
+            o.life.is_confirmed()
+                && o.last_seen < last_seen
+                && o.colour.name == colour
+                && radius_ratio(o.radius, radius) <= MOVED_UNSEEN_RADIUS_RATIO
+        };
+        let unseen = self
             .objects
             .iter()
             .enumerate()
-            .filter(|(i, o)| {
-                *i != sensed
-                    && o.presence == Presence::Seen
-                    && o.life.is_confirmed()
-                    && o.last_seen < last_seen
-                    && o.colour.name == colour
-                    && (o.radius / radius).max(radius / o.radius) <= MOVED_UNSEEN_RADIUS_RATIO
-            })
+            .filter(|(i, o)| *i != sensed && o.presence == Presence::Seen && candidate(o))
             .max_by(|a, b| a.1.last_seen.0.total_cmp(&b.1.last_seen.0))
             .map(|(i, _)| i);
-        if let Some(moved) = moved {
-            let (id, first_seen) = (self.objects[moved].id, self.objects[moved].first_seen);
-            self.objects[sensed].id = id;
-            self.objects[sensed].first_seen = first_seen;
-            self.objects.remove(moved);
+        let carried_out = || {
+            let mut hidden = self.objects.iter().enumerate().filter(|(i, o)| {
+                *i != sensed
+                    && o.presence == Presence::Occluded
+                    && o.carry_offset.is_some()
+                    && candidate(o)
+            });
+            let only = hidden.next().filter(|_| hidden.next().is_none())?.0;
+            near_hand.then_some(only)
+        };
+        if let Some(moved) = unseen {
+            self.continue_as(sensed, moved, false);
+        } else if let Some(carried) = carried_out() {
+            // Seen only through the fingers so far: its size and shape are the ones
+            // measured before the hand closed on it.
+            self.continue_as(sensed, carried, true);
         }
+    }
+
+    /// The sensed object at `sensed` is the object at `earlier`, which goes: it takes
+    /// its id and first sighting (and, with `keep_looks`, its size and shape).
+    fn continue_as(&mut self, sensed: usize, earlier: usize, keep_looks: bool) {
+        let before = self.objects[earlier].clone();
+        let object = &mut self.objects[sensed];
+        object.id = before.id;
+        object.first_seen = before.first_seen;
+        if keep_looks {
+            object.radius = before.radius;
+            object.shape = before.shape;
+        }
+        self.objects.remove(earlier);
     }
 
     pub(super) fn new_object_id(&mut self) -> ObjectId {

@@ -17,13 +17,24 @@
 //! gated. A moved or carried object is followed frame to frame and keeps its id; one
 //! that goes unseen keeps it for `object_hold_frames`, or for as long as a hand hides
 //! it (then it is `Occluded`). An object that enters while one of its colour and size
-//! has gone unseen is that object, moved where no frame saw it go: it takes that id.
+//! has gone unseen is that object, moved where no frame saw it go: it takes that id;
+//! so does one that enters near a hand while the only object of its colour and size is
+//! hidden by the hand that carried it (carried out from under the fingers). A carried
+//! object hidden by the fingers holding it moves with the hand, at the offset from the
+//! tip it was last seen at.
+//!
+//! Dating: a thing entering the model was first seen when its 2-D tracks were born,
+//! unless those tracks fed a 3-D object before (then it begins in this frame); a
+//! one-eye sighting likewise begins when its region was born, or, for a region that
+//! was part of a 3-D object, in the first pair it was seen by one eye only.
 //!
 //! Across a restart ([`SituationModel::resume`]): ids continue after the highest one
 //! the store holds, so an id never names two things in one store file, and an object
-//! that enters the model where the previous run last saw an object of its colour (and
-//! shape) takes that object's id, as a sensed object takes an imagined one's: "the
-//! green one" then means the same ball before and after the restart.
+//! that enters the model where the previous run last saw an object of its colour takes
+//! that object's id, as a sensed object takes an imagined one's; elsewhere, it takes it
+//! when it alone has that object's colour, shape and size and nothing else in the model
+//! could be it: "the green one" then means the same ball before and after the restart,
+//! even if it was moved while the service was down.
 
 mod hands;
 mod identity;
@@ -43,7 +54,7 @@ use hands::ModelHand;
 use identity::Remembered;
 use objects::{ModelObject, ObjectMeasurement};
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 /// Pairs at most this much older than the previous ones are out of order and refused;
 /// further back, the source restarted or its clock jumped, seconds.
@@ -157,7 +168,11 @@ pub struct SituationModel {
     next_object_id: u32,
     next_hand_id: u32,
     last_time: Option<SessionTime>,
-    mono_before: HashSet<(CameraId, u32, bool)>,
+    /// The one-eye sightings of the previous pair, with when each began to be one-eyed.
+    mono_since: HashMap<(CameraId, u32, bool), SessionTime>,
+    /// 2-D tracks (per eye) that have fed a 3-D object and are still seen: their birth
+    /// is that object's, not the birth of whatever they feed next.
+    claimed_tracks: HashSet<(CameraId, u32)>,
 }
 
 impl SituationModel {
@@ -173,7 +188,8 @@ impl SituationModel {
             next_object_id: 1,
             next_hand_id: 1,
             last_time: None,
-            mono_before: HashSet::new(),
+            mono_since: HashMap::new(),
+            claimed_tracks: HashSet::new(),
         }
     }
 
@@ -233,9 +249,11 @@ impl SituationModel {
         let objects: Vec<ObjectMeasurement> =
             objects.into_iter().map(|m| self.rest_on_table(m)).collect();
         self.update_objects(t, &objects);
+        let mono = self.mono_notices(percepts);
+        self.claim_tracks(percepts);
         Ok(SituationUpdate {
             moment: self.moment(),
-            mono: self.mono_notices(percepts),
+            mono,
         })
     }
 
@@ -290,29 +308,74 @@ impl SituationModel {
         }
     }
 
+    /// This pair's one-eye sightings, each dated to when it began to be seen by one eye
+    /// only: its region's first frame, unless that region was part of a 3-D object
+    /// before (an object the other eye lost sight of), then the first pair it was
+    /// one-eyed in.
     fn mono_notices(&mut self, percepts: &StereoPercepts) -> Vec<MonoNotice> {
-        let now: HashSet<(CameraId, u32, bool)> = percepts
-            .mono
-            .iter()
-            .map(|s| (s.camera, s.track, s.is_hand))
-            .collect();
+        let t = percepts.t;
+        let mut since_now = HashMap::with_capacity(percepts.mono.len());
         let notices = percepts
             .mono
             .iter()
-            .map(|s| MonoNotice {
-                camera: s.camera,
-                track: s.track,
-                centre: s.centre,
-                mean_colour: s.mean_colour,
-                colour: name_colour(s.mean_colour).name,
-                area_px: s.area_px,
-                is_hand: s.is_hand,
-                first_seen: s.first_seen,
-                new: !self.mono_before.contains(&(s.camera, s.track, s.is_hand)),
+            .map(|s| {
+                let key = (s.camera, s.track, s.is_hand);
+                let before = self.mono_since.get(&key).copied();
+                let since = before.unwrap_or_else(|| {
+                    if self.claimed_tracks.contains(&(s.camera, s.track)) {
+                        t
+                    } else {
+                        seen_since(s.first_seen, t)
+                    }
+                });
+                since_now.insert(key, since);
+                MonoNotice {
+                    camera: s.camera,
+                    track: s.track,
+                    centre: s.centre,
+                    mean_colour: s.mean_colour,
+                    colour: name_colour(s.mean_colour).name,
+                    area_px: s.area_px,
+                    is_hand: s.is_hand,
+                    first_seen: since,
+                    new: before.is_none(),
+                }
             })
             .collect();
-        self.mono_before = now;
+        self.mono_since = since_now;
         notices
+    }
+
+    /// Keeps the tracks that fed a 3-D object while they are still seen (in stereo or by
+    /// one eye), and adds this pair's.
+    fn claim_tracks(&mut self, percepts: &StereoPercepts) {
+        let seen: HashSet<(CameraId, u32)> = percepts
+            .objects
+            .iter()
+            .flat_map(|o| {
+                [
+                    (CameraId::Left, o.left_track),
+                    (CameraId::Right, o.right_track),
+                ]
+            })
+            .chain(percepts.mono.iter().map(|m| (m.camera, m.track)))
+            .collect();
+        self.claimed_tracks.retain(|k| seen.contains(k));
+        self.claimed_tracks
+            .extend(percepts.objects.iter().flat_map(|o| {
+                [
+                    (CameraId::Left, o.left_track),
+                    (CameraId::Right, o.right_track),
+                ]
+            }));
+    }
+
+    /// Whether either of a percept's tracks fed a 3-D object before this pair.
+    fn tracks_claimed(&self, left_track: u32, right_track: u32) -> bool {
+        self.claimed_tracks.contains(&(CameraId::Left, left_track))
+            || self
+                .claimed_tracks
+                .contains(&(CameraId::Right, right_track))
     }
 }
 

@@ -1,17 +1,27 @@
 //! Sensed objects in the model: measured from object percepts, rested on the table,
 //! followed frame to frame by a gated assignment on position and colour, and held
 //! (`Occluded`) while a hand hides them.
+//!
+//! An object does not move by itself. One resting on the table with no hand within
+//! reach stays where it is even when a hand passes between it and the eyes: the hand
+//! cuts its silhouette differently in each eye, and the point triangulated from the cut
+//! silhouettes slides along the line of sight, centimetres off. Such a measurement is
+//! matched to the object by its distance from that line of sight, and it neither moves
+//! the object nor changes its size: only a hand within reach can displace it. Sizes are
+//! likewise taken only from views no hand cuts into.
 
 use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
 use crate::assignment::assign;
 use crate::frame::SessionTime;
-use crate::situation::attributes::{ColourGuess, ShapeGuess, delta_e, guess_shape, name_colour};
+use crate::situation::attributes::{
+    ColourGuess, ShapeGuess, delta_e, guess_shape, name_colour, outline_width_factor,
+};
 use crate::situation::moment::{ObjectId, Presence};
 use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::units::{HeadPoint, Rgb8};
 use crate::vision::percept::ObjectPercept;
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 /// Weight of the colour term against the position term in object matching.
 const OBJECT_COLOUR_WEIGHT: f64 = 0.5;
@@ -28,15 +38,29 @@ pub(super) struct ModelObject {
     pub(super) life: TrackLife,
     pub(super) first_seen: SessionTime,
     pub(super) last_seen: SessionTime,
+    /// Where it sat relative to the tip of the hand within reach of it when last seen:
+    /// hidden by that hand, it moves with it.
+    pub(super) carry_offset: Option<Vector3<f64>>,
 }
 
 /// An object percept in table coordinates.
 pub(super) struct ObjectMeasurement {
+    /// The 2-D tracks it was matched from, left and right.
+    pub(super) tracks: (u32, u32),
     pub(super) centre: Point3<f64>,
     pub(super) radius: f64,
     pub(super) mean_colour: Rgb8,
     pub(super) shape: ShapeGuess,
     pub(super) first_seen: SessionTime,
+}
+
+/// How a hand stands to a model object in this frame.
+#[derive(Clone, Copy, Debug, Default)]
+struct HandNear {
+    /// A hand's body or the line of sight to the object passes near it.
+    hides: bool,
+    /// A hand tip is within carrying distance of its surface.
+    within_reach: bool,
 }
 
 impl SituationModel {
@@ -56,12 +80,16 @@ impl SituationModel {
         if !(p.radius.0.is_finite() && p.radius.0 > 0.0) {
             return Err(bad("radius is not a positive number"));
         }
+        let centre = self.rig.head_to_table(p.position);
+        let shape = guess_shape(&p.middle, p.bbox_fill);
+        let outline = outline_width_factor(&self.rig, centre, p.radius * 2.0, shape.shape);
         Ok(ObjectMeasurement {
-            centre: self.rig.head_to_table(p.position).to_na(),
-            radius: p.radius.0,
+            centre: centre.to_na(),
+            radius: p.radius.0 / outline,
             mean_colour: p.mean_colour,
-            shape: guess_shape(&p.middle, p.bbox_fill),
+            shape,
             first_seen: p.first_seen,
+            tracks: (p.left_track, p.right_track),
         })
     }
 
@@ -69,10 +97,7 @@ impl SituationModel {
     pub(super) fn rest_on_table(&self, mut m: ObjectMeasurement) -> ObjectMeasurement {
         let resting_z = self.config.table_z_m + m.radius;
         let lift = m.centre.z - resting_z;
-        let hand_near = self.confirmed_hands().any(|h| {
-            (h.kinematics.position - m.centre).norm() <= m.radius + self.config.carry_distance_m
-        });
-        if lift <= self.config.rest_tolerance_m && !hand_near {
+        if lift <= self.config.rest_tolerance_m && !self.hand_within_reach(m.centre, m.radius) {
             m.centre.z = resting_z;
         } else {
             m.centre.z = m.centre.z.max(resting_z);
@@ -80,8 +105,103 @@ impl SituationModel {
         m
     }
 
+    /// Whether a confirmed hand's tip is within carrying distance of an object's surface.
+    pub(super) fn hand_within_reach(&self, centre: Point3<f64>, radius: f64) -> bool {
+        self.confirmed_hands().any(|h| {
+            (h.kinematics.position - centre).norm() <= radius + self.config.carry_distance_m
+        })
+    }
+
+    /// Records, for every object seen in this frame, where it sits relative to the tip
+    /// of a hand within reach of it (none when no hand is).
+    fn note_carriers(&mut self, seen: &[bool]) {
+        let offsets: Vec<Option<Vector3<f64>>> = self
+            .objects
+            .iter()
+            .zip(seen)
+            .map(|(o, &seen)| {
+                let centre = o.kinematics.position;
+                let reach = o.radius + self.config.carry_distance_m;
+                seen.then(|| {
+                    self.confirmed_hands()
+                        .map(|h| centre - h.kinematics.position)
+                        .filter(|offset| offset.norm() <= reach)
+                        .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+                })
+                .flatten()
+            })
+            .collect();
+        for ((object, &seen), offset) in self.objects.iter_mut().zip(seen).zip(offsets) {
+            if seen {
+                object.carry_offset = offset;
+            }
+        }
+    }
+
+    /// Where an object that a hand was carrying when last seen is now, and its velocity:
+    /// at its offset from the tip of the hand that best continues it.
+    fn carried_to(&self, o: &ModelObject) -> Option<(Point3<f64>, Vector3<f64>)> {
+        let offset = o.carry_offset?;
+        self.confirmed_hands()
+            .map(|h| (h.kinematics.position + offset, h.kinematics.velocity))
+            .filter(|(p, _)| (p - o.kinematics.position).norm() <= self.config.object_gate_m)
+            .min_by(|a, b| {
+                let d = |p: &Point3<f64>| (p - o.kinematics.position).norm();
+                d(&a.0).total_cmp(&d(&b.0))
+            })
+    }
+
+    /// The middle eye's position, table frame.
+    fn eye(&self) -> Point3<f64> {
+        self.rig
+            .head_to_table(HeadPoint::new(0.0, 0.0, 0.0))
+            .to_na()
+    }
+
+    fn hands_near(&self, o: &ModelObject, eye: Point3<f64>) -> HandNear {
+        let centre = o.kinematics.position;
+        HandNear {
+            hides: self
+                .confirmed_hands()
+                .any(|h| self.hand_hides(h, centre, o.radius, eye)),
+            within_reach: self.hand_within_reach(centre, o.radius),
+        }
+    }
+
+    /// Whether an object stays put whatever this frame measures of it: it rests on the
+    /// table, still, no hand can reach it, and a hand cuts into its view.
+    fn anchored(&self, o: &ModelObject, near: HandNear) -> bool {
+        let resting_z = self.config.table_z_m + o.radius;
+        o.life.is_confirmed()
+            && o.presence != Presence::Imagined
+            && !o.kinematics.moving
+            && o.kinematics.position.z - resting_z <= self.config.rest_tolerance_m
+            && near.hides
+            && !near.within_reach
+    }
+
     pub(super) fn update_objects(&mut self, t: SessionTime, measured: &[ObjectMeasurement]) {
         let rules = self.config.object_hysteresis();
+        let eye = self.eye();
+        let near: Vec<HandNear> = self
+            .objects
+            .iter()
+            .map(|o| self.hands_near(o, eye))
+            .collect();
+        let anchored: Vec<bool> = self
+            .objects
+            .iter()
+            .zip(&near)
+            .map(|(o, &n)| self.anchored(o, n))
+            .collect();
+        // Where the anchored objects are, and their colours (the list changes below).
+        let anchors: Vec<(Point3<f64>, Rgb8)> = self
+            .objects
+            .iter()
+            .zip(&anchored)
+            .filter(|(_, a)| **a)
+            .map(|(o, _)| (o.kinematics.position, o.mean_colour))
+            .collect();
         // Imagined objects are never matched frame to frame: they are replaced (below).
         let sensed: Vec<usize> = (0..self.objects.len())
             .filter(|&i| self.objects[i].presence != Presence::Imagined)
@@ -89,7 +209,10 @@ impl SituationModel {
         let assignment = assign(
             measured.len(),
             sensed.len(),
-            |r, c| self.object_cost(&measured[r], &self.objects[sensed[c]], t),
+            |r, c| {
+                let index = sensed[c];
+                self.object_cost(&measured[r], &self.objects[index], t, anchored[index], eye)
+            },
             &TRACKING_GATE,
         );
         let mut hit = vec![false; self.objects.len()];
@@ -100,53 +223,74 @@ impl SituationModel {
             let m = &measured[r];
             let config = &self.config;
             let object = &mut self.objects[index];
-            if object.presence == Presence::Occluded {
+            if anchored[index] {
+                // A cut silhouette: the object is where it was, still.
+                object.kinematics.settle(t);
+            } else if object.presence == Presence::Occluded {
                 // Back from under the hand: where it is now says nothing of a velocity.
                 object.kinematics = Kinematics::new(m.centre, t);
             } else {
                 object.kinematics.correct(m.centre, t, config);
             }
-            object.radius += (m.radius - object.radius) * config.radius_smoothing;
+            if !(near[index].hides || near[index].within_reach) {
+                object.radius += (m.radius - object.radius) * config.radius_smoothing;
+                object.shape = m.shape;
+            }
             object.mean_colour = m.mean_colour;
             object.colour = name_colour(m.mean_colour);
-            object.shape = m.shape;
             object.presence = Presence::Seen;
             object.last_seen = t;
+            object.carry_offset = None;
             let was_confirmed = object.life.is_confirmed();
             object.life.hit(rules);
             if !was_confirmed && object.life.is_confirmed() {
                 entered.push(object.id);
             }
         }
-        let eye = self
-            .rig
-            .head_to_table(HeadPoint::new(0.0, 0.0, 0.0))
-            .to_na();
+        self.note_carriers(&hit);
         let hidden: Vec<bool> = self
             .objects
             .iter()
-            .map(|o| {
-                o.life.is_confirmed()
-                    && self
-                        .confirmed_hands()
-                        .any(|h| self.hand_hides(h, o.kinematics.position, o.radius, eye))
-            })
+            .zip(&near)
+            .map(|(o, n)| o.life.is_confirmed() && n.hides)
             .collect();
-        for ((object, &was_hit), &hidden) in self.objects.iter_mut().zip(&hit).zip(&hidden) {
+        let carried: Vec<Option<(Point3<f64>, Vector3<f64>)>> =
+            self.objects.iter().map(|o| self.carried_to(o)).collect();
+        for (((object, &was_hit), &hidden), carried) in
+            self.objects.iter_mut().zip(&hit).zip(&hidden).zip(carried)
+        {
             if was_hit || object.presence == Presence::Imagined {
                 continue;
             }
             object.life.miss();
             if hidden {
                 object.presence = Presence::Occluded;
-                object.kinematics.settle(t);
+                match carried {
+                    // Hidden by the fingers that hold it: it goes where the hand goes.
+                    Some((position, velocity)) => {
+                        object.kinematics.position = position;
+                        object.kinematics.velocity = velocity;
+                        object.kinematics.updated = t;
+                    }
+                    None => object.kinematics.settle(t),
+                }
                 object.life.excuse();
             }
         }
         self.objects
             .retain(|o| o.presence == Presence::Imagined || !o.life.is_expired(rules));
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
+            if self.is_fragment_of_anchored(m, &anchors, eye) {
+                continue;
+            }
             let id = self.new_object_id();
+            // Tracks that fed another 3-D object were born with that one: this object
+            // begins now.
+            let first_seen = if self.tracks_claimed(m.tracks.0, m.tracks.1) {
+                t
+            } else {
+                seen_since(m.first_seen, t)
+            };
             self.objects.push(ModelObject {
                 id,
                 kinematics: Kinematics::new(m.centre, t),
@@ -156,8 +300,9 @@ impl SituationModel {
                 shape: m.shape,
                 presence: Presence::Seen,
                 life: TrackLife::born(rules),
-                first_seen: seen_since(m.first_seen, t),
+                first_seen,
                 last_seen: t,
+                carry_offset: None,
             });
             if rules.confirm_frames <= 1 {
                 entered.push(id);
@@ -168,18 +313,52 @@ impl SituationModel {
         }
     }
 
+    /// Whether a percept no object took is a piece of an anchored object's silhouette (a
+    /// hand in front can cut it in two): of its colour, on the line of sight to it.
+    fn is_fragment_of_anchored(
+        &self,
+        m: &ObjectMeasurement,
+        anchors: &[(Point3<f64>, Rgb8)],
+        eye: Point3<f64>,
+    ) -> bool {
+        anchors.iter().any(|&(position, colour)| {
+            delta_e(m.mean_colour, colour) <= self.config.object_max_colour_delta_e
+                && line_of_sight_distance(eye, position, m.centre) <= self.config.object_gate_m
+        })
+    }
+
     /// Normalised cost of a percept against a sensed model object, `None` outside a gate.
-    pub(super) fn object_cost(
+    /// An anchored object is measured by the percept's distance from the line of sight
+    /// to it (see the module doc).
+    fn object_cost(
         &self,
         m: &ObjectMeasurement,
         o: &ModelObject,
         t: SessionTime,
+        anchored: bool,
+        eye: Point3<f64>,
     ) -> Option<f64> {
-        let distance = (m.centre - o.kinematics.predicted(t)).norm() / self.config.object_gate_m;
+        let off = if anchored {
+            line_of_sight_distance(eye, o.kinematics.position, m.centre)
+        } else {
+            (m.centre - o.kinematics.predicted(t)).norm()
+        };
+        let distance = off / self.config.object_gate_m;
         let colour = delta_e(m.mean_colour, o.mean_colour) / self.config.object_max_colour_delta_e;
         if !(distance <= 1.0 && colour <= 1.0) {
             return None;
         }
         Some((distance + OBJECT_COLOUR_WEIGHT * colour) / (1.0 + OBJECT_COLOUR_WEIGHT))
     }
+}
+
+/// Distance of `p` from the ray from `eye` through `target` (from the eye on).
+fn line_of_sight_distance(eye: Point3<f64>, target: Point3<f64>, p: Point3<f64>) -> f64 {
+    let ray = target - eye;
+    let length = ray.norm();
+    if !(length.is_finite() && length > f64::EPSILON) {
+        return (p - target).norm();
+    }
+    let along = (p - eye).dot(&ray) / length;
+    (p - eye - ray * (along.max(0.0) / length)).norm()
 }

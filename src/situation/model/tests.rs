@@ -548,3 +548,174 @@ fn a_clock_jump_or_a_restarted_source_does_not_leave_the_model_refusing_everythi
     assert_eq!(after.objects.len(), 1, "{after:?}");
     assert_eq!(after.objects[0].id, before, "the ball kept its id");
 }
+
+#[test]
+fn a_hand_passing_in_front_of_a_resting_object_neither_moves_it_nor_makes_another() {
+    let mut m = model();
+    let p = TablePoint::new(-0.06, 0.16, 0.03);
+    // A hand 17 cm above it, between it and the eyes.
+    let between = hand(
+        TablePoint::new(-0.04, 0.02, 0.2),
+        Vector3::new(0.0, -1.0, -0.3),
+    );
+    for frame in 0..5 {
+        m.update(&pair(
+            frame,
+            vec![ball(p, 0.03, BLUE, 0.0)],
+            vec![between.clone()],
+        ))
+        .unwrap();
+    }
+    let before = m.moment().objects[0].clone();
+    // The hand cuts each eye's silhouette differently: the triangulated point slides
+    // towards the eyes by up to 10 cm, and the silhouette looks smaller.
+    for frame in 5..30 {
+        let slide = -0.05 - 0.05 * wobble(frame, 0.5).abs();
+        let moment = m
+            .update(&pair(
+                frame,
+                vec![ball(p, 0.028, BLUE, slide)],
+                vec![between.clone()],
+            ))
+            .unwrap()
+            .moment;
+        assert_eq!(moment.objects.len(), 1, "frame {frame}: {moment:?}");
+        let o = &moment.objects[0];
+        assert_eq!(o.id, before.id, "frame {frame}");
+        assert_eq!(o.position, before.position, "frame {frame}");
+        assert!(!o.moving && o.velocity == [0.0; 3], "frame {frame}");
+        assert_eq!(o.radius, before.radius, "frame {frame}");
+    }
+}
+
+#[test]
+fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
+    let mut m = model();
+    let start = TablePoint::new(0.0, 0.02, 0.03);
+    let down = Vector3::new(0.0, -1.0, -0.35);
+    let tip_over = |c: TablePoint| TablePoint::new(c.x, c.y + 0.005, c.z + 0.035);
+    for frame in 0..5 {
+        m.update(&pair(
+            frame,
+            vec![ball(start, 0.03, GREEN, 0.0)],
+            vec![hand(tip_over(start), down)],
+        ))
+        .unwrap();
+    }
+    let id = m.moment().objects[0].id;
+    // Lifted 10 cm at 0.15 m/s, then the fingers hide it for a few frames; seen again,
+    // its centre is measured 9 cm from where the model last had it, beyond the gate.
+    let mut high = start;
+    for frame in 5..15 {
+        high = TablePoint::new(start.x, start.y, start.z + 0.01 * f64::from(frame - 4));
+        m.update(&pair(
+            frame,
+            vec![ball(high, 0.03, GREEN, 0.0)],
+            vec![hand(tip_over(high), down)],
+        ))
+        .unwrap();
+    }
+    for frame in 15..19 {
+        let moment = m
+            .update(&pair(frame, vec![], vec![hand(tip_over(high), down)]))
+            .unwrap()
+            .moment;
+        assert_eq!(moment.objects[0].presence, Presence::Occluded);
+    }
+    let moved = TablePoint::new(high.x - 0.07, high.y - 0.05, high.z + 0.03);
+    let mut last = Moment::default();
+    for frame in 19..24 {
+        last = m
+            .update(&pair(
+                frame,
+                vec![ball(moved, 0.03, GREEN, 0.0)],
+                vec![hand(tip_over(moved), down)],
+            ))
+            .unwrap()
+            .moment;
+    }
+    assert_eq!(last.objects.len(), 1, "{last:?}");
+    assert_eq!(last.objects[0].id, id);
+    assert_eq!(last.objects[0].presence, Presence::Seen);
+}
+
+#[test]
+fn after_a_restart_an_object_alone_of_its_kind_keeps_its_id_anywhere() {
+    let mut before = model();
+    let mut last = Moment::default();
+    for frame in 0..4 {
+        last = before
+            .update(&pair(
+                frame,
+                vec![
+                    ball(TablePoint::new(0.1, 0.0, 0.03), 0.03, GREEN, 0.0),
+                    ball(TablePoint::new(-0.1, 0.1, 0.02), 0.02, RED, 0.0),
+                ],
+                vec![],
+            ))
+            .unwrap()
+            .moment;
+    }
+    let green_id = last
+        .objects
+        .iter()
+        .find(|o| o.colour == ColourName::Green)
+        .unwrap()
+        .id;
+    let resumed = |last: &Moment| {
+        let mut m = model();
+        m.resume(&PastSession {
+            last_moment: Some(last.clone()),
+            next_object_id: 10,
+            next_hand_id: 1,
+        });
+        m
+    };
+    // The green ball is 30 cm from where the last run saw it: alone of its colour,
+    // shape and size, it keeps its id.
+    let mut m = resumed(&last);
+    let elsewhere = TablePoint::new(-0.15, -0.1, 0.03);
+    let mut now = Moment::default();
+    for frame in 0..4 {
+        now = m
+            .update(&pair(
+                frame,
+                vec![ball(elsewhere, 0.03, GREEN, 0.0)],
+                vec![],
+            ))
+            .unwrap()
+            .moment;
+    }
+    assert_eq!(now.objects.len(), 1);
+    assert_eq!(now.objects[0].id, green_id);
+    // A much bigger green ball is another object.
+    let mut m = resumed(&last);
+    for frame in 0..4 {
+        now = m
+            .update(&pair(
+                frame,
+                vec![ball(elsewhere, 0.05, GREEN, 0.0)],
+                vec![],
+            ))
+            .unwrap()
+            .moment;
+    }
+    assert!(now.objects[0].id.0 >= 10, "{now:?}");
+    // Two green balls of that size, both far away: either could be it, neither takes it.
+    let mut m = resumed(&last);
+    for frame in 0..4 {
+        now = m
+            .update(&pair(
+                frame,
+                vec![
+                    ball(elsewhere, 0.03, GREEN, 0.0),
+                    ball(TablePoint::new(0.15, 0.2, 0.03), 0.03, GREEN, 0.0),
+                ],
+                vec![],
+            ))
+            .unwrap()
+            .moment;
+    }
+    assert_eq!(now.objects.len(), 2);
+    assert!(now.objects.iter().all(|o| o.id.0 >= 10), "{now:?}");
+}
