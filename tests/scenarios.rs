@@ -7,6 +7,8 @@
 //! Each test runs its scenario once (2–8 s in the debug profile); the test harness runs
 //! them on parallel threads.
 
+mod common;
+
 use chrono::{DateTime, Utc};
 use ripley::camera::synthetic::Scenario;
 use ripley::config::Config;
@@ -68,15 +70,7 @@ fn of_kind(events: &[Event], kind: EventKind) -> Vec<&Event> {
 
 /// Every moment the store kept for the run in `dir`.
 fn stored_moments(dir: &Path, name: &str) -> Vec<Moment> {
-    let db = rusqlite::Connection::open(dir.join(format!("{name}.db"))).expect("open db");
-    let mut stmt = db
-        .prepare("SELECT moment_json FROM moments ORDER BY t_s")
-        .expect("moments table");
-    let rows = stmt
-        .query_map([], |row| row.get::<_, String>(0))
-        .expect("query moments");
-    rows.map(|json| serde_json::from_str(&json.expect("a row")).expect("a stored moment parses"))
-        .collect()
+    common::stored_moments(&dir.join(format!("{name}.db")))
 }
 
 fn on_table_distance(a: TablePoint, b: [f64; 3]) -> f64 {

@@ -8,6 +8,8 @@
 //!
 //! `cargo test --test unseen_scenes -- --nocapture` prints each run's figures.
 
+mod common;
+
 use chrono::{DateTime, Utc};
 use ripley::camera::synthetic::Scenario;
 use ripley::config::Config;
@@ -60,7 +62,7 @@ fn run(name: &str) -> Run {
     let SimulationRun { events, .. } = runtime
         .block_on(simulate(&config, &path, &db, start))
         .unwrap_or_else(|e| panic!("simulating {name}: {e}"));
-    let moments = stored_moments(&db);
+    let moments = common::stored_moments(&db);
     let s = score(&scenario, &events);
     let report = format!(
         "{name}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
@@ -76,18 +78,6 @@ fn run(name: &str) -> Run {
         events,
         moments,
     }
-}
-
-fn stored_moments(db: &Path) -> Vec<Moment> {
-    let db = rusqlite::Connection::open(db).expect("open db");
-    let mut stmt = db
-        .prepare("SELECT moment_json FROM moments ORDER BY t_s")
-        .expect("moments table");
-    let rows = stmt
-        .query_map([], |row| row.get::<_, String>(0))
-        .expect("query moments");
-    rows.map(|json| serde_json::from_str(&json.expect("a row")).expect("a stored moment parses"))
-        .collect()
 }
 
 fn object_index(scenario: &Scenario, name: &str) -> usize {

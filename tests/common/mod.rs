@@ -7,9 +7,10 @@ pub mod requirements;
 use ripley::frame::SessionTime;
 use ripley::memory::event::{Event, EventId, EventKind, Evidence, ThingKind, ThingRef};
 use ripley::situation::moment::{
-    ColourName, HandId, HandState, ObjectId, ObjectState, Presence, Shape, SizeClass,
+    ColourName, HandId, HandState, Moment, ObjectId, ObjectState, Presence, Shape, SizeClass,
 };
 use ripley::units::{Meters, Rgb8, TablePoint};
+use std::path::Path;
 
 /// An object resting on the table at (x, y), seen, surely coloured.
 pub fn object(
@@ -101,4 +102,17 @@ pub fn event(
         evidence: Evidence::default(),
         detected_s: t_s + 0.2,
     }
+}
+
+/// Every moment the store file `db` kept, in time order.
+pub fn stored_moments(db: &Path) -> Vec<Moment> {
+    let db = rusqlite::Connection::open(db).expect("open db");
+    let mut stmt = db
+        .prepare("SELECT moment_json FROM moments ORDER BY t_s")
+        .expect("moments table");
+    let rows = stmt
+        .query_map([], |row| row.get::<_, String>(0))
+        .expect("query moments");
+    rows.map(|json| serde_json::from_str(&json.expect("a row")).expect("a stored moment parses"))
+        .collect()
 }

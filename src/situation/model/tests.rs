@@ -81,6 +81,23 @@ fn pair(frame: u32, objects: Vec<ObjectPercept>, hands: Vec<HandPercept>) -> Ste
     }
 }
 
+/// Feeds the same percepts for every frame of `frames`; returns the last moment.
+fn feed(
+    m: &mut SituationModel,
+    frames: std::ops::Range<u32>,
+    objects: &[ObjectPercept],
+    hands: &[HandPercept],
+) -> Moment {
+    let mut last = Moment::default();
+    for frame in frames {
+        last = m
+            .update(&pair(frame, objects.to_vec(), hands.to_vec()))
+            .unwrap()
+            .moment;
+    }
+    last
+}
+
 /// A deterministic jitter in [-1, 1] (no RNG needed for a handful of values).
 fn wobble(frame: u32, phase: f64) -> f64 {
     (frame as f64 * 2.39 + phase).sin()
@@ -234,14 +251,12 @@ fn an_object_under_the_hand_is_occluded_not_gone_and_seen_again_with_its_id() {
         TablePoint::new(0.05, 0.03, 0.09),
         Vector3::new(0.0, -1.0, -0.4),
     );
-    for frame in 0..5 {
-        m.update(&pair(
-            frame,
-            vec![ball(p, 0.03, RED, 0.0)],
-            vec![far_hand.clone()],
-        ))
-        .unwrap();
-    }
+    feed(
+        &mut m,
+        0..5,
+        &[ball(p, 0.03, RED, 0.0)],
+        std::slice::from_ref(&far_hand),
+    );
     let id = m.moment().objects[0].id;
     // The hand comes over the object and stays there far longer than the hold.
     for frame in 5..40 {
@@ -558,14 +573,12 @@ fn a_hand_passing_in_front_of_a_resting_object_neither_moves_it_nor_makes_anothe
         TablePoint::new(-0.04, 0.02, 0.2),
         Vector3::new(0.0, -1.0, -0.3),
     );
-    for frame in 0..5 {
-        m.update(&pair(
-            frame,
-            vec![ball(p, 0.03, BLUE, 0.0)],
-            vec![between.clone()],
-        ))
-        .unwrap();
-    }
+    feed(
+        &mut m,
+        0..5,
+        &[ball(p, 0.03, BLUE, 0.0)],
+        std::slice::from_ref(&between),
+    );
     let before = m.moment().objects[0].clone();
     // The hand cuts each eye's silhouette differently: the triangulated point slides
     // towards the eyes by up to 10 cm, and the silhouette looks smaller.
@@ -594,14 +607,12 @@ fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
     let start = TablePoint::new(0.0, 0.02, 0.03);
     let down = Vector3::new(0.0, -1.0, -0.35);
     let tip_over = |c: TablePoint| TablePoint::new(c.x, c.y + 0.005, c.z + 0.035);
-    for frame in 0..5 {
-        m.update(&pair(
-            frame,
-            vec![ball(start, 0.03, GREEN, 0.0)],
-            vec![hand(tip_over(start), down)],
-        ))
-        .unwrap();
-    }
+    feed(
+        &mut m,
+        0..5,
+        &[ball(start, 0.03, GREEN, 0.0)],
+        &[hand(tip_over(start), down)],
+    );
     let id = m.moment().objects[0].id;
     // Lifted 10 cm at 0.15 m/s, then the fingers hide it for a few frames; seen again,
     // its centre is measured 9 cm from where the model last had it, beyond the gate.
@@ -623,17 +634,12 @@ fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
         assert_eq!(moment.objects[0].presence, Presence::Occluded);
     }
     let moved = TablePoint::new(high.x - 0.07, high.y - 0.05, high.z + 0.03);
-    let mut last = Moment::default();
-    for frame in 19..24 {
-        last = m
-            .update(&pair(
-                frame,
-                vec![ball(moved, 0.03, GREEN, 0.0)],
-                vec![hand(tip_over(moved), down)],
-            ))
-            .unwrap()
-            .moment;
-    }
+    let last = feed(
+        &mut m,
+        19..24,
+        &[ball(moved, 0.03, GREEN, 0.0)],
+        &[hand(tip_over(moved), down)],
+    );
     assert_eq!(last.objects.len(), 1, "{last:?}");
     assert_eq!(last.objects[0].id, id);
     assert_eq!(last.objects[0].presence, Presence::Seen);
@@ -673,49 +679,21 @@ fn after_a_restart_an_object_alone_of_its_kind_keeps_its_id_anywhere() {
     };
     // The green ball is 30 cm from where the last run saw it: alone of its colour,
     // shape and size, it keeps its id.
-    let mut m = resumed(&last);
     let elsewhere = TablePoint::new(-0.15, -0.1, 0.03);
-    let mut now = Moment::default();
-    for frame in 0..4 {
-        now = m
-            .update(&pair(
-                frame,
-                vec![ball(elsewhere, 0.03, GREEN, 0.0)],
-                vec![],
-            ))
-            .unwrap()
-            .moment;
-    }
+    let alone = [ball(elsewhere, 0.03, GREEN, 0.0)];
+    let now = feed(&mut resumed(&last), 0..4, &alone, &[]);
     assert_eq!(now.objects.len(), 1);
     assert_eq!(now.objects[0].id, green_id);
     // A much bigger green ball is another object.
-    let mut m = resumed(&last);
-    for frame in 0..4 {
-        now = m
-            .update(&pair(
-                frame,
-                vec![ball(elsewhere, 0.05, GREEN, 0.0)],
-                vec![],
-            ))
-            .unwrap()
-            .moment;
-    }
+    let bigger = [ball(elsewhere, 0.05, GREEN, 0.0)];
+    let now = feed(&mut resumed(&last), 0..4, &bigger, &[]);
     assert!(now.objects[0].id.0 >= 10, "{now:?}");
     // Two green balls of that size, both far away: either could be it, neither takes it.
-    let mut m = resumed(&last);
-    for frame in 0..4 {
-        now = m
-            .update(&pair(
-                frame,
-                vec![
-                    ball(elsewhere, 0.03, GREEN, 0.0),
-                    ball(TablePoint::new(0.15, 0.2, 0.03), 0.03, GREEN, 0.0),
-                ],
-                vec![],
-            ))
-            .unwrap()
-            .moment;
-    }
+    let two = [
+        ball(elsewhere, 0.03, GREEN, 0.0),
+        ball(TablePoint::new(0.15, 0.2, 0.03), 0.03, GREEN, 0.0),
+    ];
+    let now = feed(&mut resumed(&last), 0..4, &two, &[]);
     assert_eq!(now.objects.len(), 2);
     assert!(now.objects.iter().all(|o| o.id.0 >= 10), "{now:?}");
 }
