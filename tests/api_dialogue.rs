@@ -110,12 +110,12 @@ async fn words_not_understood_get_a_422_naming_them() {
     let (status, body) = post(
         &server,
         "/v1/ask",
-        json!({"question": "did I tuch the green one"}),
+        json!({"question": "did I tuoch the green one"}),
     )
     .await;
     assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
     assert_eq!(body["error"]["code"], "not_understood");
-    assert_eq!(body["error"]["word"], "tuch");
+    assert_eq!(body["error"]["word"], "tuoch");
     assert_eq!(body["error"]["position"], 3);
     assert_eq!(body["error"]["suggestion"], "touch");
     assert!(

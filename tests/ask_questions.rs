@@ -777,10 +777,11 @@ fn follow_ups_carry_the_referent() {
 #[test]
 fn words_not_understood_are_named_with_a_nearer_form() {
     let memory = scene();
-    let Err(AskError::NotUnderstood(problem)) = ask("did I tuch the green one", &memory) else {
-        panic!("understood a slip")
+    // Two slips in one word are not corrected, only suggested.
+    let Err(AskError::NotUnderstood(problem)) = ask("did I tuoch the green one", &memory) else {
+        panic!("understood a double slip")
     };
-    assert_eq!(problem.word.as_deref(), Some("tuch"));
+    assert_eq!(problem.word.as_deref(), Some("tuoch"));
     assert_eq!(problem.position, Some(3));
     assert_eq!(problem.suggestion.as_deref(), Some("touch"));
     assert!(!problem.example.is_empty());
@@ -844,4 +845,116 @@ fn a_conditional_command_waits_for_its_event() {
     assert_eq!(book.on_event(&point(22)).len(), 1);
     assert_eq!(book.on_event(&point(23)).len(), 1, "every time");
     assert_eq!(book.list()[0].fired, 2);
+}
+
+#[test]
+fn politeness_fillers_contractions_and_slips_change_nothing() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        (
+            "Hey Ripley, could you tell me whether I touched the green one?",
+            true,
+        ),
+        ("um, so did I touch the red box at some point", true),
+        ("do you know if I picked up the blue cylinder", false),
+        ("DID I PICK UP THE GREEN BALL!", true),
+        ("did i tuch the red box", true),
+        ("did I graab the green one", true),
+        ("Didn't I touch the green sphere?", true),
+        ("haven't I pointed at the blue can", true),
+        ("did I happen to poke the cube earlier", true),
+        ("who touched the red block", true),
+        ("who has picked up the red cube", false),
+    ] {
+        assert_eq!(yes(&memory, question), want, "{question}");
+    }
+    let place = |q: &str| match value(&memory, q) {
+        Value::Place { object, .. } => object.map(|o| o.0),
+        other => panic!("{q}: not a place: {other:?}"),
+    };
+    assert_eq!(place("can you tell me where the red box is"), Some(2));
+    assert_eq!(place("where's the cube right now"), Some(2));
+    assert_eq!(objects(&value(&memory, "tell me what I pointed at")), [3]);
+}
+
+#[test]
+fn a_slip_is_corrected_only_when_one_known_word_is_that_close() {
+    let lexicon = ripley::ask::lexicon::lexicon().unwrap();
+    let read = |text: &str| -> Vec<String> {
+        lexicon
+            .read(text)
+            .into_iter()
+            .map(|t| format!("{:?}", t.word))
+            .collect()
+    };
+    assert_eq!(read("tuch"), read("touch"));
+    assert_eq!(read("grren"), read("green"));
+    // Short words are left as said: "on" is one slip from "in".
+    assert_eq!(read("bal"), ["Plain(\"bal\")"]);
+    // The speaker's own word stays the token's source.
+    assert_eq!(lexicon.read("did I tuch it")[2].source, "tuch");
+}
+
+#[test]
+fn negated_questions_ask_for_the_objects_left_out() {
+    let memory = scene_with_history();
+    // Touched: the green ball and the red box; the blue cylinder was only pointed at.
+    assert_eq!(
+        objects(&value(&memory, "which ones haven't I touched")),
+        [3]
+    );
+    assert_eq!(objects(&value(&memory, "what did I not touch")), [3]);
+    let mut never_picked = objects(&value(&memory, "which objects did I never pick up"));
+    never_picked.sort();
+    assert_eq!(never_picked, [2, 3]);
+    assert_eq!(
+        value(&memory, "how many objects haven't I touched"),
+        Value::Count { count: 1 }
+    );
+    let reply = ask_ok(&memory, "what haven't I touched");
+    assert_eq!(
+        reply.understood.query.as_ref().map(|q| q.negated),
+        Some(true)
+    );
+    assert!(reply.answer.contains("haven't touched"), "{}", reply.answer);
+    // The only red one was touched: nothing is left out.
+    assert_eq!(
+        value(&memory, "which red ones haven't I touched"),
+        Value::None
+    );
+}
+
+#[test]
+fn comparisons_between_two_objects() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        ("is the red box bigger than the green ball", true),
+        ("is the green ball bigger than the red box", false),
+        ("is the green one smaller than the blue one", true),
+        ("is the blue cylinder larger than the red cube", false),
+        ("is the green one closer to me than the blue one", true),
+        ("is the blue one nearer to me than the green one", false),
+    ] {
+        assert_eq!(yes(&memory, question), want, "{question}");
+    }
+    let reply = ask_ok(&memory, "is the red box bigger than the green ball");
+    assert_eq!(
+        reply.answer,
+        "Yes, the big red box is bigger than the small green ball."
+    );
+    assert_eq!(reply.matches.len(), 2, "both objects are what it rests on");
+}
+
+#[test]
+fn superlatives_with_their_landmark_after_the_noun() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        ("what is the farthest object from me", 3),
+        ("which one is furthest from me", 3),
+        ("which thing is furthest to my left", 1),
+        ("what's the tallest thing", 2),
+        ("find the tiniest one", 1),
+    ] {
+        assert_eq!(objects(&value(&memory, question)), [want], "{question}");
+    }
 }

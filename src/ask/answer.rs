@@ -7,11 +7,12 @@
 
 use super::memory::{Memory, MemoryError};
 use super::question::{
-    Action, Actor, Asked, Attribute, CountOf, EventPattern, LEFT_RIGHT_CONVENTION, Query,
-    ReferentDescription, Role, TimeSpec, TriggerRequest, shape_noun, size_word,
+    Action, Actor, Asked, Attribute, Comparison, CountOf, EventPattern, LEFT_RIGHT_CONVENTION,
+    Query, ReferentDescription, Role, TimeSpec, TriggerRequest, comparative_words, shape_noun,
+    size_word,
 };
 use super::referent::{
-    COUNT_WINDOW, Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence,
+    self, COUNT_WINDOW, Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence,
 };
 use super::speech::{self, Hedge};
 use crate::frame::SessionTime;
@@ -230,6 +231,11 @@ pub fn evaluate(
     };
     let reply = match query.ask {
         Asked::YesNo => context.yes_no(query),
+        Asked::Which | Asked::HowMany if query.negated => match &query.event {
+            Some(event) => context.left_out(query, event),
+            None if query.ask == Asked::Which => context.which(query),
+            None => context.how_many(query),
+        },
         Asked::Which => context.which(query),
         Asked::When => context.when(query),
         Asked::Where => context.where_is(query),
@@ -753,6 +759,9 @@ impl Context<'_> {
         }
         let referent = query.referent.clone().unwrap_or_default();
         let scene = go_on!(self.scene_at(&query.time));
+        if let Some(comparison) = &query.compare {
+            return self.compare(&referent, comparison, &scene);
+        }
         if let Some(predicate) = &query.predicate {
             return self.check_predicate(&referent, predicate, &scene);
         }
@@ -795,6 +804,91 @@ impl Context<'_> {
                 confidence,
             )
         }))
+    }
+
+    /// "is the red one bigger than the blue one".
+    fn compare(
+        &self,
+        subject: &ReferentDescription,
+        comparison: &Comparison,
+        scene: &Moment,
+    ) -> Step<Reply> {
+        let first = go_on!(self.one(subject, scene));
+        let second = go_on!(self.one(&comparison.than, scene));
+        let first_phrase = speech::object_phrase(&first.object);
+        let second_phrase = speech::object_phrase(&second.object);
+        let matches = vec![
+            Match::Object(first.object.clone()),
+            Match::Object(second.object.clone()),
+        ];
+        let confidence = first.confidence.min(second.confidence);
+        if first.object.id == second.object.id {
+            return Ok(Ok(self.answered(
+                format!("{} is the same object.", speech::capitalise(&first_phrase)),
+                matches,
+                Value::YesNo { yes: false },
+                confidence,
+            )));
+        }
+        let Some(yes) = referent::more_so(comparison.more, &first.object, &second.object, scene)
+        else {
+            return Ok(Ok(self.not_found("I don't see your hand.".to_owned())));
+        };
+        let words = comparative_words(comparison.more);
+        let sentence = if yes {
+            format!("Yes, {first_phrase} is {words} than {second_phrase}.")
+        } else {
+            format!("No, {first_phrase} is not {words} than {second_phrase}.")
+        };
+        Ok(Ok(self.answered(
+            sentence,
+            matches,
+            Value::YesNo { yes },
+            confidence,
+        )))
+    }
+
+    /// "which ones haven't I touched", "how many haven't I moved": the objects on the
+    /// table now that the happening never involved.
+    fn left_out(&self, query: &Query, event: &EventPattern) -> Step<Reply> {
+        let window = go_on!(self.window(&query.time));
+        let every_object = EventPattern {
+            target: None,
+            ..event.clone()
+        };
+        let found =
+            go_on!(self.occurrences(&every_object, &window, Targets::All, Reach::EachObject));
+        let involved: Vec<&str> = found
+            .events
+            .iter()
+            .filter_map(acted_on)
+            .filter(|t| t.kind == ThingKind::Object)
+            .map(|t| t.id.as_str())
+            .collect();
+        let filter = event.target.clone().unwrap_or_default();
+        let candidates = go_on!(self.all(&filter, self.now));
+        let left: Vec<ObjectState> = candidates
+            .into_iter()
+            .map(|c| c.object)
+            .filter(|o| !involved.contains(&o.id.to_string().as_str()))
+            .collect();
+        let verb = event.action.past();
+        let actor = speech::capitalise(&found.actor_words);
+        if query.ask == Asked::HowMany {
+            let n = left.len();
+            let noun = plural_noun(event.target.as_ref(), n);
+            return Ok(Ok(self.answered(
+                format!("{actor} haven't {verb} {} {noun}.", speech::number_word(n)),
+                left.into_iter().map(Match::Object).collect(),
+                Value::Count { count: n },
+                found.confidence,
+            )));
+        }
+        Ok(Ok(self.objects_reply(
+            &left,
+            &format!("{actor} haven't {verb}"),
+            &format!("{actor} have {verb} every one of them."),
+        )))
     }
 
     /// "is the ball red", "is it on my left", "is the red one the biggest".

@@ -29,10 +29,11 @@
 
 use super::lexicon::{Lexicon, LexiconError, OrdinalWord, SuperlativeWord, Token, Word, lexicon};
 use super::question::{
-    Action, Actor, Asked, CommandWords, CountOf, EventPattern, History, HistoryAnchor, Landmark,
-    LateralSide, Query, ReferentDescription, Relation, Sequence, Side, Superlative, TimeSpec,
-    TriggerRequest, Utterance, Viewer, Which,
+    Action, Actor, Asked, CommandWords, Comparison, CountOf, EventPattern, History, HistoryAnchor,
+    Landmark, LateralSide, Query, ReferentDescription, Relation, Sequence, Side, Superlative,
+    TimeSpec, TriggerRequest, Utterance, Viewer, Which,
 };
+use crate::situation::moment::SizeClass;
 
 /// "recently", "just now": this many seconds back.
 pub const RECENT_S: f64 = 30.0;
@@ -123,16 +124,16 @@ pub(crate) struct Parser {
     tokens: Vec<Token>,
     pos: usize,
     lexicon: &'static Lexicon,
+    /// Whether a "not"/"never" was read in the question's clause.
+    negated: bool,
 }
 
 /// Auxiliaries of the past and of the present simple.
 const AUXILIARIES: [&str; 7] = ["did", "do", "does", "have", "has", "had", "can"];
 /// Forms of "be".
 const BE: [&str; 5] = ["is", "am", "are", "was", "were"];
-/// Words that may close a question without changing it.
-const TRAILING_FILLERS: [&str; 7] = ["please", "then", "there", "thanks", "too", "anyway", "for"];
-/// Words a sentence may open with that add nothing.
-const OPENERS: [&str; 7] = ["and", "also", "well", "um", "uh", "hmm", "now"];
+/// Words that turn a clause into its negation.
+const NEGATIONS: [&str; 3] = ["not", "never", "no"];
 
 impl Parser {
     pub(crate) fn new(text: &str) -> Result<Self, GrammarError> {
@@ -142,6 +143,7 @@ impl Parser {
             tokens: lexicon.read(text),
             pos: 0,
             lexicon,
+            negated: false,
         })
     }
 
@@ -276,8 +278,18 @@ impl Parser {
         self.eat_any(&["been", "being", "get", "got", "gotten"]);
         match self.peek() {
             Some(Word::Verb(action)) => {
-                let action = *action;
+                let mut action = *action;
                 self.bump();
+                // "did it get moved": "get" is the passive's, the verb follows.
+                let passive_get = self.pos >= 1
+                    && matches!(
+                        self.tokens[self.pos - 1].source.as_str(),
+                        "get" | "got" | "gotten"
+                    );
+                if passive_get && let Some(Word::Verb(next)) = self.peek() {
+                    action = *next;
+                    self.bump();
+                }
                 Some(action)
             }
             _ => {
@@ -310,11 +322,34 @@ impl Parser {
 
     /// Accepts trailing fillers and then the end of the sentence.
     pub(crate) fn finish(&mut self) -> Parse<()> {
-        while self.eat_any(&TRAILING_FILLERS) {}
+        while self
+            .peek_plain()
+            .is_some_and(|w| self.lexicon.is_closing_filler(w))
+        {
+            self.bump();
+        }
         if self.at_end() {
             Ok(())
         } else {
             Err(self.expected("the end of the question"))
+        }
+    }
+
+    /// Words a question may open with that add nothing ("and", "so").
+    fn openers(&mut self) {
+        while self
+            .peek_plain()
+            .is_some_and(|w| self.lexicon.is_opening_filler(w))
+        {
+            self.bump();
+        }
+    }
+
+    /// "not", "never": noted for the question, which then asks about the objects
+    /// the happening did not involve.
+    fn negation(&mut self) {
+        while self.eat_any(&NEGATIONS) {
+            self.negated = true;
         }
     }
 
@@ -329,7 +364,7 @@ impl Parser {
     /// not one (the cursor is back where it was).
     fn trigger(&mut self) -> Parse<Option<TriggerRequest>> {
         let start = self.pos;
-        while self.eat_any(&OPENERS) {}
+        self.openers();
         let repeat = if self.eat("whenever") || self.eat_seq(&["every", "time"]) {
             true
         } else if self.eat_any(&["when", "if", "once"]) || self.eat_seq(&["as", "soon", "as"]) {
@@ -377,7 +412,23 @@ impl Parser {
     // ---- questions ----
 
     fn question(&mut self) -> Parse<Query> {
-        while self.eat_any(&OPENERS) {}
+        let mut query = self.question_kind()?;
+        // A negative yes/no ("didn't I touch it") asks the same as the positive one;
+        // a negative "which" or "how many" asks for the objects left out.
+        query.negated = self.negated
+            && query.event.is_some()
+            && matches!(query.ask, Asked::Which | Asked::HowMany);
+        Ok(query)
+    }
+
+    fn question_kind(&mut self) -> Parse<Query> {
+        self.openers();
+        if self.eat_any(&["whether", "if"]) {
+            // "(do you know) whether I touched the red one".
+            let event = self.clause()?;
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::YesNo).event(event).at(time));
+        }
         if self.eat("when") {
             let _ = self.eat_any(&AUXILIARIES) || self.eat_any(&BE);
             let event = self.clause()?;
@@ -401,6 +452,7 @@ impl Parser {
         }
         if self.eat("who") {
             // "who touched the red box": the hand is the only one who can.
+            let _ = self.eat_any(&AUXILIARIES) || self.eat_any(&BE);
             let event = self.hand_does("a verb after 'who'")?;
             let time = self.time(Some(&event))?;
             return Ok(Query::new(Asked::YesNo).event(event).at(time));
@@ -417,17 +469,8 @@ impl Parser {
             self.bump();
             return self.be(&be);
         }
-        if let Some(Word::Attribute(attribute)) = self.tokens.get(self.pos + 1).map(|t| &t.word)
-            && self.peek_plain() == Some("the")
-            && self.peek_plain_at(2) == Some("of")
-        {
+        if let Some(query) = self.attribute_of()? {
             // "(tell me) the colour of the ball".
-            let attribute = *attribute;
-            self.pos += 3;
-            let referent = self.referent()?;
-            let time = self.time(None)?;
-            let mut query = Query::new(Asked::Attribute).referent(referent).at(time);
-            query.attribute = Some(attribute);
             return Ok(query);
         }
         if self.starts_referent() {
@@ -439,6 +482,38 @@ impl Parser {
             "a question starting with 'when', 'what', 'which', 'where', 'how', 'did', 'is' \
              or 'is there'",
         ))
+    }
+
+    /// "the colour of the ball": an attribute question, when the words are one.
+    fn attribute_of(&mut self) -> Parse<Option<Query>> {
+        let Some(Word::Attribute(attribute)) = self.tokens.get(self.pos + 1).map(|t| &t.word)
+        else {
+            return Ok(None);
+        };
+        if self.peek_plain() != Some("the") || self.peek_plain_at(2) != Some("of") {
+            return Ok(None);
+        }
+        let attribute = *attribute;
+        self.pos += 3;
+        let referent = self.referent()?;
+        let time = self.time(None)?;
+        let mut query = Query::new(Asked::Attribute).referent(referent).at(time);
+        query.attribute = Some(attribute);
+        Ok(Some(query))
+    }
+
+    /// "of them", "of the objects" after "which" or "how many": the whole table.
+    fn partitive(&mut self) {
+        if !self.eat("of") {
+            return;
+        }
+        while self
+            .peek_plain()
+            .is_some_and(|w| self.lexicon.is_determiner(w))
+        {
+            self.bump();
+        }
+        let _ = self.eat_word(&Word::Noun) || self.eat_word(&Word::Pronoun);
     }
 
     /// After "how": "how long", "how many", "how often".
@@ -460,12 +535,24 @@ impl Parser {
         if !self.eat("many") {
             return Err(self.expected("'long', 'many' or 'often' after 'how'"));
         }
+        self.partitive();
         let mut filter = if self.starts_referent() {
             self.referent()?
         } else {
             ReferentDescription::default()
         };
         let mut query = Query::new(Asked::HowMany);
+        if let Some(history) = filter.history.take_if(|h| h.anchor.is_none()) {
+            // "how many objects I touched": a count of what the happening was done to.
+            let event = EventPattern {
+                actor: Actor::Hand,
+                action: history.action,
+                target: (!filter.is_any()).then_some(filter),
+            };
+            let time = self.time(Some(&event))?;
+            query.count = Some(CountOf::Objects);
+            return Ok(query.event(event).at(time));
+        }
         if self.eat_any(&AUXILIARIES) {
             let mut event = self.clause()?;
             event.target = Some(filter);
@@ -508,10 +595,24 @@ impl Parser {
             let time = self.time(Some(&event))?;
             return Ok(Query::new(Asked::Where).event(event).at(time));
         }
-        if !self.eat_any(&BE) {
-            return Err(self.expected("'is' or 'did' after 'where'"));
+        if self.peek_plain() == Some("i") {
+            // "(tell me) where I put the red one".
+            let event = self.clause()?;
+            let time = self.time(Some(&event))?;
+            return Ok(Query::new(Asked::Where).event(event).at(time));
         }
-        let referent = self.referent()?;
+        let referent = if self.eat_any(&BE) {
+            self.referent()?
+        } else if self.starts_referent() {
+            // "(do you know) where the red one is".
+            let referent = self.referent()?;
+            if !self.eat_any(&BE) {
+                return Err(self.expected("'is' after the object ('where the red one is')"));
+            }
+            referent
+        } else {
+            return Err(self.expected("'is' or 'did' after 'where'"));
+        };
         // "where was it put", "where is the red one placed": the place it was left.
         if let Some(action) = self.verb() {
             let event = EventPattern {
@@ -555,22 +656,19 @@ impl Parser {
             return Ok(Query::new(Asked::WhatHappened).at(time));
         }
         // "which of them", "which of the objects".
-        if self.eat("of") {
-            while self
-                .peek_plain()
-                .is_some_and(|w| self.lexicon.is_determiner(w))
-            {
-                self.bump();
-            }
-            let _ = self.eat_word(&Word::Noun) || self.eat_word(&Word::Pronoun);
-        }
+        self.partitive();
         // An optional noun phrase: "which red one", "what object".
         let mut head = if self.starts_noun_phrase() {
             self.noun_phrase()?.description
         } else {
             ReferentDescription::default()
         };
+        if self.peek_plain() == Some("i") {
+            // "(tell me) what I touched", "which ones I haven't moved".
+            return self.which_event(head);
+        }
         if self.eat_any(&AUXILIARIES) {
+            self.negation();
             if self.peek_plain() == Some("i")
                 && matches!(self.peek_plain_at(1), Some("do" | "done" | "did"))
             {
@@ -596,6 +694,12 @@ impl Parser {
             && BE.contains(&be.as_str())
         {
             self.bump();
+            if head.is_any()
+                && let Some(query) = self.attribute_of()?
+            {
+                // "what is the colour of the ball".
+                return Ok(query);
+            }
             let present = matches!(be.as_str(), "is" | "am" | "are");
             if self.human() {
                 if self.eat("doing") {
@@ -715,7 +819,23 @@ impl Parser {
             };
             return Ok(Query::new(Asked::YesNo).event(event).at(time));
         }
-        let subject = self.referent()?;
+        let mut subject = self.referent()?;
+        let more = match subject.superlative {
+            // "is the red one closer to me than …": read into the subject's phrase.
+            Some(more) if self.peek_plain() == Some("than") => {
+                self.bump();
+                subject.superlative = None;
+                Some(more)
+            }
+            _ => self.comparative()?,
+        };
+        if let Some(more) = more {
+            let than = self.referent()?;
+            let time = self.time(None)?;
+            let mut query = Query::new(Asked::YesNo).referent(subject).at(time);
+            query.compare = Some(Comparison { more, than });
+            return Ok(query);
+        }
         if self.eat("still") {
             let event = EventPattern {
                 actor: Actor::Object(subject),
@@ -740,6 +860,14 @@ impl Parser {
                 }
             };
             self.particles();
+            let event = if self.by_me() {
+                EventPattern {
+                    actor: Actor::Hand,
+                    ..event
+                }
+            } else {
+                event
+            };
             let time = self.time(Some(&event))?;
             let time = match time {
                 TimeSpec::Default if present && action == Action::Move => TimeSpec::Now,
@@ -766,10 +894,39 @@ impl Parser {
         Ok(with_predicate(query, predicate))
     }
 
+    /// "bigger than", "closer to me than": the measure of a comparison, when one
+    /// follows (the cursor is back where it was if not).
+    fn comparative(&mut self) -> Parse<Option<Superlative>> {
+        let start = self.pos;
+        let more = match self.peek().cloned() {
+            Some(Word::Size(SizeClass::Large)) => {
+                self.bump();
+                Superlative::Largest
+            }
+            Some(Word::Size(SizeClass::Small)) => {
+                self.bump();
+                Superlative::Smallest
+            }
+            Some(Word::Superlative(word)) => {
+                self.bump();
+                self.superlative_tail(word)?
+            }
+            _ => return Ok(None),
+        };
+        if self.eat("than") {
+            Ok(Some(more))
+        } else {
+            self.pos = start;
+            Ok(None)
+        }
+    }
+
     /// Who did what to which object: "I touched the red one", "the blue one appeared",
     /// "the red box been moved" (a passive: anyone moved it).
     fn clause(&mut self) -> Parse<EventPattern> {
+        self.negation();
         if self.human() {
+            self.negation();
             self.eat_any(&["been", "being"]);
             return self.hand_does("a verb (touch, pick up, put down, point at, move, hold, …)");
         }
@@ -794,7 +951,7 @@ impl Parser {
         self.particles();
         if action.takes_object() {
             // "the red box (was) moved": done to it, by anyone.
-            let by_hand = self.eat("by") && (self.human() || self.eat("me"));
+            let by_hand = self.by_me();
             return Ok(EventPattern {
                 actor: if by_hand { Actor::Hand } else { Actor::Anyone },
                 action,
@@ -806,6 +963,16 @@ impl Parser {
             action,
             target: None,
         })
+    }
+
+    /// "by me" after a passive: the hand did it.
+    fn by_me(&mut self) -> bool {
+        let start = self.pos;
+        if self.eat("by") && (self.human() || self.eat("me")) {
+            return true;
+        }
+        self.pos = start;
+        false
     }
 
     /// After "I": the verb and its object.
@@ -878,6 +1045,9 @@ impl Parser {
             self.eat("that");
             let anchor = if self.peek_plain() == Some("i") {
                 self.clause()?
+            } else if matches!(self.peek(), Some(Word::Verb(_))) {
+                // "before picking up the red one": the hand's doing.
+                self.hand_does("a verb")?
             } else {
                 let referent = self.referent()?;
                 let action = event.map_or(Action::Touch, |e| e.action);
@@ -969,6 +1139,14 @@ impl Parser {
                 }
             } else if let Some(history) = self.history_clause(which)? {
                 set_once(&mut description.history, history, "history clause", at)?;
+            } else if let Some(
+                Superlative::Nearest { landmark } | Superlative::Farthest { landmark },
+            ) = description.superlative.as_mut()
+                && matches!(self.peek_plain(), Some("to" | "from"))
+                && let Some(from) = self.landmark_tail()
+            {
+                // "the farthest object from me".
+                *landmark = from;
             } else if self.eat("except") {
                 let except = self.referent()?;
                 description.except = Some(Box::new(except));
@@ -1004,12 +1182,14 @@ impl Parser {
         let mut description = ReferentDescription::default();
         let mut has_head = false;
         let mut which = None;
+        let mut demonstrative = false;
         while self
             .peek_plain()
             .is_some_and(|w| self.lexicon.is_determiner(w))
             && !(self.peek_plain() == Some("that")
                 && self.peek_plain_at(1).is_some_and(|w| w == "i"))
         {
+            demonstrative |= matches!(self.peek_plain(), Some("that" | "this"));
             self.bump();
         }
         if self.eat_word(&Word::Pronoun) {
@@ -1058,6 +1238,14 @@ impl Parser {
                 has_head = true;
                 self.bump();
             }
+            // A bare "that" ("where is that", "anything other than that"): "it".
+            _ if demonstrative
+                && description == ReferentDescription::default()
+                && which.is_none() =>
+            {
+                description.pronoun = true;
+                has_head = true;
+            }
             _ => {}
         }
         Ok(NounPhrase {
@@ -1081,10 +1269,35 @@ impl Parser {
             SuperlativeWord::Nearest => Superlative::Nearest {
                 landmark: self.landmark_tail().unwrap_or(Landmark::Human),
             },
-            SuperlativeWord::Farthest => Superlative::Farthest {
-                landmark: self.landmark_tail().unwrap_or(Landmark::Human),
+            SuperlativeWord::Farthest => match self.side() {
+                // "furthest to my left": the outermost on that side.
+                Some(side) => Superlative::Outermost { side },
+                None => Superlative::Farthest {
+                    landmark: self.landmark_tail().unwrap_or(Landmark::Human),
+                },
             },
         })
+    }
+
+    /// "to my left", "on the right": a side of the table, when one follows (the
+    /// cursor is back where it was if not).
+    fn side(&mut self) -> Option<LateralSide> {
+        let at = self.pos;
+        match self.relation_phrase() {
+            Ok(Some(Phrase::Relation(Relation::OnSide { side }))) => Some(side),
+            _ => {
+                self.pos = at;
+                None
+            }
+        }
+    }
+
+    /// Whether a side of the table follows.
+    fn side_follows(&mut self) -> bool {
+        let at = self.pos;
+        let found = self.side().is_some();
+        self.pos = at;
+        found
     }
 
     /// "leftmost from your side": whose side, after an outermost word.
@@ -1122,6 +1335,7 @@ impl Parser {
         if let Some(Word::Superlative(word)) = self.peek().cloned() {
             self.bump();
             if matches!(word, SuperlativeWord::Nearest | SuperlativeWord::Farthest)
+                && !self.side_follows()
                 && self.landmark_tail().is_none()
                 && self.eat_any(&["to", "from"])
             {

@@ -11,6 +11,8 @@ use std::sync::LazyLock;
 
 /// The lexicon file, compiled in.
 const LEXICON_TOML: &str = include_str!("lexicon.toml");
+/// Words shorter than this are never corrected as slips ("on" is one edit from "in").
+const MIN_CORRECTED_LEN: usize = 4;
 
 /// A superlative word.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -153,6 +155,19 @@ struct LexiconFile {
     pronouns: BTreeMap<String, Vec<String>>,
     determiners: WordList,
     anything: BTreeMap<String, Vec<String>>,
+    fillers: Fillers,
+}
+
+/// Words that add nothing to a question: politeness, hesitation, emphasis.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Fillers {
+    /// Dropped wherever they occur ("please", "hey ripley", "at any point").
+    anywhere: Vec<String>,
+    /// Skipped where a question opens ("and", "um", "so").
+    opening: Vec<String>,
+    /// Skipped where a question closes ("then", "yet", "earlier").
+    closing: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -209,19 +224,145 @@ pub struct Lexicon {
     units: Phrasebook<Unit>,
     particles: HashSet<String>,
     determiners: HashSet<String>,
+    opening: HashSet<String>,
+    closing: HashSet<String>,
     /// Every word the lexicon and the grammar know, for "did you mean …".
     known: Vec<String>,
+    /// Every single word that may appear in a question the grammar reads (the words
+    /// of every phrase, rewrite and filler): a word outside it is a slip or unknown.
+    vocabulary: HashSet<String>,
+    /// The words of the classed phrases (verbs, colours, shapes, …): what a slip is
+    /// first read as, before the function words of rewrites and the grammar.
+    content: HashSet<String>,
 }
 
 /// Words the grammar itself reads (question words, auxiliaries, prepositions): known,
 /// so they are offered as suggestions too.
 pub const GRAMMAR_WORDS: &[&str] = &[
-    "when", "whenever", "what", "which", "where", "how", "long", "many", "often", "did", "do",
-    "does", "have", "has", "had", "was", "were", "is", "am", "are", "i", "you", "me", "my", "your",
-    "there", "left", "right", "of", "on", "to", "near", "before", "after", "ago", "start", "now",
-    "recently", "last", "in", "the", "doing", "see", "happened", "moving", "still", "holding",
-    "else", "except", "been", "being", "times", "if", "once", "give", "bring", "hand", "pass",
-    "fetch", "then", "at", "from", "it",
+    "when",
+    "whenever",
+    "what",
+    "which",
+    "where",
+    "how",
+    "long",
+    "many",
+    "often",
+    "did",
+    "do",
+    "does",
+    "have",
+    "has",
+    "had",
+    "was",
+    "were",
+    "is",
+    "am",
+    "are",
+    "be",
+    "i",
+    "you",
+    "me",
+    "my",
+    "your",
+    "there",
+    "left",
+    "right",
+    "of",
+    "on",
+    "to",
+    "near",
+    "before",
+    "after",
+    "ago",
+    "start",
+    "started",
+    "begin",
+    "begun",
+    "now",
+    "recently",
+    "last",
+    "in",
+    "the",
+    "doing",
+    "done",
+    "see",
+    "happened",
+    "happening",
+    "moving",
+    "still",
+    "holding",
+    "else",
+    "except",
+    "been",
+    "being",
+    "times",
+    "time",
+    "if",
+    "once",
+    "soon",
+    "as",
+    "every",
+    "give",
+    "bring",
+    "hand",
+    "pass",
+    "fetch",
+    "then",
+    "at",
+    "from",
+    "it",
+    "who",
+    "whether",
+    "not",
+    "never",
+    "than",
+    "by",
+    "anyone",
+    "anybody",
+    "someone",
+    "somebody",
+    "other",
+    "another",
+    "all",
+    "them",
+    "during",
+    "within",
+    "over",
+    "past",
+    "since",
+    "for",
+    "back",
+    "out",
+    "earlier",
+    "just",
+    "ever",
+    "already",
+    "also",
+    "really",
+    "actually",
+    "get",
+    "got",
+    "gotten",
+    "can",
+    "and",
+    "second",
+    "seconds",
+    "minute",
+    "minutes",
+    "hour",
+    "hours",
+    "centre",
+    "center",
+    "middle",
+    "table",
+    "imagine",
+    "pretend",
+    "suppose",
+    "add",
+    "or",
+    "kind",
+    "description",
 ];
 
 impl Lexicon {
@@ -230,6 +371,9 @@ impl Lexicon {
         let mut rewrites = Phrasebook::new();
         for (phrase, replacement) in &file.rewrite {
             rewrites.insert(phrase, tokens(replacement));
+        }
+        for phrase in &file.fillers.anywhere {
+            rewrites.insert(phrase, Vec::new());
         }
         let mut words = Phrasebook::new();
         for (action, phrases) in &file.verbs {
@@ -282,6 +426,18 @@ impl Lexicon {
             .collect();
         known.sort();
         known.dedup();
+        let opening: HashSet<String> = file.fillers.opening.iter().cloned().collect();
+        let closing: HashSet<String> = file.fillers.closing.iter().cloned().collect();
+        let vocabulary: HashSet<String> = known
+            .iter()
+            .chain(rewrites.phrases().collect::<Vec<_>>().iter())
+            .chain(file.rewrite.values())
+            .chain(&particles)
+            .chain(&opening)
+            .chain(&closing)
+            .flat_map(|phrase| tokens(phrase))
+            .collect();
+        let content: HashSet<String> = words.phrases().flat_map(|p| tokens(&p)).collect();
         Ok(Self {
             rewrites,
             words,
@@ -289,27 +445,61 @@ impl Lexicon {
             units,
             particles,
             determiners,
+            opening,
+            closing,
             known,
+            vocabulary,
+            content,
         })
     }
 
-    /// The sentence as the grammar reads it: normalised, rewritten, classified.
+    /// A word not in the vocabulary, read as the one known word a single slip away
+    /// ("tuch" → "touch"), when there is exactly one: among the content words first
+    /// ("touch" rather than the "much" of "how much time"), then among all. Short
+    /// words are left alone, as a slip in them too easily makes another word.
+    fn corrected(&self, word: String) -> String {
+        if word.chars().count() < MIN_CORRECTED_LEN
+            || self.vocabulary.contains(&word)
+            || word.chars().any(|c| c.is_ascii_digit())
+        {
+            return word;
+        }
+        let unique_near = |among: &HashSet<String>| -> Option<String> {
+            let mut near = among
+                .iter()
+                .filter(|known| edit_distance(&word, known) == 1);
+            match (near.next(), near.next()) {
+                (Some(only), None) => Some(only.clone()),
+                _ => None,
+            }
+        };
+        let has_near =
+            |among: &HashSet<String>| among.iter().any(|known| edit_distance(&word, known) == 1);
+        if has_near(&self.content) {
+            return unique_near(&self.content).unwrap_or(word);
+        }
+        unique_near(&self.vocabulary).unwrap_or(word)
+    }
+
+    /// The sentence as the grammar reads it: normalised, slips corrected, rewritten,
+    /// classified.
     pub fn read(&self, text: &str) -> Vec<Token> {
-        let words = tokens(text);
+        let said = tokens(text);
+        let words: Vec<String> = said.iter().map(|w| self.corrected(w.clone())).collect();
         // Rewrites first: each output word remembers the speaker's words it came from.
         let mut rewritten: Vec<(String, String, usize)> = Vec::new();
         let mut at = 0;
         while at < words.len() {
             match self.rewrites.longest(&words, at) {
                 Some((replacement, len)) => {
-                    let source = words[at..at + len].join(" ");
+                    let source = said[at..at + len].join(" ");
                     for w in replacement {
                         rewritten.push((w, source.clone(), at + 1));
                     }
                     at += len;
                 }
                 None => {
-                    rewritten.push((words[at].clone(), words[at].clone(), at + 1));
+                    rewritten.push((words[at].clone(), said[at].clone(), at + 1));
                     at += 1;
                 }
             }
@@ -364,6 +554,16 @@ impl Lexicon {
         self.particles.contains(word)
     }
 
+    /// Whether a word may open a question and add nothing ("and", "um", "so").
+    pub fn is_opening_filler(&self, word: &str) -> bool {
+        self.opening.contains(word)
+    }
+
+    /// Whether a word may close a question and add nothing ("then", "yet").
+    pub fn is_closing_filler(&self, word: &str) -> bool {
+        self.closing.contains(word)
+    }
+
     /// Whether a word opens a noun phrase and adds nothing ("the", "a").
     pub fn is_determiner(&self, word: &str) -> bool {
         self.determiners.contains(word)
@@ -381,7 +581,8 @@ impl Lexicon {
     /// to be a slip ("tuch" → "touch").
     pub fn nearest(&self, word: &str) -> Option<&str> {
         let limit = match word.chars().count() {
-            0..=3 => 1,
+            // Too short to tell a slip from another word ("why" is not "who").
+            0..MIN_CORRECTED_LEN => return None,
             _ => 2,
         };
         self.known

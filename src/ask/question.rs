@@ -458,6 +458,20 @@ impl fmt::Display for ReferentDescription {
     }
 }
 
+/// "bigger", "closer to you", "farther to your left": a comparison's measure in the
+/// robot's words.
+pub fn comparative_words(more: Superlative) -> String {
+    match more {
+        Superlative::Largest => "bigger".to_owned(),
+        Superlative::Smallest => "smaller".to_owned(),
+        Superlative::Nearest { landmark } => format!("closer to {}", landmark_words(landmark)),
+        Superlative::Farthest { landmark } => {
+            format!("farther from {}", landmark_words(landmark))
+        }
+        Superlative::Outermost { side } => format!("farther to {}", side.words()),
+    }
+}
+
 /// "second", "third", … for replies.
 pub fn ordinal_word(n: u32) -> String {
     match n {
@@ -606,9 +620,28 @@ pub struct Query {
     /// "is it on my left", "is the red one the biggest").
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub predicate: Option<ReferentDescription>,
+    /// For a `yes_no` about an object: whether it is more so than another ("is the
+    /// red one bigger than the blue one", "is it closer to me than the ball").
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub compare: Option<Comparison>,
+    /// For `which` and `how_many` about a happening: the objects it did *not* happen
+    /// to ("which ones haven't I touched").
+    #[serde(skip_serializing_if = "std::ops::Not::not", default)]
+    pub negated: bool,
     /// When.
     #[serde(default, skip_serializing_if = "TimeSpec::is_default")]
     pub time: TimeSpec,
+}
+
+/// "bigger than the blue one": the measure (as the superlative that would pick the
+/// winner) and the object compared with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Comparison {
+    /// More so in this sense: `largest` for "bigger", `nearest` for "closer to me", …
+    pub more: Superlative,
+    /// The other object.
+    pub than: ReferentDescription,
 }
 
 impl TimeSpec {
@@ -627,6 +660,8 @@ impl Query {
             attribute: None,
             count: None,
             predicate: None,
+            compare: None,
+            negated: false,
             time: TimeSpec::Default,
         }
     }

@@ -167,6 +167,32 @@ fn superlative_key(
     }
 }
 
+/// Whether `a` is more so than `b` in the superlative's sense ("bigger", "closer to
+/// you"), by the same measure that picks "the biggest"; `None` when the measure needs
+/// the hand and the scene has none.
+pub fn more_so(
+    superlative: Superlative,
+    a: &ObjectState,
+    b: &ObjectState,
+    scene: &Moment,
+) -> Option<bool> {
+    let hand = scene.hands.first().map(|h| h.tip);
+    if hand.is_none()
+        && matches!(
+            superlative,
+            Superlative::Nearest {
+                landmark: Landmark::Hand
+            } | Superlative::Farthest {
+                landmark: Landmark::Hand
+            }
+        )
+    {
+        return None;
+    }
+    let key = superlative_key(superlative, hand);
+    Some(key(a) < key(b))
+}
+
 impl<'a> Resolver<'a> {
     /// A resolver over `scene`, `memory`'s history and the conversation's `focus`.
     pub fn new(memory: &'a dyn Memory, scene: &'a Moment, focus: &'a [ObjectId]) -> Self {

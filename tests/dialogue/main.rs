@@ -315,13 +315,66 @@ fn generate(truth: &Truth, entry: &SceneEntry, templates: &Templates, end: f64) 
                             extreme(&present, |i| -volume(i), 0.1 * volume(present[0])),
                         ),
                         "nearest_me" => extreme(&present, |i| at(i).y, SUPERLATIVE_MARGIN_M),
-                        "nearest_you" => extreme(&present, |i| -at(i).y, SUPERLATIVE_MARGIN_M),
+                        "nearest_you" | "farthest_me" => {
+                            extreme(&present, |i| -at(i).y, SUPERLATIVE_MARGIN_M)
+                        }
                         "leftmost" => extreme(&present, |i| at(i).x, SUPERLATIVE_MARGIN_M),
                         "rightmost" => extreme(&present, |i| -at(i).x, SUPERLATIVE_MARGIN_M),
                         other => panic!("templates.toml: unknown measure {other}"),
                     };
                     if let (Some(w), true) = (winner, present.len() > 1) {
                         push(text, None, Expect::Objects(vec![w]));
+                    }
+                }
+                "compare_size" => {
+                    // Asked only where the script's size and volume agree by a margin.
+                    let bigger = |a: usize, b: usize| {
+                        let (sa, sb) = (truth.objects[a].size_m, truth.objects[b].size_m);
+                        let (va, vb) = (truth.volume(a), truth.volume(b));
+                        if sa - sb >= 0.005 && va >= 1.1 * vb {
+                            Some(true)
+                        } else if sb - sa >= 0.005 && vb >= 1.1 * va {
+                            Some(false)
+                        } else {
+                            None
+                        }
+                    };
+                    let asks_smaller = template.measure.as_deref() == Some("smaller");
+                    for &i in &present {
+                        for &j in present.iter().filter(|&&j| j != i) {
+                            let Some(i_bigger) = bigger(i, j) else {
+                                continue;
+                            };
+                            for q in per_object(text, i) {
+                                for q2 in referents(truth, j, forms, synonyms) {
+                                    push(
+                                        &q.replace("{ref2}", &q2),
+                                        None,
+                                        Expect::Yes(i_bigger != asks_smaller),
+                                    );
+                                }
+                            }
+                        }
+                    }
+                }
+                "not_acted" => {
+                    let untouched: Vec<usize> = present
+                        .iter()
+                        .copied()
+                        .filter(|i| !acted.contains(i))
+                        .collect();
+                    let expect = if untouched.is_empty() {
+                        Expect::Nothing
+                    } else {
+                        Expect::Objects(untouched)
+                    };
+                    push(text, None, expect);
+                }
+                "who" => {
+                    for &i in &present {
+                        for q in per_object(text, i) {
+                            push(&q, None, Expect::Yes(acted.contains(&i)));
+                        }
                     }
                 }
                 "identify" => {
@@ -849,35 +902,47 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     for f in &failures {
         println!("  {f}");
     }
-    let tuned = by_split.get("tune").map_or(0.0, pct);
-    let held_out = by_split.get("held_out").map_or(0.0, pct);
+    // Splits named "tune…" were developed on and are held to the floor; the
+    // "held_out…" ones are reported (docs/DIALOGUE.md).
+    let mut tuned = Tally::default();
+    let mut held_out = Tally::default();
+    for (split, t) in &by_split {
+        let sum = if split.starts_with("tune") {
+            &mut tuned
+        } else if split.starts_with("held_out") {
+            &mut held_out
+        } else {
+            continue;
+        };
+        sum.asked += t.asked;
+        sum.right += t.right;
+        sum.not_understood += t.not_understood;
+    }
     let hand = by_split.get("handwritten").map_or(0.0, pct);
-    let count = |split: &str| by_split.get(split).map_or(0, |t| t.asked);
+    let hand_count = by_split.get("handwritten").map_or(0, |t| t.asked);
     println!(
-        "\ngenerated (tune): {} questions, {tuned:.1} %; generated (held out): {} questions, \
-         {held_out:.1} %; handwritten: {} questions, {hand:.1} %",
-        count("tune"),
-        count("held_out"),
-        count("handwritten")
+        "\ngenerated (tune): {} questions, {:.1} %; generated (held out): {} questions, \
+         {:.1} %; handwritten: {hand_count} questions, {hand:.1} %",
+        tuned.asked,
+        pct(&tuned),
+        held_out.asked,
+        pct(&held_out),
     );
     assert!(
-        count("tune") + count("held_out") >= 500,
+        tuned.asked + held_out.asked >= 500,
         "only {} generated questions",
-        count("tune") + count("held_out")
+        tuned.asked + held_out.asked
     );
-    assert!(
-        count("handwritten") >= 100,
-        "fewer than 100 hand-written questions"
-    );
+    assert!(hand_count >= 100, "fewer than 100 hand-written questions");
     assert!(made_up.is_empty(), "fabricated answers: {made_up:#?}");
     assert!(
-        tuned / 100.0 >= MIN_GENERATED,
+        pct(&tuned) / 100.0 >= MIN_GENERATED,
         "generated accuracy below target"
     );
     assert!(
         hand / 100.0 >= MIN_HANDWRITTEN,
         "hand-written accuracy below target"
     );
-    // The held-out split is reported, not held to the floor: it measures how far the
-    // grammar reaches beyond what it was developed on (docs/DIALOGUE.md).
+    // The held-out splits are reported, not held to the floor: they measure how far
+    // the grammar reaches beyond what it was developed on (docs/DIALOGUE.md).
 }
