@@ -40,7 +40,7 @@ const STREAM_RATE_HZ: f64 = 30.0;
 /// Questions asked in turn: every kind the dialogue answers (docs/DIALOGUE.md),
 /// present and past; each is also sent as its typed query to
 /// `POST /v1/query` (the query `/v1/ask` echoes).
-const QUESTIONS: [(&str, &str); 16] = [
+const QUESTIONS: [(&str, &str); 18] = [
     ("when", "when did my hand touch the green one"),
     ("which (history)", "what did I pick up"),
     ("where (now)", "where is the red one"),
@@ -57,6 +57,8 @@ const QUESTIONS: [(&str, &str); 16] = [
     ("how long", "how long did I hold the blue box"),
     ("where (past)", "where was the green ball at the start"),
     ("how many (past)", "how many did I touch"),
+    ("which (negated)", "which ones haven't I touched"),
+    ("yes/no (comparison)", "is the red cylinder bigger than the blue box"),
 ];
 
 struct Sizes {

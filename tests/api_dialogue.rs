@@ -59,7 +59,8 @@ async fn ask_is_the_typed_query_in_words() {
     assert_eq!(again["value"], by_words["value"]);
     assert_eq!(again["answer"], by_words["answer"]);
 
-    // A denial rests on the memory having been searched: no event, a "no".
+    // A denial rests on the memory having been searched: no event, a "no", and the
+    // object it is about.
     let (_, no) = post(
         &server,
         "/v1/ask",
@@ -67,7 +68,10 @@ async fn ask_is_the_typed_query_in_words() {
     )
     .await;
     assert_eq!(no["value"], json!({"kind": "yes_no", "yes": false}));
-    assert_eq!(no["matches"], json!([]));
+    let matches = no["matches"].as_array().unwrap();
+    assert_eq!(matches.len(), 1, "{matches:?}");
+    assert!(matches[0]["object"].is_object(), "{matches:?}");
+    assert!(matches[0]["event"].is_null(), "{matches:?}");
     server.stop().await;
 }
 

@@ -618,7 +618,11 @@ fn yes_no_about_the_past_and_the_present() {
         no.answer,
         "No, I haven't seen you touch the medium-sized blue cylinder."
     );
-    assert!(no.matches.is_empty(), "a denial rests on no event");
+    assert!(
+        no.matches.iter().all(|m| matches!(m, Match::Object(_))),
+        "a denial rests on no event"
+    );
+    assert_eq!(no.focus(), [ObjectId(3)], "it names what it is about");
     let yes = ask_ok(&memory, "did I touch the green one");
     assert_eq!(
         yes.answer,
@@ -957,4 +961,23 @@ fn superlatives_with_their_landmark_after_the_noun() {
     ] {
         assert_eq!(objects(&value(&memory, question)), [want], "{question}");
     }
+}
+
+#[test]
+fn in_front_of_and_behind_are_as_the_human_sees_the_table() {
+    // The human sits at +y: "in front of" an object is towards them, "behind" away.
+    let memory = scene_with_history();
+    assert_eq!(
+        objects(&value(&memory, "which one is behind the red box")),
+        [3]
+    );
+    assert_eq!(
+        objects(&value(&memory, "which one is in front of the red box")),
+        [1]
+    );
+    let mut behind_green = objects(&value(&memory, "what is behind the green ball"));
+    behind_green.sort();
+    assert_eq!(behind_green, [2, 3]);
+    assert!(!yes(&memory, "is the green ball behind the blue cylinder"));
+    assert!(yes(&memory, "is the blue cylinder behind the green ball"));
 }

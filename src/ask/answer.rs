@@ -315,6 +315,9 @@ struct Occurrences {
     actor_words: String,
     /// Notes to add (an object only described, never seen).
     notes: String,
+    /// The one object the pattern's target named, when it named exactly one: what a
+    /// denial is about, for a follow-up's "it".
+    target: Option<ObjectState>,
 }
 
 impl Occurrences {
@@ -536,6 +539,7 @@ impl Context<'_> {
                 Err(stop) => return Ok(Err(stop)),
             },
         };
+        let mut target = None;
         let (target_ids, target_words): (Option<Vec<String>>, String) = match &pattern.target {
             Some(description) if !description.is_any() => {
                 let resolved = if targets == Targets::One && description.except.is_none() {
@@ -556,8 +560,9 @@ impl Context<'_> {
                         for c in &found {
                             notes.push_str(&Self::imagined_note(c));
                         }
-                        let words = if found.len() == 1 {
-                            format!(" {}", speech::object_phrase(&found[0].object))
+                        let words = if let [only] = found.as_slice() {
+                            target = Some(only.object.clone());
+                            format!(" {}", speech::object_phrase(&only.object))
                         } else {
                             format!(" {description}")
                         };
@@ -673,6 +678,7 @@ impl Context<'_> {
             target_words,
             actor_words,
             notes,
+            target,
         }))
     }
 
@@ -727,6 +733,7 @@ impl Context<'_> {
                 target_words,
                 actor_words,
                 notes,
+                target,
             } = found;
             let when_words = time_words(&query.time);
             return Ok(Ok(match events.last() {
@@ -748,9 +755,11 @@ impl Context<'_> {
                         "No, I haven't seen {actor_words} {}{target_words}{when_words}.{notes}",
                         speech::infinitive(event.action)
                     );
+                    // A denial rests on no event; the object it is about is named, so
+                    // that "where is it" follows it.
                     self.answered(
                         sentence,
-                        Vec::new(),
+                        target.into_iter().map(Match::Object).collect(),
                         Value::YesNo { yes: false },
                         confidence,
                     )

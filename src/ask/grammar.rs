@@ -29,9 +29,9 @@
 
 use super::lexicon::{Lexicon, LexiconError, OrdinalWord, SuperlativeWord, Token, Word, lexicon};
 use super::question::{
-    Action, Actor, Asked, CommandWords, Comparison, CountOf, EventPattern, History, HistoryAnchor,
-    Landmark, LateralSide, Query, ReferentDescription, Relation, Sequence, Side, Superlative,
-    TimeSpec, TriggerRequest, Utterance, Viewer, Which,
+    Action, Actor, Asked, CommandWords, Comparison, CountOf, Depth, EventPattern, History,
+    HistoryAnchor, Landmark, LateralSide, Query, ReferentDescription, Relation, Sequence, Side,
+    Superlative, TimeSpec, TriggerRequest, Utterance, Viewer, Which,
 };
 use crate::situation::moment::SizeClass;
 
@@ -643,8 +643,16 @@ impl Parser {
             return Ok(query);
         }
         if self.eat_seq(&["do", "you", "see"]) || self.eat_seq(&["is", "there"]) {
+            // "what do you see on your right": only what is there.
+            let mut filter = ReferentDescription::default();
+            self.predicate_into(&mut filter)?;
             let time = self.time(None)?;
-            return Ok(Query::new(Asked::Scene).at(time));
+            let query = Query::new(Asked::Scene).at(time);
+            return Ok(if filter.is_any() {
+                query
+            } else {
+                query.referent(filter)
+            });
         }
         if self.eat("happened") {
             if self.eat("to") {
@@ -1360,7 +1368,36 @@ impl Parser {
                 anchor: Box::new(anchor),
             })));
         }
+        let depth = if self.eat("behind") {
+            Some(Depth::Behind)
+        } else if self.eat_seq(&["in", "front", "of"]) {
+            Some(Depth::InFront)
+        } else {
+            None
+        };
+        if let Some(depth) = depth {
+            let anchor = self.referent()?;
+            return Ok(Some(Phrase::Relation(Relation::DepthOf {
+                depth,
+                anchor: Box::new(anchor),
+            })));
+        }
         let on = self.eat_any(&["on", "to", "at", "towards", "toward", "in"]);
+        if on {
+            // "on the far left" (read as "on the leftmost"): the outermost there.
+            let at = self.pos;
+            self.eat("the");
+            if let Some(Word::Superlative(
+                word @ (SuperlativeWord::Leftmost | SuperlativeWord::Rightmost),
+            )) = self.peek().cloned()
+            {
+                self.bump();
+                return self
+                    .superlative_tail(word)
+                    .map(|s| Some(Phrase::Superlative(s)));
+            }
+            self.pos = at;
+        }
         let viewer = if self.eat("your") {
             Viewer::Robot
         } else {

@@ -167,7 +167,9 @@ pub fn parse_imagined(
         }
         PlaceWords::Relative(relation) => {
             let anchor_description = match &relation {
-                Relation::SideOf { anchor, .. } | Relation::Near { anchor } => anchor,
+                Relation::SideOf { anchor, .. }
+                | Relation::Near { anchor }
+                | Relation::DepthOf { anchor, .. } => anchor,
                 Relation::OnSide { .. } => {
                     return Err(ImagineError::Anchor {
                         description: description.to_owned(),
@@ -195,13 +197,14 @@ pub fn parse_imagined(
                     });
                 }
             };
-            let dx = match &relation {
-                Relation::SideOf { side, .. } => side.table_x_sign() * BESIDE_OFFSET_M,
+            let (dx, dy) = match &relation {
+                Relation::SideOf { side, .. } => (side.table_x_sign() * BESIDE_OFFSET_M, 0.0),
+                Relation::DepthOf { depth, .. } => (0.0, depth.table_y_sign() * BESIDE_OFFSET_M),
                 // "next to": on whichever side leaves more of the table.
-                _ if anchor.position.x > 0.0 => -BESIDE_OFFSET_M,
-                _ => BESIDE_OFFSET_M,
+                _ if anchor.position.x > 0.0 => (-BESIDE_OFFSET_M, 0.0),
+                _ => (BESIDE_OFFSET_M, 0.0),
             };
-            let at = TablePoint::new(anchor.position.x + dx, anchor.position.y, radius.0);
+            let at = TablePoint::new(anchor.position.x + dx, anchor.position.y + dy, radius.0);
             (
                 at,
                 Placement::Relative {

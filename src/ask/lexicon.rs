@@ -357,6 +357,8 @@ pub const GRAMMAR_WORDS: &[&str] = &[
     "middle",
     "table",
     "imagine",
+    "behind",
+    "front",
     "pretend",
     "suppose",
     "add",

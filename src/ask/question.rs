@@ -113,6 +113,36 @@ pub enum Relation {
         /// Which side.
         side: LateralSide,
     },
+    /// In front of the anchor or behind it, as the human sees the table (one: the
+    /// nearest such).
+    DepthOf {
+        /// In front or behind.
+        depth: Depth,
+        /// The object it is in front of or behind.
+        #[schema(no_recursion)]
+        anchor: Box<ReferentDescription>,
+    },
+}
+
+/// In front of or behind, as the human sees the table: "in front of the red one" is
+/// between it and the human (towards +y), "behind" it is beyond it (towards −y).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Depth {
+    /// Nearer the human.
+    InFront,
+    /// Farther from the human.
+    Behind,
+}
+
+impl Depth {
+    /// +1 when this is towards table +y (the human), −1 towards −y (the robot).
+    pub fn table_y_sign(self) -> f64 {
+        match self {
+            Depth::InFront => 1.0,
+            Depth::Behind => -1.0,
+        }
+    }
 }
 
 /// A superlative: the one object that is most so.
@@ -434,6 +464,10 @@ impl fmt::Display for ReferentDescription {
             }
             Some(Relation::Near { anchor }) => write!(f, " next to {anchor}")?,
             Some(Relation::OnSide { side }) => write!(f, " on {}", side.words())?,
+            Some(Relation::DepthOf { depth, anchor }) => match depth {
+                Depth::InFront => write!(f, " in front of {anchor}")?,
+                Depth::Behind => write!(f, " behind {anchor}")?,
+            },
             None => {}
         }
         if let Some(history) = &self.history {

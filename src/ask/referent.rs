@@ -369,6 +369,26 @@ impl<'a> Resolver<'a> {
                     .collect();
                 pick(pool, mode, |c| c.object.position.distance(at).0)
             }
+            Relation::DepthOf { depth, anchor } => {
+                let anchor = match self.anchor(anchor)? {
+                    Ok(anchor) => anchor,
+                    Err(stop) => return Ok(Step::Stop(stop)),
+                };
+                let sign = depth.table_y_sign();
+                let at = anchor.object.position;
+                let pool: Vec<Candidate> = candidates
+                    .into_iter()
+                    .filter(|c| {
+                        c.object.id != anchor.object.id
+                            && (c.object.position.y - at.y) * sign > SIDE_MARGIN_M
+                    })
+                    .map(|mut c| {
+                        c.confidence *= anchor.confidence;
+                        c
+                    })
+                    .collect();
+                pick(pool, mode, |c| c.object.position.distance(at).0)
+            }
             Relation::Near { anchor } => {
                 let anchor = match self.anchor(anchor)? {
                     Ok(anchor) => anchor,

@@ -37,7 +37,13 @@ pub fn check_query(query: &Query) -> Result<(), ApiError> {
     if let Some(event) = &query.event {
         check_event(event, 0)?;
     }
-    for referent in query.referent.iter().chain(&query.predicate) {
+    let compared = query.compare.as_ref().map(|c| &c.than);
+    for referent in query
+        .referent
+        .iter()
+        .chain(&query.predicate)
+        .chain(compared)
+    {
         check_referent(referent, 0)?;
     }
     Ok(())
@@ -87,7 +93,12 @@ fn check_referent(referent: &ReferentDescription, depth: usize) -> Result<(), Ap
     {
         return Err(bad("history.which.nth counts from 1".to_owned()));
     }
-    if let Some(Relation::SideOf { anchor, .. } | Relation::Near { anchor }) = &referent.relation {
+    if let Some(
+        Relation::SideOf { anchor, .. }
+        | Relation::Near { anchor }
+        | Relation::DepthOf { anchor, .. },
+    ) = &referent.relation
+    {
         check_referent(anchor, depth + 1)?;
     }
     if let Some(except) = &referent.except {
