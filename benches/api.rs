@@ -58,7 +58,10 @@ const QUESTIONS: [(&str, &str); 18] = [
     ("where (past)", "where was the green ball at the start"),
     ("how many (past)", "how many did I touch"),
     ("which (negated)", "which ones haven't I touched"),
-    ("yes/no (comparison)", "is the red cylinder bigger than the blue box"),
+    (
+        "yes/no (comparison)",
+        "is the red cylinder bigger than the blue box",
+    ),
 ];
 
 struct Sizes {

@@ -981,3 +981,23 @@ fn in_front_of_and_behind_are_as_the_human_sees_the_table() {
     assert!(!yes(&memory, "is the green ball behind the blue cylinder"));
     assert!(yes(&memory, "is the blue cylinder behind the green ball"));
 }
+
+#[test]
+fn tags_embedded_attributes_and_unmarked_contractions() {
+    let memory = scene_with_history();
+    assert!(yes(&memory, "I touched the red box, didn't I?"));
+    assert!(!yes(&memory, "i picked up the red one didnt i"));
+    assert_eq!(
+        value(&memory, "could you tell me what colour the ball is"),
+        Value::Attribute {
+            attribute: ripley::ask::question::Attribute::Colour,
+            value: "green".to_owned()
+        }
+    );
+    assert_eq!(objects(&value(&memory, "whats behind the red box")), [3]);
+    assert!(matches!(
+        ask_ok(&memory, "what objects can you see right now").understood.query,
+        Some(ref q) if q.ask == Asked::Scene
+    ));
+    assert!(yes(&memory, "isnt there a green ball"));
+}

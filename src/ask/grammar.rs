@@ -423,6 +423,19 @@ impl Parser {
 
     fn question_kind(&mut self) -> Parse<Query> {
         self.openers();
+        if self.peek_plain() == Some("i") {
+            // "I touched the red one, didn't I?": a statement with a question tag.
+            let event = self.clause()?;
+            let time = self.time(Some(&event))?;
+            let tagged = self.eat_any(&AUXILIARIES) && {
+                self.negation();
+                self.eat("i")
+            };
+            if !tagged {
+                return Err(self.expected("a question tag ('…, didn't I')"));
+            }
+            return Ok(Query::new(Asked::YesNo).event(event).at(time));
+        }
         if self.eat_any(&["whether", "if"]) {
             // "(do you know) whether I touched the red one".
             let event = self.clause()?;
@@ -632,27 +645,26 @@ impl Parser {
         if let Some(Word::Attribute(attribute)) = self.peek() {
             let attribute = *attribute;
             self.bump();
-            if !self.eat_any(&BE) && !self.eat_any(&["does", "do", "did"]) {
+            let referent = if self.eat_any(&BE) || self.eat_any(&["does", "do", "did"]) {
+                self.referent()?
+            } else if self.starts_referent() {
+                // "(tell me) what colour the ball is".
+                let referent = self.referent()?;
+                if !self.eat_any(&BE) {
+                    return Err(self.expected("'is' after the object ('what colour the ball is')"));
+                }
+                referent
+            } else {
                 return Err(self.expected("'is' after the attribute ('what colour is …')"));
-            }
-            let referent = self.referent()?;
+            };
             self.eat_any(&["have", "has"]);
             let time = self.time(None)?;
             let mut query = Query::new(Asked::Attribute).referent(referent).at(time);
             query.attribute = Some(attribute);
             return Ok(query);
         }
-        if self.eat_seq(&["do", "you", "see"]) || self.eat_seq(&["is", "there"]) {
-            // "what do you see on your right": only what is there.
-            let mut filter = ReferentDescription::default();
-            self.predicate_into(&mut filter)?;
-            let time = self.time(None)?;
-            let query = Query::new(Asked::Scene).at(time);
-            return Ok(if filter.is_any() {
-                query
-            } else {
-                query.referent(filter)
-            });
+        if let Some(query) = self.scene_question(ReferentDescription::default())? {
+            return Ok(query);
         }
         if self.eat("happened") {
             if self.eat("to") {
@@ -674,6 +686,10 @@ impl Parser {
         if self.peek_plain() == Some("i") {
             // "(tell me) what I touched", "which ones I haven't moved".
             return self.which_event(head);
+        }
+        if let Some(query) = self.scene_question(head.clone())? {
+            // "what objects do you see", "which red ones are there".
+            return Ok(query);
         }
         if self.eat_any(&AUXILIARIES) {
             self.negation();
@@ -768,6 +784,26 @@ impl Parser {
         Err(self.expected("'did I', 'is' or an attribute after 'what'/'which'"))
     }
 
+    /// "(what) do you see [on your right]", "(what) was there [a minute ago]": the
+    /// scene, or what of it fits `filter` and the relation after.
+    fn scene_question(&mut self, mut filter: ReferentDescription) -> Parse<Option<Query>> {
+        let is_there = self.peek_plain().is_some_and(|w| BE.contains(&w))
+            && self.peek_plain_at(1) == Some("there");
+        if is_there {
+            self.pos += 2;
+        } else if !self.eat_seq(&["do", "you", "see"]) {
+            return Ok(None);
+        }
+        self.predicate_into(&mut filter)?;
+        let time = self.time(None)?;
+        let query = Query::new(Asked::Scene).at(time);
+        Ok(Some(if filter.is_any() {
+            query
+        } else {
+            query.referent(filter)
+        }))
+    }
+
     /// "[which one] did I touch first", "what did I pick up after the green one".
     fn which_event(&mut self, head: ReferentDescription) -> Parse<Query> {
         let mut event = self.clause()?;
@@ -804,6 +840,8 @@ impl Parser {
     /// After a form of "be": existence, the hand's state, an object's state.
     fn be(&mut self, be: &str) -> Parse<Query> {
         let present = matches!(be, "is" | "am" | "are");
+        // "isn't there a green ball" asks the same as "is there".
+        self.negation();
         if self.eat("there") {
             let mut referent = if self.starts_referent() {
                 self.referent()?

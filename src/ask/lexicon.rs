@@ -626,6 +626,28 @@ pub fn lexicon() -> Result<&'static Lexicon, &'static LexiconError> {
     LEXICON.as_ref()
 }
 
+/// Contractions as they are often typed, without the apostrophe; only those that are
+/// no other word ("its", "were", "well" are left alone).
+const UNMARKED_CONTRACTIONS: &[(&str, &str)] = &[
+    ("whats", "what is"),
+    ("wheres", "where is"),
+    ("whos", "who is"),
+    ("thats", "that is"),
+    ("didnt", "did not"),
+    ("dont", "do not"),
+    ("doesnt", "does not"),
+    ("havent", "have not"),
+    ("hasnt", "has not"),
+    ("isnt", "is not"),
+    ("wasnt", "was not"),
+    ("arent", "are not"),
+    ("werent", "were not"),
+    ("cant", "can not"),
+    ("wont", "will not"),
+    ("im", "i am"),
+    ("ive", "i have"),
+];
+
 /// Lower-cases, expands the contractions a spoken question carries ("what's",
 /// "I'm", "haven't"), and splits into words; punctuation other than the hyphen of
 /// a compound ("medium-sized") separates words and is dropped.
@@ -645,7 +667,14 @@ pub fn tokens(text: &str) -> Vec<String> {
         .split(|c: char| !(c.is_alphanumeric() || c == '-'))
         .map(|w| w.trim_matches('-'))
         .filter(|w| !w.is_empty())
-        .map(str::to_owned)
+        .flat_map(|w| {
+            // The same contractions typed without their apostrophe ("whats", "didnt").
+            let whole = UNMARKED_CONTRACTIONS
+                .iter()
+                .find(|(short, _)| *short == w)
+                .map_or(w, |(_, long)| long);
+            whole.split(' ').map(str::to_owned).collect::<Vec<_>>()
+        })
         .collect()
 }
 
