@@ -1000,4 +1000,9 @@ fn tags_embedded_attributes_and_unmarked_contractions() {
         Some(ref q) if q.ask == Asked::Scene
     ));
     assert!(yes(&memory, "isnt there a green ball"));
+    // "else" with nothing spoken of before: else than what? Asked back, not guessed.
+    assert_eq!(
+        ask_ok(&memory, "did I touch anything else").outcome,
+        Outcome::Clarify
+    );
 }

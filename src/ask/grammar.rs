@@ -614,16 +614,7 @@ impl Parser {
             let time = self.time(Some(&event))?;
             return Ok(Query::new(Asked::Where).event(event).at(time));
         }
-        let referent = if self.eat_any(&BE) {
-            self.referent()?
-        } else if self.starts_referent() {
-            // "(do you know) where the red one is".
-            let referent = self.referent()?;
-            if !self.eat_any(&BE) {
-                return Err(self.expected("'is' after the object ('where the red one is')"));
-            }
-            referent
-        } else {
+        let Some(referent) = self.asked_about(&[], "where the red one is")? else {
             return Err(self.expected("'is' or 'did' after 'where'"));
         };
         // "where was it put", "where is the red one placed": the place it was left.
@@ -640,21 +631,35 @@ impl Parser {
         Ok(Query::new(Asked::Where).referent(referent).at(time))
     }
 
+    /// The object a question word asks about: "is the red one" (or `auxiliaries` and
+    /// it), or as an embedded question has it, "the red one is" (`embedded` shows that
+    /// order in the error); `None` when neither follows.
+    fn asked_about(
+        &mut self,
+        auxiliaries: &[&str],
+        embedded: &str,
+    ) -> Parse<Option<ReferentDescription>> {
+        if self.eat_any(&BE) || self.eat_any(auxiliaries) {
+            return self.referent().map(Some);
+        }
+        if !self.starts_referent() {
+            return Ok(None);
+        }
+        let referent = self.referent()?;
+        if !self.eat_any(&BE) {
+            return Err(self.expected(&format!("'is' after the object ('{embedded}')")));
+        }
+        Ok(Some(referent))
+    }
+
     /// After "what"/"which".
     fn what(&mut self) -> Parse<Query> {
         if let Some(Word::Attribute(attribute)) = self.peek() {
             let attribute = *attribute;
             self.bump();
-            let referent = if self.eat_any(&BE) || self.eat_any(&["does", "do", "did"]) {
-                self.referent()?
-            } else if self.starts_referent() {
-                // "(tell me) what colour the ball is".
-                let referent = self.referent()?;
-                if !self.eat_any(&BE) {
-                    return Err(self.expected("'is' after the object ('what colour the ball is')"));
-                }
-                referent
-            } else {
+            let Some(referent) =
+                self.asked_about(&["does", "do", "did"], "what colour the ball is")?
+            else {
                 return Err(self.expected("'is' after the attribute ('what colour is …')"));
             };
             self.eat_any(&["have", "has"]);
@@ -922,7 +927,6 @@ impl Parser {
             return Ok(Query::new(Asked::YesNo).event(event).at(time));
         }
         // "is the red one on my left", "is the ball green", "is it the biggest".
-        let mut subject = subject;
         let mut predicate = ReferentDescription::default();
         self.predicate_into(&mut predicate)?;
         if predicate.is_any() {

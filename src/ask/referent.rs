@@ -18,6 +18,7 @@ use super::speech;
 use crate::memory::event::{Event, ThingKind};
 use crate::memory::store::{EventQuery, time_then_id};
 use crate::situation::moment::{Moment, ObjectId, ObjectState, Presence, Shape};
+use crate::units::TablePoint;
 use std::collections::HashSet;
 
 /// How sure an object is that the model keeps while a hand covers it.
@@ -254,7 +255,12 @@ impl<'a> Resolver<'a> {
             }
         }
         if let Some(except) = &description.except {
-            let excluded: HashSet<ObjectId> = if except.pronoun && except.is_any_but_pronoun() {
+            let else_than_it = except.pronoun && except.is_any_but_pronoun();
+            if else_than_it && self.focus.is_empty() {
+                // "anything else" with nothing spoken of before: else than what?
+                return Ok(Step::Stop(Resolution::NoAntecedent(candidates)));
+            }
+            let excluded: HashSet<ObjectId> = if else_than_it {
                 self.focus.iter().copied().collect()
             } else {
                 match self.filter(except)? {
@@ -350,44 +356,18 @@ impl<'a> Resolver<'a> {
     ) -> Result<Step, MemoryError> {
         let narrowed = match relation {
             Relation::SideOf { side, anchor } => {
-                let anchor = match self.anchor(anchor)? {
-                    Ok(anchor) => anchor,
-                    Err(stop) => return Ok(Step::Stop(stop)),
-                };
                 let sign = side.table_x_sign();
-                let at = anchor.object.position;
-                let pool: Vec<Candidate> = candidates
-                    .into_iter()
-                    .filter(|c| {
-                        c.object.id != anchor.object.id
-                            && (c.object.position.x - at.x) * sign > SIDE_MARGIN_M
-                    })
-                    .map(|mut c| {
-                        c.confidence *= anchor.confidence;
-                        c
-                    })
-                    .collect();
-                pick(pool, mode, |c| c.object.position.distance(at).0)
+                match self.beyond(anchor, candidates, mode, |at, to| (at.x - to.x) * sign)? {
+                    Ok(narrowed) => narrowed,
+                    Err(stop) => return Ok(Step::Stop(stop)),
+                }
             }
             Relation::DepthOf { depth, anchor } => {
-                let anchor = match self.anchor(anchor)? {
-                    Ok(anchor) => anchor,
-                    Err(stop) => return Ok(Step::Stop(stop)),
-                };
                 let sign = depth.table_y_sign();
-                let at = anchor.object.position;
-                let pool: Vec<Candidate> = candidates
-                    .into_iter()
-                    .filter(|c| {
-                        c.object.id != anchor.object.id
-                            && (c.object.position.y - at.y) * sign > SIDE_MARGIN_M
-                    })
-                    .map(|mut c| {
-                        c.confidence *= anchor.confidence;
-                        c
-                    })
-                    .collect();
-                pick(pool, mode, |c| c.object.position.distance(at).0)
+                match self.beyond(anchor, candidates, mode, |at, to| (at.y - to.y) * sign)? {
+                    Ok(narrowed) => narrowed,
+                    Err(stop) => return Ok(Step::Stop(stop)),
+                }
             }
             Relation::Near { anchor } => {
                 let anchor = match self.anchor(anchor)? {
@@ -416,6 +396,33 @@ impl<'a> Resolver<'a> {
             }
         };
         Ok(Step::Narrowed(narrowed))
+    }
+
+    /// The candidates beyond the anchor in one direction (`offset`: how far a place
+    /// lies past the anchor's, metres), the nearest to it first.
+    fn beyond(
+        &self,
+        anchor: &ReferentDescription,
+        candidates: Vec<Candidate>,
+        mode: Mode,
+        offset: impl Fn(TablePoint, TablePoint) -> f64,
+    ) -> Result<Result<Vec<Candidate>, Resolution>, MemoryError> {
+        let anchor = match self.anchor(anchor)? {
+            Ok(anchor) => anchor,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let at = anchor.object.position;
+        let pool: Vec<Candidate> = candidates
+            .into_iter()
+            .filter(|c| {
+                c.object.id != anchor.object.id && offset(c.object.position, at) > SIDE_MARGIN_M
+            })
+            .map(|mut c| {
+                c.confidence *= anchor.confidence;
+                c
+            })
+            .collect();
+        Ok(Ok(pick(pool, mode, |c| c.object.position.distance(at).0)))
     }
 
     fn apply_history(

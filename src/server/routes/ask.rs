@@ -97,8 +97,8 @@ pub enum AskOutcome {
 
 /// What a sentence came to inside the store query.
 enum Said {
-    Reply(Reply),
-    Armed(crate::ask::TriggerRequest, crate::ask::trigger::Armed),
+    Reply(Box<Reply>),
+    Armed(Box<(crate::ask::TriggerRequest, crate::ask::trigger::Armed)>),
 }
 
 /// Maps an ask failure to the API's answer: a bad question is a 4xx, never a 5xx.
@@ -146,10 +146,10 @@ pub async fn ask(
         .query(move |reader| {
             let memory = StoreMemory { reader, now };
             Ok(match hear(&text, &memory, &focus) {
-                Ok(Heard::Answer(reply)) => Ok(Said::Reply(*reply)),
+                Ok(Heard::Answer(reply)) => Ok(Said::Reply(reply)),
                 Ok(Heard::Trigger(request)) => match arm_trigger(&request, &memory, &focus) {
-                    Ok(Ok(armed)) => Ok(Said::Armed(request, armed)),
-                    Ok(Err(reply)) => Ok(Said::Reply(reply)),
+                    Ok(Ok(armed)) => Ok(Said::Armed(Box::new((request, armed)))),
+                    Ok(Err(reply)) => Ok(Said::Reply(Box::new(reply))),
                     Err(e) => Err(AskError::Memory(e)),
                 },
                 Err(e) => Err(e),
@@ -158,8 +158,9 @@ pub async fn ask(
         .await?
         .map_err(ask_error)?;
     let reply = match said {
-        Said::Reply(reply) => reply,
-        Said::Armed(request, armed) => {
+        Said::Reply(reply) => *reply,
+        Said::Armed(armed) => {
+            let (request, armed) = *armed;
             let trigger = state.dialogue().arm(&state, armed)?;
             trigger_reply(&request, &trigger)
         }
