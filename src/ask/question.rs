@@ -113,6 +113,36 @@ pub enum Relation {
         /// Which side.
         side: LateralSide,
     },
+    /// In front of the anchor or behind it, as the human sees the table (one: the
+    /// nearest such).
+    DepthOf {
+        /// In front or behind.
+        depth: Depth,
+        /// The object it is in front of or behind.
+        #[schema(no_recursion)]
+        anchor: Box<ReferentDescription>,
+    },
+}
+
+/// In front of or behind, as the human sees the table: "in front of the red one" is
+/// between it and the human (towards +y), "behind" it is beyond it (towards −y).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Depth {
+    /// Nearer the human.
+    InFront,
+    /// Farther from the human.
+    Behind,
+}
+
+impl Depth {
+    /// +1 when this is towards table +y (the human), −1 towards −y (the robot).
+    pub fn table_y_sign(self) -> f64 {
+        match self {
+            Depth::InFront => 1.0,
+            Depth::Behind => -1.0,
+        }
+    }
 }
 
 /// A superlative: the one object that is most so.
@@ -434,6 +464,10 @@ impl fmt::Display for ReferentDescription {
             }
             Some(Relation::Near { anchor }) => write!(f, " next to {anchor}")?,
             Some(Relation::OnSide { side }) => write!(f, " on {}", side.words())?,
+            Some(Relation::DepthOf { depth, anchor }) => match depth {
+                Depth::InFront => write!(f, " in front of {anchor}")?,
+                Depth::Behind => write!(f, " behind {anchor}")?,
+            },
             None => {}
         }
         if let Some(history) = &self.history {
@@ -455,6 +489,20 @@ impl fmt::Display for ReferentDescription {
             write!(f, " other than {except}")?;
         }
         Ok(())
+    }
+}
+
+/// "bigger", "closer to you", "farther to your left": a comparison's measure in the
+/// robot's words.
+pub fn comparative_words(more: Superlative) -> String {
+    match more {
+        Superlative::Largest => "bigger".to_owned(),
+        Superlative::Smallest => "smaller".to_owned(),
+        Superlative::Nearest { landmark } => format!("closer to {}", landmark_words(landmark)),
+        Superlative::Farthest { landmark } => {
+            format!("farther from {}", landmark_words(landmark))
+        }
+        Superlative::Outermost { side } => format!("farther to {}", side.words()),
     }
 }
 
@@ -606,9 +654,28 @@ pub struct Query {
     /// "is it on my left", "is the red one the biggest").
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub predicate: Option<ReferentDescription>,
+    /// For a `yes_no` about an object: whether it is more so than another ("is the
+    /// red one bigger than the blue one", "is it closer to me than the ball").
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub compare: Option<Comparison>,
+    /// For `which` and `how_many` about a happening: the objects it did *not* happen
+    /// to ("which ones haven't I touched").
+    #[serde(skip_serializing_if = "std::ops::Not::not", default)]
+    pub negated: bool,
     /// When.
     #[serde(default, skip_serializing_if = "TimeSpec::is_default")]
     pub time: TimeSpec,
+}
+
+/// "bigger than the blue one": the measure (as the superlative that would pick the
+/// winner) and the object compared with.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Comparison {
+    /// More so in this sense: `largest` for "bigger", `nearest` for "closer to me", …
+    pub more: Superlative,
+    /// The other object.
+    pub than: ReferentDescription,
 }
 
 impl TimeSpec {
@@ -627,6 +694,8 @@ impl Query {
             attribute: None,
             count: None,
             predicate: None,
+            compare: None,
+            negated: false,
             time: TimeSpec::Default,
         }
     }

@@ -18,6 +18,7 @@ use super::speech;
 use crate::memory::event::{Event, ThingKind};
 use crate::memory::store::{EventQuery, time_then_id};
 use crate::situation::moment::{Moment, ObjectId, ObjectState, Presence, Shape};
+use crate::units::TablePoint;
 use std::collections::HashSet;
 
 /// How sure an object is that the model keeps while a hand covers it.
@@ -167,6 +168,32 @@ fn superlative_key(
     }
 }
 
+/// Whether `a` is more so than `b` in the superlative's sense ("bigger", "closer to
+/// you"), by the same measure that picks "the biggest"; `None` when the measure needs
+/// the hand and the scene has none.
+pub fn more_so(
+    superlative: Superlative,
+    a: &ObjectState,
+    b: &ObjectState,
+    scene: &Moment,
+) -> Option<bool> {
+    let hand = scene.hands.first().map(|h| h.tip);
+    if hand.is_none()
+        && matches!(
+            superlative,
+            Superlative::Nearest {
+                landmark: Landmark::Hand
+            } | Superlative::Farthest {
+                landmark: Landmark::Hand
+            }
+        )
+    {
+        return None;
+    }
+    let key = superlative_key(superlative, hand);
+    Some(key(a) < key(b))
+}
+
 impl<'a> Resolver<'a> {
     /// A resolver over `scene`, `memory`'s history and the conversation's `focus`.
     pub fn new(memory: &'a dyn Memory, scene: &'a Moment, focus: &'a [ObjectId]) -> Self {
@@ -228,7 +255,12 @@ impl<'a> Resolver<'a> {
             }
         }
         if let Some(except) = &description.except {
-            let excluded: HashSet<ObjectId> = if except.pronoun && except.is_any_but_pronoun() {
+            let else_than_it = except.pronoun && except.is_any_but_pronoun();
+            if else_than_it && self.focus.is_empty() {
+                // "anything else" with nothing spoken of before: else than what?
+                return Ok(Step::Stop(Resolution::NoAntecedent(candidates)));
+            }
+            let excluded: HashSet<ObjectId> = if else_than_it {
                 self.focus.iter().copied().collect()
             } else {
                 match self.filter(except)? {
@@ -324,24 +356,18 @@ impl<'a> Resolver<'a> {
     ) -> Result<Step, MemoryError> {
         let narrowed = match relation {
             Relation::SideOf { side, anchor } => {
-                let anchor = match self.anchor(anchor)? {
-                    Ok(anchor) => anchor,
-                    Err(stop) => return Ok(Step::Stop(stop)),
-                };
                 let sign = side.table_x_sign();
-                let at = anchor.object.position;
-                let pool: Vec<Candidate> = candidates
-                    .into_iter()
-                    .filter(|c| {
-                        c.object.id != anchor.object.id
-                            && (c.object.position.x - at.x) * sign > SIDE_MARGIN_M
-                    })
-                    .map(|mut c| {
-                        c.confidence *= anchor.confidence;
-                        c
-                    })
-                    .collect();
-                pick(pool, mode, |c| c.object.position.distance(at).0)
+                match self.beyond(anchor, candidates, mode, |at, to| (at.x - to.x) * sign)? {
+                    Ok(narrowed) => narrowed,
+                    Err(stop) => return Ok(Step::Stop(stop)),
+                }
+            }
+            Relation::DepthOf { depth, anchor } => {
+                let sign = depth.table_y_sign();
+                match self.beyond(anchor, candidates, mode, |at, to| (at.y - to.y) * sign)? {
+                    Ok(narrowed) => narrowed,
+                    Err(stop) => return Ok(Step::Stop(stop)),
+                }
             }
             Relation::Near { anchor } => {
                 let anchor = match self.anchor(anchor)? {
@@ -370,6 +396,33 @@ impl<'a> Resolver<'a> {
             }
         };
         Ok(Step::Narrowed(narrowed))
+    }
+
+    /// The candidates beyond the anchor in one direction (`offset`: how far a place
+    /// lies past the anchor's, metres), the nearest to it first.
+    fn beyond(
+        &self,
+        anchor: &ReferentDescription,
+        candidates: Vec<Candidate>,
+        mode: Mode,
+        offset: impl Fn(TablePoint, TablePoint) -> f64,
+    ) -> Result<Result<Vec<Candidate>, Resolution>, MemoryError> {
+        let anchor = match self.anchor(anchor)? {
+            Ok(anchor) => anchor,
+            Err(stop) => return Ok(Err(stop)),
+        };
+        let at = anchor.object.position;
+        let pool: Vec<Candidate> = candidates
+            .into_iter()
+            .filter(|c| {
+                c.object.id != anchor.object.id && offset(c.object.position, at) > SIDE_MARGIN_M
+            })
+            .map(|mut c| {
+                c.confidence *= anchor.confidence;
+                c
+            })
+            .collect();
+        Ok(Ok(pick(pool, mode, |c| c.object.position.distance(at).0)))
     }
 
     fn apply_history(
