@@ -1,6 +1,8 @@
 //! The dialogue corpus: questions a person asks the table-top robot, generated from
 //! templates × synonyms × referents (`templates.toml`) over every shipped scenario
-//! (`scenes.toml`), and written by hand in free phrasing (`handwritten.toml`).
+//! (`scenes.toml`), and written by hand in free phrasing (`handwritten.toml`, and
+//! `unseen.toml`, written without reading the grammar, so it measures what a new user
+//! would get).
 //!
 //! Each scenario runs through the real pipeline (`simulation::simulate`, the code
 //! path of `ripley simulate`) into a store; the questions are then asked of that
@@ -41,6 +43,8 @@ const PLACE_TOLERANCE_M: f64 = 0.06;
 const SIDE_DOUBT_M: f64 = 0.03;
 /// Superlatives are asked only when the winner leads by this much (metres).
 const SUPERLATIVE_MARGIN_M: f64 = 0.02;
+/// The split of `unseen.toml`: reported, not held to a floor.
+const UNSEEN: &str = "unseen";
 /// A fixed session start, so runs are comparable.
 const SESSION_START: &str = "2026-01-01T12:00:00Z";
 
@@ -554,14 +558,14 @@ fn generate(truth: &Truth, entry: &SceneEntry, templates: &Templates, end: f64) 
     items
 }
 
-/// The hand-written questions of one scene.
-fn handwritten(truth: &Truth, scenario: &str, all: &Handwritten) -> Vec<Item> {
+/// The hand-written questions of one scene, from the file of `split`.
+fn handwritten(truth: &Truth, scenario: &str, all: &Handwritten, split: &str) -> Vec<Item> {
     let index = |name: &str| {
         truth
             .objects
             .iter()
             .position(|o| o.name == name)
-            .unwrap_or_else(|| panic!("handwritten.toml: {scenario} has no object {name}"))
+            .unwrap_or_else(|| panic!("{split}.toml: {scenario} has no object {name}"))
     };
     all.q
         .iter()
@@ -586,12 +590,12 @@ fn handwritten(truth: &Truth, scenario: &str, all: &Handwritten) -> Vec<Item> {
             } else if q.clarify == Some(true) {
                 Expect::Clarify
             } else {
-                panic!("handwritten.toml: {:?} has no expected answer", q.turns)
+                panic!("{split}.toml: {:?} has no expected answer", q.turns)
             };
             Item {
                 scenario: scenario.to_owned(),
                 at: q.at,
-                split: "handwritten".to_owned(),
+                split: split.to_owned(),
                 kind: q.kind.clone(),
                 turns: q.turns.clone(),
                 expect,
@@ -726,6 +730,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     let scenes: Scenes = toml::from_str(&read("scenes.toml")).expect("scenes.toml");
     let templates: Templates = toml::from_str(&read("templates.toml")).expect("templates.toml");
     let written: Handwritten = toml::from_str(&read("handwritten.toml")).expect("handwritten.toml");
+    let unseen: Handwritten = toml::from_str(&read("unseen.toml")).expect("unseen.toml");
     let config = Config::load(Path::new("config/default.toml")).expect("shipped config");
     let start: DateTime<Utc> = SESSION_START.parse().expect("RFC 3339");
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -737,7 +742,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
 
     let mut tallies: BTreeMap<(String, String), Tally> = BTreeMap::new();
     let mut failures: Vec<String> = Vec::new();
-    let mut made_up: Vec<String> = Vec::new();
+    let mut made_up: Vec<(String, String)> = Vec::new();
     let mut by_split: BTreeMap<String, Tally> = BTreeMap::new();
     for entry in &scenes.scene {
         let truth = Truth::load(&config, &entry.scenario, &entry.colours);
@@ -751,7 +756,13 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         let names = name_objects(&truth, &reader, end);
         let known = known_objects(&reader, end);
         let mut items = generate(&truth, entry, &templates, end);
-        items.extend(handwritten(&truth, &entry.scenario, &written));
+        items.extend(handwritten(
+            &truth,
+            &entry.scenario,
+            &written,
+            "handwritten",
+        ));
+        items.extend(handwritten(&truth, &entry.scenario, &unseen, UNSEEN));
         for item in items {
             let t = item.at.unwrap_or(end + 1.0);
             let now = reader
@@ -789,7 +800,13 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
                 Some(Ok(reply)) => {
                     let ungrounded = fabricated(&reply, &reader, &known);
                     if !ungrounded.is_empty() {
-                        made_up.push(format!("{}: {question}: {ungrounded:?}", item.scenario));
+                        made_up.push((
+                            item.split.clone(),
+                            format!(
+                                "[{}] {} {}: {question}: {ungrounded:?}",
+                                item.split, item.scenario, item.kind
+                            ),
+                        ));
                     }
                     if correct(&item.expect, &reply, &names) {
                         tally.right += 1;
@@ -842,7 +859,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         );
     }
     println!("\nfabricated: {}", made_up.len());
-    for f in &made_up {
+    for (_, f) in &made_up {
         println!("  FABRICATED {f}");
     }
     println!("\nwrong or not understood ({}):", failures.len());
@@ -852,13 +869,16 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     let tuned = by_split.get("tune").map_or(0.0, pct);
     let held_out = by_split.get("held_out").map_or(0.0, pct);
     let hand = by_split.get("handwritten").map_or(0.0, pct);
+    let unseen = by_split.get(UNSEEN).map_or(0.0, pct);
     let count = |split: &str| by_split.get(split).map_or(0, |t| t.asked);
     println!(
         "\ngenerated (tune): {} questions, {tuned:.1} %; generated (held out): {} questions, \
-         {held_out:.1} %; handwritten: {} questions, {hand:.1} %",
+         {held_out:.1} %; handwritten: {} questions, {hand:.1} %; unseen: {} questions, \
+         {unseen:.1} %",
         count("tune"),
         count("held_out"),
-        count("handwritten")
+        count("handwritten"),
+        count(UNSEEN)
     );
     assert!(
         count("tune") + count("held_out") >= 500,
@@ -869,7 +889,15 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         count("handwritten") >= 100,
         "fewer than 100 hand-written questions"
     );
-    assert!(made_up.is_empty(), "fabricated answers: {made_up:#?}");
+    let held_to_honesty: Vec<&String> = made_up
+        .iter()
+        .filter(|(split, _)| split != UNSEEN)
+        .map(|(_, f)| f)
+        .collect();
+    assert!(
+        held_to_honesty.is_empty(),
+        "fabricated answers: {held_to_honesty:#?}"
+    );
     assert!(
         tuned / 100.0 >= MIN_GENERATED,
         "generated accuracy below target"
@@ -878,6 +906,6 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         hand / 100.0 >= MIN_HANDWRITTEN,
         "hand-written accuracy below target"
     );
-    // The held-out split is reported, not held to the floor: it measures how far the
-    // grammar reaches beyond what it was developed on (docs/DIALOGUE.md).
+    // The held-out and unseen splits are reported, not held to the floor: they measure
+    // how far the grammar reaches beyond what it was developed on (docs/DIALOGUE.md).
 }
