@@ -43,7 +43,7 @@ const PLACE_TOLERANCE_M: f64 = 0.06;
 const SIDE_DOUBT_M: f64 = 0.03;
 /// Superlatives are asked only when the winner leads by this much (metres).
 const SUPERLATIVE_MARGIN_M: f64 = 0.02;
-/// The split of `unseen.toml`: reported, not held to a floor.
+/// The split of `unseen.toml`: its accuracy is reported, not held to a floor.
 const UNSEEN: &str = "unseen";
 /// A fixed session start, so runs are comparable.
 const SESSION_START: &str = "2026-01-01T12:00:00Z";
@@ -742,7 +742,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
 
     let mut tallies: BTreeMap<(String, String), Tally> = BTreeMap::new();
     let mut failures: Vec<String> = Vec::new();
-    let mut made_up: Vec<(String, String)> = Vec::new();
+    let mut made_up: Vec<String> = Vec::new();
     let mut by_split: BTreeMap<String, Tally> = BTreeMap::new();
     for entry in &scenes.scene {
         let truth = Truth::load(&config, &entry.scenario, &entry.colours);
@@ -800,12 +800,9 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
                 Some(Ok(reply)) => {
                     let ungrounded = fabricated(&reply, &reader, &known);
                     if !ungrounded.is_empty() {
-                        made_up.push((
-                            item.split.clone(),
-                            format!(
-                                "[{}] {} {}: {question}: {ungrounded:?}",
-                                item.split, item.scenario, item.kind
-                            ),
+                        made_up.push(format!(
+                            "[{}] {} {}: {question}: {ungrounded:?}",
+                            item.split, item.scenario, item.kind
                         ));
                     }
                     if correct(&item.expect, &reply, &names) {
@@ -859,7 +856,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         );
     }
     println!("\nfabricated: {}", made_up.len());
-    for (_, f) in &made_up {
+    for f in &made_up {
         println!("  FABRICATED {f}");
     }
     println!("\nwrong or not understood ({}):", failures.len());
@@ -889,15 +886,9 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         count("handwritten") >= 100,
         "fewer than 100 hand-written questions"
     );
-    let held_to_honesty: Vec<&String> = made_up
-        .iter()
-        .filter(|(split, _)| split != UNSEEN)
-        .map(|(_, f)| f)
-        .collect();
-    assert!(
-        held_to_honesty.is_empty(),
-        "fabricated answers: {held_to_honesty:#?}"
-    );
+    // Honesty is held on every split, the unseen one too: a question not understood is
+    // a 422, never a made-up answer.
+    assert!(made_up.is_empty(), "fabricated answers: {made_up:#?}");
     assert!(
         tuned / 100.0 >= MIN_GENERATED,
         "generated accuracy below target"
