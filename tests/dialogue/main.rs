@@ -1,6 +1,8 @@
 //! The dialogue corpus: questions a person asks the table-top robot, generated from
 //! templates × synonyms × referents (`templates.toml`) over every shipped scenario
-//! (`scenes.toml`), and written by hand in free phrasing (`handwritten.toml`).
+//! (`scenes.toml`), and written by hand in free phrasing (`handwritten.toml`, and
+//! `unseen.toml`, written without reading the grammar, so it measures what a new user
+//! would get).
 //!
 //! Each scenario runs through the real pipeline (`simulation::simulate`, the code
 //! path of `ripley simulate`) into a store; the questions are then asked of that
@@ -41,6 +43,8 @@ const PLACE_TOLERANCE_M: f64 = 0.06;
 const SIDE_DOUBT_M: f64 = 0.03;
 /// Superlatives are asked only when the winner leads by this much (metres).
 const SUPERLATIVE_MARGIN_M: f64 = 0.02;
+/// The split of `unseen.toml`: its accuracy is reported, not held to a floor.
+const UNSEEN: &str = "unseen";
 /// A fixed session start, so runs are comparable.
 const SESSION_START: &str = "2026-01-01T12:00:00Z";
 
@@ -607,14 +611,14 @@ fn generate(truth: &Truth, entry: &SceneEntry, templates: &Templates, end: f64) 
     items
 }
 
-/// The hand-written questions of one scene.
-fn handwritten(truth: &Truth, scenario: &str, all: &Handwritten) -> Vec<Item> {
+/// The hand-written questions of one scene, from the file of `split`.
+fn handwritten(truth: &Truth, scenario: &str, all: &Handwritten, split: &str) -> Vec<Item> {
     let index = |name: &str| {
         truth
             .objects
             .iter()
             .position(|o| o.name == name)
-            .unwrap_or_else(|| panic!("handwritten.toml: {scenario} has no object {name}"))
+            .unwrap_or_else(|| panic!("{split}.toml: {scenario} has no object {name}"))
     };
     all.q
         .iter()
@@ -639,12 +643,12 @@ fn handwritten(truth: &Truth, scenario: &str, all: &Handwritten) -> Vec<Item> {
             } else if q.clarify == Some(true) {
                 Expect::Clarify
             } else {
-                panic!("handwritten.toml: {:?} has no expected answer", q.turns)
+                panic!("{split}.toml: {:?} has no expected answer", q.turns)
             };
             Item {
                 scenario: scenario.to_owned(),
                 at: q.at,
-                split: "handwritten".to_owned(),
+                split: split.to_owned(),
                 kind: q.kind.clone(),
                 turns: q.turns.clone(),
                 expect,
@@ -779,6 +783,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     let scenes: Scenes = toml::from_str(&read("scenes.toml")).expect("scenes.toml");
     let templates: Templates = toml::from_str(&read("templates.toml")).expect("templates.toml");
     let written: Handwritten = toml::from_str(&read("handwritten.toml")).expect("handwritten.toml");
+    let unseen: Handwritten = toml::from_str(&read("unseen.toml")).expect("unseen.toml");
     let config = Config::load(Path::new("config/default.toml")).expect("shipped config");
     let start: DateTime<Utc> = SESSION_START.parse().expect("RFC 3339");
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -804,7 +809,13 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         let names = name_objects(&truth, &reader, end);
         let known = known_objects(&reader, end);
         let mut items = generate(&truth, entry, &templates, end);
-        items.extend(handwritten(&truth, &entry.scenario, &written));
+        items.extend(handwritten(
+            &truth,
+            &entry.scenario,
+            &written,
+            "handwritten",
+        ));
+        items.extend(handwritten(&truth, &entry.scenario, &unseen, UNSEEN));
         for item in items {
             let t = item.at.unwrap_or(end + 1.0);
             let now = reader
@@ -842,7 +853,10 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
                 Some(Ok(reply)) => {
                     let ungrounded = fabricated(&reply, &reader, &known);
                     if !ungrounded.is_empty() {
-                        made_up.push(format!("{}: {question}: {ungrounded:?}", item.scenario));
+                        made_up.push(format!(
+                            "[{}] {} {}: {question}: {ungrounded:?}",
+                            item.split, item.scenario, item.kind
+                        ));
                     }
                     if correct(&item.expect, &reply, &names) {
                         tally.right += 1;
@@ -920,9 +934,12 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     }
     let hand = by_split.get("handwritten").map_or(0.0, pct);
     let hand_count = by_split.get("handwritten").map_or(0, |t| t.asked);
+    let unseen = by_split.get(UNSEEN).map_or(0.0, pct);
+    let unseen_count = by_split.get(UNSEEN).map_or(0, |t| t.asked);
     println!(
         "\ngenerated (tune): {} questions, {:.1} %; generated (held out): {} questions, \
-         {:.1} %; handwritten: {hand_count} questions, {hand:.1} %",
+         {:.1} %; handwritten: {hand_count} questions, {hand:.1} %; unseen: {unseen_count} \
+         questions, {unseen:.1} %",
         tuned.asked,
         pct(&tuned),
         held_out.asked,
@@ -934,6 +951,8 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         tuned.asked + held_out.asked
     );
     assert!(hand_count >= 100, "fewer than 100 hand-written questions");
+    // Honesty is held on every split, the unseen one too: a question not understood is
+    // a 422, never a made-up answer.
     assert!(made_up.is_empty(), "fabricated answers: {made_up:#?}");
     assert!(
         pct(&tuned) / 100.0 >= MIN_GENERATED,
@@ -943,6 +962,6 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         hand / 100.0 >= MIN_HANDWRITTEN,
         "hand-written accuracy below target"
     );
-    // The held-out splits are reported, not held to the floor: they measure how far
-    // the grammar reaches beyond what it was developed on (docs/DIALOGUE.md).
+    // The held-out and unseen splits are reported, not held to the floor: they measure
+    // how far the grammar reaches beyond what it was developed on (docs/DIALOGUE.md).
 }
