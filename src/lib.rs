@@ -23,6 +23,7 @@ pub mod config;
 pub mod config_loader;
 pub mod dashboard;
 pub mod dataset;
+pub mod evaluation;
 pub mod frame;
 pub mod geometry;
 pub mod memory;

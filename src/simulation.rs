@@ -5,11 +5,13 @@
 use crate::camera::config::SourceKind;
 use crate::camera::synthetic::Scenario;
 use crate::config::Config;
+use crate::frame::SessionTime;
 use crate::memory::event::{Event, EventKind, ThingKind, ThingRef};
 use crate::memory::store::{EventQuery, StoreConfig};
 use crate::pipeline::assemble::FlowMode;
 use crate::pipeline::stats::StageSnapshot;
 use crate::runtime::{self, RunOptions, RuntimeError};
+use crate::situation::moment::Moment;
 use crate::units::TablePoint;
 use chrono::{DateTime, Utc};
 use std::collections::BTreeSet;
@@ -32,8 +34,13 @@ const ALWAYS_SCORED: [EventKind; 4] = [
 /// What a simulation gives.
 pub struct SimulationRun {
     pub events: Vec<Event>,
+    /// Every moment the store kept (it keeps one when the scene changed), in time order.
+    pub moments: Vec<Moment>,
     pub stages: Vec<StageSnapshot>,
 }
+
+/// Moments closer than this in time are one stored moment, seconds (far below a frame).
+const MOMENT_STEP_S: f64 = 1e-4;
 
 /// Runs `scenario_path` through the pipeline of `config` (its camera source is set to
 /// the synthetic world playing that scenario once), storing into `db`.
@@ -67,9 +74,16 @@ pub async fn simulate(
     pipeline.finished().await;
     let status = pipeline.status();
     let stages = pipeline.view.stats.snapshot();
-    let events = {
+    let (events, moments) = {
         let mut store = pipeline.store.lock().unwrap_or_else(|p| p.into_inner());
         store.flush()?;
+        let mut moments: Vec<Moment> = Vec::new();
+        // Before the session started: its first moment is the first after this.
+        let mut after = SessionTime(-1.0);
+        while let Some(moment) = store.read().moment_after(after)? {
+            after = SessionTime(moment.t.0 + MOMENT_STEP_S);
+            moments.push(moment);
+        }
         let mut all = Vec::new();
         let mut query = EventQuery::default();
         loop {
@@ -80,7 +94,7 @@ pub async fn simulate(
                 None => break,
             }
         }
-        all
+        (all, moments)
     };
     pipeline.shutdown().await?;
     if let Some(stage) = status.failed.first() {
@@ -88,7 +102,11 @@ pub async fn simulate(
             stage: stage.to_string(),
         });
     }
-    Ok(SimulationRun { events, stages })
+    Ok(SimulationRun {
+        events,
+        moments,
+        stages,
+    })
 }
 
 /// Precision, recall and timing error against `[[expect]]`.
@@ -129,8 +147,9 @@ fn name_of(scenario: &Scenario, thing: &ThingRef, t: f64) -> Option<Option<usize
         .map(|(i, _)| Some(i))
 }
 
-/// Which scenario thing an event is about: the object of a relation, else its subject.
-fn event_target(scenario: &Scenario, e: &Event) -> Option<Option<usize>> {
+/// Which scenario thing an event is about: the object of a relation, else its subject
+/// (`Some(None)`: a hand; `None`: nothing of the scenario near where the event places it).
+pub fn event_target(scenario: &Scenario, e: &Event) -> Option<Option<usize>> {
     match &e.object {
         Some(object) => name_of(scenario, object, e.t_s),
         None => name_of(scenario, &e.subject, e.t_s),

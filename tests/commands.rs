@@ -96,9 +96,15 @@ fn files_in(dir: &Path) -> usize {
 fn every_flag_in_the_table_is_accepted_by_its_command() {
     let rows = readme_commands();
     assert!(rows.len() >= 9, "{rows:?}");
-    for (key, usage) in rows {
-        let name = key.split_whitespace().next().unwrap_or_default();
-        let help = ok(&root(), &[name, "--help"]);
+    for (_, usage) in rows {
+        // The command and its subcommand, if any: the words before the first flag.
+        let mut args: Vec<&str> = usage
+            .split_whitespace()
+            .take_while(|w| !w.starts_with(['-', '[', '(']))
+            .collect();
+        let name = args.join(" ");
+        args.push("--help");
+        let help = ok(&root(), &args);
         for flag in usage
             .split(|c: char| c.is_whitespace() || "[]()|".contains(c))
             .filter(|w| w.starts_with("--"))
@@ -275,6 +281,63 @@ fn offline_commands_do_what_the_table_says() {
         "{reply}"
     );
     checked("ask");
+
+    // scenarios generate: valid episode files, the same text for the same seed.
+    let generate = |out: &str| {
+        ok(
+            cwd,
+            &[
+                "scenarios",
+                "generate",
+                "--seed",
+                "1000000",
+                "--count",
+                "2",
+                "--out",
+                out,
+            ],
+        )
+    };
+    let stdout = generate("episodes");
+    assert!(stdout.contains("generated 2 episodes"), "{stdout}");
+    assert_eq!(files_in(&cwd.join("episodes")), 2);
+    generate("again");
+    for seed in ["1000000", "1000001"] {
+        let file = format!("episode-{seed}.toml");
+        let text = std::fs::read_to_string(cwd.join("episodes").join(&file)).expect("episode");
+        ripley::camera::synthetic::Scenario::parse(&text, &file).expect("a valid scenario");
+        let again = std::fs::read_to_string(cwd.join("again").join(&file)).expect("episode");
+        assert_eq!(text, again);
+    }
+    checked("scenarios");
+
+    // evaluate: the pipeline on them, the table, the summary line last.
+    let stdout = ok(
+        cwd,
+        &["evaluate", "--episodes", "episodes", "--seeds", "test"],
+    );
+    let last = stdout.lines().last().unwrap_or_default();
+    assert!(last.starts_with("episodes=2 precision="), "{stdout}");
+    for key in [
+        "recall=",
+        "timing_p95_s=",
+        "id_switch_free=",
+        "phantom_motion=",
+        "size_error_p95_m=",
+    ] {
+        assert!(last.contains(key), "{stdout}");
+    }
+    assert!(stdout.contains("| touch_start |"), "{stdout}");
+    let out = ripley_in(
+        cwd,
+        &["evaluate", "--episodes", "episodes", "--seeds", "dev"],
+        &[],
+    );
+    assert!(
+        !out.status.success(),
+        "no dev episodes there, yet it succeeded"
+    );
+    checked("evaluate");
 
     // record: both cameras of the config (the synthetic world), playable as a replay.
     let config = shipped("config/default.toml");

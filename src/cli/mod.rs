@@ -4,9 +4,11 @@
 mod ask;
 mod common;
 mod eval;
+mod evaluate;
 mod progress;
 mod record;
 mod render;
+mod scenarios;
 mod serve;
 mod simulate;
 mod train;
@@ -47,6 +49,10 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Draw a scenario's stereo frames and ground-truth masks into a folder.
     Render(render::RenderArgs),
+    /// Generated episodes: `scenarios generate --seed S --count N --out DIR`.
+    Scenarios(scenarios::ScenariosArgs),
+    /// Run the whole pipeline on generated episodes, scored against their ground truth; last line the summary.
+    Evaluate(evaluate::EvaluateArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -56,6 +62,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Serve(args) => serve::run(args),
         Command::Ask(args) => ask::run(args),
         Command::Render(args) => render::run(args),
+        Command::Scenarios(args) => scenarios::run(args),
+        Command::Evaluate(args) => evaluate::run(args),
         Command::Version => {
             println!(
                 "ripley {} (features: {})",

@@ -172,7 +172,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
                     name: &o.name,
                     class: ripley::camera::synthetic::object_class(i),
                     centre: [p.centre.x, p.centre.y, p.centre.z],
-                    held: p.held,
+                    held: p.held_by.is_some(),
                 })
                 .collect(),
         };

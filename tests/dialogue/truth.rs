@@ -81,7 +81,9 @@ impl Truth {
 
     /// Whether the hand holds object `i` at `t` (the script's grip).
     pub fn held(&self, i: usize, t: f64) -> bool {
-        self.scenario.state_at(Seconds(t)).objects[i].held
+        self.scenario.state_at(Seconds(t)).objects[i]
+            .held_by
+            .is_some()
     }
 
     /// The objects in the 3-D model at `t`: appeared (seen by both eyes) by then.

@@ -6,6 +6,7 @@
 //! [`SyntheticCamera`] is one eye of it behind [`CameraSource`]; [`SyntheticWorld`]
 //! renders both eyes and the truth together (the `render` command, evaluation).
 
+pub mod generator;
 pub mod hand;
 pub mod render;
 pub mod scenario;

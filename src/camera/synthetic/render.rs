@@ -19,7 +19,7 @@
 
 use super::SyntheticConfig;
 use super::hand::{Capsule, hand_capsules};
-use super::scenario::{Scenario, SceneState, SolidShape};
+use super::scenario::{Cloth, Conditions, Scenario, SceneObject, SceneState, SolidShape};
 use crate::frame::{CameraId, Frame, FrameError, SessionTime};
 use crate::geometry::Rig;
 use crate::units::{PixelPoint, Rgb8, TablePoint};
@@ -40,6 +40,8 @@ pub fn object_class(index: usize) -> u8 {
 
 /// The navy table cloth, sRGB (the seed changed to navy so hands stand out).
 pub const CLOTH_COLOUR: Rgb8 = Rgb8::new(0x22, 0x2e, 0x58);
+/// Sub-frames a blurred frame averages over its exposure.
+pub const BLUR_SUBFRAMES: usize = 3;
 /// Skin, sRGB.
 pub const SKIN_COLOUR: Rgb8 = Rgb8::new(0xdc, 0xa8, 0x8a);
 /// What a ray that misses the table sees (a custom rig looking above the horizon), sRGB.
@@ -99,9 +101,9 @@ struct PixelRect {
     y1: usize,
 }
 
-/// The solids the renderer intersects.
+/// The solids the renderer intersects (and the ground truth measures against).
 #[derive(Clone, Copy, Debug)]
-enum Solid {
+pub(crate) enum Solid {
     Sphere {
         centre: Point3<f64>,
         radius: f64,
@@ -119,7 +121,67 @@ enum Solid {
     },
 }
 
+/// The solid of `object` with its centre at `centre`, and its highlight strength.
+pub(crate) fn object_solid(object: &SceneObject, centre: Point3<f64>) -> (Solid, f32) {
+    let half = object.radius().0;
+    match object.shape {
+        SolidShape::Ball => (
+            Solid::Sphere {
+                centre,
+                radius: half,
+            },
+            SPECULAR_BALL,
+        ),
+        SolidShape::Box => (
+            Solid::Cuboid {
+                min: centre - Vector3::repeat(half),
+                max: centre + Vector3::repeat(half),
+            },
+            SPECULAR_MATTE,
+        ),
+        SolidShape::Cylinder => (
+            Solid::Cylinder {
+                centre,
+                radius: half,
+                z0: centre.z - half,
+                z1: centre.z + half,
+            },
+            SPECULAR_MATTE,
+        ),
+    }
+}
+
 impl Solid {
+    /// Distance from `p` to the solid's surface, metres; 0 inside it.
+    pub(crate) fn distance(&self, p: &Point3<f64>) -> f64 {
+        match *self {
+            Solid::Sphere { centre, radius } => ((p - centre).norm() - radius).max(0.0),
+            Solid::Capsule(c) => {
+                let ab = c.b - c.a;
+                let h = if ab.norm_squared() > 0.0 {
+                    ((p - c.a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                ((p - (c.a + ab * h)).norm() - c.radius).max(0.0)
+            }
+            Solid::Cuboid { min, max } => {
+                let outside = Vector3::from_fn(|i, _| (min[i] - p[i]).max(p[i] - max[i]).max(0.0));
+                outside.norm()
+            }
+            Solid::Cylinder {
+                centre,
+                radius,
+                z0,
+                z1,
+            } => {
+                let radial = ((p.x - centre.x).hypot(p.y - centre.y) - radius).max(0.0);
+                let vertical = (z0 - p.z).max(p.z - z1).max(0.0);
+                radial.hypot(vertical)
+            }
+        }
+    }
+
     fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
         match *self {
             Solid::Sphere { centre, radius } => {
@@ -144,7 +206,8 @@ impl Solid {
     }
 
     /// Distance along the unit ray to the first hit in front of its origin.
-    fn intersect(&self, origin: &Point3<f64>, dir: &Vector3<f64>) -> Option<f64> {
+    /// Distance along the unit ray from `origin` to the first hit, if any.
+    pub(crate) fn intersect(&self, origin: &Point3<f64>, dir: &Vector3<f64>) -> Option<f64> {
         match *self {
             Solid::Sphere { centre, radius } => ray_sphere(origin, dir, &centre, radius),
             Solid::Capsule(c) => ray_capsule(origin, dir, &c),
@@ -550,6 +613,17 @@ pub struct EyeRenderer {
     /// The cloth's light per pixel, linear RGB: what the ambient and what the lamp give.
     table_ambient: Vec<[f32; 3]>,
     table_direct: Vec<[f32; 3]>,
+    /// Per pixel, the cloth's texture and the lamp's share there (`None`: the wall),
+    /// so that another cloth is laid without casting the rays again.
+    table_shading: Vec<Option<(f32, f32)>>,
+    /// The cloth the table buffers are for.
+    cloth: Cloth,
+    /// The configured gains of this camera (R, G, B).
+    base_gains: [f64; 3],
+    /// The configured sensor noise, 8-bit levels.
+    base_noise_sigma: f64,
+    /// The noise the noise table is for.
+    noise_sigma: f64,
     /// Per pixel, the table point it sees in [`LightFrame`] coordinates (for the
     /// shadows cast on the table; meaningless where the ray misses the table).
     table_light: Vec<[f32; 3]>,
@@ -591,6 +665,7 @@ impl EyeRenderer {
         let ambient = config.ambient as f32;
         let cloth = srgb_to_linear(CLOTH_COLOUR);
         let wall = srgb_to_linear(WALL_COLOUR);
+        let mut table_shading = Vec::with_capacity(pixels);
         let mut rays = Vec::with_capacity(pixels);
         let mut table_depth = Vec::with_capacity(pixels);
         let mut table_ambient = Vec::with_capacity(pixels);
@@ -620,12 +695,14 @@ impl EyeRenderer {
                         + CLOTH_GRAIN_DEPTH * (grain - 0.5) * 2.0)
                         as f32;
                     let pool = light_pool(hit.x, hit.y);
+                    table_shading.push(Some((texture, pool)));
                     table_light.push(light_frame.coords(&hit).map(|v| v as f32));
                     table_depth.push(t);
                     table_ambient.push(cloth.map(|c| c * texture * ambient));
                     table_direct.push(cloth.map(|c| c * texture * lamp_on_table * pool));
                 } else {
                     table_depth.push(f64::INFINITY);
+                    table_shading.push(None);
                     table_light.push([0.0; 3]);
                     table_ambient.push(wall);
                     table_direct.push([0.0; 3]);
@@ -641,10 +718,7 @@ impl EyeRenderer {
             let srgb = linear_to_srgb(i as f32 / (GAMMA_LUT_SIZE - 1) as f32);
             (srgb * fixed_one).round() as u16
         }));
-        let noise_scale = config.noise_sigma as f32 / TRIANGULAR_BYTE_SUM_SIGMA;
-        let noise_lut = Box::new(std::array::from_fn(|sum| {
-            ((sum as f32 - 255.0) * noise_scale * fixed_one).round() as i32
-        }));
+        let noise_lut = noise_table(config.noise_sigma);
         let lut_top = (GAMMA_LUT_SIZE - 1) as f32;
         let gain_steps = gains.map(|g| g as f32 * lut_top);
         let table_lit = table_ambient
@@ -665,6 +739,11 @@ impl EyeRenderer {
             table_depth,
             table_ambient,
             table_direct,
+            table_shading,
+            cloth: Cloth::Navy,
+            base_gains: gains,
+            base_noise_sigma: config.noise_sigma,
+            noise_sigma: config.noise_sigma,
             table_light,
             light,
             light_frame,
@@ -712,8 +791,49 @@ impl EyeRenderer {
     }
 
     /// Renders into caller-owned buffers (`rgb`: width·height·3 bytes, `classes`:
-    /// width·height); shorter buffers are filled as far as they go.
+    /// width·height); shorter buffers are filled as far as they go. The scenario's
+    /// `[conditions]` set the cloth, the light at `state`'s time, the camera's tinge,
+    /// the noise and the exposure (a blurred frame averages sub-frames over it).
     pub fn render_into(
+        &mut self,
+        scenario: &Scenario,
+        state: &SceneState,
+        frame_index: u64,
+        rgb: &mut [u8],
+        classes: &mut [u8],
+    ) {
+        let conditions = &scenario.conditions;
+        self.apply_conditions(conditions, state.t, scenario.duration);
+        if conditions.exposure_s <= 0.0 {
+            self.render_state(scenario, state, frame_index, rgb, classes);
+            return;
+        }
+        let mut sum = vec![0u16; rgb.len()];
+        let mut sub = vec![0u8; rgb.len()];
+        for k in 0..BLUR_SUBFRAMES {
+            // The last sub-frame is the one at the capture time: its classes are the frame's.
+            let back = conditions.exposure_s * (BLUR_SUBFRAMES - 1 - k) as f64
+                / (BLUR_SUBFRAMES - 1) as f64;
+            let t = crate::units::Seconds((state.t.0 - back).max(0.0));
+            let earlier;
+            let at = if k + 1 == BLUR_SUBFRAMES {
+                state
+            } else {
+                earlier = scenario.state_at(t);
+                &earlier
+            };
+            self.render_state(scenario, at, frame_index, &mut sub, classes);
+            for (acc, &v) in sum.iter_mut().zip(&sub) {
+                *acc += u16::from(v);
+            }
+        }
+        let n = BLUR_SUBFRAMES as u16;
+        for (out, acc) in rgb.iter_mut().zip(&sum) {
+            *out = ((acc + n / 2) / n) as u8;
+        }
+    }
+
+    fn render_state(
         &mut self,
         scenario: &Scenario,
         state: &SceneState,
@@ -732,37 +852,68 @@ impl EyeRenderer {
         self.shade(frame_index, rgb, classes);
     }
 
+    /// Lays the cloth, sets the gains for the light at `t` and the noise, rebuilding
+    /// only the tables whose inputs changed (the default conditions change nothing).
+    fn apply_conditions(
+        &mut self,
+        conditions: &Conditions,
+        t: crate::units::Seconds,
+        duration: crate::units::Seconds,
+    ) {
+        let mut table_changed = false;
+        if conditions.cloth != self.cloth {
+            self.cloth = conditions.cloth;
+            let cloth = srgb_to_linear(self.cloth.colour());
+            let lamp_on_table = self.light.z.max(0.0) as f32;
+            let ambient = self.ambient;
+            for ((shading, a), d) in self
+                .table_shading
+                .iter()
+                .zip(self.table_ambient.iter_mut())
+                .zip(self.table_direct.iter_mut())
+            {
+                if let Some((texture, pool)) = *shading {
+                    *a = cloth.map(|c| c * texture * ambient);
+                    *d = cloth.map(|c| c * texture * lamp_on_table * pool);
+                }
+            }
+            table_changed = true;
+        }
+        let tinge = match self.camera {
+            CameraId::Left => conditions.left_tinge,
+            CameraId::Right => conditions.right_tinge,
+        };
+        let light = conditions.illumination(t, duration);
+        let lut_top = (GAMMA_LUT_SIZE - 1) as f32;
+        let gain_steps: [f32; 3] =
+            std::array::from_fn(|c| (self.base_gains[c] * tinge[c] * light[c]) as f32 * lut_top);
+        if gain_steps != self.gain_steps {
+            self.gain_steps = gain_steps;
+            table_changed = true;
+        }
+        if table_changed {
+            let (lut, steps) = (&self.gamma_lut, self.gain_steps);
+            for ((lit, a), d) in self
+                .table_lit
+                .iter_mut()
+                .zip(&self.table_ambient)
+                .zip(&self.table_direct)
+            {
+                *lit = srgb_levels(lut, steps, [0, 1, 2].map(|c| a[c] + d[c])).map(|v| v as u16);
+            }
+        }
+        let sigma = conditions.noise_sigma.unwrap_or(self.base_noise_sigma);
+        if sigma != self.noise_sigma {
+            self.noise_sigma = sigma;
+            self.noise_lut = noise_table(sigma);
+        }
+    }
+
     fn collect_primitives(&mut self, scenario: &Scenario, state: &SceneState) {
         self.primitives.clear();
         for (index, (object, placement)) in scenario.objects.iter().zip(&state.objects).enumerate()
         {
-            let c = placement.centre.to_na();
-            let half = object.radius().0;
-            let (solid, specular) = match object.shape {
-                SolidShape::Ball => (
-                    Solid::Sphere {
-                        centre: c,
-                        radius: half,
-                    },
-                    SPECULAR_BALL,
-                ),
-                SolidShape::Box => (
-                    Solid::Cuboid {
-                        min: c - Vector3::repeat(half),
-                        max: c + Vector3::repeat(half),
-                    },
-                    SPECULAR_MATTE,
-                ),
-                SolidShape::Cylinder => (
-                    Solid::Cylinder {
-                        centre: c,
-                        radius: half,
-                        z0: c.z - half,
-                        z1: c.z + half,
-                    },
-                    SPECULAR_MATTE,
-                ),
-            };
+            let (solid, specular) = object_solid(object, placement.centre.to_na());
             self.push_primitive(
                 solid,
                 object_class(index),
@@ -770,8 +921,8 @@ impl EyeRenderer {
                 specular,
             );
         }
-        if let Some(pose) = &state.hand {
-            let mut capsules = std::mem::take(&mut self.capsules);
+        let mut capsules = std::mem::take(&mut self.capsules);
+        for pose in state.hands() {
             hand_capsules(pose, &mut capsules);
             for capsule in &capsules {
                 self.push_primitive(
@@ -781,8 +932,8 @@ impl EyeRenderer {
                     SPECULAR_SKIN,
                 );
             }
-            self.capsules = capsules;
         }
+        self.capsules = capsules;
     }
 
     fn push_primitive(&mut self, solid: Solid, class: u8, albedo: [f32; 3], specular: f32) {
@@ -964,6 +1115,15 @@ impl EyeRenderer {
             .albedo
             .map(|a| a * texture * (self.ambient + diffuse) + highlight)
     }
+}
+
+/// Sum of two noise bytes → noise of standard deviation `sigma` (8-bit levels), fixed point.
+fn noise_table(sigma: f64) -> Box<[i32; NOISE_LUT_SIZE]> {
+    let fixed_one = (1u32 << FIXED_BITS) as f32;
+    let noise_scale = sigma as f32 / TRIANGULAR_BYTE_SUM_SIGMA;
+    Box::new(std::array::from_fn(|sum| {
+        ((sum as f32 - 255.0) * noise_scale * fixed_one).round() as i32
+    }))
 }
 
 /// Linear light per channel → fixed-point sRGB levels through a camera's gains

@@ -197,8 +197,8 @@ impl HandPose {
 pub struct ObjectPlacement {
     /// Its centre, table frame.
     pub centre: TablePoint,
-    /// Whether the hand carries it.
-    pub held: bool,
+    /// The hand that carries it, if one does.
+    pub held_by: Option<HandSlot>,
 }
 
 /// The whole scene at one instant: the 3-D ground truth of a frame.
@@ -208,23 +208,291 @@ pub struct SceneState {
     pub t: Seconds,
     /// The hand, when it is in the scene.
     pub hand: Option<HandPose>,
+    /// The second hand (`[[second_hand]]`), when it is in the scene.
+    pub second_hand: Option<HandPose>,
     /// Every object, in the order of [`Scenario::objects`].
     pub objects: Vec<ObjectPlacement>,
 }
 
-/// A span of time over which an object either rests or rides with the hand.
+impl SceneState {
+    /// Every hand in the scene, first hand first.
+    pub fn hands(&self) -> impl Iterator<Item = &HandPose> {
+        self.hand.iter().chain(self.second_hand.iter())
+    }
+}
+
+/// Which of the scenario's hands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HandSlot {
+    /// `[[hand]]`.
+    First,
+    /// `[[second_hand]]`.
+    Second,
+}
+
+/// A span of time over which an object rests, rides with a hand, or slides along the
+/// table (pushed).
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Phase {
-    Resting { from: f64, centre: TablePoint },
-    Held { from: f64, offset: Vector3<f64> },
+    Resting {
+        from: f64,
+        centre: TablePoint,
+    },
+    Held {
+        from: f64,
+        hand: HandSlot,
+        offset: Vector3<f64>,
+    },
+    Sliding {
+        from: f64,
+        until: f64,
+        start: TablePoint,
+        end: TablePoint,
+    },
 }
 
 impl Phase {
     fn from(&self) -> f64 {
         match *self {
-            Phase::Resting { from, .. } | Phase::Held { from, .. } => from,
+            Phase::Resting { from, .. }
+            | Phase::Held { from, .. }
+            | Phase::Sliding { from, .. } => from,
         }
     }
+
+    /// Where an object in this phase is at `t`, given the hands' poses; `None` when
+    /// it rides with a hand that is not in the scene.
+    fn centre_at(
+        &self,
+        t: f64,
+        first: Option<HandPose>,
+        second: Option<HandPose>,
+    ) -> Option<TablePoint> {
+        match *self {
+            Phase::Resting { centre, .. } => Some(centre),
+            Phase::Held { hand, offset, .. } => {
+                let pose = match hand {
+                    HandSlot::First => first,
+                    HandSlot::Second => second,
+                }?;
+                Some(TablePoint::from_na(pose.tip.to_na() + offset))
+            }
+            Phase::Sliding {
+                from,
+                until,
+                start,
+                end,
+            } => {
+                let w = ((t - from) / (until - from)).clamp(0.0, 1.0);
+                Some(TablePoint::from_na(
+                    start.to_na() + (end.to_na() - start.to_na()) * w,
+                ))
+            }
+        }
+    }
+}
+
+/// One scripted push (`[[slide]]`): an object slides along the table in a straight
+/// line at constant speed, from where it rests at `from` to `to` at `until`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Slide {
+    /// The object, by index into [`Scenario::objects`].
+    pub object: usize,
+    /// When the slide starts.
+    pub from: Seconds,
+    /// When it ends.
+    pub until: Seconds,
+    /// Where it ends, on the table (x, y).
+    pub to: [f64; 2],
+}
+
+/// The table cloths the synthetic world can lay.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Cloth {
+    /// The default navy cloth (what the shipped colour models were trained on).
+    #[default]
+    Navy,
+    /// A mid-grey cloth.
+    Grey,
+    /// A dark green cloth.
+    DarkGreen,
+}
+
+impl Cloth {
+    /// Its name in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Cloth::Navy => "navy",
+            Cloth::Grey => "grey",
+            Cloth::DarkGreen => "dark_green",
+        }
+    }
+
+    /// Its colour, sRGB.
+    pub fn colour(self) -> Rgb8 {
+        match self {
+            Cloth::Navy => Rgb8::new(0x22, 0x2e, 0x58),
+            Cloth::Grey => Rgb8::new(0x6a, 0x6a, 0x6a),
+            Cloth::DarkGreen => Rgb8::new(0x1f, 0x45, 0x2a),
+        }
+    }
+}
+
+/// Colour temperature of the default light, kelvin: the lamp every model was trained under.
+pub const NEUTRAL_TEMPERATURE_K: f64 = 6500.0;
+/// Accepted light levels (1 = the default light).
+pub const LIGHT_LEVEL_RANGE: (f64, f64) = (0.2, 3.0);
+/// Accepted colour temperatures, kelvin.
+pub const TEMPERATURE_RANGE_K: (f64, f64) = (2000.0, 12000.0);
+/// Largest drift of the light level over an episode, as a share of the level.
+pub const MAX_LIGHT_DRIFT: f64 = 0.8;
+/// Longest exposure accepted for motion blur, seconds.
+pub const MAX_EXPOSURE_S: f64 = 0.1;
+
+/// `[conditions]`: how the episode is lit and seen. Every default leaves the world as
+/// it looks without the table (the conditions the colour models were trained under).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Conditions {
+    /// Light level, a multiple of the default light.
+    pub light: f64,
+    /// Colour temperature of the light, kelvin.
+    pub temperature_k: f64,
+    /// Change of the light level from the episode's start to its end, a share of the
+    /// level (−0.3: 30 % darker at the end), linear in time.
+    pub drift: f64,
+    /// Per-channel (R, G, B) tinge of the left camera, on top of its configured gains.
+    pub left_tinge: [f64; 3],
+    /// Per-channel (R, G, B) tinge of the right camera, on top of its configured gains.
+    pub right_tinge: [f64; 3],
+    /// Sensor noise, 8-bit levels; unset: the configured `noise_sigma`.
+    pub noise_sigma: Option<f64>,
+    /// Exposure time, seconds: each frame averages the scene over this long before its
+    /// capture time (motion blur); 0 = a sharp frame.
+    pub exposure_s: f64,
+    /// The table cloth.
+    pub cloth: Cloth,
+}
+
+impl Default for Conditions {
+    fn default() -> Self {
+        Self {
+            light: 1.0,
+            temperature_k: NEUTRAL_TEMPERATURE_K,
+            drift: 0.0,
+            left_tinge: [1.0; 3],
+            right_tinge: [1.0; 3],
+            noise_sigma: None,
+            exposure_s: 0.0,
+            cloth: Cloth::Navy,
+        }
+    }
+}
+
+impl Conditions {
+    /// What is wrong with these conditions, naming the key, if anything.
+    fn problem(&self) -> Option<(&'static str, String)> {
+        let within = |v: f64, (lo, hi): (f64, f64)| v.is_finite() && (lo..=hi).contains(&v);
+        if !within(self.light, LIGHT_LEVEL_RANGE) {
+            return Some((
+                "light",
+                format!(
+                    "{} is not a light level between {} and {}",
+                    self.light, LIGHT_LEVEL_RANGE.0, LIGHT_LEVEL_RANGE.1
+                ),
+            ));
+        }
+        if !within(self.temperature_k, TEMPERATURE_RANGE_K) {
+            return Some((
+                "temperature_k",
+                format!(
+                    "{} K is not between {} and {} K",
+                    self.temperature_k, TEMPERATURE_RANGE_K.0, TEMPERATURE_RANGE_K.1
+                ),
+            ));
+        }
+        if !within(self.drift, (-MAX_LIGHT_DRIFT, MAX_LIGHT_DRIFT)) {
+            return Some((
+                "drift",
+                format!(
+                    "{} is not between −{MAX_LIGHT_DRIFT} and {MAX_LIGHT_DRIFT}",
+                    self.drift
+                ),
+            ));
+        }
+        for (key, tinge) in [
+            ("left_tinge", self.left_tinge),
+            ("right_tinge", self.right_tinge),
+        ] {
+            if !tinge.iter().all(|&g| within(g, (0.0, super::MAX_GAIN))) {
+                return Some((
+                    key,
+                    format!(
+                        "{tinge:?}: each channel must be between 0 and {}",
+                        super::MAX_GAIN
+                    ),
+                ));
+            }
+        }
+        if let Some(sigma) = self.noise_sigma
+            && !within(sigma, (0.0, super::MAX_NOISE_SIGMA))
+        {
+            return Some((
+                "noise_sigma",
+                format!("{sigma} is not between 0 and {}", super::MAX_NOISE_SIGMA),
+            ));
+        }
+        if !within(self.exposure_s, (0.0, MAX_EXPOSURE_S)) {
+            return Some((
+                "exposure_s",
+                format!(
+                    "{} s is not between 0 and {MAX_EXPOSURE_S} s",
+                    self.exposure_s
+                ),
+            ));
+        }
+        None
+    }
+
+    /// Per channel, how the light at scenario time `t` (of an episode `duration` long)
+    /// compares with the default light: level, drift and colour temperature.
+    pub fn illumination(&self, t: Seconds, duration: Seconds) -> [f64; 3] {
+        let progress = if duration.0 > 0.0 {
+            (t.0 / duration.0).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let level = self.light * (1.0 + self.drift * progress);
+        let white = planckian_white(self.temperature_k);
+        let neutral = planckian_white(NEUTRAL_TEMPERATURE_K);
+        std::array::from_fn(|c| level * white[c] / neutral[c])
+    }
+}
+
+/// The colour of a black body at `kelvin`, sRGB shares 0..1 (Tanner Helland's fit of
+/// the Planckian locus, good to a few per cent between 1000 and 40000 K).
+fn planckian_white(kelvin: f64) -> [f64; 3] {
+    let t = kelvin / 100.0;
+    let red = if t <= 66.0 {
+        255.0
+    } else {
+        329.698_727_446 * (t - 60.0).powf(-0.133_204_759_2)
+    };
+    let green = if t <= 66.0 {
+        99.470_802_586_1 * t.ln() - 161.119_568_166_1
+    } else {
+        288.122_169_528_3 * (t - 60.0).powf(-0.075_514_849_2)
+    };
+    let blue = if t >= 66.0 {
+        255.0
+    } else if t <= 19.0 {
+        0.0
+    } else {
+        138.517_731_223_1 * (t - 10.0).ln() - 305.044_792_730_7
+    };
+    [red, green, blue].map(|v| (v / 255.0).clamp(0.01, 1.0))
 }
 
 /// A validated scenario.
@@ -244,6 +512,14 @@ pub struct Scenario {
     pub objects: Vec<SceneObject>,
     /// Hand keyframes, strictly increasing in time.
     pub hand: Vec<HandKeyframe>,
+    /// The second hand's keyframes (`[[second_hand]]`), strictly increasing in time.
+    pub second_hand: Vec<HandKeyframe>,
+    /// Objects pushed along the table.
+    pub slides: Vec<Slide>,
+    /// Light, cameras and cloth.
+    pub conditions: Conditions,
+    /// Free-form labels (`[labels]`): what the episode shows, for breakdowns.
+    pub labels: std::collections::BTreeMap<String, String>,
     /// Authored expectations.
     pub expect: Vec<Expectation>,
     /// Per object, its phases in time order (the first rests from −∞).
@@ -262,7 +538,24 @@ struct RawScenario {
     #[serde(default)]
     hand: Vec<RawKeyframe>,
     #[serde(default)]
+    second_hand: Vec<RawKeyframe>,
+    #[serde(default)]
+    slide: Vec<RawSlide>,
+    #[serde(default)]
+    conditions: Option<Spanned<Conditions>>,
+    #[serde(default)]
+    labels: std::collections::BTreeMap<String, String>,
+    #[serde(default)]
     expect: Vec<RawExpect>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSlide {
+    object: Spanned<String>,
+    from_s: Spanned<f64>,
+    until_s: Spanned<f64>,
+    to: Spanned<[f64; 2]>,
 }
 
 #[derive(Deserialize)]
@@ -372,7 +665,18 @@ impl Scenario {
         }
 
         let objects = parse_objects(&at, &raw.objects)?;
-        let hand = parse_hand(&at, &raw.hand, &objects, duration)?;
+        let hand = parse_hand(&at, &raw.hand, "hand", &objects, duration)?;
+        let second_hand = parse_hand(&at, &raw.second_hand, "second_hand", &objects, duration)?;
+        let slides = parse_slides(&at, &raw.slide, &objects, duration)?;
+        let conditions = match raw.conditions {
+            Some(c) => {
+                if let Some((key, problem)) = c.get_ref().problem() {
+                    return Err(at.invalid(&c.span(), format!("conditions.{key}"), problem));
+                }
+                c.into_inner()
+            }
+            None => Conditions::default(),
+        };
         let expect = parse_expect(&at, &raw.expect, &objects, duration)?;
 
         let mut scenario = Scenario {
@@ -383,10 +687,14 @@ impl Scenario {
             seed: raw.seed.into_inner(),
             objects,
             hand,
+            second_hand,
+            slides,
+            conditions,
+            labels: raw.labels,
             expect,
             phases: Vec::new(),
         };
-        scenario.phases = build_phases(&scenario, &at, &raw.hand)?;
+        scenario.phases = build_phases(&scenario, &at, [&raw.hand, &raw.second_hand], &raw.slide)?;
         Ok(scenario)
     }
 
@@ -405,52 +713,51 @@ impl Scenario {
     /// The hand's pose at `t`: keyframes linearly interpolated, no hand before the
     /// first keyframe or after the last.
     pub fn hand_at(&self, t: Seconds) -> Option<HandPose> {
-        let first = self.hand.first()?;
-        let last = self.hand.last()?;
-        if t.0 < first.t.0 || t.0 > last.t.0 {
-            return None;
+        pose_at(&self.hand, t)
+    }
+
+    /// The second hand's pose at `t`, as [`Scenario::hand_at`].
+    pub fn second_hand_at(&self, t: Seconds) -> Option<HandPose> {
+        pose_at(&self.second_hand, t)
+    }
+
+    /// The keyframes of one hand.
+    pub fn keyframes(&self, hand: HandSlot) -> &[HandKeyframe] {
+        match hand {
+            HandSlot::First => &self.hand,
+            HandSlot::Second => &self.second_hand,
         }
-        let next = self.hand.partition_point(|k| k.t.0 <= t.0);
-        let (a, b) = match (
-            next.checked_sub(1).and_then(|i| self.hand.get(i)),
-            self.hand.get(next),
-        ) {
-            (Some(a), Some(b)) => (a, b),
-            (Some(a), None) => (a, a),
-            _ => (first, first),
-        };
-        let span = b.t.0 - a.t.0;
-        let w = if span > 0.0 {
-            (t.0 - a.t.0) / span
-        } else {
-            0.0
-        };
-        let lerp = |p: TablePoint, q: TablePoint| {
-            TablePoint::from_na(p.to_na() + (q.to_na() - p.to_na()) * w)
-        };
-        Some(HandPose {
-            tip: lerp(a.tip, b.tip),
-            wrist: lerp(a.wrist, b.wrist),
-        })
     }
 
     /// Where object `index` is at `t`, and whether it is held.
     pub fn object_at(&self, index: usize, t: Seconds) -> Option<ObjectPlacement> {
         let object = self.objects.get(index)?;
         let phases = self.phases.get(index)?;
-        Some(placement(object, phases, t, self.hand_at(t)))
+        Some(placement(
+            object,
+            phases,
+            t,
+            self.hand_at(t),
+            self.second_hand_at(t),
+        ))
     }
 
     /// The scene at `t`: the hand and every object.
     pub fn state_at(&self, t: Seconds) -> SceneState {
         let hand = self.hand_at(t);
+        let second_hand = self.second_hand_at(t);
         let objects = self
             .objects
             .iter()
             .zip(&self.phases)
-            .map(|(object, phases)| placement(object, phases, t, hand))
+            .map(|(object, phases)| placement(object, phases, t, hand, second_hand))
             .collect();
-        SceneState { t, hand, objects }
+        SceneState {
+            t,
+            hand,
+            second_hand,
+            objects,
+        }
     }
 
     /// The index of the object with this name.
@@ -459,26 +766,57 @@ impl Scenario {
     }
 }
 
+/// One hand's pose at `t` from its keyframes, linearly interpolated; none before the
+/// first keyframe or after the last.
+fn pose_at(keys: &[HandKeyframe], t: Seconds) -> Option<HandPose> {
+    let first = keys.first()?;
+    let last = keys.last()?;
+    if t.0 < first.t.0 || t.0 > last.t.0 {
+        return None;
+    }
+    let next = keys.partition_point(|k| k.t.0 <= t.0);
+    let (a, b) = match (
+        next.checked_sub(1).and_then(|i| keys.get(i)),
+        keys.get(next),
+    ) {
+        (Some(a), Some(b)) => (a, b),
+        (Some(a), None) => (a, a),
+        _ => (first, first),
+    };
+    let span = b.t.0 - a.t.0;
+    let w = if span > 0.0 {
+        (t.0 - a.t.0) / span
+    } else {
+        0.0
+    };
+    let lerp =
+        |p: TablePoint, q: TablePoint| TablePoint::from_na(p.to_na() + (q.to_na() - p.to_na()) * w);
+    Some(HandPose {
+        tip: lerp(a.tip, b.tip),
+        wrist: lerp(a.wrist, b.wrist),
+    })
+}
+
 fn placement(
     object: &SceneObject,
     phases: &[Phase],
     t: Seconds,
-    hand: Option<HandPose>,
+    first: Option<HandPose>,
+    second: Option<HandPose>,
 ) -> ObjectPlacement {
     let current = phases.iter().rev().find(|p| p.from() <= t.0);
-    match (current, hand) {
-        (Some(Phase::Held { offset, .. }), Some(hand)) => ObjectPlacement {
-            centre: TablePoint::from_na(hand.tip.to_na() + offset),
-            held: true,
-        },
-        (Some(Phase::Resting { centre, .. }), _) => ObjectPlacement {
-            centre: *centre,
-            held: false,
+    match current.and_then(|p| Some((p, p.centre_at(t.0, first, second)?))) {
+        Some((phase, centre)) => ObjectPlacement {
+            centre,
+            held_by: match phase {
+                Phase::Held { hand, .. } => Some(*hand),
+                _ => None,
+            },
         },
         // Before its first phase, or held by a hand that has gone: where it first rested.
-        _ => ObjectPlacement {
+        None => ObjectPlacement {
             centre: object.rest,
-            held: false,
+            held_by: None,
         },
     }
 }
@@ -574,12 +912,13 @@ fn footprints_overlap(a: &SceneObject, b: &SceneObject) -> bool {
 fn parse_hand(
     at: &Locator,
     raw: &[RawKeyframe],
+    table: &str,
     objects: &[SceneObject],
     duration: f64,
 ) -> Result<Vec<HandKeyframe>, ScenarioError> {
     let mut keys: Vec<HandKeyframe> = Vec::with_capacity(raw.len());
     for (i, k) in raw.iter().enumerate() {
-        let key = |field: &str| format!("hand[{i}].{field}");
+        let key = |field: &str| format!("{table}[{i}].{field}");
         let t = *k.t.get_ref();
         if !(t.is_finite() && (0.0..=duration).contains(&t)) {
             return Err(at.invalid(
@@ -668,6 +1007,46 @@ fn object_by_name(
         })
 }
 
+fn parse_slides(
+    at: &Locator,
+    raw: &[RawSlide],
+    objects: &[SceneObject],
+    duration: f64,
+) -> Result<Vec<Slide>, ScenarioError> {
+    raw.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let key = |field: &str| format!("slide[{i}].{field}");
+            let object = object_by_name(at, &r.object, objects, key("object"))?;
+            let (from, until) = (*r.from_s.get_ref(), *r.until_s.get_ref());
+            if !(from.is_finite() && (0.0..=duration).contains(&from)) {
+                return Err(at.invalid(
+                    &r.from_s.span(),
+                    key("from_s"),
+                    format!("{from} is outside the scenario (0 to {duration} s)"),
+                ));
+            }
+            if !(until.is_finite() && until > from && until <= duration) {
+                return Err(at.invalid(
+                    &r.until_s.span(),
+                    key("until_s"),
+                    format!("{until} must come after from_s = {from} and within {duration} s"),
+                ));
+            }
+            let to = *r.to.get_ref();
+            if !all_finite(&to) {
+                return Err(at.invalid(&r.to.span(), key("to"), "must be finite numbers".into()));
+            }
+            Ok(Slide {
+                object,
+                from: Seconds(from),
+                until: Seconds(until),
+                to,
+            })
+        })
+        .collect()
+}
+
 fn parse_expect(
     at: &Locator,
     raw: &[RawExpect],
@@ -707,11 +1086,35 @@ fn parse_expect(
         .collect()
 }
 
-/// Works out, per object, when it rests where and when it rides with the hand.
+/// One change of what an object does, in the order the phases are built.
+enum Change<'a> {
+    Grip {
+        hand: HandSlot,
+        index: usize,
+        key: &'a HandKeyframe,
+    },
+    Slide {
+        index: usize,
+        slide: &'a Slide,
+    },
+}
+
+impl Change<'_> {
+    fn t(&self) -> f64 {
+        match self {
+            Change::Grip { key, .. } => key.t.0,
+            Change::Slide { slide, .. } => slide.from.0,
+        }
+    }
+}
+
+/// Works out, per object, when it rests where, when it rides with a hand and when it
+/// slides along the table.
 fn build_phases(
     scenario: &Scenario,
     at: &Locator,
-    raw: &[RawKeyframe],
+    raw_hands: [&[RawKeyframe]; 2],
+    raw_slides: &[RawSlide],
 ) -> Result<Vec<Vec<Phase>>, ScenarioError> {
     let mut phases: Vec<Vec<Phase>> = scenario
         .objects
@@ -723,7 +1126,26 @@ fn build_phases(
             }]
         })
         .collect();
-    let mut held: Option<usize> = None;
+    let slots = [HandSlot::First, HandSlot::Second];
+    let mut changes: Vec<Change> = Vec::new();
+    for hand in slots {
+        for (index, key) in scenario.keyframes(hand).iter().enumerate() {
+            if key.grip != Grip::Unchanged {
+                changes.push(Change::Grip { hand, index, key });
+            }
+        }
+    }
+    for (index, slide) in scenario.slides.iter().enumerate() {
+        changes.push(Change::Slide { index, slide });
+    }
+    // Stable: at one instant, grips (first hand, then second) come before slides.
+    changes.sort_by(|a, b| a.t().total_cmp(&b.t()));
+
+    let mut held: [Option<usize>; 2] = [None, None];
+    let slot_index = |hand: HandSlot| match hand {
+        HandSlot::First => 0,
+        HandSlot::Second => 1,
+    };
     let release = |phases: &mut Vec<Vec<Phase>>, index: usize, key: &HandKeyframe| {
         if let (Some(object), Some(list)) = (scenario.objects.get(index), phases.get_mut(index)) {
             let offset = match list.last() {
@@ -737,57 +1159,117 @@ fn build_phases(
             });
         }
     };
-    for (i, key) in scenario.hand.iter().enumerate() {
-        match key.grip {
-            Grip::Unchanged => {}
-            Grip::Release => {
-                if let Some(index) = held.take() {
-                    release(&mut phases, index, key);
+    for change in &changes {
+        match *change {
+            Change::Grip {
+                hand,
+                index: i,
+                key,
+            } => {
+                let slot = slot_index(hand);
+                let table = match hand {
+                    HandSlot::First => "hand",
+                    HandSlot::Second => "second_hand",
+                };
+                match key.grip {
+                    Grip::Unchanged => {}
+                    Grip::Release => {
+                        if let Some(index) = held.get_mut(slot).and_then(Option::take) {
+                            release(&mut phases, index, key);
+                        }
+                    }
+                    Grip::Hold(index) if held.get(slot) == Some(&Some(index)) => {}
+                    Grip::Hold(index) => {
+                        let span = || {
+                            raw_hands
+                                .get(slot)
+                                .and_then(|raw| raw.get(i))
+                                .and_then(|r| r.holding.as_ref())
+                                .map(|h| h.span())
+                                .unwrap_or(0..0)
+                        };
+                        if held.contains(&Some(index)) {
+                            return Err(at.invalid(
+                                &span(),
+                                format!("{table}[{i}].holding"),
+                                "the other hand holds this object; it must let go first".into(),
+                            ));
+                        }
+                        if let Some(previous) = held.get_mut(slot).and_then(Option::take) {
+                            release(&mut phases, previous, key);
+                        }
+                        let centre = phases
+                            .get(index)
+                            .and_then(|list| list.last())
+                            .and_then(|phase| phase.centre_at(key.t.0, None, None))
+                            .map(|c| c.to_na())
+                            .unwrap_or_else(|| key.tip.to_na());
+                        let offset = centre - key.tip.to_na();
+                        if offset.norm() > MAX_GRAB_REACH_M {
+                            return Err(at.invalid(
+                                &span(),
+                                format!("{table}[{i}].holding"),
+                                format!(
+                                    "the object's centre is {:.3} m from the tip; a hand holds only \
+                                     what is within {MAX_GRAB_REACH_M} m",
+                                    offset.norm()
+                                ),
+                            ));
+                        }
+                        if let Some(list) = phases.get_mut(index) {
+                            list.push(Phase::Held {
+                                from: key.t.0,
+                                hand,
+                                offset,
+                            });
+                        }
+                        if let Some(h) = held.get_mut(slot) {
+                            *h = Some(index);
+                        }
+                    }
                 }
             }
-            Grip::Hold(index) if held == Some(index) => {}
-            Grip::Hold(index) => {
-                if let Some(previous) = held.take() {
-                    release(&mut phases, previous, key);
-                }
-                let centre = phases
-                    .get(index)
-                    .and_then(|list| list.last())
-                    .map(|phase| match *phase {
-                        Phase::Resting { centre, .. } => centre.to_na(),
-                        Phase::Held { offset, .. } => key.tip.to_na() + offset,
-                    })
-                    .unwrap_or_else(|| key.tip.to_na());
-                let offset = centre - key.tip.to_na();
-                if offset.norm() > MAX_GRAB_REACH_M {
-                    let span = raw
-                        .get(i)
-                        .and_then(|r| r.holding.as_ref())
-                        .map(|h| h.span())
-                        .unwrap_or(0..0);
-                    return Err(at.invalid(
-                        &span,
-                        format!("hand[{i}].holding"),
-                        format!(
-                            "the object's centre is {:.3} m from the tip; a hand holds only \
-                             what is within {MAX_GRAB_REACH_M} m",
-                            offset.norm()
-                        ),
-                    ));
-                }
-                if let Some(list) = phases.get_mut(index) {
-                    list.push(Phase::Held {
-                        from: key.t.0,
-                        offset,
-                    });
-                }
-                held = Some(index);
+            Change::Slide { index: i, slide } => {
+                let span = raw_slides.get(i).map(|r| r.from_s.span()).unwrap_or(0..0);
+                let (Some(object), Some(list)) = (
+                    scenario.objects.get(slide.object),
+                    phases.get_mut(slide.object),
+                ) else {
+                    continue;
+                };
+                let start = match list.last() {
+                    Some(Phase::Resting { centre, .. }) => *centre,
+                    Some(Phase::Sliding { until, end, .. }) if *until <= slide.from.0 => *end,
+                    _ => {
+                        return Err(at.invalid(
+                            &span,
+                            format!("slide[{i}].from_s"),
+                            format!(
+                                "'{}' is held or already sliding at {} s; only an object resting \
+                                 on the table slides",
+                                object.name, slide.from.0
+                            ),
+                        ));
+                    }
+                };
+                let end = TablePoint::new(slide.to[0], slide.to[1], object.rest_height().0);
+                list.push(Phase::Sliding {
+                    from: slide.from.0,
+                    until: slide.until.0,
+                    start,
+                    end,
+                });
             }
         }
     }
-    // The hand leaves the scene after its last keyframe: what it still holds stays there.
-    if let (Some(index), Some(last)) = (held, scenario.hand.last()) {
-        release(&mut phases, index, last);
+    // A hand leaves the scene after its last keyframe: what it still holds stays there.
+    for hand in slots {
+        if let (Some(index), Some(last)) = (
+            held.get(slot_index(hand)).copied().flatten(),
+            scenario.keyframes(hand).last(),
+        ) {
+            release(&mut phases, index, last);
+        }
     }
     Ok(phases)
 }
@@ -976,14 +1458,14 @@ object = "green"
     fn held_object_rides_with_the_tip_and_rests_where_released() {
         let s = Scenario::parse(GOOD, "good.toml").unwrap();
         let before = s.object_at(0, Seconds(2.0)).unwrap();
-        assert!(!before.held);
+        assert!(before.held_by.is_none());
         assert_eq!(before.centre, TablePoint::new(0.10, 0.05, 0.03));
         // Offset at the grab: centre − tip = (0, −0.01, −0.04); at t = 5 the tip is (0, 0.06, 0.17).
         let carried = s.object_at(0, Seconds(5.0)).unwrap();
-        assert!(carried.held);
+        assert_eq!(carried.held_by, Some(HandSlot::First));
         assert!(carried.centre.distance(TablePoint::new(0.0, 0.05, 0.13)).0 < 1e-9);
         let after = s.object_at(0, Seconds(8.0)).unwrap();
-        assert!(!after.held);
+        assert!(after.held_by.is_none());
         assert!(after.centre.distance(TablePoint::new(0.0, 0.05, 0.03)).0 < 1e-9);
         // The other object never moves.
         assert_eq!(
@@ -1001,5 +1483,96 @@ object = "green"
         assert!(mid.tip.distance(TablePoint::new(0.10, 0.18, 0.085)).0 < 1e-9);
         let end = s.hand_at(Seconds(9.0)).unwrap();
         assert_eq!(end.tip, TablePoint::new(0.0, 0.30, 0.12));
+    }
+
+    const TWO_HANDS: &str = r##"
+[[second_hand]]
+t = 1.0
+tip = [-0.25, 0.05, 0.05]
+wrist = [-0.40, 0.08, 0.10]
+
+[[second_hand]]
+t = 2.0
+tip = [-0.135, 0.05, 0.025]
+wrist = [-0.285, 0.08, 0.075]
+holding = "red"
+
+[[second_hand]]
+t = 3.0
+tip = [-0.135, 0.05, 0.125]
+wrist = [-0.285, 0.08, 0.175]
+
+[[slide]]
+object = "green"
+from_s = 0.5
+until_s = 1.5
+to = [0.15, 0.05]
+"##;
+
+    #[test]
+    fn a_second_hand_carries_and_an_object_slides() {
+        // The green ball slides before the first hand grabs it at t = 3.
+        let s = Scenario::parse(&format!("{GOOD}{TWO_HANDS}"), "two.toml").unwrap();
+        assert_eq!(s.second_hand.len(), 3);
+        let mid = s.object_at(0, Seconds(1.0)).unwrap();
+        assert!(mid.centre.distance(TablePoint::new(0.125, 0.05, 0.03)).0 < 1e-9);
+        assert!(mid.held_by.is_none());
+        // Grabbed where the slide left it: the offset is from there.
+        let grabbed = s.object_at(0, Seconds(3.0)).unwrap();
+        assert!(grabbed.centre.distance(TablePoint::new(0.15, 0.05, 0.03)).0 < 1e-9);
+        // The second hand lifts red 10 cm, and lets go at its last keyframe.
+        let red = s.object_at(1, Seconds(2.5)).unwrap();
+        assert_eq!(red.held_by, Some(HandSlot::Second));
+        assert!((red.centre.z - 0.075).abs() < 1e-9, "{red:?}");
+        let state = s.state_at(Seconds(2.5));
+        assert_eq!(state.hands().count(), 2);
+        // After the second hand has gone, red rests on the table below where it was let go.
+        let after = s.object_at(1, Seconds(4.0)).unwrap();
+        assert!(after.held_by.is_none());
+        assert!((after.centre.z - 0.025).abs() < 1e-9);
+    }
+
+    #[test]
+    fn slides_and_conditions_are_checked() {
+        let held_slide = format!(
+            "{GOOD}\n[[slide]]\nobject = \"green\"\nfrom_s = 4.0\nuntil_s = 4.5\nto = [0.0, 0.0]\n"
+        );
+        let e = error_of(&held_slide);
+        assert!(e.to_string().contains("slide[0].from_s"), "{e}");
+        assert!(e.to_string().contains("held"), "{e}");
+        let backwards = format!(
+            "{GOOD}\n[[slide]]\nobject = \"red\"\nfrom_s = 4.0\nuntil_s = 3.5\nto = [0.0, 0.0]\n"
+        );
+        assert!(
+            error_of(&backwards)
+                .to_string()
+                .contains("slide[0].until_s")
+        );
+        let dark = GOOD.replacen("seed = 7", "seed = 7\n\n[conditions]\nlight = 0.01", 1);
+        let e = error_of(&dark);
+        assert!(e.to_string().contains("conditions.light"), "{e}");
+        assert_eq!(e.line(), Some(line_of(&dark, "[conditions]")), "{e}");
+        let cloth = GOOD.replacen(
+            "seed = 7",
+            "seed = 7\n\n[conditions]\ncloth = \"tartan\"",
+            1,
+        );
+        assert!(matches!(error_of(&cloth), ScenarioError::Syntax { .. }));
+        let grey = GOOD.replacen(
+            "seed = 7",
+            "seed = 7\n\n[conditions]\ncloth = \"grey\"\ndrift = -0.5",
+            1,
+        );
+        let s = Scenario::parse(&grey, "grey.toml").unwrap();
+        assert_eq!(s.conditions.cloth, Cloth::Grey);
+        // Half as much light at the end; neutral white at 6500 K.
+        let end = s.conditions.illumination(s.duration, s.duration);
+        assert!(end.iter().all(|c| (c - 0.5).abs() < 1e-9), "{end:?}");
+        let warm = Conditions {
+            temperature_k: 3000.0,
+            ..Conditions::default()
+        }
+        .illumination(Seconds(0.0), s.duration);
+        assert!(warm[0] > warm[1] && warm[1] > warm[2], "{warm:?}");
     }
 }

@@ -1,24 +1,60 @@
-//! Ground-truth events: what `docs/EVENTS.md`'s definitions say happens in a
-//! scenario, computed from its exact geometry at the cameras' frame times. They make
-//! the authored `[[expect]]` entries checkable ([`check_expectations`]) instead of
-//! guessed, and give evaluation a reference that needs no vision.
+//! Ground-truth events: what happens in a scenario by physical definitions
+//! (docs/EVENTS.md, "Ground truth"), computed from its exact geometry at the cameras'
+//! frame times. The definitions are the truth's own — surfaces within a centimetre,
+//! an object off the table, a ray that meets a solid — and share no threshold with the
+//! detectors, so a detector's wrong threshold shows up as an error instead of being
+//! copied into the reference.
 //!
-//! Velocities are backward differences between consecutive frames (what a causal
-//! detector can know at a frame); an event's time is that of the first frame in
-//! which its condition held.
+//! Velocities are backward differences between consecutive frames; an event's time is
+//! that of the first frame in which its condition held.
 
-use super::scenario::{Expectation, Scenario, SceneState};
+use super::hand::{Capsule, FOREARM_PIECES, hand_capsules};
+use super::render::{Solid, object_solid};
+use super::scenario::{Expectation, HandPose, HandSlot, Scenario, SceneState};
 use crate::frame::CameraId;
 use crate::geometry::Rig;
 use crate::memory::event::EventKind;
 use crate::units::{Seconds, TablePoint};
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 
-/// The ground truth is computed with the detectors' own thresholds (`[events]`,
-/// docs/EVENTS.md): one definition serves the detectors, the truth and the shipped
-/// scenarios' expectations, whose times assume the defaults.
-pub type TruthThresholds = crate::memory::detectors::EventsConfig;
+/// Surfaces closer than this touch, metres.
+pub const TOUCH_GAP_M: f64 = 0.01;
+/// A thing faster than this moves, metres a second.
+pub const MOVING_SPEED_MPS: f64 = 0.01;
+/// An object whose bottom is higher than this above the table has left it, metres (a
+/// slack for rounding only: a resting object's bottom is on the table).
+pub const LIFT_OFF_M: f64 = 0.002;
+/// The shortest dwell that is pointing, seconds: the shortest pointing gesture the
+/// episode grammar scripts.
+pub const POINTING_DWELL_S: f64 = 0.5;
+/// Points sampled along a hand capsule's axis when measuring its gap to a solid.
+const CAPSULE_SAMPLES: usize = 9;
+
+/// The physical definitions' constants (docs/EVENTS.md, "Ground truth"); the default is
+/// the documented one, other values are for experiments with the definitions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TruthThresholds {
+    /// [`TOUCH_GAP_M`].
+    pub touch_gap_m: f64,
+    /// [`MOVING_SPEED_MPS`].
+    pub moving_speed_mps: f64,
+    /// [`LIFT_OFF_M`].
+    pub lift_off_m: f64,
+    /// [`POINTING_DWELL_S`].
+    pub pointing_dwell_s: f64,
+}
+
+impl Default for TruthThresholds {
+    fn default() -> Self {
+        Self {
+            touch_gap_m: TOUCH_GAP_M,
+            moving_speed_mps: MOVING_SPEED_MPS,
+            lift_off_m: LIFT_OFF_M,
+            pointing_dwell_s: POINTING_DWELL_S,
+        }
+    }
+}
 
 /// Frame times are sums of 1/fps: a dwell of exactly n frames must not miss by rounding.
 const DWELL_EPSILON_S: f64 = 1e-9;
@@ -27,10 +63,26 @@ const DWELL_EPSILON_S: f64 = 1e-9;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TruthSubject {
-    /// The scenario's hand.
+    /// The scenario's hand (`[[hand]]`).
     Hand,
+    /// The second hand (`[[second_hand]]`).
+    SecondHand,
     /// An object, by index into the scenario's objects.
     Object(usize),
+}
+
+impl TruthSubject {
+    fn of(hand: HandSlot) -> Self {
+        match hand {
+            HandSlot::First => TruthSubject::Hand,
+            HandSlot::Second => TruthSubject::SecondHand,
+        }
+    }
+
+    /// Whether this is a hand.
+    pub fn is_hand(self) -> bool {
+        matches!(self, TruthSubject::Hand | TruthSubject::SecondHand)
+    }
 }
 
 /// One ground-truth event.
@@ -49,57 +101,20 @@ pub struct TruthEvent {
 }
 
 impl TruthEvent {
-    /// Whether an expectation about `object` (`None`: the hand alone) speaks of this event.
+    /// Whether an expectation about `object` (`None`: a hand alone) speaks of this event.
     pub fn involves(&self, object: Option<usize>) -> bool {
         match object {
-            None => self.subject == TruthSubject::Hand && self.object.is_none(),
+            None => self.subject.is_hand() && self.object.is_none(),
             Some(i) => self.subject == TruthSubject::Object(i) || self.object == Some(i),
         }
     }
-}
 
-/// Debounced visibility: appeared after `appear_frames` seen, disappeared after
-/// `disappear_s` unseen, each stamped with the first frame of its run.
-#[derive(Default)]
-struct Visibility {
-    present: bool,
-    run_start: Option<(u64, Seconds)>,
-    run_frames: u32,
-}
-
-impl Visibility {
-    /// Feeds one frame; returns the event and its first frame if one is confirmed.
-    fn step(
-        &mut self,
-        seen: bool,
-        frame: u64,
-        t: Seconds,
-        th: &TruthThresholds,
-    ) -> Option<(EventKind, u64, Seconds)> {
-        if seen == self.present {
-            self.run_start = None;
-            self.run_frames = 0;
-            return None;
+    /// The object the event is about: the second thing of a relation, else the subject.
+    pub fn target(&self) -> Option<usize> {
+        match (self.object, self.subject) {
+            (Some(i), _) | (None, TruthSubject::Object(i)) => Some(i),
+            _ => None,
         }
-        let (start_frame, start_t) = *self.run_start.get_or_insert((frame, t));
-        self.run_frames += 1;
-        let confirmed = if seen {
-            self.run_frames >= th.appear_frames.max(1)
-        } else {
-            t.0 - start_t.0 >= th.disappear_s
-        };
-        if !confirmed {
-            return None;
-        }
-        self.present = seen;
-        self.run_start = None;
-        self.run_frames = 0;
-        let kind = if seen {
-            EventKind::Appeared
-        } else {
-            EventKind::Disappeared
-        };
-        Some((kind, start_frame, start_t))
     }
 }
 
@@ -118,11 +133,12 @@ impl Motion {
             (Some(p), Some(q)) => Some((q.to_na() - p.to_na()) * fps),
             _ => None,
         };
+        if position.is_none() {
+            // A thing out of sight has no motion: it starts afresh when it is back.
+            self.moving = false;
+            self.vertical = 0;
+        }
         self.previous = position;
-    }
-
-    fn vz(&self) -> f64 {
-        self.velocity.map_or(0.0, |v| v.z)
     }
 
     fn speed(&self) -> Option<f64> {
@@ -132,20 +148,21 @@ impl Motion {
     /// Movement events entered at this frame.
     fn events(&mut self, th: &TruthThresholds) -> Vec<EventKind> {
         let mut out = Vec::new();
-        let Some(speed) = self.speed() else {
+        let Some(v) = self.velocity else {
             return out;
         };
-        if !self.moving && speed > th.moving_speed {
-            self.moving = true;
-            out.push(EventKind::StartedMoving);
-        } else if self.moving && speed < th.still_speed {
-            self.moving = false;
-            out.push(EventKind::StoppedMoving);
+        let moving = v.norm() > th.moving_speed_mps;
+        if moving != self.moving {
+            self.moving = moving;
+            out.push(if moving {
+                EventKind::StartedMoving
+            } else {
+                EventKind::StoppedMoving
+            });
         }
-        let vz = self.vz();
-        let vertical = if vz > th.vertical_speed {
+        let vertical = if v.z > th.moving_speed_mps {
             1
-        } else if vz < -th.vertical_speed {
+        } else if v.z < -th.moving_speed_mps {
             -1
         } else {
             0
@@ -167,6 +184,42 @@ fn seen_by(rig: &Rig, camera: CameraId, p: TablePoint) -> bool {
         .is_some_and(|px| rig.intrinsics.contains(px))
 }
 
+/// The hand's own surface: its capsules without the forearm.
+fn hand_surface(pose: &HandPose, buffer: &mut Vec<Capsule>) {
+    hand_capsules(pose, buffer);
+    buffer.drain(..FOREARM_PIECES.min(buffer.len()));
+}
+
+/// The gap between the hand's surface and a solid, metres (0 when they overlap).
+fn gap(hand: &[Capsule], solid: &Solid) -> f64 {
+    hand.iter()
+        .flat_map(|c| {
+            (0..CAPSULE_SAMPLES).map(move |k| {
+                let w = k as f64 / (CAPSULE_SAMPLES - 1) as f64;
+                let p: Point3<f64> = c.a + (c.b - c.a) * w;
+                (solid.distance(&p) - c.radius).max(0.0)
+            })
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The hand's lowest surface point above the table, metres.
+fn clearance_above_table(hand: &[Capsule]) -> f64 {
+    hand.iter()
+        .map(|c| c.a.z.min(c.b.z) - c.radius)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Per hand, what the truth follows from frame to frame.
+#[derive(Default)]
+struct HandTrack {
+    visible: bool,
+    motion: Motion,
+    touching: Vec<bool>,
+    pointing_at: Option<usize>,
+    candidate: Option<(usize, (u64, Seconds))>,
+}
+
 /// The ground-truth events of `scenario` seen through `rig`, in time order.
 pub fn ground_truth_events(
     scenario: &Scenario,
@@ -175,23 +228,26 @@ pub fn ground_truth_events(
 ) -> Vec<TruthEvent> {
     let n_objects = scenario.objects.len();
     let mut events = Vec::new();
-    let mut hand_visibility = Visibility::default();
-    let mut hand_motion = Motion::default();
-    let mut object_visibility: Vec<Visibility> =
-        (0..n_objects).map(|_| Visibility::default()).collect();
-    let mut one_eye: Vec<(u32, bool)> = vec![(0, false); n_objects];
+    let slots = [HandSlot::First, HandSlot::Second];
+    let mut hands: Vec<HandTrack> = slots
+        .iter()
+        .map(|_| HandTrack {
+            touching: vec![false; n_objects],
+            ..HandTrack::default()
+        })
+        .collect();
+    // Per object: seen by both eyes, by one eye, its motion, lifted (by which hand).
+    let mut both_eyes = vec![false; n_objects];
+    let mut one_eye = vec![false; n_objects];
     let mut object_motion: Vec<Motion> = (0..n_objects).map(|_| Motion::default()).collect();
-    let mut hand_touching = vec![false; n_objects];
-    let mut picked = vec![false; n_objects];
+    let mut lifted: Vec<Option<HandSlot>> = vec![None; n_objects];
     let mut pair_touching = vec![vec![false; n_objects]; n_objects];
-    let mut pointing_at: Option<usize> = None;
-    let mut pointing_candidate: Option<(usize, (u64, Seconds))> = None;
-    let radii: Vec<f64> = scenario.objects.iter().map(|o| o.radius().0).collect();
-    let radius = |i: usize| radii.get(i).copied().unwrap_or(0.0);
+    let mut surface = Vec::new();
 
     for frame in 0..scenario.frame_count() {
         let t = scenario.frame_time(frame);
         let state: SceneState = scenario.state_at(t);
+        let now = (frame, t);
         let mut emit = |kind, subject, object, at: (u64, Seconds)| {
             events.push(TruthEvent {
                 t: at.1,
@@ -201,165 +257,178 @@ pub fn ground_truth_events(
                 object,
             });
         };
-        let now = (frame, t);
+        let solids: Vec<Solid> = scenario
+            .objects
+            .iter()
+            .zip(&state.objects)
+            .map(|(o, p)| object_solid(o, p.centre.to_na()).0)
+            .collect();
 
-        // Appearance.
-        let tip = state.hand.map(|h| h.tip);
-        let hand_seen = tip.is_some_and(|p| CameraId::BOTH.iter().all(|&c| seen_by(rig, c, p)));
-        if let Some((kind, f, at)) = hand_visibility.step(hand_seen, frame, t, th) {
-            emit(kind, TruthSubject::Hand, None, (f, at));
-        }
+        // Objects: in view, motion, off the table.
         for (i, placement) in state.objects.iter().enumerate() {
             let eyes = CameraId::BOTH
                 .iter()
                 .filter(|&&c| seen_by(rig, c, placement.centre))
                 .count();
-            if let Some(v) = object_visibility.get_mut(i)
-                && let Some((kind, f, at)) = v.step(eyes == 2, frame, t, th)
+            let subject = TruthSubject::Object(i);
+            if let Some(seen) = both_eyes.get_mut(i)
+                && *seen != (eyes == 2)
             {
-                emit(kind, TruthSubject::Object(i), None, (f, at));
-            }
-            if let Some((run, noticed)) = one_eye.get_mut(i) {
-                if eyes == 1 {
-                    *run += 1;
-                    if !*noticed && *run >= th.appear_frames.max(1) {
-                        *noticed = true;
-                        let first = frame + 1 - u64::from(*run);
-                        emit(
-                            EventKind::SeenByOneEye,
-                            TruthSubject::Object(i),
-                            None,
-                            (first, scenario.frame_time(first)),
-                        );
-                    }
+                *seen = eyes == 2;
+                let kind = if *seen {
+                    EventKind::Appeared
                 } else {
-                    *run = 0;
-                    *noticed = false;
+                    EventKind::Disappeared
+                };
+                emit(kind, subject, None, now);
+            }
+            if let Some(single) = one_eye.get_mut(i)
+                && *single != (eyes == 1)
+            {
+                *single = eyes == 1;
+                if *single {
+                    emit(EventKind::SeenByOneEye, subject, None, now);
                 }
             }
-        }
-
-        // Motion.
-        hand_motion.step(tip, scenario.fps);
-        for kind in hand_motion.events(th) {
-            emit(kind, TruthSubject::Hand, None, now);
-        }
-        for (i, placement) in state.objects.iter().enumerate() {
+            let visible = eyes == 2;
             if let Some(m) = object_motion.get_mut(i) {
-                m.step(Some(placement.centre), scenario.fps);
+                m.step(visible.then_some(placement.centre), scenario.fps);
                 for kind in m.events(th) {
-                    emit(kind, TruthSubject::Object(i), None, now);
+                    emit(kind, subject, None, now);
+                }
+            }
+            let size = scenario.objects.get(i).map_or(0.0, |o| o.size.0);
+            let off_table = placement.centre.z - size / 2.0 > th.lift_off_m;
+            if let Some(by) = lifted.get_mut(i) {
+                match (*by, off_table, placement.held_by) {
+                    (None, true, Some(hand)) => {
+                        *by = Some(hand);
+                        emit(EventKind::PickUp, TruthSubject::of(hand), Some(i), now);
+                    }
+                    (Some(hand), false, _) => {
+                        *by = None;
+                        emit(EventKind::PutDown, TruthSubject::of(hand), Some(i), now);
+                    }
+                    _ => {}
                 }
             }
         }
 
-        // Touch, pick up, put down.
-        for (i, placement) in state.objects.iter().enumerate() {
-            let threshold = radius(i) + th.touch_margin;
-            let distance = tip.map(|p| p.distance(placement.centre).0);
-            let (Some(touching), Some(was_picked)) = (hand_touching.get_mut(i), picked.get_mut(i))
-            else {
-                continue;
+        // Hands: in view, motion, touch, pointing.
+        for (slot, track) in slots.iter().zip(hands.iter_mut()) {
+            let pose = match slot {
+                HandSlot::First => state.hand,
+                HandSlot::Second => state.second_hand,
             };
-            match distance {
-                Some(d) if !*touching && d < threshold => {
-                    *touching = true;
-                    emit(EventKind::TouchStart, TruthSubject::Hand, Some(i), now);
-                }
-                Some(d) if *touching && d > threshold + th.touch_hysteresis => {
-                    *touching = false;
-                    *was_picked = false;
-                    emit(EventKind::TouchEnd, TruthSubject::Hand, Some(i), now);
-                }
-                None if *touching => {
-                    *touching = false;
-                    *was_picked = false;
-                    emit(EventKind::TouchEnd, TruthSubject::Hand, Some(i), now);
-                }
-                _ => {}
+            let subject = TruthSubject::of(*slot);
+            let visible =
+                pose.is_some_and(|h| CameraId::BOTH.iter().all(|&c| seen_by(rig, c, h.tip)));
+            if visible != track.visible {
+                track.visible = visible;
+                let kind = if visible {
+                    EventKind::Appeared
+                } else {
+                    EventKind::Disappeared
+                };
+                emit(kind, subject, None, now);
             }
-            let object_vz = object_motion.get(i).map_or(0.0, Motion::vz);
-            let hand_vz = hand_motion.vz();
-            if *touching
-                && !*was_picked
-                && hand_vz > th.vertical_speed
-                && object_vz > th.vertical_speed
+            // Only what both eyes see can be seen to move, as for objects.
+            track
+                .motion
+                .step(pose.filter(|_| visible).map(|h| h.tip), scenario.fps);
+            for kind in track.motion.events(th) {
+                emit(kind, subject, None, now);
+            }
+            match pose {
+                Some(pose) => hand_surface(&pose, &mut surface),
+                None => surface.clear(),
+            }
+            let gaps: Vec<f64> = solids
+                .iter()
+                .map(|solid| {
+                    if surface.is_empty() {
+                        f64::INFINITY
+                    } else {
+                        gap(&surface, solid)
+                    }
+                })
+                .collect();
+            for (i, (touching, g)) in track.touching.iter_mut().zip(&gaps).enumerate() {
+                let touch = *g < th.touch_gap_m;
+                if touch != *touching {
+                    *touching = touch;
+                    let kind = if touch {
+                        EventKind::TouchStart
+                    } else {
+                        EventKind::TouchEnd
+                    };
+                    emit(kind, subject, Some(i), now);
+                }
+            }
+
+            // Pointing: a still hand in the air, touching nothing, whose finger's ray
+            // meets an object; the nearest such object along the ray.
+            let target = pose.and_then(|pose| {
+                let still = track
+                    .motion
+                    .speed()
+                    .is_some_and(|s| s <= th.moving_speed_mps);
+                let in_air = clearance_above_table(&surface) >= th.touch_gap_m
+                    && gaps.iter().all(|g| *g >= th.touch_gap_m);
+                if !(still && in_air) {
+                    return None;
+                }
+                let origin = pose.tip.to_na();
+                let dir = pose.direction();
+                solids
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, solid)| solid.intersect(&origin, &dir).map(|d| (i, d)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|(i, _)| i)
+            });
+            if target != track.candidate.map(|(i, _)| i) {
+                track.candidate = target.map(|i| (i, now));
+            }
+            let confirmed = track
+                .candidate
+                .filter(|(_, since)| t.0 - since.1.0 >= th.pointing_dwell_s - DWELL_EPSILON_S);
+            if let Some(old) = track.pointing_at
+                && target != Some(old)
             {
-                *was_picked = true;
-                emit(EventKind::PickUp, TruthSubject::Hand, Some(i), now);
-            } else if *touching
-                && *was_picked
-                && hand_vz < -th.vertical_speed
-                && object_vz < -th.vertical_speed
+                emit(EventKind::PointingEnd, subject, Some(old), now);
+                track.pointing_at = None;
+            }
+            if let Some((new, since)) = confirmed
+                && track.pointing_at != Some(new)
             {
-                *was_picked = false;
-                emit(EventKind::PutDown, TruthSubject::Hand, Some(i), now);
+                emit(EventKind::PointingStart, subject, Some(new), since);
+                track.pointing_at = Some(new);
             }
         }
+
+        // Objects touching objects: the gap between one's surface and the other's
+        // (the second measured as the sphere of its size).
         for i in 0..n_objects {
             for j in i + 1..n_objects {
-                let (Some(a), Some(b)) = (state.objects.get(i), state.objects.get(j)) else {
+                let (Some(a), Some(b)) = (solids.get(i), state.objects.get(j)) else {
                     continue;
                 };
                 let Some(touching) = pair_touching.get_mut(i).and_then(|row| row.get_mut(j)) else {
                     continue;
                 };
-                let d = a.centre.distance(b.centre).0;
-                let threshold = radius(i) + radius(j) + th.touch_margin;
-                if !*touching && d < threshold {
-                    *touching = true;
-                    emit(EventKind::TouchStart, TruthSubject::Object(i), Some(j), now);
-                } else if *touching && d > threshold + th.touch_hysteresis {
-                    *touching = false;
-                    emit(EventKind::TouchEnd, TruthSubject::Object(i), Some(j), now);
+                let radius_b = scenario.objects.get(j).map_or(0.0, |o| o.radius().0);
+                let touch = a.distance(&b.centre.to_na()) - radius_b < th.touch_gap_m;
+                if touch != *touching {
+                    *touching = touch;
+                    let kind = if touch {
+                        EventKind::TouchStart
+                    } else {
+                        EventKind::TouchEnd
+                    };
+                    emit(kind, TruthSubject::Object(i), Some(j), now);
                 }
             }
-        }
-
-        // Pointing.
-        let target = state.hand.and_then(|hand| {
-            let still = hand_motion.speed().is_some_and(|s| s < th.still_speed);
-            if !still {
-                return None;
-            }
-            let dir = hand.direction();
-            state
-                .objects
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| !hand_touching.get(*i).copied().unwrap_or(false))
-                .filter_map(|(i, placement)| {
-                    let v = placement.centre.to_na() - hand.tip.to_na();
-                    let along = v.dot(&dir);
-                    let off = (v - dir * along).norm();
-                    (along > 0.0 && off < radius(i) + th.pointing_margin).then_some((i, along))
-                })
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map(|(i, _)| i)
-        });
-        // A candidate target becomes the pointed-at one after the dwell, dated to the
-        // dwell's first frame; losing the condition ends pointing at once.
-        if target != pointing_candidate.map(|(i, _)| i) {
-            pointing_candidate = target.map(|i| (i, now));
-        }
-        let confirmed = pointing_candidate
-            .filter(|(_, since)| t.0 - since.1.0 >= th.pointing_dwell_s - DWELL_EPSILON_S);
-        if let Some(old) = pointing_at
-            && target != Some(old)
-        {
-            emit(EventKind::PointingEnd, TruthSubject::Hand, Some(old), now);
-            pointing_at = None;
-        }
-        if let Some((new, since)) = confirmed
-            && pointing_at != Some(new)
-        {
-            emit(
-                EventKind::PointingStart,
-                TruthSubject::Hand,
-                Some(new),
-                since,
-            );
-            pointing_at = Some(new);
         }
     }
     events.sort_by_key(|e| e.frame);
@@ -517,31 +586,54 @@ wrist = [0.0, 0.28, 0.17]
     #[test]
     fn touch_pick_up_put_down_follow_the_definitions() {
         let (_, events) = events_of(PICK);
-        // Tip starts 0.209 m from green's centre, reaches 0.05 m at t = 2 (threshold 0.055):
-        // distance(t) falls linearly, so the touch begins at the first frame below 0.055.
-        let touch = times(&events, EventKind::TouchStart);
+        // The hand's surface comes within a centimetre of green's on its way down to
+        // t = 2 (the tip ends 0.6 cm from the ball's surface); blue is never touched.
+        let touch: Vec<&TruthEvent> = events
+            .iter()
+            .filter(|e| e.kind == EventKind::TouchStart)
+            .collect();
         assert_eq!(touch.len(), 1, "{events:#?}");
-        assert!((touch[0] - 2.0).abs() < 0.11, "{touch:?}");
-        // Both rise from t = 2: the first frame with upward velocity is 2.1.
+        assert_eq!(touch[0].object, Some(0));
+        assert!(touch[0].t.0 > 1.7 && touch[0].t.0 <= 2.0, "{touch:?}");
+        // Green leaves the table at the first frame after t = 2 (1 cm up at 2.1).
         assert_eq!(times(&events, EventKind::PickUp), vec![2.1]);
-        // Both go down from t = 3.
-        assert_eq!(times(&events, EventKind::PutDown), vec![3.1]);
-        // The hand leaves upward after releasing at t = 4: the touch ends then.
+        // It rests again when it reaches the table at t = 4, not when it starts down at t = 3.
+        assert_eq!(times(&events, EventKind::PutDown), vec![4.0]);
+        // The hand leaves upward after letting go at t = 4: the touch ends on the way.
         let end = times(&events, EventKind::TouchEnd);
         assert_eq!(end.len(), 1);
         assert!(end[0] > 4.0 && end[0] < 5.0, "{end:?}");
-        // The hand comes in, is seen from the first frame, and leaves after 7 s.
+        // The objects are seen from the first frame; the hand is gone after 7 s.
         assert_eq!(times(&events, EventKind::Appeared).first(), Some(&0.0));
         assert!(times(&events, EventKind::Disappeared).contains(&7.1));
+        // Moving means faster than 1 cm/s: the hand starts at its first frame with a
+        // velocity (1.1) and stops a frame after it arrives at t = 7's pose (5.1).
+        let hand_moves: Vec<(EventKind, f64)> = events
+            .iter()
+            .filter(|e| e.subject == TruthSubject::Hand && e.object.is_none())
+            .filter(|e| matches!(e.kind, EventKind::StartedMoving | EventKind::StoppedMoving))
+            .map(|e| (e.kind, e.t.0))
+            .collect();
+        assert_eq!(hand_moves.first(), Some(&(EventKind::StartedMoving, 1.1)));
+        assert_eq!(hand_moves.last(), Some(&(EventKind::StoppedMoving, 5.1)));
     }
 
     #[test]
-    fn pointing_needs_a_still_hand_and_the_ray() {
+    fn pointing_needs_the_ray_to_meet_the_object_for_the_dwell() {
+        // PICK's last pose aims over blue's top: the ray passes 1.5 cm above it, no pointing.
         let (_, events) = events_of(PICK);
-        // From t = 5 the hand holds still over the table, pointing along −y and down:
-        // its ray passes over blue? From (0, 0.10, 0.12) along (0, −0.18, −0.05)/|…|,
-        // at y = −0.10 the ray is at z ≈ 0.064, 0.039 above blue's centre: within
-        // 0.025 + 0.03.
+        assert!(
+            times(&events, EventKind::PointingStart).is_empty(),
+            "{events:#?}"
+        );
+        // Aimed at blue's centre from the same tip, it is pointing from the first still
+        // frame (5.1), confirmed after the dwell, and ends when the hand leaves (7.1).
+        let aimed = PICK.replace(
+            "tip = [0.0, 0.10, 0.12]\nwrist = [0.0, 0.28, 0.17]",
+            "tip = [0.0, 0.10, 0.12]\nwrist = [0.0, 0.28, 0.2055]",
+        );
+        assert_ne!(aimed, PICK);
+        let (_, events) = events_of(&aimed);
         let starts: Vec<&TruthEvent> = events
             .iter()
             .filter(|e| e.kind == EventKind::PointingStart)
@@ -549,8 +641,25 @@ wrist = [0.0, 0.28, 0.17]
         assert_eq!(starts.len(), 1, "{events:#?}");
         assert_eq!(starts[0].object, Some(1));
         assert!((starts[0].t.0 - 5.1).abs() < 1e-9);
-        // It ends when the hand leaves the scene.
         assert_eq!(times(&events, EventKind::PointingEnd), vec![7.1]);
+        // Held for less than the dwell it is not pointing.
+        let brief = aimed.replacen("t = 7.0", "t = 5.5", 1);
+        let (_, events) = events_of(&brief);
+        assert!(times(&events, EventKind::PointingStart).is_empty());
+    }
+
+    #[test]
+    fn a_hand_resting_on_the_table_points_at_nothing() {
+        // The same aim, but the hand lies on the table: tip and palm within a centimetre of it.
+        let resting = PICK.replace(
+            "tip = [0.0, 0.10, 0.12]\nwrist = [0.0, 0.28, 0.17]",
+            "tip = [0.0, 0.10, 0.012]\nwrist = [0.0, 0.28, 0.03]",
+        );
+        let (_, events) = events_of(&resting);
+        assert!(
+            times(&events, EventKind::PointingStart).is_empty(),
+            "{events:#?}"
+        );
     }
 
     #[test]

@@ -1,0 +1,318 @@
+//! One episode scored: the detected events and moments of a run against the
+//! episode's ground truth (`camera::synthetic::truth`) and its scripted geometry.
+//! Plain functions, no I/O.
+
+use crate::camera::synthetic::Scenario;
+use crate::camera::synthetic::truth::TruthEvent;
+use crate::memory::event::{Event, EventKind, ThingKind};
+use crate::simulation::{MATCH_WINDOW_S, NAME_RADIUS_M, event_target};
+use crate::situation::moment::{Moment, Presence};
+use crate::units::Seconds;
+use std::collections::BTreeMap;
+
+/// The event kinds scored for precision, recall and timing: those the ground truth
+/// defines physically (docs/EVENTS.md, "Ground truth").
+pub const SCORED_KINDS: [EventKind; 8] = [
+    EventKind::TouchStart,
+    EventKind::TouchEnd,
+    EventKind::PickUp,
+    EventKind::PutDown,
+    EventKind::PointingStart,
+    EventKind::PointingEnd,
+    EventKind::StartedMoving,
+    EventKind::StoppedMoving,
+];
+
+/// Motion kinds: on an object that never moved, each is a phantom.
+const MOTION_KINDS: [EventKind; 4] = [
+    EventKind::StartedMoving,
+    EventKind::StoppedMoving,
+    EventKind::MovingUp,
+    EventKind::MovingDown,
+];
+
+/// An object that stays within this of where it started never moved, metres.
+pub const NEVER_MOVED_M: f64 = 0.01;
+/// An event dated more than this before it was detected is dated wrongly, seconds.
+pub const EARLY_DATING_S: f64 = 1.0;
+/// A detected hand tip further than this from every true one is not that hand, metres.
+pub const TIP_MATCH_M: f64 = 0.15;
+/// Samples of the script per second when deciding whether an object ever moved.
+const MOVED_SAMPLES_PER_S: f64 = 30.0;
+
+/// Per kind: matched pairs, detections, truths, and the timing errors of the matches.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct KindCounts {
+    pub matched: usize,
+    pub detected: usize,
+    pub truth: usize,
+    /// |t_detected − t_truth| of each matched pair, seconds.
+    pub timing_s: Vec<f64>,
+}
+
+/// What went wrong, for the worst-case list.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Findings {
+    /// Truth events nobody detected, as `kind target@t`.
+    pub missed: Vec<String>,
+    /// Detections no truth event explains.
+    pub spurious: Vec<String>,
+}
+
+/// The score of one episode.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodeScore {
+    /// Per scored kind.
+    pub kinds: BTreeMap<EventKind, KindCounts>,
+    /// Times a true object's detected id changed between moments.
+    pub id_switches: usize,
+    /// `appeared` / `disappeared` of objects that no truth event explains.
+    pub spurious_appearances: usize,
+    /// Motion events of objects that never moved (or of no object at all).
+    pub phantom_motion: usize,
+    /// Events whose `t_s` lies more than [`EARLY_DATING_S`] before their `detected_s`.
+    pub early_dated: usize,
+    /// 3-D error of object centres, metres, one per matched object per moment.
+    pub centre_error_m: Vec<f64>,
+    /// 3-D error of hand tips, metres.
+    pub tip_error_m: Vec<f64>,
+    /// |detected size − true size| per matched object per moment, metres.
+    pub size_error_m: Vec<f64>,
+    /// What was missed and what was made up.
+    pub findings: Findings,
+}
+
+/// `kind thing@t`: the thing by its scenario name, `hand`, or `nothing` (no scenario
+/// object near where a detection placed it).
+fn describe(scenario: &Scenario, kind: EventKind, target: Option<Option<usize>>, t: f64) -> String {
+    let name = match target {
+        Some(Some(i)) => scenario.objects.get(i).map_or("?", |o| o.name.as_str()),
+        Some(None) => "hand",
+        None => "nothing",
+    };
+    format!("{kind} {name}@{t:.2}")
+}
+
+/// Pairs detections with truths of one kind, nearest in time first, each used once,
+/// within the match window and about the same thing.
+fn match_kind(
+    detected: &[(f64, Option<Option<usize>>)],
+    truth: &[(f64, Option<usize>)],
+) -> Vec<(usize, usize, f64)> {
+    let mut pairs: Vec<(usize, usize, f64)> = detected
+        .iter()
+        .enumerate()
+        .flat_map(|(d, (td, target))| {
+            truth
+                .iter()
+                .enumerate()
+                .filter_map(move |(k, (tt, object))| {
+                    let dt = (td - tt).abs();
+                    (*target == Some(*object) && dt <= MATCH_WINDOW_S).then_some((d, k, dt))
+                })
+        })
+        .collect();
+    pairs.sort_by(|a, b| a.2.total_cmp(&b.2));
+    let (mut used_d, mut used_t) = (vec![false; detected.len()], vec![false; truth.len()]);
+    let mut chosen = Vec::new();
+    for (d, k, dt) in pairs {
+        if used_d[d] || used_t[k] {
+            continue;
+        }
+        used_d[d] = true;
+        used_t[k] = true;
+        chosen.push((d, k, dt));
+    }
+    chosen
+}
+
+/// Whether object `index` ever leaves where it started by more than [`NEVER_MOVED_M`].
+fn ever_moved(scenario: &Scenario, index: usize) -> bool {
+    let Some(start) = scenario.object_at(index, Seconds(0.0)) else {
+        return false;
+    };
+    let samples = (scenario.duration.0 * MOVED_SAMPLES_PER_S).ceil() as u64;
+    (0..=samples).any(|k| {
+        let t = Seconds(k as f64 / MOVED_SAMPLES_PER_S);
+        scenario
+            .object_at(index, t)
+            .is_some_and(|p| p.centre.distance(start.centre).0 > NEVER_MOVED_M)
+    })
+}
+
+/// Scores one run of `scenario`: its detected `events` and stored `moments` against
+/// the `truth` events.
+pub fn score_episode(
+    scenario: &Scenario,
+    truth: &[TruthEvent],
+    events: &[Event],
+    moments: &[Moment],
+) -> EpisodeScore {
+    let mut score = EpisodeScore::default();
+    for kind in SCORED_KINDS {
+        let detected: Vec<(f64, Option<Option<usize>>)> = events
+            .iter()
+            .filter(|e| e.kind == kind)
+            .map(|e| (e.t_s, event_target(scenario, e)))
+            .collect();
+        let expected: Vec<(f64, Option<usize>)> = truth
+            .iter()
+            .filter(|e| e.kind == kind)
+            .map(|e| (e.t.0, e.target()))
+            .collect();
+        let pairs = match_kind(&detected, &expected);
+        let mut counts = KindCounts {
+            matched: pairs.len(),
+            detected: detected.len(),
+            truth: expected.len(),
+            timing_s: pairs.iter().map(|p| p.2).collect(),
+        };
+        counts.timing_s.sort_by(f64::total_cmp);
+        for (d, (t, target)) in detected.iter().enumerate() {
+            if !pairs.iter().any(|p| p.0 == d) {
+                score
+                    .findings
+                    .spurious
+                    .push(describe(scenario, kind, *target, *t));
+            }
+        }
+        for (k, (t, target)) in expected.iter().enumerate() {
+            if !pairs.iter().any(|p| p.1 == k) {
+                score
+                    .findings
+                    .missed
+                    .push(describe(scenario, kind, Some(*target), *t));
+            }
+        }
+        score.kinds.insert(kind, counts);
+    }
+
+    // Appearances of objects: spurious when no truth appearance of that object is near.
+    for kind in [EventKind::Appeared, EventKind::Disappeared] {
+        let detected: Vec<(f64, Option<Option<usize>>)> = events
+            .iter()
+            .filter(|e| e.kind == kind && e.subject.kind == ThingKind::Object)
+            .map(|e| (e.t_s, event_target(scenario, e)))
+            .collect();
+        let expected: Vec<(f64, Option<usize>)> = truth
+            .iter()
+            .filter(|e| e.kind == kind && !e.subject.is_hand())
+            .map(|e| (e.t.0, e.target()))
+            .collect();
+        let pairs = match_kind(&detected, &expected);
+        for (d, (t, target)) in detected.iter().enumerate() {
+            if !pairs.iter().any(|p| p.0 == d) {
+                score.spurious_appearances += 1;
+                score
+                    .findings
+                    .spurious
+                    .push(describe(scenario, kind, *target, *t));
+            }
+        }
+    }
+
+    let moved: Vec<bool> = (0..scenario.objects.len())
+        .map(|i| ever_moved(scenario, i))
+        .collect();
+    for e in events {
+        if e.detected_s - e.t_s > EARLY_DATING_S {
+            score.early_dated += 1;
+        }
+        if MOTION_KINDS.contains(&e.kind) && e.subject.kind == ThingKind::Object {
+            let phantom = match event_target(scenario, e).flatten() {
+                Some(i) => !moved.get(i).copied().unwrap_or(false),
+                None => true,
+            };
+            if phantom {
+                score.phantom_motion += 1;
+                score.findings.spurious.push(format!(
+                    "phantom {}",
+                    describe(scenario, e.kind, event_target(scenario, e), e.t_s)
+                ));
+            }
+        }
+    }
+
+    score_moments(scenario, moments, &mut score);
+    score
+}
+
+/// Identity, positions and sizes from the stored moments: each moment's sensed objects
+/// are paired one to one with the true objects, nearest first.
+fn score_moments(scenario: &Scenario, moments: &[Moment], score: &mut EpisodeScore) {
+    let mut last_id: Vec<Option<u32>> = vec![None; scenario.objects.len()];
+    for moment in moments {
+        let state = scenario.state_at(Seconds(moment.t.0.clamp(0.0, scenario.duration.0)));
+        let sensed: Vec<_> = moment
+            .objects
+            .iter()
+            .filter(|o| o.presence == Presence::Seen)
+            .collect();
+        let mut pairs: Vec<(usize, usize, f64)> = sensed
+            .iter()
+            .enumerate()
+            .flat_map(|(d, o)| {
+                state.objects.iter().enumerate().filter_map(move |(k, p)| {
+                    let on_table = (o.position.x - p.centre.x).hypot(o.position.y - p.centre.y);
+                    (on_table <= NAME_RADIUS_M).then_some((d, k, on_table))
+                })
+            })
+            .collect();
+        pairs.sort_by(|a, b| a.2.total_cmp(&b.2));
+        let (mut used_d, mut used_k) =
+            (vec![false; sensed.len()], vec![false; state.objects.len()]);
+        for (d, k, _) in pairs {
+            if used_d[d] || used_k[k] {
+                continue;
+            }
+            used_d[d] = true;
+            used_k[k] = true;
+            let (Some(o), Some(p), Some(object)) =
+                (sensed.get(d), state.objects.get(k), scenario.objects.get(k))
+            else {
+                continue;
+            };
+            if let Some(previous) = last_id.get_mut(k) {
+                if previous.is_some_and(|id| id != o.id.0) {
+                    score.id_switches += 1;
+                }
+                *previous = Some(o.id.0);
+            }
+            score.centre_error_m.push(o.position.distance(p.centre).0);
+            score
+                .size_error_m
+                .push((2.0 * o.radius.0 - object.size.0).abs());
+        }
+        for hand in &moment.hands {
+            let nearest = state
+                .hands()
+                .map(|h| h.tip.distance(hand.tip).0)
+                .fold(f64::INFINITY, f64::min);
+            if nearest <= TIP_MATCH_M {
+                score.tip_error_m.push(nearest);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matching_takes_the_nearest_in_time_and_each_once() {
+        let detected = [
+            (1.0, Some(Some(0))),
+            (1.1, Some(Some(0))),
+            (3.0, Some(None)),
+        ];
+        let truth = [(1.08, Some(0)), (3.0, Some(1))];
+        let pairs = match_kind(&detected, &truth);
+        // The second detection is nearer to the truth; the third is about the hand, not object 1.
+        assert_eq!(pairs.len(), 1);
+        assert_eq!((pairs[0].0, pairs[0].1), (1, 0));
+        assert!((pairs[0].2 - 0.02).abs() < 1e-9);
+        // Outside the window nothing matches.
+        assert!(match_kind(&[(2.0, Some(Some(0)))], &[(1.0, Some(0))]).is_empty());
+    }
+}

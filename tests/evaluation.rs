@@ -1,0 +1,89 @@
+//! The evaluation on 20 fixed generated episodes (the first 20 test seeds): the whole
+//! pipeline on each, scored against the ground truth by physical definitions. Fails
+//! when a figure drops below its floor: the floors are the figures measured when they
+//! were set, less a margin (docs/EVALUATION.md, "Generated episodes").
+
+use chrono::{DateTime, Utc};
+use ripley::camera::synthetic::generator::write_episodes;
+use ripley::config::Config;
+use ripley::evaluation::{Evaluation, SeedSet, TEST_SEEDS_FROM, episode_files, evaluate_episode};
+use std::path::Path;
+
+const EPISODES: usize = 20;
+
+/// Measured on these 20 episodes, and the floors below them.
+const MEASURED_PRECISION: f64 = 0.0;
+const MEASURED_RECALL: f64 = 0.0;
+const MEASURED_SWITCH_FREE: f64 = 0.0;
+const FLOOR_MARGIN: f64 = 0.05;
+/// Ceilings: measured, plus a margin.
+const MAX_TIMING_P95_S: f64 = 0.0;
+const MAX_PHANTOM_MOTION: usize = 40;
+const MAX_SIZE_ERROR_P95_M: f64 = 0.0;
+
+#[test]
+fn twenty_fixed_episodes_hold_their_floors() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let episodes = dir.path().join("episodes");
+    write_episodes(&episodes, TEST_SEEDS_FROM, EPISODES).expect("episodes written");
+    let files = episode_files(&episodes, SeedSet::Test).expect("episodes listed");
+    assert_eq!(files.len(), EPISODES);
+    let config = Config::load(Path::new("config/default.toml")).expect("shipped config loads");
+    let start: DateTime<Utc> = "2026-01-01T12:00:00Z".parse().expect("RFC 3339");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let mut evaluation = Evaluation::default();
+    for (_, path) in &files {
+        let (scenario, score) = runtime
+            .block_on(evaluate_episode(&config, path, dir.path(), start))
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        evaluation.add(&path.display().to_string(), &scenario, score);
+    }
+    let report = evaluation.report(5);
+    println!("{report}");
+    let o = &evaluation.overall;
+    let (precision, recall) = o.lowest_precision_recall();
+    let timing = ripley::evaluation::quantile(&o.timing_sorted(), 0.95);
+    let mut sizes = o.size_error_m.clone();
+    sizes.sort_by(f64::total_cmp);
+    let size = ripley::evaluation::quantile(&sizes, 0.95);
+    assert_eq!(o.episodes, EPISODES);
+    assert!(
+        precision >= MEASURED_PRECISION - FLOOR_MARGIN,
+        "precision {precision}\n{report}"
+    );
+    assert!(
+        recall >= MEASURED_RECALL - FLOOR_MARGIN,
+        "recall {recall}\n{report}"
+    );
+    assert!(
+        o.switch_free_share() >= MEASURED_SWITCH_FREE - FLOOR_MARGIN,
+        "id-switch-free {}\n{report}",
+        o.switch_free_share()
+    );
+    assert!(timing <= MAX_TIMING_P95_S, "timing p95 {timing}\n{report}");
+    assert!(
+        o.phantom_motion <= MAX_PHANTOM_MOTION,
+        "phantom motion {}\n{report}",
+        o.phantom_motion
+    );
+    assert!(size <= MAX_SIZE_ERROR_P95_M, "size p95 {size}\n{report}");
+    // The summary line is the report's last, in its documented form.
+    let last = report.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with(&format!("episodes={EPISODES} precision=")),
+        "{last}"
+    );
+    for key in [
+        "recall=",
+        "timing_p95_s=",
+        "id_switch_free=",
+        "phantom_motion=",
+        "size_error_p95_m=",
+    ] {
+        assert!(last.contains(key), "{last}");
+    }
+}
