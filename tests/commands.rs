@@ -317,15 +317,10 @@ fn offline_commands_do_what_the_table_says() {
         &["evaluate", "--episodes", "episodes", "--seeds", "test"],
     );
     let last = stdout.lines().last().unwrap_or_default();
+    let figures = ripley::evaluation::summary_figures(last);
     assert!(last.starts_with("episodes=2 precision="), "{stdout}");
-    for key in [
-        "recall=",
-        "timing_p95_s=",
-        "id_switch_free=",
-        "phantom_motion=",
-        "size_error_p95_m=",
-    ] {
-        assert!(last.contains(key), "{stdout}");
+    for key in ripley::evaluation::SUMMARY_KEYS {
+        assert!(figures.contains_key(key), "no {key} in {last}");
     }
     assert!(stdout.contains("| touch_start |"), "{stdout}");
     let out = ripley_in(

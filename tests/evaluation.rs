@@ -11,15 +11,17 @@ use std::path::Path;
 
 const EPISODES: usize = 20;
 
-/// Measured on these 20 episodes, and the floors below them.
-const MEASURED_PRECISION: f64 = 0.0;
-const MEASURED_RECALL: f64 = 0.0;
-const MEASURED_SWITCH_FREE: f64 = 0.0;
+/// Measured on these 20 episodes (pooled over the scored kinds: the lowest kind's
+/// precision and recall are 0 today, a floor there could not fail), and the floors
+/// are these less the margin.
+const MEASURED_PRECISION: f64 = 0.274;
+const MEASURED_RECALL: f64 = 0.425;
+const MEASURED_SWITCH_FREE: f64 = 0.90;
 const FLOOR_MARGIN: f64 = 0.05;
-/// Ceilings: measured, plus a margin.
-const MAX_TIMING_P95_S: f64 = 0.0;
-const MAX_PHANTOM_MOTION: usize = 40;
-const MAX_SIZE_ERROR_P95_M: f64 = 0.0;
+/// Ceilings: measured (0.333 s, 49, 0.0627 m), plus a margin.
+const MAX_TIMING_P95_S: f64 = 0.45;
+const MAX_PHANTOM_MOTION: usize = 60;
+const MAX_SIZE_ERROR_P95_M: f64 = 0.075;
 
 #[test]
 fn twenty_fixed_episodes_hold_their_floors() {
@@ -45,9 +47,9 @@ fn twenty_fixed_episodes_hold_their_floors() {
     let report = evaluation.report(5);
     println!("{report}");
     let o = &evaluation.overall;
-    let (precision, recall) = o.lowest_precision_recall();
+    let (precision, recall) = o.pooled_precision_recall();
     let timing = ripley::evaluation::quantile(&o.timing_sorted(), 0.95);
-    let mut sizes = o.size_error_m.clone();
+    let mut sizes = o.sum.size_error_m.clone();
     sizes.sort_by(f64::total_cmp);
     let size = ripley::evaluation::quantile(&sizes, 0.95);
     assert_eq!(o.episodes, EPISODES);
@@ -66,24 +68,23 @@ fn twenty_fixed_episodes_hold_their_floors() {
     );
     assert!(timing <= MAX_TIMING_P95_S, "timing p95 {timing}\n{report}");
     assert!(
-        o.phantom_motion <= MAX_PHANTOM_MOTION,
+        o.sum.phantom_motion <= MAX_PHANTOM_MOTION,
         "phantom motion {}\n{report}",
-        o.phantom_motion
+        o.sum.phantom_motion
     );
     assert!(size <= MAX_SIZE_ERROR_P95_M, "size p95 {size}\n{report}");
-    // The summary line is the report's last, in its documented form.
+    // The summary line is the report's last, in its documented form, and says the same.
     let last = report.lines().last().unwrap_or_default();
-    assert!(
-        last.starts_with(&format!("episodes={EPISODES} precision=")),
+    let figures = ripley::evaluation::summary_figures(last);
+    let keys: Vec<&str> = last
+        .split_whitespace()
+        .filter_map(|w| w.split('=').next())
+        .collect();
+    assert_eq!(keys, ripley::evaluation::SUMMARY_KEYS, "{last}");
+    assert_eq!(figures.get("episodes"), Some(&(EPISODES as f64)), "{last}");
+    assert_eq!(
+        figures.get("phantom_motion"),
+        Some(&(o.sum.phantom_motion as f64)),
         "{last}"
     );
-    for key in [
-        "recall=",
-        "timing_p95_s=",
-        "id_switch_free=",
-        "phantom_motion=",
-        "size_error_p95_m=",
-    ] {
-        assert!(last.contains(key), "{last}");
-    }
 }

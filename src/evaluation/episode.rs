@@ -46,7 +46,7 @@ pub struct KindCounts {
     pub matched: usize,
     pub detected: usize,
     pub truth: usize,
-    /// |t_detected − t_truth| of each matched pair, seconds.
+    /// |t_detected − t_truth| of each matched pair, seconds, in no particular order.
     pub timing_s: Vec<f64>,
 }
 
@@ -161,13 +161,12 @@ pub fn score_episode(
             .map(|e| (e.t.0, e.target()))
             .collect();
         let pairs = match_kind(&detected, &expected);
-        let mut counts = KindCounts {
+        let counts = KindCounts {
             matched: pairs.len(),
             detected: detected.len(),
             truth: expected.len(),
             timing_s: pairs.iter().map(|p| p.2).collect(),
         };
-        counts.timing_s.sort_by(f64::total_cmp);
         for (d, (t, target)) in detected.iter().enumerate() {
             if !pairs.iter().any(|p| p.0 == d) {
                 score

@@ -114,41 +114,32 @@ pub fn groups_of(scenario: &Scenario) -> Vec<String> {
         groups.push(format!("approach={approach}"));
     }
     if let Some(lift) = number("lift_m") {
-        groups.push(
-            match lift {
-                l if l < 0.05 => "lift=2-5cm",
-                l if l < 0.15 => "lift=5-15cm",
-                _ => "lift=15-25cm",
-            }
-            .into(),
-        );
+        groups.push(bucket(
+            lift,
+            &[(0.05, "lift=2-5cm"), (0.15, "lift=5-15cm")],
+            "lift=15-25cm",
+        ));
     }
     if let Some(speed) = number("speed_mps") {
-        groups.push(
-            match speed {
-                s if s < 0.2 => "speed<0.2",
-                s if s < 0.5 => "speed=0.2-0.5",
-                _ => "speed>=0.5",
-            }
-            .into(),
-        );
+        groups.push(bucket(
+            speed,
+            &[(0.2, "speed<0.2"), (0.5, "speed=0.2-0.5")],
+            "speed>=0.5",
+        ));
     }
-    groups.push(
-        match c.light {
-            l if l < 0.8 => "light=dim",
-            l if l > 1.25 => "light=bright",
-            _ => "light=normal",
-        }
-        .into(),
-    );
-    groups.push(
-        match c.temperature_k {
-            k if k < 5000.0 => "temperature=warm",
-            k if k > 7500.0 => "temperature=cool",
-            _ => "temperature=neutral",
-        }
-        .into(),
-    );
+    groups.push(bucket(
+        c.light,
+        &[(0.8, "light=dim"), (1.25, "light=normal")],
+        "light=bright",
+    ));
+    groups.push(bucket(
+        c.temperature_k,
+        &[
+            (5000.0, "temperature=warm"),
+            (7500.0, "temperature=neutral"),
+        ],
+        "temperature=cool",
+    ));
     if c.drift != 0.0 {
         groups.push("light_drift".into());
     }
@@ -174,6 +165,36 @@ pub fn groups_of(scenario: &Scenario) -> Vec<String> {
     groups
 }
 
+/// The name of the first bucket whose upper limit `value` is below, else `last`.
+fn bucket(value: f64, limits: &[(f64, &str)], last: &str) -> String {
+    limits
+        .iter()
+        .find(|(limit, _)| value < *limit)
+        .map_or(last, |(_, name)| name)
+        .to_string()
+}
+
+/// The figures of a summary line (`key=value` words), by key.
+pub fn summary_figures(line: &str) -> BTreeMap<String, f64> {
+    line.split_whitespace()
+        .filter_map(|w| {
+            let (key, value) = w.split_once('=')?;
+            Some((key.to_string(), value.parse().ok()?))
+        })
+        .collect()
+}
+
+/// The keys of the summary line, in its order.
+pub const SUMMARY_KEYS: [&str; 7] = [
+    "episodes",
+    "precision",
+    "recall",
+    "timing_p95_s",
+    "id_switch_free",
+    "phantom_motion",
+    "size_error_p95_m",
+];
+
 /// The p-th quantile (0..1) of sorted values, nearest rank; 0 for none.
 pub fn quantile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
@@ -187,36 +208,31 @@ pub fn quantile(sorted: &[f64], p: f64) -> f64 {
 #[derive(Clone, Debug, Default)]
 pub struct Tally {
     pub episodes: usize,
-    pub kinds: BTreeMap<EventKind, episode::KindCounts>,
-    pub id_switches: usize,
     pub episodes_without_switch: usize,
-    pub spurious_appearances: usize,
-    pub phantom_motion: usize,
-    pub early_dated: usize,
-    pub centre_error_m: Vec<f64>,
-    pub tip_error_m: Vec<f64>,
-    pub size_error_m: Vec<f64>,
+    /// Every count added up, every list of errors joined (findings left out).
+    pub sum: EpisodeScore,
 }
 
 impl Tally {
     /// Adds one episode's score.
     pub fn add(&mut self, score: &EpisodeScore) {
         self.episodes += 1;
+        self.episodes_without_switch += usize::from(score.id_switches == 0);
+        let sum = &mut self.sum;
         for (kind, c) in &score.kinds {
-            let t = self.kinds.entry(*kind).or_default();
+            let t = sum.kinds.entry(*kind).or_default();
             t.matched += c.matched;
             t.detected += c.detected;
             t.truth += c.truth;
             t.timing_s.extend(&c.timing_s);
         }
-        self.id_switches += score.id_switches;
-        self.episodes_without_switch += usize::from(score.id_switches == 0);
-        self.spurious_appearances += score.spurious_appearances;
-        self.phantom_motion += score.phantom_motion;
-        self.early_dated += score.early_dated;
-        self.centre_error_m.extend(&score.centre_error_m);
-        self.tip_error_m.extend(&score.tip_error_m);
-        self.size_error_m.extend(&score.size_error_m);
+        sum.id_switches += score.id_switches;
+        sum.spurious_appearances += score.spurious_appearances;
+        sum.phantom_motion += score.phantom_motion;
+        sum.early_dated += score.early_dated;
+        sum.centre_error_m.extend(&score.centre_error_m);
+        sum.tip_error_m.extend(&score.tip_error_m);
+        sum.size_error_m.extend(&score.size_error_m);
     }
 
     fn sorted(values: &[f64]) -> Vec<f64> {
@@ -228,7 +244,7 @@ impl Tally {
     /// Precision and recall of one kind (1 where there is nothing to count).
     pub fn precision_recall(&self, kind: EventKind) -> (f64, f64) {
         let ratio = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
-        self.kinds.get(&kind).map_or((1.0, 1.0), |c| {
+        self.sum.kinds.get(&kind).map_or((1.0, 1.0), |c| {
             (ratio(c.matched, c.detected), ratio(c.matched, c.truth))
         })
     }
@@ -241,10 +257,25 @@ impl Tally {
         })
     }
 
-    /// Timing errors of every match, sorted.
+    /// Precision and recall over every scored kind together (matches over detections,
+    /// over truths): a figure that moves with any kind, where the lowest sticks at 0.
+    pub fn pooled_precision_recall(&self) -> (f64, f64) {
+        let ratio = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
+        let sum =
+            |f: fn(&episode::KindCounts) -> usize| self.sum.kinds.values().map(f).sum::<usize>();
+        let matched = sum(|c| c.matched);
+        (
+            ratio(matched, sum(|c| c.detected)),
+            ratio(matched, sum(|c| c.truth)),
+        )
+    }
+
+    /// Timing errors of every match, sorted (the per-kind lists are not: they are
+    /// appended episode by episode).
     pub fn timing_sorted(&self) -> Vec<f64> {
         Self::sorted(
             &self
+                .sum
                 .kinds
                 .values()
                 .flat_map(|c| c.timing_s.iter().copied())
@@ -270,8 +301,8 @@ impl Tally {
             self.episodes,
             quantile(&self.timing_sorted(), 0.95),
             self.switch_free_share(),
-            self.phantom_motion,
-            quantile(&Self::sorted(&self.size_error_m), 0.95),
+            self.sum.phantom_motion,
+            quantile(&Self::sorted(&self.sum.size_error_m), 0.95),
         )
     }
 
@@ -284,11 +315,11 @@ impl Tally {
             self.episodes,
             quantile(&timing, 0.95),
             self.switch_free_share(),
-            self.phantom_motion,
-            self.spurious_appearances,
-            quantile(&Self::sorted(&self.centre_error_m), 0.95),
-            quantile(&Self::sorted(&self.tip_error_m), 0.95),
-            quantile(&Self::sorted(&self.size_error_m), 0.95),
+            self.sum.phantom_motion,
+            self.sum.spurious_appearances,
+            quantile(&Self::sorted(&self.sum.centre_error_m), 0.95),
+            quantile(&Self::sorted(&self.sum.tip_error_m), 0.95),
+            quantile(&Self::sorted(&self.sum.size_error_m), 0.95),
         )
     }
 }
@@ -322,7 +353,8 @@ impl Evaluation {
         out.push_str("| kind | truth | detected | matched | precision | recall | timing p50 s | timing p95 s |\n");
         out.push_str("| --- | --- | --- | --- | --- | --- | --- | --- |\n");
         for kind in SCORED_KINDS {
-            let c = o.kinds.get(&kind).cloned().unwrap_or_default();
+            let c = o.sum.kinds.get(&kind).cloned().unwrap_or_default();
+            let timing = Tally::sorted(&c.timing_s);
             let (p, r) = o.precision_recall(kind);
             let _ = writeln!(
                 out,
@@ -330,22 +362,27 @@ impl Evaluation {
                 c.truth,
                 c.detected,
                 c.matched,
-                quantile(&c.timing_s, 0.5),
-                quantile(&c.timing_s, 0.95)
+                quantile(&timing, 0.5),
+                quantile(&timing, 0.95)
             );
         }
-        let centre = Tally::sorted(&o.centre_error_m);
-        let tip = Tally::sorted(&o.tip_error_m);
-        let size = Tally::sorted(&o.size_error_m);
+        let (pooled_p, pooled_r) = o.pooled_precision_recall();
         let _ = writeln!(
             out,
-            "\nidentity: {} id switches, {:.3} of episodes without one; {} spurious appeared/disappeared; \
+            "\npooled over the kinds: precision {pooled_p:.3} recall {pooled_r:.3}"
+        );
+        let centre = Tally::sorted(&o.sum.centre_error_m);
+        let tip = Tally::sorted(&o.sum.tip_error_m);
+        let size = Tally::sorted(&o.sum.size_error_m);
+        let _ = writeln!(
+            out,
+            "identity: {} id switches, {:.3} of episodes without one; {} spurious appeared/disappeared; \
              {} motion events on objects that never moved; {} events dated more than 1 s before their detection",
-            o.id_switches,
+            o.sum.id_switches,
             o.switch_free_share(),
-            o.spurious_appearances,
-            o.phantom_motion,
-            o.early_dated
+            o.sum.spurious_appearances,
+            o.sum.phantom_motion,
+            o.sum.early_dated
         );
         let _ = writeln!(
             out,
