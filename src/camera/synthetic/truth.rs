@@ -490,7 +490,7 @@ pub fn describe_mismatch(scenario: &Scenario, mismatch: &Mismatch) -> String {
     let name = |i: usize| scenario.objects.get(i).map_or("?", |o| o.name.as_str());
     match mismatch {
         Mismatch::Unmatched(e) => format!(
-            "{}:{}: expected {} of {} at {:.3} s, but the geometry has none within a frame",
+            "{}:{}: expected {} of {} at {:.3} s, but the geometry has none within the tolerance",
             scenario.origin,
             e.line,
             e.kind,
