@@ -3,7 +3,7 @@
 
 use ripley::camera::CameraSource;
 use ripley::camera::synthetic::truth::{
-    TruthThresholds, check_expectations, describe_mismatch, ground_truth_events,
+    Mismatch, TruthThresholds, check_expectations, describe_mismatch, ground_truth_events,
 };
 use ripley::camera::synthetic::{
     CLASS_HAND, Scenario, ScenarioError, SyntheticCamera, SyntheticConfig, SyntheticWorld,
@@ -43,14 +43,14 @@ fn rig() -> Rig {
 }
 
 #[test]
-fn every_shipped_scenario_expects_what_its_geometry_implies_within_a_frame() {
+fn every_shipped_scenario_expects_what_its_geometry_implies_within_the_match_window() {
     let rig = rig();
     for name in SHIPPED {
         let scenario = load(name);
         assert!(!scenario.expect.is_empty(), "{name} has no [[expect]]");
         let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
-        let one_frame = Seconds(1.0 / scenario.fps + 1e-9);
-        let mismatches = check_expectations(&scenario, &events, one_frame);
+        let window = Seconds(ripley::simulation::MATCH_WINDOW_S);
+        let mismatches = check_expectations(&scenario, &events, window);
         let described: Vec<String> = mismatches
             .iter()
             .map(|m| describe_mismatch(&scenario, m))
@@ -92,8 +92,9 @@ fn the_demo_tells_its_story() {
 #[test]
 fn near_misses_stay_three_centimetres_beyond_the_touch_threshold() {
     let scenario = load("near-miss");
-    let th = TruthThresholds::default();
-    let events = ground_truth_events(&scenario, &rig(), &th);
+    let events = ground_truth_events(&scenario, &rig(), &TruthThresholds::default());
+    // The clearance is the scenario's promise to the detectors: their tip-to-centre margin.
+    let detectors = ripley::memory::detectors::EventsConfig::default();
     assert!(
         !events.iter().any(|e| e.kind == EventKind::TouchStart),
         "{events:#?}"
@@ -102,7 +103,7 @@ fn near_misses_stay_three_centimetres_beyond_the_touch_threshold() {
     const SAMPLES_PER_SECOND: f64 = 200.0;
     let samples = (scenario.duration.0 * SAMPLES_PER_SECOND) as u64;
     for (i, object) in scenario.objects.iter().enumerate() {
-        let threshold = object.radius().0 + th.touch_margin;
+        let threshold = object.radius().0 + detectors.touch_margin;
         let closest = (0..=samples)
             .filter_map(|k| {
                 let t = Seconds(k as f64 / SAMPLES_PER_SECOND);
