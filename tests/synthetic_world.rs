@@ -3,7 +3,7 @@
 
 use ripley::camera::CameraSource;
 use ripley::camera::synthetic::truth::{
-    Mismatch, TruthThresholds, check_expectations, describe_mismatch, ground_truth_events,
+    TruthThresholds, check_expectations, describe_mismatch, ground_truth_events,
 };
 use ripley::camera::synthetic::{
     CLASS_HAND, Scenario, ScenarioError, SyntheticCamera, SyntheticConfig, SyntheticWorld,
