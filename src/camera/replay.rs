@@ -378,27 +378,41 @@ impl ReplaySource {
         }
     }
 
-    fn load(&self, frame: &PairedFrame, seq: u64) -> Result<Frame, Skip> {
-        let bytes = std::fs::read(&frame.file).map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => Skip::Missing,
-            _ => Skip::Corrupt(e.to_string()),
+    fn load(&self, frame: &PairedFrame, seq: u64) -> Result<Frame, FrameSkipped> {
+        let file = || frame.file.clone();
+        let bytes = std::fs::read(&frame.file).map_err(|source| match source.kind() {
+            std::io::ErrorKind::NotFound => FrameSkipped::Missing { file: file() },
+            _ => FrameSkipped::Unreadable {
+                file: file(),
+                source,
+            },
         })?;
+        let undecodable = |source| FrameSkipped::Undecodable {
+            file: file(),
+            source,
+        };
         // The size from the header, before decoding: a small file may claim a huge
         // image, and decoding it would allocate all of it.
-        let (header_width, header_height) = image::ImageReader::new(std::io::Cursor::new(&bytes))
+        let (width, height) = image::ImageReader::new(std::io::Cursor::new(&bytes))
             .with_guessed_format()
-            .map_err(|e| Skip::Corrupt(e.to_string()))?
+            .map_err(|source| FrameSkipped::Unreadable {
+                file: file(),
+                source,
+            })?
             .into_dimensions()
-            .map_err(|e| Skip::Corrupt(e.to_string()))?;
+            .map_err(undecodable)?;
         let rig = &self.shared.manifest.rig;
-        if (header_width, header_height) != (rig.width, rig.height) {
-            return Err(Skip::Corrupt(format!(
-                "{header_width}x{header_height} frame, the recording's rig is {}x{}",
-                rig.width, rig.height
-            )));
+        if (width, height) != (rig.width, rig.height) {
+            return Err(FrameSkipped::WrongSize {
+                file: file(),
+                width,
+                height,
+                rig_width: rig.width,
+                rig_height: rig.height,
+            });
         }
         let image = image::load_from_memory(&bytes)
-            .map_err(|e| Skip::Corrupt(e.to_string()))?
+            .map_err(undecodable)?
             .into_rgb8();
         let (width, height) = image.dimensions();
         Frame::new(
@@ -409,7 +423,10 @@ impl ReplaySource {
             height,
             image.into_raw(),
         )
-        .map_err(|e| Skip::Corrupt(e.to_string()))
+        .map_err(|source| FrameSkipped::Frame {
+            file: file(),
+            source,
+        })
     }
 
     /// Waits until the frame is due at the recorded pace.
@@ -429,10 +446,56 @@ impl ReplaySource {
     }
 }
 
-/// Why one frame was skipped.
-enum Skip {
-    Missing,
-    Corrupt(String),
+/// Why one frame of a recording was skipped (the replay goes on with the next).
+#[derive(Debug, Error)]
+pub enum FrameSkipped {
+    /// The index names a file that is not there.
+    #[error("{}: missing", file.display())]
+    Missing {
+        /// The frame's file.
+        file: PathBuf,
+    },
+    /// The file is there but cannot be read.
+    #[error("{}: cannot be read: {source}", file.display())]
+    Unreadable {
+        /// The frame's file.
+        file: PathBuf,
+        /// The system's error.
+        source: std::io::Error,
+    },
+    /// The file is not an image this build decodes.
+    #[error("{}: does not decode: {source}", file.display())]
+    Undecodable {
+        /// The frame's file.
+        file: PathBuf,
+        /// The decoder's error.
+        source: image::ImageError,
+    },
+    /// The image's header gives another size than the recording's rig; it is not decoded.
+    #[error(
+        "{}: its header says {width}x{height}, the recording's rig is {rig_width}x{rig_height}; not decoded",
+        file.display()
+    )]
+    WrongSize {
+        /// The frame's file.
+        file: PathBuf,
+        /// Width in the image's header, pixels.
+        width: u32,
+        /// Height in the image's header, pixels.
+        height: u32,
+        /// The recording's rig width, pixels.
+        rig_width: u32,
+        /// The recording's rig height, pixels.
+        rig_height: u32,
+    },
+    /// The decoded pixels do not make a frame.
+    #[error("{}: {source}", file.display())]
+    Frame {
+        /// The frame's file.
+        file: PathBuf,
+        /// What is wrong with the pixels.
+        source: crate::frame::FrameError,
+    },
 }
 
 impl CameraSource for ReplaySource {
@@ -456,13 +519,13 @@ impl CameraSource for ReplaySource {
                     self.pace(loaded.captured_at);
                     return Ok(Some(loaded));
                 }
-                Err(Skip::Missing) => {
-                    tracing::warn!(camera = %self.camera, file = %frame.file.display(), "replay: frame missing, skipped");
+                Err(skipped @ FrameSkipped::Missing { .. }) => {
+                    tracing::warn!(camera = %self.camera, %skipped, "replay: frame skipped");
                     self.shared.missing_frames.fetch_add(1, Ordering::Relaxed);
                     metrics::counter!("camera_replay_skipped_frames_total", "camera" => self.camera.as_str(), "reason" => "missing").increment(1);
                 }
-                Err(Skip::Corrupt(reason)) => {
-                    tracing::warn!(camera = %self.camera, file = %frame.file.display(), %reason, "replay: frame corrupt, skipped");
+                Err(skipped) => {
+                    tracing::warn!(camera = %self.camera, %skipped, "replay: frame corrupt, skipped");
                     self.shared.corrupt_frames.fetch_add(1, Ordering::Relaxed);
                     metrics::counter!("camera_replay_skipped_frames_total", "camera" => self.camera.as_str(), "reason" => "corrupt").increment(1);
                 }
@@ -673,6 +736,52 @@ mod tests {
         assert_eq!(right_seqs, [0, 1, 3]);
         let stats = replay.stats();
         assert_eq!((stats.missing_frames, stats.corrupt_frames), (1, 1));
+    }
+
+    /// Rewrites a PNG's header to claim `width`×`height` (the CRC made to match), so
+    /// the file stays a few hundred bytes whatever size it claims.
+    fn claim_size_in_png_header(file: &Path, width: u32, height: u32) {
+        let mut png = std::fs::read(file).unwrap();
+        // Signature (8), IHDR length (4), "IHDR" (4), then width and height.
+        assert_eq!(&png[12..16], b"IHDR");
+        png[16..20].copy_from_slice(&width.to_be_bytes());
+        png[20..24].copy_from_slice(&height.to_be_bytes());
+        let crc = crc32fast::hash(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        std::fs::write(file, png).unwrap();
+    }
+
+    #[test]
+    fn a_frame_whose_header_claims_a_huge_size_is_refused_before_decoding() {
+        let dir = tempfile::tempdir().unwrap();
+        record(dir.path(), FrameImageFormat::Png, 3);
+        let bomb = dir.path().join("left/0000001.png");
+        claim_size_in_png_header(&bomb, 13_000, 13_000);
+        assert!(std::fs::metadata(&bomb).unwrap().len() < 1_000);
+        let replay = Replay::open(dir.path(), fast()).unwrap();
+        let (mut left, _) = replay.sources();
+        let skipped = left.load(&replay.shared.pairs[1][0], 1).unwrap_err();
+        assert!(
+            matches!(
+                skipped,
+                FrameSkipped::WrongSize {
+                    width: 13_000,
+                    height: 13_000,
+                    ..
+                }
+            ),
+            "{skipped}"
+        );
+        assert_eq!(
+            skipped.to_string(),
+            format!(
+                "{}: its header says 13000x13000, the recording's rig is 8x6; not decoded",
+                bomb.display()
+            )
+        );
+        let seqs: Vec<u64> = drain(&mut left).iter().map(|f| f.seq).collect();
+        assert_eq!(seqs, [0, 2]);
+        assert_eq!(replay.stats().corrupt_frames, 1);
     }
 
     #[test]
