@@ -8,11 +8,12 @@
 //! Relative paths in a config file are taken from the file's folder; from the
 //! environment or the command line, from the working directory ([`Config::PATH_KEYS`]).
 
-use crate::camera::config::CameraConfig;
+use crate::camera::config::{CameraConfig, SourceKind};
 use crate::config_loader::{ConfigError, load_layered, parse_layered};
 use crate::geometry::{Rig, RigConfig};
 use crate::memory::detectors::EventsConfig;
 use crate::memory::store::StoreConfig;
+use crate::pipeline::flow::{Bytes, FrameMemory, SourceBuffers};
 use crate::pipeline::supervisor::RestartPolicy;
 use crate::server::ServerConfig;
 use crate::situation::config::SituationConfig;
@@ -39,15 +40,24 @@ pub struct PipelineConfig {
     /// Left and right results further apart in capture time than this are not a
     /// stereo pair, milliseconds (0 to 1000).
     pub pair_tolerance_ms: f64,
+    /// The memory both eyes' frames in flight may take, MiB (64 to 1048576): every
+    /// place a frame is held, the camera source's and the segmenter's buffers
+    /// (`pipeline::flow::FrameMemory`). A rig size that cannot fit is refused at start.
+    pub memory_budget_mb: u64,
 }
 
 impl Default for PipelineConfig {
     fn default() -> Self {
         Self {
             pair_tolerance_ms: 20.0,
+            memory_budget_mb: 1024,
         }
     }
 }
+
+/// `pipeline.memory_budget_mb` bounds: below, not even a small camera's frames fit;
+/// above, a mistyped figure (1 TiB).
+const MEMORY_BUDGET_MB: std::ops::RangeInclusive<u64> = 64..=1_048_576;
 
 /// Log output format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -180,6 +190,7 @@ impl Config {
                 "pipeline.pair_tolerance_ms = {tolerance}: must be 0 to {MAX_PAIR_TOLERANCE_MS} ms"
             )));
         }
+        self.check_memory_budget().map_err(bad)?;
         self.supervision
             .validate()
             .map_err(|e| bad(e.to_string()))?;
@@ -191,6 +202,51 @@ impl Config {
                     self.logging.filter
                 ))
             })?;
+        Ok(())
+    }
+}
+
+impl Config {
+    /// The frames in flight at the rig's size, with this config's source and segmenter.
+    pub fn frame_memory(&self) -> FrameMemory {
+        let source = match self.cameras.source {
+            SourceKind::Synthetic => SourceBuffers::Synthetic,
+            SourceKind::V4l => SourceBuffers::V4l {
+                driver_buffers: self.cameras.v4l.buffers,
+            },
+            SourceKind::Replay => SourceBuffers::Replay,
+        };
+        FrameMemory {
+            width: self.rig.width,
+            height: self.rig.height,
+            block: self.segmenter.block,
+            source,
+        }
+    }
+
+    fn check_memory_budget(&self) -> Result<(), String> {
+        let budget_mb = self.pipeline.memory_budget_mb;
+        if !MEMORY_BUDGET_MB.contains(&budget_mb) {
+            return Err(format!(
+                "pipeline.memory_budget_mb = {budget_mb}: must be {} to {} MiB",
+                MEMORY_BUDGET_MB.start(),
+                MEMORY_BUDGET_MB.end()
+            ));
+        }
+        let budget = Bytes::from_mib(budget_mb);
+        let memory = self.frame_memory();
+        let needed = memory.total();
+        if needed > budget {
+            let (width, height) = memory.largest_frame_like_this(budget);
+            // The source as the config file spells it, quotes included.
+            let source = serde_json::to_string(&self.cameras.source).unwrap_or_default();
+            return Err(format!(
+                "rig.width x rig.height = {}x{} with cameras.source = {source} and segmenter.block = {} \
+                 needs {needed} for the frames in flight; pipeline.memory_budget_mb = {budget_mb} \
+                 holds at most {width}x{height} at this aspect: lower the size or raise the budget",
+                self.rig.width, self.rig.height, self.segmenter.block,
+            ));
+        }
         Ok(())
     }
 }
@@ -279,6 +335,43 @@ mod tests {
         refused(
             |c| c.logging.filter = "ripley=loud".into(),
             "logging.filter",
+        );
+    }
+
+    #[test]
+    fn a_rig_size_whose_frames_cannot_fit_the_memory_budget_is_refused() {
+        let mut c = Config::default();
+        c.rig.width = 8192;
+        c.rig.height = 8192;
+        let e = c.validate(Path::new("c.toml")).unwrap_err().to_string();
+        assert!(
+            e.contains(
+                "rig.width x rig.height = 8192x8192 with cameras.source = \"synthetic\" and \
+                 segmenter.block = 5 needs 14.7 GiB for the frames in flight; \
+                 pipeline.memory_budget_mb = 1024 holds at most "
+            ),
+            "{e}"
+        );
+        // The size it names fits, and so does the rig once the budget holds it.
+        let largest = e
+            .split("holds at most ")
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .and_then(|size| size.split_once('x'))
+            .map(|(w, h)| (w.parse::<u32>().unwrap(), h.parse::<u32>().unwrap()))
+            .unwrap();
+        assert_eq!(largest.0, largest.1, "square rig, square answer: {e}");
+        (c.rig.width, c.rig.height) = largest;
+        c.validate(Path::new("c.toml")).unwrap();
+        c.rig.width = 8192;
+        c.rig.height = 8192;
+        c.pipeline.memory_budget_mb = 16 * 1024;
+        c.validate(Path::new("c.toml")).unwrap();
+        c.pipeline.memory_budget_mb = 10;
+        let e = c.validate(Path::new("c.toml")).unwrap_err().to_string();
+        assert!(
+            e.contains("pipeline.memory_budget_mb = 10: must be 64 to 1048576 MiB"),
+            "{e}"
         );
     }
 

@@ -1,11 +1,16 @@
 //! A start that is refused writes nothing to the store: a damaged store file is left
 //! byte for byte as it was, with a message that names it and the way to recover, and
-//! a refused exposure (off loopback without a token) does not create a session.
+//! a refused exposure (off loopback without a token) does not create a session, and
+//! neither does a camera size whose frames cannot fit `pipeline.memory_budget_mb`.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 fn serve(data_dir: &Path, bind: &str) -> Output {
+    serve_with_env(data_dir, bind, &[])
+}
+
+fn serve_with_env(data_dir: &Path, bind: &str, env: &[(&str, &str)]) -> Output {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     Command::new(env!("CARGO_BIN_EXE_ripley"))
         .current_dir(&root)
@@ -19,6 +24,7 @@ fn serve(data_dir: &Path, bind: &str) -> Output {
         .arg("--data-dir")
         .arg(data_dir)
         .env_remove("RIPLEY_API_TOKEN")
+        .envs(env.iter().copied())
         .stdin(Stdio::null())
         .output()
         .expect("ripley serve runs")
@@ -42,6 +48,29 @@ fn a_store_with_a_session(data_dir: &Path) -> PathBuf {
     let store = Store::open(config, chrono::Utc::now()).unwrap();
     drop(store);
     path
+}
+
+#[test]
+fn a_camera_size_beyond_the_memory_budget_is_refused_before_anything_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let out = serve_with_env(
+        &data,
+        &format!("127.0.0.1:{}", free_port()),
+        &[
+            ("RIPLEY__RIG__WIDTH", "8192"),
+            ("RIPLEY__RIG__HEIGHT", "8192"),
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("rig.width x rig.height = 8192x8192")
+            && stderr.contains("needs 14.7 GiB for the frames in flight")
+            && stderr.contains("pipeline.memory_budget_mb = 1024 holds at most"),
+        "{stderr}"
+    );
+    assert!(!data.exists(), "a store was made for a refused start");
 }
 
 #[test]

@@ -222,6 +222,132 @@ impl<T, E> Tagged<Result<T, E>> {
     }
 }
 
+/// An amount of memory, bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Bytes(pub u64);
+
+impl Bytes {
+    /// `mib` mebibytes.
+    pub fn from_mib(mib: u64) -> Self {
+        Self(mib.saturating_mul(1 << 20))
+    }
+}
+
+impl std::fmt::Display for Bytes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        const MIB: f64 = (1u64 << 20) as f64;
+        let mib = self.0 as f64 / MIB;
+        if mib >= 1024.0 {
+            write!(f, "{:.1} GiB", mib / 1024.0)
+        } else {
+            write!(f, "{mib:.0} MiB")
+        }
+    }
+}
+
+/// Bytes a pixel of a frame as the stages pass it (RGB8).
+pub const FRAME_BYTES_PER_PIXEL: u64 = 3;
+
+/// Where one eye's frames sit, at most, at one time after the camera source has
+/// handed them on, and how many whole frames each place holds. The stereo matcher and
+/// everything after it keep no pixels.
+pub const FRAMES_HELD_PER_EYE: [(&str, u64); 6] = [
+    ("the segmenter's inlet slot", 1),
+    ("the segmenter at work", 1),
+    (
+        "the objecter's inlet slot (a frame travels with its segmentation)",
+        1,
+    ),
+    ("the objecter at work", 1),
+    ("the live view the dashboard reads", 1),
+    ("a dashboard picture being drawn over and encoded", 2),
+];
+
+/// The camera source's own buffers, which depend on its kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SourceBuffers {
+    /// The synthetic world's renderer: per pixel a ray (3 × f64), the table's depth
+    /// (f64), ambient, direct and light terms (3 × 3 × f32), lit levels (3 × u16), the
+    /// depth, owner and shadow buffers (f64, u16, f32), and the frame and class map
+    /// being drawn (3 + 1): 92 bytes.
+    Synthetic,
+    /// Video4Linux: the driver's memory-mapped buffers (YUYV, 2 bytes a pixel; an
+    /// MJPEG buffer is sized for the same) and the frame converted to RGB.
+    V4l {
+        /// `cameras.v4l.buffers`.
+        driver_buffers: u32,
+    },
+    /// A recording: the file's bytes (a PNG of noise is about the raw size), the
+    /// decoded image (RGBA at worst) and its RGB conversion.
+    Replay,
+}
+
+impl SourceBuffers {
+    /// Bytes a pixel the source holds for one eye.
+    pub fn bytes_per_pixel(self) -> u64 {
+        match self {
+            SourceBuffers::Synthetic => 92,
+            SourceBuffers::V4l { driver_buffers } => {
+                2 * u64::from(driver_buffers) + FRAME_BYTES_PER_PIXEL
+            }
+            SourceBuffers::Replay => FRAME_BYTES_PER_PIXEL + 4 + FRAME_BYTES_PER_PIXEL,
+        }
+    }
+}
+
+/// The segmenter's pixel-level refinement keeps up to one point (2 × u16) a pixel.
+const REFINE_BYTES_PER_PIXEL: u64 = 4;
+
+/// Per block of the segmenter's grid: the vote (u8) and provisional label (u32) of its
+/// scratch, and each class's label (u16, hands and objects) in the three places a
+/// segmentation is held (the segmenter, the objecter's slot, the objecter at work).
+const SEGMENTER_BYTES_PER_BLOCK: u64 = 1 + 4 + 2 * 2 * 3;
+
+/// The memory a running pipeline's frames take at one time, both eyes: what
+/// `pipeline.memory_budget_mb` must hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameMemory {
+    /// Frame width, pixels.
+    pub width: u32,
+    /// Frame height, pixels.
+    pub height: u32,
+    /// The segmenter's block edge, pixels.
+    pub block: u32,
+    /// The camera source's kind.
+    pub source: SourceBuffers,
+}
+
+impl FrameMemory {
+    /// Bytes a pixel that do not depend on the block size, one eye.
+    fn bytes_per_pixel(&self) -> u64 {
+        let held: u64 = FRAMES_HELD_PER_EYE.iter().map(|(_, frames)| frames).sum();
+        held * FRAME_BYTES_PER_PIXEL + self.source.bytes_per_pixel() + REFINE_BYTES_PER_PIXEL
+    }
+
+    /// The frames in flight, both eyes, at `width`×`height`.
+    pub fn total(&self) -> Bytes {
+        let pixels = u64::from(self.width) * u64::from(self.height);
+        let block = u64::from(self.block.max(1));
+        let blocks = (u64::from(self.width) / block) * (u64::from(self.height) / block);
+        let one_eye = pixels * self.bytes_per_pixel() + blocks * SEGMENTER_BYTES_PER_BLOCK;
+        Bytes(2 * one_eye)
+    }
+
+    /// The largest frame at this frame's aspect ratio whose frames in flight fit
+    /// `budget`, (width, height) in pixels.
+    pub fn largest_frame_like_this(&self, budget: Bytes) -> (u32, u32) {
+        let block = f64::from(self.block.max(1));
+        // The segmenter's grid counted as if it covered every pixel: never below the truth.
+        let per_pixel =
+            self.bytes_per_pixel() as f64 + SEGMENTER_BYTES_PER_BLOCK as f64 / (block * block);
+        let pixels = budget.0 as f64 / (2.0 * per_pixel);
+        let aspect = f64::from(self.width.max(1)) / f64::from(self.height.max(1));
+        let height = (pixels / aspect).sqrt().floor();
+        let width = (height * aspect).floor();
+        (width as u32, height as u32)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -251,5 +377,66 @@ mod tests {
         std::thread::sleep(Duration::from_millis(20));
         c.close();
         assert!(!t.join().unwrap());
+    }
+
+    fn memory(width: u32, height: u32, source: SourceBuffers) -> FrameMemory {
+        FrameMemory {
+            width,
+            height,
+            block: 5,
+            source,
+        }
+    }
+
+    #[test]
+    fn frame_memory_counts_every_place_a_frame_sits() {
+        // 720x480, blocks of 5: 345,600 pixels and 144 × 96 = 13,824 blocks an eye.
+        // Held frames 7 × 3 bytes, refinement 4 bytes, the renderer 92 bytes a pixel.
+        let m = memory(720, 480, SourceBuffers::Synthetic);
+        assert_eq!(
+            m.total(),
+            Bytes(2 * (345_600 * (21 + 4 + 92) + 13_824 * 17))
+        );
+        // Four YUYV driver buffers and the RGB conversion: 8 + 3 bytes a pixel.
+        let v4l = memory(720, 480, SourceBuffers::V4l { driver_buffers: 4 });
+        assert_eq!(
+            v4l.total(),
+            Bytes(2 * (345_600 * (21 + 4 + 11) + 13_824 * 17))
+        );
+        let replay = memory(720, 480, SourceBuffers::Replay);
+        assert_eq!(
+            replay.total(),
+            Bytes(2 * (345_600 * (21 + 4 + 10) + 13_824 * 17))
+        );
+    }
+
+    #[test]
+    fn the_largest_frame_fits_the_budget_and_one_more_row_does_not() {
+        let budget = Bytes::from_mib(1024);
+        for source in [
+            SourceBuffers::Synthetic,
+            SourceBuffers::V4l { driver_buffers: 4 },
+            SourceBuffers::Replay,
+        ] {
+            let m = memory(1920, 1080, source);
+            let (width, height) = m.largest_frame_like_this(budget);
+            let fits = memory(width, height, source);
+            assert!(fits.total() <= budget, "{source:?}: {width}x{height}");
+            assert!((f64::from(width) / f64::from(height) - 16.0 / 9.0).abs() < 0.01);
+            let taller = memory(width + 16, height + 9, source);
+            assert!(
+                taller.total() > budget,
+                "{source:?}: {width}x{height} is not the largest"
+            );
+        }
+        // The largest size allowed by the rig needs far more than a default budget.
+        let huge = memory(8192, 8192, SourceBuffers::Synthetic);
+        assert!(
+            huge.total() > Bytes::from_mib(12 * 1024),
+            "{}",
+            huge.total()
+        );
+        assert_eq!(huge.total().to_string(), "14.7 GiB");
+        assert_eq!(Bytes::from_mib(500).to_string(), "500 MiB");
     }
 }
