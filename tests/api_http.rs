@@ -2,8 +2,10 @@
 //! JSON response is checked against `api/openapi.json`.
 
 mod api_common;
+mod common;
 
 use api_common::{TestServer, check_response, read_response};
+use common::failing_checks;
 use reqwest::StatusCode;
 use ripley::server::ServerConfig;
 use serde_json::{Value, json};
@@ -38,13 +40,7 @@ async fn health_is_up_and_ready_says_why_not() {
     let (status, body) = get_checked(&server, "/v1/ready", "/v1/ready").await;
     assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE);
     assert_eq!(body["ready"], false);
-    let failing: Vec<&str> = body["checks"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|c| c["ok"] == false)
-        .map(|c| c["name"].as_str().unwrap())
-        .collect();
+    let failing = failing_checks(&body);
     assert_eq!(
         failing,
         ["camera_left", "camera_right", "percepts", "models"]

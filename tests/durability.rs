@@ -5,12 +5,11 @@
 
 mod served;
 
-use futures_util::{SinkExt, StreamExt};
+use futures_util::StreamExt;
 use ripley::frame::SessionTime;
 use ripley::memory::store::{EventQuery, Reader};
 use serde_json::{Value, json};
-use served::{Served, get, is_green_touch, wait_for, wait_for_green_touch};
-use std::sync::{Arc, Mutex};
+use served::{Served, get, is_green_touch, record_events, wait_for, wait_for_green_touch};
 use std::time::{Duration, Instant, SystemTime};
 use tokio_tungstenite::tungstenite::Message;
 
@@ -25,36 +24,9 @@ async fn a_sigkilled_server_loses_at_most_a_second_and_the_next_one_remembers() 
 
     // --- first run: up to the touch of the green ball, and a little beyond ----------
     let log1 = dir.path().join("first.log");
-    let mut first = Served::start(&data, &log1);
-    wait_for(&client, &format!("{}/v1/health", first.base), &log1, |_| {
-        true
-    })
-    .await;
-    let ws = first.base.replace("http://", "ws://") + "/v1/stream";
-    let (mut socket, _) = tokio_tungstenite::connect_async(&ws).await.unwrap();
-    socket
-        .send(Message::text(json!({"type": "subscribe"}).to_string()))
-        .await
-        .unwrap();
+    let (mut first, socket) = Served::start_subscribed(&data, &log1, &client).await;
     // Every streamed event with the instant it arrived.
-    let streamed: Arc<Mutex<Vec<(Instant, Value)>>> = Arc::default();
-    let recorder = {
-        let streamed = Arc::clone(&streamed);
-        tokio::spawn(async move {
-            while let Some(Ok(message)) = socket.next().await {
-                let Message::Text(text) = message else {
-                    continue;
-                };
-                let v: Value = serde_json::from_str(&text).unwrap();
-                if v["type"] == "event" {
-                    streamed
-                        .lock()
-                        .unwrap()
-                        .push((Instant::now(), v["event"].clone()));
-                }
-            }
-        })
-    };
+    let (streamed, recorder) = record_events(socket);
     let touch = wait_for_green_touch(&client, &first, &log1).await;
     // The demo goes on (pick-up, lift): events keep coming until the kill.
     tokio::time::sleep(Duration::from_millis(1500)).await;
@@ -230,17 +202,7 @@ async fn ids_streamed_just_before_a_sigkill_never_name_other_events() {
     let data = dir.path().join("data");
     let client = reqwest::Client::new();
     let log1 = dir.path().join("first.log");
-    let mut first = Served::start(&data, &log1);
-    wait_for(&client, &format!("{}/v1/health", first.base), &log1, |_| {
-        true
-    })
-    .await;
-    let ws = first.base.replace("http://", "ws://") + "/v1/stream";
-    let (mut socket, _) = tokio_tungstenite::connect_async(&ws).await.unwrap();
-    socket
-        .send(Message::text(json!({"type": "subscribe"}).to_string()))
-        .await
-        .unwrap();
+    let (mut first, mut socket) = Served::start_subscribed(&data, &log1, &client).await;
     // Kill the moment an event arrives after the green touch: it is younger than the
     // store's flush interval, so its row is still uncommitted.
     wait_for_green_touch(&client, &first, &log1).await;

@@ -2,41 +2,26 @@
 //! deliver and the situation model takes percepts, not ready once the scenario has
 //! ended and the cameras are silent; `/v1/health` and `/metrics` give the ages.
 
+mod common;
 mod served;
 
+use common::failing_checks;
 use serde_json::Value;
-use served::wait_for;
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
+use served::{Served, wait_for};
 use std::time::Duration;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn ready_only_while_frames_and_percepts_are_fresh() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("serve.log");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .unwrap()
-        .port();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_ripley"))
-        .current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")))
-        .args([
-            "serve",
-            "--scenario",
-            "config/scenarios/touch.toml",
-            "--bind",
-        ])
-        .arg(format!("127.0.0.1:{port}"))
-        .arg("--data-dir")
-        .arg(dir.path().join("data"))
-        // Played once: after 7.5 s the cameras end.
-        .env("RIPLEY__CAMERAS__SYNTHETIC__LOOPING", "false")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(&log).unwrap())
-        .spawn()
-        .unwrap();
-    let base = format!("http://127.0.0.1:{port}");
+    // Played once: after 7.5 s the cameras end.
+    let served = Served::start_with(
+        "config/scenarios/touch.toml",
+        &[("RIPLEY__CAMERAS__SYNTHETIC__LOOPING", "false")],
+        &dir.path().join("data"),
+        &log,
+    );
+    let base = served.base.clone();
     let client = reqwest::Client::new();
     let status_of = |path: &'static str| {
         let (client, base) = (client.clone(), base.clone());
@@ -79,13 +64,7 @@ async fn ready_only_while_frames_and_percepts_are_fresh() {
         );
         tokio::time::sleep(Duration::from_millis(200)).await;
     };
-    let failed: Vec<&str> = verdict["checks"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|c| c["ok"] == false)
-        .map(|c| c["name"].as_str().unwrap())
-        .collect();
+    let failed = failing_checks(&verdict);
     assert!(failed.contains(&"camera_left"), "{verdict}");
     assert!(failed.contains(&"percepts"), "{verdict}");
     let health = wait_for(&client, &format!("{base}/v1/health"), &log, |_| true).await;
@@ -109,6 +88,5 @@ async fn ready_only_while_frames_and_percepts_are_fresh() {
         metrics.contains("ripley_newest_percept_age_seconds "),
         "{metrics}"
     );
-    let _ = child.kill();
-    let _ = child.wait();
+    drop(served);
 }

@@ -4,13 +4,10 @@
 
 mod served;
 
-use futures_util::{SinkExt, StreamExt};
 use ripley::memory::store::{EventQuery, Reader};
-use serde_json::{Value, json};
-use served::{PATIENCE, Served, wait_for, wait_for_green_touch};
-use std::sync::{Arc, Mutex};
+use serde_json::Value;
+use served::{PATIENCE, Served, record_events, wait_for_green_touch};
 use std::time::{Duration, Instant};
-use tokio_tungstenite::tungstenite::Message;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_sigterm_drains_every_stage_commits_the_store_and_exits_zero() {
@@ -18,32 +15,8 @@ async fn a_sigterm_drains_every_stage_commits_the_store_and_exits_zero() {
     let data = dir.path().join("data");
     let log = dir.path().join("serve.log");
     let client = reqwest::Client::new();
-    let mut serve = Served::start(&data, &log);
-    wait_for(&client, &format!("{}/v1/health", serve.base), &log, |_| {
-        true
-    })
-    .await;
-    let ws = serve.base.replace("http://", "ws://") + "/v1/stream";
-    let (mut socket, _) = tokio_tungstenite::connect_async(&ws).await.unwrap();
-    socket
-        .send(Message::text(json!({"type": "subscribe"}).to_string()))
-        .await
-        .unwrap();
-    let streamed: Arc<Mutex<Vec<Value>>> = Arc::default();
-    let recorder = {
-        let streamed = Arc::clone(&streamed);
-        tokio::spawn(async move {
-            while let Some(Ok(message)) = socket.next().await {
-                let Message::Text(text) = message else {
-                    continue;
-                };
-                let v: Value = serde_json::from_str(&text).unwrap();
-                if v["type"] == "event" {
-                    streamed.lock().unwrap().push(v["event"].clone());
-                }
-            }
-        })
-    };
+    let (mut serve, socket) = Served::start_subscribed(&data, &log, &client).await;
+    let (streamed, recorder) = record_events(socket);
     // The demo goes on after the touch (pick-up, carry, lift): the signal comes while
     // the hand moves and events are on their way through the stages.
     wait_for_green_touch(&client, &serve, &log).await;
@@ -63,7 +36,12 @@ async fn a_sigterm_drains_every_stage_commits_the_store_and_exits_zero() {
         .await
         .expect("the stream closes once the server is gone")
         .unwrap();
-    let streamed = streamed.lock().unwrap().clone();
+    let streamed: Vec<Value> = streamed
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|(_, event)| event.clone())
+        .collect();
     assert!(
         before_signal > 0 && streamed.len() >= before_signal,
         "events were streamed before the signal: {before_signal} of {}",

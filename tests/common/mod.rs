@@ -1,5 +1,5 @@
-//! Builders for moments and events shared by the `ask` tests, and what tests need from
-//! outside the repository (`requirements`).
+//! Builders for moments and events shared by the `ask` tests, the failed checks of a
+//! `/v1/ready` answer, and what tests need from outside the repository (`requirements`).
 #![allow(dead_code)]
 
 pub mod requirements;
@@ -10,6 +10,20 @@ use ripley::situation::moment::{
     ColourName, HandId, HandState, ObjectId, ObjectState, Presence, Shape, SizeClass,
 };
 use ripley::units::{Meters, Rgb8, TablePoint};
+
+/// The names of the checks a `/v1/ready` answer says failed, in its order.
+pub fn failing_checks(ready: &serde_json::Value) -> Vec<&str> {
+    ready["checks"]
+        .as_array()
+        .map(|checks| {
+            checks
+                .iter()
+                .filter(|c| c["ok"] == false)
+                .filter_map(|c| c["name"].as_str())
+                .collect()
+        })
+        .unwrap_or_default()
+}
 
 /// An object resting on the table at (x, y), seen, surely coloured.
 pub fn object(

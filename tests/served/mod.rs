@@ -2,10 +2,20 @@
 //! a data directory of the test's, and the polling the tests wait with.
 #![allow(dead_code)] // each test file uses its own part
 
-use serde_json::Value;
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use tokio_tungstenite::tungstenite::Message;
+
+/// A client's end of `/v1/stream`.
+pub type Stream =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// The events a stream delivered, each with the instant it arrived.
+pub type Streamed = Arc<Mutex<Vec<(Instant, Value)>>>;
 
 /// Longest wait for a server to come up or for the demo to reach a step.
 pub const PATIENCE: Duration = Duration::from_secs(25);
@@ -21,7 +31,13 @@ pub struct Served {
 }
 
 impl Served {
+    /// The demo scenario, looping.
     pub fn start(data_dir: &Path, log: &Path) -> Served {
+        Self::start_with(DEMO, &[], data_dir, log)
+    }
+
+    /// `scenario` (a path from the repository's root), with `env` set for the child.
+    pub fn start_with(scenario: &str, env: &[(&str, &str)], data_dir: &Path, log: &Path) -> Served {
         // A free port: bind one, let it go, hand it over.
         let port = std::net::TcpListener::bind("127.0.0.1:0")
             .and_then(|l| l.local_addr())
@@ -30,10 +46,11 @@ impl Served {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
         let child = Command::new(env!("CARGO_BIN_EXE_ripley"))
             .current_dir(&root)
-            .args(["serve", "--scenario", DEMO, "--bind"])
+            .args(["serve", "--scenario", scenario, "--bind"])
             .arg(format!("127.0.0.1:{port}"))
             .arg("--data-dir")
             .arg(data_dir)
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(log).expect("log file"))
@@ -43,6 +60,30 @@ impl Served {
             child,
             base: format!("http://127.0.0.1:{port}"),
         }
+    }
+
+    /// The demo, once it answers `/v1/health`, and a stream subscribed to its events.
+    pub async fn start_subscribed(
+        data_dir: &Path,
+        log: &Path,
+        client: &reqwest::Client,
+    ) -> (Served, Stream) {
+        let served = Self::start(data_dir, log);
+        wait_for(client, &format!("{}/v1/health", served.base), log, |_| true).await;
+        let ws = served.base.replace("http://", "ws://") + "/v1/stream";
+        let (mut socket, _) = tokio_tungstenite::connect_async(&ws)
+            .await
+            .expect("the stream accepts a connection");
+        socket
+            .send(Message::text(json!({"type": "subscribe"}).to_string()))
+            .await
+            .expect("the subscription is sent");
+        (served, socket)
+    }
+
+    /// The child's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
     }
 
     /// SIGTERM, then waits up to `patience` for the exit; panics (after a SIGKILL) if
@@ -110,6 +151,29 @@ pub async fn wait_for(
         );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
+}
+
+/// Keeps every event `socket` delivers, until the stream ends (the task then ends).
+pub fn record_events(mut socket: Stream) -> (Streamed, tokio::task::JoinHandle<()>) {
+    let streamed: Streamed = Arc::default();
+    let recorder = {
+        let streamed = Arc::clone(&streamed);
+        tokio::spawn(async move {
+            while let Some(Ok(message)) = socket.next().await {
+                let Message::Text(text) = message else {
+                    continue;
+                };
+                let v: Value = serde_json::from_str(&text).expect("stream messages are JSON");
+                if v["type"] == "event" {
+                    streamed
+                        .lock()
+                        .expect("the recorder does not panic holding the lock")
+                        .push((Instant::now(), v["event"].clone()));
+                }
+            }
+        })
+    };
+    (streamed, recorder)
 }
 
 /// A touch_start of the green ball, as the API gives events.
