@@ -1,6 +1,6 @@
 //! RSS of a real `ripley serve` (the demo scenario) under waves of concurrent API
-//! requests, with glibc's malloc and with mimalloc in the same run: the binary picks
-//! its allocator from `RIPLEY_ALLOCATOR` (src/main.rs). Figures in docs/BENCHMARKS.md.
+//! requests, for several settings of glibc's malloc arenas in the same run (the
+//! binary takes `RIPLEY_MALLOC_ARENAS`, src/main.rs). Figures in docs/BENCHMARKS.md.
 //!
 //! ```text
 //! cargo build --bin ripley --example rss_waves
@@ -17,20 +17,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The allocators compared, each as the environment of the server it runs in: glibc's
-/// malloc as it comes, glibc with its arenas limited, and mimalloc (the binary's own
-/// switch, src/main.rs), as it comes and returning freed memory at once.
+/// The allocator settings compared, each as the environment of the server it runs
+/// in: glibc's malloc as it comes (eight arenas a core), and limited to one, two (the
+/// binary's own setting, src/main.rs) and four arenas.
 const VARIANTS: [(&str, &[(&str, &str)]); 4] = [
-    ("glibc", &[("RIPLEY_ALLOCATOR", "system")]),
-    (
-        "glibc-arenas-2",
-        &[("RIPLEY_ALLOCATOR", "system"), ("MALLOC_ARENA_MAX", "2")],
-    ),
-    ("mimalloc", &[("RIPLEY_ALLOCATOR", "mimalloc")]),
-    (
-        "mimalloc-purge-0",
-        &[("RIPLEY_ALLOCATOR", "mimalloc"), ("MIMALLOC_PURGE_DELAY", "0")],
-    ),
+    ("glibc-default", &[("RIPLEY_MALLOC_ARENAS", "0")]),
+    ("arenas-1", &[("RIPLEY_MALLOC_ARENAS", "1")]),
+    ("arenas-2", &[]),
+    ("arenas-4", &[("RIPLEY_MALLOC_ARENAS", "4")]),
 ];
 
 struct Options {

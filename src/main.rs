@@ -4,91 +4,42 @@
 mod cli;
 
 use clap::Parser;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU8, Ordering};
 
-/// The process's allocator: mimalloc, or glibc's malloc when `RIPLEY_ALLOCATOR=system`.
+/// glibc's malloc arenas the process may use unless `RIPLEY_MALLOC_ARENAS` says
+/// otherwise (`0`: glibc's own default, eight a core).
 ///
-/// glibc gives each thread that allocates under contention an arena of its own and
-/// seldom returns their memory: under waves of concurrent API requests RSS climbed and
-/// stayed (docs/RELIABILITY.md, "Memory"). mimalloc returns freed pages to the system.
-/// The switch is read once, at the first allocation, with `getenv` (which does not
-/// allocate), so every block is freed by the allocator that made it.
-struct SelectedAllocator;
+/// glibc gives a thread that finds the arenas busy an arena of its own and seldom
+/// returns their memory: under waves of concurrent API requests RSS grew and stayed.
+/// Two arenas kept it lowest of the remedies measured — glibc as it comes, one and
+/// four arenas, and mimalloc, which held more (docs/RELIABILITY.md, "Memory").
+const MALLOC_ARENAS: i32 = 2;
 
-const UNDECIDED: u8 = 0;
-const MIMALLOC: u8 = 1;
-const SYSTEM: u8 = 2;
-
-static CHOICE: AtomicU8 = AtomicU8::new(UNDECIDED);
-
-impl SelectedAllocator {
-    fn choice() -> u8 {
-        match CHOICE.load(Ordering::Relaxed) {
-            UNDECIDED => {
-                // SAFETY: the name is a NUL-terminated literal; the value is only read
-                // here, before any thread of ours could change the environment.
-                let value = unsafe { libc::getenv(c"RIPLEY_ALLOCATOR".as_ptr()) };
-                // SAFETY: getenv returned a NUL-terminated string or null.
-                let system =
-                    !value.is_null() && unsafe { std::ffi::CStr::from_ptr(value) } == c"system";
-                let choice = if system { SYSTEM } else { MIMALLOC };
-                CHOICE.store(choice, Ordering::Relaxed);
-                choice
-            }
-            decided => decided,
+/// Limits glibc's arenas before any thread but this one runs.
+fn limit_malloc_arenas() -> Result<(), String> {
+    let arenas = match std::env::var("RIPLEY_MALLOC_ARENAS") {
+        Ok(value) => value
+            .parse::<i32>()
+            .ok()
+            .filter(|n| *n >= 0)
+            .ok_or_else(|| format!("RIPLEY_MALLOC_ARENAS = {value:?}: not a count of arenas"))?,
+        Err(_) => MALLOC_ARENAS,
+    };
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if arenas > 0 {
+        // SAFETY: mallopt takes any parameter and value; it returns 0 when it refuses.
+        if unsafe { libc::mallopt(libc::M_ARENA_MAX, arenas) } == 0 {
+            return Err(format!("glibc refused to limit its arenas to {arenas}"));
         }
     }
+    let _ = arenas;
+    Ok(())
 }
-
-// SAFETY: every call is forwarded to one of two allocators that uphold GlobalAlloc's
-// contract, and always the same one (the choice never changes once made).
-unsafe impl GlobalAlloc for SelectedAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        // SAFETY: forwarded with the caller's layout.
-        unsafe {
-            match Self::choice() {
-                SYSTEM => System.alloc(layout),
-                _ => mimalloc::MiMalloc.alloc(layout),
-            }
-        }
-    }
-
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        // SAFETY: forwarded with the caller's layout.
-        unsafe {
-            match Self::choice() {
-                SYSTEM => System.alloc_zeroed(layout),
-                _ => mimalloc::MiMalloc.alloc_zeroed(layout),
-            }
-        }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from the same allocator, chosen once for the process.
-        unsafe {
-            match Self::choice() {
-                SYSTEM => System.dealloc(ptr, layout),
-                _ => mimalloc::MiMalloc.dealloc(ptr, layout),
-            }
-        }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        // SAFETY: `ptr` came from the same allocator, chosen once for the process.
-        unsafe {
-            match Self::choice() {
-                SYSTEM => System.realloc(ptr, layout, new_size),
-                _ => mimalloc::MiMalloc.realloc(ptr, layout, new_size),
-            }
-        }
-    }
-}
-
-#[global_allocator]
-static ALLOCATOR: SelectedAllocator = SelectedAllocator;
 
 fn main() -> std::process::ExitCode {
+    if let Err(e) = limit_malloc_arenas() {
+        eprintln!("error: {e}");
+        return std::process::ExitCode::FAILURE;
+    }
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
