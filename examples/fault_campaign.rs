@@ -15,17 +15,18 @@
 //! target/debug/examples/fault_campaign [--kills 6] [--requests 4000] [--ripley PATH]
 //! ```
 
-use anyhow::{Context, bail};
+mod support;
+
 use futures_util::{SinkExt, StreamExt};
 use rand::{Rng, SeedableRng};
 use ripley::memory::store::{EventQuery, Reader};
 use serde_json::{Value, json};
 use std::collections::HashMap;
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use support::{Flags, Server};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::Message;
 
@@ -38,117 +39,17 @@ const TOKEN: &str = "campaign-token-0123456789";
 struct Options {
     kills: usize,
     requests: usize,
-    ripley: PathBuf,
+    ripley: std::path::PathBuf,
 }
 
 fn options() -> anyhow::Result<Options> {
-    let mut options = Options {
-        kills: 6,
-        requests: 4000,
-        ripley: std::env::current_exe()?
-            .parent()
-            .and_then(Path::parent)
-            .context("the example runs from target/<profile>/examples")?
-            .join("ripley"),
-    };
-    let mut args = std::env::args().skip(1);
-    while let Some(flag) = args.next() {
-        let value = args
-            .next()
-            .with_context(|| format!("{flag} needs a value"))?;
-        match flag.as_str() {
-            "--kills" => options.kills = value.parse()?,
-            "--requests" => options.requests = value.parse()?,
-            "--ripley" => options.ripley = value.into(),
-            other => bail!("unknown option {other}"),
-        }
-    }
-    Ok(options)
-}
-
-/// A `ripley serve` child on the demo, killed when dropped.
-struct Server {
-    child: Child,
-    addr: SocketAddr,
-}
-
-impl Server {
-    async fn start(ripley: &Path, data: &Path, token: Option<&str>) -> anyhow::Result<Server> {
-        let port = std::net::TcpListener::bind("127.0.0.1:0")?
-            .local_addr()?
-            .port();
-        let addr: SocketAddr = ([127, 0, 0, 1], port).into();
-        let mut command = Command::new(ripley);
-        command
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args([
-                "serve",
-                "--scenario",
-                "config/scenarios/demo.toml",
-                "--bind",
-            ])
-            .arg(addr.to_string())
-            .arg("--data-dir")
-            .arg(data)
-            .env("RUST_LOG", "warn")
-            .env_remove("RIPLEY_API_TOKEN")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null());
-        if let Some(token) = token {
-            command.env("RIPLEY_API_TOKEN", token);
-        }
-        let server = Server {
-            child: command.spawn().context("ripley serve")?,
-            addr,
-        };
-        let began = Instant::now();
-        while server.get_status("/v1/health", token).await != Some(200) {
-            if began.elapsed() > Duration::from_secs(30) {
-                bail!("ripley serve did not come up in 30 s");
-            }
-            tokio::time::sleep(Duration::from_millis(100)).await;
-        }
-        Ok(server)
-    }
-
-    fn base(&self) -> String {
-        format!("http://{}", self.addr)
-    }
-
-    async fn get_status(&self, path: &str, token: Option<&str>) -> Option<u16> {
-        let mut request = reqwest::Client::new().get(format!("{}{path}", self.base()));
-        if let Some(token) = token {
-            request = request.bearer_auth(token);
-        }
-        Some(request.send().await.ok()?.status().as_u16())
-    }
-
-    fn rss_mib(&self) -> f64 {
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()))
-            .unwrap_or_default();
-        status
-            .lines()
-            .find_map(|l| l.strip_prefix("VmRSS:"))
-            .and_then(|v| v.split_whitespace().next())
-            .and_then(|kib| kib.parse::<f64>().ok())
-            .map_or(0.0, |kib| kib / 1024.0)
-    }
-
-    fn alive(&mut self) -> bool {
-        matches!(self.child.try_wait(), Ok(None))
-    }
-
-    fn kill(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        self.kill();
-    }
+    let flags = Flags::parse()?;
+    let known = ["--kills", "--requests"];
+    Ok(Options {
+        kills: flags.count("--kills", 6, &known)?,
+        requests: flags.count("--requests", 4000, &known)?,
+        ripley: flags.ripley,
+    })
 }
 
 fn report(pass: bool, check: &str, figure: impl std::fmt::Display) -> bool {
@@ -198,7 +99,7 @@ async fn kills(options: &Options, rng: &mut impl Rng) -> anyhow::Result<KillFigu
     let mut figures = KillFigures::default();
     let mut named: HashMap<String, (String, String, String)> = HashMap::new();
     for _ in 0..options.kills {
-        let mut server = Server::start(&options.ripley, &data, None).await?;
+        let mut server = Server::start(&options.ripley, &data, &[], None).await?;
         let ws = format!("ws://{}/v1/stream", server.addr);
         let (mut socket, _) = tokio_tungstenite::connect_async(&ws).await?;
         socket
@@ -437,10 +338,11 @@ struct AbuseFigures {
 
 async fn abuse(options: &Options) -> anyhow::Result<AbuseFigures> {
     let dir = tempfile::tempdir()?;
-    let mut server = Server::start(&options.ripley, &dir.path().join("data"), Some(TOKEN)).await?;
+    let mut server =
+        Server::start(&options.ripley, &dir.path().join("data"), &[], Some(TOKEN)).await?;
     tokio::time::sleep(Duration::from_secs(2)).await;
     let mut figures = AbuseFigures {
-        rss_before: server.rss_mib(),
+        rss_before: server.rss_mib()?,
         ..AbuseFigures::default()
     };
     let inputs = hostile_inputs(server.addr);
@@ -496,7 +398,7 @@ async fn abuse(options: &Options) -> anyhow::Result<AbuseFigures> {
     tokio::time::sleep(Duration::from_secs(3)).await;
     figures.up_after =
         server.alive() && server.get_status("/v1/health", Some(TOKEN)).await == Some(200);
-    figures.rss_after = server.rss_mib();
+    figures.rss_after = server.rss_mib()?;
     Ok(figures)
 }
 

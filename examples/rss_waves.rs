@@ -12,121 +12,20 @@
 //! the server's VmRSS (/proc/PID/status) before the first wave, after each wave, and
 //! after a quiet settle at the end.
 
-use anyhow::{Context, bail};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+mod support;
+
+use std::time::Duration;
+use support::{Flags, Server};
 
 /// The allocator settings compared, each as the environment of the server it runs
-/// in: glibc's malloc as it comes (eight arenas a core), and limited to one, two (the
-/// binary's own setting, src/main.rs) and four arenas.
+/// in: glibc's malloc as it comes (eight arenas a core), and limited to one (the
+/// binary's own setting, src/main.rs), two and four arenas.
 const VARIANTS: [(&str, &[(&str, &str)]); 4] = [
     ("glibc-default", &[("RIPLEY_MALLOC_ARENAS", "0")]),
-    ("arenas-1", &[("RIPLEY_MALLOC_ARENAS", "1")]),
-    ("arenas-2", &[]),
+    ("arenas-1", &[]),
+    ("arenas-2", &[("RIPLEY_MALLOC_ARENAS", "2")]),
     ("arenas-4", &[("RIPLEY_MALLOC_ARENAS", "4")]),
 ];
-
-struct Options {
-    waves: usize,
-    concurrency: usize,
-    ripley: PathBuf,
-}
-
-fn options() -> anyhow::Result<Options> {
-    let mut options = Options {
-        waves: 8,
-        concurrency: 500,
-        ripley: std::env::current_exe()?
-            .parent()
-            .and_then(Path::parent)
-            .context("the example runs from target/<profile>/examples")?
-            .join("ripley"),
-    };
-    let mut args = std::env::args().skip(1);
-    while let Some(flag) = args.next() {
-        let value = args
-            .next()
-            .with_context(|| format!("{flag} needs a value"))?;
-        match flag.as_str() {
-            "--waves" => options.waves = value.parse()?,
-            "--concurrency" => options.concurrency = value.parse()?,
-            "--ripley" => options.ripley = value.into(),
-            other => bail!("unknown option {other}"),
-        }
-    }
-    Ok(options)
-}
-
-/// The server's resident set, MiB.
-fn rss_mib(pid: u32) -> anyhow::Result<f64> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status"))?;
-    let kib: f64 = status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.split_whitespace().next())
-        .context("no VmRSS line")?
-        .parse()?;
-    Ok(kib / 1024.0)
-}
-
-struct Server {
-    child: Child,
-    base: String,
-    _dir: tempfile::TempDir,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-async fn start(ripley: &Path, env: &[(&str, &str)]) -> anyhow::Result<Server> {
-    let dir = tempfile::tempdir()?;
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let child = Command::new(ripley)
-        .current_dir(&root)
-        .args([
-            "serve",
-            "--scenario",
-            "config/scenarios/demo.toml",
-            "--bind",
-        ])
-        .arg(format!("127.0.0.1:{port}"))
-        .arg("--data-dir")
-        .arg(dir.path())
-        .envs(env.iter().copied())
-        .env("RUST_LOG", "warn")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .with_context(|| format!("{} serve", ripley.display()))?;
-    let server = Server {
-        child,
-        base: format!("http://127.0.0.1:{port}"),
-        _dir: dir,
-    };
-    let client = reqwest::Client::new();
-    let began = Instant::now();
-    while !client
-        .get(format!("{}/v1/health", server.base))
-        .send()
-        .await
-        .is_ok_and(|r| r.status().is_success())
-    {
-        if began.elapsed() > Duration::from_secs(30) {
-            bail!("ripley serve did not come up in 30 s");
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
-    Ok(server)
-}
 
 /// Answers by class: (2xx, 4xx, 5xx, transport errors).
 #[derive(Default, Debug, Clone, Copy)]
@@ -180,30 +79,33 @@ async fn wave(base: &str, concurrency: usize) -> Tally {
 
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
-    let options = options()?;
+    let flags = Flags::parse()?;
+    let known = ["--waves", "--concurrency"];
+    let waves = flags.count("--waves", 8, &known)?;
+    let concurrency = flags.count("--concurrency", 500, &known)?;
     println!(
         "{} waves of {} concurrent clients (ask + events + scene each), RSS in MiB",
-        options.waves, options.concurrency
+        waves, concurrency
     );
     let mut ends = Vec::new();
     for (variant, env) in VARIANTS {
-        let server = start(&options.ripley, env).await?;
-        let pid = server.child.id();
+        let dir = tempfile::tempdir()?;
+        let server = Server::start(&flags.ripley, dir.path(), env, None).await?;
         // The demo's first events and the readers' first queries.
         tokio::time::sleep(Duration::from_secs(3)).await;
-        let before = rss_mib(pid)?;
+        let before = server.rss_mib()?;
         let mut line = format!("{variant:>16}  before {before:6.1}  waves");
         let mut total = Tally::default();
-        for _ in 0..options.waves {
-            let tally = wave(&server.base, options.concurrency).await;
+        for _ in 0..waves {
+            let tally = wave(&server.base(), concurrency).await;
             total.ok += tally.ok;
             total.client_error += tally.client_error;
             total.server_error += tally.server_error;
             total.failed += tally.failed;
-            line += &format!(" {:6.1}", rss_mib(pid)?);
+            line += &format!(" {:6.1}", server.rss_mib()?);
         }
         tokio::time::sleep(Duration::from_secs(5)).await;
-        let end = rss_mib(pid)?;
+        let end = server.rss_mib()?;
         line += &format!(
             "  end {end:6.1}  (x{:.2} of before; answers 2xx {} 4xx {} 5xx {} failed {})",
             end / before,

@@ -54,7 +54,7 @@ waves=$(mktemp)
 waves_rc=$?
 sed 's/^/    /' "$waves"
 if [ "$waves_rc" -eq 0 ] && ! grep -Eq '5xx [1-9]' "$waves"; then
-  echo "PASS memory.request_waves $(grep -E '^ *arenas-2 / ' "$waves" | sed -E 's/.*end x([0-9.]+); growth ([0-9.]+) vs ([0-9.]+) MiB.*/end_vs_glibc_default=\1x growth_mib=\2 glibc_default_growth_mib=\3/')"
+  echo "PASS memory.request_waves $(grep -E '^ *arenas-1 / ' "$waves" | sed -E 's/.*end x([0-9.]+); growth ([0-9.]+) vs ([0-9.]+) MiB.*/end_vs_glibc_default=\1x growth_mib=\2 glibc_default_growth_mib=\3/')"
 else
   echo "FAIL memory.request_waves rc=$waves_rc"
   failed=$((failed + 1))
@@ -63,6 +63,6 @@ fi
 summary=$(grep '^SUMMARY' "$campaign" | sed 's/^SUMMARY //')
 rss_line() { grep -E "^ *$1 +before" "$waves" | sed -E 's/.*before +([0-9.]+).* end +([0-9.]+).*/\1 -> \2 MiB/'; }
 echo "SUMMARY $summary"
-echo "SUMMARY waves_rss_glibc_default=\"$(rss_line glibc-default)\" waves_rss_two_arenas=\"$(rss_line arenas-2)\" checks_failed=$failed"
+echo "SUMMARY waves_rss_glibc_default=\"$(rss_line glibc-default)\" waves_rss_one_arena=\"$(rss_line arenas-1)\" checks_failed=$failed"
 rm -f "$campaign" "$waves"
 [ "$failed" -eq 0 ]
