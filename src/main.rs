@@ -10,9 +10,10 @@ use clap::Parser;
 ///
 /// glibc gives a thread that finds the arenas busy an arena of its own and seldom
 /// returns their memory: under waves of concurrent API requests RSS grew and stayed.
-/// Two arenas kept it lowest of the remedies measured — glibc as it comes, one and
-/// four arenas, and mimalloc, which held more (docs/RELIABILITY.md, "Memory").
-const MALLOC_ARENAS: i32 = 2;
+/// One arena kept it lowest in four runs of the remedies measured — glibc as it
+/// comes, one, two and four arenas, and mimalloc, which held the most
+/// (docs/RELIABILITY.md, "Memory").
+const MALLOC_ARENAS: i32 = 1;
 
 /// Limits glibc's arenas before any thread but this one runs.
 fn limit_malloc_arenas() -> Result<(), String> {
