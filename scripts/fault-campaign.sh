@@ -12,7 +12,7 @@ target="${CARGO_TARGET_DIR:-target}"
 
 # Test binaries that stand for a guarantee (docs/RELIABILITY.md links each).
 tests=(durability shutdown refused_start replay_restart config_extremes readiness
-       supervision api_security api_slow_subscriber)
+       supervision api_security api_slow_subscriber frame_memory)
 # Library tests of damaged inputs: recordings, store files, colour models, configs.
 lib_filters=(camera::replay memory::store vision::colour_model::file config)
 

@@ -347,7 +347,7 @@ mod tests {
         assert!(
             e.contains(
                 "rig.width x rig.height = 8192x8192 with cameras.source = \"synthetic\" and \
-                 segmenter.block = 5 needs 14.7 GiB for the frames in flight; \
+                 segmenter.block = 5 needs 15.2 GiB for the frames in flight; \
                  pipeline.memory_budget_mb = 1024 holds at most "
             ),
             "{e}"
