@@ -347,7 +347,7 @@ mod tests {
         assert!(
             e.contains(
                 "rig.width x rig.height = 8192x8192 with cameras.source = \"synthetic\" and \
-                 segmenter.block = 5 needs 15.2 GiB for the frames in flight; \
+                 segmenter.block = 5 needs 18.2 GiB for the frames in flight; \
                  pipeline.memory_budget_mb = 1024 holds at most "
             ),
             "{e}"
@@ -365,7 +365,7 @@ mod tests {
         c.validate(Path::new("c.toml")).unwrap();
         c.rig.width = 8192;
         c.rig.height = 8192;
-        c.pipeline.memory_budget_mb = 16 * 1024;
+        c.pipeline.memory_budget_mb = 20 * 1024;
         c.validate(Path::new("c.toml")).unwrap();
         c.pipeline.memory_budget_mb = 10;
         let e = c.validate(Path::new("c.toml")).unwrap_err().to_string();

@@ -66,8 +66,34 @@ fn a_camera_size_beyond_the_memory_budget_is_refused_before_anything_runs() {
     assert!(!out.status.success(), "{stderr}");
     assert!(
         stderr.contains("rig.width x rig.height = 8192x8192")
-            && stderr.contains("needs 15.2 GiB for the frames in flight")
+            && stderr.contains("needs 18.2 GiB for the frames in flight")
             && stderr.contains("pipeline.memory_budget_mb = 1024 holds at most"),
+        "{stderr}"
+    );
+    assert!(!data.exists(), "a store was made for a refused start");
+}
+
+#[test]
+fn the_budget_is_checked_for_the_source_the_command_line_chooses() {
+    // 3000x3000 fits the budget for a replay's buffers, not for the renderer's that
+    // `--scenario` puts in its place.
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let out = serve_with_env(
+        &data,
+        &format!("127.0.0.1:{}", free_port()),
+        &[
+            ("RIPLEY__CAMERAS__SOURCE", "replay"),
+            ("RIPLEY__CAMERAS__REPLAY__DIR", "no-such-recording"),
+            ("RIPLEY__RIG__WIDTH", "3000"),
+            ("RIPLEY__RIG__HEIGHT", "3000"),
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("rig.width x rig.height = 3000x3000")
+            && stderr.contains("the command line"),
         "{stderr}"
     );
     assert!(!data.exists(), "a store was made for a refused start");

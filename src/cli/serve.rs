@@ -71,6 +71,13 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if let Some(d) = args.models_dir {
         config.models.dir = Some(d);
     }
+    // The flags are checked as the file's keys were: `--scenario` changes the source, and
+    // with it the frames the memory budget must hold.
+    let origin = args
+        .config
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("the built-in defaults and the command line"));
+    config.validate(&origin)?;
     init_logging(&config);
     runtime()?.block_on(async move {
         // Start-up checks fail fast, before any actor runs and before the store is

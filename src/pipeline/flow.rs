@@ -269,8 +269,10 @@ pub enum SourceBuffers {
     /// The synthetic world's renderer: per pixel a ray (3 × f64), the table's depth
     /// (f64), ambient, direct and light terms (3 × 3 × f32), lit levels (3 × u16), the
     /// depth, owner and shadow buffers (f64, u16, f32), the frame and class map being
-    /// drawn (3 + 1) and the camera's last class map (1): 93 bytes; 96 with what the
-    /// allocator was seen to hold at the peak (tests/frame_memory.rs).
+    /// drawn (3 + 1) and the camera's last class map (1): 93 bytes; the cloth's texture
+    /// and lamp share kept to lay another cloth (`Option<(f32, f32)>`, 12) and, with a
+    /// motion blur, its accumulators (3 × u16 + 3): 114; 120 with what the allocator was
+    /// seen to hold at the peak (tests/frame_memory.rs).
     Synthetic,
     /// Video4Linux: the driver's memory-mapped buffers (YUYV, 2 bytes a pixel; an
     /// MJPEG buffer is sized for the same) and the frame converted to RGB.
@@ -287,7 +289,7 @@ impl SourceBuffers {
     /// Bytes a pixel the source holds for one eye.
     pub fn bytes_per_pixel(self) -> u64 {
         match self {
-            SourceBuffers::Synthetic => 96,
+            SourceBuffers::Synthetic => 120,
             SourceBuffers::V4l { driver_buffers } => {
                 2 * u64::from(driver_buffers) + FRAME_BYTES_PER_PIXEL
             }
@@ -392,11 +394,11 @@ mod tests {
     #[test]
     fn frame_memory_counts_every_place_a_frame_sits() {
         // 720x480, blocks of 5: 345,600 pixels and 144 × 96 = 13,824 blocks an eye.
-        // Held frames 7 × 3 bytes, refinement 4 bytes, the renderer 96 bytes a pixel.
+        // Held frames 7 × 3 bytes, refinement 4 bytes, the renderer 120 bytes a pixel.
         let m = memory(720, 480, SourceBuffers::Synthetic);
         assert_eq!(
             m.total(),
-            Bytes(2 * (345_600 * (21 + 4 + 96) + 13_824 * 17))
+            Bytes(2 * (345_600 * (21 + 4 + 120) + 13_824 * 17))
         );
         // Four YUYV driver buffers and the RGB conversion: 8 + 3 bytes a pixel.
         let v4l = memory(720, 480, SourceBuffers::V4l { driver_buffers: 4 });
@@ -437,7 +439,7 @@ mod tests {
             "{}",
             huge.total()
         );
-        assert_eq!(huge.total().to_string(), "15.2 GiB");
+        assert_eq!(huge.total().to_string(), "18.2 GiB");
         assert_eq!(Bytes::from_mib(500).to_string(), "500 MiB");
     }
 }
