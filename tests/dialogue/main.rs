@@ -1,8 +1,8 @@
 //! The dialogue corpus: questions a person asks the table-top robot, generated from
 //! templates × synonyms × referents (`templates.toml`) over every shipped scenario
 //! (`scenes.toml`), and written by hand in free phrasing (`handwritten.toml`, and
-//! `unseen.toml`, written without reading the grammar, so it measures what a new user
-//! would get).
+//! `unseen.toml` and `unseen_2.toml`, each written without reading the grammar, so they
+//! measure what a new user would get).
 //!
 //! Each scenario runs through the real pipeline (`simulation::simulate`, the code
 //! path of `ripley simulate`) into a store; the questions are then asked of that
@@ -45,6 +45,9 @@ const SIDE_DOUBT_M: f64 = 0.03;
 const SUPERLATIVE_MARGIN_M: f64 = 0.02;
 /// The split of `unseen.toml`: its accuracy is reported, not held to a floor.
 const UNSEEN: &str = "unseen";
+/// The split of `unseen_2.toml`, a second set written without reading the grammar or
+/// `unseen.toml`: reported, not held to a floor.
+const UNSEEN_2: &str = "unseen_2";
 /// A fixed session start, so runs are comparable.
 const SESSION_START: &str = "2026-01-01T12:00:00Z";
 
@@ -784,6 +787,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     let templates: Templates = toml::from_str(&read("templates.toml")).expect("templates.toml");
     let written: Handwritten = toml::from_str(&read("handwritten.toml")).expect("handwritten.toml");
     let unseen: Handwritten = toml::from_str(&read("unseen.toml")).expect("unseen.toml");
+    let unseen_2: Handwritten = toml::from_str(&read("unseen_2.toml")).expect("unseen_2.toml");
     let config = Config::load(Path::new("config/default.toml")).expect("shipped config");
     let start: DateTime<Utc> = SESSION_START.parse().expect("RFC 3339");
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -816,6 +820,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
             "handwritten",
         ));
         items.extend(handwritten(&truth, &entry.scenario, &unseen, UNSEEN));
+        items.extend(handwritten(&truth, &entry.scenario, &unseen_2, UNSEEN_2));
         for item in items {
             let t = item.at.unwrap_or(end + 1.0);
             let now = reader
@@ -936,10 +941,12 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     let hand_count = by_split.get("handwritten").map_or(0, |t| t.asked);
     let unseen = by_split.get(UNSEEN).map_or(0.0, pct);
     let unseen_count = by_split.get(UNSEEN).map_or(0, |t| t.asked);
+    let unseen_2 = by_split.get(UNSEEN_2).map_or(0.0, pct);
+    let unseen_2_count = by_split.get(UNSEEN_2).map_or(0, |t| t.asked);
     println!(
         "\ngenerated (tune): {} questions, {:.1} %; generated (held out): {} questions, \
          {:.1} %; handwritten: {hand_count} questions, {hand:.1} %; unseen: {unseen_count} \
-         questions, {unseen:.1} %",
+         questions, {unseen:.1} %; unseen_2: {unseen_2_count} questions, {unseen_2:.1} %",
         tuned.asked,
         pct(&tuned),
         held_out.asked,
