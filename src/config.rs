@@ -37,8 +37,9 @@ pub struct ModelsConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PipelineConfig {
-    /// Left and right results further apart in capture time than this are not a
-    /// stereo pair, milliseconds (0 to 1000).
+    /// Each eye's frame is paired with the nearest in capture time of the other eye;
+    /// one with no partner closer than this is dropped, milliseconds (0 to 1000).
+    /// Unset or 0: derived, half the frame period the eyes deliver at plus 5 ms.
     pub pair_tolerance_ms: f64,
     /// The memory both eyes' frames in flight may take, MiB (64 to 1048576): every
     /// place a frame is held, the camera source's and the segmenter's buffers
@@ -49,7 +50,7 @@ pub struct PipelineConfig {
 impl Default for PipelineConfig {
     fn default() -> Self {
         Self {
-            pair_tolerance_ms: 20.0,
+            pair_tolerance_ms: 0.0,
             memory_budget_mb: 1024,
         }
     }

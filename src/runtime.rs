@@ -15,6 +15,7 @@ use crate::geometry::{Rig, RigConfig, RigError};
 use crate::memory::store::{Store, StoreConfig, StoreError};
 use crate::pipeline::assemble::{FlowMode, Pipeline, PipelineParts};
 use crate::pipeline::camera_actor::SourceFactory;
+use crate::pipeline::pairing::PairTolerance;
 use crate::pipeline::stage_shell::StageError;
 use crate::shipped::{ModelsLocation, SearchPlaces, ShippedError, locate_models, locate_scenario};
 use crate::situation::model::SituationModel;
@@ -250,7 +251,7 @@ async fn launch(
         objecter: config.situation.objecter.clone(),
         endpoint: config.endpoint.clone(),
         matcher,
-        pair_tolerance: Duration::from_secs_f64(config.pipeline.pair_tolerance_ms / 1000.0),
+        pair_tolerance: PairTolerance::from_millis(config.pipeline.pair_tolerance_ms),
         situation: Arc::new(Mutex::new(situation)),
         events: config.events.clone(),
         store: Arc::new(Mutex::new(store)),

@@ -5,6 +5,7 @@
 use super::camera_actor::{CameraActor, SourceFactory};
 use super::flow::Credits;
 use super::live::{LiveView, live_channel};
+use super::pairing::PairTolerance;
 use super::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
 use super::stages::{
     MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked,
@@ -58,8 +59,8 @@ pub struct PipelineParts {
     pub endpoint: EndpointConfig,
     /// The stereo matcher, configured.
     pub matcher: StereoMatcher,
-    /// Left and right results further apart in capture time are not a pair.
-    pub pair_tolerance: Duration,
+    /// How far apart in capture time left and right results may be and still pair.
+    pub pair_tolerance: PairTolerance,
     /// The situation model; it outlives the stage (the API imagines objects into it).
     pub situation: Arc<Mutex<SituationModel>>,
     /// `[events]`: the event detectors.

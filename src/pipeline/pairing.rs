@@ -1,0 +1,402 @@
+//! Left–right pairing of two free-running eyes by capture time.
+//!
+//! Two webcams at the same nominal rate deliver frames anywhere from 0 to half a
+//! frame period apart, and a small rate difference makes that offset drift through
+//! every phase. A fixed tolerance below half the period therefore loses most pairs in
+//! some starts; here every frame is paired with the nearest frame of the other eye,
+//! and only a frame with no partner within the tolerance is dropped.
+//!
+//! The tolerance defaults to half the frame period plus [`PAIR_MARGIN`]; the period is
+//! the one the eyes actually deliver at (the spacing of their capture stamps), which is
+//! what a driver negotiated, not what was asked of it.
+
+use crate::frame::{CameraId, SessionTime};
+use crate::units::Seconds;
+use std::collections::VecDeque;
+
+/// Allowance above half a frame period for capture-stamp jitter.
+pub const PAIR_MARGIN: Seconds = Seconds(0.005);
+
+/// The period assumed until an eye has delivered two frames: 15 fps, the rig's rate.
+pub const ASSUMED_FRAME_PERIOD: Seconds = Seconds(1.0 / 15.0);
+
+/// The next frame of an eye comes no sooner than this share of its period after the
+/// last one: the spacing real drivers keep despite jitter.
+const EARLIEST_NEXT_FRAME: f64 = 0.75;
+
+/// Frames held per eye while the other eye is late; older ones are dropped.
+const HELD_PER_EYE: usize = 4;
+
+/// How far apart two frames may be and still be a pair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PairTolerance {
+    /// Half the delivered frame period plus [`PAIR_MARGIN`].
+    Derived,
+    /// A fixed figure (`pipeline.pair_tolerance_ms`).
+    Fixed(Seconds),
+}
+
+impl PairTolerance {
+    /// `pipeline.pair_tolerance_ms`: 0 means derived from the frame period.
+    pub fn from_millis(millis: f64) -> Self {
+        if millis > 0.0 {
+            PairTolerance::Fixed(Seconds(millis / 1_000.0))
+        } else {
+            PairTolerance::Derived
+        }
+    }
+
+    /// The tolerance for eyes delivering one frame every `period`.
+    pub fn for_period(self, period: Seconds) -> Seconds {
+        match self {
+            PairTolerance::Derived => Seconds(period.0 / 2.0 + PAIR_MARGIN.0),
+            PairTolerance::Fixed(fixed) => fixed,
+        }
+    }
+}
+
+/// A left and a right item taken as one stereo moment.
+#[derive(Debug, PartialEq)]
+pub struct Pair<T> {
+    /// The left eye's item.
+    pub left: T,
+    /// The right eye's item.
+    pub right: T,
+    /// Right capture time minus left capture time.
+    pub skew: Seconds,
+}
+
+/// What one new frame settled.
+#[derive(Debug, PartialEq)]
+pub struct Settled<T> {
+    /// Pairs now certain, oldest first.
+    pub pairs: Vec<Pair<T>>,
+    /// Frames given up: no partner within the tolerance, or held too long.
+    pub dropped: usize,
+}
+
+struct Held<T> {
+    t: SessionTime,
+    item: T,
+}
+
+/// Each eye's own timeline: its held frames and the stamps that give its period.
+struct EyeLine<T> {
+    held: VecDeque<Held<T>>,
+    last_seen: Option<SessionTime>,
+    period: Option<Seconds>,
+}
+
+impl<T> EyeLine<T> {
+    fn new() -> Self {
+        Self {
+            held: VecDeque::new(),
+            last_seen: None,
+            period: None,
+        }
+    }
+
+    /// Records a stamp; the period follows the spacing, smoothed against jitter.
+    fn note(&mut self, t: SessionTime) {
+        if let Some(last) = self.last_seen {
+            let spacing = t.0 - last.0;
+            if spacing > 0.0 {
+                self.period = Some(Seconds(match self.period {
+                    // A dropped driver frame doubles one spacing: it must not pull the
+                    // period up for long, so the estimate follows the shorter spacings.
+                    Some(p) if spacing > 1.5 * p.0 => p.0,
+                    Some(p) => 0.9 * p.0 + 0.1 * spacing,
+                    None => spacing,
+                }));
+            }
+        }
+        self.last_seen = Some(t);
+    }
+
+    /// The earliest capture time this eye's next, not yet delivered frame can have.
+    fn earliest_next(&self, period: Seconds) -> Option<f64> {
+        self.last_seen.map(|t| t.0 + EARLIEST_NEXT_FRAME * period.0)
+    }
+}
+
+/// Pairs two eyes' streams, each in capture order, by nearest capture time.
+pub struct Pairer<T> {
+    tolerance: PairTolerance,
+    eyes: [EyeLine<T>; 2],
+}
+
+fn index(eye: CameraId) -> usize {
+    match eye {
+        CameraId::Left => 0,
+        CameraId::Right => 1,
+    }
+}
+
+impl<T> Pairer<T> {
+    /// A pairer with nothing held.
+    pub fn new(tolerance: PairTolerance) -> Self {
+        Self {
+            tolerance,
+            eyes: [EyeLine::new(), EyeLine::new()],
+        }
+    }
+
+    /// The frame period the eyes deliver at: the faster eye's, since its frames are
+    /// the closest together any partner can be chosen from.
+    pub fn frame_period(&self) -> Seconds {
+        self.eyes
+            .iter()
+            .filter_map(|e| e.period)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap_or(ASSUMED_FRAME_PERIOD)
+    }
+
+    /// The tolerance in force now.
+    pub fn tolerance(&self) -> Seconds {
+        self.tolerance.for_period(self.frame_period())
+    }
+
+    /// Takes `eye`'s next frame, captured at `t`, and returns what that settles. A frame
+    /// stamped no later than the eye's previous one is out of order and dropped.
+    pub fn push(&mut self, eye: CameraId, t: SessionTime, item: T) -> Settled<T> {
+        let mut settled = Settled {
+            pairs: Vec::new(),
+            dropped: 0,
+        };
+        let line = &mut self.eyes[index(eye)];
+        if line.last_seen.is_some_and(|last| t.0 <= last.0) || !t.0.is_finite() {
+            settled.dropped = 1;
+            return settled;
+        }
+        line.note(t);
+        line.held.push_back(Held { t, item });
+        if line.held.len() > HELD_PER_EYE {
+            line.held.pop_front();
+            settled.dropped += 1;
+        }
+        self.settle(&mut settled);
+        settled
+    }
+
+    /// Pairs or drops head frames while the held frames decide it.
+    fn settle(&mut self, settled: &mut Settled<T>) {
+        let period = self.frame_period();
+        let tolerance = self.tolerance.for_period(period).0;
+        loop {
+            let heads = (self.eyes[0].held.front(), self.eyes[1].held.front());
+            let (earlier, later) = match heads {
+                (Some(l), Some(r)) if l.t.0 <= r.t.0 => (0, 1),
+                (Some(_), Some(_)) => (1, 0),
+                (Some(_), None) => {
+                    if self.give_up_lonely_head(0, 1, period, tolerance) {
+                        settled.dropped += 1;
+                        continue;
+                    }
+                    return;
+                }
+                (None, Some(_)) => {
+                    if self.give_up_lonely_head(1, 0, period, tolerance) {
+                        settled.dropped += 1;
+                        continue;
+                    }
+                    return;
+                }
+                (None, None) => return,
+            };
+            // The later head is the earlier head's nearest remaining partner: the other
+            // eye's earlier frames are settled, its later ones are further away. Whether
+            // the earlier head is the later head's nearest depends on the earlier eye's
+            // next frame.
+            let (Some(a), Some(b)) = (
+                self.eyes[earlier].held.front(),
+                self.eyes[later].held.front(),
+            ) else {
+                return;
+            };
+            let (ta, tb) = (a.t.0, b.t.0);
+            let gap = tb - ta;
+            let rival = match self.eyes[earlier].held.get(1) {
+                Some(next) => Some(next.t.0),
+                None => match self.eyes[earlier].earliest_next(period) {
+                    // The next frame could still come nearer: wait for it.
+                    Some(soonest) if soonest - tb < gap => return,
+                    _ => None,
+                },
+            };
+            if rival.is_some_and(|next| (next - tb).abs() < gap) || gap > tolerance {
+                self.eyes[earlier].held.pop_front();
+                settled.dropped += 1;
+                continue;
+            }
+            let (Some(a), Some(b)) = (
+                self.eyes[earlier].held.pop_front(),
+                self.eyes[later].held.pop_front(),
+            ) else {
+                return;
+            };
+            let (left, right) = if earlier == 0 { (a, b) } else { (b, a) };
+            settled.pairs.push(Pair {
+                skew: Seconds(right.t.0 - left.t.0),
+                left: left.item,
+                right: right.item,
+            });
+        }
+    }
+
+    /// Whether the head of `eye`, with nothing of `other` held, can no longer be paired:
+    /// `other`'s next frame cannot come within the tolerance of it.
+    fn give_up_lonely_head(
+        &mut self,
+        eye: usize,
+        other: usize,
+        period: Seconds,
+        tolerance: f64,
+    ) -> bool {
+        let Some(head) = self.eyes[eye].held.front() else {
+            return false;
+        };
+        let hopeless = self.eyes[other]
+            .earliest_next(period)
+            .is_some_and(|soonest| soonest - head.t.0 > tolerance);
+        if hopeless {
+            self.eyes[eye].held.pop_front();
+        }
+        hopeless
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The stamps of `count` frames of an eye at `fps`, the first at `offset`.
+    fn stamps(fps: f64, offset: f64, count: usize) -> Vec<f64> {
+        (0..count).map(|k| offset + k as f64 / fps).collect()
+    }
+
+    /// Feeds both eyes in arrival order (capture order across eyes) and collects the
+    /// pairs as (left stamp, right stamp), and the frames dropped.
+    fn run(tolerance: PairTolerance, left: &[f64], right: &[f64]) -> (Vec<(f64, f64)>, usize) {
+        let mut arrivals: Vec<(CameraId, f64)> = left
+            .iter()
+            .map(|&t| (CameraId::Left, t))
+            .chain(right.iter().map(|&t| (CameraId::Right, t)))
+            .collect();
+        arrivals.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let mut pairer = Pairer::new(tolerance);
+        let (mut pairs, mut dropped) = (Vec::new(), 0);
+        for (eye, t) in arrivals {
+            let settled = pairer.push(eye, SessionTime(t), t);
+            dropped += settled.dropped;
+            for pair in settled.pairs {
+                assert!((pair.skew.0 - (pair.right - pair.left)).abs() < 1e-12);
+                pairs.push((pair.left, pair.right));
+            }
+        }
+        (pairs, dropped)
+    }
+
+    fn assert_each_frame_once(pairs: &[(f64, f64)]) {
+        for window in pairs.windows(2) {
+            assert!(window[1].0 > window[0].0, "left paired twice: {window:?}");
+            assert!(window[1].1 > window[0].1, "right paired twice: {window:?}");
+        }
+    }
+
+    #[test]
+    fn eyes_in_phase_pair_every_frame_with_its_twin() {
+        let frames = stamps(15.0, 0.0, 150);
+        let (pairs, dropped) = run(PairTolerance::Derived, &frames, &frames);
+        // The last frames wait for a successor that never comes.
+        assert!(pairs.len() >= 149, "{} pairs", pairs.len());
+        assert_eq!(dropped, 0);
+        for (l, r) in &pairs {
+            assert_eq!(l, r);
+        }
+    }
+
+    #[test]
+    fn a_right_eye_17_ms_late_loses_no_pair() {
+        let left = stamps(15.0, 0.0, 150);
+        let right = stamps(15.0, 0.017, 150);
+        let (pairs, dropped) = run(PairTolerance::Derived, &left, &right);
+        assert!(pairs.len() >= 149, "{} pairs", pairs.len());
+        assert_eq!(dropped, 0);
+        for (k, (l, r)) in pairs.iter().enumerate() {
+            assert_eq!(*l, left[k]);
+            assert_eq!(*r, right[k]);
+        }
+        // The old fixed 20 ms would have dropped none here either, but 30 ms late would
+        // lose them all with it and none with the derived tolerance.
+        let right = stamps(15.0, 0.030, 150);
+        let (fixed, _) = run(PairTolerance::Fixed(Seconds(0.020)), &left, &right);
+        let (derived, _) = run(PairTolerance::Derived, &left, &right);
+        assert!(fixed.is_empty());
+        assert!(derived.len() >= 149);
+    }
+
+    #[test]
+    fn eyes_at_15_and_14_9_fps_over_ten_minutes_leave_no_gap() {
+        let minutes = 10.0 * 60.0;
+        let left = stamps(15.0, 0.0, (minutes * 15.0) as usize);
+        let right = stamps(14.9, 0.0, (minutes * 14.9) as usize);
+        let (pairs, dropped) = run(PairTolerance::Derived, &left, &right);
+        assert_each_frame_once(&pairs);
+        let tolerance = 1.0 / 30.0 + PAIR_MARGIN.0;
+        let slower_period = 1.0 / 14.9;
+        for (l, r) in &pairs {
+            assert!((r - l).abs() <= tolerance, "pair {l} {r}");
+        }
+        for window in pairs.windows(2) {
+            let gap = window[1].1 - window[0].1;
+            assert!(
+                gap <= slower_period + 1e-9,
+                "gap {gap} after {:?}",
+                window[0]
+            );
+        }
+        // Every right frame is paired, and only the left eye's surplus is dropped.
+        assert!(
+            pairs.len() + 1 >= right.len(),
+            "{} of {}",
+            pairs.len(),
+            right.len()
+        );
+        assert!(dropped <= left.len() - right.len() + 1, "dropped {dropped}");
+    }
+
+    #[test]
+    fn a_stalled_eye_drops_the_other_eye_s_frames_instead_of_holding_them() {
+        let left = stamps(15.0, 0.0, 60);
+        let mut right = stamps(15.0, 0.0, 10);
+        right.extend(stamps(15.0, 2.0, 20));
+        let (pairs, dropped) = run(PairTolerance::Derived, &left, &right);
+        assert_each_frame_once(&pairs);
+        assert_eq!(pairs.len(), 30);
+        assert!(pairs.iter().all(|(l, r)| (l - r).abs() < 1e-9));
+        // Of the left frames without a partner only the last few are still held.
+        assert_eq!(dropped, 60 - 30 - HELD_PER_EYE);
+    }
+
+    #[test]
+    fn out_of_order_and_non_finite_stamps_are_dropped() {
+        let mut pairer = Pairer::new(PairTolerance::Derived);
+        assert_eq!(pairer.push(CameraId::Left, SessionTime(1.0), ()).dropped, 0);
+        assert_eq!(pairer.push(CameraId::Left, SessionTime(1.0), ()).dropped, 1);
+        assert_eq!(pairer.push(CameraId::Left, SessionTime(0.5), ()).dropped, 1);
+        let nan = pairer.push(CameraId::Right, SessionTime(f64::NAN), ());
+        assert_eq!(nan.dropped, 1);
+    }
+
+    #[test]
+    fn the_override_wins_and_zero_means_derived() {
+        assert_eq!(PairTolerance::from_millis(0.0), PairTolerance::Derived);
+        let period = Seconds(1.0 / 15.0);
+        assert_eq!(
+            PairTolerance::from_millis(12.0).for_period(period),
+            Seconds(0.012)
+        );
+        let derived = PairTolerance::Derived.for_period(period).0;
+        assert!((derived - (1.0 / 30.0 + 0.005)).abs() < 1e-12);
+    }
+}
