@@ -10,6 +10,11 @@ use crate::vision::percept::StereoPercepts;
 use crate::vision::stereo::StereoMatcher;
 use std::sync::Arc;
 
+/// How far apart in capture time the two frames of each stereo pair were, seconds:
+/// free-running eyes drift through every phase, and a skew near the tolerance warns
+/// that pairs are about to be lost.
+pub const PAIR_SKEW_METRIC: &str = "ripley_stereo_pair_skew_seconds";
+
 /// Pairs left and right by capture time and matches them (seed 2.3 "stereobjecter").
 pub struct StereoStage {
     matcher: StereoMatcher,
@@ -44,6 +49,7 @@ impl Stage for StereoStage {
         self.stats.add_dropped(settled.dropped as u64);
         let matcher = &self.matcher;
         for pair in settled.pairs {
+            metrics::histogram!(PAIR_SKEW_METRIC).record(pair.skew.0.abs());
             let paired = pair.left.join(pair.right, |l, r| {
                 matcher.match_pair(l.t, &l.items, &r.items)
             });
@@ -53,5 +59,63 @@ impl Stage for StereoStage {
             self.out.offer(percepts);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{CameraId, SessionTime};
+    use crate::geometry::{Rig, RigConfig};
+    use crate::pipeline::stage_shell::Inlets;
+    use crate::vision::stereo::StereoConfig;
+    use metrics_exporter_prometheus::PrometheusBuilder;
+    use std::time::Instant;
+
+    fn tracked(camera: CameraId, t: f64) -> Tagged<Tracked> {
+        let value = Tracked {
+            camera,
+            t: SessionTime(t),
+            items: Vec::new(),
+        };
+        Tagged::new(value, Instant::now(), None)
+    }
+
+    #[test]
+    fn eyes_17_ms_apart_pair_every_frame_and_report_the_skew() {
+        let rig = Rig::from_config(&RigConfig::default()).expect("default rig");
+        let matcher = StereoMatcher::new(rig, StereoConfig::default()).expect("matcher");
+        let out: Inlets<StereoPercepts> = Inlets::new(1);
+        let stats = StageStats::new(names::STEREO);
+        let mut stage = StereoStage::new(
+            matcher,
+            PairTolerance::Derived,
+            out.inlet(0),
+            Arc::clone(&stats),
+        );
+        let recorder = PrometheusBuilder::new().build_recorder();
+        let handle = recorder.handle();
+        metrics::with_local_recorder(&recorder, || {
+            for k in 0..10 {
+                let t = k as f64 / 15.0;
+                stage.process(0, tracked(CameraId::Left, t)).expect("left");
+                stage
+                    .process(1, tracked(CameraId::Right, t + 0.017))
+                    .expect("right");
+            }
+        });
+        assert_eq!(stats.snapshot().dropped, 0);
+        let text = handle.render();
+        let count = text
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("{PAIR_SKEW_METRIC}_count ")))
+            .unwrap_or_else(|| panic!("no skew count in {text}"));
+        assert_eq!(count.trim(), "10");
+        let sum = text
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("{PAIR_SKEW_METRIC}_sum ")))
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .unwrap_or_else(|| panic!("no skew sum in {text}"));
+        assert!((sum - 0.17).abs() < 1e-9, "sum {sum}");
     }
 }
