@@ -1,37 +1,39 @@
 //! The stereo stage: left and right paired by capture time, then matched and ranged.
 
 use super::objecter::Tracked;
-use crate::frame::CameraId;
 use crate::pipeline::assemble::names;
 use crate::pipeline::flow::Tagged;
+use crate::pipeline::pairing::{PairTolerance, Pairer};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::pipeline::stats::StageStats;
 use crate::vision::percept::StereoPercepts;
 use crate::vision::stereo::StereoMatcher;
 use std::sync::Arc;
-use std::time::Duration;
+
+/// How far apart in capture time the two frames of each stereo pair were, seconds:
+/// free-running eyes drift through every phase, and a skew near the tolerance warns
+/// that pairs are about to be lost.
+pub const PAIR_SKEW_METRIC: &str = "ripley_stereo_pair_skew_seconds";
 
 /// Pairs left and right by capture time and matches them (seed 2.3 "stereobjecter").
 pub struct StereoStage {
     matcher: StereoMatcher,
-    tolerance: f64,
-    pending: [Option<Tagged<Tracked>>; 2],
+    pairer: Pairer<Tagged<Tracked>>,
     out: Inlet<StereoPercepts>,
     stats: Arc<StageStats>,
 }
 
 impl StereoStage {
-    /// A stereo stage; pairs further apart than `pair_tolerance` are not pairs.
+    /// A stereo stage; frames with no partner within `pair_tolerance` are dropped.
     pub fn new(
         matcher: StereoMatcher,
-        pair_tolerance: Duration,
+        pair_tolerance: PairTolerance,
         out: Inlet<StereoPercepts>,
         stats: Arc<StageStats>,
     ) -> Self {
         Self {
             matcher,
-            tolerance: pair_tolerance.as_secs_f64(),
-            pending: [None, None],
+            pairer: Pairer::new(pair_tolerance),
             out,
             stats,
         }
@@ -42,34 +44,78 @@ impl Stage for StereoStage {
     type Input = Tracked;
 
     fn process(&mut self, _index: usize, input: Tagged<Tracked>) -> Result<(), StageError> {
-        let eye = match input.value.camera {
-            CameraId::Left => 0,
-            CameraId::Right => 1,
-        };
-        if self.pending[eye].replace(input).is_some() {
-            // A newer frame of the same eye before its partner came: the older one is stale.
-            self.stats.add_dropped(1);
-        }
-        let (Some(l), Some(r)) = (&self.pending[0], &self.pending[1]) else {
-            return Ok(());
-        };
-        let (tl, tr) = (l.value.t.0, r.value.t.0);
-        if (tl - tr).abs() > self.tolerance {
-            // The older side has no partner any more: drop it and wait.
-            let older = if tl < tr { 0 } else { 1 };
-            self.pending[older] = None;
-            self.stats.add_dropped(1);
-            return Ok(());
-        }
-        let (Some(l), Some(r)) = (self.pending[0].take(), self.pending[1].take()) else {
-            return Ok(());
-        };
+        let (eye, t) = (input.value.camera, input.value.t);
+        let settled = self.pairer.push(eye, t, input);
+        self.stats.add_dropped(settled.dropped as u64);
         let matcher = &self.matcher;
-        let paired = l.join(r, |l, r| matcher.match_pair(l.t, &l.items, &r.items));
-        let percepts = paired
-            .transpose()
-            .map_err(|e| StageError::new(names::STEREO, e))?;
-        self.out.offer(percepts);
+        for pair in settled.pairs {
+            metrics::histogram!(PAIR_SKEW_METRIC).record(pair.skew.0.abs());
+            let paired = pair.left.join(pair.right, |l, r| {
+                matcher.match_pair(l.t, &l.items, &r.items)
+            });
+            let percepts = paired
+                .transpose()
+                .map_err(|e| StageError::new(names::STEREO, e))?;
+            self.out.offer(percepts);
+        }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{CameraId, SessionTime};
+    use crate::geometry::{Rig, RigConfig};
+    use crate::pipeline::stage_shell::Inlets;
+    use crate::vision::stereo::StereoConfig;
+    use metrics_exporter_prometheus::PrometheusBuilder;
+    use std::time::Instant;
+
+    fn tracked(camera: CameraId, t: f64) -> Tagged<Tracked> {
+        let value = Tracked {
+            camera,
+            t: SessionTime(t),
+            items: Vec::new(),
+        };
+        Tagged::new(value, Instant::now(), None)
+    }
+
+    #[test]
+    fn eyes_17_ms_apart_pair_every_frame_and_report_the_skew() {
+        let rig = Rig::from_config(&RigConfig::default()).expect("default rig");
+        let matcher = StereoMatcher::new(rig, StereoConfig::default()).expect("matcher");
+        let out: Inlets<StereoPercepts> = Inlets::new(1);
+        let stats = StageStats::new(names::STEREO);
+        let mut stage = StereoStage::new(
+            matcher,
+            PairTolerance::Derived,
+            out.inlet(0),
+            Arc::clone(&stats),
+        );
+        let recorder = PrometheusBuilder::new().build_recorder();
+        let handle = recorder.handle();
+        metrics::with_local_recorder(&recorder, || {
+            for k in 0..10 {
+                let t = k as f64 / 15.0;
+                stage.process(0, tracked(CameraId::Left, t)).expect("left");
+                stage
+                    .process(1, tracked(CameraId::Right, t + 0.017))
+                    .expect("right");
+            }
+        });
+        assert_eq!(stats.snapshot().dropped, 0);
+        let text = handle.render();
+        let count = text
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("{PAIR_SKEW_METRIC}_count ")))
+            .unwrap_or_else(|| panic!("no skew count in {text}"));
+        assert_eq!(count.trim(), "10");
+        let sum = text
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("{PAIR_SKEW_METRIC}_sum ")))
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .unwrap_or_else(|| panic!("no skew sum in {text}"));
+        assert!((sum - 0.17).abs() < 1e-9, "sum {sum}");
     }
 }
