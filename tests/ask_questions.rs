@@ -893,8 +893,10 @@ fn a_slip_is_corrected_only_when_one_known_word_is_that_close() {
     };
     assert_eq!(read("tuch"), read("touch"));
     assert_eq!(read("grren"), read("green"));
-    // Short words are left as said: "on" is one slip from "in".
-    assert_eq!(read("bal"), ["Plain(\"bal\")"]);
+    // Three letters are read only as a content word; two are left as said ("on" is
+    // one slip from "in").
+    assert_eq!(read("bal"), read("ball"));
+    assert_eq!(read("bo"), ["Plain(\"bo\")"]);
     // The speaker's own word stays the token's source.
     assert_eq!(lexicon.read("did I tuch it")[2].source, "tuch");
 }
@@ -1005,4 +1007,112 @@ fn tags_embedded_attributes_and_unmarked_contractions() {
         ask_ok(&memory, "did I touch anything else").outcome,
         Outcome::Clarify
     );
+}
+
+#[test]
+fn greetings_open_a_question_and_change_nothing() {
+    let memory = scene();
+    for (greeted, plain) in [
+        ("Hi there! where is the red box", "where is the red box"),
+        (
+            "Hello Ripley, how many balls are there",
+            "how many balls are there",
+        ),
+        (
+            "Good morning. Did I point at the blue cylinder?",
+            "did I point at the blue cylinder",
+        ),
+        ("hiya, what colour is the ball", "what colour is the ball"),
+        (
+            "Pardon me, did I touch the red box or not?",
+            "did I touch the red box",
+        ),
+    ] {
+        let greeted_reply = ask_ok(&memory, greeted);
+        let plain_reply = ask_ok(&memory, plain);
+        assert_eq!(greeted_reply.value, plain_reply.value, "{greeted}");
+        assert_eq!(
+            event_ids(&greeted_reply),
+            event_ids(&plain_reply),
+            "{greeted}"
+        );
+    }
+}
+
+#[test]
+fn spoken_forms_of_the_actions() {
+    let memory = scene();
+    assert!(yes(&memory, "did I show you the blue cylinder"));
+    assert_eq!(
+        event_ids(&ask_ok(&memory, "when did I show you the blue one")),
+        [EventId(12)]
+    );
+    assert!(!yes(&memory, "have I shown you the red box"));
+    assert!(yes(&memory, "did I put my finger on the red box"));
+    assert!(!yes(&memory, "did I have my finger on the blue cylinder"));
+    assert_eq!(
+        event_ids(&ask_ok(&memory, "when did I bump into the green ball")),
+        [EventId(6)]
+    );
+    assert!(yes(&memory, "did I keep hold of the green ball"));
+    assert!(!yes(&memory, "did I keep hold of the red box"));
+    assert!(yes(&memory, "have I put the green ball down yet"));
+}
+
+#[test]
+fn nearest_an_object_never_names_the_object_itself() {
+    let memory = scene();
+    // Green (0.12, 0.15), red (-0.10, 0), blue (0, -0.10): from each, the nearest other.
+    for (question, nearest) in [
+        ("which object is nearest the red box", 3),
+        ("which one is nearest the green ball", 2),
+        ("what is nearest the blue cylinder", 2),
+        ("which object is nearest to the red box", 3),
+    ] {
+        assert_eq!(objects(&value(&memory, question)), [nearest], "{question}");
+    }
+}
+
+#[test]
+fn the_hand_coming_and_leaving_is_remembered() {
+    let left = scene().with_events([event(16, 34.0, EventKind::Disappeared, hand_thing(), None)]);
+    for question in [
+        "when did my hand disappear",
+        "when did my hand leave",
+        "when did the hand go away",
+    ] {
+        let reply = ask_ok(&left, question);
+        assert_eq!(reply.outcome, Outcome::Answered, "{question}");
+        assert_eq!(event_ids(&reply), [EventId(16)], "{question}");
+    }
+    assert!(yes(&left, "did my hand leave"));
+    for question in ["when did my hand come in", "when did my hand appear"] {
+        assert_eq!(
+            event_ids(&ask_ok(&left, question)),
+            [EventId(4)],
+            "{question}"
+        );
+    }
+    // Without the event the answer is a denial, never an invented time.
+    let stayed = ask_ok(&scene(), "when did my hand leave");
+    assert_eq!(stayed.outcome, Outcome::NotFound);
+    assert!(event_ids(&stayed).is_empty());
+}
+
+#[test]
+fn a_slip_between_forms_of_one_word_is_corrected() {
+    let memory = scene();
+    // "bals" is one slip from both "ball" and "balls": one meaning, so no doubt.
+    assert_eq!(
+        value(&memory, "how many bals are there"),
+        value(&memory, "how many balls are there")
+    );
+    assert_eq!(objects(&value(&memory, "where is the green bal")), [1]);
+    assert_eq!(objects(&value(&memory, "where's the blu cylinder")), [3]);
+    // "gren" is one slip from "green" and from "grey": refused, with a suggestion.
+    let Err(AskError::NotUnderstood(problem)) = ask("is the gren ball on the left", &memory) else {
+        panic!("chose between two equally near colours")
+    };
+    assert_eq!(problem.word.as_deref(), Some("gren"));
+    assert!(problem.suggestion.is_some());
 }

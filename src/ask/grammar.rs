@@ -1396,6 +1396,23 @@ impl Parser {
                 })));
             }
             self.pos = start + 1;
+            if word == SuperlativeWord::Nearest
+                && !self.side_follows()
+                && self.landmark_tail().is_none()
+            {
+                // "nearest the red box", without its "to": an object named right
+                // after is the anchor, never a candidate itself.
+                let at = self.pos;
+                match self.referent() {
+                    Ok(anchor) => {
+                        return Ok(Some(Phrase::Relation(Relation::Near {
+                            anchor: Box::new(anchor),
+                        })));
+                    }
+                    Err(_) => self.pos = at,
+                }
+            }
+            self.pos = start + 1;
             return self
                 .superlative_tail(word)
                 .map(|s| Some(Phrase::Superlative(s)));

@@ -13,6 +13,9 @@ use std::sync::LazyLock;
 const LEXICON_TOML: &str = include_str!("lexicon.toml");
 /// Words shorter than this are never corrected as slips ("on" is one edit from "in").
 const MIN_CORRECTED_LEN: usize = 4;
+/// Shorter still, a word may be read as a content word one slip away ("bal" → "ball"),
+/// never as a function word.
+const MIN_CONTENT_CORRECTED_LEN: usize = 3;
 
 /// A superlative word.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -457,10 +460,13 @@ impl Lexicon {
 
     /// A word not in the vocabulary, read as the one known word a single slip away
     /// ("tuch" → "touch"), when there is exactly one: among the content words first
-    /// ("touch" rather than the "much" of "how much time"), then among all. Short
-    /// words are left alone, as a slip in them too easily makes another word.
+    /// ("touch" rather than the "much" of "how much time"; several that mean the same,
+    /// as "ball" and "balls" for "bals", count as one), then among all. Short words
+    /// are left alone, as a slip in them too easily makes another word; three letters
+    /// are read only as a content word ("bal").
     fn corrected(&self, word: String) -> String {
-        if word.chars().count() < MIN_CORRECTED_LEN
+        let length = word.chars().count();
+        if length < MIN_CONTENT_CORRECTED_LEN
             || self.vocabulary.contains(&word)
             || word.chars().any(|c| c.is_ascii_digit())
         {
@@ -475,10 +481,27 @@ impl Lexicon {
                 _ => None,
             }
         };
-        let has_near =
-            |among: &HashSet<String>| among.iter().any(|known| edit_distance(&word, known) == 1);
-        if has_near(&self.content) {
-            return unique_near(&self.content).unwrap_or(word);
+        let mut near_content: Vec<&String> = self
+            .content
+            .iter()
+            .filter(|known| edit_distance(&word, known) == 1)
+            .collect();
+        if !near_content.is_empty() {
+            // "bals": "ball" and "balls" are both one slip away, but mean the same, so
+            // the slip is not ambiguous.
+            near_content.sort();
+            let meaning = |known: &String| self.words.longest(std::slice::from_ref(known), 0);
+            let first = meaning(near_content[0]);
+            let one_meaning = first.as_ref().is_some_and(|(_, len)| *len == 1)
+                && near_content.iter().all(|known| meaning(known) == first);
+            return if one_meaning {
+                near_content[0].clone()
+            } else {
+                word
+            };
+        }
+        if length < MIN_CORRECTED_LEN {
+            return word;
         }
         unique_near(&self.vocabulary).unwrap_or(word)
     }
