@@ -1116,3 +1116,27 @@ fn a_slip_between_forms_of_one_word_is_corrected() {
     assert_eq!(problem.word.as_deref(), Some("gren"));
     assert!(problem.suggestion.is_some());
 }
+
+#[test]
+fn starting_and_stopping_name_the_two_ends_of_a_happening() {
+    let memory = scene();
+    for (question, expected) in [
+        ("when did I start touching the green ball", EventId(6)),
+        ("when did I begin to touch the green one", EventId(6)),
+        ("when did I stop touching the green ball", EventId(9)),
+        (
+            "when did I finish pointing at the blue cylinder",
+            EventId(13),
+        ),
+        ("when did I stop holding the ball", EventId(8)),
+        ("when did I stop touching the red box", EventId(11)),
+    ] {
+        let reply = ask_ok(&memory, question);
+        assert_eq!(event_ids(&reply).first(), Some(&expected), "{question}");
+    }
+    assert!(yes(&memory, "did I stop pointing at the blue cylinder"));
+    // The red box is being touched now: its last touch has not ended.
+    assert!(!yes(&memory, "did I stop touching the blue cylinder"));
+    // "stop" alone is still the verb of stopping.
+    assert_eq!(asked(&ask_ok(&memory, "when did I stop")), Asked::When);
+}

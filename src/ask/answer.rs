@@ -8,8 +8,8 @@
 use super::memory::{Memory, MemoryError};
 use super::question::{
     Action, Actor, Asked, Attribute, Comparison, CountOf, EventPattern, LEFT_RIGHT_CONVENTION,
-    Query, ReferentDescription, Role, TimeSpec, TriggerRequest, comparative_words, shape_noun,
-    size_word,
+    Phase, Query, ReferentDescription, Role, TimeSpec, TriggerRequest, comparative_words,
+    shape_noun, size_word,
 };
 use super::referent::{
     self, COUNT_WINDOW, Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence,
@@ -600,8 +600,8 @@ impl Context<'_> {
             }
         };
         let mut events: Vec<Event> = Vec::new();
-        for (kind, role) in pattern.action.events() {
-            let base = window.bound(order(limit).kinds(&[*kind]));
+        for (kind, role) in pattern.events() {
+            let base = window.bound(order(limit).kinds(&[kind]));
             let base = match (role, &pattern.actor) {
                 (Role::Object, Actor::Hand) => base.by_hand(),
                 (Role::Object, Actor::Object(_)) => match &actor_id {
@@ -740,7 +740,7 @@ impl Context<'_> {
                 Some(latest) => {
                     let sentence = format!(
                         "Yes, {actor_words} {}{target_words} {}.{notes}",
-                        event.action.past(),
+                        event.past(),
                         speech::time_phrase(latest, self.now.t)
                     );
                     self.answered(
@@ -862,6 +862,7 @@ impl Context<'_> {
     fn left_out(&self, query: &Query, event: &EventPattern) -> Step<Reply> {
         let window = go_on!(self.window(&query.time));
         let every_object = EventPattern {
+            phase: Phase::Start,
             target: None,
             ..event.clone()
         };
@@ -881,7 +882,7 @@ impl Context<'_> {
             .map(|c| c.object)
             .filter(|o| !involved.contains(&o.id.to_string().as_str()))
             .collect();
-        let verb = event.action.past();
+        let verb = event.past();
         let actor = speech::capitalise(&found.actor_words);
         if query.ask == Asked::HowMany {
             let n = left.len();
@@ -1159,14 +1160,14 @@ impl Context<'_> {
                         .map(speech::thing_phrase)
                         .unwrap_or_default(),
                     found.actor_words,
-                    event.action.past(),
+                    event.past(),
                     acted_on(only).map(speech::thing_phrase).unwrap_or_default(),
                     speech::time_phrase(only, self.now.t),
                     found.notes
                 ),
                 _ => format!(
                     "{who} {} {}.{}",
-                    event.action.past(),
+                    event.past(),
                     speech::join(&items, "and"),
                     found.notes
                 ),
@@ -1238,7 +1239,7 @@ impl Context<'_> {
         };
         let when = speech::time_phrase(&latest, self.now.t);
         let who = speech::capitalise(&found.actor_words);
-        let what = format!("{who} {}{}", event.action.past(), found.target_words);
+        let what = format!("{who} {}{}", event.past(), found.target_words);
         let sentence = match found.events.len() {
             1 => format!("{what} {when}."),
             n => {
@@ -1294,7 +1295,7 @@ impl Context<'_> {
             let who = speech::capitalise(&found.actor_words);
             let sentence = format!(
                 "{who} {} {} {place}, {}.",
-                event.action.past(),
+                event.past(),
                 speech::thing_phrase(&thing),
                 speech::time_phrase(&latest, self.now.t)
             );
@@ -1446,7 +1447,7 @@ impl Context<'_> {
                 let n = found.events.len();
                 let sentence = format!(
                     "{who} {}{} {}.",
-                    event.action.past(),
+                    event.past(),
                     found.target_words,
                     times_phrase(n)
                 );
@@ -1467,11 +1468,7 @@ impl Context<'_> {
             }
             let n = objects.len();
             let noun = plural_noun(event.target.as_ref(), n);
-            let sentence = format!(
-                "{who} {} {} {noun}.",
-                event.action.past(),
-                speech::number_word(n)
-            );
+            let sentence = format!("{who} {} {} {noun}.", event.past(), speech::number_word(n));
             return Ok(Ok(self.answered(
                 sentence,
                 found.events.into_iter().map(boxed).collect(),
@@ -1939,7 +1936,7 @@ fn pattern_words(pattern: &EventPattern) -> String {
         .as_ref()
         .map(|t| format!(" {t}"))
         .unwrap_or_default();
-    format!("{actor} {}{target}", pattern.action.past())
+    format!("{actor} {}{target}", pattern.past())
 }
 
 /// The query in words, for `understood.words`.

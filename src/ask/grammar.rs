@@ -30,8 +30,8 @@
 use super::lexicon::{Lexicon, LexiconError, OrdinalWord, SuperlativeWord, Token, Word, lexicon};
 use super::question::{
     Action, Actor, Asked, CommandWords, Comparison, CountOf, Depth, EventPattern, History,
-    HistoryAnchor, Landmark, LateralSide, Query, ReferentDescription, Relation, Sequence, Side,
-    Superlative, TimeSpec, TriggerRequest, Utterance, Viewer, Which,
+    HistoryAnchor, Landmark, LateralSide, Phase, Query, ReferentDescription, Relation, Sequence,
+    Side, Superlative, TimeSpec, TriggerRequest, Utterance, Viewer, Which,
 };
 use crate::situation::moment::SizeClass;
 
@@ -558,6 +558,7 @@ impl Parser {
         if let Some(history) = filter.history.take_if(|h| h.anchor.is_none()) {
             // "how many objects I touched": a count of what the happening was done to.
             let event = EventPattern {
+                phase: Phase::Start,
                 actor: Actor::Hand,
                 action: history.action,
                 target: (!filter.is_any()).then_some(filter),
@@ -576,6 +577,7 @@ impl Parser {
         let be = self.eat_any(&BE);
         if be && let Some(action) = self.verb() {
             let event = EventPattern {
+                phase: Phase::Start,
                 actor: Actor::Anyone,
                 action,
                 target: Some(filter),
@@ -620,6 +622,7 @@ impl Parser {
         // "where was it put", "where is the red one placed": the place it was left.
         if let Some(action) = self.verb() {
             let event = EventPattern {
+                phase: Phase::Start,
                 actor: Actor::Anyone,
                 action,
                 target: Some(referent),
@@ -710,6 +713,7 @@ impl Parser {
             {
                 // "which one has been moved": done to it, by anyone.
                 let event = EventPattern {
+                    phase: Phase::Start,
                     actor: Actor::Anyone,
                     action,
                     target: (!head.is_any()).then_some(head),
@@ -739,6 +743,7 @@ impl Parser {
                     .ok_or_else(|| self.expected("a verb ('what am I holding')"))?;
                 self.particles();
                 let event = EventPattern {
+                    phase: Phase::Start,
                     actor: Actor::Hand,
                     action,
                     target: (!head.is_any()).then_some(head),
@@ -755,6 +760,7 @@ impl Parser {
             if let Some(action) = self.verb() {
                 // "which one was moved", "what was picked up".
                 let event = EventPattern {
+                    phase: Phase::Start,
                     actor: Actor::Anyone,
                     action,
                     target: (!head.is_any()).then_some(head),
@@ -779,6 +785,7 @@ impl Parser {
         if let Some(action) = self.verb() {
             // "which one moved", "what touched the red box".
             let event = EventPattern {
+                phase: Phase::Start,
                 actor: Actor::Anyone,
                 action,
                 target: (!head.is_any()).then_some(head),
@@ -889,6 +896,7 @@ impl Parser {
         }
         if self.eat("still") {
             let event = EventPattern {
+                phase: Phase::Start,
                 actor: Actor::Object(subject),
                 action: Action::StopMoving,
                 target: None,
@@ -899,12 +907,14 @@ impl Parser {
             let event = if action == Action::Move && present {
                 // "is the red one moving": its motion now.
                 EventPattern {
+                    phase: Phase::Start,
                     actor: Actor::Object(subject),
                     action,
                     target: None,
                 }
             } else {
                 EventPattern {
+                    phase: Phase::Start,
                     actor: Actor::Anyone,
                     action,
                     target: Some(subject),
@@ -913,6 +923,7 @@ impl Parser {
             self.particles();
             let event = if self.by_me() {
                 EventPattern {
+                    phase: Phase::Start,
                     actor: Actor::Hand,
                     ..event
                 }
@@ -986,6 +997,7 @@ impl Parser {
                 .ok_or_else(|| self.expected("a verb after 'anyone'"))?;
             let target = self.target(action)?;
             return Ok(EventPattern {
+                phase: Phase::Start,
                 actor: Actor::Anyone,
                 action,
                 target,
@@ -1003,12 +1015,14 @@ impl Parser {
             // "the red box (was) moved": done to it, by anyone.
             let by_hand = self.by_me();
             return Ok(EventPattern {
+                phase: Phase::Start,
                 actor: if by_hand { Actor::Hand } else { Actor::Anyone },
                 action,
                 target: Some(subject),
             });
         }
         Ok(EventPattern {
+            phase: Phase::Start,
             actor: Actor::Object(subject),
             action,
             target: None,
@@ -1027,13 +1041,50 @@ impl Parser {
 
     /// After "I": the verb and its object.
     fn hand_does(&mut self, expected: &str) -> Parse<EventPattern> {
+        let phase = self.phase();
         let action = self.verb().ok_or_else(|| self.expected(expected))?;
+        if phase == Phase::End && !action.lasts() {
+            return Err(self.expected("a happening that lasts after 'stop'"));
+        }
         let target = self.target(action)?;
         Ok(EventPattern {
+            phase,
             actor: Actor::Hand,
             action,
             target,
         })
+    }
+
+    /// "start touching", "stop touching", "finished pointing at": which end of the
+    /// happening the verb that follows names (the cursor is back where it was when
+    /// no verb follows, so "stop" alone stays the verb of stopping).
+    fn phase(&mut self) -> Phase {
+        let start = self.pos;
+        while self.eat_any(&["just", "ever", "already", "also", "actually", "really"]) {}
+        let phase = match self.peek() {
+            Some(Word::Verb(Action::StopMoving)) => Some(Phase::End),
+            Some(Word::Plain(w)) => match w.as_str() {
+                "start" | "started" | "starting" | "begin" | "began" | "begun" => {
+                    Some(Phase::Start)
+                }
+                "finish" | "finished" | "end" | "ended" | "quit" | "cease" | "ceased" => {
+                    Some(Phase::End)
+                }
+                _ => None,
+            },
+            _ => None,
+        };
+        if let Some(phase) = phase
+            && self.tokens[self.pos].source.split_whitespace().count() == 1
+        {
+            self.bump();
+            self.eat("to");
+            if matches!(self.peek(), Some(Word::Verb(_))) {
+                return phase;
+            }
+        }
+        self.pos = start;
+        Phase::Start
     }
 
     /// The object of a verb, if it names one ("touch the red one"; "touch" alone: any).
@@ -1102,6 +1153,7 @@ impl Parser {
                 let referent = self.referent()?;
                 let action = event.map_or(Action::Touch, |e| e.action);
                 EventPattern {
+                    phase: Phase::Start,
                     actor: Actor::Hand,
                     action,
                     target: Some(referent),

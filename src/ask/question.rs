@@ -244,6 +244,13 @@ impl Action {
         }
     }
 
+    /// Whether it lasts, with an event that ends it (a touch, a hold, a pointing).
+    pub fn lasts(self) -> bool {
+        self.events()
+            .iter()
+            .all(|(kind, _)| Action::end_of(*kind).is_some())
+    }
+
     /// Whether the hand does it to an object (and so a question can name one).
     pub fn takes_object(self) -> bool {
         matches!(
@@ -543,6 +550,56 @@ pub struct EventPattern {
     /// To which object (absent: any).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub target: Option<ReferentDescription>,
+    /// Its start or its end, for a happening that lasts ("when did I stop touching").
+    #[serde(default, skip_serializing_if = "Phase::is_start")]
+    pub phase: Phase,
+}
+
+/// Which end of a lasting happening is meant: "when did I touch" and "when did I
+/// start touching" ask for its start, "when did I stop touching" for its end.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// The event that begins it (a touch's `touch_start`).
+    #[default]
+    Start,
+    /// The event that ends it (a touch's `touch_end`, a hold's `put_down`).
+    End,
+}
+
+impl Phase {
+    /// Whether this is the default, the start.
+    pub fn is_start(&self) -> bool {
+        *self == Phase::Start
+    }
+}
+
+impl EventPattern {
+    /// The events that record this happening's phase, with the role of the thing it
+    /// is done to.
+    pub fn events(&self) -> Vec<(EventKind, Role)> {
+        self.action
+            .events()
+            .iter()
+            .filter_map(|(kind, role)| match self.phase {
+                Phase::Start => Some((*kind, *role)),
+                Phase::End => Action::end_of(*kind).map(|end| (end, *role)),
+            })
+            .collect()
+    }
+
+    /// The event kinds of [`Self::events`].
+    pub fn event_kinds(&self) -> Vec<EventKind> {
+        self.events().iter().map(|(k, _)| *k).collect()
+    }
+
+    /// The past tense of its phase, for replies ("touched", "stopped touching").
+    pub fn past(&self) -> String {
+        match self.phase {
+            Phase::Start => self.action.past().to_owned(),
+            Phase::End => format!("stopped {}", super::speech::gerund(self.action)),
+        }
+    }
 }
 
 /// When a question looks.

@@ -134,7 +134,7 @@ pub fn arm(
         command: request.then.words.clone(),
         objects,
         repeat: request.repeat,
-        kinds: when.action.event_kinds(),
+        kinds: when.event_kinds(),
         by_hand: matches!(when.actor, Actor::Hand) && when.action.takes_object(),
         targets,
         actor,
@@ -202,11 +202,10 @@ impl TriggerBook {
 fn fits(trigger: &Trigger, event: &Event) -> bool {
     let Some(role) = trigger
         .when
-        .action
         .events()
-        .iter()
+        .into_iter()
         .find(|(k, _)| *k == event.kind)
-        .map(|(_, role)| *role)
+        .map(|(_, role)| role)
     else {
         return false;
     };
