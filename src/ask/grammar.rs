@@ -711,15 +711,8 @@ impl Parser {
             if self.peek_plain() != Some("i")
                 && let Some(action) = self.verb()
             {
-                // "which one has been moved": done to it, by anyone.
-                let event = EventPattern {
-                    phase: Phase::Start,
-                    actor: Actor::Anyone,
-                    action,
-                    target: (!head.is_any()).then_some(head),
-                };
-                let time = self.time(Some(&event))?;
-                return Ok(Query::new(Asked::Which).event(event).at(time));
+                // "which one has been moved".
+                return self.which_done_to(head, action);
             }
             return self.which_event(head);
         }
@@ -759,14 +752,7 @@ impl Parser {
             }
             if let Some(action) = self.verb() {
                 // "which one was moved", "what was picked up".
-                let event = EventPattern {
-                    phase: Phase::Start,
-                    actor: Actor::Anyone,
-                    action,
-                    target: (!head.is_any()).then_some(head),
-                };
-                let time = self.time(Some(&event))?;
-                return Ok(Query::new(Asked::Which).event(event).at(time));
+                return self.which_done_to(head, action);
             }
             let set_question = head.is_any() && !self.starts_noun_phrase();
             self.predicate_into(&mut head)?;
@@ -784,14 +770,7 @@ impl Parser {
         }
         if let Some(action) = self.verb() {
             // "which one moved", "what touched the red box".
-            let event = EventPattern {
-                phase: Phase::Start,
-                actor: Actor::Anyone,
-                action,
-                target: (!head.is_any()).then_some(head),
-            };
-            let time = self.time(Some(&event))?;
-            return Ok(Query::new(Asked::Which).event(event).at(time));
+            return self.which_done_to(head, action);
         }
         Err(self.expected("'did I', 'is' or an attribute after 'what'/'which'"))
     }
@@ -814,6 +793,18 @@ impl Parser {
         } else {
             query.referent(filter)
         }))
+    }
+
+    /// Which object (of those `head` describes) had `action` done to it, by anyone.
+    fn which_done_to(&mut self, head: ReferentDescription, action: Action) -> Parse<Query> {
+        let event = EventPattern {
+            phase: Phase::Start,
+            actor: Actor::Anyone,
+            action,
+            target: (!head.is_any()).then_some(head),
+        };
+        let time = self.time(Some(&event))?;
+        Ok(Query::new(Asked::Which).event(event).at(time))
     }
 
     /// "[which one] did I touch first", "what did I pick up after the green one".
