@@ -1,8 +1,8 @@
 //! The dialogue corpus: questions a person asks the table-top robot, generated from
 //! templates × synonyms × referents (`templates.toml`) over every shipped scenario
 //! (`scenes.toml`), and written by hand in free phrasing (`handwritten.toml`, and
-//! `unseen.toml` and `unseen_2.toml`, each written without reading the grammar, so they
-//! measure what a new user would get).
+//! `unseen.toml`, `unseen_2.toml` and `unseen_3.toml`, each written without reading the
+//! grammar, so they measure what a new user would get).
 //!
 //! Each scenario runs through the real pipeline (`simulation::simulate`, the code
 //! path of `ripley simulate`) into a store; the questions are then asked of that
@@ -48,6 +48,9 @@ const UNSEEN: &str = "unseen";
 /// The split of `unseen_2.toml`, a second set written without reading the grammar or
 /// `unseen.toml`: reported, not held to a floor.
 const UNSEEN_2: &str = "unseen_2";
+/// The split of `unseen_3.toml`, a third set written without reading the grammar or the
+/// earlier sets: reported, not held to a floor.
+const UNSEEN_3: &str = "unseen_3";
 /// A fixed session start, so runs are comparable.
 const SESSION_START: &str = "2026-01-01T12:00:00Z";
 
@@ -788,6 +791,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     let written: Handwritten = toml::from_str(&read("handwritten.toml")).expect("handwritten.toml");
     let unseen: Handwritten = toml::from_str(&read("unseen.toml")).expect("unseen.toml");
     let unseen_2: Handwritten = toml::from_str(&read("unseen_2.toml")).expect("unseen_2.toml");
+    let unseen_3: Handwritten = toml::from_str(&read("unseen_3.toml")).expect("unseen_3.toml");
     let config = Config::load(Path::new("config/default.toml")).expect("shipped config");
     let start: DateTime<Utc> = SESSION_START.parse().expect("RFC 3339");
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -821,6 +825,7 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
         ));
         items.extend(handwritten(&truth, &entry.scenario, &unseen, UNSEEN));
         items.extend(handwritten(&truth, &entry.scenario, &unseen_2, UNSEEN_2));
+        items.extend(handwritten(&truth, &entry.scenario, &unseen_3, UNSEEN_3));
         for item in items {
             let t = item.at.unwrap_or(end + 1.0);
             let now = reader
@@ -943,10 +948,13 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     let unseen_count = by_split.get(UNSEEN).map_or(0, |t| t.asked);
     let unseen_2 = by_split.get(UNSEEN_2).map_or(0.0, pct);
     let unseen_2_count = by_split.get(UNSEEN_2).map_or(0, |t| t.asked);
+    let unseen_3 = by_split.get(UNSEEN_3).map_or(0.0, pct);
+    let unseen_3_count = by_split.get(UNSEEN_3).map_or(0, |t| t.asked);
     println!(
         "\ngenerated (tune): {} questions, {:.1} %; generated (held out): {} questions, \
          {:.1} %; handwritten: {hand_count} questions, {hand:.1} %; unseen: {unseen_count} \
-         questions, {unseen:.1} %; unseen_2: {unseen_2_count} questions, {unseen_2:.1} %",
+         questions, {unseen:.1} %; unseen_2: {unseen_2_count} questions, {unseen_2:.1} %; \
+         unseen_3: {unseen_3_count} questions, {unseen_3:.1} %",
         tuned.asked,
         pct(&tuned),
         held_out.asked,
