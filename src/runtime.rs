@@ -150,12 +150,14 @@ fn v4l_factory(
     rig: &RigConfig,
     clock: SessionClock,
 ) -> Result<SourceFactory, RuntimeError> {
+    use crate::camera::config::control_settings;
     use crate::camera::retry::Retrying;
     use crate::camera::v4l::{V4lCamera, V4lOptions};
     let (cameras, rig) = (cameras.clone(), rig.clone());
     Ok(Arc::new(move |camera| {
         let device = cameras.v4l.device(camera);
         let (width, height) = device.size(&rig);
+        let controls_key = format!("cameras.v4l.{camera}.controls");
         let options = V4lOptions {
             device: device.device.clone(),
             width,
@@ -164,6 +166,8 @@ fn v4l_factory(
             format: device.format,
             buffers: cameras.v4l.buffers,
             frame_timeout: Duration::from_millis(cameras.v4l.frame_timeout_ms),
+            controls: control_settings(&controls_key, &device.controls)?,
+            controls_key,
         };
         Ok(Box::new(Retrying::new(
             camera,

@@ -1,20 +1,26 @@
 //! One test per supervision promise: a camera source that errors, or panics, is
 //! restarted by the supervisor and frames flow again afterwards; a stage that panics
-//! is restarted and keeps its inputs; a stage that keeps failing is given up on.
+//! is restarted and keeps its inputs; a stage that keeps failing is given up on. Bad
+//! frames between good ones are skipped and counted without a reopen; repeated device
+//! errors make the back-off grow, and a long run of good frames resets it.
 
 use ractor::Actor;
+use ripley::camera::FrameFault;
+use ripley::camera::convert::ConvertError;
 use ripley::camera::{CameraError, CameraSource};
 use ripley::frame::{CameraId, Frame, SessionTime};
 use ripley::pipeline::camera_actor::{CameraActor, SourceFactory};
 use ripley::pipeline::flow::Tagged;
+use ripley::pipeline::live::CaptureFigures;
 use ripley::pipeline::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
 use ripley::pipeline::stats::StatsRegistry;
 use ripley::pipeline::supervisor::{
     ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus,
 };
-use std::sync::Arc;
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 /// Delivers tiny frames; fails (error or panic) after `fail_after` frames of each opening.
 struct FlakySource {
@@ -54,7 +60,7 @@ impl CameraSource for FlakySource {
         .map(Some)
         .map_err(|e| CameraError::BadFrame {
             camera: CameraId::Left,
-            reason: e.to_string(),
+            fault: e.into(),
         })
     }
 }
@@ -82,6 +88,7 @@ fn quick_policy(max_restarts: u32) -> RestartPolicy {
         max_backoff_ms: 20,
         max_restarts,
         window_s: 60.0,
+        backoff_reset_s: 60.0,
     }
 }
 
@@ -95,9 +102,6 @@ async fn run_pipeline(
     tokio::sync::watch::Receiver<SupervisorStatus>,
     ractor::ActorRef<SupervisorMsg>,
 ) {
-    let stats = StatsRegistry::default();
-    let seen = Arc::new(AtomicU64::new(0));
-    let inlets: Inlets<Frame> = Inlets::new(1);
     let open: SourceFactory = Arc::new(move |_| {
         Ok(Box::new(FlakySource {
             delivered: 0,
@@ -105,6 +109,30 @@ async fn run_pipeline(
             panic_instead: panic_source,
         }) as Box<dyn CameraSource>)
     });
+    supervise_camera(
+        open,
+        sink_panics_every,
+        policy,
+        Arc::new(CaptureFigures::default()),
+    )
+    .await
+}
+
+/// A camera actor opening its source through `open`, and a sink counting its frames
+/// (panicking on every `sink_panics_every`-th), under one supervisor.
+async fn supervise_camera(
+    open: SourceFactory,
+    sink_panics_every: Option<u64>,
+    policy: RestartPolicy,
+    figures: Arc<CaptureFigures>,
+) -> (
+    Arc<AtomicU64>,
+    tokio::sync::watch::Receiver<SupervisorStatus>,
+    ractor::ActorRef<SupervisorMsg>,
+) {
+    let stats = StatsRegistry::default();
+    let seen = Arc::new(AtomicU64::new(0));
+    let inlets: Inlets<Frame> = Inlets::new(1);
     let cam_stats = stats.stage("camera-left");
     let sink_stats = stats.stage("sink");
     let outputs = vec![inlets.inlet(0)];
@@ -119,6 +147,7 @@ async fn run_pipeline(
                 outputs: outputs.clone(),
                 credits: None,
                 stats: Arc::clone(&cam_stats),
+                figures: Arc::clone(&figures),
             };
             Box::pin(async move {
                 Actor::spawn_linked(None, actor, (), sup)
@@ -225,4 +254,236 @@ async fn stage_that_keeps_failing_is_given_up_on() {
     assert_eq!(status.borrow().failed, vec!["sink".to_string()]);
     sup.send_message(SupervisorMsg::StopAll).unwrap();
     sup.stop(None);
+}
+
+/// What a scripted source does on one call.
+#[derive(Clone, Debug)]
+enum Step {
+    /// A good frame.
+    Good,
+    /// A bad frame with this fault.
+    Bad(fn() -> FrameFault),
+    /// Good frames, one every 10 ms, for this long.
+    GoodFor(Duration),
+    /// The device goes away.
+    Unplugged,
+}
+
+/// Plays its steps, then delivers good frames every 10 ms for ever.
+struct Scripted {
+    steps: VecDeque<Step>,
+    seq: u64,
+    good_until: Option<Instant>,
+    failed_at: Arc<Mutex<Vec<Instant>>>,
+}
+
+impl Scripted {
+    fn frame(&mut self) -> Result<Option<Frame>, CameraError> {
+        self.seq += 1;
+        std::thread::sleep(Duration::from_millis(10));
+        let frame = Frame::new(
+            CameraId::Left,
+            self.seq,
+            SessionTime(self.seq as f64 / 100.0),
+            2,
+            2,
+            vec![0u8; 12],
+        )
+        .map_err(|e| CameraError::BadFrame {
+            camera: CameraId::Left,
+            fault: e.into(),
+        })?;
+        Ok(Some(frame))
+    }
+}
+
+impl CameraSource for Scripted {
+    fn camera(&self) -> CameraId {
+        CameraId::Left
+    }
+    fn describe(&self) -> String {
+        "scripted test camera".into()
+    }
+    fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
+        if let Some(until) = self.good_until {
+            if Instant::now() < until {
+                return self.frame();
+            }
+            self.good_until = None;
+        }
+        match self.steps.pop_front() {
+            None | Some(Step::Good) => self.frame(),
+            Some(Step::Bad(fault)) => Err(CameraError::BadFrame {
+                camera: CameraId::Left,
+                fault: fault(),
+            }),
+            Some(Step::GoodFor(length)) => {
+                self.good_until = Some(Instant::now() + length);
+                self.frame()
+            }
+            Some(Step::Unplugged) => {
+                self.failed_at.lock().unwrap().push(Instant::now());
+                Err(CameraError::Disconnected {
+                    camera: CameraId::Left,
+                    source_name: "/dev/video0".into(),
+                    reason: "No such device (os error 19)".into(),
+                })
+            }
+        }
+    }
+}
+
+/// A camera whose n-th opening plays `scripts[n]` (the last script for later ones),
+/// recording when it was opened and when it failed.
+struct ScriptedCamera {
+    scripts: Arc<Vec<Vec<Step>>>,
+    opened_at: Arc<Mutex<Vec<Instant>>>,
+    failed_at: Arc<Mutex<Vec<Instant>>>,
+}
+
+impl ScriptedCamera {
+    fn new(scripts: Vec<Vec<Step>>) -> Self {
+        Self {
+            scripts: Arc::new(scripts),
+            opened_at: Arc::default(),
+            failed_at: Arc::default(),
+        }
+    }
+
+    fn factory(&self) -> SourceFactory {
+        let (scripts, opens, fails) = (
+            Arc::clone(&self.scripts),
+            Arc::clone(&self.opened_at),
+            Arc::clone(&self.failed_at),
+        );
+        Arc::new(move |_| {
+            let mut opened = opens.lock().unwrap();
+            let script = scripts
+                .get(opened.len())
+                .or(scripts.last())
+                .cloned()
+                .unwrap_or_default();
+            opened.push(Instant::now());
+            Ok(Box::new(Scripted {
+                steps: script.into(),
+                seq: 0,
+                good_until: None,
+                failed_at: Arc::clone(&fails),
+            }) as Box<dyn CameraSource>)
+        })
+    }
+}
+
+fn driver_flagged() -> FrameFault {
+    FrameFault::DriverFlagged
+}
+
+fn short_yuyv() -> FrameFault {
+    FrameFault::ShortBuffer {
+        used: 460_800,
+        needed: 691_200,
+    }
+}
+
+fn truncated_jpeg() -> FrameFault {
+    FrameFault::Convert(ConvertError::TruncatedJpeg { length: 30_000 })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_frames_between_good_ones_are_skipped_without_a_reopen() {
+    let mut script = Vec::new();
+    for fault in [driver_flagged, short_yuyv, truncated_jpeg] {
+        for _ in 0..4 {
+            script.extend([Step::Good, Step::Bad(fault), Step::Good]);
+        }
+    }
+    let camera = ScriptedCamera::new(vec![script]);
+    let figures = Arc::new(CaptureFigures::default());
+    let (seen, status, sup) = supervise_camera(
+        camera.factory(),
+        None,
+        RestartPolicy::default(),
+        Arc::clone(&figures),
+    )
+    .await;
+    // 24 good frames in the script, then good ones for ever.
+    assert!(
+        wait_until(|| seen.load(Ordering::SeqCst) >= 30).await,
+        "the eye stopped delivering: {} frames",
+        seen.load(Ordering::SeqCst)
+    );
+    assert_eq!(
+        camera.opened_at.lock().unwrap().len(),
+        1,
+        "the camera was reopened"
+    );
+    assert_eq!(status.borrow().restarts, 0);
+    let eyes = figures.eyes();
+    assert_eq!(eyes[0].camera, "left");
+    assert_eq!(eyes[0].bad_frames, 12);
+    assert_eq!(eyes[1].bad_frames, 0);
+    sup.send_message(SupervisorMsg::StopAll).unwrap();
+    sup.stop(None);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn repeated_device_errors_grow_the_back_off_and_good_frames_reset_it() {
+    let policy = RestartPolicy {
+        initial_backoff_ms: 100,
+        max_backoff_ms: 800,
+        max_restarts: 100,
+        window_s: 60.0,
+        backoff_reset_s: 1.0,
+    };
+    let unplugged_at_once = vec![Step::Unplugged];
+    let scripts = vec![
+        unplugged_at_once.clone(),
+        unplugged_at_once.clone(),
+        unplugged_at_once.clone(),
+        unplugged_at_once.clone(),
+        // Good frames for longer than backoff_reset_s, then unplugged again.
+        vec![Step::GoodFor(Duration::from_millis(1_300)), Step::Unplugged],
+        unplugged_at_once,
+        vec![Step::Good],
+    ];
+    let camera = ScriptedCamera::new(scripts);
+    let (_seen, _status, sup) = supervise_camera(
+        camera.factory(),
+        None,
+        policy,
+        Arc::new(CaptureFigures::default()),
+    )
+    .await;
+    let openings = || camera.opened_at.lock().unwrap().len();
+    let began = Instant::now();
+    while openings() < 7 && began.elapsed() < Duration::from_secs(30) {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    sup.send_message(SupervisorMsg::StopAll).unwrap();
+    sup.stop(None);
+    assert!(openings() >= 7, "only {} openings", openings());
+    let opened = camera.opened_at.lock().unwrap().clone();
+    let failed = camera.failed_at.lock().unwrap().clone();
+    assert_eq!(failed.len(), 6, "{failed:?}");
+    // The wait between each failure and the next opening.
+    let waits: Vec<u128> = failed
+        .iter()
+        .zip(&opened[1..])
+        .map(|(f, o)| o.duration_since(*f).as_millis())
+        .collect();
+    // Nominal: 100, 200, 400, 800 (the cap), then after 1.3 s of good frames 100, 200.
+    let nominal = [100, 200, 400, 800, 100, 200];
+    for (wait, nominal) in waits.iter().zip(nominal) {
+        assert!(*wait >= nominal, "waits {waits:?} against {nominal}");
+    }
+    assert!(
+        waits[1] > waits[0] && waits[2] > waits[1] && waits[3] > waits[2],
+        "the back-off did not grow: {waits:?}"
+    );
+    // Without the reset the fifth wait would be the cap, 800 ms.
+    assert!(waits[4] < 500, "the back-off did not reset: {waits:?}");
+    assert!(
+        waits[5] > waits[4],
+        "it grows again after the reset: {waits:?}"
+    );
 }

@@ -96,6 +96,10 @@ async fn live_training_round_trip_swaps_and_saves_the_model() {
         "{stdout}"
     );
     assert!(stdout.contains("take it away"), "{stdout}");
+    assert!(
+        stdout.contains("controls in force on the left camera: none set"),
+        "{stdout}"
+    );
     assert!(stdout.contains("chosen: passes="), "{stdout}");
     let saved = models.join("left-hand.rcm");
     assert!(

@@ -25,6 +25,7 @@ use super::synthetic::{SyntheticConfig, SyntheticConfigError};
 use crate::frame::CameraId;
 use crate::geometry::RigConfig;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -160,6 +161,146 @@ pub struct V4lDevice {
     /// The pixel format asked of the driver.
     #[serde(default)]
     pub format: PixelFormat,
+    /// V4L2 controls set after every opening, by name (docs/CAMERAS.md lists them),
+    /// e.g. `exposure_auto = 1` (manual), `exposure_absolute = 250`,
+    /// `white_balance_temperature_auto = false`; unset: the camera's own settings.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub controls: BTreeMap<String, ControlValue>,
+}
+
+/// A control's value as written in the config: a number, or a switch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ControlValue {
+    /// A switch (`true` is 1).
+    Switch(bool),
+    /// A number in the camera's range for the control.
+    Number(i64),
+}
+
+impl ControlValue {
+    /// The value V4L2 takes.
+    pub fn value(self) -> i64 {
+        match self {
+            ControlValue::Switch(on) => i64::from(on),
+            ControlValue::Number(n) => n,
+        }
+    }
+}
+
+/// The V4L2 controls ripley sets by name. Listed (and applied) automatic switches
+/// first: a manual value holds only once its automatic mode is off.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum V4lControl {
+    /// `exposure_auto`: 1 manual, 3 aperture priority (UVC's automatic).
+    ExposureAuto,
+    /// `exposure_auto_priority`: whether auto exposure may lower the frame rate.
+    ExposureAutoPriority,
+    /// `white_balance_temperature_auto`: automatic white balance.
+    WhiteBalanceTemperatureAuto,
+    /// `focus_auto`: continuous autofocus.
+    FocusAuto,
+    /// `exposure_absolute`: exposure time, 100 µs units.
+    ExposureAbsolute,
+    /// `white_balance_temperature`: kelvin.
+    WhiteBalanceTemperature,
+    /// `focus_absolute`: the lens position.
+    FocusAbsolute,
+    /// `gain`.
+    Gain,
+    /// `brightness`.
+    Brightness,
+    /// `contrast`.
+    Contrast,
+    /// `saturation`.
+    Saturation,
+    /// `sharpness`.
+    Sharpness,
+    /// `backlight_compensation`.
+    BacklightCompensation,
+    /// `power_line_frequency`: 0 off, 1 50 Hz, 2 60 Hz (against lamp flicker).
+    PowerLineFrequency,
+}
+
+impl V4lControl {
+    /// Every control, in the order they are applied.
+    pub const ALL: [V4lControl; 14] = [
+        V4lControl::ExposureAuto,
+        V4lControl::ExposureAutoPriority,
+        V4lControl::WhiteBalanceTemperatureAuto,
+        V4lControl::FocusAuto,
+        V4lControl::ExposureAbsolute,
+        V4lControl::WhiteBalanceTemperature,
+        V4lControl::FocusAbsolute,
+        V4lControl::Gain,
+        V4lControl::Brightness,
+        V4lControl::Contrast,
+        V4lControl::Saturation,
+        V4lControl::Sharpness,
+        V4lControl::BacklightCompensation,
+        V4lControl::PowerLineFrequency,
+    ];
+
+    /// The name in config (v4l2-ctl's, for the controls it names so).
+    pub fn name(self) -> &'static str {
+        match self {
+            V4lControl::ExposureAuto => "exposure_auto",
+            V4lControl::ExposureAutoPriority => "exposure_auto_priority",
+            V4lControl::WhiteBalanceTemperatureAuto => "white_balance_temperature_auto",
+            V4lControl::FocusAuto => "focus_auto",
+            V4lControl::ExposureAbsolute => "exposure_absolute",
+            V4lControl::WhiteBalanceTemperature => "white_balance_temperature",
+            V4lControl::FocusAbsolute => "focus_absolute",
+            V4lControl::Gain => "gain",
+            V4lControl::Brightness => "brightness",
+            V4lControl::Contrast => "contrast",
+            V4lControl::Saturation => "saturation",
+            V4lControl::Sharpness => "sharpness",
+            V4lControl::BacklightCompensation => "backlight_compensation",
+            V4lControl::PowerLineFrequency => "power_line_frequency",
+        }
+    }
+
+    /// The control of a config name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+/// One control asked of a camera.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ControlSetting {
+    /// Which control.
+    pub control: V4lControl,
+    /// The value asked.
+    pub value: i64,
+}
+
+/// The controls of a device's `controls` table, checked by name, in the order they
+/// are applied; `key` is the table's full key for errors.
+pub fn control_settings(
+    key: &str,
+    controls: &BTreeMap<String, ControlValue>,
+) -> Result<Vec<ControlSetting>, ConfigError> {
+    let mut settings = controls
+        .iter()
+        .map(|(name, value)| {
+            V4lControl::from_name(name)
+                .map(|control| ControlSetting {
+                    control,
+                    value: value.value(),
+                })
+                .ok_or_else(|| {
+                    let known: Vec<&str> = V4lControl::ALL.iter().map(|c| c.name()).collect();
+                    invalid(
+                        format!("{key}.{name}"),
+                        format!("is not a control ripley knows; known: {}", known.join(", ")),
+                    )
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    settings.sort_by_key(|s| s.control);
+    Ok(settings)
 }
 
 fn default_fps() -> u32 {
@@ -175,6 +316,7 @@ impl V4lDevice {
             height: None,
             fps: default_fps(),
             format: PixelFormat::default(),
+            controls: BTreeMap::new(),
         }
     }
 
@@ -343,6 +485,7 @@ fn validate_v4l(v4l: &V4lSettings, rig: &RigConfig) -> Result<(), ConfigError> {
                 format!("must be 1..={MAX_FPS}, found {}", device.fps),
             ));
         }
+        control_settings(&key("controls"), &device.controls)?;
     }
     if v4l.left.device == v4l.right.device {
         return Err(invalid(
@@ -464,6 +607,53 @@ mod tests {
             .unwrap()
             .validate(&RigConfig::default())
             .unwrap();
+    }
+
+    #[test]
+    fn controls_are_read_by_name_in_applying_order_and_bad_names_named() {
+        let config = parse(
+            r#"
+            source = "v4l"
+            [v4l.left]
+            device = "/dev/video0"
+            [v4l.left.controls]
+            exposure_absolute = 250
+            exposure_auto = 1
+            white_balance_temperature_auto = false
+            "#,
+        )
+        .unwrap();
+        config.validate(&RigConfig::default()).unwrap();
+        let settings = control_settings("k", &config.v4l.left.controls).unwrap();
+        assert_eq!(
+            settings,
+            [
+                ControlSetting {
+                    control: V4lControl::ExposureAuto,
+                    value: 1
+                },
+                ControlSetting {
+                    control: V4lControl::WhiteBalanceTemperatureAuto,
+                    value: 0
+                },
+                ControlSetting {
+                    control: V4lControl::ExposureAbsolute,
+                    value: 250
+                },
+            ]
+        );
+        let error = problem(
+            "source = \"v4l\"\n[v4l.right]\ndevice = \"/dev/video2\"\n[v4l.right.controls]\nexposure = 3",
+        );
+        assert!(
+            error.starts_with("cameras.v4l.right.controls.exposure: is not a control ripley knows; known: exposure_auto,"),
+            "{error}"
+        );
+        let error = parse("source = \"v4l\"\n[v4l.left]\ndevice = \"/dev/video0\"\n[v4l.left.controls]\ngain = \"high\"").unwrap_err();
+        assert!(error.to_string().contains("gain"), "{error}");
+        for control in V4lControl::ALL {
+            assert_eq!(V4lControl::from_name(control.name()), Some(control));
+        }
     }
 
     #[test]

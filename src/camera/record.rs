@@ -483,8 +483,8 @@ fn record_track(
         let frame = match source.next_frame() {
             Ok(Some(frame)) => frame,
             Ok(None) => break,
-            Err(CameraError::BadFrame { camera, reason }) => {
-                tracing::warn!(%camera, %reason, "record: skipped a bad frame");
+            Err(CameraError::BadFrame { camera, fault }) => {
+                tracing::warn!(%camera, %fault, "record: skipped a bad frame");
                 bad_frames += 1;
                 continue;
             }

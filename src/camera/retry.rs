@@ -5,7 +5,7 @@
 //! each failed attempt (capped), and counts reconnects. It is not tied to V4L, so it is
 //! tested here with a fake flaky source.
 
-use super::{CameraError, CameraSource};
+use super::{CameraError, CameraSource, ErrorAction};
 use crate::frame::{CameraId, Frame};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
@@ -26,14 +26,14 @@ pub struct RetryPolicy {
 }
 
 impl Default for RetryPolicy {
-    /// 0.2 s, doubling, capped at 5 s; give up after 10 failures in a row (about 30 s),
-    /// so a supervisor sees a camera that stays away.
+    /// 0.2 s, doubling, capped at 5 s, for ever: a camera unplugged over the weekend
+    /// is back when it is plugged in again (`/v1/ready` says it is away meanwhile).
     fn default() -> Self {
         Self {
             initial_ms: 200,
             max_ms: 5_000,
             multiplier: 2.0,
-            give_up_after: Some(10),
+            give_up_after: None,
         }
     }
 }
@@ -152,6 +152,13 @@ where
         }
     }
 
+    fn status(&self) -> super::SourceStatus {
+        self.current
+            .as_ref()
+            .map(CameraSource::status)
+            .unwrap_or_default()
+    }
+
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
         loop {
             let source = match self.current.as_mut() {
@@ -182,8 +189,7 @@ where
                     return Ok(Some(frame));
                 }
                 Ok(None) => return Ok(None),
-                Err(e @ CameraError::BadFrame { .. }) => return Err(e),
-                Err(e) if !e.is_transient() => return Err(e),
+                Err(e) if e.action() != ErrorAction::Reopen => return Err(e),
                 Err(e) => {
                     // Drop the dead source before waiting: it may hold the device open.
                     self.current = None;
@@ -229,7 +235,7 @@ mod tests {
                     )
                     .map_err(|e| CameraError::BadFrame {
                         camera: CameraId::Left,
-                        reason: e.to_string(),
+                        fault: e.into(),
                     })?;
                     self.seq += 1;
                     Ok(Some(frame))
@@ -282,6 +288,20 @@ mod tests {
         })
         .with_sleeper(Box::new(move |d| recorded.lock().unwrap().push(d)));
         (source, waits)
+    }
+
+    #[test]
+    fn an_absent_give_up_after_retries_for_ever() {
+        let policy: RetryPolicy = toml::from_str("initial_ms = 1\nmax_ms = 1").unwrap();
+        assert_eq!(policy.give_up_after, None);
+        assert_eq!(RetryPolicy::default().give_up_after, None);
+        // 500 failed openings in a row, and the source is still trying.
+        let mut opens: Opens = (0..500).map(|_| Err(missing())).collect();
+        opens.push_back(Ok(vec![Ok(())]));
+        let (mut source, waits) = retrying(opens, policy);
+        assert_eq!(source.next_frame().unwrap().map(|f| f.seq), Some(0));
+        assert_eq!(waits.lock().unwrap().len(), 500);
+        assert_eq!(source.stats().failures, 500);
     }
 
     #[test]
@@ -363,7 +383,7 @@ mod tests {
 
         let bad = CameraError::BadFrame {
             camera: CameraId::Left,
-            reason: "short".into(),
+            fault: crate::camera::FrameFault::DriverFlagged,
         };
         let (mut source, waits) = retrying(
             VecDeque::from([Ok(vec![Err(bad), Ok(())])]),

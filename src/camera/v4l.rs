@@ -7,11 +7,13 @@
 //! driver quirk or an unplugged camera becomes a [`CameraError`], never a crash.
 //! (This needs the default `panic = "unwind"`; the crate's profiles keep it.)
 
+use super::ControlReading;
 use super::clock::{ClockAnchor, SessionClock};
-use super::config::PixelFormat;
-use super::convert::{YUYV_BYTES_PER_PIXEL, mjpeg_to_rgb, yuyv_to_rgb};
-use super::{CameraError, CameraSource};
+use super::config::{ControlSetting, PixelFormat, V4lControl};
+use super::convert::{YUYV_BYTES_PER_PIXEL, YcbcrRange, mjpeg_to_rgb, yuyv_to_rgb};
+use super::{CameraError, CameraSource, FrameFault, SourceStatus};
 use crate::frame::{CameraId, Frame, SessionTime};
+use crate::units::Seconds;
 use ::v4l::buffer::{Flags as BufferFlags, Type as BufferType};
 use ::v4l::capability::Flags as CapabilityFlags;
 use ::v4l::io::mmap::Stream;
@@ -24,6 +26,10 @@ use std::time::Duration;
 
 /// The kernel's errno for a device that went away (unplugged).
 const ENODEV: i32 = 19;
+/// The kernel's errno for a device another process (or this one) holds.
+const EBUSY: i32 = 16;
+/// The kernel's errno uvcvideo gives when the USB bus has no bandwidth left for a stream.
+const ENOSPC: i32 = 28;
 /// Microseconds in a second, for the driver's `timeval` stamps.
 const MICROS_PER_SECOND: i64 = 1_000_000;
 
@@ -44,6 +50,10 @@ pub struct V4lOptions {
     pub buffers: u32,
     /// No frame for this long counts as a disconnect.
     pub frame_timeout: Duration,
+    /// Controls set after opening, in order.
+    pub controls: Vec<ControlSetting>,
+    /// The config key of the controls table (`cameras.v4l.left.controls`), for errors.
+    pub controls_key: String,
 }
 
 /// What the driver agreed to.
@@ -57,6 +67,8 @@ pub struct Negotiated {
     pub stride: u32,
     /// The pixel format's four-character code.
     pub fourcc: [u8; 4],
+    /// The YCbCr range the driver reports for the format (used by the YUYV conversion).
+    pub range: YcbcrRange,
 }
 
 fn fourcc_text(code: [u8; 4]) -> String {
@@ -81,6 +93,293 @@ pub fn check_negotiated(options: &V4lOptions, got: Negotiated) -> Result<(), Str
         ));
     }
     Ok(())
+}
+
+/// What an I/O error from the driver means for the camera.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DriverFault {
+    /// EBUSY: another process holds the device (or a second eye names the same node).
+    Busy,
+    /// ENOSPC on stream start: the USB bus cannot carry another stream this size.
+    NoBandwidth,
+    /// ENODEV: the camera was unplugged.
+    Unplugged,
+    /// No frame within the frame timeout.
+    TimedOut,
+    /// Anything else.
+    Other,
+}
+
+/// Reads an I/O error of the v4l layer.
+pub fn driver_fault(error: &std::io::Error) -> DriverFault {
+    match error.raw_os_error() {
+        Some(EBUSY) => DriverFault::Busy,
+        Some(ENOSPC) => DriverFault::NoBandwidth,
+        Some(ENODEV) => DriverFault::Unplugged,
+        _ if error.kind() == std::io::ErrorKind::TimedOut => DriverFault::TimedOut,
+        _ => DriverFault::Other,
+    }
+}
+
+/// What to do about the bandwidth refusal, named for the user.
+pub const NO_BANDWIDTH_REMEDIES: &str = "the USB bus has no bandwidth left for this stream (ENOSPC; uvcvideo reserves what the camera asks for, about 83 Mbit/s for 640x480 YUYV at 15 fps): set format = \"mjpeg\" for this camera, or a lower width/height or fps, or plug the cameras into ports on different USB buses (lsusb -t shows them)";
+
+/// The camera error for `error` from the driver while `doing` something; `otherwise`
+/// makes the error of a fault with no meaning of its own.
+pub fn device_error(
+    camera: CameraId,
+    source_name: &str,
+    doing: &str,
+    error: &std::io::Error,
+    timeout: Duration,
+    otherwise: impl FnOnce(String) -> CameraError,
+) -> CameraError {
+    let source_name = source_name.to_owned();
+    match driver_fault(error) {
+        DriverFault::Busy => CameraError::Unavailable {
+            camera,
+            source_name,
+            reason: format!(
+                "{doing}: {error}: the device is busy (another program has it open?); retrying"
+            ),
+        },
+        DriverFault::NoBandwidth => CameraError::Unsupported {
+            camera,
+            reason: format!("{source_name}: {doing}: {NO_BANDWIDTH_REMEDIES}"),
+        },
+        DriverFault::Unplugged => CameraError::Disconnected {
+            camera,
+            source_name,
+            reason: format!("{doing}: {error}: the camera was unplugged"),
+        },
+        DriverFault::TimedOut => CameraError::Disconnected {
+            camera,
+            source_name,
+            reason: format!("{doing}: no frame for {} ms", timeout.as_millis()),
+        },
+        DriverFault::Other => otherwise(format!("{doing}: {error}")),
+    }
+}
+
+/// The YCbCr range of a format the driver reports: V4L2's default quantization of
+/// a YUV format is limited range, and full range when said so (or for JPEG's colour
+/// space).
+pub fn ycbcr_range(
+    quantization: ::v4l::format::Quantization,
+    colorspace: ::v4l::format::Colorspace,
+) -> YcbcrRange {
+    use ::v4l::format::{Colorspace, Quantization};
+    match (quantization, colorspace) {
+        (Quantization::FullRange, _) => YcbcrRange::Full,
+        (Quantization::Default, Colorspace::JPEG) => YcbcrRange::Full,
+        _ => YcbcrRange::Limited,
+    }
+}
+
+/// The negotiated frame interval (`numerator / denominator` seconds), if sensible.
+pub fn frame_interval(numerator: u32, denominator: u32) -> Option<Seconds> {
+    (numerator > 0 && denominator > 0)
+        .then(|| Seconds(f64::from(numerator) / f64::from(denominator)))
+}
+
+/// Checks one dequeued buffer and returns how many of its bytes hold the frame: the
+/// driver's error flag, and for a raw format fewer bytes than a frame takes, make it
+/// a bad frame (`needed` 0: a compressed format, whose decoder checks it).
+pub fn check_buffer(
+    flags: u32,
+    bytesused: u32,
+    length: usize,
+    needed: usize,
+) -> Result<usize, FrameFault> {
+    if flags & BufferFlags::ERROR.bits() != 0 {
+        return Err(FrameFault::DriverFlagged);
+    }
+    // Some drivers leave bytesused at 0 for a full buffer.
+    let used = match bytesused as usize {
+        0 => length,
+        n => n.min(length),
+    };
+    if used < needed {
+        return Err(FrameFault::ShortBuffer { used, needed });
+    }
+    Ok(used)
+}
+
+/// Frames the driver dropped, counted from the gaps in its buffer sequence numbers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SequenceGaps {
+    last: Option<u32>,
+    dropped: u64,
+}
+
+/// A sequence jump larger than this is a restarted stream, not lost frames.
+const SEQUENCE_RESTART: u32 = 1 << 16;
+
+impl SequenceGaps {
+    /// Takes the next buffer's sequence number; returns how many frames were lost
+    /// just before it.
+    pub fn note(&mut self, sequence: u32) -> u64 {
+        let missed = match self.last {
+            Some(last) => {
+                let step = sequence.wrapping_sub(last);
+                if step == 0 || step > SEQUENCE_RESTART {
+                    0
+                } else {
+                    u64::from(step - 1)
+                }
+            }
+            None => 0,
+        };
+        self.last = Some(sequence);
+        self.dropped += missed;
+        missed
+    }
+
+    /// Frames lost so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
+/// The sizes a device offers for a format, as `WxH` (stepwise ranges as `min–max`).
+pub fn describe_sizes(sizes: &[::v4l::framesize::FrameSizeEnum]) -> String {
+    use ::v4l::framesize::FrameSizeEnum;
+    let listed: Vec<String> = sizes
+        .iter()
+        .map(|size| match size {
+            FrameSizeEnum::Discrete(d) => format!("{}x{}", d.width, d.height),
+            FrameSizeEnum::Stepwise(s) => format!(
+                "{}x{} to {}x{} in steps of {}x{}",
+                s.min_width, s.min_height, s.max_width, s.max_height, s.step_width, s.step_height
+            ),
+        })
+        .collect();
+    if listed.is_empty() {
+        "none listed".to_owned()
+    } else {
+        listed.join(", ")
+    }
+}
+
+/// The V4L2 id of a control.
+pub fn control_id(control: V4lControl) -> u32 {
+    use ::v4l::v4l_sys as sys;
+    match control {
+        V4lControl::ExposureAuto => sys::V4L2_CID_EXPOSURE_AUTO,
+        V4lControl::ExposureAutoPriority => sys::V4L2_CID_EXPOSURE_AUTO_PRIORITY,
+        V4lControl::WhiteBalanceTemperatureAuto => sys::V4L2_CID_AUTO_WHITE_BALANCE,
+        V4lControl::FocusAuto => sys::V4L2_CID_FOCUS_AUTO,
+        V4lControl::ExposureAbsolute => sys::V4L2_CID_EXPOSURE_ABSOLUTE,
+        V4lControl::WhiteBalanceTemperature => sys::V4L2_CID_WHITE_BALANCE_TEMPERATURE,
+        V4lControl::FocusAbsolute => sys::V4L2_CID_FOCUS_ABSOLUTE,
+        V4lControl::Gain => sys::V4L2_CID_GAIN,
+        V4lControl::Brightness => sys::V4L2_CID_BRIGHTNESS,
+        V4lControl::Contrast => sys::V4L2_CID_CONTRAST,
+        V4lControl::Saturation => sys::V4L2_CID_SATURATION,
+        V4lControl::Sharpness => sys::V4L2_CID_SHARPNESS,
+        V4lControl::BacklightCompensation => sys::V4L2_CID_BACKLIGHT_COMPENSATION,
+        V4lControl::PowerLineFrequency => sys::V4L2_CID_POWER_LINE_FREQUENCY,
+    }
+}
+
+/// A control's range as the device describes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ControlRange {
+    /// Lowest value.
+    pub minimum: i64,
+    /// Highest value.
+    pub maximum: i64,
+    /// Values step from the minimum by this (at least 1).
+    pub step: u64,
+}
+
+/// Checks an asked value against the device's range for it; the problem in words.
+pub fn check_control_value(value: i64, range: ControlRange) -> Result<(), String> {
+    let ControlRange {
+        minimum,
+        maximum,
+        step,
+    } = range;
+    if !(minimum..=maximum).contains(&value) {
+        return Err(format!(
+            "{value} is outside the camera's range {minimum}..={maximum}"
+        ));
+    }
+    let step = step.max(1);
+    if (value - minimum).unsigned_abs() % step != 0 {
+        return Err(format!(
+            "{value} is not one of the camera's steps ({minimum}, {}, ... by {step})",
+            minimum.saturating_add(step as i64)
+        ));
+    }
+    Ok(())
+}
+
+/// Sets `settings` on `device` in order and reads each back; an unknown control or
+/// a value the camera refuses is an error naming its key under `key`.
+fn apply_controls(
+    device: &Device,
+    settings: &[ControlSetting],
+    key: &str,
+) -> Result<Vec<ControlReading>, String> {
+    if settings.is_empty() {
+        return Ok(Vec::new());
+    }
+    let described = device
+        .query_controls()
+        .map_err(|e| format!("{key}: cannot list the camera's controls: {e}"))?;
+    let mut readings = Vec::with_capacity(settings.len());
+    for setting in settings {
+        let name = setting.control.name();
+        let id = control_id(setting.control);
+        let Some(description) = described.iter().find(|d| d.id == id) else {
+            let offered: Vec<&str> = V4lControl::ALL
+                .into_iter()
+                .filter(|c| described.iter().any(|d| d.id == control_id(*c)))
+                .map(V4lControl::name)
+                .collect();
+            return Err(format!(
+                "{key}.{name}: this camera has no such control (of those ripley knows it has: {})",
+                if offered.is_empty() {
+                    "none".to_owned()
+                } else {
+                    offered.join(", ")
+                }
+            ));
+        };
+        let range = ControlRange {
+            minimum: description.minimum,
+            maximum: description.maximum,
+            step: description.step,
+        };
+        check_control_value(setting.value, range).map_err(|p| format!("{key}.{name}: {p}"))?;
+        let value = match description.typ {
+            ::v4l::control::Type::Boolean => ::v4l::control::Value::Boolean(setting.value != 0),
+            _ => ::v4l::control::Value::Integer(setting.value),
+        };
+        device
+            .set_control(::v4l::control::Control { id, value })
+            .map_err(|e| format!("{key}.{name}: the camera refused {}: {e}", setting.value))?;
+        let read_back = match device.control(id).map(|c| c.value) {
+            Ok(::v4l::control::Value::Integer(v)) => Some(v),
+            Ok(::v4l::control::Value::Boolean(on)) => Some(i64::from(on)),
+            _ => None,
+        };
+        if read_back != Some(setting.value) {
+            tracing::warn!(
+                control = name,
+                asked = setting.value,
+                ?read_back,
+                "v4l: the camera holds another value than asked"
+            );
+        }
+        readings.push(ControlReading {
+            name: name.to_owned(),
+            asked: setting.value,
+            read_back,
+        });
+    }
+    Ok(readings)
 }
 
 /// The capture time of a buffer. Drivers that stamp with the monotonic clock (the
@@ -150,6 +449,13 @@ pub struct V4lCamera {
     anchor: ClockAnchor,
     clock: SessionClock,
     seq: u64,
+    /// The negotiated frame interval (`None`: the driver gave none).
+    interval: Option<Seconds>,
+    gaps: SequenceGaps,
+    /// Whether a buffer was dequeued yet (the stream starts on the first dequeue).
+    streaming: bool,
+    /// The controls set at opening, as read back.
+    controls: Vec<ControlReading>,
 }
 
 impl V4lCamera {
@@ -186,6 +492,7 @@ impl V4lCamera {
             camera,
             reason: format!("{source_name}: {reason}"),
         };
+        let timeout = options.frame_timeout;
         let device = Device::with_path(&options.device).map_err(|e| {
             unavailable(match e.kind() {
                 std::io::ErrorKind::NotFound => format!("{e}: is the camera plugged in?"),
@@ -205,29 +512,56 @@ impl V4lCamera {
                 caps.card, caps.driver
             )));
         }
-        let wanted = Format::new(
-            options.width,
-            options.height,
-            FourCC::new(&options.format.fourcc()),
-        );
-        let format = device
-            .set_format(&wanted)
-            .map_err(|e| unsupported(format!("cannot set the format: {e}")))?;
+        let fourcc = FourCC::new(&options.format.fourcc());
+        let wanted = Format::new(options.width, options.height, fourcc);
+        let format = device.set_format(&wanted).map_err(|e| {
+            device_error(
+                camera,
+                &source_name,
+                "setting the format",
+                &e,
+                timeout,
+                unsupported,
+            )
+        })?;
         let negotiated = Negotiated {
             width: format.width,
             height: format.height,
             stride: format.stride,
             fourcc: format.fourcc.repr,
+            range: ycbcr_range(format.quantization, format.colorspace),
         };
-        check_negotiated(options, negotiated).map_err(unsupported)?;
+        check_negotiated(options, negotiated).map_err(|refusal| {
+            // The sizes the device offers in the asked format tell the user what to ask.
+            let sizes: Vec<_> = device
+                .enum_framesizes(fourcc)
+                .map(|sizes| sizes.into_iter().map(|s| s.size).collect())
+                .unwrap_or_default();
+            unsupported(format!(
+                "{refusal}; {} sizes it offers: {}",
+                fourcc_text(options.format.fourcc()),
+                describe_sizes(&sizes)
+            ))
+        })?;
         let params = device
             .set_params(&::v4l::video::capture::Parameters::with_fps(options.fps))
-            .map_err(|e| unsupported(format!("cannot set {} fps: {e}", options.fps)))?;
-        let interval = params.interval;
-        if interval.numerator == 0 || interval.denominator != options.fps * interval.numerator {
+            .map_err(|e| {
+                device_error(
+                    camera,
+                    &source_name,
+                    &format!("setting {} fps", options.fps),
+                    &e,
+                    timeout,
+                    unsupported,
+                )
+            })?;
+        let interval = frame_interval(params.interval.numerator, params.interval.denominator);
+        let controls = apply_controls(&device, &options.controls, &options.controls_key)
+            .map_err(unsupported)?;
+        if interval.is_none_or(|i| (i.0 * f64::from(options.fps) - 1.0).abs() > 1e-6) {
             tracing::warn!(%camera, device = %source_name, asked = options.fps,
-                interval = %format!("{}/{}", interval.numerator, interval.denominator),
-                "v4l: the driver chose another frame rate");
+                interval = %format!("{}/{}", params.interval.numerator, params.interval.denominator),
+                "v4l: the driver chose another frame rate; pairing and health use its rate");
         }
         let mut stream =
             Stream::with_buffers(&device, BufferType::VideoCapture, options.buffers)
@@ -251,6 +585,10 @@ impl V4lCamera {
             anchor,
             clock: *clock,
             seq: 0,
+            interval,
+            gaps: SequenceGaps::default(),
+            streaming: false,
+            controls,
         })
     }
 
@@ -267,9 +605,22 @@ impl V4lCamera {
         }
     }
 
-    /// Dequeues one buffer: its bytes (copied out of the mapping), flags and stamp.
-    fn dequeue(&mut self) -> Result<(Vec<u8>, u32, i64, i64), CameraError> {
-        let timeout_ms = self.options.frame_timeout.as_millis();
+    /// Dequeues one buffer: its bytes (copied out of the mapping, up to what the
+    /// driver used, or a bad frame) and its stamp.
+    fn dequeue(&mut self) -> Result<Result<Dequeued, FrameFault>, CameraError> {
+        let needed = match self.options.format {
+            PixelFormat::Yuyv => {
+                let Negotiated {
+                    width,
+                    height,
+                    stride,
+                    ..
+                } = self.negotiated;
+                let row = width as usize * YUYV_BYTES_PER_PIXEL;
+                (stride as usize).max(row) * (height as usize).saturating_sub(1) + row
+            }
+            PixelFormat::Mjpeg => 0,
+        };
         let stream = self
             .stream
             .as_mut()
@@ -278,28 +629,37 @@ impl V4lCamera {
             Err(reason) => return Err(self.disconnected(reason)),
             Ok(stream) => catch_unwind(AssertUnwindSafe(|| {
                 CaptureStream::next(stream).map(|(bytes, meta)| {
-                    let used = match meta.bytesused as usize {
-                        0 => bytes.len(),
-                        n => n.min(bytes.len()),
-                    };
-                    (
-                        bytes[..used].to_vec(),
-                        meta.flags.bits(),
-                        i64::from(meta.timestamp.sec),
-                        i64::from(meta.timestamp.usec),
+                    check_buffer(meta.flags.bits(), meta.bytesused, bytes.len(), needed).map(
+                        |used| Dequeued {
+                            bytes: bytes[..used].to_vec(),
+                            flags: meta.flags.bits(),
+                            sec: i64::from(meta.timestamp.sec),
+                            usec: i64::from(meta.timestamp.usec),
+                            sequence: meta.sequence,
+                        },
                     )
                 })
             })),
         };
+        let doing = if self.streaming {
+            "reading a frame"
+        } else {
+            "starting the stream"
+        };
+        self.streaming = true;
         match result {
             Ok(Ok(buffer)) => Ok(buffer),
-            Ok(Err(e)) if e.kind() == std::io::ErrorKind::TimedOut => {
-                Err(self.disconnected(format!("no frame for {timeout_ms} ms")))
+            Ok(Err(e)) => {
+                let source_name = self.options.device.display().to_string();
+                Err(device_error(
+                    self.camera,
+                    &source_name,
+                    doing,
+                    &e,
+                    self.options.frame_timeout,
+                    |reason| self.disconnected(reason),
+                ))
             }
-            Ok(Err(e)) if e.raw_os_error() == Some(ENODEV) => {
-                Err(self.disconnected(format!("{e}: the camera was unplugged")))
-            }
-            Ok(Err(e)) => Err(self.disconnected(e.to_string())),
             Err(payload) => Err(self.disconnected(format!(
                 "the v4l layer panicked: {}",
                 panic_message(payload.as_ref())
@@ -308,51 +668,73 @@ impl V4lCamera {
     }
 }
 
+/// One buffer as dequeued.
+struct Dequeued {
+    bytes: Vec<u8>,
+    flags: u32,
+    sec: i64,
+    usec: i64,
+    sequence: u32,
+}
+
 impl CameraSource for V4lCamera {
     fn camera(&self) -> CameraId {
         self.camera
     }
 
     fn describe(&self) -> String {
+        let rate = match self.interval {
+            Some(interval) => format!("{:.2} fps", 1.0 / interval.0),
+            None => format!("{} fps asked", self.options.fps),
+        };
         format!(
-            "{} {}x{} {} @ {} fps",
+            "{} {}x{} {} @ {rate}",
             self.options.device.display(),
             self.negotiated.width,
             self.negotiated.height,
             fourcc_text(self.negotiated.fourcc),
-            self.options.fps
         )
     }
 
-    fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
-        let (bytes, flags, sec, usec) = self.dequeue()?;
-        let dequeued_at = self.clock.now();
-        let bad_frame = |reason: String| CameraError::BadFrame {
-            camera: self.camera,
-            reason,
-        };
-        if flags & BufferFlags::ERROR.bits() != 0 {
-            return Err(bad_frame(
-                "the driver flagged the buffer as corrupt".to_owned(),
-            ));
+    fn status(&self) -> SourceStatus {
+        SourceStatus {
+            frame_interval: self.interval,
+            driver_drops: self.gaps.dropped(),
+            controls: self.controls.clone(),
         }
+    }
+
+    fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
+        let buffer = self.dequeue()?;
+        let dequeued_at = self.clock.now();
+        let camera = self.camera;
+        let bad_frame = |fault: FrameFault| CameraError::BadFrame { camera, fault };
+        let buffer = buffer.map_err(bad_frame)?;
+        self.gaps.note(buffer.sequence);
         let Negotiated {
             width,
             height,
             stride,
+            range,
             ..
         } = self.negotiated;
         let rgb = match self.options.format {
             PixelFormat::Yuyv => {
                 let stride = (stride as usize).max(width as usize * YUYV_BYTES_PER_PIXEL);
-                yuyv_to_rgb(&bytes, width, height, stride)
+                yuyv_to_rgb(&buffer.bytes, width, height, stride, range)
             }
-            PixelFormat::Mjpeg => mjpeg_to_rgb(&bytes, width, height),
+            PixelFormat::Mjpeg => mjpeg_to_rgb(&buffer.bytes, width, height),
         }
-        .map_err(|e| bad_frame(e.to_string()))?;
-        let captured_at = capture_time(flags, sec, usec, &self.anchor, dequeued_at);
+        .map_err(|e| bad_frame(e.into()))?;
+        let captured_at = capture_time(
+            buffer.flags,
+            buffer.sec,
+            buffer.usec,
+            &self.anchor,
+            dequeued_at,
+        );
         let frame = Frame::new(self.camera, self.seq, captured_at, width, height, rgb)
-            .map_err(|e| bad_frame(e.to_string()))?;
+            .map_err(|e| bad_frame(e.into()))?;
         self.seq += 1;
         Ok(Some(frame))
     }
@@ -388,6 +770,8 @@ mod tests {
             format: PixelFormat::Yuyv,
             buffers: 4,
             frame_timeout: Duration::from_millis(500),
+            controls: Vec::new(),
+            controls_key: "cameras.v4l.left.controls".into(),
         }
     }
 
@@ -448,6 +832,7 @@ mod tests {
             height: 480,
             stride: 1440,
             fourcc: *b"YUYV",
+            range: YcbcrRange::Limited,
         };
         assert_eq!(check_negotiated(&asked, same), Ok(()));
         let other = Negotiated {
@@ -455,6 +840,7 @@ mod tests {
             height: 480,
             stride: 1280,
             fourcc: *b"MJPG",
+            range: YcbcrRange::Full,
         };
         assert_eq!(
             check_negotiated(&asked, other),
@@ -485,6 +871,184 @@ mod tests {
             capture_time(monotonic, 5_000, 2_000_000, &anchor, dequeued),
             dequeued
         );
+    }
+
+    fn os_error(errno: i32) -> std::io::Error {
+        std::io::Error::from_raw_os_error(errno)
+    }
+
+    fn camera_error(error: &std::io::Error, doing: &str) -> CameraError {
+        device_error(
+            CameraId::Right,
+            "/dev/video2",
+            doing,
+            error,
+            Duration::from_millis(2_000),
+            |reason| CameraError::Disconnected {
+                camera: CameraId::Right,
+                source_name: "/dev/video2".into(),
+                reason,
+            },
+        )
+    }
+
+    #[test]
+    fn no_bandwidth_on_stream_start_names_the_remedies_and_is_not_retried() {
+        let error = camera_error(&os_error(ENOSPC), "starting the stream");
+        assert!(!error.is_transient(), "{error}");
+        let text = error.to_string();
+        for remedy in ["mjpeg", "lower width/height or fps", "different USB buses"] {
+            assert!(text.contains(remedy), "{remedy}: {text}");
+        }
+        assert!(
+            text.contains("/dev/video2") && text.contains("starting the stream"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_busy_device_is_unavailable_and_retried_an_unplugged_one_disconnected() {
+        let busy = camera_error(&os_error(EBUSY), "setting the format");
+        assert!(matches!(busy, CameraError::Unavailable { .. }), "{busy}");
+        assert!(busy.to_string().contains("busy"), "{busy}");
+        assert_eq!(busy.action(), crate::camera::ErrorAction::Reopen);
+        let gone = camera_error(&os_error(ENODEV), "reading a frame");
+        assert!(matches!(gone, CameraError::Disconnected { .. }), "{gone}");
+        assert!(gone.to_string().contains("unplugged"), "{gone}");
+        let late = camera_error(
+            &std::io::Error::from(std::io::ErrorKind::TimedOut),
+            "reading a frame",
+        );
+        assert!(late.to_string().contains("no frame for 2000 ms"), "{late}");
+        // A fault without a meaning of its own is the caller's.
+        let other = camera_error(&os_error(5), "reading a frame");
+        assert!(matches!(other, CameraError::Disconnected { .. }), "{other}");
+        assert_eq!(driver_fault(&os_error(5)), DriverFault::Other);
+    }
+
+    #[test]
+    fn buffers_are_checked_for_the_error_flag_and_their_length() {
+        let done = BufferFlags::DONE.bits();
+        assert_eq!(check_buffer(done, 691_200, 691_200, 691_200), Ok(691_200));
+        // bytesused 0: the whole buffer; above the buffer: clipped to it.
+        assert_eq!(check_buffer(done, 0, 691_200, 691_200), Ok(691_200));
+        assert_eq!(check_buffer(done, 900_000, 691_200, 691_200), Ok(691_200));
+        assert_eq!(
+            check_buffer(done | BufferFlags::ERROR.bits(), 691_200, 691_200, 691_200),
+            Err(FrameFault::DriverFlagged)
+        );
+        assert_eq!(
+            check_buffer(done, 460_800, 691_200, 691_200),
+            Err(FrameFault::ShortBuffer {
+                used: 460_800,
+                needed: 691_200
+            })
+        );
+        // A compressed frame's length is the decoder's to judge.
+        assert_eq!(check_buffer(done, 31_000, 691_200, 0), Ok(31_000));
+    }
+
+    #[test]
+    fn sequence_gaps_count_the_driver_s_lost_frames() {
+        let mut gaps = SequenceGaps::default();
+        assert_eq!(gaps.note(7), 0);
+        assert_eq!(gaps.note(8), 0);
+        assert_eq!(gaps.note(11), 2);
+        // The counter wraps.
+        let mut wrapping = SequenceGaps::default();
+        wrapping.note(u32::MAX - 1);
+        assert_eq!(wrapping.note(1), 2);
+        // A restarted stream (back to 0) or a repeat is no loss.
+        assert_eq!(gaps.note(0), 0);
+        assert_eq!(gaps.note(0), 0);
+        assert_eq!(gaps.dropped(), 2);
+    }
+
+    #[test]
+    fn the_negotiated_interval_and_range_are_read_from_the_driver() {
+        use ::v4l::format::{Colorspace, Quantization};
+        assert_eq!(frame_interval(1, 15), Some(Seconds(1.0 / 15.0)));
+        assert_eq!(
+            frame_interval(1_001, 30_000),
+            Some(Seconds(1_001.0 / 30_000.0))
+        );
+        assert_eq!(frame_interval(0, 15), None);
+        assert_eq!(frame_interval(1, 0), None);
+        assert_eq!(
+            ycbcr_range(Quantization::FullRange, Colorspace::SMPTE170M),
+            YcbcrRange::Full
+        );
+        assert_eq!(
+            ycbcr_range(Quantization::Default, Colorspace::JPEG),
+            YcbcrRange::Full
+        );
+        assert_eq!(
+            ycbcr_range(Quantization::Default, Colorspace::SMPTE170M),
+            YcbcrRange::Limited
+        );
+        assert_eq!(
+            ycbcr_range(Quantization::LimitedRange, Colorspace::JPEG),
+            YcbcrRange::Limited
+        );
+    }
+
+    #[test]
+    fn refused_sizes_list_what_the_device_offers() {
+        use ::v4l::framesize::{Discrete, FrameSizeEnum, Stepwise};
+        let sizes = [
+            FrameSizeEnum::Discrete(Discrete {
+                width: 640,
+                height: 480,
+            }),
+            FrameSizeEnum::Discrete(Discrete {
+                width: 1280,
+                height: 720,
+            }),
+            FrameSizeEnum::Stepwise(Stepwise {
+                min_width: 160,
+                max_width: 1920,
+                step_width: 16,
+                min_height: 120,
+                max_height: 1080,
+                step_height: 8,
+            }),
+        ];
+        assert_eq!(
+            describe_sizes(&sizes),
+            "640x480, 1280x720, 160x120 to 1920x1080 in steps of 16x8"
+        );
+        assert_eq!(describe_sizes(&[]), "none listed");
+    }
+
+    #[test]
+    fn control_values_are_checked_against_the_camera_s_range() {
+        let exposure = ControlRange {
+            minimum: 3,
+            maximum: 2047,
+            step: 1,
+        };
+        assert_eq!(check_control_value(250, exposure), Ok(()));
+        assert_eq!(
+            check_control_value(5000, exposure),
+            Err("5000 is outside the camera's range 3..=2047".to_owned())
+        );
+        let temperature = ControlRange {
+            minimum: 2800,
+            maximum: 6500,
+            step: 10,
+        };
+        assert_eq!(check_control_value(4600, temperature), Ok(()));
+        assert_eq!(
+            check_control_value(4605, temperature),
+            Err("4605 is not one of the camera's steps (2800, 2810, ... by 10)".to_owned())
+        );
+        // Every named control has its own V4L2 id.
+        let mut ids: Vec<u32> = V4lControl::ALL.into_iter().map(control_id).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), V4lControl::ALL.len());
+        assert_eq!(control_id(V4lControl::Brightness), 0x0098_0900);
+        assert_eq!(control_id(V4lControl::ExposureAuto), 0x009a_0901);
     }
 
     #[test]

@@ -133,6 +133,38 @@ fn check(args: &LiveArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The V4L2 controls in force on `camera`, in words, from `/v1/health`.
+fn controls_line(camera: &str, health: &Value) -> String {
+    let controls = health["cameras"]
+        .as_array()
+        .and_then(|eyes| eyes.iter().find(|eye| eye["camera"] == camera))
+        .and_then(|eye| eye["controls"].as_array());
+    match controls {
+        None => format!("controls in force on the {camera} camera: not reported by the service"),
+        Some(controls) if controls.is_empty() => format!(
+            "controls in force on the {camera} camera: none set (the camera's own, automatic settings)"
+        ),
+        Some(controls) => {
+            let listed: Vec<String> = controls
+                .iter()
+                .map(|c| {
+                    let name = c["name"].as_str().unwrap_or("?");
+                    let asked = c["asked"].as_i64().unwrap_or_default();
+                    match c["read_back"].as_i64() {
+                        Some(held) if held == asked => format!("{name}={asked}"),
+                        Some(held) => format!("{name}={asked} (the camera holds {held})"),
+                        None => format!("{name}={asked} (not read back)"),
+                    }
+                })
+                .collect();
+            format!(
+                "controls in force on the {camera} camera: {}",
+                listed.join(", ")
+            )
+        }
+    }
+}
+
 /// What to hold in the middle of the view, in words.
 fn subject(class: &str) -> &'static str {
     if class == "hand" {
@@ -206,6 +238,11 @@ pub fn run(args: LiveArgs, fpr_max: Option<f64>) -> anyhow::Result<()> {
         service
             .json("checking the service", service.request(Method::GET, &path))
             .await?;
+        let health = service
+            .json("reading the service's health", service.request(Method::GET, "/v1/health"))
+            .await?;
+        // The model learns the colours these controls give; say which they were.
+        println!("{}", controls_line(&args.camera, &health));
         if !args.keep_samples {
             service
                 .json(
@@ -271,4 +308,30 @@ pub fn run(args: LiveArgs, fpr_max: Option<f64>) -> anyhow::Result<()> {
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_controls_line_names_each_control_and_what_the_camera_holds() {
+        let health = json!({ "cameras": [
+            { "camera": "left", "controls": [
+                { "name": "exposure_auto", "asked": 1, "read_back": 1 },
+                { "name": "exposure_absolute", "asked": 250, "read_back": 248 },
+                { "name": "gain", "asked": 0, "read_back": null },
+            ] },
+            { "camera": "right", "controls": [] },
+        ] });
+        assert_eq!(
+            controls_line("left", &health),
+            "controls in force on the left camera: exposure_auto=1, exposure_absolute=250 (the camera holds 248), gain=0 (not read back)"
+        );
+        assert_eq!(
+            controls_line("right", &health),
+            "controls in force on the right camera: none set (the camera's own, automatic settings)"
+        );
+        assert!(controls_line("left", &json!({})).contains("not reported"));
+    }
 }

@@ -208,11 +208,12 @@ impl Pipeline {
             ));
         }
         {
-            let (matcher, tolerance, out, st) = (
+            let (matcher, tolerance, out, st, figures) = (
                 parts.matcher.clone(),
                 parts.pair_tolerance,
                 situation_in.inlet(0),
                 stats.stage(names::STEREO),
+                Arc::clone(&feed.capture),
             );
             let st2 = Arc::clone(&st);
             let factory: StageFactory<StereoStage> = Arc::new(move || {
@@ -221,6 +222,7 @@ impl Pipeline {
                     tolerance,
                     out.clone(),
                     Arc::clone(&st2),
+                    Arc::clone(&figures),
                 ))
             });
             children.push(stage_spec(
@@ -278,6 +280,7 @@ impl Pipeline {
             let cam_stats = stats.stage(&names::camera(camera));
             let (open, outputs) = (Arc::clone(&parts.open_source), vec![segmenter_in.inlet(0)]);
             let spawn_stats = Arc::clone(&cam_stats);
+            let figures = Arc::clone(&feed.capture);
             children.push(ChildSpec {
                 name: names::camera(camera),
                 stats: cam_stats,
@@ -289,6 +292,7 @@ impl Pipeline {
                         outputs: outputs.clone(),
                         credits: camera_credits.clone(),
                         stats: Arc::clone(&spawn_stats),
+                        figures: Arc::clone(&figures),
                     };
                     Box::pin(async move {
                         Actor::spawn_linked(None, actor, (), sup)

@@ -1,11 +1,16 @@
 //! The camera actor: runs a blocking [`CameraSource`] on a thread of its own and
-//! offers each frame to its downstream stages (latest wins). A source error or panic
-//! fails the actor, so the supervisor reopens the source after a back-off.
+//! offers each frame to its downstream stages (latest wins). A bad frame (corrupt,
+//! short, undecodable) is skipped and counted; a device error or a panic fails the
+//! actor, so the supervisor reopens the source after a back-off. A long run of bad
+//! frames ([`BAD_FRAMES_BEFORE_REOPEN`]) counts as a device error.
 
 use super::flow::{CreditToken, Credits, Tagged};
+use super::live::CaptureFigures;
 use super::stage_shell::{Inlet, panic_message};
 use super::stats::StageStats;
-use crate::camera::{CameraError, CameraSource};
+use crate::camera::{
+    BAD_FRAMES_BEFORE_REOPEN, BadFrameRun, CameraError, CameraSource, ErrorAction,
+};
 use crate::frame::{CameraId, Frame};
 use ractor::{Actor, ActorProcessingErr, ActorRef};
 use std::sync::Arc;
@@ -55,6 +60,8 @@ pub struct CameraActor {
     pub credits: Option<Arc<Credits>>,
     /// This camera's figures.
     pub stats: Arc<StageStats>,
+    /// Where bad frames and the source's state are reported.
+    pub figures: Arc<CaptureFigures>,
 }
 
 /// The running source's thread, and the flag that tells it to stop.
@@ -84,6 +91,7 @@ impl Actor for CameraActor {
             outputs: self.outputs.clone(),
             credits: self.credits.clone(),
             stats: Arc::clone(&self.stats),
+            figures: Arc::clone(&self.figures),
             stop: Arc::clone(&stop),
         };
         let thread = std::thread::Builder::new()
@@ -149,6 +157,7 @@ struct CameraThread {
     outputs: Vec<Inlet<Frame>>,
     credits: Option<Arc<Credits>>,
     stats: Arc<StageStats>,
+    figures: Arc<CaptureFigures>,
     stop: Arc<AtomicBool>,
 }
 
@@ -156,6 +165,10 @@ impl CameraThread {
     fn run(self) -> Result<(), CameraError> {
         let mut source = (self.open)(self.camera)?;
         tracing::info!(camera = %self.camera, source = %source.describe(), "camera open");
+        let mut bad_run = BadFrameRun::default();
+        let mut reported_drops = 0;
+        self.figures
+            .note_source(self.camera, &source.status(), &mut reported_drops);
         loop {
             let credit = match &self.credits {
                 None => None,
@@ -172,14 +185,49 @@ impl CameraThread {
                 return Ok(());
             }
             let started = Instant::now();
-            let Some(frame) = source.next_frame()? else {
-                return Ok(());
+            let frame = match source.next_frame() {
+                Ok(Some(frame)) => frame,
+                Ok(None) => return Ok(()),
+                Err(error) => {
+                    self.skip_bad_frame(error, &mut bad_run, source.as_ref())?;
+                    continue;
+                }
             };
+            bad_run.good();
+            self.figures
+                .note_source(self.camera, &source.status(), &mut reported_drops);
             self.stats.record(started.elapsed());
             let tagged = Tagged::new(frame, Instant::now(), credit);
             for out in &self.outputs {
                 out.offer(tagged.fork(tagged.value.clone()));
             }
+        }
+    }
+
+    /// Counts and skips a bad frame; any other error, or a bad frame that ends
+    /// [`BAD_FRAMES_BEFORE_REOPEN`] in a row, is returned (the device is reopened).
+    fn skip_bad_frame(
+        &self,
+        error: CameraError,
+        run: &mut BadFrameRun,
+        source: &dyn CameraSource,
+    ) -> Result<(), CameraError> {
+        if error.action() != ErrorAction::SkipFrame {
+            return Err(error);
+        }
+        self.figures.add_bad_frame(self.camera);
+        match run.bad() {
+            ErrorAction::SkipFrame => {
+                tracing::warn!(camera = %self.camera, %error, "camera: skipped a bad frame");
+                Ok(())
+            }
+            _ => Err(CameraError::Disconnected {
+                camera: self.camera,
+                source_name: source.describe(),
+                reason: format!(
+                    "{BAD_FRAMES_BEFORE_REOPEN} bad frames in a row, the last: {error}"
+                ),
+            }),
         }
     }
 }

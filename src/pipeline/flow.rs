@@ -196,6 +196,12 @@ impl<T> Tagged<T> {
         }
     }
 
+    /// Lets go of the credits this piece holds (the frame may be held a long time
+    /// while its source must deliver on); the provenance stays.
+    pub fn release_credits(&mut self) {
+        self.credits.clear();
+    }
+
     /// A copy for a second consumer, holding the same credits.
     pub fn fork<U>(&self, value: U) -> Tagged<U> {
         Tagged {

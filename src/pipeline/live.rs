@@ -3,14 +3,18 @@
 //! camera views, the figures, the supervision status. The pipeline's last stage
 //! feeds it through [`LiveFeed`]; readers hold a [`LiveView`].
 
+use super::pairing::{PairingFigures, PairingSnapshot};
 use super::stats::StatsRegistry;
 use super::supervisor::SupervisorStatus;
+use crate::camera::{ControlReading, SourceStatus};
 use crate::frame::{CameraId, Frame};
 use crate::memory::event::Event;
 use crate::situation::moment::Moment;
+use crate::units::Seconds;
 use crate::vision::region::Region;
 use chrono::{DateTime, Utc};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, RwLock};
 use tokio::sync::{broadcast, watch};
 
@@ -28,6 +32,121 @@ pub struct CameraView {
     pub object_regions: Vec<Region>,
     /// Hand tips found in this eye, pixels.
     pub hand_tips: Vec<crate::units::PixelPoint>,
+}
+
+/// What capture and stereo pairing went through, filled by the cameras and the stereo
+/// stage, read by `/v1/health`.
+#[derive(Debug, Default)]
+pub struct CaptureFigures {
+    pairing: std::sync::Mutex<PairingFigures>,
+    eyes: [EyeFigures; 2],
+}
+
+/// One eye's capture figures.
+#[derive(Debug, Default)]
+struct EyeFigures {
+    bad_frames: AtomicU64,
+    driver_drops: AtomicU64,
+    frame_interval: std::sync::Mutex<Option<Seconds>>,
+    controls: std::sync::Mutex<Vec<ControlReading>>,
+}
+
+/// `ripley_camera_bad_frames_total{camera}`: frames a camera delivered that were
+/// corrupt, short or undecodable, skipped without reopening the device.
+pub const BAD_FRAMES_METRIC: &str = "ripley_camera_bad_frames_total";
+
+/// `ripley_camera_driver_drops_total{camera}`: frames the driver lost (gaps in its
+/// buffer sequence numbers), over every opening of the device.
+pub const DRIVER_DROPS_METRIC: &str = "ripley_camera_driver_drops_total";
+
+/// One eye's capture figures, for the API.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+pub struct EyeSnapshot {
+    /// `left` or `right`.
+    pub camera: String,
+    /// Frames skipped as corrupt, short or undecodable (the device stayed open).
+    pub bad_frames: u64,
+    /// Frames the driver lost (gaps in its sequence numbers), over every opening.
+    pub driver_drops: u64,
+    /// The frame interval the device delivers at, as negotiated with the driver
+    /// (absent: not known yet), milliseconds.
+    pub frame_interval_ms: Option<f64>,
+    /// The V4L2 controls set at the device's last opening, as read back.
+    pub controls: Vec<ControlReading>,
+}
+
+impl CaptureFigures {
+    fn eye(&self, camera: CameraId) -> &EyeFigures {
+        match camera {
+            CameraId::Left => &self.eyes[0],
+            CameraId::Right => &self.eyes[1],
+        }
+    }
+
+    /// Counts a bad frame of `camera` (figures and metric).
+    pub fn add_bad_frame(&self, camera: CameraId) {
+        self.eye(camera).bad_frames.fetch_add(1, Ordering::Relaxed);
+        metrics::counter!(BAD_FRAMES_METRIC, "camera" => camera.as_str()).increment(1);
+    }
+
+    /// Takes what an open source of `camera` reports; `reported_drops` is what this
+    /// opening reported before (the source counts from its opening).
+    pub fn note_source(&self, camera: CameraId, status: &SourceStatus, reported_drops: &mut u64) {
+        let eye = self.eye(camera);
+        let new_drops = status.driver_drops.saturating_sub(*reported_drops);
+        if new_drops > 0 {
+            *reported_drops = status.driver_drops;
+            eye.driver_drops.fetch_add(new_drops, Ordering::Relaxed);
+            metrics::counter!(DRIVER_DROPS_METRIC, "camera" => camera.as_str())
+                .increment(new_drops);
+        }
+        *eye.frame_interval.lock().unwrap_or_else(|p| p.into_inner()) = status.frame_interval;
+        let mut controls = eye.controls.lock().unwrap_or_else(|p| p.into_inner());
+        if *controls != status.controls {
+            controls.clone_from(&status.controls);
+        }
+    }
+
+    /// The frame interval `camera`'s device delivers at, if known.
+    pub fn frame_interval(&self, camera: CameraId) -> Option<Seconds> {
+        *self
+            .eye(camera)
+            .frame_interval
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Each eye's figures now, left first.
+    pub fn eyes(&self) -> Vec<EyeSnapshot> {
+        CameraId::BOTH
+            .into_iter()
+            .map(|camera| EyeSnapshot {
+                camera: camera.to_string(),
+                bad_frames: self.eye(camera).bad_frames.load(Ordering::Relaxed),
+                driver_drops: self.eye(camera).driver_drops.load(Ordering::Relaxed),
+                frame_interval_ms: self.frame_interval(camera).map(|i| i.0 * 1_000.0),
+                controls: self
+                    .eye(camera)
+                    .controls
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .clone(),
+            })
+            .collect()
+    }
+
+    /// Changes the pairing's figures.
+    pub fn update_pairing(&self, change: impl FnOnce(&mut PairingFigures)) {
+        change(&mut self.pairing.lock().unwrap_or_else(|p| p.into_inner()));
+    }
+
+    /// The pairing's figures now.
+    pub fn pairing(&self) -> PairingSnapshot {
+        self.pairing
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .snapshot()
+    }
 }
 
 /// The read side, cheap to clone.
@@ -49,6 +168,8 @@ pub struct LiveView {
     pub session_start: DateTime<Utc>,
     /// The store file, for readers on their own connections.
     pub store_path: PathBuf,
+    /// Capture and pairing figures.
+    pub capture: Arc<CaptureFigures>,
 }
 
 /// The write side, held by the pipeline's last stages.
@@ -62,6 +183,8 @@ pub struct LiveFeed {
     pub left: Arc<RwLock<Option<Arc<CameraView>>>>,
     /// The right camera's latest view.
     pub right: Arc<RwLock<Option<Arc<CameraView>>>>,
+    /// Capture and pairing figures.
+    pub capture: Arc<CaptureFigures>,
 }
 
 impl LiveFeed {
@@ -99,11 +222,13 @@ pub fn live_channel(
     let (moment_tx, moment_rx) = watch::channel(Arc::new(Moment::default()));
     let left = Arc::new(RwLock::new(None));
     let right = Arc::new(RwLock::new(None));
+    let capture = Arc::new(CaptureFigures::default());
     let feed = LiveFeed {
         events: events.clone(),
         moment: Arc::new(moment_tx),
         left: Arc::clone(&left),
         right: Arc::clone(&right),
+        capture: Arc::clone(&capture),
     };
     let view = LiveView {
         events,
@@ -114,6 +239,7 @@ pub fn live_channel(
         status,
         session_start,
         store_path,
+        capture,
     };
     (feed, view)
 }

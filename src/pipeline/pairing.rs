@@ -85,6 +85,8 @@ struct EyeLine<T> {
     held: VecDeque<Held<T>>,
     last_seen: Option<SessionTime>,
     period: Option<Seconds>,
+    /// The period the device negotiated, the estimate until frames give one.
+    negotiated: Option<Seconds>,
 }
 
 impl<T> EyeLine<T> {
@@ -93,6 +95,7 @@ impl<T> EyeLine<T> {
             held: VecDeque::new(),
             last_seen: None,
             period: None,
+            negotiated: None,
         }
     }
 
@@ -123,6 +126,7 @@ impl<T> EyeLine<T> {
 pub struct Pairer<T> {
     tolerance: PairTolerance,
     eyes: [EyeLine<T>; 2],
+    awaiting: Option<usize>,
 }
 
 fn index(eye: CameraId) -> usize {
@@ -138,7 +142,19 @@ impl<T> Pairer<T> {
         Self {
             tolerance,
             eyes: [EyeLine::new(), EyeLine::new()],
+            awaiting: None,
         }
+    }
+
+    /// The frames held of the eye whose next frame must come before they can settle
+    /// (its head may pair with the other eye's head, or its next frame may be nearer).
+    /// A source that delivers a frame only once the last is done (the lossless runs'
+    /// credits) must be let go on by these, or both eyes wait on each other.
+    pub fn awaited_mut(&mut self) -> impl Iterator<Item = &mut T> {
+        let held = self.awaiting.map(|eye| &mut self.eyes[eye].held);
+        held.into_iter()
+            .flat_map(|h| h.iter_mut())
+            .map(|h| &mut h.item)
     }
 
     /// The frame period the eyes deliver at: the faster eye's, since its frames are
@@ -146,9 +162,15 @@ impl<T> Pairer<T> {
     pub fn frame_period(&self) -> Seconds {
         self.eyes
             .iter()
-            .filter_map(|e| e.period)
+            .filter_map(|e| e.period.or(e.negotiated))
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .unwrap_or(ASSUMED_FRAME_PERIOD)
+    }
+
+    /// The frame interval `eye`'s device negotiated: the period assumed for it until
+    /// its frames' spacing gives one (instead of [`ASSUMED_FRAME_PERIOD`]).
+    pub fn set_negotiated_period(&mut self, eye: CameraId, interval: Option<Seconds>) {
+        self.eyes[index(eye)].negotiated = interval.filter(|i| i.0 > 0.0 && i.0.is_finite());
     }
 
     /// The tolerance in force now.
@@ -182,6 +204,7 @@ impl<T> Pairer<T> {
     fn settle(&mut self, settled: &mut Settled<T>) {
         let period = self.frame_period();
         let tolerance = self.tolerance.for_period(period).0;
+        self.awaiting = None;
         loop {
             let heads = (self.eyes[0].held.front(), self.eyes[1].held.front());
             let (earlier, later) = match heads {
@@ -219,7 +242,10 @@ impl<T> Pairer<T> {
                 Some(next) => Some(next.t.0),
                 None => match self.eyes[earlier].earliest_next(period) {
                     // The next frame could still come nearer: wait for it.
-                    Some(soonest) if soonest - tb < gap => return,
+                    Some(soonest) if soonest - tb < gap => {
+                        self.awaiting = Some(earlier);
+                        return;
+                    }
                     _ => None,
                 },
             };
@@ -262,6 +288,72 @@ impl<T> Pairer<T> {
             self.eyes[eye].held.pop_front();
         }
         hopeless
+    }
+}
+
+/// Skews kept for the percentiles (the most recent pairs).
+const SKEW_WINDOW: usize = 512;
+
+/// The pairing's figures: pairs made and frames dropped so far, the tolerance and
+/// frame period in force, and the recent pairs' skews.
+#[derive(Clone, Debug, Default)]
+pub struct PairingFigures {
+    pairs: u64,
+    dropped: u64,
+    tolerance: Option<Seconds>,
+    frame_period: Option<Seconds>,
+    recent_skews: VecDeque<f64>,
+}
+
+/// A copy of [`PairingFigures`] for the API; absent figures mean no pair yet.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+pub struct PairingSnapshot {
+    /// Stereo pairs made.
+    pub pairs: u64,
+    /// Frames dropped for want of a partner within the tolerance.
+    pub dropped: u64,
+    /// The pair tolerance in force, milliseconds.
+    pub tolerance_ms: Option<f64>,
+    /// The frame period the eyes deliver at, milliseconds.
+    pub frame_period_ms: Option<f64>,
+    /// Median |right − left| capture time over the recent pairs, milliseconds.
+    pub skew_p50_ms: Option<f64>,
+    /// 99th percentile of the same, milliseconds.
+    pub skew_p99_ms: Option<f64>,
+}
+
+impl PairingFigures {
+    /// Takes what one frame settled, with the pairer's tolerance and period after it.
+    pub fn note<T>(&mut self, settled: &Settled<T>, pairer: &Pairer<T>) {
+        self.pairs += settled.pairs.len() as u64;
+        self.dropped += settled.dropped as u64;
+        self.tolerance = Some(pairer.tolerance());
+        self.frame_period = Some(pairer.frame_period());
+        for pair in &settled.pairs {
+            if self.recent_skews.len() == SKEW_WINDOW {
+                self.recent_skews.pop_front();
+            }
+            self.recent_skews.push_back(pair.skew.0.abs());
+        }
+    }
+
+    /// The figures now.
+    pub fn snapshot(&self) -> PairingSnapshot {
+        let mut skews: Vec<f64> = self.recent_skews.iter().copied().collect();
+        skews.sort_by(f64::total_cmp);
+        let percentile = |q: f64| {
+            let last = skews.len().checked_sub(1)?;
+            let at = ((last as f64) * q).round() as usize;
+            skews.get(at.min(last)).map(|s| s * 1_000.0)
+        };
+        PairingSnapshot {
+            pairs: self.pairs,
+            dropped: self.dropped,
+            tolerance_ms: self.tolerance.map(|t| t.0 * 1_000.0),
+            frame_period_ms: self.frame_period.map(|p| p.0 * 1_000.0),
+            skew_p50_ms: percentile(0.5),
+            skew_p99_ms: percentile(0.99),
+        }
     }
 }
 
@@ -386,6 +478,69 @@ mod tests {
         assert_eq!(pairer.push(CameraId::Left, SessionTime(0.5), ()).dropped, 1);
         let nan = pairer.push(CameraId::Right, SessionTime(f64::NAN), ());
         assert_eq!(nan.dropped, 1);
+    }
+
+    #[test]
+    fn a_pairer_waiting_on_an_eye_names_its_held_frames() {
+        let mut pairer = Pairer::new(PairTolerance::Derived);
+        // Left at 0, right 40 ms later: the left eye's next frame (not before 50 ms)
+        // may be nearer the right frame than left 0 is, so left's next is awaited.
+        pairer.push(CameraId::Left, SessionTime(0.0), 0.0);
+        let settled = pairer.push(CameraId::Right, SessionTime(0.040), 0.040);
+        assert!(settled.pairs.is_empty());
+        assert_eq!(pairer.awaited_mut().map(|t| *t).collect::<Vec<_>>(), [0.0]);
+        // Left's next at 66.7 ms is 26.7 ms from the right frame, nearer than 40 ms:
+        // left 0 is dropped, and now the right eye's next (from 90 ms) may be nearer.
+        let settled = pairer.push(CameraId::Left, SessionTime(1.0 / 15.0), 1.0 / 15.0);
+        assert_eq!(settled.dropped, 1);
+        assert!(settled.pairs.is_empty());
+        assert_eq!(
+            pairer.awaited_mut().map(|t| *t).collect::<Vec<_>>(),
+            [0.040]
+        );
+        // Right's next at 106.7 ms is 40 ms away: right 40 ms and left 66.7 ms pair.
+        let settled = pairer.push(CameraId::Right, SessionTime(0.040 + 1.0 / 15.0), 0.1067);
+        assert_eq!(settled.pairs.len(), 1);
+        assert_eq!(settled.pairs[0].right, 0.040);
+    }
+
+    #[test]
+    fn the_figures_count_pairs_and_drops_and_give_skew_percentiles() {
+        let mut pairer = Pairer::new(PairTolerance::Derived);
+        let mut figures = PairingFigures::default();
+        assert_eq!(figures.snapshot().skew_p50_ms, None);
+        for k in 0..100 {
+            let t = k as f64 / 15.0;
+            let settled = pairer.push(CameraId::Left, SessionTime(t), ());
+            figures.note(&settled, &pairer);
+            let settled = pairer.push(CameraId::Right, SessionTime(t + 0.017), ());
+            figures.note(&settled, &pairer);
+        }
+        let snapshot = figures.snapshot();
+        assert_eq!(snapshot.dropped, 0);
+        assert!(snapshot.pairs >= 99, "{snapshot:?}");
+        let p50 = snapshot.skew_p50_ms.expect("a median");
+        assert!((p50 - 17.0).abs() < 1e-6, "{snapshot:?}");
+        let period = snapshot.frame_period_ms.expect("a period");
+        assert!((period - 1_000.0 / 15.0).abs() < 1e-6, "{snapshot:?}");
+        let tolerance = snapshot.tolerance_ms.expect("a tolerance");
+        assert!(
+            (tolerance - (period / 2.0 + 5.0)).abs() < 1e-6,
+            "{snapshot:?}"
+        );
+    }
+
+    #[test]
+    fn the_negotiated_interval_is_the_period_until_frames_give_one() {
+        let mut pairer: Pairer<()> = Pairer::new(PairTolerance::Derived);
+        assert_eq!(pairer.frame_period(), ASSUMED_FRAME_PERIOD);
+        pairer.set_negotiated_period(CameraId::Left, Some(Seconds(0.2)));
+        pairer.set_negotiated_period(CameraId::Right, Some(Seconds(0.2)));
+        assert_eq!(pairer.frame_period(), Seconds(0.2));
+        assert!((pairer.tolerance().0 - 0.105).abs() < 1e-12);
+        pairer.push(CameraId::Left, SessionTime(0.0), ());
+        pairer.push(CameraId::Left, SessionTime(0.1), ());
+        assert!((pairer.frame_period().0 - 0.1).abs() < 1e-12);
     }
 
     #[test]

@@ -29,6 +29,10 @@ pub struct RestartPolicy {
     pub max_restarts: u32,
     /// The window for `max_restarts`, seconds (1 to 86400).
     pub window_s: f64,
+    /// A stage that ran this long since its last start before failing (a camera
+    /// delivering good frames) is restarted after `initial_backoff_ms` again, seconds
+    /// (1 to 86400): an unplug an hour after the last one is not a storm.
+    pub backoff_reset_s: f64,
 }
 
 /// A `[supervision]` value out of its bounds.
@@ -75,7 +79,27 @@ impl RestartPolicy {
             "1 to 10000",
         )?;
         // NaN is outside every range.
-        check("window_s", self.window_s, 1.0, 86_400.0, "1 to 86400 s")
+        check("window_s", self.window_s, 1.0, 86_400.0, "1 to 86400 s")?;
+        check(
+            "backoff_reset_s",
+            self.backoff_reset_s,
+            1.0,
+            86_400.0,
+            "1 to 86400 s",
+        )
+    }
+
+    /// The wait before restarting a stage that failed after running for `ran_for`:
+    /// the first wait, or the one after `previous` doubled up to the cap; a stage that
+    /// ran `backoff_reset_s` or longer starts over from the first wait.
+    pub fn next_backoff(&self, previous: Option<Duration>, ran_for: Duration) -> Duration {
+        let initial = Duration::from_millis(self.initial_backoff_ms);
+        let max = Duration::from_millis(self.max_backoff_ms.max(self.initial_backoff_ms));
+        let reset = Duration::from_secs_f64(self.backoff_reset_s.max(0.0));
+        match previous {
+            Some(previous) if ran_for < reset => (previous * 2).min(max),
+            _ => initial,
+        }
     }
 }
 
@@ -86,6 +110,7 @@ impl Default for RestartPolicy {
             max_backoff_ms: 5_000,
             max_restarts: 20,
             window_s: 60.0,
+            backoff_reset_s: 30.0,
         }
     }
 }
@@ -149,6 +174,7 @@ pub struct SupervisorState {
     running: HashMap<ActorId, (String, ActorCell)>,
     history: HashMap<String, VecDeque<Instant>>,
     backoff: HashMap<String, Duration>,
+    started: HashMap<String, Instant>,
     stopping: bool,
 }
 
@@ -166,6 +192,7 @@ impl Supervisor {
         let Some(spec) = self.spec(name) else { return };
         match (spec.spawn)(myself.get_cell()).await {
             Ok(cell) => {
+                state.started.insert(name.to_string(), Instant::now());
                 state
                     .running
                     .insert(cell.get_id(), (name.to_string(), cell));
@@ -202,16 +229,14 @@ impl Supervisor {
             return;
         }
         history.push_back(now);
-        let initial = Duration::from_millis(self.policy.initial_backoff_ms);
-        let max = Duration::from_millis(
-            self.policy
-                .max_backoff_ms
-                .max(self.policy.initial_backoff_ms),
-        );
-        let backoff = state
-            .backoff
-            .get(name)
-            .map_or(initial, |b| (*b * 2).min(max));
+        // A stage that failed to start ran for no time at all.
+        let ran_for = state
+            .started
+            .remove(name)
+            .map_or(Duration::ZERO, |t| now.duration_since(t));
+        let backoff = self
+            .policy
+            .next_backoff(state.backoff.get(name).copied(), ran_for);
         state.backoff.insert(name.to_string(), backoff);
         if let Some(spec) = self.spec(name) {
             spec.stats.add_restart();
@@ -240,6 +265,7 @@ impl Actor for Supervisor {
             running: HashMap::new(),
             history: HashMap::new(),
             backoff: HashMap::new(),
+            started: HashMap::new(),
             stopping: false,
         })
     }
@@ -324,5 +350,50 @@ impl Actor for Supervisor {
             _ => {}
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_back_off_doubles_to_its_cap_and_starts_over_after_a_long_run() {
+        let policy = RestartPolicy {
+            initial_backoff_ms: 100,
+            max_backoff_ms: 500,
+            backoff_reset_s: 10.0,
+            ..RestartPolicy::default()
+        };
+        let short = Duration::from_secs(1);
+        let mut waits = Vec::new();
+        let mut previous = None;
+        for _ in 0..5 {
+            let wait = policy.next_backoff(previous, short);
+            waits.push(wait.as_millis());
+            previous = Some(wait);
+        }
+        assert_eq!(waits, [100, 200, 400, 500, 500]);
+        assert_eq!(
+            policy.next_backoff(previous, Duration::from_secs(10)),
+            Duration::from_millis(100)
+        );
+        assert_eq!(
+            policy.next_backoff(previous, Duration::from_millis(9_999)),
+            Duration::from_millis(500)
+        );
+    }
+
+    #[test]
+    fn the_reset_period_is_bounded() {
+        let policy = RestartPolicy {
+            backoff_reset_s: 0.5,
+            ..RestartPolicy::default()
+        };
+        let error = policy.validate().unwrap_err().to_string();
+        assert_eq!(
+            error,
+            "supervision.backoff_reset_s = 0.5: must be 1 to 86400 s"
+        );
     }
 }

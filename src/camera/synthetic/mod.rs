@@ -50,6 +50,12 @@ pub struct SyntheticConfig {
     pub light_direction: [f64; 3],
     /// Share of light that comes from everywhere (0..1) rather than from the lamp.
     pub ambient: f64,
+    /// How much later than the left eye the right eye captures, milliseconds (0 to
+    /// 1000): two free-running webcams are out of phase by anything up to a period.
+    pub right_delay_ms: f64,
+    /// The right eye's frame rate, frames a second (above 0, at most 240); unset: the
+    /// scenario's rate, as the left eye's. Two webcams at one nominal rate differ a little.
+    pub right_fps: Option<f64>,
 }
 
 impl Default for SyntheticConfig {
@@ -63,6 +69,8 @@ impl Default for SyntheticConfig {
             shadows: true,
             light_direction: [-0.3, -0.4, 1.0],
             ambient: 0.35,
+            right_delay_ms: 0.0,
+            right_fps: None,
         }
     }
 }
@@ -84,6 +92,8 @@ pub enum SyntheticConfigError {
 pub const MAX_NOISE_SIGMA: f64 = 64.0;
 /// Highest channel gain accepted.
 pub const MAX_GAIN: f64 = 4.0;
+/// Longest right-eye delay accepted, milliseconds: beyond it the eyes see different moments.
+pub const MAX_RIGHT_DELAY_MS: f64 = 1_000.0;
 
 impl SyntheticConfig {
     /// Checks the ranges (the renderer would draw nonsense outside them).
@@ -125,13 +135,98 @@ impl SyntheticConfig {
                 format!("{} is not between 0 and 1", self.ambient),
             );
         }
+        if !(self.right_delay_ms.is_finite()
+            && (0.0..=MAX_RIGHT_DELAY_MS).contains(&self.right_delay_ms))
+        {
+            return bad(
+                "right_delay_ms",
+                format!(
+                    "{} is not between 0 and {MAX_RIGHT_DELAY_MS}",
+                    self.right_delay_ms
+                ),
+            );
+        }
+        let max_fps = f64::from(crate::camera::config::MAX_FPS);
+        if let Some(fps) = self
+            .right_fps
+            .filter(|f| !(f.is_finite() && *f > 0.0 && *f <= max_fps))
+        {
+            return bad(
+                "right_fps",
+                format!("{fps} must be above 0 and at most {max_fps}"),
+            );
+        }
         Ok(())
+    }
+}
+
+/// When one eye of the synthetic world captures: frame `k` at `delay + k / fps`.
+/// The left eye runs at the scenario's rate with no delay; the right one may lag it
+/// and run at a rate of its own (`right_delay_ms`, `right_fps`), as free-running
+/// webcams do.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EyeTiming {
+    /// Frames a second.
+    pub fps: f64,
+    /// The capture time of frame 0.
+    pub delay: Seconds,
+}
+
+impl EyeTiming {
+    /// The timing of `camera` under `config` for a scenario played at `scenario_fps`.
+    pub fn of(camera: CameraId, config: &SyntheticConfig, scenario_fps: f64) -> Self {
+        match camera {
+            CameraId::Left => Self {
+                fps: scenario_fps,
+                delay: Seconds(0.0),
+            },
+            CameraId::Right => Self {
+                fps: config.right_fps.unwrap_or(scenario_fps),
+                delay: Seconds(config.right_delay_ms / 1_000.0),
+            },
+        }
+    }
+
+    /// Whether frame `k` is the scenario's own frame `k` (no delay, the scenario's rate).
+    fn in_step(&self, scenario_fps: f64) -> bool {
+        self.delay.0 == 0.0 && self.fps == scenario_fps
+    }
+
+    /// The capture time of frame `index`.
+    pub fn captured_at(&self, index: u64) -> SessionTime {
+        SessionTime(self.delay.0 + index as f64 / self.fps)
+    }
+
+    /// The first frame captured at or after `t`.
+    pub fn first_index_from(&self, t: SessionTime) -> u64 {
+        ((t.0 - self.delay.0).max(0.0) * self.fps).ceil() as u64
+    }
+
+    /// The last frame captured by `t` (0 before the first).
+    pub fn due_by(&self, t: Seconds) -> u64 {
+        ((t.0 - self.delay.0).max(0.0) * self.fps).floor() as u64
+    }
+
+    /// Frame `index`'s time in `scenario`'s loop; `None` past the scenario's end when
+    /// it does not loop.
+    pub fn scene_time(&self, scenario: &Scenario, index: u64, looping: bool) -> Option<Seconds> {
+        let per_loop = scenario.frame_count().max(1);
+        if self.in_step(scenario.fps) {
+            // Exactly the scenario's frame times, as the eyes in step always had.
+            return (looping || index < per_loop).then(|| scenario.frame_time(index % per_loop));
+        }
+        let loop_length = per_loop as f64 / scenario.fps;
+        let t = self.captured_at(index).0;
+        if !looping && t >= loop_length {
+            return None;
+        }
+        Some(Seconds(t.rem_euclid(loop_length)))
     }
 }
 
 /// One eye of the synthetic world, as a frame source.
 ///
-/// Frame `k` shows the scene at `k / fps`. Without looping the stream ends after
+/// Frame `k` shows the scene at its capture time (see [`EyeTiming`]). Without looping the stream ends after
 /// the scenario's last frame; looping plays it again and again while the capture
 /// time (and the frame sequence number) runs on. Paced sources deliver frames at the
 /// scenario's rate in real time (the service), skipping frames when rendering falls
@@ -140,6 +235,7 @@ pub struct SyntheticCamera {
     scenario: Arc<Scenario>,
     renderer: EyeRenderer,
     camera: CameraId,
+    timing: EyeTiming,
     next_index: u64,
     looping: bool,
     paced_since: Option<Instant>,
@@ -157,10 +253,12 @@ impl SyntheticCamera {
         camera: CameraId,
     ) -> SyntheticCamera {
         let renderer = EyeRenderer::new(&rig, camera, &config, scenario.seed);
+        let timing = EyeTiming::of(camera, &config, scenario.fps);
         SyntheticCamera {
             scenario,
             renderer,
             camera,
+            timing,
             next_index: 0,
             looping: false,
             paced_since: None,
@@ -188,7 +286,7 @@ impl SyntheticCamera {
     pub fn on_clock(mut self, clock: &crate::camera::clock::SessionClock) -> Self {
         self.paced = true;
         self.paced_since = Some(clock.start());
-        self.next_index = (clock.now().0.max(0.0) * self.scenario.fps).ceil() as u64;
+        self.next_index = self.timing.first_index_from(clock.now());
         self
     }
 
@@ -218,8 +316,14 @@ impl CameraSource for SyntheticCamera {
         )
     }
 
+    fn status(&self) -> crate::camera::SourceStatus {
+        crate::camera::SourceStatus {
+            frame_interval: Some(Seconds(1.0 / self.timing.fps)),
+            ..crate::camera::SourceStatus::default()
+        }
+    }
+
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
-        let per_loop = self.scenario.frame_count();
         let mut index = self.next_index;
         let paced_since = self
             .paced
@@ -229,29 +333,26 @@ impl CameraSource for SyntheticCamera {
             // real camera's consumer would: both eyes stay on the frame due now, so
             // their capture times keep pairing. Played frame by frame instead, the
             // slower eye would fall further behind the other until no pair matched.
-            let due_now = (start.elapsed().as_secs_f64() * self.scenario.fps).floor() as u64;
+            let due_now = self.timing.due_by(Seconds(start.elapsed().as_secs_f64()));
             index = index.max(due_now);
         }
-        if !self.looping && index >= per_loop {
+        let Some(scene_time) = self.timing.scene_time(&self.scenario, index, self.looping) else {
             return Ok(None);
-        }
-        let scene_index = index % per_loop.max(1);
-        let captured_at = SessionTime(index as f64 / self.scenario.fps);
+        };
+        let captured_at = self.timing.captured_at(index);
         if let Some(start) = paced_since {
             let due = start + Duration::from_secs_f64(captured_at.0);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
             }
         }
-        let state = self
-            .scenario
-            .state_at(self.scenario.frame_time(scene_index));
+        let state = self.scenario.state_at(scene_time);
         let view = self
             .renderer
             .render(&self.scenario, &state, index, captured_at)
             .map_err(|e| CameraError::BadFrame {
                 camera: self.camera,
-                reason: e.to_string(),
+                fault: e.into(),
             })?;
         self.next_index = index + 1;
         self.last_state = Some(state);

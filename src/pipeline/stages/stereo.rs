@@ -3,6 +3,7 @@
 use super::objecter::Tracked;
 use crate::pipeline::assemble::names;
 use crate::pipeline::flow::Tagged;
+use crate::pipeline::live::CaptureFigures;
 use crate::pipeline::pairing::{PairTolerance, Pairer};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::pipeline::stats::StageStats;
@@ -21,21 +22,25 @@ pub struct StereoStage {
     pairer: Pairer<Tagged<Tracked>>,
     out: Inlet<StereoPercepts>,
     stats: Arc<StageStats>,
+    figures: Arc<CaptureFigures>,
 }
 
 impl StereoStage {
     /// A stereo stage; frames with no partner within `pair_tolerance` are dropped.
+    /// The pairs' skews and drops go to `figures`.
     pub fn new(
         matcher: StereoMatcher,
         pair_tolerance: PairTolerance,
         out: Inlet<StereoPercepts>,
         stats: Arc<StageStats>,
+        figures: Arc<CaptureFigures>,
     ) -> Self {
         Self {
             matcher,
             pairer: Pairer::new(pair_tolerance),
             out,
             stats,
+            figures,
         }
     }
 }
@@ -45,8 +50,18 @@ impl Stage for StereoStage {
 
     fn process(&mut self, _index: usize, input: Tagged<Tracked>) -> Result<(), StageError> {
         let (eye, t) = (input.value.camera, input.value.t);
+        self.pairer
+            .set_negotiated_period(eye, self.figures.frame_interval(eye));
         let settled = self.pairer.push(eye, t, input);
         self.stats.add_dropped(settled.dropped as u64);
+        self.figures
+            .update_pairing(|figures| figures.note(&settled, &self.pairer));
+        // In lossless runs an eye delivers its next frame only once its last one's
+        // credit is back; the frames the pairer holds waiting for that next frame
+        // must give theirs up, or neither eye would ever deliver again.
+        for held in self.pairer.awaited_mut() {
+            held.release_credits();
+        }
         let matcher = &self.matcher;
         for pair in settled.pairs {
             metrics::histogram!(PAIR_SKEW_METRIC).record(pair.skew.0.abs());
@@ -92,6 +107,7 @@ mod tests {
             PairTolerance::Derived,
             out.inlet(0),
             Arc::clone(&stats),
+            Arc::new(CaptureFigures::default()),
         );
         let recorder = PrometheusBuilder::new().build_recorder();
         let handle = recorder.handle();

@@ -2,6 +2,8 @@
 
 use crate::frame::CameraId;
 use crate::pipeline::assemble::names;
+use crate::pipeline::live::EyeSnapshot;
+use crate::pipeline::pairing::PairingSnapshot;
 use crate::server::AppState;
 use crate::server::error::{ApiError, ErrorBody};
 use crate::server::metrics::{install, push_gauge, push_help};
@@ -30,6 +32,12 @@ pub struct Health {
     /// Seconds since the situation model last took a stereo pair's percepts (absent:
     /// never).
     pub percept_age_s: Option<f64>,
+    /// The stereo pairing: pairs made, frames dropped, tolerance, frame period, and
+    /// how far apart in capture time the recent pairs' frames were.
+    pub pairing: PairingSnapshot,
+    /// Each eye's capture, left first: bad frames skipped, frames the driver lost,
+    /// the negotiated frame interval, the V4L2 controls in force.
+    pub cameras: Vec<EyeSnapshot>,
 }
 
 /// A camera or the percepts older than this make the pipeline not ready: a frozen or
@@ -103,6 +111,8 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
         left_frame_age_s: frame_age(&state, CameraId::Left).map(|d| d.as_secs_f64()),
         right_frame_age_s: frame_age(&state, CameraId::Right).map(|d| d.as_secs_f64()),
         percept_age_s: percept_age(&state).map(|d| d.as_secs_f64()),
+        pairing: state.live().capture.pairing(),
+        cameras: state.live().capture.eyes(),
     })
 }
 
