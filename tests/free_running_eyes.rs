@@ -63,7 +63,9 @@ fn assert_scores_as_in_step(label: &str, scenario: &Scenario, run: &SimulationRu
     assert!(s.precision >= MIN_PRECISION, "{report}");
     assert!(s.recall >= MIN_RECALL, "{report}");
     assert!(s.timing_error_s <= MAX_TIMING_ERROR_S, "{report}");
-    stage(run, names::STEREO).dropped
+    let dropped = stage(run, names::STEREO).dropped;
+    eprintln!("{report}; the stereo stage dropped {dropped}");
+    dropped
 }
 
 #[test]

@@ -306,7 +306,7 @@ pub fn check_control_value(value: i64, range: ControlRange) -> Result<(), String
         ));
     }
     let step = step.max(1);
-    if (value - minimum).unsigned_abs() % step != 0 {
+    if !(value - minimum).unsigned_abs().is_multiple_of(step) {
         return Err(format!(
             "{value} is not one of the camera's steps ({minimum}, {}, ... by {step})",
             minimum.saturating_add(step as i64)
