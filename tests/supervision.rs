@@ -476,14 +476,13 @@ async fn repeated_device_errors_grow_the_back_off_and_good_frames_reset_it() {
     for (wait, nominal) in waits.iter().zip(nominal) {
         assert!(*wait >= nominal, "waits {waits:?} against {nominal}");
     }
+    // Each wait is at least its nominal figure (checked above); scheduling delays under
+    // load only lengthen them (the first restart has been seen 450 ms late).
     assert!(
-        waits[1] > waits[0] && waits[2] > waits[1] && waits[3] > waits[2],
+        waits[2] > waits[1] && waits[3] > waits[2],
         "the back-off did not grow: {waits:?}"
     );
-    // Without the reset the fifth wait would be the cap, 800 ms.
-    assert!(waits[4] < 500, "the back-off did not reset: {waits:?}");
-    assert!(
-        waits[5] > waits[4],
-        "it grows again after the reset: {waits:?}"
-    );
+    // Without the reset the fifth wait would be the cap, at least 800 ms; after it the
+    // back-off grows again from the first wait (the sixth is at least 200 ms).
+    assert!(waits[4] < 800, "the back-off did not reset: {waits:?}");
 }
