@@ -159,6 +159,7 @@ fn bench_segment(c: &mut Criterion) {
         block: 1,
         min_area_blocks: 4,
         refine_pixels: false,
+        ..SegmenterConfig::default()
     })
     .expect("block 1 is valid");
     let mut group = c.benchmark_group("labelling/144x96");

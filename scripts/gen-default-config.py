@@ -9,7 +9,7 @@ SECTIONS = {
     "cameras": "CameraConfig", "cameras.synthetic": "SyntheticConfig", "cameras.v4l": "V4lSettings",
     "cameras.v4l.left": "V4lDevice", "cameras.v4l.right": "V4lDevice", "cameras.replay": "ReplaySettings",
     "cameras.retry": "RetryPolicy", "rig": "RigConfig", "models": "ModelsConfig",
-    "segmenter": "SegmenterConfig", "endpoint": "EndpointConfig", "stereo": "StereoConfig",
+    "segmenter": "SegmenterConfig", "segmenter.cloth": "ClothConfig", "endpoint": "EndpointConfig", "stereo": "StereoConfig",
     "situation": "SituationConfig", "situation.objecter": "ObjecterConfig", "events": "EventsConfig",
     "storage": "StoreConfig", "pipeline": "PipelineConfig", "supervision": "RestartPolicy",
     "logging": "LoggingConfig", "server": "ServerConfig",

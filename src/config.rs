@@ -180,6 +180,10 @@ impl Config {
             .map_err(|e| bad(e.to_string()))?;
         crate::vision::segmenter::Segmenter::new(self.segmenter.clone())
             .map_err(|e| bad(format!("segmenter: {e}")))?;
+        self.segmenter
+            .cloth
+            .validate()
+            .map_err(|e| bad(e.to_string()))?;
         self.endpoint.validate().map_err(|e| bad(e.to_string()))?;
         self.stereo.validate().map_err(|e| bad(e.to_string()))?;
         self.situation.validate().map_err(|e| bad(e.to_string()))?;

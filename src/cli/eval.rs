@@ -65,6 +65,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         block: args.block,
         min_area_blocks: args.min_area_blocks,
         refine_pixels: false,
+        ..SegmenterConfig::default()
     })?;
     let pairs = args.data.pairs()?;
     let mut raw_total = Confusion::default();

@@ -122,6 +122,7 @@ pub fn run(args: SegmentArgs) -> anyhow::Result<()> {
         min_area_blocks: args.min_area,
         // The seed's block-level regions: what the OpenCV peer is compared with.
         refine_pixels: false,
+        ..SegmenterConfig::default()
     };
     let mut segmenter = Segmenter::new(config.clone()).context("bad segmenter settings")?;
     let paths = list_frames(&args.frames)?;

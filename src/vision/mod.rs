@@ -1,8 +1,9 @@
 //! The seed's vision algorithms as plain modules: no actors, no I/O.
 //!
-//! colour model → decision table → segmenter (blocks, regions, ellipses) → hand
+//! colour model → decision table (adapted to the learned table cloth) → segmenter (blocks, regions, ellipses) → hand
 //! endpoint → stereo matching and triangulation → inclination.
 
+pub mod cloth_model;
 pub mod colour_model;
 pub mod decision_table;
 pub mod endpoint;

@@ -26,6 +26,7 @@ pub use refine::{FinePixels, refine};
 
 use crate::frame::Frame;
 use crate::units::{PixelPoint, Rgb8};
+use crate::vision::cloth_model::ClothConfig;
 use crate::vision::decision_table::DecisionTable;
 use crate::vision::region::{Ellipse, PixelBox, Region};
 use kernels::{FAST_TABLE_CELLS, FastTable, IndexKernel, RGB_BYTES, VoteFrame};
@@ -64,6 +65,9 @@ pub struct SegmenterConfig {
     /// block, which stereo turns into centimetres of depth. Off, regions are exactly
     /// the seed's (and the OpenCV peer's) block-level ones.
     pub refine_pixels: bool,
+    /// `[segmenter.cloth]`: the table cloth learned online from each eye and made
+    /// background in its tables (`vision::cloth_model`).
+    pub cloth: ClothConfig,
 }
 
 impl Default for SegmenterConfig {
@@ -72,6 +76,7 @@ impl Default for SegmenterConfig {
             block: 5,
             min_area_blocks: 4,
             refine_pixels: true,
+            cloth: ClothConfig::default(),
         }
     }
 }

@@ -47,6 +47,7 @@ fn config(block: u32, min_area_blocks: u32) -> SegmenterConfig {
         block,
         min_area_blocks,
         refine_pixels: false,
+        ..SegmenterConfig::default()
     }
 }
 

@@ -1,0 +1,101 @@
+//! The shipped touch and pick-and-place scenes laid on the cloths and under the lights
+//! the colour models were not trained on (they know the navy cloth under the default
+//! light only, as a user's would). Each runs through the whole pipeline
+//! (`simulation::simulate`) and is scored against the scene's own `[[expect]]`, which
+//! come from its geometry and do not depend on the cloth or the light: no object made
+//! up from the cloth, every expected event found, no motion of an object that stays.
+//!
+//! `cargo test --test unknown_conditions -- --nocapture` prints each run's figures.
+
+use chrono::{DateTime, Utc};
+use ripley::camera::synthetic::Scenario;
+use ripley::config::Config;
+use ripley::memory::event::{Event, EventKind, ThingKind};
+use ripley::simulation::{SimulationRun, score, simulate};
+use std::path::Path;
+
+const MIN_PRECISION: f64 = 0.95;
+const MIN_RECALL: f64 = 0.95;
+const SESSION_START: &str = "2026-01-01T12:00:00Z";
+
+/// Runs config/scenarios/`name`.toml with `conditions` (a `[conditions]` table's body)
+/// and checks it against its truth.
+fn run(name: &str, label: &str, conditions: &str) {
+    let shipped = Path::new("config/scenarios").join(format!("{name}.toml"));
+    let text = std::fs::read_to_string(&shipped).expect("shipped scenario");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join(format!("{name}-{label}.toml"));
+    std::fs::write(&path, format!("{text}\n[conditions]\n{conditions}\n")).expect("write scene");
+    let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{name} {label}: {e}"));
+    let config = Config::load(Path::new("config/default.toml")).expect("shipped config loads");
+    let start: DateTime<Utc> = SESSION_START.parse().expect("a valid RFC 3339 time");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let db = dir.path().join("run.db");
+    let SimulationRun { events, .. } = runtime
+        .block_on(simulate(&config, &path, &db, start))
+        .unwrap_or_else(|e| panic!("simulating {name} {label}: {e}"));
+    let s = score(&scenario, &events);
+    let report = format!(
+        "{name} on {label}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
+        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
+    );
+    eprintln!("{report}");
+    let objects_appeared = events
+        .iter()
+        .filter(|e| e.kind == EventKind::Appeared && e.subject.kind == ThingKind::Object)
+        .count();
+    assert_eq!(
+        objects_appeared,
+        scenario.objects.len(),
+        "objects made up or lost: {report}"
+    );
+    assert!(s.expected > 0, "{report}");
+    assert!(s.precision >= MIN_PRECISION, "{report}");
+    assert!(s.recall >= MIN_RECALL, "{report}");
+    let object_motion = |e: &&Event| {
+        e.subject.kind == ThingKind::Object
+            && matches!(
+                e.kind,
+                EventKind::StartedMoving
+                    | EventKind::StoppedMoving
+                    | EventKind::MovingUp
+                    | EventKind::MovingDown
+            )
+    };
+    if name == "touch" {
+        let motion: Vec<&Event> = events.iter().filter(object_motion).collect();
+        assert!(motion.is_empty(), "no object moves in {name}: {motion:#?}");
+    }
+}
+
+#[test]
+fn touch_on_the_grey_cloth() {
+    run("touch", "grey", "cloth = \"grey\"");
+}
+
+#[test]
+fn touch_on_the_dark_green_cloth_in_cool_light() {
+    run(
+        "touch",
+        "dark-green-cool",
+        "cloth = \"dark_green\"\ntemperature_k = 8000",
+    );
+}
+
+#[test]
+fn pick_and_place_on_the_grey_cloth_in_dim_light() {
+    run("pick-place", "grey-dim", "cloth = \"grey\"\nlight = 0.6");
+}
+
+#[test]
+fn touch_in_dim_drifting_light_with_a_tinged_eye() {
+    run(
+        "touch",
+        "dim-drift-tinge",
+        "light = 0.6\ndrift = 0.3\nright_tinge = [1.06, 0.95, 0.97]",
+    );
+}
