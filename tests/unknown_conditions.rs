@@ -7,16 +7,15 @@
 //!
 //! `cargo test --test unknown_conditions -- --nocapture` prints each run's figures.
 
-use chrono::{DateTime, Utc};
+mod common;
+
 use ripley::camera::synthetic::Scenario;
-use ripley::config::Config;
 use ripley::memory::event::{Event, EventKind, ThingKind};
-use ripley::simulation::{SimulationRun, score, simulate};
+use ripley::simulation::{SimulationRun, score};
 use std::path::Path;
 
 const MIN_PRECISION: f64 = 0.95;
 const MIN_RECALL: f64 = 0.95;
-const SESSION_START: &str = "2026-01-01T12:00:00Z";
 
 /// Runs config/scenarios/`name`.toml with `conditions` (a `[conditions]` table's body)
 /// and checks it against its truth.
@@ -27,17 +26,8 @@ fn run(name: &str, label: &str, conditions: &str) {
     let path = dir.path().join(format!("{name}-{label}.toml"));
     std::fs::write(&path, format!("{text}\n[conditions]\n{conditions}\n")).expect("write scene");
     let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{name} {label}: {e}"));
-    let config = Config::load(Path::new("config/default.toml")).expect("shipped config loads");
-    let start: DateTime<Utc> = SESSION_START.parse().expect("a valid RFC 3339 time");
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    let db = dir.path().join("run.db");
-    let SimulationRun { events, .. } = runtime
-        .block_on(simulate(&config, &path, &db, start))
-        .unwrap_or_else(|e| panic!("simulating {name} {label}: {e}"));
+    let SimulationRun { events, .. } =
+        common::simulate_with_shipped_config(&path, &dir.path().join("run.db"));
     let s = score(&scenario, &events);
     let report = format!(
         "{name} on {label}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",

@@ -222,7 +222,7 @@ impl ClothModel {
             }
         }
         let refresh = u64::from(self.config.refresh_frames.max(1));
-        if self.frames_seen % refresh == 0 {
+        if self.frames_seen.is_multiple_of(refresh) {
             self.find_mode();
         }
         self.frames_seen += 1;

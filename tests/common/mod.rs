@@ -130,3 +130,25 @@ pub fn stored_moments(db: &Path) -> Vec<Moment> {
     rows.map(|json| serde_json::from_str(&json.expect("a row")).expect("a stored moment parses"))
         .collect()
 }
+
+/// Runs the scenario file `scenario` through the whole pipeline with the shipped config
+/// (`simulation::simulate`, the path of `ripley simulate`) into the store file `db`,
+/// the session starting at the fixed `2026-01-01T12:00:00Z`.
+pub fn simulate_with_shipped_config(
+    scenario: &Path,
+    db: &Path,
+) -> ripley::simulation::SimulationRun {
+    let config = ripley::config::Config::load(Path::new("config/default.toml"))
+        .expect("shipped config loads");
+    let start: chrono::DateTime<chrono::Utc> = "2026-01-01T12:00:00Z"
+        .parse()
+        .expect("a valid RFC 3339 time");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    runtime
+        .block_on(ripley::simulation::simulate(&config, scenario, db, start))
+        .unwrap_or_else(|e| panic!("simulating {}: {e}", scenario.display()))
+}
