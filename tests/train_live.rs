@@ -53,6 +53,10 @@ async fn live_training_round_trip_swaps_and_saves_the_model() {
             .args(["serve", "--bind", &bind, "--data-dir"])
             .arg(work.path().join("data"))
             .env("RIPLEY__MODELS__DIR", &models)
+            // The model trained here calls the whole view hand, the sign that the swap
+            // took effect; the cloth learned online would make the cloth background in
+            // it again.
+            .env("RIPLEY__SEGMENTER__CLOTH__ENABLED", "false")
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
