@@ -108,6 +108,58 @@ async fn a_conversation_carries_its_referent() {
 }
 
 #[tokio::test]
+async fn a_conversation_follows_up_its_last_question() {
+    let mut server = TestServer::start(ServerConfig::default()).await;
+    server.generate(16);
+    let ask = |question: &str, conversation: Option<&str>| {
+        let mut body = json!({ "question": question });
+        if let Some(id) = conversation {
+            body["conversation"] = json!(id);
+        }
+        body
+    };
+    let (status, first) = post(
+        &server,
+        "/v1/ask",
+        ask("did I touch the blue box", Some("f-1")),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{first}");
+    assert_eq!(first["value"]["yes"], true, "{first}");
+    let (_, other) = post(&server, "/v1/ask", ask("and the green ball?", Some("f-1"))).await;
+    assert_eq!(other["understood"]["query"]["ask"], "yes_no", "{other}");
+    assert_eq!(
+        other["understood"]["query"]["event"]["target"]["colour"], "green",
+        "{other}"
+    );
+    assert_eq!(other["value"]["yes"], true, "{other}");
+    let (_, when) = post(&server, "/v1/ask", ask("when?", Some("f-1"))).await;
+    assert_eq!(when["value"]["kind"], "time", "{when}");
+    // The query a follow-up was read as, sent typed, gives the same answer.
+    let (_, typed) = post(
+        &server,
+        "/v1/query",
+        json!({"query": when["understood"]["query"].clone()}),
+    )
+    .await;
+    assert_eq!(typed["value"], when["value"]);
+    // With no question before it, or no conversation at all, it is a 422 saying so.
+    for conversation in [Some("f-2"), None] {
+        let (status, body) = post(&server, "/v1/ask", ask("when?", conversation)).await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+        assert_eq!(body["error"]["code"], "no_previous_question", "{body}");
+        assert!(
+            body["error"]["message"]
+                .as_str()
+                .unwrap()
+                .contains("follows up a previous question"),
+            "{body}"
+        );
+    }
+    server.stop().await;
+}
+
+#[tokio::test]
 async fn words_not_understood_get_a_422_naming_them() {
     let mut server = TestServer::start(ServerConfig::default()).await;
     server.generate(8);

@@ -545,8 +545,9 @@ fn questions_get_the_same_reply_from_the_store_and_from_memory() {
 
 // ---- the kinds of question of the dialogue, over the same remembered scene ----
 
+use ripley::ask::conversation::FollowUpError;
 use ripley::ask::trigger::TriggerBook;
-use ripley::ask::{Heard, Value, arm_trigger, hear, parse};
+use ripley::ask::{Heard, Recall, Value, arm_trigger, evaluate, hear, parse};
 use ripley::situation::moment::ObjectId;
 
 /// The scene, and a stored moment from before the green ball was carried: it sat in
@@ -710,7 +711,12 @@ fn durations_and_places() {
     );
     let start = ask_ok(&memory, "where was the green one at the start");
     assert!(start.answer.contains("in the middle"), "{}", start.answer);
-    let reply = hear("where was it before I moved it", &memory, &[ObjectId(1)]).unwrap();
+    let reply = hear(
+        "where was it before I moved it",
+        &memory,
+        &recall_of(&[ObjectId(1)]),
+    )
+    .unwrap();
     let Heard::Answer(before) = reply else {
         panic!("not a question")
     };
@@ -752,8 +758,16 @@ fn counts_with_attributes_and_histories() {
     }
 }
 
+/// A conversation that spoke of `focus` last, and asked nothing before.
+fn recall_of(focus: &[ObjectId]) -> Recall {
+    Recall {
+        focus: focus.to_vec(),
+        ..Recall::default()
+    }
+}
+
 fn heard(memory: &InMemory, text: &str, focus: &[ObjectId]) -> Reply {
-    match hear(text, memory, focus) {
+    match hear(text, memory, &recall_of(focus)) {
         Ok(Heard::Answer(reply)) => *reply,
         other => panic!("{text}: {other:?}"),
     }
@@ -1139,4 +1153,458 @@ fn starting_and_stopping_name_the_two_ends_of_a_happening() {
     assert!(!yes(&memory, "did I stop touching the blue cylinder"));
     // "stop" alone is still the verb of stopping.
     assert_eq!(asked(&ask_ok(&memory, "when did I stop")), Asked::When);
+}
+
+/// The replies to `turns` asked one after another in one conversation, as a dialogue
+/// system asks them: each reply is what the next turn follows up.
+fn conversation(memory: &InMemory, turns: &[&str]) -> Vec<Result<Reply, AskError>> {
+    let mut recall = Recall::default();
+    turns
+        .iter()
+        .map(|turn| match hear(turn, memory, &recall) {
+            Ok(Heard::Answer(reply)) => {
+                recall.after(&reply);
+                Ok(*reply)
+            }
+            Ok(Heard::Trigger(_)) => panic!("{turn}: heard as a command"),
+            Err(e) => Err(e),
+        })
+        .collect()
+}
+
+/// The last reply of a conversation, which must be answered.
+fn last_reply(memory: &InMemory, turns: &[&str]) -> Reply {
+    match conversation(memory, turns).pop() {
+        Some(Ok(reply)) => reply,
+        other => panic!("{turns:?}: {other:?}"),
+    }
+}
+
+fn time_of(reply: &Reply) -> f64 {
+    match reply.value {
+        Value::Time { t_s, .. } => t_s,
+        ref other => panic!("{}: not a time: {other:?}", reply.understood.words),
+    }
+}
+
+#[test]
+fn the_first_last_and_nth_occurrence_of_a_happening() {
+    let memory = scene();
+    // The red box was touched at 20 s (ev-10) and at 30 s (ev-14).
+    for (question, t, event) in [
+        ("when did I first touch the red box", 20.0, 10),
+        ("When did I last tap the red one?", 30.0, 14),
+        ("when was the first time I touched the big box", 20.0, 10),
+        (
+            "so when did i touch the red box for the second time",
+            30.0,
+            14,
+        ),
+        ("when did I tuch the red one the last time", 30.0, 14),
+        ("when did I touch the box first?", 20.0, 10),
+        (
+            "at what time did I touch the red thing the 2nd time",
+            30.0,
+            14,
+        ),
+    ] {
+        let reply = ask_ok(&memory, question);
+        assert_eq!(time_of(&reply), t, "{question}: {}", reply.answer);
+        assert_eq!(event_ids(&reply), [EventId(event)], "{question}");
+        assert!(reply.answer.contains("of two times"), "{}", reply.answer);
+    }
+    let third = ask_ok(&memory, "when did I touch the red box a third time");
+    assert_eq!(third.outcome, Outcome::NotFound, "{}", third.answer);
+    assert!(third.answer.contains("twice"), "{}", third.answer);
+    let only = ask_ok(&memory, "when did I first pick up the green ball");
+    assert_eq!(time_of(&only), 12.0);
+    assert!(only.answer.contains("the only time"), "{}", only.answer);
+    // The occurrence is part of the typed query, and the typed query says the same.
+    let query = only.understood.query.clone().unwrap();
+    assert_eq!(
+        serde_json::to_value(&query).unwrap()["event"]["occurrence"],
+        "first"
+    );
+    assert_eq!(evaluate(&query, &memory, &[]).unwrap().value, only.value);
+    for (question, want) in [
+        ("how many times did I touch the red box", 2),
+        ("How many times have I tapped the big red one?", 2),
+        ("how often did I pick up the green ball", 1),
+    ] {
+        assert_eq!(
+            value(&memory, question),
+            Value::Count { count: want },
+            "{question}"
+        );
+    }
+    // "which one did I first touch" asks for the object of that occurrence.
+    for question in ["which one did I first touch", "what did I touch first"] {
+        assert_eq!(objects(&value(&memory, question)), [1], "{question}");
+    }
+    assert_eq!(objects(&value(&memory, "which did I last touch")), [2]);
+}
+
+#[test]
+fn a_follow_up_asks_the_previous_question_again_about_another_object() {
+    let memory = scene();
+    for (turns, want) in [
+        (
+            &["did I touch the green ball", "and the blue one?"][..],
+            false,
+        ),
+        (
+            &["Did I touch the blue cylinder?", "what about the red box"],
+            true,
+        ),
+        (
+            &["did I pick up the green one", "how about the red one then"],
+            false,
+        ),
+        (
+            &[
+                "did you see me point at the blue one",
+                "same for the cylinder",
+            ],
+            true,
+        ),
+        (
+            &[
+                "did I touch the green ball",
+                "and the red one?",
+                "And the blue one?",
+            ],
+            false,
+        ),
+        (
+            &[
+                "was the green ball moved",
+                "OK, what about the red box then?",
+            ],
+            false,
+        ),
+    ] {
+        let reply = last_reply(&memory, turns);
+        assert_eq!(
+            reply.value,
+            Value::YesNo { yes: want },
+            "{turns:?}: {}",
+            reply.answer
+        );
+        assert_eq!(
+            reply.understood.query.as_ref().unwrap().ask,
+            Asked::YesNo,
+            "{turns:?}: the same question"
+        );
+    }
+    let colour = last_reply(&memory, &["what colour is the ball", "and the box?"]);
+    assert!(
+        matches!(colour.value, Value::Attribute { ref value, .. } if value == "red"),
+        "{colour:?}"
+    );
+    let side = last_reply(&memory, &["is the ball on my left", "what about the box"]);
+    assert_eq!(side.value, Value::YesNo { yes: false }, "{}", side.answer);
+    let where_is = last_reply(&memory, &["where is the red box", "and the green one"]);
+    assert_eq!(objects(&where_is.value), [1]);
+    // Without "and" or "what about" a bare description is which one it is.
+    let bare = last_reply(
+        &memory,
+        &["did I touch the green ball", "the smallest one?"],
+    );
+    assert_eq!(objects(&bare.value), [1]);
+    assert_eq!(asked(&bare), Asked::Which);
+}
+
+#[test]
+fn a_bare_question_word_asks_the_previous_happening_anew() {
+    let memory = scene();
+    let turns = [
+        "did I pick up the green ball",
+        "when?",
+        "how long?",
+        "where?",
+    ];
+    let replies: Vec<Reply> = conversation(&memory, &turns)
+        .into_iter()
+        .map(|r| r.unwrap())
+        .collect();
+    assert_eq!(time_of(&replies[1]), 12.0, "{}", replies[1].answer);
+    assert!(
+        matches!(replies[2].value, Value::Duration { seconds, .. } if (seconds - 3.0).abs() < 1e-9),
+        "{:?}",
+        replies[2].value
+    );
+    assert!(
+        matches!(
+            replies[3].value,
+            Value::Place {
+                object: Some(ObjectId(1)),
+                ..
+            }
+        ),
+        "{:?}",
+        replies[3].value
+    );
+    let pointed = last_reply(&memory, &["did I point at the blue one", "how long for?"]);
+    assert!(
+        matches!(pointed.value, Value::Duration { seconds, .. } if (seconds - 3.0).abs() < 1e-9),
+        "{:?}",
+        pointed.value
+    );
+    let which = last_reply(&memory, &["did I touch something", "which one?"]);
+    assert_eq!(objects(&which.value), [1, 2], "{}", which.answer);
+    let since = last_reply(&memory, &["am I touching the red box", "since when?"]);
+    assert_eq!(time_of(&since), 30.0, "{}", since.answer);
+    let often = last_reply(&memory, &["did I touch the red one", "how often?"]);
+    assert_eq!(often.value, Value::Count { count: 2 });
+    let Err(AskError::FollowUp(FollowUpError::NoPreviousQuestion { said })) =
+        conversation(&memory, &["when?"]).remove(0)
+    else {
+        panic!("a follow-up with nothing before it was answered")
+    };
+    assert_eq!(said, "when?");
+    assert!(matches!(
+        conversation(&memory, &["and the yellow one?"]).remove(0),
+        Err(AskError::FollowUp(FollowUpError::NoPreviousQuestion { .. }))
+    ));
+    assert!(matches!(
+        conversation(&memory, &["where is the red box", "when?"]).remove(1),
+        Err(AskError::FollowUp(FollowUpError::NoHappening { .. }))
+    ));
+}
+
+#[test]
+fn the_answer_to_a_clarifying_question_narrows_the_previous_one() {
+    let memory = scene();
+    let replies = conversation(&memory, &["where is it", "the red one"]);
+    assert_eq!(replies[0].as_ref().unwrap().outcome, Outcome::Clarify);
+    let narrowed = replies[1].as_ref().unwrap();
+    assert_eq!(asked(narrowed), Asked::Where);
+    assert_eq!(objects(&narrowed.value), [2], "{}", narrowed.answer);
+}
+
+#[test]
+fn it_in_a_time_clause_is_the_object_the_question_names() {
+    let memory = scene_with_history();
+    let before = heard(&memory, "where was the green ball before I moved it", &[]);
+    assert!(before.answer.contains("in the middle"), "{}", before.answer);
+    assert_eq!(objects(&before.value), [1]);
+    for (question, want) in [
+        ("did I put it down after I picked up the green ball", true),
+        (
+            "has the green ball been put down since I picked it up",
+            true,
+        ),
+        (
+            "did I touch that one after I pointed at the blue one",
+            false,
+        ),
+        (
+            "did I put the green ball down after I touched the same one",
+            true,
+        ),
+    ] {
+        let reply = heard(&memory, question, &[]);
+        assert_eq!(
+            reply.value,
+            Value::YesNo { yes: want },
+            "{question}: {}",
+            reply.answer
+        );
+        assert_eq!(
+            reply.outcome,
+            Outcome::Answered,
+            "{question}: never asked back"
+        );
+    }
+    // With no object named in the question, "it" is still the conversation's.
+    let reply = heard(
+        &memory,
+        "did I put it down after I picked it up",
+        &[ObjectId(1)],
+    );
+    assert_eq!(reply.value, Value::YesNo { yes: true }, "{}", reply.answer);
+}
+
+#[test]
+fn words_around_a_question_that_carry_no_meaning() {
+    let memory = scene();
+    for (question, want) in [
+        ("did I touch the green ball, or what?", true),
+        ("Did I pick up the red box, yes or no?", false),
+        ("is there a purple one? just curious", false),
+        ("did I point at the blue one please", true),
+        ("did I touch the red one, if you know", true),
+        ("did I touch the blue cylinder? thanks!", false),
+        ("Mister Robot, did I touch the green ball?", true),
+        ("Hey robot did I grab the green one", true),
+        ("Ripley, buddy, did I touch the red box?", true),
+        ("OK so did I pick up the blue one", false),
+        ("um, so like, did I touch the green ball?", true),
+        ("did I touch the green one, just asking, thank you", true),
+    ] {
+        assert_eq!(yes(&memory, question), want, "{question}");
+    }
+    let place = ask_ok(&memory, "Mr Robot, where is the red box, if you can tell?");
+    assert_eq!(objects(&place.value), [2]);
+}
+
+#[test]
+fn a_statement_with_a_question_tag_is_a_yes_no_question() {
+    let memory = scene();
+    for (question, focus, want) in [
+        ("I placed it somewhere, didn't I?", &[ObjectId(1)][..], true),
+        ("you saw me grab the green one, right?", &[], true),
+        ("I picked the green ball up, correct?", &[], true),
+        ("I pointed at the red box, didn't I", &[], false),
+        ("you saw me touch the big box, didn't you?", &[], true),
+        ("i touched the blue one yeah?", &[], false),
+    ] {
+        let reply = heard(&memory, question, focus);
+        assert_eq!(
+            reply.value,
+            Value::YesNo { yes: want },
+            "{question}: {}",
+            reply.answer
+        );
+    }
+    // A negative statement is answered as what happened, not as agreement with it.
+    let never = heard(&memory, "I never touched the blue one, did I?", &[]);
+    assert_eq!(never.value, Value::YesNo { yes: false });
+    assert!(never.answer.starts_with("No"), "{}", never.answer);
+    let did = heard(&memory, "I never touched the red one, did I?", &[]);
+    assert_eq!(did.value, Value::YesNo { yes: true });
+    assert!(did.answer.starts_with("Yes"), "{}", did.answer);
+    assert_eq!(
+        event_ids(&did).first(),
+        Some(&EventId(14)),
+        "the latest touch of the red box"
+    );
+}
+
+#[test]
+fn the_present_progressive_and_still() {
+    let memory = scene();
+    for (question, want) in [
+        ("am I still touching the red box", true),
+        ("is my hand still on the red one?", true),
+        ("is my finger on the green ball", false),
+        ("am I still holding the ball", false),
+        ("are you still seeing the green one", true),
+        ("are you seeing a purple one", false),
+        ("Do you still see the blue cylinder?", true),
+    ] {
+        assert_eq!(yes(&memory, question), want, "{question}");
+    }
+    for question in ["what am I doing right now", "what am i doing now?"] {
+        let reply = ask_ok(&memory, question);
+        assert_eq!(asked(&reply), Asked::Doing, "{question}");
+        assert!(
+            reply.answer.contains("touching the big red box"),
+            "{}",
+            reply.answer
+        );
+    }
+}
+
+/// The one-eye scene: the model holds only a red cylinder in the middle; the left eye
+/// alone saw something yellow on the robot's left (the human's right, −x), the right
+/// eye alone something green on the human's left.
+fn one_eye_scene() -> InMemory {
+    let red = object(
+        1,
+        ColourName::Red,
+        SizeClass::Small,
+        Shape::Cylinder,
+        0.0,
+        0.05,
+    );
+    let notice = |id: u64, eye: &str, colour: &str, x: f64| {
+        let mut thing = thing(&red);
+        thing.id = format!("mono-{eye}-{id}");
+        thing.color = Some(colour.to_owned());
+        thing.size = None;
+        thing.shape = None;
+        thing.position = [x, 0.05, 0.0];
+        let mut e = event(id, 0.0, EventKind::SeenByOneEye, thing, None);
+        e.evidence.camera = Some(eye.to_owned());
+        e
+    };
+    InMemory::new(Moment {
+        t: SessionTime(7.0),
+        objects: vec![red.clone()],
+        hands: Vec::new(),
+    })
+    .with_events(vec![
+        notice(1, "left", "yellow", -0.62),
+        event(2, 0.0, EventKind::Appeared, thing(&red), None),
+        notice(3, "right", "green", 0.62),
+    ])
+}
+
+#[test]
+fn what_one_eye_alone_sees_is_said_honestly() {
+    let memory = one_eye_scene();
+    let yellow = ask_ok(&memory, "is there a yellow one?");
+    assert_eq!(
+        yellow.value,
+        Value::YesNo { yes: true },
+        "{}",
+        yellow.answer
+    );
+    assert_eq!(event_ids(&yellow), [EventId(1)], "the left eye's notice");
+    assert!(yellow.confidence < 0.9, "{}", yellow.confidence);
+    assert!(
+        yellow.answer.contains("yellow with my left eye only")
+            && yellow.answer.contains("can't tell where"),
+        "{}",
+        yellow.answer
+    );
+    let ball = ask_ok(&memory, "do you see a yellow ball");
+    assert_eq!(ball.value, Value::YesNo { yes: true });
+    assert!(
+        ball.confidence < yellow.confidence,
+        "one eye cannot tell a shape"
+    );
+    assert_eq!(
+        value(&memory, "is there a blue one"),
+        Value::YesNo { yes: false }
+    );
+    for question in ["how many things do you see?", "how many objects are there"] {
+        let count = ask_ok(&memory, question);
+        assert_eq!(
+            count.value,
+            Value::Count { count: 3 },
+            "{question}: {}",
+            count.answer
+        );
+        assert_eq!(event_ids(&count), [EventId(1), EventId(3)]);
+    }
+    assert_eq!(
+        value(&memory, "how many red things are there"),
+        Value::Count { count: 1 }
+    );
+    let left = ask_ok(&memory, "what do you see on the left?");
+    assert!(
+        left.answer.contains("green with my right eye") && !left.answer.contains("yellow"),
+        "{}",
+        left.answer
+    );
+    assert_eq!(event_ids(&left), [EventId(3)]);
+    let scene = ask_ok(&memory, "what do you see");
+    assert_eq!(
+        objects(&scene.value),
+        [1],
+        "only the model's object is an object"
+    );
+    assert_eq!(event_ids(&scene), [EventId(1), EventId(3)]);
+    let place = ask_ok(&memory, "where is the yellow ball");
+    assert_eq!(place.value, Value::None);
+    assert!(
+        place.answer.contains("can't tell where"),
+        "{}",
+        place.answer
+    );
+    assert_eq!(event_ids(&place), [EventId(1)]);
+    // The object both eyes see is answered as before.
+    assert_eq!(objects(&value(&memory, "where is the red one")), [1]);
 }

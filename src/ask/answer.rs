@@ -6,10 +6,11 @@
 //! back with the candidates; "no" is said only when the memory was searched.
 
 use super::memory::{Memory, MemoryError};
+use super::one_eye::{self, Sighting};
 use super::question::{
     Action, Actor, Asked, Attribute, Comparison, CountOf, EventPattern, LEFT_RIGHT_CONVENTION,
-    Phase, Query, ReferentDescription, Role, TimeSpec, TriggerRequest, comparative_words,
-    shape_noun, size_word,
+    Phase, Query, ReferentDescription, Role, TimeSpec, TriggerRequest, Which, comparative_words,
+    ordinal_word, shape_noun, size_word,
 };
 use super::referent::{
     self, COUNT_WINDOW, Candidate, HISTORY_WINDOW, Resolution, Resolver, presence_confidence,
@@ -18,7 +19,7 @@ use super::speech::{self, Hedge};
 use crate::frame::SessionTime;
 use crate::memory::event::{Event, EventId, EventKind, ThingKind, ThingRef};
 use crate::memory::store::{EventQuery, time_then_id};
-use crate::situation::moment::{HandState, Moment, ObjectId, ObjectState, Presence};
+use crate::situation::moment::{ColourName, HandState, Moment, ObjectId, ObjectState, Presence};
 use crate::units::TablePoint;
 use serde::{Deserialize, Serialize};
 
@@ -318,11 +319,26 @@ struct Occurrences {
     /// The one object the pattern's target named, when it named exactly one: what a
     /// denial is about, for a follow-up's "it".
     target: Option<ObjectState>,
+    /// How many occurrences there were before one was picked by its place in time.
+    all_count: usize,
+    /// The occurrence the pattern picked, if it picked one.
+    occurrence: Option<Which>,
 }
 
 impl Occurrences {
     /// "I don't remember you touching the small green ball."
     fn none_said(&self, action: Action) -> String {
+        if let (Some(Which::Nth(n)), 1..) = (self.occurrence, self.all_count) {
+            return format!(
+                "I remember {} {}{} {}, not a {} time.{}",
+                self.actor_words,
+                speech::gerund(action),
+                self.target_words,
+                times_phrase(self.all_count),
+                ordinal_word(n),
+                self.notes
+            );
+        }
         format!(
             "I don't remember {} {}{}.{}",
             self.actor_words,
@@ -401,8 +417,102 @@ impl Context<'_> {
     fn one(&self, description: &ReferentDescription, scene: &Moment) -> Step<Candidate> {
         Ok(match self.resolver(scene).resolve(description)? {
             Resolution::Found(found) => Ok(found),
+            Resolution::NotFound(sentence) => {
+                // Not in the model, but perhaps seen by one eye: say so, not "no".
+                let (seen, confidence) = self.one_eye(description, scene)?;
+                if seen.is_empty() {
+                    Err(self.unresolved(Resolution::NotFound(sentence), description))
+                } else {
+                    Err(self.one_eye_reply(&seen, scene, Value::None, confidence))
+                }
+            }
             other => Err(self.unresolved(other, description)),
         })
+    }
+
+    /// What only one eye saw, up to `scene`'s time, that `description` may mean, and
+    /// how sure that is.
+    fn one_eye(
+        &self,
+        description: &ReferentDescription,
+        scene: &Moment,
+    ) -> Result<(Vec<Sighting>, f64), MemoryError> {
+        let notices = self.memory.events(
+            &EventQuery::latest(one_eye::NOTICES_READ)
+                .kinds(&[EventKind::SeenByOneEye])
+                .until(scene.t),
+        )?;
+        let modelled: Vec<ColourName> = scene.objects.iter().map(|o| o.colour).collect();
+        let all = one_eye::sightings(&notices, &modelled);
+        let (fitting, confidence) = one_eye::fitting(&all, description);
+        Ok((fitting.into_iter().cloned().collect(), confidence))
+    }
+
+    /// The reply about things only one eye saw: what, with which eye, and that their
+    /// place is unknown; it rests on their notices.
+    fn one_eye_reply(
+        &self,
+        seen: &[Sighting],
+        scene: &Moment,
+        value: Value,
+        confidence: f64,
+    ) -> Reply {
+        let refs: Vec<&Sighting> = seen.iter().collect();
+        self.reply(
+            one_eye::sentence(&refs, self.see_or_saw(scene)),
+            one_eye_matches(seen),
+            value,
+            confidence,
+            Outcome::Answered,
+        )
+    }
+
+    /// "did I touch the yellow one" when only one eye sees something yellow: no
+    /// happening with it can have been seen (events are of objects of the 3-D model),
+    /// so the answer is no, said with what the eye sees. `None` when the happening's
+    /// object is in the model, or nothing fits it at all.
+    fn seen_by_one_eye_only(&self, event: &EventPattern) -> Result<Option<Reply>, MemoryError> {
+        let description = match (&event.target, &event.actor) {
+            (Some(target), _) => target,
+            (None, Actor::Object(actor)) => actor,
+            (None, _) => return Ok(None),
+        };
+        if !matches!(
+            self.resolver(self.now).resolve(description)?,
+            Resolution::NotFound(_)
+        ) {
+            return Ok(None);
+        }
+        let (seen, confidence) = self.one_eye(description, self.now)?;
+        if seen.is_empty() {
+            return Ok(None);
+        }
+        let refs: Vec<&Sighting> = seen.iter().collect();
+        let actor = match event.actor {
+            Actor::Anyone => "anyone",
+            _ => "you",
+        };
+        let sentence = format!(
+            "No, I haven't seen {actor} {} it: {}",
+            speech::infinitive(event.action),
+            one_eye::sentence(&refs, self.see_or_saw(self.now))
+        );
+        Ok(Some(self.reply(
+            sentence,
+            one_eye_matches(&seen),
+            Value::YesNo { yes: false },
+            confidence,
+            Outcome::Answered,
+        )))
+    }
+
+    /// "see" for the present, "saw" for a scene of the past.
+    fn see_or_saw(&self, scene: &Moment) -> &'static str {
+        if scene.t.0 < self.now.t.0 - 0.5 {
+            "saw"
+        } else {
+            "see"
+        }
     }
 
     fn all(&self, description: &ReferentDescription, scene: &Moment) -> Step<Vec<Candidate>> {
@@ -592,8 +702,11 @@ impl Context<'_> {
             None if each_object && pattern.action.takes_object() => Some(&scene_ids),
             None => None,
         };
+        // The first or n-th occurrence is counted from the oldest end of the memory.
+        let from_oldest =
+            after_anchor || matches!(pattern.occurrence, Some(Which::First | Which::Nth(_)));
         let order = |n: usize| {
-            if after_anchor {
+            if from_oldest {
                 EventQuery::earliest(n)
             } else {
                 EventQuery::latest(n)
@@ -672,7 +785,21 @@ impl Context<'_> {
             }
             events = moved;
         }
+        let all_count = events.len();
+        if let Some(which) = pattern.occurrence {
+            let index = match which {
+                Which::First => Some(0),
+                Which::Last => events.len().checked_sub(1),
+                Which::Nth(n) => usize::try_from(n).ok().and_then(|n| n.checked_sub(1)),
+            };
+            events = index
+                .and_then(|i| events.get(i).cloned())
+                .into_iter()
+                .collect();
+        }
         Ok(Ok(Occurrences {
+            all_count,
+            occurrence: pattern.occurrence,
             events,
             confidence,
             target_words,
@@ -722,6 +849,9 @@ impl Context<'_> {
 
     fn yes_no(&self, query: &Query) -> Step<Reply> {
         if let Some(event) = &query.event {
+            if let Some(reply) = self.seen_by_one_eye_only(event)? {
+                return Ok(Ok(reply));
+            }
             if query.time == TimeSpec::Now {
                 return self.state_yes_no(event);
             }
@@ -734,6 +864,7 @@ impl Context<'_> {
                 actor_words,
                 notes,
                 target,
+                ..
             } = found;
             let when_words = time_words(&query.time);
             return Ok(Ok(match events.last() {
@@ -781,6 +912,17 @@ impl Context<'_> {
         } else {
             ""
         };
+        if found.is_empty() {
+            let (seen, confidence) = self.one_eye(&referent, &scene)?;
+            if !seen.is_empty() {
+                return Ok(Ok(self.one_eye_reply(
+                    &seen,
+                    &scene,
+                    Value::YesNo { yes: true },
+                    confidence,
+                )));
+            }
+        }
         Ok(Ok(if found.is_empty() {
             self.answered(
                 format!(
@@ -863,6 +1005,7 @@ impl Context<'_> {
         let window = go_on!(self.window(&query.time));
         let every_object = EventPattern {
             phase: Phase::Start,
+            occurrence: None,
             target: None,
             ..event.clone()
         };
@@ -1240,9 +1383,15 @@ impl Context<'_> {
         let when = speech::time_phrase(&latest, self.now.t);
         let who = speech::capitalise(&found.actor_words);
         let what = format!("{who} {}{}", event.past(), found.target_words);
-        let sentence = match found.events.len() {
-            1 => format!("{what} {when}."),
-            n => {
+        let sentence = match (found.occurrence, found.events.len()) {
+            (Some(_), _) if found.all_count == 1 => format!("{what} {when}, the only time."),
+            (Some(which), _) => format!(
+                "{what} {when}: the {} of {} times.",
+                occurrence_word(which),
+                speech::number_word(found.all_count)
+            ),
+            (None, 1) => format!("{what} {when}."),
+            (None, n) => {
                 let count = if n >= HISTORY_WINDOW {
                     format!("at least {n} times")
                 } else {
@@ -1506,17 +1655,31 @@ impl Context<'_> {
                 speech::number_word(imagined.len())
             ));
         }
-        let confidence = sensed.iter().map(|c| c.confidence).fold(1.0, f64::min);
-        Ok(Ok(self.answered(
+        let mut confidence = sensed.iter().map(|c| c.confidence).fold(1.0, f64::min);
+        let mut matches: Vec<Match> = candidates
+            .iter()
+            .map(|c| Match::Object(c.object.clone()))
+            .collect();
+        let (seen, one_eye_confidence) = self.one_eye(&filter, &scene)?;
+        if !seen.is_empty() {
+            let refs: Vec<&Sighting> = seen.iter().collect();
+            sentence.push_str(&format!(
+                " I also {saw} {} only, so I can't tell where: {} in all.",
+                one_eye::listed(&refs),
+                speech::number_word(sensed.len() + seen.len())
+            ));
+            confidence = confidence.min(one_eye_confidence);
+            matches.extend(one_eye_matches(&seen));
+        }
+        let sentence = Hedge::of(confidence).apply(&sentence);
+        Ok(Ok(self.reply(
             sentence,
-            candidates
-                .iter()
-                .map(|c| Match::Object(c.object.clone()))
-                .collect(),
+            matches,
             Value::Count {
-                count: sensed.len(),
+                count: sensed.len() + seen.len(),
             },
             confidence,
+            Outcome::Answered,
         )))
     }
 
@@ -1749,11 +1912,28 @@ impl Context<'_> {
             ));
         }
         let ids = found.iter().map(|c| c.object.id).collect();
+        let mut matches: Vec<Match> = found
+            .iter()
+            .map(|c| Match::Object(c.object.clone()))
+            .collect();
+        let (seen, one_eye_confidence) = self.one_eye(&filter, &scene)?;
+        let confidence = if seen.is_empty() {
+            1.0
+        } else {
+            let refs: Vec<&Sighting> = seen.iter().collect();
+            sentence.push_str(&format!(
+                " {} {saw} {} only, so I can't tell where.",
+                if sensed.is_empty() { "But I" } else { "I also" },
+                one_eye::listed(&refs)
+            ));
+            matches.extend(one_eye_matches(&seen));
+            one_eye_confidence
+        };
         Ok(Ok(self.reply(
             sentence,
-            found.into_iter().map(|c| Match::Object(c.object)).collect(),
+            matches,
             Value::Objects { objects: ids },
-            1.0,
+            confidence,
             Outcome::Answered,
         )))
     }
@@ -1832,6 +2012,20 @@ fn anchor_verb(event: &Event) -> &'static str {
 
 fn boxed(event: Event) -> Match {
     Match::Event(Box::new(event))
+}
+
+/// The notices one-eye sightings rest on.
+fn one_eye_matches(seen: &[Sighting]) -> Vec<Match> {
+    seen.iter().map(|s| boxed(s.notice.clone())).collect()
+}
+
+/// "first", "second", "last": an occurrence's place in time, for replies.
+fn occurrence_word(which: Which) -> String {
+    match which {
+        Which::First => "first".to_owned(),
+        Which::Last => "last".to_owned(),
+        Which::Nth(n) => ordinal_word(n),
+    }
 }
 
 fn yes_word(yes: bool) -> &'static str {

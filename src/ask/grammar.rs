@@ -29,9 +29,9 @@
 
 use super::lexicon::{Lexicon, LexiconError, OrdinalWord, SuperlativeWord, Token, Word, lexicon};
 use super::question::{
-    Action, Actor, Asked, CommandWords, Comparison, CountOf, Depth, EventPattern, History,
-    HistoryAnchor, Landmark, LateralSide, Phase, Query, ReferentDescription, Relation, Sequence,
-    Side, Superlative, TimeSpec, TriggerRequest, Utterance, Viewer, Which,
+    Action, Actor, Asked, CommandWords, Comparison, CountOf, Depth, EventPattern, FollowUp,
+    History, HistoryAnchor, Landmark, LateralSide, Phase, Query, ReferentDescription, Relation,
+    Sequence, Side, Superlative, TimeSpec, TriggerRequest, Utterance, Viewer, Which,
 };
 use crate::situation::moment::SizeClass;
 
@@ -83,6 +83,9 @@ pub enum GrammarError {
 /// Parses a question or a conditional command.
 pub fn parse(text: &str) -> Result<Utterance, GrammarError> {
     let mut parser = Parser::new(text)?;
+    if let Some(follow) = parser.follow_up() {
+        return Ok(Utterance::FollowUp(follow));
+    }
     let utterance = match parser.trigger() {
         Ok(Some(trigger)) => Ok(Utterance::Trigger(trigger)),
         Ok(None) => parser
@@ -93,19 +96,36 @@ pub fn parse(text: &str) -> Result<Utterance, GrammarError> {
     utterance.map_err(|problem| Box::new(parser.error(problem)).into())
 }
 
-/// Parses a question (a conditional command is refused).
+/// Parses a question that stands on its own: a conditional command is refused, and
+/// so is a follow-up ("and the yellow one?") that needs a question before it.
 pub fn parse_question(text: &str) -> Result<Query, GrammarError> {
     match parse(text)? {
         Utterance::Question(query) => Ok(query),
-        Utterance::Trigger(_) => {
-            let parser = Parser::new(text)?;
-            Err(Box::new(parser.error(Problem {
-                at: 0,
-                expected: "a question, not a command to wait for something".to_owned(),
-            }))
-            .into())
-        }
+        Utterance::FollowUp(FollowUp {
+            ask: None,
+            referent: Some(referent),
+            marked: false,
+            ..
+        }) => Ok(Query::new(Asked::Which).referent(referent)),
+        Utterance::FollowUp(_) => Err(refused(
+            text,
+            "a question of its own (this one follows up a previous question)",
+        )?),
+        Utterance::Trigger(_) => Err(refused(
+            text,
+            "a question, not a command to wait for something",
+        )?),
     }
+}
+
+/// The error for a sentence that parses but is not what was asked for.
+fn refused(text: &str, expected: &str) -> Result<GrammarError, GrammarError> {
+    let parser = Parser::new(text)?;
+    Ok(Box::new(parser.error(Problem {
+        at: 0,
+        expected: expected.to_owned(),
+    }))
+    .into())
 }
 
 /// What the parser expected where it stopped (a token index).
@@ -126,6 +146,9 @@ pub(crate) struct Parser {
     lexicon: &'static Lexicon,
     /// Whether a "not"/"never" was read in the question's clause.
     negated: bool,
+    /// An ordinal adverb read before a verb ("when did I first touch it"), for the
+    /// clause being read.
+    occurrence: Option<Which>,
 }
 
 /// Auxiliaries of the past and of the present simple.
@@ -134,6 +157,10 @@ const AUXILIARIES: [&str; 7] = ["did", "do", "does", "have", "has", "had", "can"
 const BE: [&str; 5] = ["is", "am", "are", "was", "were"];
 /// Words that turn a clause into its negation.
 const NEGATIONS: [&str; 3] = ["not", "never", "no"];
+/// Adverbs before a verb that change nothing of what is asked.
+const ADVERBS: [&str; 7] = [
+    "just", "ever", "already", "also", "actually", "really", "still",
+];
 
 impl Parser {
     pub(crate) fn new(text: &str) -> Result<Self, GrammarError> {
@@ -144,6 +171,7 @@ impl Parser {
             pos: 0,
             lexicon,
             negated: false,
+            occurrence: None,
         })
     }
 
@@ -272,9 +300,16 @@ impl Parser {
     /// adverbs that change nothing — "just", "ever", "last" — aside).
     fn verb(&mut self) -> Option<Action> {
         let start = self.pos;
-        while self.eat_any(&["just", "ever", "already", "also", "actually", "really"])
-            || self.eat_word(&Word::Ordinal(OrdinalWord::Last))
-        {}
+        let mut occurrence = None;
+        loop {
+            if self.eat_any(&ADVERBS) {
+                continue;
+            }
+            match self.ordinal() {
+                Some(which) => occurrence = Some(which),
+                None => break,
+            }
+        }
         self.eat_any(&["been", "being", "get", "got", "gotten"]);
         match self.peek() {
             Some(Word::Verb(action)) => {
@@ -289,6 +324,9 @@ impl Parser {
                 if passive_get && let Some(Word::Verb(next)) = self.peek() {
                     action = *next;
                     self.bump();
+                }
+                if occurrence.is_some() {
+                    self.occurrence = occurrence;
                 }
                 Some(action)
             }
@@ -308,6 +346,28 @@ impl Parser {
         Some(which)
     }
 
+    /// "the first time", "for the second time", "the last time": which occurrence
+    /// of a happening (the cursor is back where it was when none follows).
+    fn occurrence_phrase(&mut self) -> Option<Which> {
+        let start = self.pos;
+        self.eat("for");
+        let _ = self.eat("the") || self.eat("a");
+        if let Some(which) = self.ordinal()
+            && self.eat("time")
+        {
+            return Some(which);
+        }
+        self.pos = start;
+        None
+    }
+
+    /// The occurrence a clause just read names: an ordinal adverb before its verb, or
+    /// a phrase after it ("the second time").
+    fn take_occurrence(&mut self) -> Option<Which> {
+        let after = self.occurrence_phrase();
+        after.or(self.occurrence.take())
+    }
+
     /// Particles trailing a verb or its object ("pick it up").
     fn particles(&mut self) {
         while let Some(word) = self.peek_plain() {
@@ -320,14 +380,24 @@ impl Parser {
         }
     }
 
+    /// The plain words from the cursor on, up to the first classed one.
+    fn plain_ahead(&self) -> Vec<&str> {
+        self.tokens[self.pos.min(self.tokens.len())..]
+            .iter()
+            .map_while(Token::plain)
+            .collect()
+    }
+
+    /// Eats a phrase of plain words that `covered` recognises; whether one was eaten.
+    fn eat_phrase(&mut self, covered: fn(&Lexicon, &[&str]) -> usize) -> bool {
+        let n = covered(self.lexicon, &self.plain_ahead());
+        self.pos += n;
+        n > 0
+    }
+
     /// Accepts trailing fillers and then the end of the sentence.
     pub(crate) fn finish(&mut self) -> Parse<()> {
-        while self
-            .peek_plain()
-            .is_some_and(|w| self.lexicon.is_closing_filler(w))
-        {
-            self.bump();
-        }
+        while self.eat_phrase(Lexicon::closing_filler) {}
         if self.at_end() {
             Ok(())
         } else {
@@ -337,12 +407,7 @@ impl Parser {
 
     /// Words a question may open with that add nothing ("and", "so").
     fn openers(&mut self) {
-        while self
-            .peek_plain()
-            .is_some_and(|w| self.lexicon.is_opening_filler(w))
-        {
-            self.bump();
-        }
+        while self.eat_phrase(Lexicon::opening_filler) || self.eat_word(&Word::FollowUp) {}
     }
 
     /// "not", "never": noted for the question, which then asks about the objects
@@ -351,6 +416,20 @@ impl Parser {
         while self.eat_any(&NEGATIONS) {
             self.negated = true;
         }
+    }
+
+    /// A question tag after a statement: "didn't I", "did you", or one of the
+    /// lexicon's ("right", "correct").
+    fn question_tag(&mut self) {
+        let start = self.pos;
+        if self.eat_any(&AUXILIARIES) || self.eat_any(&BE) {
+            self.negation();
+            if self.eat_any(&["i", "you", "it", "that"]) {
+                return;
+            }
+            self.pos = start;
+        }
+        self.eat_phrase(Lexicon::question_tag);
     }
 
     /// "I" (the lexicon reads "my hand", "my finger" as "i").
@@ -409,6 +488,80 @@ impl Parser {
         }))
     }
 
+    // ---- follow-ups ----
+
+    /// "and the yellow one?", "what about the box", "when?", "how long for?", "where
+    /// to?", "which one?": a question read against the previous one; `None` when the
+    /// sentence is not one (the cursor is back where it was).
+    fn follow_up(&mut self) -> Option<FollowUp> {
+        let start = self.pos;
+        let mut marked = false;
+        loop {
+            if self.eat_word(&Word::FollowUp) {
+                marked = true;
+            } else if !self.eat_phrase(Lexicon::opening_filler) {
+                break;
+            }
+        }
+        let body = self.pos;
+        if let Some((ask, count)) = self.bare_question_word() {
+            let destination = ask == Asked::Where && self.eat("to");
+            if self.finish().is_ok() {
+                return Some(FollowUp {
+                    ask: Some(ask),
+                    count,
+                    referent: None,
+                    marked: true,
+                    destination,
+                });
+            }
+        }
+        self.pos = body;
+        if self.starts_referent()
+            && let Ok(referent) = self.referent()
+            && self.finish().is_ok()
+        {
+            return Some(FollowUp {
+                ask: None,
+                count: None,
+                referent: Some(referent),
+                marked,
+                destination: false,
+            });
+        }
+        self.pos = start;
+        None
+    }
+
+    /// A question word with nothing to ask about but the previous question's
+    /// happening: "when (was that)", "how long (did it last)", "where (to)", "which
+    /// one (was it)", "how often".
+    fn bare_question_word(&mut self) -> Option<(Asked, Option<CountOf>)> {
+        let asked = if self.eat("when") || self.eat_seq(&["since", "when"]) {
+            (Asked::When, None)
+        } else if self.eat_seq(&["how", "long"]) {
+            (Asked::HowLong, None)
+        } else if self.eat_seq(&["how", "often"]) {
+            (Asked::HowMany, Some(CountOf::Times))
+        } else if self.eat("where") {
+            return Some((Asked::Where, None));
+        } else if self.eat_any(&["which", "what"]) {
+            if !(self.eat_word(&Word::Noun) || self.eat_word(&Word::Anything)) {
+                return None;
+            }
+            (Asked::Which, None)
+        } else {
+            return None;
+        };
+        // "was that", "did it last", "did that happen", "was it".
+        if self.eat_any(&AUXILIARIES) || self.eat_any(&BE) {
+            let _ = self.eat_word(&Word::Pronoun) || self.eat("that");
+            let _ = self.eat_any(&["happen", "take", "end"])
+                || self.eat_word(&Word::Ordinal(OrdinalWord::Last));
+        }
+        Some(asked)
+    }
+
     // ---- questions ----
 
     fn question(&mut self) -> Parse<Query> {
@@ -418,22 +571,19 @@ impl Parser {
         query.negated = self.negated
             && query.event.is_some()
             && matches!(query.ask, Asked::Which | Asked::HowMany);
+        bind_pronouns(&mut query);
         Ok(query)
     }
 
     fn question_kind(&mut self) -> Parse<Query> {
         self.openers();
         if self.peek_plain() == Some("i") {
-            // "I touched the red one, didn't I?": a statement with a question tag.
+            // "I touched the red one, didn't I?", "you saw me grab it, right?": a
+            // statement with a question tag, or said as a question. "I never touched
+            // it, did I?" asks the same as "did I touch it".
             let event = self.clause()?;
             let time = self.time(Some(&event))?;
-            let tagged = self.eat_any(&AUXILIARIES) && {
-                self.negation();
-                self.eat("i")
-            };
-            if !tagged {
-                return Err(self.expected("a question tag ('…, didn't I')"));
-            }
+            self.question_tag();
             return Ok(Query::new(Asked::YesNo).event(event).at(time));
         }
         if self.eat_any(&["whether", "if"]) {
@@ -444,7 +594,9 @@ impl Parser {
         }
         if self.eat("when") {
             let _ = self.eat_any(&AUXILIARIES) || self.eat_any(&BE);
-            let event = self.clause()?;
+            // "when was the first time I touched it".
+            let before = self.occurrence_phrase();
+            let event = self.occurring(before)?;
             let time = self.time(Some(&event))?;
             return Ok(Query::new(Asked::When).event(event).at(time));
         }
@@ -533,7 +685,7 @@ impl Parser {
     fn how(&mut self) -> Parse<Query> {
         if self.eat("long") {
             let _ = self.eat_any(&AUXILIARIES) || self.eat_any(&BE);
-            let event = self.clause()?;
+            let event = self.occurring(None)?;
             let time = self.time(Some(&event))?;
             return Ok(Query::new(Asked::HowLong).event(event).at(time));
         }
@@ -559,6 +711,7 @@ impl Parser {
             // "how many objects I touched": a count of what the happening was done to.
             let event = EventPattern {
                 phase: Phase::Start,
+                occurrence: None,
                 actor: Actor::Hand,
                 action: history.action,
                 target: (!filter.is_any()).then_some(filter),
@@ -578,6 +731,7 @@ impl Parser {
         if be && let Some(action) = self.verb() {
             let event = EventPattern {
                 phase: Phase::Start,
+                occurrence: None,
                 actor: Actor::Anyone,
                 action,
                 target: Some(filter),
@@ -623,6 +777,7 @@ impl Parser {
         if let Some(action) = self.verb() {
             let event = EventPattern {
                 phase: Phase::Start,
+                occurrence: None,
                 actor: Actor::Anyone,
                 action,
                 target: Some(referent),
@@ -729,6 +884,7 @@ impl Parser {
             let present = matches!(be.as_str(), "is" | "am" | "are");
             if self.human() {
                 if self.eat("doing") {
+                    self.eat("now");
                     return Ok(Query::new(Asked::Doing));
                 }
                 let action = self
@@ -737,6 +893,7 @@ impl Parser {
                 self.particles();
                 let event = EventPattern {
                     phase: Phase::Start,
+                    occurrence: None,
                     actor: Actor::Hand,
                     action,
                     target: (!head.is_any()).then_some(head),
@@ -748,6 +905,7 @@ impl Parser {
                 return Ok(Query::new(Asked::Which).event(event).at(time));
             }
             if self.eat("happening") {
+                self.eat("now");
                 return Ok(Query::new(Asked::Doing));
             }
             if let Some(action) = self.verb() {
@@ -799,6 +957,7 @@ impl Parser {
     fn which_done_to(&mut self, head: ReferentDescription, action: Action) -> Parse<Query> {
         let event = EventPattern {
             phase: Phase::Start,
+            occurrence: None,
             actor: Actor::Anyone,
             action,
             target: (!head.is_any()).then_some(head),
@@ -810,7 +969,8 @@ impl Parser {
     /// "[which one] did I touch first", "what did I pick up after the green one".
     fn which_event(&mut self, head: ReferentDescription) -> Parse<Query> {
         let mut event = self.clause()?;
-        let ordinal = self.ordinal();
+        // "which one did I first touch" asks for the object of that occurrence.
+        let ordinal = event.occurrence.take().or_else(|| self.ordinal());
         let time = self.time(Some(&event))?;
         let ordinal = ordinal.or_else(|| self.ordinal());
         if !head.is_any() {
@@ -888,6 +1048,7 @@ impl Parser {
         if self.eat("still") {
             let event = EventPattern {
                 phase: Phase::Start,
+                occurrence: None,
                 actor: Actor::Object(subject),
                 action: Action::StopMoving,
                 target: None,
@@ -899,6 +1060,7 @@ impl Parser {
                 // "is the red one moving": its motion now.
                 EventPattern {
                     phase: Phase::Start,
+                    occurrence: None,
                     actor: Actor::Object(subject),
                     action,
                     target: None,
@@ -906,6 +1068,7 @@ impl Parser {
             } else {
                 EventPattern {
                     phase: Phase::Start,
+                    occurrence: None,
                     actor: Actor::Anyone,
                     action,
                     target: Some(subject),
@@ -976,6 +1139,7 @@ impl Parser {
     /// Who did what to which object: "I touched the red one", "the blue one appeared",
     /// "the red box been moved" (a passive: anyone moved it).
     fn clause(&mut self) -> Parse<EventPattern> {
+        self.occurrence = None;
         self.negation();
         if self.human() {
             self.negation();
@@ -989,6 +1153,7 @@ impl Parser {
             let target = self.target(action)?;
             return Ok(EventPattern {
                 phase: Phase::Start,
+                occurrence: self.take_occurrence(),
                 actor: Actor::Anyone,
                 action,
                 target,
@@ -1007,6 +1172,7 @@ impl Parser {
             let by_hand = self.by_me();
             return Ok(EventPattern {
                 phase: Phase::Start,
+                occurrence: self.take_occurrence(),
                 actor: if by_hand { Actor::Hand } else { Actor::Anyone },
                 action,
                 target: Some(subject),
@@ -1014,10 +1180,22 @@ impl Parser {
         }
         Ok(EventPattern {
             phase: Phase::Start,
+            occurrence: self.take_occurrence(),
             actor: Actor::Object(subject),
             action,
             target: None,
         })
+    }
+
+    /// A clause that may name one occurrence of its happening: before it (`before`,
+    /// "the first time …"), in it ("first touch", "the second time"), or by a bare
+    /// ordinal after it ("when did I touch it first").
+    fn occurring(&mut self, before: Option<Which>) -> Parse<EventPattern> {
+        let mut event = self.clause()?;
+        if let Some(which) = before.or(event.occurrence).or_else(|| self.ordinal()) {
+            event.occurrence = Some(which);
+        }
+        Ok(event)
     }
 
     /// "by me" after a passive: the hand did it.
@@ -1040,6 +1218,7 @@ impl Parser {
         let target = self.target(action)?;
         Ok(EventPattern {
             phase,
+            occurrence: self.take_occurrence(),
             actor: Actor::Hand,
             action,
             target,
@@ -1051,7 +1230,7 @@ impl Parser {
     /// no verb follows, so "stop" alone stays the verb of stopping).
     fn phase(&mut self) -> Phase {
         let start = self.pos;
-        while self.eat_any(&["just", "ever", "already", "also", "actually", "really"]) {}
+        while self.eat_any(&ADVERBS) {}
         let phase = match self.peek() {
             Some(Word::Verb(Action::StopMoving)) => Some(Phase::End),
             Some(Word::Plain(w)) => match w.as_str() {
@@ -1145,6 +1324,7 @@ impl Parser {
                 let action = event.map_or(Action::Touch, |e| e.action);
                 EventPattern {
                     phase: Phase::Start,
+                    occurrence: None,
                     actor: Actor::Hand,
                     action,
                     target: Some(referent),
@@ -1640,6 +1820,46 @@ fn event_is_state(event: &EventPattern) -> bool {
         event.action,
         Action::Touch | Action::Hold | Action::PointAt | Action::Move
     )
+}
+
+/// "where was the green ball before I moved it", "did I put it down after I picked up
+/// the red one": a bare "it" means the object the same question names (the
+/// conversation's only when the question names none).
+fn bind_pronouns(query: &mut Query) {
+    let Query {
+        referent,
+        event,
+        time,
+        ..
+    } = query;
+    let mut slots: Vec<&mut ReferentDescription> = referent.iter_mut().collect();
+    if let Some(event) = event.as_mut() {
+        pattern_slots(event, &mut slots);
+    }
+    if let TimeSpec::Before { event } | TimeSpec::After { event } = time {
+        pattern_slots(event, &mut slots);
+    }
+    let bare_it = ReferentDescription::it();
+    let Some(named) = slots
+        .iter()
+        .find(|d| !d.pronoun && !d.is_any())
+        .map(|d| (**d).clone())
+    else {
+        return;
+    };
+    for slot in slots {
+        if *slot == bare_it {
+            *slot = named.clone();
+        }
+    }
+}
+
+/// The objects a happening names: its actor (an object's own happening) and target.
+fn pattern_slots<'a>(event: &'a mut EventPattern, slots: &mut Vec<&'a mut ReferentDescription>) {
+    if let Actor::Object(actor) = &mut event.actor {
+        slots.push(actor);
+    }
+    slots.extend(event.target.as_mut());
 }
 
 /// "is X Y": the yes/no about X, with Y to check it against.

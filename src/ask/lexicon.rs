@@ -103,6 +103,8 @@ pub enum Word {
     Pronoun,
     /// "anything", "something".
     Anything,
+    /// "and", "what about", "same for": what opens a follow-up to the previous question.
+    FollowUp,
 }
 
 /// One word of a sentence as the grammar reads it, with the words it came from.
@@ -158,6 +160,8 @@ struct LexiconFile {
     pronouns: BTreeMap<String, Vec<String>>,
     determiners: WordList,
     anything: BTreeMap<String, Vec<String>>,
+    follow_ups: WordList,
+    tags: WordList,
     fillers: Fillers,
 }
 
@@ -219,6 +223,30 @@ impl<T: Clone> Phrasebook<T> {
     }
 }
 
+/// Phrases of plain words (fillers, question tags), longest first: the grammar
+/// matches them on the words that follow where it is.
+struct PlainPhrases(Vec<Vec<String>>);
+
+impl PlainPhrases {
+    fn new(phrases: &[String]) -> Self {
+        let mut phrases: Vec<Vec<String>> = phrases.iter().map(|p| tokens(p)).collect();
+        phrases.sort_by_key(|p| std::cmp::Reverse(p.len()));
+        Self(phrases)
+    }
+
+    /// How many of `ahead`'s first words the longest phrase that opens it covers.
+    fn opening(&self, ahead: &[&str]) -> usize {
+        self.0
+            .iter()
+            .find(|p| p.len() <= ahead.len() && p.iter().zip(ahead).all(|(a, b)| a == b))
+            .map_or(0, Vec::len)
+    }
+
+    fn words(&self) -> impl Iterator<Item = &String> {
+        self.0.iter().flatten()
+    }
+}
+
 /// The lexicon, read from [`LEXICON_TOML`].
 pub struct Lexicon {
     rewrites: Phrasebook<Vec<String>>,
@@ -227,8 +255,9 @@ pub struct Lexicon {
     units: Phrasebook<Unit>,
     particles: HashSet<String>,
     determiners: HashSet<String>,
-    opening: HashSet<String>,
-    closing: HashSet<String>,
+    opening: PlainPhrases,
+    closing: PlainPhrases,
+    tags: PlainPhrases,
     /// Every word the lexicon and the grammar know, for "did you mean …".
     known: Vec<String>,
     /// Every single word that may appear in a question the grammar reads (the words
@@ -406,6 +435,9 @@ impl Lexicon {
         classed(&file.ordinals, &|k| named(k).map(Word::Ordinal))?;
         classed(&file.pronouns, &|_| Some(Word::Pronoun))?;
         classed(&file.anything, &|_| Some(Word::Anything))?;
+        for p in &file.follow_ups.words {
+            words.insert(p, Word::FollowUp);
+        }
         let mut numbers = Phrasebook::new();
         for (key, phrases) in &file.numbers {
             let n: f64 = key.parse().map_err(|_| LexiconError::Number(key.clone()))?;
@@ -431,15 +463,17 @@ impl Lexicon {
             .collect();
         known.sort();
         known.dedup();
-        let opening: HashSet<String> = file.fillers.opening.iter().cloned().collect();
-        let closing: HashSet<String> = file.fillers.closing.iter().cloned().collect();
+        let opening = PlainPhrases::new(&file.fillers.opening);
+        let closing = PlainPhrases::new(&file.fillers.closing);
+        let tags = PlainPhrases::new(&file.tags.words);
         let vocabulary: HashSet<String> = known
             .iter()
             .chain(rewrites.phrases().collect::<Vec<_>>().iter())
             .chain(file.rewrite.values())
             .chain(&particles)
-            .chain(&opening)
-            .chain(&closing)
+            .chain(opening.words())
+            .chain(closing.words())
+            .chain(tags.words())
             .flat_map(|phrase| tokens(phrase))
             .collect();
         let content: HashSet<String> = words.phrases().flat_map(|p| tokens(&p)).collect();
@@ -452,6 +486,7 @@ impl Lexicon {
             determiners,
             opening,
             closing,
+            tags,
             known,
             vocabulary,
             content,
@@ -579,14 +614,22 @@ impl Lexicon {
         self.particles.contains(word)
     }
 
-    /// Whether a word may open a question and add nothing ("and", "um", "so").
-    pub fn is_opening_filler(&self, word: &str) -> bool {
-        self.opening.contains(word)
+    /// How many of the plain words `ahead` a filler that may open a question covers
+    /// ("um", "ok so", "mister robot"); 0 when none opens them.
+    pub fn opening_filler(&self, ahead: &[&str]) -> usize {
+        self.opening.opening(ahead)
     }
 
-    /// Whether a word may close a question and add nothing ("then", "yet").
-    pub fn is_closing_filler(&self, word: &str) -> bool {
-        self.closing.contains(word)
+    /// How many of the plain words `ahead` a filler that may close a question covers
+    /// ("then", "or what", "if you know"); 0 when none opens them.
+    pub fn closing_filler(&self, ahead: &[&str]) -> usize {
+        self.closing.opening(ahead)
+    }
+
+    /// How many of the plain words `ahead` a question tag covers ("right", "isn't
+    /// that so"); 0 when none opens them.
+    pub fn question_tag(&self, ahead: &[&str]) -> usize {
+        self.tags.opening(ahead)
     }
 
     /// Whether a word opens a noun phrase and adds nothing ("the", "a").
@@ -620,7 +663,7 @@ impl Lexicon {
 }
 
 /// The enum value a section key names, by its serde name ("pick_up", "green").
-fn named<T: serde::de::DeserializeOwned>(key: &str) -> Option<T> {
+pub(crate) fn named<T: serde::de::DeserializeOwned>(key: &str) -> Option<T> {
     serde_json::from_value(serde_json::Value::String(key.to_owned())).ok()
 }
 

@@ -16,6 +16,7 @@
 //! * [`conversation`] keeps what a conversation spoke of last, for "it";
 //! * [`trigger`] arms conditional commands and fires them on new events;
 //! * [`imagine`] parses imagined objects for the situation model;
+//! * [`one_eye`] answers about what only one eye sees, from the memory's notices;
 //! * [`memory`] is the trait the event store implements, queried only with bounded,
 //!   index-friendly [`EventQuery`](crate::memory::store::EventQuery)s.
 //!
@@ -28,12 +29,14 @@ pub mod grammar;
 pub mod imagine;
 pub mod lexicon;
 pub mod memory;
+pub mod one_eye;
 pub mod question;
 pub mod referent;
 pub mod speech;
 pub mod trigger;
 
 pub use answer::{Match, Outcome, Reply, Understood, Value, evaluate};
+pub use conversation::Recall;
 pub use grammar::{GrammarError, ParseError, parse, parse_question};
 pub use imagine::{ImagineError, ImaginedObject, parse_imagined};
 pub use memory::{InMemory, Memory, MemoryError};
@@ -53,6 +56,9 @@ pub enum AskError {
     /// The lexicon file is broken (a build defect; the API answers 5xx).
     #[error(transparent)]
     Lexicon(&'static lexicon::LexiconError),
+    /// A follow-up ("and the yellow one?", "when?") with no question to follow.
+    #[error(transparent)]
+    FollowUp(#[from] conversation::FollowUpError),
     /// The memory could not be read (the API answers 5xx).
     #[error(transparent)]
     Memory(#[from] MemoryError),
@@ -70,7 +76,10 @@ impl From<GrammarError> for AskError {
 impl AskError {
     /// Whether the question itself is at fault (not the store).
     pub fn is_bad_question(&self) -> bool {
-        matches!(self, AskError::Empty | AskError::NotUnderstood(_))
+        matches!(
+            self,
+            AskError::Empty | AskError::NotUnderstood(_) | AskError::FollowUp(_)
+        )
     }
 }
 
@@ -83,16 +92,23 @@ pub enum Heard {
     Trigger(TriggerRequest),
 }
 
-/// Parses a sentence and answers it if it is a question; `focus` is what the
-/// conversation spoke of last (for "it").
-pub fn hear(text: &str, memory: &dyn Memory, focus: &[ObjectId]) -> Result<Heard, AskError> {
+/// Parses a sentence and answers it if it is a question; `recall` is what the
+/// conversation spoke of and asked last (for "it", and for a follow-up such as "and
+/// the yellow one?").
+pub fn hear(text: &str, memory: &dyn Memory, recall: &Recall) -> Result<Heard, AskError> {
     if lexicon::tokens(text).is_empty() {
         return Err(AskError::Empty);
     }
-    Ok(match parse(text)? {
-        Utterance::Question(query) => Heard::Answer(Box::new(evaluate(&query, memory, focus)?)),
-        Utterance::Trigger(request) => Heard::Trigger(request),
-    })
+    let query = match parse(text)? {
+        Utterance::Question(query) => query,
+        Utterance::FollowUp(follow) => conversation::follow_up(&follow, recall, text.trim())?,
+        Utterance::Trigger(request) => return Ok(Heard::Trigger(request)),
+    };
+    Ok(Heard::Answer(Box::new(evaluate(
+        &query,
+        memory,
+        &recall.focus,
+    )?)))
 }
 
 /// Parses and answers a question from the memory, with no conversation before it.

@@ -553,6 +553,10 @@ pub struct EventPattern {
     /// Its start or its end, for a happening that lasts ("when did I stop touching").
     #[serde(default, skip_serializing_if = "Phase::is_start")]
     pub phase: Phase,
+    /// Which one of its occurrences, in time order ("when did I first touch it", "the
+    /// second time I picked it up"); absent: any (and for a time, the latest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub occurrence: Option<Which>,
 }
 
 /// Which end of a lasting happening is meant: "when did I touch" and "when did I
@@ -801,12 +805,38 @@ pub struct TriggerRequest {
     pub repeat: bool,
 }
 
-/// What a sentence was understood as: a question, or a conditional command.
+/// A question that only makes sense after another ("and the yellow one?", "when?",
+/// "how long for?"): what it changes of the conversation's previous question.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FollowUp {
+    /// The new question kind ("when?", "where to?"), if it asks a different one.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub ask: Option<Asked>,
+    /// For a new `how_many`: objects or occurrences ("how many times?").
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub count: Option<CountOf>,
+    /// The object it asks about instead ("and the yellow one?").
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub referent: Option<ReferentDescription>,
+    /// Whether words marked it as a follow-up ("and", "what about", "same for"): a
+    /// bare "the red one?" is one only when it answers a clarifying question.
+    #[serde(default)]
+    pub marked: bool,
+    /// "where to?": the place the happening left its object, not where it began.
+    #[serde(default)]
+    pub destination: bool,
+}
+
+/// What a sentence was understood as: a question, a follow-up to the previous one, or
+/// a conditional command.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Utterance {
     /// A question.
     Question(Query),
+    /// A follow-up, to be read against the conversation's previous question.
+    FollowUp(FollowUp),
     /// A conditional command.
     Trigger(TriggerRequest),
 }

@@ -18,7 +18,7 @@
 mod truth;
 
 use chrono::{DateTime, Utc};
-use ripley::ask::{Heard, Memory, MemoryError, Reply, Value, hear};
+use ripley::ask::{Heard, Memory, MemoryError, Recall, Reply, Value, hear};
 use ripley::config::Config;
 use ripley::frame::SessionTime;
 use ripley::memory::event::{Event, EventKind, ThingKind};
@@ -242,6 +242,10 @@ fn extreme(candidates: &[usize], key: impl Fn(usize) -> f64, margin: f64) -> Opt
 fn generate(truth: &Truth, entry: &SceneEntry, templates: &Templates, end: f64) -> Vec<Item> {
     let mut items = Vec::new();
     let present = truth.present(end);
+    let one_eye: Vec<usize> = (0..truth.objects.len())
+        .filter(|i| !present.contains(i))
+        .filter(|&i| !truth.times(EventKind::SeenByOneEye, i, end).is_empty())
+        .collect();
     let colours_present: BTreeSet<&str> = present
         .iter()
         .map(|&i| truth.objects[i].colour.as_str())
@@ -500,7 +504,8 @@ fn generate(truth: &Truth, entry: &SceneEntry, templates: &Templates, end: f64) 
                         }
                     }
                 }
-                "count_all" => push(text, None, Expect::Count(present.len())),
+                // Every object on the table: the model's, and those one eye alone sees.
+                "count_all" => push(text, None, Expect::Count(present.len() + one_eye.len())),
                 "count_colour" => {
                     for colour in colours_present
                         .iter()
@@ -831,16 +836,13 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
                 reader: &reader,
                 now,
             };
-            let mut focus: Vec<ObjectId> = Vec::new();
+            let mut recall = Recall::default();
             let mut last: Option<Result<Reply, String>> = None;
             for turn in &item.turns {
-                let heard = hear(turn, &memory, &focus);
+                let heard = hear(turn, &memory, &recall);
                 last = Some(match heard {
                     Ok(Heard::Answer(reply)) => {
-                        let said = reply.focus();
-                        if !said.is_empty() {
-                            focus = said;
-                        }
+                        recall.after(&reply);
                         Ok(*reply)
                     }
                     Ok(Heard::Trigger(_)) => Err("heard as a command".to_owned()),

@@ -2,6 +2,7 @@
 //! typed query of `POST /v1/query` and answered by the same evaluator; the reply
 //! echoes the query it was understood as.
 
+use crate::ask::conversation::FollowUpError;
 use crate::ask::{AskError, Heard, Reply, arm_trigger, hear, trigger_reply};
 use crate::memory::event::Event;
 use crate::server::AppState;
@@ -109,6 +110,13 @@ pub fn ask_error(e: AskError) -> DialogueError {
             "the question is empty; ask e.g. \"did I touch the green one\"",
         )),
         AskError::NotUnderstood(p) => DialogueError::NotUnderstood(p),
+        AskError::FollowUp(f) => {
+            let code = match f {
+                FollowUpError::NoPreviousQuestion { .. } => "no_previous_question",
+                FollowUpError::NoHappening { .. } => "no_previous_happening",
+            };
+            DialogueError::Api(ApiError::unprocessable(code, f.to_string()))
+        }
         AskError::Lexicon(l) => DialogueError::Api(ApiError::internal("lexicon", l.to_string())),
         AskError::Memory(m) => DialogueError::Api(ApiError::internal("store", m.to_string())),
     }
@@ -139,19 +147,21 @@ pub async fn ask(
     }
     check_conversation(request.conversation.as_deref())?;
     let conversation = request.conversation;
-    let focus = state.dialogue().focus(conversation.as_deref());
+    let recall = state.dialogue().recall(conversation.as_deref());
     let now = current_moment(&state);
     let text = request.question;
     let said = state
         .query(move |reader| {
             let memory = StoreMemory { reader, now };
-            Ok(match hear(&text, &memory, &focus) {
+            Ok(match hear(&text, &memory, &recall) {
                 Ok(Heard::Answer(reply)) => Ok(Said::Reply(reply)),
-                Ok(Heard::Trigger(request)) => match arm_trigger(&request, &memory, &focus) {
-                    Ok(Ok(armed)) => Ok(Said::Armed(Box::new((request, armed)))),
-                    Ok(Err(reply)) => Ok(Said::Reply(Box::new(reply))),
-                    Err(e) => Err(AskError::Memory(e)),
-                },
+                Ok(Heard::Trigger(request)) => {
+                    match arm_trigger(&request, &memory, &recall.focus) {
+                        Ok(Ok(armed)) => Ok(Said::Armed(Box::new((request, armed)))),
+                        Ok(Err(reply)) => Ok(Said::Reply(Box::new(reply))),
+                        Err(e) => Err(AskError::Memory(e)),
+                    }
+                }
                 Err(e) => Err(e),
             })
         })

@@ -2,7 +2,7 @@
 //! conversations' focus for "it", the armed triggers and the watcher that fires them
 //! on the pipeline's events, and the 422 that names a word it could not place.
 
-use crate::ask::conversation::{Conversations, MAX_CONVERSATION_ID};
+use crate::ask::conversation::{Conversations, MAX_CONVERSATION_ID, Recall};
 use crate::ask::trigger::{Armed, Fired, Trigger, TriggerBook};
 use crate::ask::{ParseError, Reply};
 use crate::server::AppState;
@@ -45,14 +45,19 @@ impl Dialogue {
         self.fired.subscribe()
     }
 
-    /// What `conversation` spoke of last.
-    pub fn focus(&self, conversation: Option<&str>) -> Vec<ObjectId> {
-        conversation.map_or_else(Vec::new, |id| {
+    /// What `conversation` spoke of and asked last.
+    pub fn recall(&self, conversation: Option<&str>) -> Recall {
+        conversation.map_or_else(Recall::default, |id| {
             self.conversations
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
-                .focus(id, Instant::now())
+                .recall(id, Instant::now())
         })
+    }
+
+    /// What `conversation` spoke of last.
+    pub fn focus(&self, conversation: Option<&str>) -> Vec<ObjectId> {
+        self.recall(conversation).focus
     }
 
     /// Notes what `conversation` speaks of after `reply`.
@@ -61,7 +66,7 @@ impl Dialogue {
             self.conversations
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
-                .remember(id, reply.focus(), Instant::now());
+                .remember(id, reply, Instant::now());
         }
     }
 
