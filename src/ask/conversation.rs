@@ -71,23 +71,20 @@ pub enum FollowUpError {
 /// The question a follow-up asks: the previous one with its new object or kind.
 /// `said` is the follow-up's words, for the error.
 pub fn follow_up(follow: &FollowUp, recall: &Recall, said: &str) -> Result<Query, FollowUpError> {
-    let no_previous = || FollowUpError::NoPreviousQuestion {
-        said: said.to_owned(),
-    };
-    let Some(last) = recall.last_query.as_ref() else {
-        if !follow.marked && follow.ask.is_none() {
-            // "the smallest one?" on its own: which one that is.
-            if let Some(referent) = &follow.referent {
-                return Ok(Query::new(Asked::Which).referent(referent.clone()));
-            }
-        }
-        return Err(no_previous());
-    };
-    if !follow.marked && follow.ask.is_none() && !recall.clarifying {
-        if let Some(referent) = &follow.referent {
-            return Ok(Query::new(Asked::Which).referent(referent.clone()));
-        }
+    let answers_clarifying = recall.clarifying && recall.last_query.is_some();
+    if !follow.marked
+        && follow.ask.is_none()
+        && !answers_clarifying
+        && let Some(referent) = &follow.referent
+    {
+        // "the smallest one?" on its own: which one that is.
+        return Ok(Query::new(Asked::Which).referent(referent.clone()));
     }
+    let Some(last) = recall.last_query.as_ref() else {
+        return Err(FollowUpError::NoPreviousQuestion {
+            said: said.to_owned(),
+        });
+    };
     let mut query = last.clone();
     if let Some(referent) = &follow.referent {
         let refine = recall.clarifying && !follow.marked;

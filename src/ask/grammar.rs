@@ -27,6 +27,7 @@
 //!
 //! The meaning it builds is in [`super::question`].
 
+use super::conversation::Recall;
 use super::lexicon::{Lexicon, LexiconError, OrdinalWord, SuperlativeWord, Token, Word, lexicon};
 use super::question::{
     Action, Actor, Asked, CommandWords, Comparison, CountOf, Depth, EventPattern, FollowUp,
@@ -101,16 +102,15 @@ pub fn parse(text: &str) -> Result<Utterance, GrammarError> {
 pub fn parse_question(text: &str) -> Result<Query, GrammarError> {
     match parse(text)? {
         Utterance::Question(query) => Ok(query),
-        Utterance::FollowUp(FollowUp {
-            ask: None,
-            referent: Some(referent),
-            marked: false,
-            ..
-        }) => Ok(Query::new(Asked::Which).referent(referent)),
-        Utterance::FollowUp(_) => Err(refused(
-            text,
-            "a question of its own (this one follows up a previous question)",
-        )?),
+        Utterance::FollowUp(follow) => {
+            match super::conversation::follow_up(&follow, &Recall::default(), text.trim()) {
+                Ok(query) => Ok(query),
+                Err(_) => Err(refused(
+                    text,
+                    "a question of its own (this one follows up a previous question)",
+                )?),
+            }
+        }
         Utterance::Trigger(_) => Err(refused(
             text,
             "a question, not a command to wait for something",
