@@ -51,6 +51,8 @@ const UNSEEN_2: &str = "unseen_2";
 /// The split of `unseen_3.toml`, a third set written without reading the grammar or the
 /// earlier sets: reported, not held to a floor.
 const UNSEEN_3: &str = "unseen_3";
+/// Splits whose failures are not printed (see where they are reported).
+const SEALED: &[&str] = &[UNSEEN_3];
 /// A fixed session start, so runs are comparable.
 const SESSION_START: &str = "2026-01-01T12:00:00Z";
 
@@ -924,9 +926,17 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     for f in &made_up {
         println!("  FABRICATED {f}");
     }
+    // A sealed split measures the next round of grammar work: whoever works on the
+    // grammar must not read its failures, so they are shown only when asked for.
+    let show_sealed = std::env::var_os("RIPLEY_DIALOGUE_SHOW_SEALED").is_some();
+    let is_sealed = |f: &String| SEALED.iter().any(|s| f.starts_with(&format!("[{s}]")));
     println!("\nwrong or not understood ({}):", failures.len());
-    for f in &failures {
+    for f in failures.iter().filter(|f| show_sealed || !is_sealed(f)) {
         println!("  {f}");
+    }
+    if !show_sealed {
+        let hidden = failures.iter().filter(|f| is_sealed(f)).count();
+        println!("  ({hidden} of sealed splits {SEALED:?} not shown: RIPLEY_DIALOGUE_SHOW_SEALED=1)");
     }
     // Splits named "tune…" were developed on and are held to the floor; the
     // "held_out…" ones are reported (docs/DIALOGUE.md).
