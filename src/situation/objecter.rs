@@ -15,6 +15,17 @@ use crate::situation::config::ObjecterConfig;
 use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::units::PixelPoint;
 use crate::vision::region::Region;
+use crate::vision::segmenter::Segmentation;
+
+/// Share of an object region's blocks next to the hand's blocks from which it is the
+/// hand's fringe: the strip of blended skin-and-cloth pixels along the hand's outline
+/// that the object colours claim. A held object touches the fingers along one side
+/// only, so most of its blocks are away from them.
+const FRINGE_NEAR_SHARE: f64 = 0.8;
+/// A fringe is a sliver of the hand it borders: at most this share of that hand
+/// region's area. A thing both colour classes claim whole (an orange ball the skin
+/// colours also take) is as large as its hand region and stays an object.
+const FRINGE_MAX_AREA_SHARE: f64 = 0.25;
 
 /// Bad input to the objecter.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -200,6 +211,63 @@ impl Objecter {
     }
 }
 
+/// The object regions of a frame without the hand's fringes: regions lying along a
+/// hand region's outline (at least [`FRINGE_NEAR_SHARE`] of their blocks within one
+/// block of the hand's) and small beside it (at most [`FRINGE_MAX_AREA_SHARE`] of its
+/// area). Those are no object: tracked, they become things that appear with the
+/// hand, move with it, and are touched and picked up in place of what the hand holds.
+/// Two segmentations on different block grids cannot be compared: then every object
+/// region is kept.
+pub fn without_hand_fringes(objects: &Segmentation, hands: &Segmentation) -> Vec<Region> {
+    let same_grid = objects.block == hands.block
+        && objects.grid_width == hands.grid_width
+        && objects.grid_height == hands.grid_height
+        && objects.labels.len() == hands.labels.len();
+    if !same_grid || hands.regions.is_empty() {
+        return objects.regions.clone();
+    }
+    let (w, h) = (objects.grid_width as usize, objects.grid_height as usize);
+    // Per object region: its blocks, its blocks within one block of a hand block, and
+    // the largest hand region it borders.
+    let mut blocks = vec![0u32; objects.regions.len()];
+    let mut near = vec![0u32; objects.regions.len()];
+    let mut bordered_hand_area = vec![0u32; objects.regions.len()];
+    for by in 0..h {
+        for bx in 0..w {
+            let label = usize::from(objects.labels[by * w + bx]);
+            let Some(k) = label.checked_sub(1).filter(|&k| k < blocks.len()) else {
+                continue;
+            };
+            blocks[k] += 1;
+            let mut near_hand = false;
+            for ny in by.saturating_sub(1)..(by + 2).min(h) {
+                for nx in bx.saturating_sub(1)..(bx + 2).min(w) {
+                    if let Some(hand) = hands.region(hands.labels[ny * w + nx]) {
+                        near_hand = true;
+                        bordered_hand_area[k] = bordered_hand_area[k].max(hand.area_px);
+                    }
+                }
+            }
+            if near_hand {
+                near[k] += 1;
+            }
+        }
+    }
+    objects
+        .regions
+        .iter()
+        .enumerate()
+        .filter(|&(k, region)| {
+            let fringe = blocks[k] > 0
+                && f64::from(near[k]) >= FRINGE_NEAR_SHARE * f64::from(blocks[k])
+                && f64::from(region.area_px)
+                    <= FRINGE_MAX_AREA_SHARE * f64::from(bordered_hand_area[k]);
+            !fringe
+        })
+        .map(|(_, region)| region.clone())
+        .collect()
+}
+
 fn check_region(region: &Region) -> Result<(), ObjecterError> {
     let bad = |problem| ObjecterError::BadRegion {
         label: region.label,
@@ -352,6 +420,43 @@ mod tests {
         assert!(!tracks[0].seen_now);
         let tracks = o.update(at(4), &[region(400.0, 100.0, 900, RED)]).unwrap();
         assert!(tracks.iter().all(|t| !t.seen_now));
+    }
+
+    #[test]
+    fn the_hand_s_fringe_is_no_object_but_what_it_holds_and_a_look_alike_are() {
+        use crate::vision::endpoint::drawing::{HandShape, segment};
+        let hand = HandShape {
+            tip: PixelPoint::new(300.0, 250.0),
+            direction: (0.0, 1.0),
+            arm_length: 150.0,
+        };
+        let on_hand = |x: f64, y: f64| hand.contains(x, y);
+        // The fringe: a strip two blocks wide along the palm's and the arm's left edge.
+        let along_edge = |x: f64, y: f64| {
+            !hand.contains(x, y) && (hand.contains(x + 6.0, y) || hand.contains(x + 11.0, y))
+        };
+        // A ball held at the fingertip: it borders the finger on one side only.
+        let held = |x: f64, y: f64| (x - 300.0).hypot(y - 268.0) <= 14.0 && !hand.contains(x, y);
+        // A ball the skin colours claim as well: the hand region is the ball itself.
+        let ball = |x: f64, y: f64| (x - 550.0).hypot(y - 120.0) <= 15.0;
+        let hands = segment(&[&on_hand, &ball]);
+        let objects = segment(&[&along_edge, &held, &ball]);
+        let fringe = objects.regions[0].clone();
+        assert!(fringe.area_px > 200, "the strip is drawn: {fringe:?}");
+        let kept = without_hand_fringes(&objects, &hands);
+        let kept_centres: Vec<PixelPoint> = kept.iter().map(|r| r.ellipse.centre).collect();
+        assert_eq!(
+            kept_centres,
+            vec![
+                objects.regions[1].ellipse.centre,
+                objects.regions[2].ellipse.centre
+            ],
+            "the fringe at {:?} goes, the held and the look-alike ball stay",
+            fringe.ellipse.centre
+        );
+        // With no hand in the frame, nothing is taken away.
+        let no_hands = segment(&[]);
+        assert_eq!(without_hand_fringes(&objects, &no_hands).len(), 3);
     }
 
     #[test]

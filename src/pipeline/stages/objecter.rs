@@ -8,7 +8,7 @@ use crate::pipeline::flow::Tagged;
 use crate::pipeline::live::{CameraView, LiveFeed};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::situation::config::ObjecterConfig;
-use crate::situation::objecter::Objecter;
+use crate::situation::objecter::{Objecter, without_hand_fringes};
 use crate::vision::endpoint::{EndpointConfig, hand_ends};
 use crate::vision::stereo::StereoInput;
 
@@ -69,7 +69,7 @@ impl Stage for ObjecterStage {
             .map_err(|e| StageError::new(&name, e))?;
         let object_tracks = self
             .objects
-            .update(t, &s.objects.regions)
+            .update(t, &without_hand_fringes(&s.objects, &s.hands))
             .map_err(|e| StageError::new(&name, e))?;
         let mut items = Vec::with_capacity(hand_tracks.len() + object_tracks.len());
         let mut tips = Vec::new();
