@@ -1,6 +1,6 @@
 //! Which id an object entering the model takes: an imagined object's it fits, an
-//! object's remembered from the previous session (where it was, or anywhere when it
-//! alone has that colour, shape and size), or that of an object of its colour and size
+//! object's remembered from the previous session or that left the model earlier (where
+//! it was, or anywhere when it alone has that colour, shape and size), or that of an object of its colour and size
 //! that went unseen meanwhile (moved where no frame saw it go, or carried out from
 //! under the hand that hid it).
 
@@ -35,7 +35,13 @@ pub(super) struct Remembered {
     pub(super) shape: Shape,
     pub(super) radius: f64,
     pub(super) position: Point3<f64>,
+    /// It left the model in this session (rather than being the previous session's).
+    pub(super) gone: bool,
 }
+
+/// How many objects that left the model in this session are remembered for one that
+/// enters to take their id; the oldest are forgotten first.
+const GONE_REMEMBERED: usize = 32;
 
 fn radius_ratio(a: f64, b: f64) -> f64 {
     (a / b).max(b / a)
@@ -60,8 +66,35 @@ impl SituationModel {
                 shape: o.shape,
                 radius: o.radius.0,
                 position: o.position.to_na(),
+                gone: false,
             })
             .collect();
+    }
+
+    /// Objects that left the model (out of view, or unseen too long) are remembered as
+    /// a previous session's are: one that enters again with their colour, where they
+    /// were or alone of their colour, shape and size, is the same object and takes the
+    /// id back (an object carried out of view and brought back).
+    pub(super) fn remember_gone(&mut self, gone: Vec<ModelObject>) {
+        let sensed = gone
+            .into_iter()
+            .filter(|o| o.presence != Presence::Imagined && o.life.is_confirmed());
+        for o in sensed {
+            self.remembered.retain(|r| r.id != o.id);
+            self.remembered.push(Remembered {
+                id: o.id,
+                colour: o.colour.name,
+                shape: o.shape.shape,
+                radius: o.radius,
+                position: o.kinematics.position,
+                gone: true,
+            });
+        }
+        while self.remembered.iter().filter(|r| r.gone).count() > GONE_REMEMBERED {
+            if let Some(oldest) = self.remembered.iter().position(|r| r.gone) {
+                self.remembered.remove(oldest);
+            }
+        }
     }
 
     /// Adds an object described in words. It lives in the model as `Imagined` until a
@@ -170,7 +203,7 @@ impl SituationModel {
             (!rival).then_some(only)
         };
         if let Some(remembered) = by_place.or_else(anywhere) {
-            let id = self.remembered.swap_remove(remembered).id;
+            let id = self.remembered.remove(remembered).id;
             // An id is never worn twice at once (an imagined object cannot hold an old one).
             if self.objects.iter().all(|o| o.id != id) {
                 self.objects[sensed].id = id;

@@ -10,7 +10,9 @@
 //! within `rest_tolerance_m` of the table, with no hand near
 //! enough to carry it, rests on the table: its centre height is set to table height +
 //! radius (this removes the depth noise, which on the default rig is mostly vertical).
-//! A carried object keeps its measured height, but never sinks below the table.
+//! A carried object keeps its measured height, but never sinks below the table. One
+//! measured higher with no hand near enough to hold it up was ranged too near: it is
+//! moved out along the middle eye's ray through it until it rests on the table.
 //!
 //! Identity: percepts are matched to model objects by an optimal assignment on the
 //! distance to each object's predicted position (alpha-beta filter) and colour, both
@@ -34,7 +36,9 @@
 //! that object's id, as a sensed object takes an imagined one's; elsewhere, it takes it
 //! when it alone has that object's colour, shape and size and nothing else in the model
 //! could be it: "the green one" then means the same ball before and after the restart,
-//! even if it was moved while the service was down.
+//! even if it was moved while the service was down. An object that leaves the model
+//! (carried out of view, unseen too long) is remembered the same way, so it takes its
+//! id back when it comes into view again.
 
 mod hands;
 mod identity;
@@ -59,6 +63,9 @@ use std::collections::{HashMap, HashSet};
 /// Pairs at most this much older than the previous ones are out of order and refused;
 /// further back, the source restarted or its clock jumped, seconds.
 const MAX_REORDER_S: f64 = 1.0;
+/// A 2-D track absent from the percepts for longer than this is gone (the objecters
+/// hold an unseen track a few frames), so its record can be forgotten, seconds.
+const TRACK_RECORD_S: f64 = 2.0;
 
 /// Bad input to the situation model.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -173,6 +180,9 @@ pub struct SituationModel {
     /// 2-D tracks (per eye) that have fed a 3-D object and are still seen: their birth
     /// is that object's, not the birth of whatever they feed next.
     claimed_tracks: HashSet<(CameraId, u32)>,
+    /// When each 2-D track was last part of a pair's percepts (in stereo, as a hand or
+    /// seen by one eye): a track seen before began nothing new by its birth.
+    reported_tracks: HashMap<(CameraId, u32), SessionTime>,
 }
 
 impl SituationModel {
@@ -190,6 +200,7 @@ impl SituationModel {
             last_time: None,
             mono_since: HashMap::new(),
             claimed_tracks: HashSet::new(),
+            reported_tracks: HashMap::new(),
         }
     }
 
@@ -251,6 +262,7 @@ impl SituationModel {
         self.update_objects(t, &objects);
         let mono = self.mono_notices(percepts);
         self.claim_tracks(percepts);
+        self.record_tracks(percepts);
         Ok(SituationUpdate {
             moment: self.moment(),
             mono,
@@ -309,9 +321,10 @@ impl SituationModel {
     }
 
     /// This pair's one-eye sightings, each dated to when it began to be seen by one eye
-    /// only: its region's first frame, unless that region was part of a 3-D object
-    /// before (an object the other eye lost sight of), then the first pair it was
-    /// one-eyed in.
+    /// only: its region's first frame when this is the first pair its track is in,
+    /// else the first pair of this unbroken run of one-eyed pairs (a region that was
+    /// part of a 3-D object, or that flickered in and out of the percepts, was not
+    /// one-eyed all along since its birth).
     fn mono_notices(&mut self, percepts: &StereoPercepts) -> Vec<MonoNotice> {
         let t = percepts.t;
         let mut since_now = HashMap::with_capacity(percepts.mono.len());
@@ -322,7 +335,7 @@ impl SituationModel {
                 let key = (s.camera, s.track, s.is_hand);
                 let before = self.mono_since.get(&key).copied();
                 let since = before.unwrap_or_else(|| {
-                    if self.claimed_tracks.contains(&(s.camera, s.track)) {
+                    if self.reported_tracks.contains_key(&(s.camera, s.track)) {
                         t
                     } else {
                         seen_since(s.first_seen, t)
@@ -368,6 +381,23 @@ impl SituationModel {
                     (CameraId::Right, o.right_track),
                 ]
             }));
+    }
+
+    /// Notes every 2-D track of this pair, and forgets those long gone.
+    fn record_tracks(&mut self, percepts: &StereoPercepts) {
+        let t = percepts.t;
+        let stereo = percepts
+            .objects
+            .iter()
+            .map(|o| (o.left_track, o.right_track))
+            .chain(percepts.hands.iter().map(|h| (h.left_track, h.right_track)))
+            .flat_map(|(l, r)| [(CameraId::Left, l), (CameraId::Right, r)]);
+        let mono = percepts.mono.iter().map(|m| (m.camera, m.track));
+        for key in stereo.chain(mono) {
+            self.reported_tracks.insert(key, t);
+        }
+        self.reported_tracks
+            .retain(|_, last| t.0 - last.0 <= TRACK_RECORD_S);
     }
 
     /// Whether either of a percept's tracks fed a 3-D object before this pair.

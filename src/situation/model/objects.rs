@@ -19,12 +19,16 @@ use crate::situation::attributes::{
 };
 use crate::situation::moment::{ObjectId, Presence};
 use crate::situation::track::{TRACKING_GATE, TrackLife};
-use crate::units::{HeadPoint, Rgb8};
+use crate::units::{HeadPoint, PixelPoint, Rgb8};
 use crate::vision::percept::ObjectPercept;
+use crate::vision::region::Ellipse;
 use nalgebra::{Point3, Vector3};
 
 /// Weight of the colour term against the position term in object matching.
 const OBJECT_COLOUR_WEIGHT: f64 = 0.5;
+/// How far inside the image border an outline must stay to count as whole, pixels
+/// (about a segmenter block).
+const OUTLINE_BORDER_PX: f64 = 5.0;
 
 #[derive(Clone, Debug)]
 pub(super) struct ModelObject {
@@ -52,6 +56,9 @@ pub(super) struct ObjectMeasurement {
     pub(super) mean_colour: Rgb8,
     pub(super) shape: ShapeGuess,
     pub(super) first_seen: SessionTime,
+    /// Its whole outline lies inside the image (one cut by the border is coming into or
+    /// leaving the view, and is no sign of where it stands).
+    pub(super) whole_in_view: bool,
 }
 
 /// How a hand stands to a model object in this frame.
@@ -90,6 +97,7 @@ impl SituationModel {
             shape,
             first_seen: p.first_seen,
             tracks: (p.left_track, p.right_track),
+            whole_in_view: self.outline_in_view(&p.middle),
         })
     }
 
@@ -97,12 +105,41 @@ impl SituationModel {
     pub(super) fn rest_on_table(&self, mut m: ObjectMeasurement) -> ObjectMeasurement {
         let resting_z = self.config.table_z_m + m.radius;
         let lift = m.centre.z - resting_z;
-        if lift <= self.config.rest_tolerance_m && !self.hand_within_reach(m.centre, m.radius) {
+        let free = !self.hand_within_reach(m.centre, m.radius);
+        if free && lift <= self.config.rest_tolerance_m {
             m.centre.z = resting_z;
+        } else if free && m.whole_in_view {
+            // Nothing holds it up, so it stands on the table and was ranged too near:
+            // the direction from the eye to a silhouette's centre is sharp, its depth
+            // is not (a box shows the two eyes different faces). Slide it out along
+            // that ray until it rests, its radius growing with the distance, as the
+            // same outline seen farther away is larger.
+            let eye = self.eye();
+            let ray = m.centre - eye;
+            let scale = (self.config.table_z_m - eye.z) / (ray.z - m.radius);
+            if scale.is_finite() && scale > 1.0 {
+                m.centre = eye + ray * scale;
+                m.radius *= scale;
+            }
+            m.centre.z = m.centre.z.max(self.config.table_z_m + m.radius);
         } else {
             m.centre.z = m.centre.z.max(resting_z);
         }
         m
+    }
+
+    /// Whether an outline in the middle eye lies inside the image, a block's width from
+    /// its border.
+    fn outline_in_view(&self, outline: &Ellipse) -> bool {
+        let reach = outline.major / 2.0 + OUTLINE_BORDER_PX;
+        let c = outline.centre;
+        [(-reach, 0.0), (reach, 0.0), (0.0, -reach), (0.0, reach)]
+            .iter()
+            .all(|&(dx, dy)| {
+                self.rig
+                    .intrinsics
+                    .contains(PixelPoint::new(c.x + dx, c.y + dy))
+            })
     }
 
     /// Whether a confirmed hand's tip is within carrying distance of an object's surface.
@@ -277,8 +314,11 @@ impl SituationModel {
                 object.life.excuse();
             }
         }
-        self.objects
-            .retain(|o| o.presence == Presence::Imagined || !o.life.is_expired(rules));
+        let (gone, kept): (Vec<ModelObject>, Vec<ModelObject>) = std::mem::take(&mut self.objects)
+            .into_iter()
+            .partition(|o| o.presence != Presence::Imagined && o.life.is_expired(rules));
+        self.objects = kept;
+        self.remember_gone(gone);
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
             if self.is_fragment_of_anchored(m, &anchors, eye) {
                 continue;

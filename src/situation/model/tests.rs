@@ -133,6 +133,33 @@ fn centre_is_the_triangulated_point_and_rests_on_the_table() {
 }
 
 #[test]
+fn an_object_ranged_too_near_with_no_hand_to_hold_it_rests_where_its_ray_meets_the_table() {
+    let eye = rig().head_to_table(HeadPoint::new(0.0, 0.0, 0.0)).to_na();
+    for (centre, radius, too_near) in [
+        (TablePoint::new(-0.025, 0.095, 0.045), 0.045, 0.06),
+        (TablePoint::new(0.15, -0.08, 0.03), 0.03, 0.12),
+    ] {
+        let distance = (centre.to_na() - eye).norm();
+        // The outline's angular size is right: at the wrong depth it gives a radius
+        // wrong in proportion.
+        let mut percept = ball(centre, radius, GREEN, -too_near);
+        percept.radius = Meters(radius * (distance - too_near) / distance);
+        let moment = feed(&mut model(), 0..4, &[percept], &[]);
+        let object = &moment.objects[0];
+        assert!(
+            object.position.distance(centre).0 < 0.002,
+            "{centre:?} ranged {too_near} m too near: {:?}",
+            object.position
+        );
+        assert!(
+            (object.radius.0 - radius).abs() < 0.001,
+            "{:?}",
+            object.radius
+        );
+    }
+}
+
+#[test]
 fn ids_are_stable_under_jitter_and_still_objects_do_not_move() {
     let mut m = model();
     let (a, b) = (
@@ -237,6 +264,47 @@ fn an_object_moved_while_unseen_keeps_its_id_and_another_colour_does_not_take_it
         moved.position
     );
     assert!(moment.objects.iter().any(|o| o.id != green));
+}
+
+#[test]
+fn an_object_back_after_leaving_the_model_takes_its_id_unless_a_rival_could_be_it() {
+    let (left_at, back_at) = (
+        TablePoint::new(-0.15, 0.2, 0.03),
+        TablePoint::new(0.12, -0.05, 0.03),
+    );
+    let blue = TablePoint::new(0.0, 0.1, 0.03);
+    // `rival`: a second green ball of its size stands on the table all along.
+    for rival in [false, true] {
+        let mut m = model();
+        let still = |p: TablePoint, colour| ball(p, 0.03, colour, 0.0);
+        let mut standing = vec![still(blue, BLUE)];
+        if rival {
+            standing.push(still(TablePoint::new(0.18, 0.15, 0.03), GREEN));
+        }
+        let with_green = |p: TablePoint| {
+            let mut v = standing.clone();
+            v.push(still(p, GREEN));
+            v
+        };
+        let first = feed(&mut m, 0..10, &with_green(left_at), &[]);
+        let green = first
+            .objects
+            .iter()
+            .find(|o| (o.position.x - left_at.x).abs() < 0.01)
+            .expect("the green ball is in the model")
+            .id;
+        // Out of view for three seconds: it leaves the model.
+        let away = feed(&mut m, 10..55, &standing, &[]);
+        assert!(away.objects.iter().all(|o| o.id != green), "rival {rival}");
+        let back = feed(&mut m, 55..60, &with_green(back_at), &[]);
+        let returned = back
+            .objects
+            .iter()
+            .find(|o| (o.position.x - back_at.x).abs() < 0.01)
+            .expect("the green ball is back in the model");
+        assert_eq!(returned.id == green, !rival, "rival {rival}: {back:?}");
+        assert_eq!(back.objects.len(), standing.len() + 1);
+    }
 }
 
 #[test]
@@ -395,6 +463,49 @@ fn one_eye_sightings_stay_out_of_the_model_and_are_reported_once_as_new() {
         assert_eq!(update.mono[0].sighting(), sighting);
     }
     assert!(m.update(&pair(5, vec![], vec![])).unwrap().mono.is_empty());
+}
+
+#[test]
+fn a_flickering_one_eye_region_is_dated_to_its_latest_run_not_its_birth() {
+    let mut m = model();
+    let sighting = MonoSighting {
+        camera: CameraId::Right,
+        track: 7,
+        centre: PixelPoint::new(700.0, 120.0),
+        mean_colour: BLUE,
+        area_px: 400,
+        is_hand: false,
+        first_seen: at(0),
+    };
+    // Seen by one eye in frames 0–1, out of the percepts in 2–3 (flicker), back in
+    // 4–5.
+    let mut since = Vec::new();
+    for frame in 0..6 {
+        let mut percepts = pair(frame, vec![], vec![]);
+        if !(2..4).contains(&frame) {
+            percepts.mono.push(sighting.clone());
+        }
+        let update = m.update(&percepts).unwrap();
+        since.extend(update.mono.iter().map(|n| (frame, n.first_seen, n.new)));
+    }
+    assert_eq!(
+        since,
+        vec![
+            (0, at(0), true),
+            (1, at(0), false),
+            (4, at(4), true),
+            (5, at(4), false)
+        ],
+        "the run from frame 4 began at frame 4, not at the region's birth"
+    );
+    // A track first reported now was one-eyed since its birth.
+    let mut late = sighting.clone();
+    late.track = 8;
+    late.first_seen = at(3);
+    let mut percepts = pair(6, vec![], vec![]);
+    percepts.mono.push(late);
+    let update = m.update(&percepts).unwrap();
+    assert_eq!(update.mono[0].first_seen, at(3));
 }
 
 #[test]
