@@ -14,7 +14,7 @@ use chrono::{DateTime, Utc};
 use ripley::camera::synthetic::Scenario;
 use ripley::config::Config;
 use ripley::memory::event::{Event, EventKind, ThingKind, ThingRef};
-use ripley::simulation::{SimulationRun, score, simulate};
+use ripley::simulation::{Score, SimulationRun, score, simulate};
 use ripley::situation::moment::{Moment, SizeClass};
 use ripley::units::{Seconds, TablePoint};
 use std::path::Path;
@@ -48,6 +48,21 @@ struct Run {
 
 /// Runs tests/scenarios/`name`.toml and checks its score against the targets.
 fn run(name: &str) -> Run {
+    let (run, s) = run_unscored(name);
+    let report = format!(
+        "{name}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
+        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
+    );
+    eprintln!("{report}");
+    assert!(s.expected > 0, "{name} expects nothing");
+    assert!(s.precision >= MIN_PRECISION, "{report}");
+    assert!(s.recall >= MIN_RECALL, "{report}");
+    assert!(s.timing_error_s <= MAX_TIMING_ERROR_S, "{report}");
+    run
+}
+
+/// Runs tests/scenarios/`name`.toml and scores it, leaving the score to the caller.
+fn run_unscored(name: &str) -> (Run, Score) {
     let path = Path::new("tests/scenarios").join(format!("{name}.toml"));
     let config = Config::load(Path::new("config/default.toml")).expect("shipped config loads");
     let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -64,20 +79,12 @@ fn run(name: &str) -> Run {
         .unwrap_or_else(|e| panic!("simulating {name}: {e}"));
     let moments = common::stored_moments(&db);
     let s = score(&scenario, &events);
-    let report = format!(
-        "{name}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
-        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
-    );
-    eprintln!("{report}");
-    assert!(s.expected > 0, "{name} expects nothing");
-    assert!(s.precision >= MIN_PRECISION, "{report}");
-    assert!(s.recall >= MIN_RECALL, "{report}");
-    assert!(s.timing_error_s <= MAX_TIMING_ERROR_S, "{report}");
-    Run {
+    let run = Run {
         scenario,
         events,
         moments,
-    }
+    };
+    (run, s)
 }
 
 fn object_index(scenario: &Scenario, name: &str) -> usize {
@@ -224,7 +231,7 @@ fn assert_events_dated_near_their_confirmation(run: &Run) {
     }
 }
 
-fn carry_scene(name: &str, carried: &str) {
+fn carry_scene(name: &str, carried: &str) -> Run {
     let run = run(name);
     assert_each_object_appeared_once(&run);
     assert_carried_object_keeps_its_id(&run, carried);
@@ -241,6 +248,7 @@ fn carry_scene(name: &str, carried: &str) {
             object.position[2]
         );
     }
+    run
 }
 
 #[test]
@@ -257,6 +265,57 @@ fn a_ball_carried_high_between_distractors_keeps_its_id() {
 #[ignore = "known failure, see the doc comment"]
 fn a_ball_carried_higher_and_faster_keeps_its_id() {
     carry_scene("carry-heldout", "orange");
+}
+
+/// Each expected event of `kind` is detected within the timing target of its time.
+fn assert_on_time(run: &Run, kind: EventKind) {
+    let name = &run.scenario.name;
+    for expected in run.scenario.expect.iter().filter(|x| x.kind == kind) {
+        let nearest = of_kind(&run.events, kind)
+            .into_iter()
+            .map(|e| e.t_s - expected.t.0)
+            .min_by(|a, b| a.abs().total_cmp(&b.abs()));
+        assert!(
+            nearest.is_some_and(|error| error.abs() <= MAX_TIMING_ERROR_S),
+            "{name}: {kind} expected at {} s, detected {nearest:?} s off",
+            expected.t.0
+        );
+    }
+}
+
+#[test]
+fn a_ball_carried_fast_keeps_its_id_and_is_put_down_when_it_lands() {
+    // 5 cm a frame: the hand and what it holds are followed across frames, and the
+    // descent's lagging smoothed speed does not hold the put-down back.
+    for (name, carried) in [("fast-carry", "green"), ("fast-carry-heldout", "yellow")] {
+        let run = carry_scene(name, carried);
+        assert_on_time(&run, EventKind::PutDown);
+    }
+}
+
+/// Scored on the carry's ends only: the hand that leaves the view gets a new id when
+/// it is back, so its touch ends as it leaves and another begins on its return, where
+/// the truth has one touch throughout.
+#[test]
+fn an_object_carried_out_of_view_and_back_keeps_its_id_and_is_put_down() {
+    for (name, carried) in [("out-and-back", "red"), ("out-and-back-heldout", "green")] {
+        let (run, _) = run_unscored(name);
+        assert_no_motion_of_still_objects(&run, Some(carried));
+        assert_on_time(&run, EventKind::PutDown);
+        let index = object_index(&run.scenario, carried);
+        let ids: Vec<String> = [EventKind::PickUp, EventKind::PutDown]
+            .into_iter()
+            .flat_map(|kind| of_kind(&run.events, kind))
+            .filter(|e| {
+                e.object
+                    .as_ref()
+                    .is_some_and(|o| scenario_object(&run.scenario, o, e.t_s) == index)
+            })
+            .filter_map(|e| e.object.as_ref().map(|o| o.id.clone()))
+            .collect();
+        assert_eq!(ids.len(), 2, "{name}: {ids:?}");
+        assert_eq!(ids[0], ids[1], "{name}: the object came back as another");
+    }
 }
 
 #[test]

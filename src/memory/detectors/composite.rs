@@ -1,10 +1,11 @@
 //! pick_up / put_down: composite events built on the primary ones (seed 4.5). A hand
 //! picks an object up when the two touch and both move up. After a pick-up, the hand
 //! puts the object down when, still touching it, the object that was off the table
-//! rests on it again: its centre within `rest_height_m` of its resting height and its
-//! vertical speed no more than `vertical_speed`, for `confirm_frames`. A hand that
-//! starts lowering what it carries has not put it down: that is a carry that goes on
-//! until the object lands. A composite event is dated to the first frame in which all
+//! rests on it again: its centre within `rest_height_m` of its resting height for
+//! `confirm_frames`. A hand that starts lowering what it carries has not put it down:
+//! that is a carry that goes on until the object lands. An object that comes into view
+//! high above the table and is touched by a hand at once was carried in by it: it is
+//! held as if picked up, and put down when it lands. A composite event is dated to the first frame in which all
 //! its parts held: the latest of its parts' times.
 
 use super::latch::{Confirm, Latch};
@@ -33,6 +34,14 @@ pub struct CompositeDetector {
     holds: BTreeMap<(HandId, ObjectId), Hold>,
 }
 
+/// An object that comes into view this far above its resting height, metres, and is
+/// touched by a hand within [`CARRIED_IN_S`] of its first sighting, was brought in by
+/// that hand (objects do not float): it is held, and put down when it lands, though
+/// its pick-up happened where no eye saw it.
+const CARRIED_IN_HEIGHT_M: f64 = 0.05;
+/// See [`CARRIED_IN_HEIGHT_M`], seconds.
+const CARRIED_IN_S: f64 = 1.0;
+
 /// How far the object's centre is above its resting height, metres.
 fn height_above_rest(object: &ObjectState) -> f64 {
     object.position.z - object.radius.0
@@ -56,6 +65,13 @@ impl CompositeDetector {
             let pair = (hand_id, object_id);
             let mut hold = self.holds.remove(&pair).unwrap_or_default();
             if let (Some(hand), Some(object)) = (sensed.hand(hand_id), sensed.object(object_id)) {
+                let carried_in = hold.picked.is_none()
+                    && height_above_rest(object) > CARRIED_IN_HEIGHT_M
+                    && touch_start.t.0 - object.first_seen.0 <= CARRIED_IN_S;
+                if carried_in {
+                    hold.picked = Some(touch_start);
+                    hold.lifted = true;
+                }
                 let object_key = ThingKey::Object(object_id);
                 // The events it is built from, and when its own condition began.
                 let parts: Option<(Vec<Dated>, SessionTime)> = match hold.picked {
@@ -71,10 +87,10 @@ impl CompositeDetector {
                     Some(picked) => {
                         let height = height_above_rest(object);
                         hold.lifted |= height > cfg.rest_height_m;
-                        let vz = motion.vertical_velocity(object_key);
-                        let rests = hold.lifted
-                            && height <= cfg.rest_height_m
-                            && vz.is_some_and(|vz| vz.abs() <= cfg.vertical_speed);
+                        // Within the band it is on the table or a frame from it: it
+                        // cannot sink below it. The smoothed vertical speed is no
+                        // sign of rest here, as it lags a fast descent by 0.2–0.4 s.
+                        let rests = hold.lifted && height <= cfg.rest_height_m;
                         let confirm = Confirm::Frames(cfg.confirm_frames);
                         hold.landing
                             .update(sensed.t, rests, !rests, confirm, confirm, || ())
@@ -84,6 +100,8 @@ impl CompositeDetector {
                 };
                 if let Some((mut from, since)) = parts {
                     from.push(touch_start);
+                    from.sort_by_key(|d| d.draft);
+                    from.dedup_by_key(|d| d.draft);
                     let t = from
                         .iter()
                         .map(|d| d.t)

@@ -604,9 +604,9 @@ fn pick_up_and_put_down_are_built_from_their_primaries() {
     );
     assert!(put.from.contains(&touch.draft));
     // Not when the lowering starts (frame 50) but when the ball rests on the table:
-    // back at its resting height by frame 59, its smoothed vertical speed (frames
-    // 60..62) within `vertical_speed` from frame 62, confirmed at 63.
-    assert_time(put, 62, 63);
+    // lowered 1 cm a frame, it is within `rest_height_m` (1.5 cm) of its resting height
+    // from frame 58 and on it at 59; confirmed a frame later.
+    assert_time(put, 58, 59);
     assert!(downs.iter().all(|d| d.t.0 < put.t.0));
     // The composite comes after its parts in the draft order.
     let position = |id: DraftId| s.drafts.iter().position(|d| d.draft == id);
