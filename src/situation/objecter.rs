@@ -431,12 +431,10 @@ mod tests {
             arm_length: 150.0,
         };
         let on_hand = |x: f64, y: f64| hand.contains(x, y);
-        // The fringe: a strip two blocks wide along the palm's and the arm's left edge.
-        let along_edge = |x: f64, y: f64| {
-            !hand.contains(x, y) && (hand.contains(x + 6.0, y) || hand.contains(x + 11.0, y))
-        };
+        // The fringe: a strip a block wide along the hand's left edge.
+        let along_edge = |x: f64, y: f64| !hand.contains(x, y) && hand.contains(x + 5.0, y);
         // A ball held at the fingertip: it borders the finger on one side only.
-        let held = |x: f64, y: f64| (x - 300.0).hypot(y - 268.0) <= 14.0 && !hand.contains(x, y);
+        let held = |x: f64, y: f64| (x - 300.0).hypot(y - 261.0) <= 14.0 && !hand.contains(x, y);
         // A ball the skin colours claim as well: the hand region is the ball itself.
         let ball = |x: f64, y: f64| (x - 550.0).hypot(y - 120.0) <= 15.0;
         let hands = segment(&[&on_hand, &ball]);

@@ -108,8 +108,9 @@ impl SituationModel {
         let free = !self.hand_within_reach(m.centre, m.radius);
         if free && lift <= self.config.rest_tolerance_m {
             m.centre.z = resting_z;
-        } else if free && m.whole_in_view {
-            // Nothing holds it up, so it stands on the table and was ranged too near:
+        } else if free && m.whole_in_view && !self.any_hand_hides(m.centre, m.radius) {
+            // Nothing holds it up or hides it, so it stands on the table and was ranged
+            // too near:
             // the direction from the eye to a silhouette's centre is sharp, its depth
             // is not (a box shows the two eyes different faces). Slide it out along
             // that ray until it rests, its radius growing with the distance, as the
@@ -126,6 +127,14 @@ impl SituationModel {
             m.centre.z = m.centre.z.max(resting_z);
         }
         m
+    }
+
+    /// Whether a confirmed hand comes between the middle eye and an object: its outline
+    /// is then cut, and its centre and depth are no guide to where it stands.
+    fn any_hand_hides(&self, centre: Point3<f64>, radius: f64) -> bool {
+        let eye = self.eye();
+        self.confirmed_hands()
+            .any(|h| self.hand_hides(h, centre, radius, eye))
     }
 
     /// Whether an outline in the middle eye lies inside the image, a block's width from
