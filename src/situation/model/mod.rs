@@ -11,8 +11,9 @@
 //! enough to carry it, rests on the table: its centre height is set to table height +
 //! radius (this removes the depth noise, which on the default rig is mostly vertical).
 //! A carried object keeps its measured height, but never sinks below the table. One
-//! measured higher with no hand near enough to hold it up was ranged too near: it is
-//! moved out along the middle eye's ray through it until it rests on the table.
+//! measured higher with no hand near enough to hold it up, none hiding it and its
+//! outline whole in the image, was ranged too near: it is moved out along the middle
+//! eye's ray through it until it rests on the table.
 //!
 //! Identity: percepts are matched to model objects by an optimal assignment on the
 //! distance to each object's predicted position (alpha-beta filter) and colour, both
