@@ -115,7 +115,7 @@ impl CameraSource for MemorySource {
         )
         .map_err(|e| CameraError::BadFrame {
             camera: self.camera,
-            reason: e.to_string(),
+            fault: e.into(),
         })?;
         self.next += 1;
         Ok(Some(frame))

@@ -936,7 +936,9 @@ fn the_dialogue_corpus_is_answered_from_the_script() {
     }
     if !show_sealed {
         let hidden = failures.iter().filter(|f| is_sealed(f)).count();
-        println!("  ({hidden} of sealed splits {SEALED:?} not shown: RIPLEY_DIALOGUE_SHOW_SEALED=1)");
+        println!(
+            "  ({hidden} of sealed splits {SEALED:?} not shown: RIPLEY_DIALOGUE_SHOW_SEALED=1)"
+        );
     }
     // Splits named "tune…" were developed on and are held to the floor; the
     // "held_out…" ones are reported (docs/DIALOGUE.md).
