@@ -11,17 +11,17 @@ use std::path::Path;
 
 const EPISODES: usize = 20;
 
-/// Measured on these 20 episodes (pooled over the scored kinds: the lowest kind's
-/// precision and recall are 0 today, a floor there could not fail), and the floors
-/// are these less the margin.
-const MEASURED_PRECISION: f64 = 0.274;
-const MEASURED_RECALL: f64 = 0.425;
-const MEASURED_SWITCH_FREE: f64 = 0.90;
+/// Measured on these 20 episodes after the cloth model and the tracking fixes
+/// (pooled over the scored kinds; the lowest kind's figures are far noisier on 20
+/// episodes), and the floors are these less the margin.
+const MEASURED_PRECISION: f64 = 0.744;
+const MEASURED_RECALL: f64 = 0.672;
+const MEASURED_SWITCH_FREE: f64 = 0.85;
 const FLOOR_MARGIN: f64 = 0.05;
-/// Ceilings: measured (0.333 s, 49, 0.0627 m), plus a margin.
+/// Ceilings: measured (0.400 s, 1, 0.0213 m), plus a margin.
 const MAX_TIMING_P95_S: f64 = 0.45;
-const MAX_PHANTOM_MOTION: usize = 60;
-const MAX_SIZE_ERROR_P95_M: f64 = 0.075;
+const MAX_PHANTOM_MOTION: usize = 10;
+const MAX_SIZE_ERROR_P95_M: f64 = 0.035;
 
 #[test]
 fn twenty_fixed_episodes_hold_their_floors() {
