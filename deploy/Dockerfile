@@ -40,4 +40,8 @@ ENV RUST_LOG=info
 HEALTHCHECK --interval=15s --timeout=3s --start-period=20s --retries=3 \
   CMD curl -fsS -H "Authorization: Bearer ${RIPLEY_API_TOKEN}" http://127.0.0.1:8080/v1/health || exit 1
 ENTRYPOINT ["/usr/local/bin/ripley"]
-CMD ["serve", "--bind", "0.0.0.0:8080", "--data-dir", "/var/lib/ripley"]
+# The two USB cameras (config/v4l-stereo.toml: MJPEG, stable device names in its
+# comments). For the synthetic world instead, run the image with
+#   serve --bind 0.0.0.0:8080 --data-dir /var/lib/ripley
+# (no --config: the built-in defaults play the demo scenario).
+CMD ["serve", "--config", "/etc/ripley/v4l-stereo.toml", "--bind", "0.0.0.0:8080", "--data-dir", "/var/lib/ripley"]

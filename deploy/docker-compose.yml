@@ -18,11 +18,18 @@ services:
       RUST_LOG: ${RUST_LOG:-info}
     volumes:
       - ripley-data:/var/lib/ripley
-    # The two cameras of the head. Without cameras (the synthetic world) remove these
-    # lines; the container needs no device then.
-    devices:
-      - /dev/video0:/dev/video0
-      - /dev/video2:/dev/video2
+      - /dev:/dev
+    # The two cameras of the head (config/v4l-stereo.toml). A `devices:` list would map
+    # the nodes that exist when the container starts, so a camera unplugged and plugged
+    # back (a new node) would be lost for good; instead /dev is bound in and the device
+    # cgroup allows every V4L node (char major 81), present or future. Name the cameras
+    # by /dev/v4l/by-path in the config: video0 and video2 can swap after a replug.
+    # For the synthetic world instead: command: ["serve", "--bind", "0.0.0.0:8080",
+    # "--data-dir", "/var/lib/ripley"] and drop the /dev volume and the rule.
+    command: ["serve", "--config", "/etc/ripley/v4l-stereo.toml",
+              "--bind", "0.0.0.0:8080", "--data-dir", "/var/lib/ripley"]
+    device_cgroup_rules:
+      - "c 81:* rmw"
     group_add:
       - video
     read_only: true

@@ -36,6 +36,24 @@ fn limit_malloc_arenas() -> Result<(), String> {
     Ok(())
 }
 
+/// The error and its causes on one line. Library errors often repeat their source in
+/// their own message (`"cameras: {0}"`); a cause already said at the end of the line
+/// is not said twice.
+fn one_line(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if line.ends_with(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
 fn main() -> std::process::ExitCode {
     if let Err(e) = limit_malloc_arenas() {
         eprintln!("error: {e}");
@@ -45,8 +63,39 @@ fn main() -> std::process::ExitCode {
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("camera left: unplugged")]
+    struct Unplugged;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("cameras: {0}")]
+    struct Cameras(#[from] Unplugged);
+
+    #[test]
+    fn a_cause_repeated_by_its_wrapper_is_said_once() {
+        let error = anyhow::Error::from(Cameras(Unplugged)).context("cannot start the pipeline");
+        assert_eq!(
+            one_line(&error),
+            "cannot start the pipeline: cameras: camera left: unplugged"
+        );
+    }
+
+    #[test]
+    fn causes_not_in_their_wrapper_are_all_said() {
+        let error = anyhow::Error::from(Unplugged).context("cannot start the pipeline");
+        assert_eq!(
+            one_line(&error),
+            "cannot start the pipeline: camera left: unplugged"
+        );
     }
 }
