@@ -1608,3 +1608,101 @@ fn what_one_eye_alone_sees_is_said_honestly() {
     // The object both eyes see is answered as before.
     assert_eq!(objects(&value(&memory, "where is the red one")), [1]);
 }
+
+/// Phrasings the grammar once refused, each read as a plainer one it always took: a
+/// hyphenated colour, a verb with its preposition or particle, a second noun, an
+/// adverb before the verb, a cleft "who was it that", "has" for "is", a possessive,
+/// "for how many seconds", "farthest away from".
+#[test]
+fn harder_phrasings_mean_what_their_plain_forms_mean() {
+    for (phrasing, plain) in [
+        (
+            "did I touch the blue-coloured cylinder",
+            "did I touch the blue cylinder",
+        ),
+        ("did I press on the red box", "did I touch the red box"),
+        (
+            "when did I tap on the green ball",
+            "when did I touch the green ball",
+        ),
+        (
+            "has the red box been shoved away",
+            "has the red box been moved",
+        ),
+        (
+            "when did I scoop up the green ball",
+            "when did I pick up the green ball",
+        ),
+        (
+            "did I hold on to the green ball",
+            "did I hold the green ball",
+        ),
+        (
+            "where did I place back the green sphere",
+            "where did I put down the green sphere",
+        ),
+        (
+            "did I touch the red square block",
+            "did I touch the red box",
+        ),
+        ("where is the green ball thing", "where is the green ball"),
+        (
+            "am I currently touching the red box",
+            "am I touching the red box",
+        ),
+        (
+            "who was it that touched the red box",
+            "who touched the red box",
+        ),
+        ("what shape has the blue one", "what shape is the blue one"),
+        (
+            "what colour has the cylinder",
+            "what colour is the cylinder",
+        ),
+        (
+            "what is the cylinder's colour",
+            "what is the colour of the cylinder",
+        ),
+        (
+            "tell me the big red one's shape",
+            "tell me the shape of the big red one",
+        ),
+        (
+            "for how many seconds did I touch the red box",
+            "how long did I touch the red box",
+        ),
+        (
+            "which one is furthest away from me",
+            "which one is farthest from me",
+        ),
+    ] {
+        let read = ripley::ask::parse_question(phrasing)
+            .unwrap_or_else(|e| panic!("{phrasing:?} refused: {e}"));
+        let want =
+            ripley::ask::parse_question(plain).unwrap_or_else(|e| panic!("{plain:?} refused: {e}"));
+        assert_eq!(read, want, "{phrasing:?} read otherwise than {plain:?}");
+    }
+}
+
+#[test]
+fn possessives_and_has_are_answered_and_a_contracted_is_stays_is() {
+    let memory = scene_with_history();
+    for (question, want) in [
+        ("what is the cylinder's colour", "blue"),
+        ("what's the green ball's size", "small"),
+        ("what shape has the red one", "box"),
+    ] {
+        match value(&memory, question) {
+            Value::Attribute { value, .. } => assert_eq!(value, want, "{question}"),
+            other => panic!("{question}: {other:?}"),
+        }
+    }
+    // "one's" before no attribute is "one is".
+    assert_eq!(
+        ripley::ask::parse_question("which one's the biggest").ok(),
+        ripley::ask::parse_question("which one is the biggest").ok(),
+    );
+    assert!(ripley::ask::parse_question("which one is the biggest").is_ok());
+    assert!(yes(&memory, "did I scoop up the green-coloured ball"));
+    assert!(!yes(&memory, "did I scoop up the red square block"));
+}

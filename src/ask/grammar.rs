@@ -158,8 +158,8 @@ const BE: [&str; 5] = ["is", "am", "are", "was", "were"];
 /// Words that turn a clause into its negation.
 const NEGATIONS: [&str; 3] = ["not", "never", "no"];
 /// Adverbs before a verb that change nothing of what is asked.
-const ADVERBS: [&str; 7] = [
-    "just", "ever", "already", "also", "actually", "really", "still",
+const ADVERBS: [&str; 8] = [
+    "just", "ever", "already", "also", "actually", "really", "still", "now",
 ];
 
 impl Parser {
@@ -815,8 +815,10 @@ impl Parser {
         if let Some(Word::Attribute(attribute)) = self.peek() {
             let attribute = *attribute;
             self.bump();
-            let Some(referent) =
-                self.asked_about(&["does", "do", "did"], "what colour the ball is")?
+            let Some(referent) = self.asked_about(
+                &["does", "do", "did", "has", "have"],
+                "what colour the ball is",
+            )?
             else {
                 return Err(self.expected("'is' after the attribute ('what colour is …')"));
             };
@@ -1503,9 +1505,17 @@ impl Parser {
         }
         match self.peek() {
             Some(Word::Shape(shape)) => {
-                description.shape = Some(*shape);
+                let shape = *shape;
+                description.shape = Some(shape);
                 has_head = true;
                 self.bump();
+                // "the square block", "the ball thing": a second noun that names the
+                // same kind of object adds nothing.
+                while matches!(self.peek(), Some(Word::Noun))
+                    || self.peek() == Some(&Word::Shape(shape))
+                {
+                    self.bump();
+                }
             }
             Some(Word::Noun) => {
                 has_head = true;

@@ -541,10 +541,59 @@ impl Lexicon {
         unique_near(&self.vocabulary).unwrap_or(word)
     }
 
+    /// A hyphenated word the lexicon does not know as a whole, read as its parts
+    /// ("red-coloured" as "red coloured"; "medium-sized" stays one word).
+    fn compounds_split(&self, words: Vec<String>) -> Vec<String> {
+        words
+            .into_iter()
+            .flat_map(|word| {
+                if word.contains('-') && !self.vocabulary.contains(&word) {
+                    word.split('-')
+                        .filter(|part| !part.is_empty())
+                        .map(str::to_owned)
+                        .collect()
+                } else {
+                    vec![word]
+                }
+            })
+            .collect()
+    }
+
+    /// Each [`POSSESSIVE`] mark before an attribute noun, read as "the attribute of"
+    /// before the noun phrase it closes ("the ball's colour" as "the colour of the
+    /// ball"); any other is the contracted "is" ("the ball's on the left").
+    fn possessives_read(&self, mut words: Vec<String>) -> Vec<String> {
+        while let Some(at) = words.iter().position(|w| w == POSSESSIVE) {
+            let attribute = match self.words.longest(&words, at + 1) {
+                Some((Word::Attribute(_), len)) if at > 0 => len,
+                _ => {
+                    words[at] = "is".to_owned();
+                    continue;
+                }
+            };
+            // The noun phrase the mark closes opens at its determiner, or is the one
+            // word before the mark ("my ball's", "ball's").
+            let opens = (at.saturating_sub(MAX_POSSESSOR_WORDS)..at)
+                .rev()
+                .find(|&i| self.is_determiner(&words[i]))
+                .unwrap_or(at - 1);
+            let possessor: Vec<String> = words[opens..at].to_vec();
+            let asked: Vec<String> = words[at + 1..at + 1 + attribute].to_vec();
+            let rest: Vec<String> = words[at + 1 + attribute..].to_vec();
+            words.truncate(opens);
+            words.push("the".to_owned());
+            words.extend(asked);
+            words.push("of".to_owned());
+            words.extend(possessor);
+            words.extend(rest);
+        }
+        words
+    }
+
     /// The sentence as the grammar reads it: normalised, slips corrected, rewritten,
     /// classified.
     pub fn read(&self, text: &str) -> Vec<Token> {
-        let said = tokens(text);
+        let said = self.possessives_read(self.compounds_split(marked_tokens(text)));
         let words: Vec<String> = said.iter().map(|w| self.corrected(w.clone())).collect();
         // Rewrites first: each output word remembers the speaker's words it came from.
         let mut rewritten: Vec<(String, String, usize)> = Vec::new();
@@ -714,10 +763,25 @@ const UNMARKED_CONTRACTIONS: &[(&str, &str)] = &[
     ("ive", "i have"),
 ];
 
+/// The word [`marked_tokens`] leaves for an "'s" that is either "is" or a possessive.
+const POSSESSIVE: &str = "'s";
+/// How far back from a possessive its noun phrase's determiner is looked for ("the
+/// small red ball's").
+const MAX_POSSESSOR_WORDS: usize = 4;
+
 /// Lower-cases, expands the contractions a spoken question carries ("what's",
 /// "I'm", "haven't"), and splits into words; punctuation other than the hyphen of
 /// a compound ("medium-sized") separates words and is dropped.
 pub fn tokens(text: &str) -> Vec<String> {
+    marked_tokens(text)
+        .into_iter()
+        .map(|w| if w == POSSESSIVE { "is".to_owned() } else { w })
+        .collect()
+}
+
+/// As [`tokens`], with each "'s" left as the word [`POSSESSIVE`]: only the words
+/// after it tell "is" from a possessive.
+fn marked_tokens(text: &str) -> Vec<String> {
     let lower = text.to_lowercase().replace(['’', '‘'], "'");
     let expanded = lower
         .replace("can't", "can not")
@@ -728,9 +792,16 @@ pub fn tokens(text: &str) -> Vec<String> {
         .replace("'ve", " have")
         .replace("'ll", " will")
         .replace("'d", " did")
-        .replace("'s", " is");
+        .replace("'s", " 's ");
     expanded
-        .split(|c: char| !(c.is_alphanumeric() || c == '-'))
+        .split(|c: char| !(c.is_alphanumeric() || c == '-' || c == '\''))
+        .flat_map(|w| {
+            if w == POSSESSIVE {
+                vec![w]
+            } else {
+                w.split('\'').collect()
+            }
+        })
         .map(|w| w.trim_matches('-'))
         .filter(|w| !w.is_empty())
         .flat_map(|w| {
