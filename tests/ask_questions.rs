@@ -562,6 +562,16 @@ fn scene_with_history() -> InMemory {
     memory.with_history([before])
 }
 
+/// Each question's answer is the attribute value it is paired with.
+fn assert_attributes(memory: &InMemory, cases: &[(&str, &str)]) {
+    for (question, want) in cases {
+        match value(memory, question) {
+            Value::Attribute { value, .. } => assert_eq!(value, *want, "{question}"),
+            other => panic!("{question}: {other:?}"),
+        }
+    }
+}
+
 fn value(memory: &InMemory, question: &str) -> Value {
     ask_ok(memory, question).value
 }
@@ -663,19 +673,17 @@ fn which_one_by_superlative_ordinal_and_identity() {
 #[test]
 fn attributes_of_objects_now_and_remembered() {
     let memory = scene_with_history();
-    for (question, want) in [
-        ("what colour is the cylinder", "blue"),
-        ("what color is the box", "red"),
-        ("what shape is the red one", "box"),
-        ("what colour was the thing I put down", "green"),
-        ("what size is the green ball", "small"),
-        ("what is the colour of the one I pointed at", "blue"),
-    ] {
-        match value(&memory, question) {
-            Value::Attribute { value, .. } => assert_eq!(value, want, "{question}"),
-            other => panic!("{question}: {other:?}"),
-        }
-    }
+    assert_attributes(
+        &memory,
+        &[
+            ("what colour is the cylinder", "blue"),
+            ("what color is the box", "red"),
+            ("what shape is the red one", "box"),
+            ("what colour was the thing I put down", "green"),
+            ("what size is the green ball", "small"),
+            ("what is the colour of the one I pointed at", "blue"),
+        ],
+    );
     assert_eq!(
         ask_ok(&memory, "what colour is the cylinder").answer,
         "The cylinder is blue."
@@ -1687,16 +1695,14 @@ fn harder_phrasings_mean_what_their_plain_forms_mean() {
 #[test]
 fn possessives_and_has_are_answered_and_a_contracted_is_stays_is() {
     let memory = scene_with_history();
-    for (question, want) in [
-        ("what is the cylinder's colour", "blue"),
-        ("what's the green ball's size", "small"),
-        ("what shape has the red one", "box"),
-    ] {
-        match value(&memory, question) {
-            Value::Attribute { value, .. } => assert_eq!(value, want, "{question}"),
-            other => panic!("{question}: {other:?}"),
-        }
-    }
+    assert_attributes(
+        &memory,
+        &[
+            ("what is the cylinder's colour", "blue"),
+            ("what's the green ball's size", "small"),
+            ("what shape has the red one", "box"),
+        ],
+    );
     // "one's" before no attribute is "one is".
     assert_eq!(
         ripley::ask::parse_question("which one's the biggest").ok(),
