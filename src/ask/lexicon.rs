@@ -901,6 +901,14 @@ mod tests {
     }
 
     #[test]
+    fn the_side_right_before_now_stays_a_side() {
+        let mut expected = words("is it on my right");
+        expected.extend(words("now"));
+        assert_eq!(words("is it on my right now"), expected);
+        assert_eq!(words("is it there right now"), words("is it there now"));
+    }
+
+    #[test]
     fn slips_get_the_nearest_known_word() {
         let lexicon = lexicon().unwrap();
         assert_eq!(lexicon.nearest("tuched"), Some("touched"));
