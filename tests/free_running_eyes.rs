@@ -12,6 +12,7 @@ use ripley::config::Config;
 use ripley::pipeline::assemble::names;
 use ripley::simulation::{SimulationRun, score, simulate};
 use std::path::Path;
+use std::time::Duration;
 
 /// tests/scenarios.rs's floors and ceiling.
 const MIN_PRECISION: f64 = 0.95;
@@ -20,12 +21,26 @@ const MAX_TIMING_ERROR_S: f64 = 0.2;
 
 const SCENARIO: &str = "config/scenarios/pick-place.toml";
 
-/// Runs the scenario with the right eye delayed and at its own rate.
+/// A headless run ends once both eyes' streams are over; one that takes longer than
+/// this hangs (a frame held for a partner that never comes keeps its credit).
+const RUN_TIMEOUT: Duration = Duration::from_secs(240);
+
+/// Runs [`SCENARIO`] with the right eye delayed and at its own rate.
 fn run(right_delay_ms: f64, right_fps: Option<f64>) -> (Scenario, SimulationRun) {
+    run_scenario(SCENARIO, right_delay_ms, right_fps)
+}
+
+/// Runs `path` with the right eye delayed and at its own rate; panics if the run does
+/// not end within [`RUN_TIMEOUT`].
+fn run_scenario(
+    path: &str,
+    right_delay_ms: f64,
+    right_fps: Option<f64>,
+) -> (Scenario, SimulationRun) {
     let mut config = Config::load(Path::new("config/default.toml")).expect("shipped config loads");
     config.cameras.synthetic.right_delay_ms = right_delay_ms;
     config.cameras.synthetic.right_fps = right_fps;
-    let scenario = Scenario::load(SCENARIO).expect("shipped scenario loads");
+    let scenario = Scenario::load(path).expect("shipped scenario loads");
     let start: DateTime<Utc> = "2026-01-01T12:00:00Z".parse().expect("an RFC 3339 time");
     let dir = tempfile::tempdir().expect("temp dir");
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -33,14 +48,16 @@ fn run(right_delay_ms: f64, right_fps: Option<f64>) -> (Scenario, SimulationRun)
         .enable_all()
         .build()
         .expect("tokio runtime");
-    let run = runtime
-        .block_on(simulate(
-            &config,
-            Path::new(SCENARIO),
-            &dir.path().join("eyes.db"),
-            start,
-        ))
-        .unwrap_or_else(|e| panic!("simulating {SCENARIO}: {e}"));
+    let db = dir.path().join("eyes.db");
+    let outcome = runtime.block_on(async {
+        tokio::time::timeout(RUN_TIMEOUT, simulate(&config, Path::new(path), &db, start)).await
+    });
+    let Ok(simulated) = outcome else {
+        // The hung pipeline's tasks are left behind rather than waited for.
+        runtime.shutdown_timeout(Duration::from_secs(1));
+        panic!("{path} did not end within {RUN_TIMEOUT:?}: the run hangs");
+    };
+    let run = simulated.unwrap_or_else(|e| panic!("simulating {path}: {e}"));
     (scenario, run)
 }
 
@@ -137,4 +154,20 @@ async fn health_reports_the_skew_and_each_eye_s_capture() {
         assert_eq!(eye["controls"], serde_json::json!([]), "{health}");
     }
     drop(served);
+}
+
+/// The right eye 30 ms late: every left frame waits for the left eye's next one (it
+/// could be nearer its partner), so the right eye's last frame is still held, with
+/// its credit, when the left eye's stream ends. Told of that end, the pairer pairs it,
+/// and the headless run ends with every frame paired.
+#[test]
+fn a_headless_run_ends_when_the_right_eye_s_last_frame_waits_on_an_ended_left_eye() {
+    let (scenario, run) = run_scenario("config/scenarios/touch.toml", 30.0, None);
+    let frames = scenario.frame_count();
+    let left = stage(&run, &names::camera(ripley::frame::CameraId::Left)).processed;
+    let right = stage(&run, &names::camera(ripley::frame::CameraId::Right)).processed;
+    assert_eq!((left, right), (frames, frames));
+    assert_eq!(stage(&run, names::STEREO).dropped, 0);
+    let paired = stage(&run, names::SITUATION).processed;
+    assert_eq!(paired, frames, "{paired} pairs of {frames} frames a side");
 }

@@ -225,6 +225,8 @@ impl Pipeline {
                     Arc::clone(&figures),
                 ))
             });
+            let wake = stereo_in.inlet(0);
+            feed.capture.ends.on_end(move |_| wake.wake());
             children.push(stage_spec(
                 names::STEREO.into(),
                 stereo_in.clone(),

@@ -187,7 +187,11 @@ impl CameraThread {
             let started = Instant::now();
             let frame = match source.next_frame() {
                 Ok(Some(frame)) => frame,
-                Ok(None) => return Ok(()),
+                Ok(None) => {
+                    // Told with this eye's credit in hand: its every frame is through.
+                    self.figures.ends.end(self.camera);
+                    return Ok(());
+                }
                 Err(error) => {
                     self.skip_bad_frame(error, &mut bad_run, source.as_ref())?;
                     continue;

@@ -9,8 +9,11 @@
 //! Headless runs (`ripley simulate`, benches) must be deterministic and lose nothing:
 //! there the cameras take a [`Credits`] permit before each frame, and the last stage
 //! gives it back when it is done with that frame, so no slot is ever overwritten.
+//! A stage that holds frames back (the stereo pairer) must hear when an eye's stream
+//! is over ([`StreamEnds`]), or what it holds would keep its credits for good.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use crate::frame::CameraId;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -80,7 +83,7 @@ pub struct Credits {
     capacity: usize,
     available: Mutex<usize>,
     changed: Condvar,
-    closed: std::sync::atomic::AtomicBool,
+    closed: AtomicBool,
 }
 
 impl Credits {
@@ -90,7 +93,7 @@ impl Credits {
             capacity: in_flight.max(1),
             available: Mutex::new(in_flight.max(1)),
             changed: Condvar::new(),
-            closed: std::sync::atomic::AtomicBool::new(false),
+            closed: AtomicBool::new(false),
         })
     }
 
@@ -225,6 +228,59 @@ impl<T, E> Tagged<Result<T, E>> {
             born,
             credits,
         })
+    }
+}
+
+/// Called when an eye's stream ends (e.g. to wake the stage that acts on it).
+pub type EndListener = Box<dyn Fn(CameraId) + Send + Sync>;
+
+/// Which eyes' streams are over. A camera tells it once its source has nothing more;
+/// in lossless runs it then holds its credit back, so every frame it delivered has
+/// already reached the stages. It outlives every incarnation of the stages that read it.
+#[derive(Default)]
+pub struct StreamEnds {
+    ended: [AtomicBool; 2],
+    listeners: Mutex<Vec<EndListener>>,
+}
+
+impl std::fmt::Debug for StreamEnds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StreamEnds")
+            .field("left", &self.has_ended(CameraId::Left))
+            .field("right", &self.has_ended(CameraId::Right))
+            .finish()
+    }
+}
+
+/// Where `eye` sits in a per-eye array: left first.
+pub(crate) fn eye_index(eye: CameraId) -> usize {
+    match eye {
+        CameraId::Left => 0,
+        CameraId::Right => 1,
+    }
+}
+
+impl StreamEnds {
+    /// `eye`'s stream is over: marks it and tells every listener.
+    pub fn end(&self, eye: CameraId) {
+        self.ended[eye_index(eye)].store(true, Ordering::Release);
+        let listeners = self.listeners.lock().unwrap_or_else(|p| p.into_inner());
+        for listener in listeners.iter() {
+            listener(eye);
+        }
+    }
+
+    /// Whether `eye`'s stream is over.
+    pub fn has_ended(&self, eye: CameraId) -> bool {
+        self.ended[eye_index(eye)].load(Ordering::Acquire)
+    }
+
+    /// Calls `listener` on every end from now on.
+    pub fn on_end(&self, listener: impl Fn(CameraId) + Send + Sync + 'static) {
+        self.listeners
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .push(Box::new(listener));
     }
 }
 
@@ -386,6 +442,24 @@ mod tests {
         std::thread::sleep(Duration::from_millis(20));
         c.close();
         assert!(!t.join().unwrap());
+    }
+
+    #[test]
+    fn stream_ends_mark_the_eye_and_tell_every_listener() {
+        let ends = StreamEnds::default();
+        let heard = Arc::new(Mutex::new(Vec::new()));
+        let log = Arc::clone(&heard);
+        ends.on_end(move |eye| log.lock().expect("log").push(eye));
+        assert!(!ends.has_ended(CameraId::Left));
+        ends.end(CameraId::Right);
+        assert!(ends.has_ended(CameraId::Right));
+        assert!(!ends.has_ended(CameraId::Left));
+        ends.end(CameraId::Left);
+        assert!(ends.has_ended(CameraId::Left));
+        assert_eq!(
+            *heard.lock().expect("log"),
+            [CameraId::Right, CameraId::Left]
+        );
     }
 
     fn memory(width: u32, height: u32, source: SourceBuffers) -> FrameMemory {

@@ -3,6 +3,7 @@
 //! camera views, the figures, the supervision status. The pipeline's last stage
 //! feeds it through [`LiveFeed`]; readers hold a [`LiveView`].
 
+use super::flow::StreamEnds;
 use super::pairing::{PairingFigures, PairingSnapshot};
 use super::stats::StatsRegistry;
 use super::supervisor::SupervisorStatus;
@@ -40,6 +41,8 @@ pub struct CameraView {
 pub struct CaptureFigures {
     pairing: std::sync::Mutex<PairingFigures>,
     eyes: [EyeFigures; 2],
+    /// Which eyes' streams are over (told by the cameras, acted on by the pairer).
+    pub ends: StreamEnds,
 }
 
 /// One eye's capture figures.

@@ -9,8 +9,14 @@
 //! The tolerance defaults to half the frame period plus [`PAIR_MARGIN`]; the period is
 //! the one the eyes actually deliver at (the spacing of their capture stamps), which is
 //! what a driver negotiated, not what was asked of it.
+//!
+//! An eye whose stream has ended ([`Pairer::end`]) has no next frame: what waited on
+//! that frame settles at once, and the other eye's frames that could only have paired
+//! with it are dropped. Lossless runs depend on this, since a held frame keeps its
+//! credit and would otherwise hold the run open after both streams are over.
 
 use crate::frame::{CameraId, SessionTime};
+use crate::pipeline::flow::eye_index;
 use crate::units::Seconds;
 use std::collections::VecDeque;
 
@@ -87,6 +93,8 @@ struct EyeLine<T> {
     period: Option<Seconds>,
     /// The period the device negotiated, the estimate until frames give one.
     negotiated: Option<Seconds>,
+    /// The eye's stream is over: no frame comes after the held ones.
+    ended: bool,
 }
 
 impl<T> EyeLine<T> {
@@ -96,6 +104,7 @@ impl<T> EyeLine<T> {
             last_seen: None,
             period: None,
             negotiated: None,
+            ended: false,
         }
     }
 
@@ -116,8 +125,12 @@ impl<T> EyeLine<T> {
         self.last_seen = Some(t);
     }
 
-    /// The earliest capture time this eye's next, not yet delivered frame can have.
+    /// The earliest capture time this eye's next, not yet delivered frame can have;
+    /// none once the stream is over.
     fn earliest_next(&self, period: Seconds) -> Option<f64> {
+        if self.ended {
+            return None;
+        }
         self.last_seen.map(|t| t.0 + EARLIEST_NEXT_FRAME * period.0)
     }
 }
@@ -127,13 +140,6 @@ pub struct Pairer<T> {
     tolerance: PairTolerance,
     eyes: [EyeLine<T>; 2],
     awaiting: Option<usize>,
-}
-
-fn index(eye: CameraId) -> usize {
-    match eye {
-        CameraId::Left => 0,
-        CameraId::Right => 1,
-    }
 }
 
 impl<T> Pairer<T> {
@@ -170,7 +176,7 @@ impl<T> Pairer<T> {
     /// The frame interval `eye`'s device negotiated: the period assumed for it until
     /// its frames' spacing gives one (instead of [`ASSUMED_FRAME_PERIOD`]).
     pub fn set_negotiated_period(&mut self, eye: CameraId, interval: Option<Seconds>) {
-        self.eyes[index(eye)].negotiated = interval.filter(|i| i.0 > 0.0 && i.0.is_finite());
+        self.eyes[eye_index(eye)].negotiated = interval.filter(|i| i.0 > 0.0 && i.0.is_finite());
     }
 
     /// The tolerance in force now.
@@ -178,14 +184,39 @@ impl<T> Pairer<T> {
         self.tolerance.for_period(self.frame_period())
     }
 
+    /// Tells the pairer that `eye`'s stream is over, and returns what that settles: held
+    /// frames that waited on the eye's next frame pair or drop now. Once both eyes
+    /// have ended nothing is held.
+    pub fn end(&mut self, eye: CameraId) -> Settled<T> {
+        let mut settled = Settled {
+            pairs: Vec::new(),
+            dropped: 0,
+        };
+        self.eyes[eye_index(eye)].ended = true;
+        self.settle(&mut settled);
+        settled
+    }
+
+    /// Whether [`Pairer::end`] was told that `eye`'s stream is over.
+    pub fn has_ended(&self, eye: CameraId) -> bool {
+        self.eyes[eye_index(eye)].ended
+    }
+
+    /// Frames held, both eyes, waiting for a partner or for a rival to settle them.
+    pub fn held(&self) -> usize {
+        self.eyes.iter().map(|e| e.held.len()).sum()
+    }
+
     /// Takes `eye`'s next frame, captured at `t`, and returns what that settles. A frame
-    /// stamped no later than the eye's previous one is out of order and dropped.
+    /// stamped no later than the eye's previous one is out of order and dropped. A
+    /// frame that arrives after its eye was said to end (a live run's last frame still
+    /// on its way) is taken as the eye's last.
     pub fn push(&mut self, eye: CameraId, t: SessionTime, item: T) -> Settled<T> {
         let mut settled = Settled {
             pairs: Vec::new(),
             dropped: 0,
         };
-        let line = &mut self.eyes[index(eye)];
+        let line = &mut self.eyes[eye_index(eye)];
         if line.last_seen.is_some_and(|last| t.0 <= last.0) || !t.0.is_finite() {
             settled.dropped = 1;
             return settled;
@@ -270,7 +301,7 @@ impl<T> Pairer<T> {
     }
 
     /// Whether the head of `eye`, with nothing of `other` held, can no longer be paired:
-    /// `other`'s next frame cannot come within the tolerance of it.
+    /// `other`'s stream is over, or its next frame cannot come within the tolerance.
     fn give_up_lonely_head(
         &mut self,
         eye: usize,
@@ -281,9 +312,11 @@ impl<T> Pairer<T> {
         let Some(head) = self.eyes[eye].held.front() else {
             return false;
         };
-        let hopeless = self.eyes[other]
-            .earliest_next(period)
-            .is_some_and(|soonest| soonest - head.t.0 > tolerance);
+        let other = &self.eyes[other];
+        let hopeless = match other.earliest_next(period) {
+            Some(soonest) => soonest - head.t.0 > tolerance,
+            None => other.ended,
+        };
         if hopeless {
             self.eyes[eye].held.pop_front();
         }
@@ -502,6 +535,148 @@ mod tests {
         let settled = pairer.push(CameraId::Right, SessionTime(0.040 + 1.0 / 15.0), 0.1067);
         assert_eq!(settled.pairs.len(), 1);
         assert_eq!(settled.pairs[0].right, 0.040);
+    }
+
+    /// Plays two eyes as a lossless run does: an eye delivers its next frame only with
+    /// its one credit back, and a frame holds its credit until it is paired, dropped or
+    /// awaited (the stereo stage lets those go). With `tell_ends`, an eye whose stream
+    /// is over says so. Returns the pairs as (left, right) stamps, the frames dropped,
+    /// and whether the run came to rest with every credit back.
+    fn lossless(left: &[f64], right: &[f64], tell_ends: bool) -> (Vec<(f64, f64)>, usize, bool) {
+        use crate::pipeline::flow::{CreditToken, Credits, Tagged};
+        use std::time::{Duration, Instant};
+        let streams = [left, right];
+        let credits = [Credits::new(1), Credits::new(1)];
+        let mut next = [0usize; 2];
+        let mut pairer: Pairer<Tagged<f64>> = Pairer::new(PairTolerance::Derived);
+        let (mut pairs, mut dropped) = (Vec::new(), 0);
+        loop {
+            // The eye with the earlier next stamp delivers first, if it has its credit.
+            let mut order = [0usize, 1];
+            order.sort_by(|&a, &b| {
+                let at = |e: usize| streams[e].get(next[e]).copied().unwrap_or(f64::INFINITY);
+                at(a).total_cmp(&at(b))
+            });
+            let mut progressed = false;
+            for eye in order {
+                let camera = [CameraId::Left, CameraId::Right][eye];
+                if pairer.has_ended(camera) || !credits[eye].acquire(Duration::ZERO) {
+                    continue;
+                }
+                let settled = match streams[eye].get(next[eye]) {
+                    Some(&t) => {
+                        next[eye] += 1;
+                        let token = CreditToken::new(std::sync::Arc::clone(&credits[eye]));
+                        let frame = Tagged::new(t, Instant::now(), Some(token));
+                        pairer.push(camera, SessionTime(t), frame)
+                    }
+                    None if tell_ends => {
+                        credits[eye].release();
+                        pairer.end(camera)
+                    }
+                    None => {
+                        credits[eye].release();
+                        continue;
+                    }
+                };
+                progressed = true;
+                dropped += settled.dropped;
+                pairs.extend(
+                    settled
+                        .pairs
+                        .into_iter()
+                        .map(|p| (p.left.value, p.right.value)),
+                );
+                for held in pairer.awaited_mut() {
+                    held.release_credits();
+                }
+                break;
+            }
+            if !progressed {
+                break;
+            }
+        }
+        let at_rest = credits.iter().all(|c| c.all_returned());
+        (pairs, dropped, at_rest)
+    }
+
+    #[test]
+    fn a_lossless_run_whose_slower_eye_ends_first_stalls_unless_told() {
+        // The left eye's last frame comes 20 ms after the right's last: within the
+        // tolerance of where the right eye's next frame could be, so it waits for it.
+        let left = stamps(15.0, 0.0, 30);
+        let mut right = stamps(15.0, 0.0, 29);
+        right[28] = left[28] - 0.020;
+        let (_, _, at_rest) = lossless(&left, &right, false);
+        assert!(
+            !at_rest,
+            "the gap this guards against is gone: update the test"
+        );
+        let (pairs, dropped, at_rest) = lossless(&left, &right, true);
+        assert!(at_rest, "a credit is still out");
+        assert_each_frame_once(&pairs);
+        assert_eq!(pairs.len(), 29, "{pairs:?}");
+        assert_eq!(dropped, 1);
+        assert_eq!(pairs[28], (left[28], right[28]));
+    }
+
+    #[test]
+    fn lossless_eyes_at_15_and_14_9_fps_come_to_rest_and_pair_every_slower_frame() {
+        for seconds in [7.5, 9.0, 12.0, 20.0, 30.0] {
+            let left = stamps(15.0, 0.0, (seconds * 15.0) as usize);
+            let right = stamps(14.9, 0.0, (seconds * 14.9) as usize);
+            let (pairs, dropped, at_rest) = lossless(&left, &right, true);
+            assert!(at_rest, "{seconds} s: a credit is still out");
+            assert_each_frame_once(&pairs);
+            // Every frame of both eyes is settled: paired or dropped.
+            assert_eq!(
+                2 * pairs.len() + dropped,
+                left.len() + right.len(),
+                "{seconds} s"
+            );
+            assert!(
+                pairs.len() + 1 >= right.len(),
+                "{seconds} s: {} pairs",
+                pairs.len()
+            );
+        }
+    }
+
+    #[test]
+    fn an_ended_eye_settles_what_waited_on_its_next_frame() {
+        let mut pairer = Pairer::new(PairTolerance::Derived);
+        pairer.push(CameraId::Left, SessionTime(0.0), 0.0);
+        let settled = pairer.push(CameraId::Right, SessionTime(0.030), 0.030);
+        assert!(settled.pairs.is_empty());
+        assert_eq!(pairer.awaited_mut().count(), 1);
+        // Left's next frame could have been nearer; with none coming, 0 and 30 ms pair.
+        let settled = pairer.end(CameraId::Left);
+        assert_eq!(settled.pairs.len(), 1);
+        assert_eq!(
+            (settled.pairs[0].left, settled.pairs[0].right),
+            (0.0, 0.030)
+        );
+        assert_eq!(pairer.held(), 0);
+        // The right eye's later frames have no partner left: dropped, not held.
+        let settled = pairer.push(CameraId::Right, SessionTime(0.107), 0.107);
+        assert_eq!((settled.pairs.len(), settled.dropped), (0, 1));
+        assert_eq!(pairer.held(), 0);
+    }
+
+    #[test]
+    fn a_frame_waiting_for_an_eye_that_ends_is_dropped() {
+        let mut pairer = Pairer::new(PairTolerance::Derived);
+        for (eye, t) in [
+            (CameraId::Left, 0.0),
+            (CameraId::Right, 0.0),
+            (CameraId::Left, 0.0667),
+        ] {
+            pairer.push(eye, SessionTime(t), t);
+        }
+        // Left 66.7 ms waits: the right eye's next could come within the tolerance.
+        assert_eq!(pairer.held(), 1);
+        assert_eq!(pairer.end(CameraId::Right).dropped, 1);
+        assert_eq!(pairer.held(), 0);
     }
 
     #[test]

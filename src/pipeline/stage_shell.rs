@@ -51,6 +51,14 @@ impl<T: Send + 'static> Inlet<T> {
     pub fn dropped(&self) -> u64 {
         self.slot.dropped()
     }
+
+    /// Wakes the stage with nothing new in the slot, so it runs [`Stage::signalled`].
+    pub fn wake(&self) {
+        let waker = self.waker.read().unwrap_or_else(|p| p.into_inner());
+        if let Some(actor) = waker.as_ref() {
+            let _ = actor.send_message(Wake(self.index));
+        }
+    }
 }
 
 /// The inputs of one stage, all of one type (the stereo matcher has two: left, right).
@@ -106,6 +114,12 @@ pub trait Stage: Send + 'static {
 
     /// Handles one input that arrived on inlet `index`.
     fn process(&mut self, index: usize, input: Tagged<Self::Input>) -> Result<(), StageError>;
+
+    /// A wake-up found no input: a stage that also acts on signals outside its inputs
+    /// (an eye's stream ending) acts on them here.
+    fn signalled(&mut self) -> Result<(), StageError> {
+        Ok(())
+    }
 }
 
 /// A stage failure: the supervisor restarts the stage.
@@ -176,20 +190,22 @@ impl<S: Stage> Actor for StageActor<S> {
         Wake(index): Wake,
         state: &mut Self::State,
     ) -> Result<(), ActorProcessingErr> {
-        let Some(input) = self.inlets.inlets.get(index).and_then(|i| i.slot.take()) else {
-            return Ok(());
-        };
+        let input = self.inlets.inlets.get(index).and_then(|i| i.slot.take());
         let total = self.inlets.dropped() as usize;
         let before = self.inlets.reported_drops.swap(total, Ordering::Relaxed);
         self.stats.add_dropped(total.saturating_sub(before) as u64);
         let started = Instant::now();
         // A panic in stage code becomes an error here, so the supervisor can restart it.
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            state.stage.process(index, input)
+        let processing = input.is_some();
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match input {
+            Some(input) => state.stage.process(index, input),
+            None => state.stage.signalled(),
         }));
         match outcome {
             Ok(Ok(())) => {
-                self.stats.record(started.elapsed());
+                if processing {
+                    self.stats.record(started.elapsed());
+                }
                 Ok(())
             }
             Ok(Err(e)) => {

@@ -1,10 +1,11 @@
 //! The stereo stage: left and right paired by capture time, then matched and ranged.
 
 use super::objecter::Tracked;
+use crate::frame::CameraId;
 use crate::pipeline::assemble::names;
 use crate::pipeline::flow::Tagged;
 use crate::pipeline::live::CaptureFigures;
-use crate::pipeline::pairing::{PairTolerance, Pairer};
+use crate::pipeline::pairing::{PairTolerance, Pairer, Settled};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::pipeline::stats::StageStats;
 use crate::vision::percept::StereoPercepts;
@@ -45,14 +46,21 @@ impl StereoStage {
     }
 }
 
-impl Stage for StereoStage {
-    type Input = Tracked;
+impl StereoStage {
+    /// Tells the pairer of every eye whose stream ended since, and passes on what
+    /// that settles.
+    fn take_ends(&mut self) -> Result<(), StageError> {
+        for eye in CameraId::BOTH {
+            if self.figures.ends.has_ended(eye) && !self.pairer.has_ended(eye) {
+                let settled = self.pairer.end(eye);
+                self.pass_on(settled)?;
+            }
+        }
+        Ok(())
+    }
 
-    fn process(&mut self, _index: usize, input: Tagged<Tracked>) -> Result<(), StageError> {
-        let (eye, t) = (input.value.camera, input.value.t);
-        self.pairer
-            .set_negotiated_period(eye, self.figures.frame_interval(eye));
-        let settled = self.pairer.push(eye, t, input);
+    /// Counts what the pairer settled, matches its pairs and offers them on.
+    fn pass_on(&mut self, settled: Settled<Tagged<Tracked>>) -> Result<(), StageError> {
         self.stats.add_dropped(settled.dropped as u64);
         self.figures
             .update_pairing(|figures| figures.note(&settled, &self.pairer));
@@ -77,10 +85,28 @@ impl Stage for StereoStage {
     }
 }
 
+impl Stage for StereoStage {
+    type Input = Tracked;
+
+    fn process(&mut self, _index: usize, input: Tagged<Tracked>) -> Result<(), StageError> {
+        let (eye, t) = (input.value.camera, input.value.t);
+        self.pairer
+            .set_negotiated_period(eye, self.figures.frame_interval(eye));
+        let settled = self.pairer.push(eye, t, input);
+        self.pass_on(settled)?;
+        self.take_ends()
+    }
+
+    /// An eye's stream ended (or the stage restarted): what waited on it settles.
+    fn signalled(&mut self) -> Result<(), StageError> {
+        self.take_ends()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::{CameraId, SessionTime};
+    use crate::frame::SessionTime;
     use crate::geometry::{Rig, RigConfig};
     use crate::pipeline::stage_shell::Inlets;
     use crate::vision::stereo::StereoConfig;
