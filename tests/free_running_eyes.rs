@@ -23,7 +23,7 @@ const SCENARIO: &str = "config/scenarios/pick-place.toml";
 
 /// A headless run ends once both eyes' streams are over; one that takes longer than
 /// this hangs (a frame held for a partner that never comes keeps its credit).
-const RUN_TIMEOUT: Duration = Duration::from_secs(240);
+const RUN_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// Runs [`SCENARIO`] with the right eye delayed and at its own rate.
 fn run(right_delay_ms: f64, right_fps: Option<f64>) -> (Scenario, SimulationRun) {
