@@ -320,13 +320,10 @@ fn an_object_carried_out_of_view_and_back_keeps_its_id_and_is_put_down() {
     out_and_back_scene("out-and-back", "red");
 }
 
-/// Known failure: the box comes back over the image's top border before the hand is
-/// in the model, takes its id back there, is then hidden by the hand, and enters again
-/// beside it as a new object: the rule for an object carried out from under the hand
-/// needs the carry offset of a hand it was seen with, and this one had none. The
-/// put-down is found, on the new id.
+/// The box comes back over the image's top border before the hand is in the model,
+/// takes its id back there, is then hidden by the hand, and comes out from under the
+/// fingers beside it: it was moving when hidden, so the hand hiding it holds it.
 #[test]
-#[ignore = "known failure, see the doc comment"]
 fn a_box_carried_out_of_view_faster_and_back_keeps_its_id() {
     out_and_back_scene("out-and-back-heldout", "green");
 }

@@ -24,7 +24,9 @@
 //! so does one that enters near a hand while the only object of its colour and size is
 //! hidden by the hand that carried it (carried out from under the fingers). A carried
 //! object hidden by the fingers holding it moves with the hand, at the offset from the
-//! tip it was last seen at.
+//! tip it was last seen at; one hidden while moving or in the air with no hand seen
+//! beside it (back in view over the image border before the hand that carries it) is
+//! in the nearest hand, at its offset from that hand's tip when hidden.
 //!
 //! Dating: a thing entering the model was first seen when its 2-D tracks were born,
 //! unless those tracks fed a 3-D object before (then it begins in this frame); a

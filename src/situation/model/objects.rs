@@ -197,6 +197,26 @@ impl SituationModel {
             })
     }
 
+    /// Whether an object stands higher above the table than a resting one can: something
+    /// holds it up.
+    pub(super) fn lifted(&self, o: &ModelObject) -> bool {
+        let resting_z = self.config.table_z_m + o.radius;
+        o.kinematics.position.z - resting_z > self.config.rest_tolerance_m
+    }
+
+    /// Where an object sits relative to the nearest hand's tip when, hidden, it can only
+    /// be in that hand: it was moving or in the air, and an object neither moves nor
+    /// stays up by itself. Such an object was seen with no hand beside it when it came
+    /// back into view over the image border before the hand carrying it.
+    fn taken_by_hand(&self, o: &ModelObject) -> Option<Vector3<f64>> {
+        if o.carry_offset.is_some() || !(o.kinematics.moving || self.lifted(o)) {
+            return None;
+        }
+        self.confirmed_hands()
+            .map(|h| o.kinematics.position - h.kinematics.position)
+            .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+    }
+
     /// The middle eye's position, table frame.
     fn eye(&self) -> Point3<f64> {
         self.rig
@@ -217,11 +237,10 @@ impl SituationModel {
     /// Whether an object stays put whatever this frame measures of it: it rests on the
     /// table, still, no hand can reach it, and a hand cuts into its view.
     fn anchored(&self, o: &ModelObject, near: HandNear) -> bool {
-        let resting_z = self.config.table_z_m + o.radius;
         o.life.is_confirmed()
             && o.presence != Presence::Imagined
             && !o.kinematics.moving
-            && o.kinematics.position.z - resting_z <= self.config.rest_tolerance_m
+            && !self.lifted(o)
             && near.hides
             && !near.within_reach
     }
@@ -302,8 +321,19 @@ impl SituationModel {
             .collect();
         let carried: Vec<Option<(Point3<f64>, Vector3<f64>)>> =
             self.objects.iter().map(|o| self.carried_to(o)).collect();
-        for (((object, &was_hit), &hidden), carried) in
-            self.objects.iter_mut().zip(&hit).zip(&hidden).zip(carried)
+        let taken: Vec<Option<Vector3<f64>>> = self
+            .objects
+            .iter()
+            .zip(&hidden)
+            .map(|(o, &hidden)| hidden.then(|| self.taken_by_hand(o)).flatten())
+            .collect();
+        for ((((object, &was_hit), &hidden), carried), taken) in self
+            .objects
+            .iter_mut()
+            .zip(&hit)
+            .zip(&hidden)
+            .zip(carried)
+            .zip(taken)
         {
             if was_hit || object.presence == Presence::Imagined {
                 continue;
@@ -318,7 +348,10 @@ impl SituationModel {
                         object.kinematics.velocity = velocity;
                         object.kinematics.updated = t;
                     }
-                    None => object.kinematics.settle(t),
+                    None => {
+                        object.carry_offset = object.carry_offset.or(taken);
+                        object.kinematics.settle(t);
+                    }
                 }
                 object.life.excuse();
             }

@@ -756,6 +756,37 @@ fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
     assert_eq!(last.objects[0].presence, Presence::Seen);
 }
 
+/// Brought back into view, an object shows itself over the image border before the hand
+/// that carries it: it is in the air with no hand beside it, then the hand hides it, and
+/// it comes out from under the fingers where the carry took it.
+#[test]
+fn an_object_back_in_view_before_its_hand_keeps_its_id_out_from_under_the_hand() {
+    let mut m = model();
+    let high = TablePoint::new(0.0, 0.10, 0.20);
+    let down = Vector3::new(0.0, -1.0, -0.35);
+    let tip_over = |c: TablePoint| TablePoint::new(c.x, c.y + 0.005, c.z + 0.035);
+    let mut at_border = ball(high, 0.03, GREEN, 0.0);
+    at_border.middle.centre = PixelPoint::new(360.0, 5.0);
+    feed(&mut m, 0..5, &[at_border], &[]);
+    let entered = m.moment();
+    assert_eq!(entered.objects.len(), 1, "{entered:?}");
+    let id = entered.objects[0].id;
+    assert!(entered.objects[0].position.z > 0.15, "{entered:?}");
+    let hidden = feed(&mut m, 5..9, &[], &[hand(tip_over(high), down)]);
+    assert_eq!(hidden.objects[0].presence, Presence::Occluded);
+    // Out from under the fingers 9 cm from where the model last had it, beyond the gate.
+    let moved = TablePoint::new(high.x - 0.07, high.y - 0.05, high.z + 0.03);
+    let last = feed(
+        &mut m,
+        9..14,
+        &[ball(moved, 0.03, GREEN, 0.0)],
+        &[hand(tip_over(moved), down)],
+    );
+    assert_eq!(last.objects.len(), 1, "{last:?}");
+    assert_eq!(last.objects[0].id, id);
+    assert_eq!(last.objects[0].presence, Presence::Seen);
+}
+
 #[test]
 fn after_a_restart_an_object_alone_of_its_kind_keeps_its_id_anywhere() {
     let mut before = model();
