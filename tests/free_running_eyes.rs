@@ -4,6 +4,7 @@
 //! scenario's `[[expect]]` as with eyes in step (tests/scenarios.rs's floors), and
 //! pairing must lose next to no frames. A real server reports the skew in `/v1/health`.
 
+mod common;
 mod served;
 
 use chrono::{DateTime, Utc};
@@ -72,14 +73,13 @@ fn stage<'a>(run: &'a SimulationRun, name: &str) -> &'a ripley::pipeline::stats:
 /// dropped.
 fn assert_scores_as_in_step(label: &str, scenario: &Scenario, run: &SimulationRun) -> u64 {
     let s = score(scenario, &run.events);
-    let report = format!(
-        "{label}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
-        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
+    let report = common::assert_score(
+        label,
+        &s,
+        MIN_PRECISION,
+        MIN_RECALL,
+        Some(MAX_TIMING_ERROR_S),
     );
-    assert!(s.expected > 0, "{label}: the scenario expects nothing");
-    assert!(s.precision >= MIN_PRECISION, "{report}");
-    assert!(s.recall >= MIN_RECALL, "{report}");
-    assert!(s.timing_error_s <= MAX_TIMING_ERROR_S, "{report}");
     let dropped = stage(run, names::STEREO).dropped;
     eprintln!("{report}; the stereo stage dropped {dropped}");
     dropped

@@ -9,11 +9,9 @@
 
 mod common;
 
-use chrono::{DateTime, Utc};
 use ripley::camera::synthetic::Scenario;
-use ripley::config::Config;
 use ripley::memory::event::{Event, EventKind, ThingKind};
-use ripley::simulation::{NAME_RADIUS_M, SimulationRun, score, simulate};
+use ripley::simulation::{NAME_RADIUS_M, SimulationRun, score};
 use ripley::situation::moment::Moment;
 use ripley::units::{Seconds, TablePoint};
 use std::path::{Path, PathBuf};
@@ -23,27 +21,15 @@ const MIN_PRECISION: f64 = 0.95;
 const MIN_RECALL: f64 = 0.95;
 const MAX_TIMING_ERROR_S: f64 = 0.2;
 
-/// A fixed session start, so runs are comparable.
-const SESSION_START: &str = "2026-01-01T12:00:00Z";
-
 fn scenario_path(name: &str) -> PathBuf {
     Path::new("config/scenarios").join(format!("{name}.toml"))
 }
 
 /// Runs `name` into a fresh database in `dir`.
 fn run_in(dir: &Path, name: &str) -> (Scenario, SimulationRun) {
-    let config = Config::load(Path::new("config/default.toml")).expect("shipped config loads");
     let scenario = Scenario::load(scenario_path(name)).expect("shipped scenario loads");
-    let start: DateTime<Utc> = SESSION_START.parse().expect("a valid RFC 3339 time");
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
     let db = dir.join(format!("{name}.db"));
-    let run = runtime
-        .block_on(simulate(&config, &scenario_path(name), &db, start))
-        .unwrap_or_else(|e| panic!("simulating {name}: {e}"));
+    let run = common::simulate_with_shipped_config(&scenario_path(name), &db);
     (scenario, run)
 }
 
@@ -53,14 +39,13 @@ fn run_and_score(name: &str) -> (Scenario, SimulationRun, tempfile::TempDir) {
     let dir = tempfile::tempdir().expect("temp dir");
     let (scenario, run) = run_in(dir.path(), name);
     let s = score(&scenario, &run.events);
-    let report = format!(
-        "{name}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
-        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
+    common::assert_score(
+        name,
+        &s,
+        MIN_PRECISION,
+        MIN_RECALL,
+        Some(MAX_TIMING_ERROR_S),
     );
-    assert!(s.expected > 0, "{name} expects nothing");
-    assert!(s.precision >= MIN_PRECISION, "{report}");
-    assert!(s.recall >= MIN_RECALL, "{report}");
-    assert!(s.timing_error_s <= MAX_TIMING_ERROR_S, "{report}");
     (scenario, run, dir)
 }
 

@@ -29,10 +29,7 @@ fn run(name: &str, label: &str, conditions: &str) {
     let SimulationRun { events, .. } =
         common::simulate_with_shipped_config(&path, &dir.path().join("run.db"));
     let s = score(&scenario, &events);
-    let report = format!(
-        "{name} on {label}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
-        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
-    );
+    let report = common::score_report(&format!("{name} on {label}"), &s);
     eprintln!("{report}");
     let objects_appeared = events
         .iter()
@@ -43,9 +40,13 @@ fn run(name: &str, label: &str, conditions: &str) {
         scenario.objects.len(),
         "objects made up or lost: {report}"
     );
-    assert!(s.expected > 0, "{report}");
-    assert!(s.precision >= MIN_PRECISION, "{report}");
-    assert!(s.recall >= MIN_RECALL, "{report}");
+    common::assert_score(
+        &format!("{name} on {label}"),
+        &s,
+        MIN_PRECISION,
+        MIN_RECALL,
+        None,
+    );
     let object_motion = |e: &&Event| {
         e.subject.kind == ThingKind::Object
             && matches!(

@@ -10,11 +10,9 @@
 
 mod common;
 
-use chrono::{DateTime, Utc};
 use ripley::camera::synthetic::Scenario;
-use ripley::config::Config;
 use ripley::memory::event::{Event, EventKind, ThingKind, ThingRef};
-use ripley::simulation::{Score, SimulationRun, score, simulate};
+use ripley::simulation::{Score, SimulationRun, score};
 use ripley::situation::moment::{Moment, SizeClass};
 use ripley::units::{Seconds, TablePoint};
 use std::path::Path;
@@ -31,8 +29,6 @@ const MAX_FOLLOW_ERROR_M: f64 = 0.08;
 const MAX_SIZE_ERROR_M: f64 = 0.01;
 /// Above its resting height by more than this, an object is not on the table, metres.
 const RESTING_TOLERANCE_M: f64 = 0.015;
-const SESSION_START: &str = "2026-01-01T12:00:00Z";
-
 const MOTION_KINDS: [EventKind; 4] = [
     EventKind::StartedMoving,
     EventKind::StoppedMoving,
@@ -49,34 +45,24 @@ struct Run {
 /// Runs tests/scenarios/`name`.toml and checks its score against the targets.
 fn run(name: &str) -> Run {
     let (run, s) = run_unscored(name);
-    let report = format!(
-        "{name}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
-        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
+    eprintln!("{}", common::score_report(name, &s));
+    common::assert_score(
+        name,
+        &s,
+        MIN_PRECISION,
+        MIN_RECALL,
+        Some(MAX_TIMING_ERROR_S),
     );
-    eprintln!("{report}");
-    assert!(s.expected > 0, "{name} expects nothing");
-    assert!(s.precision >= MIN_PRECISION, "{report}");
-    assert!(s.recall >= MIN_RECALL, "{report}");
-    assert!(s.timing_error_s <= MAX_TIMING_ERROR_S, "{report}");
     run
 }
 
 /// Runs tests/scenarios/`name`.toml and scores it, leaving the score to the caller.
 fn run_unscored(name: &str) -> (Run, Score) {
     let path = Path::new("tests/scenarios").join(format!("{name}.toml"));
-    let config = Config::load(Path::new("config/default.toml")).expect("shipped config loads");
     let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
-    let start: DateTime<Utc> = SESSION_START.parse().expect("a valid RFC 3339 time");
     let dir = tempfile::tempdir().expect("temp dir");
     let db = dir.path().join(format!("{name}.db"));
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    let SimulationRun { events, .. } = runtime
-        .block_on(simulate(&config, &path, &db, start))
-        .unwrap_or_else(|e| panic!("simulating {name}: {e}"));
+    let SimulationRun { events, .. } = common::simulate_with_shipped_config(&path, &db);
     let moments = common::stored_moments(&db);
     let s = score(&scenario, &events);
     let run = Run {

@@ -140,6 +140,15 @@ pub fn simulate_with_shipped_config(
 ) -> ripley::simulation::SimulationRun {
     let config = ripley::config::Config::load(Path::new("config/default.toml"))
         .expect("shipped config loads");
+    simulate_with(&config, scenario, db)
+}
+
+/// [`simulate_with_shipped_config`] with another config.
+pub fn simulate_with(
+    config: &ripley::config::Config,
+    scenario: &Path,
+    db: &Path,
+) -> ripley::simulation::SimulationRun {
     let start: chrono::DateTime<chrono::Utc> = "2026-01-01T12:00:00Z"
         .parse()
         .expect("a valid RFC 3339 time");
@@ -149,6 +158,33 @@ pub fn simulate_with_shipped_config(
         .build()
         .expect("tokio runtime");
     runtime
-        .block_on(ripley::simulation::simulate(&config, scenario, db, start))
+        .block_on(ripley::simulation::simulate(config, scenario, db, start))
         .unwrap_or_else(|e| panic!("simulating {}: {e}", scenario.display()))
+}
+
+/// One line saying how a run scored against its scenario's `[[expect]]`.
+pub fn score_report(label: &str, s: &ripley::simulation::Score) -> String {
+    format!(
+        "{label}: precision {:.3} recall {:.3} timing {:.3} s; missed {:?}; spurious {:?}",
+        s.precision, s.recall, s.timing_error_s, s.missed, s.spurious
+    )
+}
+
+/// Asserts that the scenario expected something and that the score holds the floors
+/// and, when given, the timing ceiling; returns the report.
+pub fn assert_score(
+    label: &str,
+    s: &ripley::simulation::Score,
+    min_precision: f64,
+    min_recall: f64,
+    max_timing_error_s: Option<f64>,
+) -> String {
+    let report = score_report(label, s);
+    assert!(s.expected > 0, "{label}: the scenario expects nothing");
+    assert!(s.precision >= min_precision, "{report}");
+    assert!(s.recall >= min_recall, "{report}");
+    if let Some(max) = max_timing_error_s {
+        assert!(s.timing_error_s <= max, "{report}");
+    }
+    report
 }
