@@ -160,6 +160,20 @@ impl Rig {
         })
     }
 
+    /// The head frame → table frame transform (the head's pose).
+    pub fn head_to_table_isometry(&self) -> Isometry3<f64> {
+        self.head_to_table
+    }
+
+    /// The same rig with the head at another pose (`crate::head` turns it about the
+    /// neck); the eyes and their intrinsics are unchanged.
+    pub fn with_head_to_table(&self, head_to_table: Isometry3<f64>) -> Rig {
+        Rig {
+            head_to_table,
+            ..self.clone()
+        }
+    }
+
     pub fn head_to_table(&self, p: HeadPoint) -> TablePoint {
         TablePoint::from_na(self.head_to_table * p.to_na())
     }

@@ -7,6 +7,7 @@
 //!
 //! Layout (docs/ARCHITECTURE.md has the picture):
 //! * [`units`], [`frame`], [`geometry`] — typed quantities, frames, the stereo rig.
+//! * [`head`] — the moving head: pan/tilt about a neck, the timeline of pose samples.
 //! * [`assignment`] — the gated optimal assignment stereo matching and tracking share.
 //! * [`vision`] — colour models, segmenter, hand endpoint, stereo, inclination.
 //! * [`camera`] — frame sources: synthetic stereo world, V4L, replay.
@@ -26,6 +27,7 @@ pub mod dataset;
 pub mod evaluation;
 pub mod frame;
 pub mod geometry;
+pub mod head;
 pub mod memory;
 pub mod pipeline;
 pub mod runtime;
