@@ -11,6 +11,7 @@
 use crate::camera::config::{CameraConfig, SourceKind};
 use crate::config_loader::{ConfigError, load_layered, parse_layered};
 use crate::geometry::{Rig, RigConfig};
+use crate::head::HeadConfig;
 use crate::memory::detectors::EventsConfig;
 use crate::memory::store::StoreConfig;
 use crate::pipeline::flow::{Bytes, FrameMemory, SourceBuffers};
@@ -100,6 +101,8 @@ pub struct Config {
     pub cameras: CameraConfig,
     /// `[rig]`: the stereo head's geometry.
     pub rig: RigConfig,
+    /// `[head]`: the head's neck and its pose stream (defaults: a fixed rig).
+    pub head: HeadConfig,
     /// `[models]`: the colour models.
     pub models: ModelsConfig,
     /// `[segmenter]`: blocks and regions.
@@ -175,6 +178,7 @@ impl Config {
         };
         self.server.validate().map_err(|e| bad(e.to_string()))?;
         Rig::from_config(&self.rig).map_err(|e| bad(e.to_string()))?;
+        self.head.validate().map_err(|e| bad(e.to_string()))?;
         self.cameras
             .validate(&self.rig)
             .map_err(|e| bad(e.to_string()))?;

@@ -12,6 +12,7 @@ use crate::camera::{CameraError, CameraSource};
 use crate::config::Config;
 use crate::frame::CameraId;
 use crate::geometry::{Rig, RigConfig, RigError};
+use crate::head::HeadFeed;
 use crate::memory::store::{Store, StoreConfig, StoreError};
 use crate::pipeline::assemble::{FlowMode, Pipeline, PipelineParts};
 use crate::pipeline::camera_actor::SourceFactory;
@@ -93,6 +94,21 @@ pub fn source_factory(
     flow: FlowMode,
     clock: SessionClock,
 ) -> Result<SourceFactory, RuntimeError> {
+    let head = Arc::new(HeadFeed::from_config(
+        Rig::from_config(&config.rig)?,
+        &config.head,
+    ));
+    source_factory_with_head(config, flow, clock, head)
+}
+
+/// [`source_factory`] whose synthetic world turns its head on `head`'s mount and
+/// writes its scripted poses (`[[head]]`) into `head`, as a motor controller would.
+pub fn source_factory_with_head(
+    config: &Config,
+    flow: FlowMode,
+    clock: SessionClock,
+    head: Arc<HeadFeed>,
+) -> Result<SourceFactory, RuntimeError> {
     let cameras = &config.cameras;
     cameras.validate(&config.rig).map_err(CameraError::from)?;
     match cameras.source {
@@ -112,7 +128,8 @@ pub fn source_factory(
                     settings.clone(),
                     camera,
                 )
-                .looping(settings.looping);
+                .looping(settings.looping)
+                .with_head(Arc::clone(&head));
                 let source = match flow {
                     FlowMode::Live => source.on_clock(&clock),
                     FlowMode::Lossless => source,
@@ -212,8 +229,17 @@ pub async fn start_with_models(
     options: RunOptions,
     models: &ModelsLocation,
 ) -> Result<Pipeline, RuntimeError> {
-    let open_source = source_factory(config, options.flow, SessionClock::start_now())?;
-    launch(config, options, open_source, models).await
+    let head = Arc::new(HeadFeed::from_config(
+        Rig::from_config(&config.rig)?,
+        &config.head,
+    ));
+    let open_source = source_factory_with_head(
+        config,
+        options.flow,
+        SessionClock::start_now(),
+        Arc::clone(&head),
+    )?;
+    launch(config, options, open_source, models, head).await
 }
 
 /// [`start`] with the frames coming from `open_source` instead of the configured
@@ -224,7 +250,18 @@ pub async fn start_with_source(
     options: RunOptions,
     open_source: SourceFactory,
 ) -> Result<Pipeline, RuntimeError> {
-    launch(config, options, open_source, &locate_config_models(config)?).await
+    let head = Arc::new(HeadFeed::from_config(
+        Rig::from_config(&config.rig)?,
+        &config.head,
+    ));
+    launch(
+        config,
+        options,
+        open_source,
+        &locate_config_models(config)?,
+        head,
+    )
+    .await
 }
 
 async fn launch(
@@ -232,6 +269,7 @@ async fn launch(
     options: RunOptions,
     open_source: SourceFactory,
     models: &ModelsLocation,
+    head: Arc<HeadFeed>,
 ) -> Result<Pipeline, RuntimeError> {
     tracing::info!(models = %models, "colour models");
     let rig = Rig::from_config(&config.rig)?;
@@ -248,6 +286,7 @@ async fn launch(
     situation.resume(&past);
     let parts = PipelineParts {
         rig: rig.clone(),
+        head,
         open_source,
         flow: options.flow,
         models,

@@ -47,6 +47,7 @@ struct State {
 #[derive(Debug)]
 pub struct HeadFeed {
     mount: HeadMount,
+    default_pose: HeadPose,
     state: Mutex<State>,
 }
 
@@ -55,6 +56,7 @@ impl HeadFeed {
     pub fn new(mount: HeadMount, config: &HeadConfig) -> Self {
         Self {
             mount,
+            default_pose: config.default_pose(),
             state: Mutex::new(State {
                 timeline: HeadTimeline::new(config.clone()),
                 last_frame: None,
@@ -78,6 +80,11 @@ impl HeadFeed {
     /// The head's kinematics.
     pub fn mount(&self) -> &HeadMount {
         &self.mount
+    }
+
+    /// The pose assumed while no sample has arrived (`[head]`).
+    pub fn default_pose(&self) -> HeadPose {
+        self.default_pose
     }
 
     /// Takes one sample (any order, any lateness).

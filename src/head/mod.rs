@@ -15,7 +15,7 @@ pub mod feed;
 pub mod mount;
 pub mod timeline;
 
-pub use feed::HeadFeed;
+pub use feed::{HeadFeed, HeadStatus};
 pub use mount::{HeadMount, HeadPose};
 pub use timeline::{HeadAt, HeadSample, HeadTimeline, PoseSource, SampleError};
 

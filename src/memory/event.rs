@@ -174,6 +174,10 @@ pub struct Evidence {
     /// For seen_by_one_eye: which eye saw it.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub camera: Option<String>,
+    /// For seen_by_one_eye: the head pose (pan and tilt about the neck) that puts the
+    /// thing on the middle eye's axis, where both eyes see it (seed 7).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub turn_head_to: Option<crate::head::HeadPose>,
 }
 
 /// One event, as stored and as sent.

@@ -14,6 +14,7 @@ use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
 use crate::frame::{CameraId, Frame};
 use crate::geometry::Rig;
+use crate::head::HeadFeed;
 use crate::memory::detectors::{EventDetector, EventsConfig};
 use crate::memory::store::{Store, StoreError};
 use crate::situation::config::ObjecterConfig;
@@ -43,8 +44,11 @@ pub enum FlowMode {
 
 /// Everything a pipeline is made of.
 pub struct PipelineParts {
-    /// The stereo rig every stage shares.
+    /// The stereo rig every stage shares (the head at rest).
     pub rig: Rig,
+    /// The head's pose stream: written by the API and the synthetic world, read by
+    /// the stereo stage at each pair's capture time.
+    pub head: Arc<HeadFeed>,
     /// Opens (and, after a failure, reopens) each camera's source.
     pub open_source: SourceFactory,
     /// Live (latest wins) or lossless.
@@ -156,12 +160,13 @@ impl Pipeline {
             .read()
             .path()
             .to_path_buf();
-        let (feed, view) = live_channel(
+        let (feed, mut view) = live_channel(
             stats.clone(),
             status_rx.clone(),
             parts.session_start,
             store_path,
         );
+        view.head = Some(Arc::clone(&parts.head));
 
         let memory_in: Inlets<SituationUpdate> = Inlets::new(1);
         let situation_in: Inlets<StereoPercepts> = Inlets::new(1);
@@ -169,10 +174,10 @@ impl Pipeline {
         let mut children = Vec::new();
 
         {
-            let (events, store, rig, feed, flush_every) = (
+            let (events, store, head, feed, flush_every) = (
                 parts.events.clone(),
                 Arc::clone(&parts.store),
-                parts.rig.clone(),
+                Arc::clone(&parts.head),
                 feed.clone(),
                 parts.flush_every,
             );
@@ -183,7 +188,7 @@ impl Pipeline {
                 Ok(MemoryStage::new(
                     detector,
                     Arc::clone(&store),
-                    rig.clone(),
+                    Arc::clone(&head),
                     feed.clone(),
                     Arc::clone(&pipeline_stats),
                     flush_every,
@@ -208,12 +213,13 @@ impl Pipeline {
             ));
         }
         {
-            let (matcher, tolerance, out, st, figures) = (
+            let (matcher, tolerance, out, st, figures, head) = (
                 parts.matcher.clone(),
                 parts.pair_tolerance,
                 situation_in.inlet(0),
                 stats.stage(names::STEREO),
                 Arc::clone(&feed.capture),
+                Arc::clone(&parts.head),
             );
             let st2 = Arc::clone(&st);
             let factory: StageFactory<StereoStage> = Arc::new(move || {
@@ -223,6 +229,7 @@ impl Pipeline {
                     out.clone(),
                     Arc::clone(&st2),
                     Arc::clone(&figures),
+                    Arc::clone(&head),
                 ))
             });
             let wake = stereo_in.inlet(0);

@@ -9,6 +9,7 @@ use super::stats::StatsRegistry;
 use super::supervisor::SupervisorStatus;
 use crate::camera::{ControlReading, SourceStatus};
 use crate::frame::{CameraId, Frame};
+use crate::head::HeadFeed;
 use crate::memory::event::Event;
 use crate::situation::moment::Moment;
 use crate::units::Seconds;
@@ -173,6 +174,9 @@ pub struct LiveView {
     pub store_path: PathBuf,
     /// Capture and pairing figures.
     pub capture: Arc<CaptureFigures>,
+    /// The head's pose stream (`PUT /v1/head`, the stream's `head` message); `None`
+    /// for a view with no pipeline behind it.
+    pub head: Option<Arc<HeadFeed>>,
 }
 
 /// The write side, held by the pipeline's last stages.
@@ -243,6 +247,7 @@ pub fn live_channel(
         session_start,
         store_path,
         capture,
+        head: None,
     };
     (feed, view)
 }

@@ -4,7 +4,7 @@
 //! (regenerate with `RIPLEY_BLESS=1 cargo test --test api_specs`).
 
 use super::AppState;
-use super::routes::{ask, events, health, imagine, query, scene, training, triggers};
+use super::routes::{ask, events, head, health, imagine, query, scene, training, triggers};
 use super::stream;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
@@ -63,6 +63,7 @@ pub fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(triggers::list, triggers::arm))
         .routes(routes!(triggers::disarm))
         .routes(routes!(imagine::imagine))
+        .routes(routes!(head::get_head, head::put_head))
         .routes(routes!(training::status))
         .routes(routes!(training::sample, training::clear_samples))
         .routes(routes!(training::retrain))

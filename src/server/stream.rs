@@ -78,6 +78,9 @@ pub enum ClientMessage {
     Subscribe(Subscription),
     /// Ends the subscription; the connection stays open.
     Unsubscribe,
+    /// A head pose sample from a motor controller, as `PUT /v1/head` takes it; taken
+    /// silently, a refused one is answered with an `error` message.
+    Head(crate::server::routes::head::HeadSampleRequest),
 }
 
 /// A subscription's filter and options; every field is optional.
@@ -643,6 +646,11 @@ async fn connection(socket: WebSocket, state: AppState, probe: Option<SocketProb
             Ok(ClientMessage::Unsubscribe) => {
                 if let Some(old) = pump.take() {
                     old.abort();
+                }
+            }
+            Ok(ClientMessage::Head(sample)) => {
+                if let Err(refused) = crate::server::routes::head::take_sample(&state, &sample) {
+                    outbox.reply_error(refused.code, &refused.message).await;
                 }
             }
             Err(e) => outbox.reply_error("bad_message", &format!("{e}")).await,

@@ -2,6 +2,8 @@
 //! ranged in the head frame, and items seen by one eye only.
 
 use crate::frame::{CameraId, SessionTime};
+use crate::geometry::Rig;
+use crate::head::HeadAt;
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8};
 use crate::vision::region::Ellipse;
 use serde::{Deserialize, Serialize};
@@ -79,4 +81,12 @@ pub struct StereoPercepts {
     pub objects: Vec<ObjectPercept>,
     pub hands: Vec<HandPercept>,
     pub mono: Vec<MonoSighting>,
+    /// The head's pose at the pair's capture time (the stereo stage reads it from the
+    /// head feed; the default pose of a fixed rig when none is attached).
+    #[serde(default)]
+    pub head: HeadAt,
+    /// The rig at that pose: what the situation model takes the head-frame points
+    /// into the table frame with. `None`: the model's own (rest) rig.
+    #[serde(skip)]
+    pub rig: Option<Rig>,
 }

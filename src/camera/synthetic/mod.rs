@@ -20,6 +20,7 @@ pub use scenario::{Scenario, ScenarioError, SceneState};
 use crate::camera::{CameraError, CameraSource};
 use crate::frame::{CameraId, Frame, SessionTime};
 use crate::geometry::Rig;
+use crate::head::{HeadFeed, HeadSample};
 use crate::units::Seconds;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -242,6 +243,8 @@ pub struct SyntheticCamera {
     paced: bool,
     last_state: Option<SceneState>,
     last_classes: Vec<u8>,
+    /// Where the scripted head poses go (`[[head]]`), as a motor controller's would.
+    head: Option<Arc<HeadFeed>>,
 }
 
 impl SyntheticCamera {
@@ -265,7 +268,19 @@ impl SyntheticCamera {
             paced: false,
             last_state: None,
             last_classes: Vec::new(),
+            head: None,
         }
+    }
+
+    /// Renders through the head of `feed` (its neck; its default pose when the
+    /// scenario scripts no head) and writes every scripted pose into it at the frame's
+    /// capture time, before the frame leaves: the pipeline reads them as it reads a
+    /// motor controller's.
+    pub fn with_head(mut self, feed: Arc<HeadFeed>) -> Self {
+        self.renderer
+            .set_mount(feed.mount().clone(), feed.default_pose());
+        self.head = Some(feed);
+        self
     }
 
     /// Plays the scenario forever (the service's demo), capture time running on.
@@ -347,6 +362,16 @@ impl CameraSource for SyntheticCamera {
             }
         }
         let state = self.scenario.state_at(scene_time);
+        if let (Some(feed), Some(pose)) = (&self.head, state.head) {
+            // A sample the timeline cannot take (older than all of a full one) is a
+            // frame the pipeline reads with the held pose, as it would a lost sample.
+            if let Err(e) = feed.push(HeadSample {
+                t: captured_at,
+                pose,
+            }) {
+                tracing::debug!(error = %e, "synthetic head sample not taken");
+            }
+        }
         let view = self
             .renderer
             .render(&self.scenario, &state, index, captured_at)

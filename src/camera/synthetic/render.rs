@@ -4,8 +4,9 @@
 //!
 //! How a frame is made (and why it is fast enough, DESIGN: a stereo pair well under
 //! 66 ms on one core):
-//! * Per eye, once: every pixel's viewing ray ([`Rig::pixel_ray`]), where it meets the
-//!   table, and the cloth's lit colour there (texture and lighting gradient are static).
+//! * Per eye, once per head pose: every pixel's viewing ray ([`Rig::pixel_ray`]), where it
+//!   meets the table, and the cloth's lit colour there (texture and lighting gradient are
+//!   static; a scripted head, `[[head]]`, casts them again each frame it turns).
 //! * Per frame: each solid (balls, boxes, cylinders, the hand's capsules) is culled to
 //!   the screen rectangle its bounding box projects to, and only those pixels cast a
 //!   ray at it; a depth buffer keeps the nearest hit (a hand above an object hides it).
@@ -22,6 +23,7 @@ use super::hand::{Capsule, hand_capsules};
 use super::scenario::{Cloth, Conditions, Scenario, SceneObject, SceneState, SolidShape};
 use crate::frame::{CameraId, Frame, FrameError, SessionTime};
 use crate::geometry::Rig;
+use crate::head::{HeadMount, HeadPose};
 use crate::units::{PixelPoint, Rgb8, TablePoint};
 use nalgebra::{Point3, Vector3};
 
@@ -601,7 +603,14 @@ const SALT_NOISE: u64 = 4;
 /// Renders one eye's view of scenes. Holds the per-eye tables and the per-frame
 /// buffers, so it is built once and asked for frame after frame.
 pub struct EyeRenderer {
+    /// The rig at the pose the per-pixel tables are for.
     rig: Rig,
+    /// The head the eye sits on: scripted poses turn the rig about its neck.
+    mount: HeadMount,
+    /// The pose of scenes that script no head.
+    default_pose: HeadPose,
+    /// The pose the per-pixel tables are for.
+    pose: HeadPose,
     camera: CameraId,
     width: usize,
     height: usize,
@@ -658,25 +667,102 @@ impl EyeRenderer {
         let width = rig.intrinsics.width as usize;
         let height = rig.intrinsics.height as usize;
         let pixels = width * height;
-        let eye = rig.eye_position(camera).to_na();
         let light = Vector3::from(config.light_direction)
             .try_normalize(1e-9)
             .unwrap_or_else(Vector3::z);
-        let ambient = config.ambient as f32;
-        let cloth = srgb_to_linear(CLOTH_COLOUR);
+        let gains = match camera {
+            CameraId::Left => config.left_gain,
+            CameraId::Right => config.right_gain,
+        };
+        let fixed_one = (1u32 << FIXED_BITS) as f32;
+        let gamma_lut = Box::new(std::array::from_fn(|i| {
+            let srgb = linear_to_srgb(i as f32 / (GAMMA_LUT_SIZE - 1) as f32);
+            (srgb * fixed_one).round() as u16
+        }));
+        let lut_top = (GAMMA_LUT_SIZE - 1) as f32;
+        let mut renderer = Self {
+            rig: rig.clone(),
+            mount: HeadMount::new(rig.clone(), None),
+            default_pose: HeadPose::default(),
+            pose: HeadPose::default(),
+            camera,
+            width,
+            height,
+            eye: rig.eye_position(camera).to_na(),
+            rays: Vec::with_capacity(pixels),
+            table_depth: Vec::with_capacity(pixels),
+            table_ambient: Vec::with_capacity(pixels),
+            table_direct: Vec::with_capacity(pixels),
+            table_shading: Vec::with_capacity(pixels),
+            cloth: Cloth::Navy,
+            base_gains: gains,
+            base_noise_sigma: config.noise_sigma,
+            noise_sigma: config.noise_sigma,
+            table_light: Vec::with_capacity(pixels),
+            light,
+            light_frame: LightFrame::new(light),
+            ambient: config.ambient as f32,
+            gain_steps: gains.map(|g| g as f32 * lut_top),
+            shadows: config.shadows,
+            seed,
+            skin: srgb_to_linear(SKIN_COLOUR),
+            gamma_lut,
+            noise_lut: noise_table(config.noise_sigma),
+            table_lit: Vec::with_capacity(pixels),
+            depth: vec![f64::INFINITY; pixels],
+            owner: vec![NO_OWNER; pixels],
+            shadow: vec![1.0; pixels],
+            primitives: Vec::new(),
+            capsules: Vec::new(),
+        };
+        renderer.cast_table_rays();
+        renderer
+    }
+
+    /// Renders through a head on `mount` (its rest rig must be this renderer's),
+    /// turned to `default_pose` unless a scene scripts the head (`[[head]]`).
+    pub fn set_mount(&mut self, mount: HeadMount, default_pose: HeadPose) {
+        self.mount = mount;
+        self.default_pose = default_pose;
+        // At pan = tilt = 0 every mount gives its rest rig: the tables may still hold.
+        let rig = self.mount.rig_at(self.pose);
+        if rig != self.rig {
+            self.rig = rig;
+            self.eye = self.rig.eye_position(self.camera).to_na();
+            self.cast_table_rays();
+        }
+        self.aim(default_pose);
+    }
+
+    /// Turns the eye to `pose`: the per-pixel rays and the table they see are cast again.
+    fn aim(&mut self, pose: HeadPose) {
+        if pose == self.pose {
+            return;
+        }
+        self.pose = pose;
+        self.rig = self.mount.rig_at(pose);
+        self.eye = self.rig.eye_position(self.camera).to_na();
+        self.cast_table_rays();
+    }
+
+    /// Every pixel's viewing ray through the current rig, where it meets the table, and
+    /// the cloth's lit colour there under the current cloth and gains.
+    fn cast_table_rays(&mut self) {
+        let (rig, camera, eye, seed) = (&self.rig, self.camera, self.eye, self.seed);
+        let cloth = srgb_to_linear(self.cloth.colour());
         let wall = srgb_to_linear(WALL_COLOUR);
-        let mut table_shading = Vec::with_capacity(pixels);
-        let mut rays = Vec::with_capacity(pixels);
-        let mut table_depth = Vec::with_capacity(pixels);
-        let mut table_ambient = Vec::with_capacity(pixels);
-        let mut table_direct = Vec::with_capacity(pixels);
-        let mut table_light = Vec::with_capacity(pixels);
-        let light_frame = LightFrame::new(light);
-        let lamp_on_table = light.z.max(0.0) as f32;
-        for y in 0..height {
-            for x in 0..width {
+        let ambient = self.ambient;
+        let lamp_on_table = self.light.z.max(0.0) as f32;
+        self.rays.clear();
+        self.table_depth.clear();
+        self.table_shading.clear();
+        self.table_light.clear();
+        self.table_ambient.clear();
+        self.table_direct.clear();
+        for y in 0..self.height {
+            for x in 0..self.width {
                 let (_, dir) = rig.pixel_ray(camera, PixelPoint::new(x as f64, y as f64));
-                rays.push(dir);
+                self.rays.push(dir);
                 if dir.z < -1e-9 {
                     let t = -eye.z / dir.z;
                     let hit = eye + dir * t;
@@ -695,72 +781,38 @@ impl EyeRenderer {
                         + CLOTH_GRAIN_DEPTH * (grain - 0.5) * 2.0)
                         as f32;
                     let pool = light_pool(hit.x, hit.y);
-                    table_shading.push(Some((texture, pool)));
-                    table_light.push(light_frame.coords(&hit).map(|v| v as f32));
-                    table_depth.push(t);
-                    table_ambient.push(cloth.map(|c| c * texture * ambient));
-                    table_direct.push(cloth.map(|c| c * texture * lamp_on_table * pool));
+                    self.table_shading.push(Some((texture, pool)));
+                    self.table_light
+                        .push(self.light_frame.coords(&hit).map(|v| v as f32));
+                    self.table_depth.push(t);
+                    self.table_ambient
+                        .push(cloth.map(|c| c * texture * ambient));
+                    self.table_direct
+                        .push(cloth.map(|c| c * texture * lamp_on_table * pool));
                 } else {
-                    table_depth.push(f64::INFINITY);
-                    table_shading.push(None);
-                    table_light.push([0.0; 3]);
-                    table_ambient.push(wall);
-                    table_direct.push([0.0; 3]);
+                    self.table_depth.push(f64::INFINITY);
+                    self.table_shading.push(None);
+                    self.table_light.push([0.0; 3]);
+                    self.table_ambient.push(wall);
+                    self.table_direct.push([0.0; 3]);
                 }
             }
         }
-        let gains = match camera {
-            CameraId::Left => config.left_gain,
-            CameraId::Right => config.right_gain,
-        };
-        let fixed_one = (1u32 << FIXED_BITS) as f32;
-        let gamma_lut = Box::new(std::array::from_fn(|i| {
-            let srgb = linear_to_srgb(i as f32 / (GAMMA_LUT_SIZE - 1) as f32);
-            (srgb * fixed_one).round() as u16
-        }));
-        let noise_lut = noise_table(config.noise_sigma);
-        let lut_top = (GAMMA_LUT_SIZE - 1) as f32;
-        let gain_steps = gains.map(|g| g as f32 * lut_top);
-        let table_lit = table_ambient
-            .iter()
-            .zip(&table_direct)
-            .map(|(a, d)| {
-                srgb_levels(&gamma_lut, gain_steps, [0, 1, 2].map(|c| a[c] + d[c]))
-                    .map(|v| v as u16)
-            })
-            .collect();
-        Self {
-            rig: rig.clone(),
-            camera,
-            width,
-            height,
-            eye,
-            rays,
-            table_depth,
-            table_ambient,
-            table_direct,
-            table_shading,
-            cloth: Cloth::Navy,
-            base_gains: gains,
-            base_noise_sigma: config.noise_sigma,
-            noise_sigma: config.noise_sigma,
-            table_light,
-            light,
-            light_frame,
-            ambient,
-            gain_steps,
-            shadows: config.shadows,
-            seed,
-            skin: srgb_to_linear(SKIN_COLOUR),
-            gamma_lut,
-            noise_lut,
-            table_lit,
-            depth: vec![f64::INFINITY; pixels],
-            owner: vec![NO_OWNER; pixels],
-            shadow: vec![1.0; pixels],
-            primitives: Vec::new(),
-            capsules: Vec::new(),
-        }
+        self.light_table();
+    }
+
+    /// The unshadowed table's sRGB levels under the current gains.
+    fn light_table(&mut self) {
+        let (lut, steps) = (&self.gamma_lut, self.gain_steps);
+        self.table_lit.clear();
+        self.table_lit.extend(
+            self.table_ambient
+                .iter()
+                .zip(&self.table_direct)
+                .map(|(a, d)| {
+                    srgb_levels(lut, steps, [0, 1, 2].map(|c| a[c] + d[c])).map(|v| v as u16)
+                }),
+        );
     }
 
     /// Which eye this renderer draws.
@@ -841,6 +893,7 @@ impl EyeRenderer {
         rgb: &mut [u8],
         classes: &mut [u8],
     ) {
+        self.aim(state.head.unwrap_or(self.default_pose));
         self.collect_primitives(scenario, state);
         self.depth.copy_from_slice(&self.table_depth);
         self.owner.fill(NO_OWNER);
@@ -892,15 +945,7 @@ impl EyeRenderer {
             table_changed = true;
         }
         if table_changed {
-            let (lut, steps) = (&self.gamma_lut, self.gain_steps);
-            for ((lit, a), d) in self
-                .table_lit
-                .iter_mut()
-                .zip(&self.table_ambient)
-                .zip(&self.table_direct)
-            {
-                *lit = srgb_levels(lut, steps, [0, 1, 2].map(|c| a[c] + d[c])).map(|v| v as u16);
-            }
+            self.light_table();
         }
         let sigma = conditions.noise_sigma.unwrap_or(self.base_noise_sigma);
         if sigma != self.noise_sigma {

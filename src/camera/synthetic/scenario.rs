@@ -3,6 +3,7 @@
 //! expectations. The format is the one of DESIGN.md; parsing goes raw TOML (with
 //! spans) → validated [`Scenario`], so every error names its key and its line.
 
+use crate::head::HeadPose;
 use crate::memory::event::EventKind;
 use crate::units::{Meters, Rgb8, Seconds, TablePoint};
 use nalgebra::Vector3;
@@ -137,6 +138,14 @@ impl SceneObject {
     }
 }
 
+/// One head keyframe (`[[head]]`): the pan and tilt about the neck at a time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct HeadKeyframe {
+    /// When, since the scenario's start.
+    pub t: Seconds,
+    pub pose: HeadPose,
+}
+
 /// One hand keyframe.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct HandKeyframe {
@@ -212,6 +221,9 @@ pub struct SceneState {
     pub second_hand: Option<HandPose>,
     /// Every object, in the order of [`Scenario::objects`].
     pub objects: Vec<ObjectPlacement>,
+    /// The head's scripted pose (`[[head]]`); `None` when the scenario moves no head
+    /// (the rig stays at the config's pose).
+    pub head: Option<HeadPose>,
 }
 
 impl SceneState {
@@ -516,6 +528,8 @@ pub struct Scenario {
     pub second_hand: Vec<HandKeyframe>,
     /// Objects pushed along the table.
     pub slides: Vec<Slide>,
+    /// Head keyframes (`[[head]]`), strictly increasing in time.
+    pub head: Vec<HeadKeyframe>,
     /// Light, cameras and cloth.
     pub conditions: Conditions,
     /// Free-form labels (`[labels]`): what the episode shows, for breakdowns.
@@ -541,6 +555,8 @@ struct RawScenario {
     second_hand: Vec<RawKeyframe>,
     #[serde(default)]
     slide: Vec<RawSlide>,
+    #[serde(default)]
+    head: Vec<RawHeadKeyframe>,
     #[serde(default)]
     conditions: Option<Spanned<Conditions>>,
     #[serde(default)]
@@ -576,6 +592,16 @@ struct RawKeyframe {
     wrist: Spanned<[f64; 3]>,
     #[serde(default)]
     holding: Option<Spanned<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHeadKeyframe {
+    t: Spanned<f64>,
+    #[serde(default)]
+    pan_deg: Option<Spanned<f64>>,
+    #[serde(default)]
+    tilt_deg: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -668,6 +694,7 @@ impl Scenario {
         let hand = parse_hand(&at, &raw.hand, "hand", &objects, duration)?;
         let second_hand = parse_hand(&at, &raw.second_hand, "second_hand", &objects, duration)?;
         let slides = parse_slides(&at, &raw.slide, &objects, duration)?;
+        let head = parse_head(&at, &raw.head, duration)?;
         let conditions = match raw.conditions {
             Some(c) => {
                 if let Some((key, problem)) = c.get_ref().problem() {
@@ -689,6 +716,7 @@ impl Scenario {
             hand,
             second_hand,
             slides,
+            head,
             conditions,
             labels: raw.labels,
             expect,
@@ -719,6 +747,21 @@ impl Scenario {
     /// The second hand's pose at `t`, as [`Scenario::hand_at`].
     pub fn second_hand_at(&self, t: Seconds) -> Option<HandPose> {
         pose_at(&self.second_hand, t)
+    }
+
+    /// The head's scripted pose at `t`: keyframes linearly interpolated, the first one
+    /// held before it and the last one after it; `None` when there are none.
+    pub fn head_at(&self, t: Seconds) -> Option<HeadPose> {
+        let first = self.head.first()?;
+        let after = self.head.partition_point(|k| k.t.0 <= t.0);
+        if after == 0 {
+            return Some(first.pose);
+        }
+        let a = &self.head[after - 1];
+        Some(match self.head.get(after) {
+            Some(b) => a.pose.lerp(&b.pose, (t.0 - a.t.0) / (b.t.0 - a.t.0)),
+            None => a.pose,
+        })
     }
 
     /// The keyframes of one hand.
@@ -757,6 +800,7 @@ impl Scenario {
             hand,
             second_hand,
             objects,
+            head: self.head_at(t),
         }
     }
 
@@ -907,6 +951,51 @@ fn footprints_overlap(a: &SceneObject, b: &SceneObject) -> bool {
             (dx - half).max(0.0).hypot((dy - half).max(0.0)) < radius
         }
     }
+}
+
+fn parse_head(
+    at: &Locator,
+    raw: &[RawHeadKeyframe],
+    duration: f64,
+) -> Result<Vec<HeadKeyframe>, ScenarioError> {
+    let mut keys: Vec<HeadKeyframe> = Vec::with_capacity(raw.len());
+    for (i, k) in raw.iter().enumerate() {
+        let key = |field: &str| format!("head[{i}].{field}");
+        let t = *k.t.get_ref();
+        if !(t.is_finite() && (0.0..=duration).contains(&t)) {
+            return Err(at.invalid(
+                &k.t.span(),
+                key("t"),
+                format!("{t} is outside the scenario (0 to {duration} s)"),
+            ));
+        }
+        if let Some(prev) = keys.last()
+            && t <= prev.t.0
+        {
+            return Err(at.invalid(
+                &k.t.span(),
+                key("t"),
+                format!(
+                    "keyframes out of order: {t} s does not come after the previous {} s",
+                    prev.t.0
+                ),
+            ));
+        }
+        let angle = |value: &Option<Spanned<f64>>| value.as_ref().map_or(0.0, |v| *v.get_ref());
+        let pose = HeadPose::new(angle(&k.pan_deg), angle(&k.tilt_deg)).map_err(|problem| {
+            let (field, span) = if problem.starts_with("pan") {
+                ("pan_deg", k.pan_deg.as_ref().map(|v| v.span()))
+            } else {
+                ("tilt_deg", k.tilt_deg.as_ref().map(|v| v.span()))
+            };
+            at.invalid(&span.unwrap_or_else(|| k.t.span()), key(field), problem)
+        })?;
+        keys.push(HeadKeyframe {
+            t: Seconds(t),
+            pose,
+        });
+    }
+    Ok(keys)
 }
 
 fn parse_hand(

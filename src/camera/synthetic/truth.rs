@@ -220,12 +220,15 @@ struct HandTrack {
     candidate: Option<(usize, (u64, Seconds))>,
 }
 
-/// The ground-truth events of `scenario` seen through `rig`, in time order.
+/// The ground-truth events of `scenario` seen through `rig`, in time order. A
+/// scenario that turns the head (`[[head]]`) is seen through the rig turned about the
+/// middle eye to each frame's scripted pose.
 pub fn ground_truth_events(
     scenario: &Scenario,
     rig: &Rig,
     th: &TruthThresholds,
 ) -> Vec<TruthEvent> {
+    let mount = crate::head::HeadMount::new(rig.clone(), None);
     let n_objects = scenario.objects.len();
     let mut events = Vec::new();
     let slots = [HandSlot::First, HandSlot::Second];
@@ -247,6 +250,8 @@ pub fn ground_truth_events(
     for frame in 0..scenario.frame_count() {
         let t = scenario.frame_time(frame);
         let state: SceneState = scenario.state_at(t);
+        let posed = state.head.map(|pose| mount.rig_at(pose));
+        let rig = posed.as_ref().unwrap_or(rig);
         let now = (frame, t);
         let mut emit = |kind, subject, object, at: (u64, Seconds)| {
             events.push(TruthEvent {

@@ -6,6 +6,7 @@ use super::latch::{Confirm, Latch};
 use super::{Drafts, EventsConfig};
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
+use crate::head::HeadPose;
 use crate::memory::event::{EventKind, Evidence, ThingKind, ThingRef};
 use crate::situation::moment::ColourName;
 use crate::units::TablePoint;
@@ -28,6 +29,8 @@ pub struct MonoObservation {
     /// Capture time of the first frame that eye saw the region (before the objecter
     /// confirmed it): what the notice is dated to.
     pub first_seen: SessionTime,
+    /// The head pose that would bring it into both eyes, when the head's mount is known.
+    pub turn_head_to: Option<HeadPose>,
 }
 
 impl MonoObservation {
@@ -52,7 +55,16 @@ impl MonoObservation {
             colour,
             position: TablePoint::new(origin.x + along * dir.x, origin.y + along * dir.y, 0.0),
             first_seen: sighting.first_seen,
+            turn_head_to: None,
         })
+    }
+
+    /// The same, with the head pose that would bring it into both eyes.
+    pub fn with_turn_head_to(self, pose: Option<HeadPose>) -> Self {
+        Self {
+            turn_head_to: pose,
+            ..self
+        }
     }
 
     /// How a notice names it: `mono-<camera>-<track>`, since it is not (yet) an
@@ -70,7 +82,7 @@ impl MonoObservation {
 }
 
 /// What a sighting's first frame recorded: how to name it, and when that eye first saw it.
-type Notice = (ThingRef, SessionTime);
+type Notice = (ThingRef, SessionTime, Option<HeadPose>);
 
 /// The seen-by-one-eye detector.
 #[derive(Debug, Default)]
@@ -100,10 +112,10 @@ impl MonoDetector {
                 current.is_none(),
                 Confirm::Frames(cfg.appear_frames),
                 Confirm::Frames(cfg.confirm_frames),
-                || current.map(|o| (o.thing_ref(), o.first_seen)),
+                || current.map(|o| (o.thing_ref(), o.first_seen, o.turn_head_to)),
             );
             // Only the switch on is a notice; an "on" run always recorded its sighting.
-            let Some((run_first, Some((subject, first_seen)))) =
+            let Some((run_first, Some((subject, first_seen, turn_head_to)))) =
                 flip.filter(|f| f.active).map(|f| (f.first, f.payload))
             else {
                 continue;
@@ -115,6 +127,7 @@ impl MonoDetector {
             };
             let evidence = Evidence {
                 camera: Some(camera.to_string()),
+                turn_head_to,
                 ..Evidence::default()
             };
             drafts.push(

@@ -663,6 +663,7 @@ fn mono(track: u32, first_seen_frame: u32) -> MonoObservation {
         colour: Some(ColourName::Red),
         position: TablePoint::new(0.3, 0.1, 0.0),
         first_seen: SessionTime(frame_t(first_seen_frame)),
+        turn_head_to: None,
     }
 }
 

@@ -1,6 +1,6 @@
 //! The memory stage: event detectors over moments, the store, and the live feed.
 
-use crate::geometry::Rig;
+use crate::head::HeadFeed;
 use crate::memory::detectors::{EventDetector, MonoObservation};
 use crate::memory::store::Store;
 use crate::pipeline::assemble::names;
@@ -17,7 +17,8 @@ use std::time::{Duration, Instant};
 pub struct MemoryStage {
     detector: EventDetector,
     store: Arc<Mutex<Store>>,
-    rig: Rig,
+    /// The head's mount: the pose that brings a one-eye sighting into both eyes.
+    head: Arc<HeadFeed>,
     feed: LiveFeed,
     pipeline: Arc<StageStats>,
     last_flush: Instant,
@@ -29,7 +30,7 @@ impl MemoryStage {
     pub fn new(
         detector: EventDetector,
         store: Arc<Mutex<Store>>,
-        rig: Rig,
+        head: Arc<HeadFeed>,
         feed: LiveFeed,
         pipeline: Arc<StageStats>,
         flush_every: Duration,
@@ -37,7 +38,7 @@ impl MemoryStage {
         Self {
             detector,
             store,
-            rig,
+            head,
             feed,
             pipeline,
             last_flush: Instant::now(),
@@ -50,13 +51,27 @@ impl Stage for MemoryStage {
     type Input = SituationUpdate;
 
     fn process(&mut self, _index: usize, input: Tagged<SituationUpdate>) -> Result<(), StageError> {
-        let SituationUpdate { mut moment, mono } = input.value;
+        let SituationUpdate {
+            mut moment,
+            mono,
+            head,
+            rig,
+        } = input.value;
+        if head.uncertain {
+            // The model did not take this pair in: no moment to detect events over.
+            self.pipeline.record(input.born.elapsed());
+            return Ok(());
+        }
         // Every frame of a sighting, not only its first: the seen_by_one_eye detector
         // debounces over `appear_frames` and sends one notice per sighting itself.
         let mono: Vec<MonoObservation> = mono
             .iter()
             .filter_map(|n| {
-                MonoObservation::from_sighting(&n.sighting(), &self.rig, Some(n.colour))
+                MonoObservation::from_sighting(&n.sighting(), &rig, Some(n.colour))
+                    .map(|o| {
+                        let turn = self.head.pose_towards(o.position);
+                        o.with_turn_head_to(turn)
+                    })
             })
             .collect();
         let drafts = self.detector.observe(&mut moment, &mono);

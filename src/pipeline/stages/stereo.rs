@@ -8,6 +8,7 @@ use crate::pipeline::live::CaptureFigures;
 use crate::pipeline::pairing::{PairTolerance, Pairer, Settled};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::pipeline::stats::StageStats;
+use crate::head::HeadFeed;
 use crate::vision::percept::StereoPercepts;
 use crate::vision::stereo::StereoMatcher;
 use std::sync::Arc;
@@ -24,17 +25,21 @@ pub struct StereoStage {
     out: Inlet<StereoPercepts>,
     stats: Arc<StageStats>,
     figures: Arc<CaptureFigures>,
+    /// The head's pose stream: each pair is interpreted with the pose at its capture time.
+    head: Arc<HeadFeed>,
 }
 
 impl StereoStage {
     /// A stereo stage; frames with no partner within `pair_tolerance` are dropped.
-    /// The pairs' skews and drops go to `figures`.
+    /// The pairs' skews and drops go to `figures`; each pair carries the head's pose
+    /// at its capture time, from `head`.
     pub fn new(
         matcher: StereoMatcher,
         pair_tolerance: PairTolerance,
         out: Inlet<StereoPercepts>,
         stats: Arc<StageStats>,
         figures: Arc<CaptureFigures>,
+        head: Arc<HeadFeed>,
     ) -> Self {
         Self {
             matcher,
@@ -42,6 +47,7 @@ impl StereoStage {
             out,
             stats,
             figures,
+            head,
         }
     }
 }
@@ -76,9 +82,15 @@ impl StereoStage {
             let paired = pair.left.join(pair.right, |l, r| {
                 matcher.match_pair(l.t, &l.items, &r.items)
             });
-            let percepts = paired
+            let mut percepts = paired
                 .transpose()
                 .map_err(|e| StageError::new(names::STEREO, e))?;
+            // The pair's time is its left frame's; the two eyes' capture times differ by
+            // at most the pair tolerance, and a head turning fast enough for that to
+            // matter makes the pair uncertain anyway.
+            let (head, rig) = self.head.frame_pose(percepts.value.t);
+            percepts.value.head = head;
+            percepts.value.rig = Some(rig);
             self.out.offer(percepts);
         }
         Ok(())
@@ -125,6 +137,7 @@ mod tests {
     #[test]
     fn eyes_17_ms_apart_pair_every_frame_and_report_the_skew() {
         let rig = Rig::from_config(&RigConfig::default()).expect("default rig");
+        let head = Arc::new(HeadFeed::from_config(rig.clone(), &Default::default()));
         let matcher = StereoMatcher::new(rig, StereoConfig::default()).expect("matcher");
         let out: Inlets<StereoPercepts> = Inlets::new(1);
         let stats = StageStats::new(names::STEREO);
@@ -134,6 +147,7 @@ mod tests {
             out.inlet(0),
             Arc::clone(&stats),
             Arc::new(CaptureFigures::default()),
+            head,
         );
         let recorder = PrometheusBuilder::new().build_recorder();
         let handle = recorder.handle();

@@ -38,6 +38,10 @@ pub struct Health {
     /// Each eye's capture, left first: bad frames skipped, frames the driver lost,
     /// the negotiated frame interval, the V4L2 controls in force.
     pub cameras: Vec<EyeSnapshot>,
+    /// The head: the pose the latest frame was interpreted with, whether it is the
+    /// config's default, and the pose samples' figures (absent: no pipeline).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub head: Option<crate::head::HeadStatus>,
 }
 
 /// A camera or the percepts older than this make the pipeline not ready: a frozen or
@@ -113,6 +117,7 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
         percept_age_s: percept_age(&state).map(|d| d.as_secs_f64()),
         pairing: state.live().capture.pairing(),
         cameras: state.live().capture.eyes(),
+        head: state.live().head.as_ref().map(|feed| feed.status()),
     })
 }
 

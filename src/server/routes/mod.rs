@@ -4,6 +4,7 @@
 pub mod ask;
 pub mod dialogue;
 pub mod events;
+pub mod head;
 pub mod health;
 pub mod imagine;
 pub mod query;

@@ -1,6 +1,7 @@
 //! `GET /v1/scene` (now, or `?at=` from the stored history), `GET /v1/objects`,
 //! `GET /v1/objects/{id}`.
 
+use crate::head::HeadStatus;
 use crate::memory::store::wall_time;
 use crate::server::AppState;
 use crate::server::error::{ApiError, ApiPath, ApiQuery, ErrorBody};
@@ -26,6 +27,10 @@ pub struct Scene {
     /// The hands: tip, direction, inclination, moving or not, what each touches and
     /// points at.
     pub hands: Vec<HandState>,
+    /// The head now (live scenes of a running pipeline): the pose the latest frame was
+    /// interpreted with, and whether it is the config's default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub head: Option<HeadStatus>,
 }
 
 /// Where a scene comes from.
@@ -67,6 +72,10 @@ impl Scene {
             source,
             objects: moment.objects.clone(),
             hands: moment.hands.clone(),
+            head: match source {
+                SceneSource::Live => state.live().head.as_ref().map(|feed| feed.status()),
+                SceneSource::History => None,
+            },
         }
     }
 }

@@ -52,6 +52,7 @@ mod tests;
 
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
+use crate::head::HeadAt;
 use crate::situation::attributes::{name_colour, size_class};
 use crate::situation::config::SituationConfig;
 use crate::situation::moment::{ColourName, HandState, Moment, ObjectState, Shape, SizeClass};
@@ -148,6 +149,11 @@ impl MonoNotice {
 /// What one stereo pair gives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SituationUpdate {
+    /// The head's pose this pair was interpreted with. When it is `uncertain` the model
+    /// did not take the pair in: `moment` is the model as it was, and `mono` is empty.
+    pub head: HeadAt,
+    /// The rig at that pose (what turns this pair's one-eye sightings into rays).
+    pub rig: Rig,
     /// The model now. `HandState.touching` and `pointing_at` are left empty: the event
     /// detectors' relations fill them.
     pub moment: Moment,
@@ -169,7 +175,10 @@ pub struct PastSession {
 /// The grounded situation model: objects and hands in the table frame.
 #[derive(Clone, Debug)]
 pub struct SituationModel {
+    /// The rig of the pair being taken in: the head at that pair's pose.
     rig: Rig,
+    /// The rig at the head's rest pose, for pairs that carry none.
+    rest_rig: Rig,
     config: SituationConfig,
     objects: Vec<ModelObject>,
     hands: Vec<ModelHand>,
@@ -193,6 +202,7 @@ impl SituationModel {
     /// [`SituationConfig::validate`].
     pub fn new(rig: Rig, config: SituationConfig) -> Self {
         Self {
+            rest_rig: rig.clone(),
             rig,
             config,
             objects: Vec::new(),
@@ -218,7 +228,7 @@ impl SituationModel {
             next_object_id: self.next_object_id,
             next_hand_id: self.next_hand_id,
         };
-        *self = Self::new(self.rig.clone(), self.config.clone());
+        *self = Self::new(self.rest_rig.clone(), self.config.clone());
         self.resume(&past);
     }
 
@@ -246,6 +256,21 @@ impl SituationModel {
             // process does: things seen again where they were keep their ids.
             self.restart_timeline();
         }
+        // Head-frame points go into the table frame with the head as it was then.
+        self.rig = percepts
+            .rig
+            .clone()
+            .unwrap_or_else(|| self.rest_rig.clone());
+        if percepts.head.uncertain {
+            // The head turned too fast to range with: the pair is not taken in, so
+            // nothing moves, appears or goes missing because of it (docs/EVENTS.md).
+            return Ok(SituationUpdate {
+                head: percepts.head,
+                rig: self.rig.clone(),
+                moment: self.moment(),
+                mono: Vec::new(),
+            });
+        }
         let hands = percepts
             .hands
             .iter()
@@ -267,6 +292,8 @@ impl SituationModel {
         self.claim_tracks(percepts);
         self.record_tracks(percepts);
         Ok(SituationUpdate {
+            head: percepts.head,
+            rig: self.rig.clone(),
             moment: self.moment(),
             mono,
         })

@@ -78,6 +78,7 @@ fn pair(frame: u32, objects: Vec<ObjectPercept>, hands: Vec<HandPercept>) -> Ste
         objects,
         hands,
         mono: Vec::new(),
+        ..StereoPercepts::default()
     }
 }
 
