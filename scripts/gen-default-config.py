@@ -8,7 +8,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 SECTIONS = {
     "cameras": "CameraConfig", "cameras.synthetic": "SyntheticConfig", "cameras.v4l": "V4lSettings",
     "cameras.v4l.left": "V4lDevice", "cameras.v4l.right": "V4lDevice", "cameras.replay": "ReplaySettings",
-    "cameras.retry": "RetryPolicy", "rig": "RigConfig", "models": "ModelsConfig",
+    "cameras.retry": "RetryPolicy", "rig": "RigConfig", "head": "HeadConfig", "models": "ModelsConfig",
     "segmenter": "SegmenterConfig", "segmenter.cloth": "ClothConfig", "endpoint": "EndpointConfig", "stereo": "StereoConfig",
     "situation": "SituationConfig", "situation.objecter": "ObjecterConfig", "events": "EventsConfig",
     "storage": "StoreConfig", "pipeline": "PipelineConfig", "supervision": "RestartPolicy",
