@@ -184,26 +184,26 @@ pan_deg = 0.0
 #[test]
 fn a_turn_faster_than_the_limit_is_uncertain_and_moves_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    // 75 deg/s through 25° and back: those pairs are uncertain and not taken in.
+    // 75 deg/s through 15° and back: those pairs are uncertain and not taken in.
     let head = "
 [[head]]
 t = 0.0
 [[head]]
 t = 1.5
 [[head]]
-t = 1.833
-pan_deg = -25.0
+t = 1.7
+pan_deg = -15.0
 [[head]]
 t = 3.0
-pan_deg = -25.0
+pan_deg = -15.0
 [[head]]
-t = 3.333
+t = 3.2
 pan_deg = 0.0
 ";
     let path = scenario_file(dir.path(), "fast-turn", 4.5, head);
     let run = assert_objects_stay_put(&path, &dir.path().join("fast.db"));
     // While uncertain the model takes nothing in: no moment is stored inside the turns.
-    let during = |t: f64| (1.55..1.8).contains(&t) || (3.05..3.3).contains(&t);
+    let during = |t: f64| (1.55..1.65).contains(&t) || (3.05..3.15).contains(&t);
     let inside: Vec<f64> = run
         .moments
         .iter()
@@ -240,17 +240,19 @@ fn late_out_of_order_and_missing_samples_hold_the_last_pose() {
     let (held, _) = feed.frame_pose(SessionTime(0.9));
     assert_eq!((held.pose.pan_deg, held.source), (4.0, PoseSource::Held));
     assert!(!held.uncertain, "a slow turn that stopped is a head at rest");
-    // A late sample (for 0.5 s, after the frame of 0.9 s) is counted and used from then on.
-    feed.push(sample(0.5, 9.0)).unwrap();
-    assert_eq!(feed.status().late_samples, 1);
+    // A late sample (for 0.8 s, after the frame of 0.9 s) is counted and used from then on.
+    feed.push(sample(0.8, 14.0)).unwrap();
+    // (The 0 s sample was late too: it came after the frame of 0 s.)
+    assert_eq!(feed.status().late_samples, 2);
     assert_eq!(feed.status().at.pose.pan_deg, 4.0, "the frame keeps its pose");
-    // 4° → 9° in 0.1 s is 50 deg/s: a frame there is uncertain; one just after the last
-    // sample of that fast stretch too (the head may still be turning); later, held.
+    // 4° → 14° in 0.4 s is 25 deg/s, over the 20 deg/s limit: a frame just after that
+    // fast stretch's last sample is uncertain (the head may still be turning); later,
+    // the pose is held as a head at rest.
     let (fast, _) = feed.frame_pose(SessionTime(0.95));
-    assert_eq!(fast.pose.pan_deg, 9.0);
+    assert_eq!(fast.pose.pan_deg, 14.0);
     assert!(fast.uncertain, "{fast:?}");
     let (settled, _) = feed.frame_pose(SessionTime(2.0));
-    assert_eq!((settled.pose.pan_deg, settled.uncertain), (9.0, false));
+    assert_eq!((settled.pose.pan_deg, settled.uncertain), (14.0, false));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
