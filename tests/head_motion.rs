@@ -64,7 +64,11 @@ fn assert_in_view_throughout(scenario: &Scenario) {
                 let seen = rig
                     .project(camera, placement.centre)
                     .is_some_and(|px| rig.intrinsics.contains(px));
-                assert!(seen, "{} leaves the {camera} eye at frame {frame}", object.name);
+                assert!(
+                    seen,
+                    "{} leaves the {camera} eye at frame {frame}",
+                    object.name
+                );
             }
         }
     }
@@ -210,7 +214,10 @@ pan_deg = 0.0
         .map(|m| m.t.0)
         .filter(|&t| during(t))
         .collect();
-    assert!(inside.is_empty(), "moments inside the fast turns: {inside:?}");
+    assert!(
+        inside.is_empty(),
+        "moments inside the fast turns: {inside:?}"
+    );
 }
 
 fn sample(t: f64, pan: f64) -> HeadSample {
@@ -239,12 +246,19 @@ fn late_out_of_order_and_missing_samples_hold_the_last_pose() {
     // Samples stop: the last pose (4°) is held for every later frame.
     let (held, _) = feed.frame_pose(SessionTime(0.9));
     assert_eq!((held.pose.pan_deg, held.source), (4.0, PoseSource::Held));
-    assert!(!held.uncertain, "a slow turn that stopped is a head at rest");
+    assert!(
+        !held.uncertain,
+        "a slow turn that stopped is a head at rest"
+    );
     // A late sample (for 0.8 s, after the frame of 0.9 s) is counted and used from then on.
     feed.push(sample(0.8, 14.0)).unwrap();
     // (The 0 s sample was late too: it came after the frame of 0 s.)
     assert_eq!(feed.status().late_samples, 2);
-    assert_eq!(feed.status().at.pose.pan_deg, 4.0, "the frame keeps its pose");
+    assert_eq!(
+        feed.status().at.pose.pan_deg,
+        4.0,
+        "the frame keeps its pose"
+    );
     // 4° → 14° in 0.4 s is 25 deg/s, over the 20 deg/s limit: a frame just after that
     // fast stretch's last sample is uncertain (the head may still be turning); later,
     // the pose is held as a head at rest.
@@ -286,7 +300,8 @@ async fn put_head_on_a_running_serve() {
     assert_eq!(status, 200, "{body}");
     let t_s = body["t_s"].as_f64().expect("the sample's time");
     assert!(t_s > 0.0, "{body}");
-    let (status, body) = put(json!({"pan_deg": 12.0, "tilt_deg": -3.0, "t_s": t_s + 0.05}).to_string()).await;
+    let (status, body) =
+        put(json!({"pan_deg": 12.0, "tilt_deg": -3.0, "t_s": t_s + 0.05}).to_string()).await;
     assert_eq!(status, 200, "{body}");
     assert_eq!(body["head"]["samples"], json!(2), "{body}");
     // The next frames are interpreted with it: health and scene say so.
@@ -302,12 +317,37 @@ async fn put_head_on_a_running_serve() {
     assert_eq!(scene["head"]["pan_deg"], json!(12.0), "{scene}");
     // Bad bodies: each refused with its reason.
     let cases = [
-        (json!({"pan_deg": 500.0, "tilt_deg": 0.0}).to_string(), 422, "bad_pose", "pan_deg"),
-        (json!({"pan_deg": 0.0, "tilt_deg": -95.0}).to_string(), 422, "bad_pose", "tilt_deg"),
-        (json!({"pan_deg": 0.0, "tilt_deg": 0.0, "t_s": 1.0e9}).to_string(), 422, "bad_time", "t_s"),
-        (json!({"pan_deg": "left", "tilt_deg": 0.0}).to_string(), 422, "", "pan_deg"),
+        (
+            json!({"pan_deg": 500.0, "tilt_deg": 0.0}).to_string(),
+            422,
+            "bad_pose",
+            "pan_deg",
+        ),
+        (
+            json!({"pan_deg": 0.0, "tilt_deg": -95.0}).to_string(),
+            422,
+            "bad_pose",
+            "tilt_deg",
+        ),
+        (
+            json!({"pan_deg": 0.0, "tilt_deg": 0.0, "t_s": 1.0e9}).to_string(),
+            422,
+            "bad_time",
+            "t_s",
+        ),
+        (
+            json!({"pan_deg": "left", "tilt_deg": 0.0}).to_string(),
+            422,
+            "",
+            "pan_deg",
+        ),
         (json!({"pan_deg": 0.0}).to_string(), 422, "", "tilt_deg"),
-        (json!({"pan_deg": 0.0, "tilt_deg": 0.0, "roll_deg": 1.0}).to_string(), 422, "", "roll_deg"),
+        (
+            json!({"pan_deg": 0.0, "tilt_deg": 0.0, "roll_deg": 1.0}).to_string(),
+            422,
+            "",
+            "roll_deg",
+        ),
         ("{\"pan_deg\": 0.0,".to_string(), 400, "", ""),
     ];
     for (body, want, code, names) in cases {
@@ -322,18 +362,26 @@ async fn put_head_on_a_running_serve() {
     let head = served::get(&client, &format!("{}/v1/head", served.base))
         .await
         .expect("head");
-    assert_eq!(head["samples"], json!(2), "refused samples are not taken: {head}");
+    assert_eq!(
+        head["samples"],
+        json!(2),
+        "refused samples are not taken: {head}"
+    );
     // The stream takes the same sample as a `head` message; a bad one gets an error.
     use futures_util::{SinkExt, StreamExt};
     let ws = served.base.replace("http://", "ws://") + "/v1/stream";
     let (mut socket, _) = tokio_tungstenite::connect_async(&ws).await.expect("stream");
     let send = |v: Value| tokio_tungstenite::tungstenite::Message::text(v.to_string());
     socket
-        .send(send(json!({"type": "head", "pan_deg": -5.0, "tilt_deg": 2.0})))
+        .send(send(
+            json!({"type": "head", "pan_deg": -5.0, "tilt_deg": 2.0}),
+        ))
         .await
         .unwrap();
     socket
-        .send(send(json!({"type": "head", "pan_deg": 999.0, "tilt_deg": 0.0})))
+        .send(send(
+            json!({"type": "head", "pan_deg": 999.0, "tilt_deg": 0.0}),
+        ))
         .await
         .unwrap();
     let error = loop {
@@ -342,7 +390,8 @@ async fn put_head_on_a_running_serve() {
             .expect("an answer")
             .expect("open")
             .expect("a message");
-        let value: Value = serde_json::from_str(message.to_text().unwrap_or("null")).unwrap_or(Value::Null);
+        let value: Value =
+            serde_json::from_str(message.to_text().unwrap_or("null")).unwrap_or(Value::Null);
         if value["type"] == json!("error") {
             break value;
         }

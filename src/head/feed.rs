@@ -3,9 +3,9 @@
 //! it; the stereo stage reads the pose at each pair's capture time; `/v1/scene` and
 //! `/v1/health` show what it holds.
 
+use super::HeadConfig;
 use super::mount::{HeadMount, HeadPose};
 use super::timeline::{HeadAt, HeadSample, HeadTimeline, Insertion, PoseSource, SampleError};
-use super::HeadConfig;
 use crate::frame::SessionTime;
 use crate::geometry::Rig;
 use crate::units::TablePoint;
@@ -185,8 +185,18 @@ mod tests {
         f.push(sample(0.3, 3.0)).unwrap();
         f.push(sample(0.1, 1.0)).unwrap();
         let status = f.status();
-        assert_eq!((status.samples, status.late_samples, status.out_of_order_samples), (4, 2, 1));
-        assert_eq!(status.at.pose.pan_deg, 2.0, "the frame kept the pose it had");
+        assert_eq!(
+            (
+                status.samples,
+                status.late_samples,
+                status.out_of_order_samples
+            ),
+            (4, 2, 1)
+        );
+        assert_eq!(
+            status.at.pose.pan_deg, 2.0,
+            "the frame kept the pose it had"
+        );
         let (next, rig) = f.frame_pose(SessionTime(0.35));
         assert_eq!(next.pose.pan_deg, 3.0);
         assert!(!status.is_default);

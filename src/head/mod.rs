@@ -89,7 +89,14 @@ impl HeadConfig {
             );
         }
         if let Err(problem) = HeadPose::new(self.pan_deg, self.tilt_deg) {
-            return bad(if problem.starts_with("pan") { "pan_deg" } else { "tilt_deg" }, problem);
+            return bad(
+                if problem.starts_with("pan") {
+                    "pan_deg"
+                } else {
+                    "tilt_deg"
+                },
+                problem,
+            );
         }
         let positive = |v: f64, most: f64| v.is_finite() && v > 0.0 && v <= most;
         if !positive(self.max_speed_deg_s, 10_000.0) {
@@ -105,10 +112,7 @@ impl HeadConfig {
             );
         }
         if !(self.settle_s.is_finite() && (0.0..=60.0).contains(&self.settle_s)) {
-            return bad(
-                "settle_s",
-                format!("{} must be 0 to 60 s", self.settle_s),
-            );
+            return bad("settle_s", format!("{} must be 0 to 60 s", self.settle_s));
         }
         if !(2..=1_000_000).contains(&self.max_samples) {
             return bad(

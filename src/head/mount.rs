@@ -87,7 +87,8 @@ impl HeadMount {
         let tilt = UnitQuaternion::from_axis_angle(&right, pose.tilt_deg.to_radians());
         let pan = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), pose.pan_deg.to_radians());
         let neck = Translation3::from(self.neck.to_na().coords);
-        let turn = neck * Isometry3::from_parts(Translation3::identity(), pan * tilt) * neck.inverse();
+        let turn =
+            neck * Isometry3::from_parts(Translation3::identity(), pan * tilt) * neck.inverse();
         turn * rest
     }
 
@@ -108,7 +109,9 @@ impl HeadMount {
         }
         let mut pose = HeadPose::default();
         for _ in 0..AIM_ITERATIONS {
-            let head = self.head_to_table(pose).inverse_transform_point(&target.to_na());
+            let head = self
+                .head_to_table(pose)
+                .inverse_transform_point(&target.to_na());
             // Head frame: x right, y down, z forward.
             let right_of_axis = head.x.atan2(head.z).to_degrees();
             let above_axis = (-head.y).atan2(head.x.hypot(head.z)).to_degrees();
@@ -205,13 +208,30 @@ mod tests {
         let pose = m.pose_towards(TablePoint::new(0.0, 0.10, 0.0)).unwrap();
         assert!(pose.angle_to(&HeadPose::default()) < 1e-6, "{pose:?}");
         // Something at the robot's right needs a turn to the right: negative pan.
-        assert!(m.pose_towards(TablePoint::new(0.5, 0.1, 0.0)).unwrap().pan_deg < -10.0);
+        assert!(
+            m.pose_towards(TablePoint::new(0.5, 0.1, 0.0))
+                .unwrap()
+                .pan_deg
+                < -10.0
+        );
     }
 
     #[test]
     fn poses_out_of_range_are_refused_by_name() {
-        assert!(HeadPose::new(181.0, 0.0).unwrap_err().starts_with("pan_deg"));
-        assert!(HeadPose::new(0.0, -91.0).unwrap_err().starts_with("tilt_deg"));
-        assert!(HeadPose::new(f64::NAN, 0.0).unwrap_err().starts_with("pan_deg"));
+        assert!(
+            HeadPose::new(181.0, 0.0)
+                .unwrap_err()
+                .starts_with("pan_deg")
+        );
+        assert!(
+            HeadPose::new(0.0, -91.0)
+                .unwrap_err()
+                .starts_with("tilt_deg")
+        );
+        assert!(
+            HeadPose::new(f64::NAN, 0.0)
+                .unwrap_err()
+                .starts_with("pan_deg")
+        );
     }
 }

@@ -253,7 +253,9 @@ mod tests {
     fn out_of_order_samples_take_their_place() {
         let mut in_order = timeline();
         let mut shuffled = timeline();
-        let samples: Vec<HeadSample> = (0..10).map(|k| sample(k as f64 * 0.05, k as f64 * 0.5, 0.0)).collect();
+        let samples: Vec<HeadSample> = (0..10)
+            .map(|k| sample(k as f64 * 0.05, k as f64 * 0.5, 0.0))
+            .collect();
         for s in &samples {
             assert!(!in_order.insert(*s).unwrap().out_of_order);
         }
@@ -273,7 +275,8 @@ mod tests {
         let mut tl = timeline();
         // A slow turn (5 deg/s) whose samples stop at 2 s.
         for k in 0..=20 {
-            tl.insert(sample(k as f64 * 0.1, k as f64 * 0.5, 0.0)).unwrap();
+            tl.insert(sample(k as f64 * 0.1, k as f64 * 0.5, 0.0))
+                .unwrap();
         }
         let at = tl.at(SessionTime(5.0));
         assert_eq!(at.pose.pan_deg, 10.0);
@@ -282,7 +285,8 @@ mod tests {
         // A fast one (40 deg/s) whose samples stop mid-turn at 1 s.
         let mut tl = timeline();
         for k in 0..=10 {
-            tl.insert(sample(k as f64 * 0.1, k as f64 * 4.0, 0.0)).unwrap();
+            tl.insert(sample(k as f64 * 0.1, k as f64 * 4.0, 0.0))
+                .unwrap();
         }
         let soon = tl.at(SessionTime(1.2));
         assert_eq!((soon.pose.pan_deg, soon.source), (40.0, PoseSource::Held));
@@ -306,7 +310,10 @@ mod tests {
         assert!(!still.uncertain);
         // Before the first sample, the first is held.
         let before = tl.at(SessionTime(0.5));
-        assert_eq!((before.pose.pan_deg, before.source), (0.0, PoseSource::Held));
+        assert_eq!(
+            (before.pose.pan_deg, before.source),
+            (0.0, PoseSource::Held)
+        );
     }
 
     #[test]
@@ -322,7 +329,10 @@ mod tests {
         assert_eq!(tl.samples().next().unwrap().t, SessionTime(2.0));
         assert_eq!(
             tl.insert(sample(0.5, 0.0, 0.0)),
-            Err(SampleError::TooOld { t: 0.5, oldest: 2.0 })
+            Err(SampleError::TooOld {
+                t: 0.5,
+                oldest: 2.0
+            })
         );
         assert!(matches!(
             tl.insert(sample(f64::NAN, 0.0, 0.0)),

@@ -67,11 +67,10 @@ impl Stage for MemoryStage {
         let mono: Vec<MonoObservation> = mono
             .iter()
             .filter_map(|n| {
-                MonoObservation::from_sighting(&n.sighting(), &rig, Some(n.colour))
-                    .map(|o| {
-                        let turn = self.head.pose_towards(o.position);
-                        o.with_turn_head_to(turn)
-                    })
+                MonoObservation::from_sighting(&n.sighting(), &rig, Some(n.colour)).map(|o| {
+                    let turn = self.head.pose_towards(o.position);
+                    o.with_turn_head_to(turn)
+                })
             })
             .collect();
         let drafts = self.detector.observe(&mut moment, &mono);

@@ -2,13 +2,13 @@
 
 use super::objecter::Tracked;
 use crate::frame::CameraId;
+use crate::head::HeadFeed;
 use crate::pipeline::assemble::names;
 use crate::pipeline::flow::Tagged;
 use crate::pipeline::live::CaptureFigures;
 use crate::pipeline::pairing::{PairTolerance, Pairer, Settled};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::pipeline::stats::StageStats;
-use crate::head::HeadFeed;
 use crate::vision::percept::StereoPercepts;
 use crate::vision::stereo::StereoMatcher;
 use std::sync::Arc;
