@@ -7,9 +7,10 @@
 use super::kinematics::Kinematics;
 use super::objects::ModelObject;
 use super::{ImaginedObject, PastSession, SituationError, SituationModel};
-use crate::situation::attributes::{ColourGuess, ShapeGuess, prototype};
+use crate::situation::attributes::{ColourGuess, ShapeGuess, delta_e, prototype};
 use crate::situation::moment::{ColourName, ObjectId, Presence, Shape, SizeClass};
 use crate::situation::track::TrackLife;
+use crate::units::Rgb8;
 use nalgebra::Point3;
 
 /// Radius given to an imagined object of each size class, metres.
@@ -23,15 +24,51 @@ const IMAGINED_RADIUS_M: [(SizeClass, f64); 3] = [
 /// meanwhile can be the same object moved (a ball's measured radius varies ~20%).
 const MOVED_UNSEEN_RADIUS_RATIO: f64 = 1.5;
 
+/// Largest ratio of radii at which the one object lost in a hand and one entering near
+/// that hand are the same: the first sight of an object through the fingers pairs
+/// differently cut silhouettes in the two eyes, so its measured size is far off (a
+/// 3.3 cm cylinder carried fast measured 5.2 cm); it keeps its size from before.
+const CARRIED_OUT_RADIUS_RATIO: f64 = 2.0;
+
 /// Largest ratio of radii at which an object of the previous session and one entering
 /// the model elsewhere are the same size.
 const REMEMBERED_RADIUS_RATIO: f64 = 1.3;
+
+/// Largest CIEDE2000 difference of two mean colours that are one object's colour seen
+/// twice, whatever their names: a colour near the boundary between two names (orange
+/// and brown, yellow and orange) changes name with the light on it and with how much of
+/// it shows (a box half out of view, a ball in the fingers' shadow) while its mean
+/// colour moves a few units only; two objects of the scenes' close hues (12-20 degrees
+/// apart) named differently differ by more.
+const SAME_COLOUR_DELTA_E: f64 = 10.0;
+
+/// What an object's colour is for telling whether it is another's: its name and the
+/// mean colour it was named from.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Hue {
+    pub(super) name: ColourName,
+    pub(super) mean: Rgb8,
+}
+
+impl Hue {
+    fn of(o: &ModelObject) -> Self {
+        Self {
+            name: o.colour.name,
+            mean: o.mean_colour,
+        }
+    }
+
+    /// The same colour: the same name, or mean colours too close to be two objects'.
+    fn same_as(self, other: Self) -> bool {
+        self.name == other.name || delta_e(self.mean, other.mean) <= SAME_COLOUR_DELTA_E
+    }
+}
 
 /// An object of the previous session, waiting for a sensed object to take its id.
 #[derive(Clone, Debug)]
 pub(super) struct Remembered {
     pub(super) id: ObjectId,
-    pub(super) colour: ColourName,
+    pub(super) colour: Hue,
     pub(super) shape: Shape,
     pub(super) radius: f64,
     pub(super) position: Point3<f64>,
@@ -62,7 +99,10 @@ impl SituationModel {
             .filter(|o| o.presence != Presence::Imagined)
             .map(|o| Remembered {
                 id: o.id,
-                colour: o.colour,
+                colour: Hue {
+                    name: o.colour,
+                    mean: o.mean_colour,
+                },
                 shape: o.shape,
                 radius: o.radius.0,
                 position: o.position.to_na(),
@@ -83,7 +123,7 @@ impl SituationModel {
             self.remembered.retain(|r| r.id != o.id);
             self.remembered.push(Remembered {
                 id: o.id,
-                colour: o.colour.name,
+                colour: Hue::of(&o),
                 shape: o.shape.shape,
                 radius: o.radius,
                 position: o.kinematics.position,
@@ -147,21 +187,21 @@ impl SituationModel {
         let object = &self.objects[sensed];
         let (position, colour, shape) = (
             object.kinematics.position,
-            object.colour.name,
+            Hue::of(object),
             object.shape.shape,
         );
         let radius = self.config.imagined_match_radius_m;
-        let fits = |c: ColourName, s: Shape, p: Point3<f64>| {
+        let fits = |c: Hue, s: Shape, p: Point3<f64>| {
             let shape_fits = s == Shape::Unknown || shape == Shape::Unknown || s == shape;
             let distance = horizontal_distance(p, position);
-            (c == colour && shape_fits && distance <= radius).then_some(distance)
+            (c.same_as(colour) && shape_fits && distance <= radius).then_some(distance)
         };
         let nearest = |found: &mut dyn Iterator<Item = (usize, f64)>| {
             found.min_by(|a, b| a.1.total_cmp(&b.1)).map(|(i, _)| i)
         };
         let imagined = nearest(&mut self.objects.iter().enumerate().filter_map(|(i, o)| {
             (o.presence == Presence::Imagined)
-                .then(|| fits(o.colour.name, o.shape.shape, o.kinematics.position))
+                .then(|| fits(Hue::of(o), o.shape.shape, o.kinematics.position))
                 .flatten()
                 .map(|d| (i, d))
         }));
@@ -183,8 +223,8 @@ impl SituationModel {
         // Elsewhere, it is known by its colour, shape and size, when it alone has them
         // and no object in the model could be it instead.
         let radius = object.radius;
-        let alike = |c: ColourName, s: Shape, r: f64| {
-            c == colour
+        let alike = |c: Hue, s: Shape, r: f64| {
+            c.same_as(colour)
                 && (s == Shape::Unknown || shape == Shape::Unknown || s == shape)
                 && radius_ratio(r, radius) <= REMEMBERED_RADIUS_RATIO
         };
@@ -198,7 +238,7 @@ impl SituationModel {
             let rival = self.objects.iter().enumerate().any(|(i, o)| {
                 i != sensed
                     && o.presence != Presence::Imagined
-                    && alike(o.colour.name, o.shape.shape, o.radius)
+                    && alike(Hue::of(o), o.shape.shape, o.radius)
             });
             (!rival).then_some(only)
         };
@@ -224,25 +264,33 @@ impl SituationModel {
             (h.kinematics.position - position).norm()
                 <= radius + self.config.carry_distance_m + self.config.object_gate_m
         });
-        let candidate = |o: &ModelObject| {
-            o.life.is_confirmed()
-                && o.last_seen < last_seen
-                && o.colour.name == colour
-                && radius_ratio(o.radius, radius) <= MOVED_UNSEEN_RADIUS_RATIO
-        };
+        let candidate = |o: &ModelObject| o.life.is_confirmed() && o.last_seen < last_seen;
         let unseen = self
             .objects
             .iter()
             .enumerate()
-            .filter(|(i, o)| *i != sensed && o.presence == Presence::Seen && candidate(o))
+            .filter(|(i, o)| {
+                *i != sensed
+                    && o.presence == Presence::Seen
+                    && candidate(o)
+                    && Hue::of(o).same_as(colour)
+                    && radius_ratio(o.radius, radius) <= MOVED_UNSEEN_RADIUS_RATIO
+            })
             .max_by(|a, b| a.1.last_seen.0.total_cmp(&b.1.last_seen.0))
             .map(|(i, _)| i);
+        // The one object lost in a hand is told by the colour gate that would have
+        // followed it frame to frame: a ball in the fingers' shadow, or carried under
+        // another light than it rested in, comes out of the hand a few names off (red
+        // into orange, orange into brown).
+        let colour_gate = self.config.object_max_colour_delta_e;
         let carried_out = || {
             let mut hidden = self.objects.iter().enumerate().filter(|(i, o)| {
                 *i != sensed
                     && o.presence == Presence::Occluded
                     && o.carry_offset.is_some()
                     && candidate(o)
+                    && delta_e(o.mean_colour, colour.mean) <= colour_gate
+                    && radius_ratio(o.radius, radius) <= CARRIED_OUT_RADIUS_RATIO
             });
             let only = hidden.next().filter(|_| hidden.next().is_none())?.0;
             near_hand.then_some(only)
@@ -279,4 +327,40 @@ impl SituationModel {
 
 fn horizontal_distance(a: Point3<f64>, b: Point3<f64>) -> f64 {
     ((a.x - b.x).powi(2) + (a.y - b.y).powi(2)).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::situation::attributes::name_colour;
+
+    fn hue(r: u8, g: u8, b: u8) -> Hue {
+        let mean = Rgb8::new(r, g, b);
+        Hue {
+            name: name_colour(mean).name,
+            mean,
+        }
+    }
+
+    #[test]
+    fn one_colour_across_a_name_boundary_is_the_same_and_close_hues_are_not() {
+        // An orange box half out of view, named brown, and the same box back in view.
+        let (leaving, back) = (hue(162, 85, 25), hue(174, 90, 22));
+        assert_ne!(leaving.name, back.name);
+        assert!(leaving.same_as(back));
+        // Two objects of one scene, the second's hue turned 12-20 degrees from the
+        // first's (generated episodes 127 and 131): one colour only where their names
+        // already say so.
+        for (a, b) in [
+            (hue(0x2e, 0x9e, 0x4a), hue(0x2e, 0x9e, 0x6a)),
+            (hue(0xe3, 0xc2, 0x2a), hue(0xe3, 0x8f, 0x2a)),
+        ] {
+            let difference = delta_e(a.mean, b.mean);
+            assert_eq!(
+                a.same_as(b),
+                a.name == b.name,
+                "{a:?} {b:?}: ΔE {difference}"
+            );
+        }
+    }
 }

@@ -21,8 +21,11 @@
 //! that goes unseen keeps it for `object_hold_frames`, or for as long as a hand hides
 //! it (then it is `Occluded`). An object that enters while one of its colour and size
 //! has gone unseen is that object, moved where no frame saw it go: it takes that id;
-//! so does one that enters near a hand while the only object of its colour and size is
-//! hidden by the hand that carried it (carried out from under the fingers). A carried
+//! so does one that enters near a hand while the only object of about its colour and
+//! size is hidden by the hand that carried it (carried out from under the fingers;
+//! within the frame-to-frame colour gate, and it keeps its size from before). "Its
+//! colour" is its colour name or a mean colour within a few ΔE: a colour on the boundary
+//! of two names flips between them with the light and with how much of it shows. A carried
 //! object hidden by the fingers holding it moves with the hand, at the offset from the
 //! tip it was last seen at; one hidden while moving or in the air with no hand seen
 //! beside it (back in view over the image border before the hand that carries it) is

@@ -712,8 +712,26 @@ fn a_hand_passing_in_front_of_a_resting_object_neither_moves_it_nor_makes_anothe
     }
 }
 
+/// Also when it comes out of the fingers' shadow a colour name off (a reddish ball,
+/// named red in the hand, comes out orange, a few ΔE from what it was), and when its
+/// first sight through the fingers pairs differently cut silhouettes and measures it
+/// 1.6 times its size: it keeps the size measured before the hand closed on it.
 #[test]
 fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
+    let reddish = Rgb8::new(157, 86, 59);
+    let out_of_shadow = Rgb8::new(191, 92, 43);
+    assert_eq!(name_colour(reddish).name, ColourName::Red);
+    assert_eq!(name_colour(out_of_shadow).name, ColourName::Orange);
+    for (held, seen_again, radius_again) in [
+        (GREEN, GREEN, 0.03),
+        (reddish, out_of_shadow, 0.03),
+        (GREEN, GREEN, 0.048),
+    ] {
+        carried_out_from_under_the_hand(held, seen_again, radius_again);
+    }
+}
+
+fn carried_out_from_under_the_hand(held: Rgb8, seen_again: Rgb8, radius_again: f64) {
     let mut m = model();
     let start = TablePoint::new(0.0, 0.02, 0.03);
     let down = Vector3::new(0.0, -1.0, -0.35);
@@ -721,7 +739,7 @@ fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
     feed(
         &mut m,
         0..5,
-        &[ball(start, 0.03, GREEN, 0.0)],
+        &[ball(start, 0.03, held, 0.0)],
         &[hand(tip_over(start), down)],
     );
     let id = m.moment().objects[0].id;
@@ -732,7 +750,7 @@ fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
         high = TablePoint::new(start.x, start.y, start.z + 0.01 * f64::from(frame - 4));
         m.update(&pair(
             frame,
-            vec![ball(high, 0.03, GREEN, 0.0)],
+            vec![ball(high, 0.03, held, 0.0)],
             vec![hand(tip_over(high), down)],
         ))
         .unwrap();
@@ -748,12 +766,16 @@ fn an_object_carried_out_from_under_the_hand_keeps_its_id() {
     let last = feed(
         &mut m,
         19..24,
-        &[ball(moved, 0.03, GREEN, 0.0)],
+        &[ball(moved, radius_again, seen_again, 0.0)],
         &[hand(tip_over(moved), down)],
     );
-    assert_eq!(last.objects.len(), 1, "{last:?}");
+    assert_eq!(last.objects.len(), 1, "{seen_again:?}: {last:?}");
     assert_eq!(last.objects[0].id, id);
     assert_eq!(last.objects[0].presence, Presence::Seen);
+    assert!(
+        (last.objects[0].radius.0 - 0.03).abs() < 0.005,
+        "{radius_again}: {last:?}"
+    );
 }
 
 /// Brought back into view, an object shows itself over the image border before the hand
@@ -838,4 +860,41 @@ fn after_a_restart_an_object_alone_of_its_kind_keeps_its_id_anywhere() {
     let now = feed(&mut resumed(&last), 0..4, &two, &[]);
     assert_eq!(now.objects.len(), 2);
     assert!(now.objects.iter().all(|o| o.id.0 >= 10), "{now:?}");
+}
+
+/// An orange box's mean colour lies near the boundary between orange and brown: half
+/// out of view, its last frames are named brown, and it comes back orange. Its colour
+/// is the same (a few ΔE apart), so it takes its id back; an orange ball of another
+/// size standing on the table all along is no rival.
+#[test]
+fn an_object_whose_colour_name_flipped_as_it_left_takes_its_id_back() {
+    const ORANGE: Rgb8 = Rgb8::new(174, 90, 22);
+    const BROWNISH: Rgb8 = Rgb8::new(162, 85, 25);
+    assert_eq!(name_colour(ORANGE).name, ColourName::Orange);
+    assert_eq!(name_colour(BROWNISH).name, ColourName::Brown);
+    let (left_at, back_at) = (
+        TablePoint::new(0.06, 0.3, 0.035),
+        TablePoint::new(-0.1, 0.0, 0.035),
+    );
+    let other = ball(TablePoint::new(-0.2, 0.0, 0.02), 0.02, ORANGE, 0.0);
+    let with = |p: TablePoint, colour| vec![other.clone(), ball(p, 0.035, colour, 0.0)];
+    let mut m = model();
+    feed(&mut m, 0..8, &with(left_at, ORANGE), &[]);
+    let leaving = feed(&mut m, 8..10, &with(left_at, BROWNISH), &[]);
+    let carried = leaving
+        .objects
+        .iter()
+        .find(|o| o.colour == ColourName::Brown)
+        .expect("the box is in the model, named brown")
+        .id;
+    let away = feed(&mut m, 10..55, std::slice::from_ref(&other), &[]);
+    assert!(away.objects.iter().all(|o| o.id != carried), "{away:?}");
+    let back = feed(&mut m, 55..60, &with(back_at, ORANGE), &[]);
+    let returned = back
+        .objects
+        .iter()
+        .find(|o| (o.position.x - back_at.x).abs() < 0.01)
+        .expect("the box is back in the model");
+    assert_eq!(returned.id, carried, "{back:?}");
+    assert_eq!(back.objects.len(), 2);
 }
