@@ -7,7 +7,7 @@ use crate::camera::synthetic::truth::TruthEvent;
 use crate::memory::event::{Event, EventKind, ThingKind};
 use crate::simulation::{MATCH_WINDOW_S, NAME_RADIUS_M, event_target};
 use crate::situation::moment::{Moment, Presence};
-use crate::units::Seconds;
+use crate::units::{Seconds, TablePoint};
 use std::collections::BTreeMap;
 
 /// The event kinds scored for precision, recall and timing: those the ground truth
@@ -247,25 +247,9 @@ fn score_moments(scenario: &Scenario, moments: &[Moment], score: &mut EpisodeSco
             .iter()
             .filter(|o| o.presence == Presence::Seen)
             .collect();
-        let mut pairs: Vec<(usize, usize, f64)> = sensed
-            .iter()
-            .enumerate()
-            .flat_map(|(d, o)| {
-                state.objects.iter().enumerate().filter_map(move |(k, p)| {
-                    let on_table = (o.position.x - p.centre.x).hypot(o.position.y - p.centre.y);
-                    (on_table <= NAME_RADIUS_M).then_some((d, k, on_table))
-                })
-            })
-            .collect();
-        pairs.sort_by(|a, b| a.2.total_cmp(&b.2));
-        let (mut used_d, mut used_k) =
-            (vec![false; sensed.len()], vec![false; state.objects.len()]);
-        for (d, k, _) in pairs {
-            if used_d[d] || used_k[k] {
-                continue;
-            }
-            used_d[d] = true;
-            used_k[k] = true;
+        let sensed_centres: Vec<TablePoint> = sensed.iter().map(|o| o.position).collect();
+        let true_centres: Vec<TablePoint> = state.objects.iter().map(|p| p.centre).collect();
+        for (d, k) in pair_nearest(&sensed_centres, &true_centres) {
             let (Some(o), Some(p), Some(object)) =
                 (sensed.get(d), state.objects.get(k), scenario.objects.get(k))
             else {
@@ -294,6 +278,34 @@ fn score_moments(scenario: &Scenario, moments: &[Moment], score: &mut EpisodeSco
     }
 }
 
+/// Pairs sensed with true object centres one to one, nearest first, within
+/// `NAME_RADIUS_M`. The distance is in 3-D: an object carried over another is a
+/// different object, not a rival for the one it passes over.
+fn pair_nearest(sensed: &[TablePoint], truth: &[TablePoint]) -> Vec<(usize, usize)> {
+    let mut candidates: Vec<(usize, usize, f64)> = sensed
+        .iter()
+        .enumerate()
+        .flat_map(|(d, s)| {
+            truth.iter().enumerate().filter_map(move |(k, t)| {
+                let apart = s.distance(*t).0;
+                (apart <= NAME_RADIUS_M).then_some((d, k, apart))
+            })
+        })
+        .collect();
+    candidates.sort_by(|a, b| a.2.total_cmp(&b.2));
+    let (mut used_d, mut used_k) = (vec![false; sensed.len()], vec![false; truth.len()]);
+    let mut pairs = Vec::new();
+    for (d, k, _) in candidates {
+        if used_d[d] || used_k[k] {
+            continue;
+        }
+        used_d[d] = true;
+        used_k[k] = true;
+        pairs.push((d, k));
+    }
+    pairs
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -313,5 +325,22 @@ mod tests {
         assert!((pairs[0].2 - 0.02).abs() < 1e-9);
         // Outside the window nothing matches.
         assert!(match_kind(&[(2.0, Some(Some(0)))], &[(1.0, Some(0))]).is_empty());
+    }
+
+    #[test]
+    fn a_carried_object_passing_over_a_resting_one_keeps_its_partner() {
+        let resting = TablePoint::new(0.0, 0.10, 0.03);
+        let carried = TablePoint::new(0.01, 0.10, 0.15);
+        // Sensed in the other order, each a little off its truth.
+        let sensed = [
+            TablePoint::new(0.012, 0.101, 0.148),
+            TablePoint::new(0.001, 0.099, 0.031),
+        ];
+        let pairs = pair_nearest(&sensed, &[resting, carried]);
+        assert_eq!(pairs.len(), 2);
+        assert!(pairs.contains(&(0, 1)) && pairs.contains(&(1, 0)), "{pairs:?}");
+        // Beyond the naming radius nothing pairs.
+        let far = [TablePoint::new(1.0, 1.0, 0.0)];
+        assert!(pair_nearest(&far, &[resting]).is_empty());
     }
 }
