@@ -1599,6 +1599,33 @@ to = [0.15, 0.05]
 "##;
 
     #[test]
+    fn head_keyframes_interpolate_hold_and_name_their_errors() {
+        let head = "\n[[head]]\nt = 1.0\n\n[[head]]\nt = 3.0\npan_deg = 20.0\ntilt_deg = -4.0\n";
+        let s = Scenario::parse(&format!("{GOOD}{head}"), "head.toml").unwrap();
+        assert_eq!(s.head.len(), 2);
+        assert_eq!(s.head_at(Seconds(0.0)), Some(HeadPose::default()));
+        let mid = s.head_at(Seconds(2.0)).unwrap();
+        assert!((mid.pan_deg - 10.0).abs() < 1e-12 && (mid.tilt_deg + 2.0).abs() < 1e-12);
+        assert_eq!(
+            s.state_at(Seconds(9.0)).head,
+            Some(HeadPose::new(20.0, -4.0).unwrap())
+        );
+        assert_eq!(
+            Scenario::parse(GOOD, "good.toml")
+                .unwrap()
+                .state_at(Seconds(1.0))
+                .head,
+            None
+        );
+        let bad = format!("{GOOD}\n[[head]]\nt = 1.0\npan_deg = 400.0\n");
+        let e = error_of(&bad).to_string();
+        assert!(e.contains("head[0].pan_deg"), "{e}");
+        let bad = format!("{GOOD}\n[[head]]\nt = 2.0\n\n[[head]]\nt = 1.0\n");
+        let e = error_of(&bad).to_string();
+        assert!(e.contains("head[1].t") && e.contains("out of order"), "{e}");
+    }
+
+    #[test]
     fn a_second_hand_carries_and_an_object_slides() {
         // The green ball slides before the first hand grabs it at t = 3.
         let s = Scenario::parse(&format!("{GOOD}{TWO_HANDS}"), "two.toml").unwrap();
