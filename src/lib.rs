@@ -18,6 +18,7 @@
 
 pub mod ask;
 pub mod assignment;
+pub mod calibration;
 pub mod camera;
 pub mod config;
 pub mod config_loader;

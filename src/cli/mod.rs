@@ -2,6 +2,7 @@
 //! (scripts and CI call them).
 
 mod ask;
+mod calibrate;
 mod common;
 mod eval;
 mod evaluate;
@@ -51,8 +52,26 @@ pub enum Command {
     Render(render::RenderArgs),
     /// Generated episodes: `scenarios generate --seed S --count N --out DIR`.
     Scenarios(scenarios::ScenariosArgs),
+    /// Calibrate a stereo pair from chessboard views (intrinsics, distortion, R, T), or with --table the head's pose on the table.
+    Calibrate(calibrate::CalibrateArgs),
     /// Run the whole pipeline on generated episodes, scored against their ground truth; last line the summary.
     Evaluate(evaluate::EvaluateArgs),
+}
+
+/// The optional cargo features this binary was built with, for `ripley version`.
+fn enabled_features() -> String {
+    let features: Vec<&str> = [
+        ("v4l", cfg!(feature = "v4l")),
+        ("opencv", cfg!(feature = "opencv")),
+    ]
+    .into_iter()
+    .filter_map(|(name, on)| on.then_some(name))
+    .collect();
+    if features.is_empty() {
+        "none".into()
+    } else {
+        features.join(", ")
+    }
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -64,11 +83,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Render(args) => render::run(args),
         Command::Scenarios(args) => scenarios::run(args),
         Command::Evaluate(args) => evaluate::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
         Command::Version => {
             println!(
                 "ripley {} (features: {})",
                 env!("CARGO_PKG_VERSION"),
-                if cfg!(feature = "v4l") { "v4l" } else { "none" }
+                enabled_features()
             );
             Ok(())
         }

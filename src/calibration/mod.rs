@@ -1,0 +1,734 @@
+//! A stereo pair's calibration as `ripley calibrate` writes it and ripley loads it:
+//! per-eye pinhole intrinsics with radial–tangential (OpenCV / ROS `plumb_bob`)
+//! distortion, the right eye's pose from the left, the rectification OpenCV derives
+//! from them, and optionally the head's pose on the table (`ripley calibrate --table`).
+//!
+//! The file is TOML (docs/CAMERAS.md, "Calibrating a stereo pair", documents every
+//! key). [`Calibration::load`] refuses a file that does not parse, misses a key, or
+//! whose numbers cannot describe a camera (a focal length ≤ 0, a rotation that is not
+//! one, a head pose that disagrees with the eyes'), naming the key.
+//!
+//! Frames: an eye's frame is OpenCV's (x right in the image, y down, z forward, origin
+//! at the eye's centre, metres). `stereo.rotation` / `stereo.translation_m` map a
+//! left-eye point to the right eye: `p_right = R · p_left + T`. The table frame is
+//! `units`' (origin at the table centre on its surface, x to the robot's right, y away
+//! from the robot, z up).
+//!
+//! The numerics that produce a calibration (OpenCV's) live in [`solve`] behind the
+//! `opencv` cargo feature; this module and [`table`] are plain Rust.
+
+#[cfg(feature = "opencv")]
+pub mod solve;
+pub mod table;
+
+use crate::frame::CameraId;
+use crate::units::Meters;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The `format` key every calibration file carries; a file without it (or with
+/// another) is not one of ours, or from an incompatible version.
+pub const FORMAT: &str = "ripley-calibration-1";
+
+/// How far from orthonormal (max |RᵀR − I| entry) a stored rotation may be: the file
+/// keeps 17 significant digits, so anything beyond rounding is a damaged file.
+const ROTATION_TOLERANCE: f64 = 1e-6;
+/// How far the stored head position may lie from the one the eyes' poses give, metres:
+/// beyond a micrometre, the two were not written together.
+const HEAD_CONSISTENCY_M: f64 = 1e-6;
+/// How far from the table (an extent that is not a table-top rig) a head may be, metres.
+const MAX_REACH_M: f64 = 100.0;
+
+/// Errors loading, validating or writing a calibration.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationError {
+    #[error("calibration file {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("calibration file {path}: not a calibration file: {message}")]
+    Parse { path: String, message: String },
+    #[error("calibration: {key}: {problem}")]
+    Invalid { key: String, problem: String },
+    #[error("--board {0:?}: expected COLUMNSxROWS of inner corners, e.g. 9x6 (each at least 2)")]
+    BadBoard(String),
+    #[error("calibration: {0}")]
+    Failed(String),
+    #[error("calibration: OpenCV: {0}")]
+    OpenCv(String),
+}
+
+impl CalibrationError {
+    fn invalid(key: impl Into<String>, problem: impl Into<String>) -> Self {
+        Self::Invalid {
+            key: key.into(),
+            problem: problem.into(),
+        }
+    }
+}
+
+/// A chessboard target: its count of inner corners and its square's side.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Board {
+    /// Inner corners along a row (the board's long side on a 9×6 board).
+    pub columns: u32,
+    /// Inner corners along a column.
+    pub rows: u32,
+    /// The side of one square, metres.
+    pub square_m: f64,
+}
+
+impl Board {
+    /// `"9x6"` and a square side.
+    pub fn parse(spec: &str, square: Meters) -> Result<Self, CalibrationError> {
+        let bad = || CalibrationError::BadBoard(spec.to_string());
+        let (c, r) = spec.trim().split_once(['x', 'X', '×']).ok_or_else(bad)?;
+        let columns: u32 = c.trim().parse().map_err(|_| bad())?;
+        let rows: u32 = r.trim().parse().map_err(|_| bad())?;
+        let board = Self {
+            columns,
+            rows,
+            square_m: square.0,
+        };
+        board.validate("board").map_err(|_| bad())?;
+        if !(square.0.is_finite() && square.0 > 0.0) {
+            return Err(CalibrationError::invalid(
+                "--square-mm",
+                "must be a positive length",
+            ));
+        }
+        Ok(board)
+    }
+
+    /// The board's inner corners in its own plane, metres, in OpenCV's order (row by
+    /// row, `columns` a row): corner (i, j) at (i·square, j·square, 0).
+    pub fn object_points(&self) -> Vec<Vector3<f64>> {
+        (0..self.rows)
+            .flat_map(|j| {
+                (0..self.columns).map(move |i| {
+                    Vector3::new(i as f64 * self.square_m, j as f64 * self.square_m, 0.0)
+                })
+            })
+            .collect()
+    }
+
+    pub fn corner_count(&self) -> usize {
+        (self.columns * self.rows) as usize
+    }
+
+    fn validate(&self, key: &str) -> Result<(), CalibrationError> {
+        if self.columns < 2 || self.rows < 2 || self.columns > 100 || self.rows > 100 {
+            return Err(CalibrationError::invalid(
+                format!("{key}.columns/rows"),
+                "must be between 2 and 100 inner corners",
+            ));
+        }
+        if !(self.square_m.is_finite() && self.square_m > 0.0 && self.square_m < 10.0) {
+            return Err(CalibrationError::invalid(
+                format!("{key}.square_m"),
+                "must be a length between 0 and 10 metres",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One eye: pinhole intrinsics, distortion, and its rectification.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EyeCalibration {
+    /// Focal lengths, pixels.
+    pub fx: f64,
+    pub fy: f64,
+    /// Principal point, pixels (OpenCV's: pixel centres at integers).
+    pub cx: f64,
+    pub cy: f64,
+    /// k1, k2, p1, p2, k3 (OpenCV's order; ROS's `plumb_bob`).
+    pub distortion: [f64; 5],
+    /// This eye's reprojection RMS over the kept views, pixels.
+    pub rms_px: f64,
+    /// Rotation from this eye's frame to the rectified frame both eyes share (row-major).
+    pub rectification: [[f64; 3]; 3],
+    /// The rectified eye's 3×4 projection (row-major); the right eye's `[0][3]` is
+    /// −fx′·baseline in metres, as ROS's `camera_info` has it.
+    pub projection: [[f64; 4]; 3],
+}
+
+impl EyeCalibration {
+    /// The 3×3 camera matrix K.
+    pub fn camera_matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
+    }
+
+    fn validate(&self, key: &str, width: u32, height: u32) -> Result<(), CalibrationError> {
+        let max_focal = 100.0 * width.max(height) as f64;
+        for (name, f) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(f.is_finite() && f > 0.0 && f < max_focal) {
+                return Err(CalibrationError::invalid(
+                    format!("{key}.{name}"),
+                    format!("must be a focal length between 0 and {max_focal} pixels"),
+                ));
+            }
+        }
+        for (name, c, size) in [("cx", self.cx, width), ("cy", self.cy, height)] {
+            if !(c.is_finite() && c >= 0.0 && c <= size as f64) {
+                return Err(CalibrationError::invalid(
+                    format!("{key}.{name}"),
+                    format!("must lie in the image (0..{size} pixels)"),
+                ));
+            }
+        }
+        if !self
+            .distortion
+            .iter()
+            .all(|d| d.is_finite() && d.abs() < 1e4)
+        {
+            return Err(CalibrationError::invalid(
+                format!("{key}.distortion"),
+                "must be five finite coefficients k1, k2, p1, p2, k3",
+            ));
+        }
+        validate_rms(&format!("{key}.rms_px"), self.rms_px)?;
+        validate_rotation(
+            &format!("{key}.rectification"),
+            &matrix_from_rows(&self.rectification),
+        )?;
+        if !self.projection.iter().flatten().all(|v| v.is_finite()) {
+            return Err(CalibrationError::invalid(
+                format!("{key}.projection"),
+                "must be twelve finite numbers",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The right eye's pose from the left: `p_right = rotation · p_left + translation_m`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StereoExtrinsics {
+    /// Row-major rotation, left-eye frame → right-eye frame.
+    pub rotation: [[f64; 3]; 3],
+    /// Metres, in the right eye's frame (about (−baseline, 0, 0) for a side-by-side pair).
+    pub translation_m: [f64; 3],
+    /// Reprojection RMS of the stereo calibration over both eyes and the kept pairs, pixels.
+    pub rms_px: f64,
+}
+
+impl StereoExtrinsics {
+    pub fn rotation_matrix(&self) -> Matrix3<f64> {
+        matrix_from_rows(&self.rotation)
+    }
+
+    pub fn translation(&self) -> Vector3<f64> {
+        Vector3::from(self.translation_m)
+    }
+
+    /// The distance between the eyes' centres.
+    pub fn baseline(&self) -> Meters {
+        Meters(self.translation().norm())
+    }
+
+    /// The right eye's centre in the left eye's frame: −Rᵀ·T.
+    pub fn right_eye_in_left(&self) -> Vector3<f64> {
+        -(self.rotation_matrix().transpose() * self.translation())
+    }
+}
+
+/// Where the head sits on the table (`ripley calibrate --table`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TablePose {
+    /// Row-major rotation, left-eye frame → table frame (its columns: the left eye's
+    /// x, y, z axes in table coordinates).
+    pub left_eye_rotation: [[f64; 3]; 3],
+    /// The left eye's centre in the table frame, metres.
+    pub left_eye_position_m: [f64; 3],
+    /// The middle eye (halfway between the eyes' centres) in the table frame, metres:
+    /// what `[rig] head_position` holds for the ideal rig.
+    pub head_position: [f64; 3],
+    /// Where the left eye's optical axis, moved to the middle eye, meets the table
+    /// (z = 0), metres: what `[rig] look_at` holds for the ideal rig.
+    pub look_at: [f64; 3],
+    /// Where the board's origin corner was taken to lie on the table (x, y), metres.
+    pub board_origin_m: [f64; 2],
+    /// The table views the pose was solved from.
+    pub views: u32,
+    /// Reprojection RMS of the board through the solved pose, both eyes, pixels.
+    pub rms_px: f64,
+    /// The largest distance of a single eye's or view's estimate of the left eye's
+    /// centre from the pose written, metres: how well the views agree.
+    pub spread_m: f64,
+    /// The largest angle of such an estimate's rotation from the pose written, degrees.
+    pub spread_deg: f64,
+}
+
+/// A stereo pair's calibration: the file `ripley calibrate` writes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Calibration {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// The size of the images calibrated, pixels (both eyes).
+    pub image_width: u32,
+    pub image_height: u32,
+    /// The board the views showed.
+    pub board: Board,
+    /// The pairs kept (after rejections) that the calibration was solved from.
+    pub pairs: u32,
+    pub left: EyeCalibration,
+    pub right: EyeCalibration,
+    pub stereo: StereoExtrinsics,
+    /// The head's pose on the table, once `ripley calibrate --table` has run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table: Option<TablePose>,
+}
+
+/// The comment block at the head of a written file: the file says what it is.
+const FILE_HEADER: &str = "\
+# ripley stereo calibration (written by `ripley calibrate`; docs/CAMERAS.md,
+# \"Calibrating a stereo pair\", describes every key).
+# Eye frames are OpenCV's: x right, y down, z forward, metres. [stereo] maps a left-eye
+# point to the right eye: p_right = rotation * p_left + translation_m. Matrices are
+# row-major. [table] (from `ripley calibrate --table`) is in the table frame: origin at
+# the table centre on its surface, x to the robot's right, y away from the robot, z up.
+";
+
+impl Calibration {
+    pub fn eye(&self, camera: CameraId) -> &EyeCalibration {
+        match camera {
+            CameraId::Left => &self.left,
+            CameraId::Right => &self.right,
+        }
+    }
+
+    /// Reads and validates a calibration file.
+    pub fn load(path: &Path) -> Result<Self, CalibrationError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CalibrationError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml(&text).map_err(|e| match e {
+            CalibrationError::Parse { message, .. } => CalibrationError::Parse {
+                path: path.display().to_string(),
+                message,
+            },
+            CalibrationError::Invalid { key, problem } => CalibrationError::Invalid {
+                key: format!("{}: {key}", path.display()),
+                problem,
+            },
+            other => other,
+        })
+    }
+
+    /// Parses and validates a calibration from TOML text.
+    pub fn from_toml(text: &str) -> Result<Self, CalibrationError> {
+        let calibration: Self = toml::from_str(text).map_err(|e| CalibrationError::Parse {
+            path: "(text)".into(),
+            message: e.message().to_string(),
+        })?;
+        calibration.validate()?;
+        Ok(calibration)
+    }
+
+    /// The file's text: the header comment, then the keys.
+    pub fn to_toml(&self) -> Result<String, CalibrationError> {
+        let body = toml::to_string(self).map_err(|e| CalibrationError::Failed(e.to_string()))?;
+        Ok(format!("{FILE_HEADER}\n{body}"))
+    }
+
+    /// Writes the file (validated first: a calibration that would not load is not written).
+    pub fn save(&self, path: &Path) -> Result<(), CalibrationError> {
+        self.validate()?;
+        let text = self.to_toml()?;
+        std::fs::write(path, text).map_err(|source| CalibrationError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
+    /// Every check [`Calibration::load`] makes.
+    pub fn validate(&self) -> Result<(), CalibrationError> {
+        if self.format != FORMAT {
+            return Err(CalibrationError::invalid(
+                "format",
+                format!("is {:?}, expected {FORMAT:?}", self.format),
+            ));
+        }
+        let (w, h) = (self.image_width, self.image_height);
+        if !(16..=8192).contains(&w) || !(16..=8192).contains(&h) {
+            return Err(CalibrationError::invalid(
+                "image_width/image_height",
+                "must be between 16 and 8192 pixels",
+            ));
+        }
+        self.board.validate("board")?;
+        if self.pairs == 0 {
+            return Err(CalibrationError::invalid(
+                "pairs",
+                "must be at least 1 view pair",
+            ));
+        }
+        self.left.validate("left", w, h)?;
+        self.right.validate("right", w, h)?;
+        validate_rotation("stereo.rotation", &self.stereo.rotation_matrix())?;
+        if !self.stereo.translation_m.iter().all(|v| v.is_finite()) {
+            return Err(CalibrationError::invalid(
+                "stereo.translation_m",
+                "must be three finite numbers",
+            ));
+        }
+        let baseline = self.stereo.baseline().0;
+        if !(1e-3..=2.0).contains(&baseline) {
+            return Err(CalibrationError::invalid(
+                "stereo.translation_m",
+                format!("a baseline of {baseline} m: must be between 1 mm and 2 m"),
+            ));
+        }
+        validate_rms("stereo.rms_px", self.stereo.rms_px)?;
+        if let Some(table) = &self.table {
+            self.validate_table(table)?;
+        }
+        Ok(())
+    }
+
+    fn validate_table(&self, t: &TablePose) -> Result<(), CalibrationError> {
+        let rotation = matrix_from_rows(&t.left_eye_rotation);
+        validate_rotation("table.left_eye_rotation", &rotation)?;
+        for (key, p) in [
+            ("table.left_eye_position_m", &t.left_eye_position_m),
+            ("table.head_position", &t.head_position),
+            ("table.look_at", &t.look_at),
+        ] {
+            if !p.iter().all(|v| v.is_finite() && v.abs() <= MAX_REACH_M) {
+                return Err(CalibrationError::invalid(
+                    key,
+                    "must be finite, within 100 m of the table centre",
+                ));
+            }
+        }
+        if !t.board_origin_m.iter().all(|v| v.is_finite()) {
+            return Err(CalibrationError::invalid(
+                "table.board_origin_m",
+                "must be two finite numbers",
+            ));
+        }
+        let expected = table::head_position(
+            &rotation,
+            &Vector3::from(t.left_eye_position_m),
+            &self.stereo,
+        );
+        if (expected - Vector3::from(t.head_position)).norm() > HEAD_CONSISTENCY_M {
+            return Err(CalibrationError::invalid(
+                "table.head_position",
+                "disagrees with table.left_eye_* and [stereo]: it must lie halfway between \
+                 the eyes' centres (the file was edited or mixed from two calibrations)",
+            ));
+        }
+        if t.look_at[2].abs() > HEAD_CONSISTENCY_M {
+            return Err(CalibrationError::invalid(
+                "table.look_at",
+                "must lie on the table (z = 0)",
+            ));
+        }
+        if t.views == 0 {
+            return Err(CalibrationError::invalid(
+                "table.views",
+                "must be at least 1",
+            ));
+        }
+        validate_rms("table.rms_px", t.rms_px)?;
+        if !(t.spread_m.is_finite()
+            && t.spread_m >= 0.0
+            && t.spread_deg.is_finite()
+            && t.spread_deg >= 0.0)
+        {
+            return Err(CalibrationError::invalid(
+                "table.spread_m/spread_deg",
+                "must be finite and not negative",
+            ));
+        }
+        Ok(())
+    }
+
+    /// One eye as a ROS `camera_info` YAML (what `camera_calibration_parsers` reads and
+    /// `camera_calibration` writes).
+    pub fn camera_info_yaml(&self, camera: CameraId) -> String {
+        let eye = self.eye(camera);
+        let k = eye.camera_matrix();
+        let mut k_rows = Vec::with_capacity(9);
+        for r in 0..3 {
+            for c in 0..3 {
+                k_rows.push(k[(r, c)]);
+            }
+        }
+        let rect: Vec<f64> = eye.rectification.iter().flatten().copied().collect();
+        let proj: Vec<f64> = eye.projection.iter().flatten().copied().collect();
+        format!(
+            "image_width: {w}\nimage_height: {h}\ncamera_name: {name}\n\
+             camera_matrix:\n{k}\
+             distortion_model: plumb_bob\n\
+             distortion_coefficients:\n{d}\
+             rectification_matrix:\n{r}\
+             projection_matrix:\n{p}",
+            w = self.image_width,
+            h = self.image_height,
+            name = camera.as_str(),
+            k = yaml_matrix(3, 3, &k_rows),
+            d = yaml_matrix(1, 5, &eye.distortion),
+            r = yaml_matrix(3, 3, &rect),
+            p = yaml_matrix(3, 4, &proj),
+        )
+    }
+}
+
+/// The file extensions read as board views.
+pub const VIEW_EXTENSIONS: [&str; 8] = ["png", "jpg", "jpeg", "bmp", "pgm", "ppm", "tif", "tiff"];
+
+/// One view pair's files, named by what the two file stems share.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewFiles {
+    pub name: String,
+    pub left: std::path::PathBuf,
+    pub right: std::path::PathBuf,
+}
+
+/// The name a view file pairs by: its stem without the words "left" / "right" (any
+/// case), so `left07.jpg` pairs with `right07.jpg` and `07.png` with `07.png`.
+fn pairing_key(path: &Path) -> String {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    stem.replace("left", "").replace("right", "")
+}
+
+/// Pairs the left folder's view files with the right folder's by name (see
+/// [`pairing_key`]), sorted by name. A file without a partner, or two files one name
+/// pairs, is an error naming them.
+pub fn pair_view_files(
+    left: &[std::path::PathBuf],
+    right: &[std::path::PathBuf],
+) -> Result<Vec<ViewFiles>, CalibrationError> {
+    let index = |files: &[std::path::PathBuf], eye: &str| {
+        let mut by_key = std::collections::BTreeMap::new();
+        for f in files {
+            if let Some(previous) = by_key.insert(pairing_key(f), f.clone()) {
+                return Err(CalibrationError::Failed(format!(
+                    "{} and {} in the {eye} folder pair under one name: rename one",
+                    previous.display(),
+                    f.display()
+                )));
+            }
+        }
+        Ok(by_key)
+    };
+    let left = index(left, "left")?;
+    let mut right = index(right, "right")?;
+    let mut pairs = Vec::with_capacity(left.len());
+    for (key, left_file) in left {
+        let Some(right_file) = right.remove(&key) else {
+            return Err(CalibrationError::Failed(format!(
+                "{} has no partner in the right folder (pairs are named alike, \
+                 e.g. left07.jpg and right07.jpg)",
+                left_file.display()
+            )));
+        };
+        let name = format!(
+            "{}|{}",
+            left_file.file_name().unwrap_or_default().to_string_lossy(),
+            right_file.file_name().unwrap_or_default().to_string_lossy()
+        );
+        pairs.push(ViewFiles {
+            name,
+            left: left_file,
+            right: right_file,
+        });
+    }
+    if let Some(orphan) = right.values().next() {
+        return Err(CalibrationError::Failed(format!(
+            "{} has no partner in the left folder (pairs are named alike, \
+             e.g. left07.jpg and right07.jpg)",
+            orphan.display()
+        )));
+    }
+    Ok(pairs)
+}
+
+/// A matrix in `camera_calibration_parsers`' layout (rows, cols, data).
+fn yaml_matrix(rows: usize, cols: usize, data: &[f64]) -> String {
+    let numbers: Vec<String> = data.iter().map(|v| format!("{v:?}")).collect();
+    format!(
+        "  rows: {rows}\n  cols: {cols}\n  data: [{}]\n",
+        numbers.join(", ")
+    )
+}
+
+pub(crate) fn matrix_from_rows(rows: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|r, c| rows[r][c])
+}
+
+pub(crate) fn rows_from_matrix(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+}
+
+fn validate_rotation(key: &str, m: &Matrix3<f64>) -> Result<(), CalibrationError> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err(CalibrationError::invalid(
+            key,
+            "must be nine finite numbers",
+        ));
+    }
+    let off = (m.transpose() * m - Matrix3::identity()).abs().max();
+    if off > ROTATION_TOLERANCE || m.determinant() <= 0.0 {
+        return Err(CalibrationError::invalid(
+            key,
+            format!(
+                "is not a rotation (|RᵀR − I| = {off:.2e}, det = {:.6})",
+                m.determinant()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_rms(key: &str, rms: f64) -> Result<(), CalibrationError> {
+    if !(rms.is_finite() && rms >= 0.0) {
+        return Err(CalibrationError::invalid(
+            key,
+            "must be a finite, non-negative number of pixels",
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An ideal side-by-side pair 60 mm apart, both eyes alike.
+    pub(crate) fn ideal() -> Calibration {
+        let eye = |tx: f64| EyeCalibration {
+            fx: 500.0,
+            fy: 500.0,
+            cx: 319.5,
+            cy: 239.5,
+            distortion: [0.0; 5],
+            rms_px: 0.1,
+            rectification: rows_from_matrix(&Matrix3::identity()),
+            projection: [
+                [500.0, 0.0, 319.5, tx],
+                [0.0, 500.0, 239.5, 0.0],
+                [0.0, 0.0, 1.0, 0.0],
+            ],
+        };
+        Calibration {
+            format: FORMAT.into(),
+            image_width: 640,
+            image_height: 480,
+            board: Board {
+                columns: 9,
+                rows: 6,
+                square_m: 0.025,
+            },
+            pairs: 10,
+            left: eye(0.0),
+            right: eye(-500.0 * 0.06),
+            stereo: StereoExtrinsics {
+                rotation: rows_from_matrix(&Matrix3::identity()),
+                translation_m: [-0.06, 0.0, 0.0],
+                rms_px: 0.2,
+            },
+            table: None,
+        }
+    }
+
+    #[test]
+    fn a_written_file_loads_back_equal() {
+        let c = ideal();
+        let text = c.to_toml().unwrap();
+        assert!(text.starts_with("# ripley stereo calibration"));
+        assert_eq!(Calibration::from_toml(&text).unwrap(), c);
+    }
+
+    #[test]
+    fn board_specs_parse_and_bad_ones_are_named() {
+        let b = Board::parse("9x6", Meters(0.025)).unwrap();
+        assert_eq!((b.columns, b.rows), (9, 6));
+        assert_eq!(b.object_points().len(), 54);
+        assert_eq!(b.object_points()[9], Vector3::new(0.0, 0.025, 0.0));
+        for bad in ["9", "9x", "ax6", "1x6", "9x6x2"] {
+            let e = Board::parse(bad, Meters(0.025)).unwrap_err().to_string();
+            assert!(e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_corrupt_file_is_refused_naming_the_key() {
+        let good = ideal().to_toml().unwrap();
+        let cases = [
+            (good.replace("fx = 500.0", "fx = -500.0"), "left.fx"),
+            (
+                good.replacen("[1.0, 0.0, 0.0]", "[1.0, 0.5, 0.0]", 1),
+                "rectification",
+            ),
+            (
+                good.replace(
+                    "translation_m = [-0.06, 0.0, 0.0]",
+                    "translation_m = [0.0, 0.0, 0.0]",
+                ),
+                "stereo.translation_m",
+            ),
+            (good.replace(FORMAT, "something-else"), "format"),
+            (good.replace("cx = 319.5", "cx = 9999.0"), "left.cx"),
+        ];
+        for (text, key) in cases {
+            assert_ne!(text, good, "the corruption for {key} must change the file");
+            let e = Calibration::from_toml(&text).unwrap_err().to_string();
+            assert!(e.contains(key), "{key}: {e}");
+        }
+        let truncated = &good[..good.len() / 2];
+        let e = Calibration::from_toml(truncated).unwrap_err();
+        assert!(matches!(e, CalibrationError::Parse { .. }), "{e}");
+    }
+
+    #[test]
+    fn view_files_pair_by_name_and_orphans_are_named() {
+        let p = |s: &str| std::path::PathBuf::from(s);
+        let pairs = pair_view_files(
+            &[p("l/left02.jpg"), p("l/left01.jpg")],
+            &[p("r/right01.jpg"), p("r/right02.jpg")],
+        )
+        .unwrap();
+        assert_eq!(pairs.len(), 2);
+        assert_eq!(pairs[0].name, "left01.jpg|right01.jpg");
+        assert_eq!(pairs[1].right, p("r/right02.jpg"));
+        let e = pair_view_files(
+            &[p("l/left01.jpg")],
+            &[p("r/right01.jpg"), p("r/right03.jpg")],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("right03.jpg"), "{e}");
+    }
+
+    #[test]
+    fn camera_info_has_the_keys_ros_reads() {
+        let yaml = ideal().camera_info_yaml(CameraId::Right);
+        for key in [
+            "image_width: 640",
+            "image_height: 480",
+            "camera_name: right",
+            "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [500.0, 0.0, 319.5, 0.0, 500.0, 239.5, 0.0, 0.0, 1.0]",
+            "distortion_model: plumb_bob",
+            "distortion_coefficients:\n  rows: 1\n  cols: 5",
+            "rectification_matrix:\n  rows: 3",
+            "projection_matrix:\n  rows: 3\n  cols: 4\n  data: [500.0, 0.0, 319.5, -30.0,",
+        ] {
+            assert!(yaml.contains(key), "{key} missing in\n{yaml}");
+        }
+    }
+}
