@@ -3,7 +3,9 @@
 //! "Calibrating a stereo pair"). The numerics are OpenCV's (feature `opencv`); a build
 //! without it still has the command, which says how to get it.
 
-use std::path::{Path, PathBuf};
+#[cfg(feature = "opencv")]
+use std::path::Path;
+use std::path::PathBuf;
 
 /// What a build without the `opencv` feature answers.
 #[cfg(not(feature = "opencv"))]
@@ -41,6 +43,7 @@ pub struct CalibrateArgs {
 }
 
 /// `<stem>.left.yaml` / `<stem>.right.yaml` beside the calibration file.
+#[cfg(feature = "opencv")]
 fn camera_info_path(out: &Path, eye: &str) -> PathBuf {
     let stem = out
         .file_stem()
@@ -50,6 +53,7 @@ fn camera_info_path(out: &Path, eye: &str) -> PathBuf {
 }
 
 /// "X,Y" in metres.
+#[cfg(feature = "opencv")]
 fn parse_origin(text: &str) -> anyhow::Result<[f64; 2]> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     let numbers: Option<Vec<f64>> = parts.iter().map(|p| p.parse().ok()).collect();
@@ -207,7 +211,7 @@ fn read_views(
         .collect()
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "opencv"))]
 mod tests {
     use super::*;
 
