@@ -131,10 +131,11 @@ const BUILT_IN: &str = "<built-in defaults>";
 impl Config {
     /// The keys that hold file-system paths: relative values in a config file are
     /// taken from the file's folder.
-    pub const PATH_KEYS: [&'static str; 6] = [
+    pub const PATH_KEYS: [&'static str; 7] = [
         "models.dir",
         "cameras.synthetic.scenario",
         "cameras.replay.dir",
+        "cameras.replay.mcap",
         "cameras.v4l.left.device",
         "cameras.v4l.right.device",
         "storage.data_dir",

@@ -6,6 +6,7 @@
 
 use crate::camera::clock::SessionClock;
 use crate::camera::config::{CameraConfig, SourceKind, check_recorded_rig};
+use crate::camera::mcap::reader::TopicChoice;
 use crate::camera::replay::{Replay, ReplayOptions};
 use crate::camera::synthetic::SyntheticCamera;
 use crate::camera::{CameraError, CameraSource};
@@ -123,20 +124,36 @@ pub fn source_factory(
         SourceKind::V4l => v4l_factory(cameras, &config.rig, clock),
         SourceKind::Replay => {
             let settings = &cameras.replay;
-            let replay = Replay::open(
-                &settings.dir,
-                ReplayOptions {
-                    speed: settings.speed,
-                    pair_tolerance: Seconds(settings.pair_tolerance_ms / 1_000.0),
-                },
-            )
+            let options = ReplayOptions {
+                speed: settings.speed,
+                pair_tolerance: Seconds(settings.pair_tolerance_ms / 1_000.0),
+            };
+            let recording = settings.mcap.as_ref().unwrap_or(&settings.dir);
+            let replay = match &settings.mcap {
+                Some(file) => Replay::open_mcap(
+                    file,
+                    options,
+                    &TopicChoice {
+                        left: settings.left_topic.clone(),
+                        right: settings.right_topic.clone(),
+                    },
+                    (config.rig.width, config.rig.height),
+                ),
+                None => Replay::open(&settings.dir, options),
+            }
             .map_err(|e| CameraError::Unavailable {
                 camera: CameraId::Left,
-                source_name: settings.dir.display().to_string(),
+                source_name: recording.display().to_string(),
                 reason: e.to_string(),
             })?;
-            check_recorded_rig(&settings.dir, &replay.manifest().rig, &config.rig)
-                .map_err(CameraError::from)?;
+            if let Some(recorded) = replay.recorded_rig() {
+                let key = match settings.mcap {
+                    Some(_) => "cameras.replay.mcap",
+                    None => "cameras.replay.dir",
+                };
+                check_recorded_rig(key, recording, recorded, &config.rig)
+                    .map_err(CameraError::from)?;
+            }
             Ok(Arc::new(move |camera| {
                 Ok(Box::new(replay.source(camera)) as Box<dyn CameraSource>)
             }))

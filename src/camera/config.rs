@@ -335,6 +335,14 @@ impl V4lDevice {
 pub struct ReplaySettings {
     /// The folder `ripley record` wrote (relative to the config file's folder).
     pub dir: PathBuf,
+    /// An MCAP file instead of a folder: ripley's own (`ripley record --format mcap`)
+    /// or another tool's, with `sensor_msgs` images (relative to the config's folder).
+    pub mcap: Option<PathBuf>,
+    /// The left eye's image topic in the MCAP file; found by convention when absent
+    /// (the image topic with `left` as a word of its name).
+    pub left_topic: Option<String>,
+    /// The right eye's image topic in the MCAP file, likewise.
+    pub right_topic: Option<String>,
     /// `recorded` (the captured pace) or `fast` (as fast as frames decode).
     pub speed: ReplaySpeed,
     /// Left and right frames at most this far apart in capture time pair, milliseconds.
@@ -345,6 +353,9 @@ impl Default for ReplaySettings {
     fn default() -> Self {
         Self {
             dir: PathBuf::new(),
+            mcap: None,
+            left_topic: None,
+            right_topic: None,
             speed: ReplaySpeed::Recorded,
             // A third of a frame period at 15 fps: a frame's partner, never its neighbour's.
             pair_tolerance_ms: 20.0,
@@ -361,11 +372,42 @@ impl CameraConfig {
             SourceKind::V4l => validate_v4l(&self.v4l, rig)?,
             SourceKind::Replay => {
                 let replay = &self.replay;
-                if replay.dir.as_os_str().is_empty() {
-                    return Err(invalid(
-                        "cameras.replay.dir",
-                        "is empty: name a folder written by `ripley record`",
-                    ));
+                match &replay.mcap {
+                    Some(file) if file.as_os_str().is_empty() => {
+                        return Err(invalid(
+                            "cameras.replay.mcap",
+                            "is empty: name an MCAP file",
+                        ));
+                    }
+                    Some(_) if !replay.dir.as_os_str().is_empty() => {
+                        return Err(invalid(
+                            "cameras.replay.mcap",
+                            "and cameras.replay.dir are both set: name one recording",
+                        ));
+                    }
+                    Some(_) => {}
+                    None if replay.dir.as_os_str().is_empty() => {
+                        return Err(invalid(
+                            "cameras.replay.dir",
+                            "is empty: name a folder written by `ripley record` (or set cameras.replay.mcap)",
+                        ));
+                    }
+                    None => {
+                        if let Some(key) = [("left_topic", &replay.left_topic), ("right_topic", &replay.right_topic)]
+                            .into_iter()
+                            .find_map(|(key, topic)| topic.is_some().then_some(key))
+                        {
+                            return Err(invalid(
+                                format!("cameras.replay.{key}"),
+                                "names an MCAP topic, but cameras.replay.mcap is not set",
+                            ));
+                        }
+                    }
+                }
+                for (key, topic) in [("left_topic", &replay.left_topic), ("right_topic", &replay.right_topic)] {
+                    if topic.as_ref().is_some_and(|t| t.trim().is_empty()) {
+                        return Err(invalid(format!("cameras.replay.{key}"), "is empty: name a topic or leave the key out"));
+                    }
                 }
                 let tolerance = replay.pair_tolerance_ms;
                 if !(tolerance > 0.0 && tolerance <= MAX_PAIR_TOLERANCE_MS) {
@@ -502,13 +544,14 @@ fn validate_v4l(v4l: &V4lSettings, rig: &RigConfig) -> Result<(), ConfigError> {
 /// A recording's frames must have the rig's size; other rig differences (pose,
 /// baseline) are allowed but logged, since the recording's geometry then differs.
 pub fn check_recorded_rig(
+    key: &str,
     dir: &Path,
     recorded: &RigConfig,
     rig: &RigConfig,
 ) -> Result<(), ConfigError> {
     if (recorded.width, recorded.height) != (rig.width, rig.height) {
         return Err(invalid(
-            "cameras.replay.dir",
+            key,
             format!(
                 "{} was recorded at {}x{}, the rig is {}x{}",
                 dir.display(),

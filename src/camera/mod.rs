@@ -2,7 +2,8 @@
 //!
 //! * `synthetic` — the scenario-driven stereo world (the default; tests and demos),
 //! * `v4l` — Video4Linux capture (cargo feature `v4l`),
-//! * `replay` — a folder written by `ripley record`.
+//! * `replay` — a folder or an MCAP file written by `ripley record`, or an MCAP file
+//!   of another tool ([`mcap`]).
 //!
 //! Sources are blocking (a V4L read blocks in the driver); the camera actor runs them
 //! on a blocking thread and forwards frames, latest wins.
@@ -10,6 +11,7 @@
 pub mod clock;
 pub mod config;
 pub mod convert;
+pub mod mcap;
 pub mod record;
 pub mod replay;
 pub mod retry;

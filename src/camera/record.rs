@@ -179,6 +179,20 @@ pub enum RecordError {
         /// The frame's eye.
         found: CameraId,
     },
+    /// The MCAP file already exists; recordings are never overwritten.
+    #[error("{path} exists: choose a new file (recordings are never overwritten)")]
+    Exists {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The MCAP writer failed.
+    #[error("{path}: cannot write MCAP: {reason}")]
+    Mcap {
+        /// The MCAP file.
+        path: PathBuf,
+        /// The writer's message.
+        reason: String,
+    },
     /// A source failed for good while recording (the files so far stay readable).
     #[error("recording stopped: {0}")]
     Camera(#[from] CameraError),
@@ -191,44 +205,32 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
     }
 }
 
-/// Writes one camera's frames and index.
-pub struct TrackWriter {
+/// What every track checks and counts, whatever it writes to: frames must be of its
+/// eye and of the rig's size.
+#[derive(Clone, Debug)]
+pub struct TrackTally {
     camera: CameraId,
-    dir: PathBuf,
-    index_path: PathBuf,
-    index: BufWriter<File>,
-    options: RecordOptions,
     rig_size: (u32, u32),
     frames: u64,
     first_t: Option<f64>,
     last_t: Option<f64>,
 }
 
-impl TrackWriter {
-    fn create(
-        camera: CameraId,
-        dir: PathBuf,
-        options: RecordOptions,
-        rig_size: (u32, u32),
-    ) -> Result<Self, RecordError> {
-        fs::create_dir_all(&dir).map_err(io_error(&dir))?;
-        let index_path = dir.join(INDEX_FILE);
-        let file = File::create(&index_path).map_err(io_error(&index_path))?;
-        let mut index = BufWriter::new(file);
-        writeln!(index, "{INDEX_HEADER}")
-            .and_then(|()| index.flush())
-            .map_err(io_error(&index_path))?;
-        Ok(Self {
+impl TrackTally {
+    /// A track of `camera` for frames of `rig_size` (width, height).
+    pub fn new(camera: CameraId, rig_size: (u32, u32)) -> Self {
+        Self {
             camera,
-            dir,
-            index_path,
-            index,
-            options,
             rig_size,
             frames: 0,
             first_t: None,
             last_t: None,
-        })
+        }
+    }
+
+    /// The track's eye.
+    pub fn camera(&self) -> CameraId {
+        self.camera
     }
 
     /// Frames written so far.
@@ -244,9 +246,8 @@ impl TrackWriter {
         }
     }
 
-    /// Writes the frame's image, then its index line (flushed), so the index never
-    /// names a file that is not complete.
-    pub fn write(&mut self, frame: &Frame) -> Result<(), RecordError> {
+    /// Refuses a frame of the other eye or of another size than the rig's.
+    pub fn admit(&self, frame: &Frame) -> Result<(), RecordError> {
         if frame.camera != self.camera {
             return Err(RecordError::WrongCamera {
                 expected: self.camera,
@@ -264,9 +265,93 @@ impl TrackWriter {
                 rig_height,
             });
         }
+        Ok(())
+    }
+
+    /// Counts a frame written.
+    pub fn count(&mut self, frame: &Frame) {
+        let t = frame.captured_at.seconds();
+        self.frames += 1;
+        self.first_t.get_or_insert(t);
+        self.last_t = Some(t);
+    }
+}
+
+/// One eye's part of a recording being written: a folder track or MCAP channels.
+pub trait TrackSink: Send {
+    /// What it wrote so far.
+    fn tally(&self) -> &TrackTally;
+    /// Writes one frame of the track's eye.
+    fn write(&mut self, frame: &Frame) -> Result<(), RecordError>;
+}
+
+/// A recording being written, in whichever format: two tracks, then totals.
+pub trait StereoRecording {
+    /// An eye's writer.
+    type Track: TrackSink;
+    /// The left and the right track.
+    fn tracks(&mut self) -> (&mut Self::Track, &mut Self::Track);
+    /// Ends the recording with its totals.
+    fn finish(self, skipped_bad_frames: u64) -> Result<RecordingSummary, RecordError>;
+}
+
+impl RecordingSummary {
+    /// The totals of two tracks.
+    pub fn of_tracks(left: &TrackTally, right: &TrackTally, skipped_bad_frames: u64) -> Self {
+        Self {
+            left_frames: left.frames,
+            right_frames: right.frames,
+            skipped_bad_frames,
+            duration_s: left.duration_s().max(right.duration_s()),
+        }
+    }
+}
+
+/// Writes one camera's frames and index.
+pub struct TrackWriter {
+    tally: TrackTally,
+    dir: PathBuf,
+    index_path: PathBuf,
+    index: BufWriter<File>,
+    options: RecordOptions,
+}
+
+impl TrackWriter {
+    fn create(
+        camera: CameraId,
+        dir: PathBuf,
+        options: RecordOptions,
+        rig_size: (u32, u32),
+    ) -> Result<Self, RecordError> {
+        fs::create_dir_all(&dir).map_err(io_error(&dir))?;
+        let index_path = dir.join(INDEX_FILE);
+        let file = File::create(&index_path).map_err(io_error(&index_path))?;
+        let mut index = BufWriter::new(file);
+        writeln!(index, "{INDEX_HEADER}")
+            .and_then(|()| index.flush())
+            .map_err(io_error(&index_path))?;
+        Ok(Self {
+            tally: TrackTally::new(camera, rig_size),
+            dir,
+            index_path,
+            index,
+            options,
+        })
+    }
+}
+
+impl TrackSink for TrackWriter {
+    fn tally(&self) -> &TrackTally {
+        &self.tally
+    }
+
+    /// Writes the frame's image, then its index line (flushed), so the index never
+    /// names a file that is not complete.
+    fn write(&mut self, frame: &Frame) -> Result<(), RecordError> {
+        self.tally.admit(frame)?;
         let name = format!(
             "{:0digits$}.{}",
-            self.frames,
+            self.tally.frames,
             self.options.image_format.extension(),
             digits = FRAME_NUMBER_DIGITS
         );
@@ -276,9 +361,7 @@ impl TrackWriter {
         writeln!(self.index, "{},{},{}", frame.seq, t, name)
             .and_then(|()| self.index.flush())
             .map_err(io_error(&self.index_path))?;
-        self.frames += 1;
-        self.first_t.get_or_insert(t);
-        self.last_t = Some(t);
+        self.tally.count(frame);
         Ok(())
     }
 }
@@ -391,15 +474,23 @@ impl Recorder {
 
     /// Ends the recording: the manifest gets its totals.
     pub fn finish(mut self, skipped_bad_frames: u64) -> Result<RecordingSummary, RecordError> {
-        let summary = RecordingSummary {
-            left_frames: self.left.frames,
-            right_frames: self.right.frames,
-            skipped_bad_frames,
-            duration_s: self.left.duration_s().max(self.right.duration_s()),
-        };
+        let summary =
+            RecordingSummary::of_tracks(&self.left.tally, &self.right.tally, skipped_bad_frames);
         self.manifest.summary = Some(summary.clone());
         write_manifest(&self.dir, &self.manifest)?;
         Ok(summary)
+    }
+}
+
+impl StereoRecording for Recorder {
+    type Track = TrackWriter;
+
+    fn tracks(&mut self) -> (&mut TrackWriter, &mut TrackWriter) {
+        (&mut self.left, &mut self.right)
+    }
+
+    fn finish(self, skipped_bad_frames: u64) -> Result<RecordingSummary, RecordError> {
+        Recorder::finish(self, skipped_bad_frames)
     }
 }
 
@@ -431,23 +522,18 @@ pub struct RecordProgress {
 /// time or ended, one thread per eye (encoding a frame takes a good part of a frame
 /// period). Bad frames are skipped and counted; any other error stops both eyes, and
 /// the files written so far stay a readable recording.
-pub fn record_stereo(
+pub fn record_stereo<R: StereoRecording>(
     left: &mut dyn CameraSource,
     right: &mut dyn CameraSource,
-    recorder: Recorder,
+    mut recorder: R,
     length: Seconds,
     progress: &(dyn Fn(RecordProgress) + Sync),
 ) -> Result<RecordingSummary, RecordError> {
-    let Recorder {
-        dir,
-        manifest,
-        left: mut left_track,
-        right: mut right_track,
-    } = recorder;
+    let (left_track, right_track) = recorder.tracks();
     let stop = AtomicBool::new(false);
     let (left_result, right_result) = std::thread::scope(|scope| {
-        let left_run = scope.spawn(|| record_track(left, &mut left_track, length, &stop, progress));
-        let right_result = record_track(right, &mut right_track, length, &stop, progress);
+        let left_run = scope.spawn(|| record_track(left, left_track, length, &stop, progress));
+        let right_result = record_track(right, right_track, length, &stop, progress);
         let left_result = left_run.join().unwrap_or_else(|_| {
             Err(RecordError::Camera(CameraError::Disconnected {
                 camera: CameraId::Left,
@@ -457,12 +543,6 @@ pub fn record_stereo(
         });
         (left_result, right_result)
     });
-    let recorder = Recorder {
-        dir,
-        manifest,
-        left: left_track,
-        right: right_track,
-    };
     match (left_result, right_result) {
         (Ok(left_bad), Ok(right_bad)) => recorder.finish(left_bad + right_bad),
         (Err(e), _) | (_, Err(e)) => Err(e),
@@ -472,7 +552,7 @@ pub fn record_stereo(
 /// One eye's loop; returns the bad frames it skipped.
 fn record_track(
     source: &mut dyn CameraSource,
-    track: &mut TrackWriter,
+    track: &mut impl TrackSink,
     length: Seconds,
     stop: &AtomicBool,
     progress: &(dyn Fn(RecordProgress) + Sync),
@@ -503,8 +583,8 @@ fn record_track(
             return Err(e);
         }
         progress(RecordProgress {
-            camera: track.camera,
-            frames: track.frames,
+            camera: track.tally().camera,
+            frames: track.tally().frames,
             recorded_s: t - start,
         });
     }
@@ -624,6 +704,6 @@ mod tests {
         )
         .unwrap();
         assert_eq!(copy.stats().pairs, 10);
-        assert_eq!(copy.manifest().summary, Some(summary));
+        assert_eq!(copy.manifest().and_then(|m| m.summary.clone()), Some(summary));
     }
 }

@@ -1,5 +1,7 @@
-//! Playing a folder written by [`super::record`] back as two camera sources, at the
-//! recorded speed or as fast as possible.
+//! Playing a recording back as two camera sources, at the recorded speed or as fast
+//! as possible: a folder written by [`super::record`], or an MCAP file (ripley's own
+//! or another tool's, read by [`super::mcap::reader`]), whose header stamps give the
+//! capture times (session time 0 at the earliest image stamp of the eyes' topics).
 //!
 //! Left and right frames are paired by capture time within a tolerance
 //! ([`pair_by_time`]); frames without a partner are left out. A frame whose file is
@@ -11,7 +13,9 @@
 //! a source opened again (an eye restarted after a failure) carries on at the pair the
 //! eyes have reached, so the two eyes stay on the same pairs.
 
+use super::mcap::reader::{self as mcap_reader, ImageMessage, McapReadError, TopicChoice};
 use super::record::{INDEX_FILE, INDEX_HEADER, MANIFEST_FILE, RecordingManifest};
+use crate::geometry::RigConfig;
 use super::{CameraError, CameraSource};
 use crate::frame::{CameraId, Frame, SessionTime};
 use crate::units::Seconds;
@@ -62,6 +66,23 @@ pub enum ReplayError {
         path: PathBuf,
         /// What is wrong with it.
         reason: String,
+    },
+    /// An MCAP file that cannot be played.
+    #[error(transparent)]
+    Mcap(#[from] McapReadError),
+    /// A recording in which no left frame pairs with a right one.
+    #[error("{}: no left and right frames pair within {tolerance_ms} ms ({left} left, {right} right frames on {topics})", path.display())]
+    NoPairs {
+        /// The file.
+        path: PathBuf,
+        /// The topics read.
+        topics: String,
+        /// Left frames.
+        left: usize,
+        /// Right frames.
+        right: usize,
+        /// The pairing tolerance, milliseconds.
+        tolerance_ms: f64,
     },
     /// An index whose first line is not the header.
     #[error("{path}: first line is {found:?}, expected {INDEX_HEADER:?}")]
@@ -179,6 +200,10 @@ pub struct ReplayStats {
     pub missing_frames: u64,
     /// Frames whose file did not decode or had the wrong size (skipped).
     pub corrupt_frames: u64,
+    /// MCAP image messages whose header did not decode (not played).
+    pub bad_messages: u64,
+    /// Whether the MCAP file ends early or is damaged part-way (what came before plays).
+    pub damaged: bool,
 }
 
 /// Choices for a replay.
@@ -190,18 +215,43 @@ pub struct ReplayOptions {
     pub pair_tolerance: Seconds,
 }
 
+/// Where a frame's image is.
+#[derive(Debug)]
+enum FrameOrigin {
+    /// A file of a folder recording.
+    File(PathBuf),
+    /// A message of an MCAP file.
+    Message(ImageMessage),
+}
+
 /// One side's frame of a pair.
 #[derive(Debug)]
 struct PairedFrame {
     captured_at: SessionTime,
-    file: PathBuf,
+    origin: FrameOrigin,
+}
+
+/// What kind of recording plays.
+#[derive(Debug)]
+enum Recording {
+    /// A folder and its manifest.
+    Folder(RecordingManifest),
+    /// An MCAP file; `info` in files ripley wrote.
+    Mcap {
+        topics: [String; 2],
+        info: Option<mcap_reader::RecordingInfo>,
+        damaged: bool,
+        bad_messages: u64,
+    },
 }
 
 /// What both sides of a replay share.
 #[derive(Debug)]
 struct Shared {
-    dir: PathBuf,
-    manifest: RecordingManifest,
+    path: PathBuf,
+    recording: Recording,
+    /// The frames' size (width, height): the recording's rig, or the configured one.
+    frame_size: (u32, u32),
     speed: ReplaySpeed,
     /// Per pair: the left frame, the right frame.
     pairs: Vec<[PairedFrame; 2]>,
@@ -277,7 +327,7 @@ impl Replay {
         let pairing = pair_by_time(&times(&left), &times(&right), options.pair_tolerance);
         let frame = |dir: &Path, entry: &IndexEntry| PairedFrame {
             captured_at: entry.captured_at,
-            file: dir.join(&entry.file),
+            origin: FrameOrigin::File(dir.join(&entry.file)),
         };
         let pairs = pairing
             .pairs
@@ -289,10 +339,105 @@ impl Replay {
                 ])
             })
             .collect();
-        Ok(Self {
+        let frame_size = (manifest.rig.width, manifest.rig.height);
+        Ok(Self::from_parts(
+            dir,
+            Recording::Folder(manifest),
+            frame_size,
+            options,
+            pairs,
+            &pairing,
+            bad_index_lines,
+        ))
+    }
+
+    /// Reads an MCAP file's image messages on the eyes' topics (`topics`, or found by
+    /// convention) and pairs them by header stamp. Frames must be `frame_size`
+    /// (width, height): the configured rig's; a file ripley wrote also names its rig
+    /// ([`Replay::recorded_rig`]). Images are decoded only when played.
+    pub fn open_mcap(
+        path: &Path,
+        options: ReplayOptions,
+        topics: &TopicChoice,
+        frame_size: (u32, u32),
+    ) -> Result<Self, ReplayError> {
+        let images = mcap_reader::read_images(path, topics)?;
+        let [left, right] = images.eyes;
+        let start = left
+            .iter()
+            .chain(&right)
+            .map(|m| m.stamp_s)
+            .min_by(f64::total_cmp)
+            .unwrap_or(0.0);
+        let times = |messages: &[ImageMessage]| -> Vec<SessionTime> {
+            messages
+                .iter()
+                .map(|m| SessionTime(m.stamp_s - start))
+                .collect()
+        };
+        let (left_times, right_times) = (times(&left), times(&right));
+        let pairing = pair_by_time(&left_times, &right_times, options.pair_tolerance);
+        if pairing.pairs.is_empty() {
+            return Err(ReplayError::NoPairs {
+                path: path.to_path_buf(),
+                topics: images.topics.join(" and "),
+                left: left.len(),
+                right: right.len(),
+                tolerance_ms: options.pair_tolerance.0 * 1_000.0,
+            });
+        }
+        let mut left_slots: Vec<Option<ImageMessage>> = left.into_iter().map(Some).collect();
+        let mut right_slots: Vec<Option<ImageMessage>> = right.into_iter().map(Some).collect();
+        let pairs = pairing
+            .pairs
+            .iter()
+            .filter_map(|&(l, r)| {
+                let take = |slots: &mut [Option<ImageMessage>], times: &[SessionTime], i: usize| {
+                    Some(PairedFrame {
+                        captured_at: *times.get(i)?,
+                        origin: FrameOrigin::Message(slots.get_mut(i)?.take()?),
+                    })
+                };
+                Some([
+                    take(&mut left_slots, &left_times, l)?,
+                    take(&mut right_slots, &right_times, r)?,
+                ])
+            })
+            .collect();
+        let frame_size = images
+            .info
+            .as_ref()
+            .map_or(frame_size, |info| (info.rig.width, info.rig.height));
+        Ok(Self::from_parts(
+            path,
+            Recording::Mcap {
+                topics: images.topics,
+                info: images.info,
+                damaged: images.damage.is_some(),
+                bad_messages: images.bad_messages,
+            },
+            frame_size,
+            options,
+            pairs,
+            &pairing,
+            0,
+        ))
+    }
+
+    fn from_parts(
+        path: &Path,
+        recording: Recording,
+        frame_size: (u32, u32),
+        options: ReplayOptions,
+        pairs: Vec<[PairedFrame; 2]>,
+        pairing: &Pairing,
+        bad_index_lines: u64,
+    ) -> Self {
+        Self {
             shared: Arc::new(Shared {
-                dir: dir.to_path_buf(),
-                manifest,
+                path: path.to_path_buf(),
+                recording,
+                frame_size,
                 speed: options.speed,
                 pairs,
                 epoch: OnceLock::new(),
@@ -305,12 +450,32 @@ impl Replay {
                 missing_frames: AtomicU64::new(0),
                 corrupt_frames: AtomicU64::new(0),
             }),
-        })
+        }
     }
 
-    /// The recording's manifest.
-    pub fn manifest(&self) -> &RecordingManifest {
-        &self.shared.manifest
+    /// A folder recording's manifest (`None` for MCAP files).
+    pub fn manifest(&self) -> Option<&RecordingManifest> {
+        match &self.shared.recording {
+            Recording::Folder(manifest) => Some(manifest),
+            Recording::Mcap { .. } => None,
+        }
+    }
+
+    /// The rig the recording names: a folder's manifest's, or that of an MCAP file
+    /// ripley wrote; `None` for other tools' files.
+    pub fn recorded_rig(&self) -> Option<&RigConfig> {
+        match &self.shared.recording {
+            Recording::Folder(manifest) => Some(&manifest.rig),
+            Recording::Mcap { info, .. } => info.as_ref().map(|i| &i.rig),
+        }
+    }
+
+    /// The MCAP topics played, left and right (`None` for folders).
+    pub fn topics(&self) -> Option<&[String; 2]> {
+        match &self.shared.recording {
+            Recording::Mcap { topics, .. } => Some(topics),
+            Recording::Folder(_) => None,
+        }
     }
 
     /// What was left out so far (both sides).
@@ -345,7 +510,17 @@ impl Replay {
 
 impl Shared {
     fn stats(&self) -> ReplayStats {
+        let (damaged, bad_messages) = match &self.recording {
+            Recording::Mcap {
+                damaged,
+                bad_messages,
+                ..
+            } => (*damaged, *bad_messages),
+            Recording::Folder(_) => (false, 0),
+        };
         ReplayStats {
+            damaged,
+            bad_messages,
             pairs: self.pairs.len() as u64,
             unpaired_left: self.unpaired[0],
             unpaired_right: self.unpaired[1],
@@ -379,53 +554,26 @@ impl ReplaySource {
     }
 
     fn load(&self, frame: &PairedFrame, seq: u64) -> Result<Frame, FrameSkipped> {
-        let file = || frame.file.clone();
-        let bytes = std::fs::read(&frame.file).map_err(|source| match source.kind() {
-            std::io::ErrorKind::NotFound => FrameSkipped::Missing { file: file() },
-            _ => FrameSkipped::Unreadable {
-                file: file(),
-                source,
-            },
-        })?;
-        let undecodable = |source| FrameSkipped::Undecodable {
-            file: file(),
-            source,
+        let frame_size = self.shared.frame_size;
+        let pixels = match &frame.origin {
+            FrameOrigin::File(file) => load_file(file, frame_size)?,
+            FrameOrigin::Message(message) => mcap_reader::decode_pixels(message, frame_size)
+                .map_err(|problem| FrameSkipped::Message {
+                    file: self.shared.path.clone(),
+                    topic: message.topic.to_string(),
+                    index: message.index,
+                    problem,
+                })?,
         };
-        // The size from the header, before decoding: a small file may claim a huge
-        // image, and decoding it would allocate all of it.
-        let (width, height) = image::ImageReader::new(std::io::Cursor::new(&bytes))
-            .with_guessed_format()
-            .map_err(|source| FrameSkipped::Unreadable {
-                file: file(),
+        let (width, height) = frame_size;
+        Frame::new(self.camera, seq, frame.captured_at, width, height, pixels).map_err(|source| {
+            FrameSkipped::Frame {
+                file: match &frame.origin {
+                    FrameOrigin::File(file) => file.clone(),
+                    FrameOrigin::Message(_) => self.shared.path.clone(),
+                },
                 source,
-            })?
-            .into_dimensions()
-            .map_err(undecodable)?;
-        let rig = &self.shared.manifest.rig;
-        if (width, height) != (rig.width, rig.height) {
-            return Err(FrameSkipped::WrongSize {
-                file: file(),
-                width,
-                height,
-                rig_width: rig.width,
-                rig_height: rig.height,
-            });
-        }
-        let image = image::load_from_memory(&bytes)
-            .map_err(undecodable)?
-            .into_rgb8();
-        let (width, height) = image.dimensions();
-        Frame::new(
-            self.camera,
-            seq,
-            frame.captured_at,
-            width,
-            height,
-            image.into_raw(),
-        )
-        .map_err(|source| FrameSkipped::Frame {
-            file: file(),
-            source,
+            }
         })
     }
 
@@ -444,6 +592,74 @@ impl ReplaySource {
             std::thread::sleep(wait);
         }
     }
+}
+
+/// Why an encoded (PNG, JPEG) image was not decoded.
+#[derive(Debug, Error)]
+pub enum EncodedImageError {
+    /// Its format cannot be guessed from its bytes.
+    #[error("cannot be read: {0}")]
+    Unreadable(std::io::Error),
+    /// It does not decode.
+    #[error("does not decode: {0}")]
+    Undecodable(image::ImageError),
+    /// Its header gives another size than the rig's.
+    #[error("its header says {width}x{height}")]
+    WrongSize {
+        /// Width in the header, pixels.
+        width: u32,
+        /// Height in the header, pixels.
+        height: u32,
+    },
+}
+
+/// Decodes a PNG or JPEG image of `size` (width, height) into RGB pixels. The size
+/// is read from the header first: a small file may claim a huge image, and decoding
+/// it would allocate all of it.
+pub fn decode_encoded_rgb(bytes: &[u8], size: (u32, u32)) -> Result<Vec<u8>, EncodedImageError> {
+    let header_size = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(EncodedImageError::Unreadable)?
+        .into_dimensions()
+        .map_err(EncodedImageError::Undecodable)?;
+    if header_size != size {
+        let (width, height) = header_size;
+        return Err(EncodedImageError::WrongSize { width, height });
+    }
+    Ok(image::load_from_memory(bytes)
+        .map_err(EncodedImageError::Undecodable)?
+        .into_rgb8()
+        .into_raw())
+}
+
+/// A folder recording's frame file, decoded.
+fn load_file(file: &Path, size: (u32, u32)) -> Result<Vec<u8>, FrameSkipped> {
+    let bytes = std::fs::read(file).map_err(|source| match source.kind() {
+        std::io::ErrorKind::NotFound => FrameSkipped::Missing {
+            file: file.to_path_buf(),
+        },
+        _ => FrameSkipped::Unreadable {
+            file: file.to_path_buf(),
+            source,
+        },
+    })?;
+    decode_encoded_rgb(&bytes, size).map_err(|e| match e {
+        EncodedImageError::Unreadable(source) => FrameSkipped::Unreadable {
+            file: file.to_path_buf(),
+            source,
+        },
+        EncodedImageError::Undecodable(source) => FrameSkipped::Undecodable {
+            file: file.to_path_buf(),
+            source,
+        },
+        EncodedImageError::WrongSize { width, height } => FrameSkipped::WrongSize {
+            file: file.to_path_buf(),
+            width,
+            height,
+            rig_width: size.0,
+            rig_height: size.1,
+        },
+    })
 }
 
 /// Why one frame of a recording was skipped (the replay goes on with the next).
@@ -488,6 +704,18 @@ pub enum FrameSkipped {
         /// The recording's rig height, pixels.
         rig_height: u32,
     },
+    /// An MCAP image message that does not make a frame.
+    #[error("{}: topic {topic}, message {index}: {problem}", file.display())]
+    Message {
+        /// The MCAP file.
+        file: PathBuf,
+        /// The message's topic.
+        topic: String,
+        /// Its place among the topic's messages, from 0.
+        index: usize,
+        /// What is wrong with it.
+        problem: mcap_reader::ImageProblem,
+    },
     /// The decoded pixels do not make a frame.
     #[error("{}: {source}", file.display())]
     Frame {
@@ -504,7 +732,7 @@ impl CameraSource for ReplaySource {
     }
 
     fn describe(&self) -> String {
-        format!("replay: {} ({})", self.shared.dir.display(), self.camera)
+        format!("replay: {} ({})", self.shared.path.display(), self.camera)
     }
 
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
@@ -684,7 +912,10 @@ mod tests {
         let written = record(dir.path(), FrameImageFormat::Png, 5);
         let replay = Replay::open(dir.path(), fast()).unwrap();
         assert_eq!(
-            replay.manifest().summary.as_ref().map(|s| s.left_frames),
+            replay
+                .manifest()
+                .and_then(|m| m.summary.as_ref())
+                .map(|s| s.left_frames),
             Some(5)
         );
         let (mut left, mut right) = replay.sources();
@@ -811,7 +1042,7 @@ mod tests {
         text.push_str("3,0.3");
         std::fs::write(&index, text).unwrap();
         let replay = Replay::open(dir.path(), fast()).unwrap();
-        assert!(replay.manifest().summary.is_none());
+        assert!(replay.manifest().is_some_and(|m| m.summary.is_none()));
         let stats = replay.stats();
         assert_eq!((stats.pairs, stats.bad_index_lines), (3, 1));
     }

@@ -45,7 +45,7 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Segment a folder of frames with a decision table; regions as JSON, ms per frame.
     Segment(segment::SegmentArgs),
-    /// Record both cameras into a folder that a replay source plays back.
+    /// Record both cameras into a folder or an MCAP file that a replay source plays back.
     Record(record::RecordArgs),
     /// Draw a scenario's stereo frames and ground-truth masks into a folder.
     Render(render::RenderArgs),
