@@ -89,8 +89,15 @@ fn write_pattern_folder(dir: &Path, rig: &RigConfig, frames: u64) {
     for seq in 0..frames {
         for camera in CameraId::BOTH {
             let t = SessionTime(seq as f64 / FPS);
-            let frame = Frame::new(camera, seq, t, rig.width, rig.height, pattern(camera, seq, rig))
-                .expect("frame");
+            let frame = Frame::new(
+                camera,
+                seq,
+                t,
+                rig.width,
+                rig.height,
+                pattern(camera, seq, rig),
+            )
+            .expect("frame");
             recorder.write(&frame).expect("write");
         }
     }
@@ -197,8 +204,18 @@ fn ripley_record_writes_mcap_that_the_python_reader_parses() {
             let seq = seq as u64;
             assert_eq!(image["frame_id"], format!("ripley_{camera}_optical"));
             assert_eq!(
-                (&image["width"], &image["height"], &image["encoding"], &image["step"]),
-                (&Value::from(32), &Value::from(24), &Value::from("rgb8"), &Value::from(96))
+                (
+                    &image["width"],
+                    &image["height"],
+                    &image["encoding"],
+                    &image["step"]
+                ),
+                (
+                    &Value::from(32),
+                    &Value::from(24),
+                    &Value::from("rgb8"),
+                    &Value::from(96)
+                )
             );
             // Capture times 1/15 s apart, to the nanosecond's rounding.
             let stamp = image["stamp"].as_u64().expect("stamp");
@@ -220,15 +237,28 @@ fn ripley_record_writes_mcap_that_the_python_reader_parses() {
     for info in infos {
         let right = info["topic"] == "/ripley/right/camera_info";
         let number = |v: &Value| v.as_f64().expect("a number");
-        let k: Vec<f64> = info["k"].as_array().expect("k").iter().map(number).collect();
-        let p: Vec<f64> = info["p"].as_array().expect("p").iter().map(number).collect();
+        let k: Vec<f64> = info["k"]
+            .as_array()
+            .expect("k")
+            .iter()
+            .map(number)
+            .collect();
+        let p: Vec<f64> = info["p"]
+            .as_array()
+            .expect("p")
+            .iter()
+            .map(number)
+            .collect();
         assert_eq!(info["model"], "plumb_bob");
         assert_eq!(info["d"], Value::from(vec![0.0; 5]));
         assert!((k[0] - f).abs() < 1e-9 && (k[4] - f).abs() < 1e-9, "{info}");
         assert_eq!((k[2], k[5], k[8]), (15.5, 11.5, 1.0));
         let tx = if right { -f * rig.baseline_m } else { 0.0 };
         assert!((p[3] - tx).abs() < 1e-9, "{info}");
-        assert_eq!(info["r"], Value::from(vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]));
+        assert_eq!(
+            info["r"],
+            Value::from(vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+        );
         let image_stamp = images
             .iter()
             .find(|i| i["frame_id"] == info["frame_id"] && i["stamp"] == info["stamp"]);
@@ -341,8 +371,7 @@ fn stored_events(pipeline: &Pipeline) -> Vec<Event> {
 
 #[test]
 fn a_python_written_mcap_replays_through_the_pipeline_with_simulates_events() {
-    if !python_ready("a_python_written_mcap_replays_through_the_pipeline_with_simulates_events")
-    {
+    if !python_ready("a_python_written_mcap_replays_through_the_pipeline_with_simulates_events") {
         return;
     }
     let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/touch.toml");
@@ -388,8 +417,11 @@ fn a_python_written_mcap_replays_through_the_pipeline_with_simulates_events() {
     }
     times.insert("width".into(), shipped.rig.width.into());
     times.insert("height".into(), shipped.rig.height.into());
-    std::fs::write(frames_dir.join("times.json"), Value::Object(times).to_string())
-        .expect("times");
+    std::fs::write(
+        frames_dir.join("times.json"),
+        Value::Object(times).to_string(),
+    )
+    .expect("times");
     let file = work.path().join("python.mcap");
     python(
         PYTHON_WRITE,
@@ -472,8 +504,15 @@ fn write_ripley_mcap(path: &Path, frames: u64) -> RigConfig {
     for seq in 0..frames {
         for camera in CameraId::BOTH {
             let t = SessionTime(seq as f64 / FPS);
-            let frame = Frame::new(camera, seq, t, rig.width, rig.height, pattern(camera, seq, &rig))
-                .expect("frame");
+            let frame = Frame::new(
+                camera,
+                seq,
+                t,
+                rig.width,
+                rig.height,
+                pattern(camera, seq, &rig),
+            )
+            .expect("frame");
             recorder.write(&frame).expect("write");
         }
     }
@@ -502,7 +541,8 @@ fn cut_off_and_damaged_files_play_what_they_hold_or_fail_clearly() {
             Ok(replay) => {
                 played_some = true;
                 let stats = replay.stats();
-                assert!(stats.damaged && stats.pairs < 40, "{len}: {stats:?}");
+                // A cut in the summary section loses no message, but is still a damaged file.
+                assert!(stats.damaged && stats.pairs <= 40, "{len}: {stats:?}");
                 let (mut left, _) = replay.sources();
                 let mut seq = 0;
                 while let Some(frame) = left.next_frame().expect("frame") {
@@ -590,7 +630,10 @@ fn record_refuses_to_overwrite_an_mcap_file() {
             existing.display()
         )
     );
-    assert_eq!(std::fs::read_to_string(&existing).expect("kept"), "precious");
+    assert_eq!(
+        std::fs::read_to_string(&existing).expect("kept"),
+        "precious"
+    );
     // An empty recording is still a valid file with its schemas.
     let empty = work.path().join("empty.mcap");
     let recorder = McapRecorder::create(

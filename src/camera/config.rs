@@ -393,9 +393,12 @@ impl CameraConfig {
                         ));
                     }
                     None => {
-                        if let Some(key) = [("left_topic", &replay.left_topic), ("right_topic", &replay.right_topic)]
-                            .into_iter()
-                            .find_map(|(key, topic)| topic.is_some().then_some(key))
+                        if let Some(key) = [
+                            ("left_topic", &replay.left_topic),
+                            ("right_topic", &replay.right_topic),
+                        ]
+                        .into_iter()
+                        .find_map(|(key, topic)| topic.is_some().then_some(key))
                         {
                             return Err(invalid(
                                 format!("cameras.replay.{key}"),
@@ -404,9 +407,15 @@ impl CameraConfig {
                         }
                     }
                 }
-                for (key, topic) in [("left_topic", &replay.left_topic), ("right_topic", &replay.right_topic)] {
+                for (key, topic) in [
+                    ("left_topic", &replay.left_topic),
+                    ("right_topic", &replay.right_topic),
+                ] {
                     if topic.as_ref().is_some_and(|t| t.trim().is_empty()) {
-                        return Err(invalid(format!("cameras.replay.{key}"), "is empty: name a topic or leave the key out"));
+                        return Err(invalid(
+                            format!("cameras.replay.{key}"),
+                            "is empty: name a topic or leave the key out",
+                        ));
                     }
                 }
                 let tolerance = replay.pair_tolerance_ms;

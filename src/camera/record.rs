@@ -704,6 +704,9 @@ mod tests {
         )
         .unwrap();
         assert_eq!(copy.stats().pairs, 10);
-        assert_eq!(copy.manifest().and_then(|m| m.summary.clone()), Some(summary));
+        assert_eq!(
+            copy.manifest().and_then(|m| m.summary.clone()),
+            Some(summary)
+        );
     }
 }

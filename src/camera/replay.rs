@@ -15,9 +15,9 @@
 
 use super::mcap::reader::{self as mcap_reader, ImageMessage, McapReadError, TopicChoice};
 use super::record::{INDEX_FILE, INDEX_HEADER, MANIFEST_FILE, RecordingManifest};
-use crate::geometry::RigConfig;
 use super::{CameraError, CameraSource};
 use crate::frame::{CameraId, Frame, SessionTime};
+use crate::geometry::RigConfig;
 use crate::units::Seconds;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -301,7 +301,10 @@ mod tests {
 
     #[test]
     fn damaged_messages_are_errors_naming_the_field() {
-        assert_eq!(CdrReader::new(&[0, 1]).unwrap_err(), CdrError::TooShort { len: 2 });
+        assert_eq!(
+            CdrReader::new(&[0, 1]).unwrap_err(),
+            CdrError::TooShort { len: 2 }
+        );
         assert_eq!(
             CdrReader::new(&[0, 0, 0, 0]).unwrap_err(),
             CdrError::Encapsulation { kind: [0, 0] }

@@ -139,7 +139,9 @@ pub fn read_images(path: &Path, choice: &TopicChoice) -> Result<McapImages, Mcap
         reason,
     };
     if !bytes.starts_with(mcap::MAGIC) {
-        return Err(not_mcap("it does not start with the MCAP magic bytes".into()));
+        return Err(not_mcap(
+            "it does not start with the MCAP magic bytes".into(),
+        ));
     }
     let records = mcap::read::ChunkFlattener::new_with_options(
         &bytes,
@@ -212,8 +214,7 @@ pub fn read_images(path: &Path, choice: &TopicChoice) -> Result<McapImages, Mcap
     for (eye, asked) in [("left", &choice.left), ("right", &choice.right)] {
         let topic = match asked {
             Some(topic) => {
-                let Some(channel) = channels.values().find(|c| &*c.topic == topic.as_str())
-                else {
+                let Some(channel) = channels.values().find(|c| &*c.topic == topic.as_str()) else {
                     return Err(topic_error(format!(
                         "topic {topic} ({eye} eye) is not in the file; its image topics: {}",
                         list(&image_topics)
@@ -245,8 +246,11 @@ pub fn read_images(path: &Path, choice: &TopicChoice) -> Result<McapImages, Mcap
     for (side, topic) in chosen.iter().enumerate() {
         for (id, channel) in channels.iter().filter(|(_, c)| *c.topic == **topic) {
             let Some(kind) = channel.kind else { continue };
-            for (index, data) in
-                messages.remove(id).unwrap_or_default().into_iter().enumerate()
+            for (index, data) in messages
+                .remove(id)
+                .unwrap_or_default()
+                .into_iter()
+                .enumerate()
             {
                 match header_stamp(kind, &data) {
                     Ok(stamp_s) => eyes[side].push(ImageMessage {
@@ -359,7 +363,9 @@ pub enum ImageProblem {
         rig_height: u32,
     },
     /// Rows shorter than the pixels they should hold, or data shorter than the rows.
-    #[error("step {step} and {len} data bytes do not hold {height} rows of {width} {encoding} pixels")]
+    #[error(
+        "step {step} and {len} data bytes do not hold {height} rows of {width} {encoding} pixels"
+    )]
     Layout {
         /// Bytes per row.
         step: u32,
@@ -458,7 +464,10 @@ mod tests {
             ("/stereo/right/image_raw/compressed", ImageKind::Compressed),
             ("/leftover/image", ImageKind::Raw),
         ];
-        assert_eq!(choose_topic("left", &topics).unwrap(), "/stereo/left/image_raw");
+        assert_eq!(
+            choose_topic("left", &topics).unwrap(),
+            "/stereo/left/image_raw"
+        );
         assert_eq!(
             choose_topic("right", &topics).unwrap(),
             "/stereo/right/image_raw/compressed"
@@ -470,7 +479,10 @@ mod tests {
         let error = choose_topic("left", &doubt).unwrap_err();
         assert!(error.contains("/a/left/image, /b/left/image"), "{error}");
         let error = choose_topic("right", &doubt).unwrap_err();
-        assert!(error.starts_with("no image topic names the right eye"), "{error}");
+        assert!(
+            error.starts_with("no image topic names the right eye"),
+            "{error}"
+        );
         assert!(choose_topic("left", &[("/cam_left", ImageKind::Raw)]).is_ok());
     }
 }

@@ -63,7 +63,11 @@ pub fn camera_info_schema() -> String {
     let [header, time] = header_dependencies();
     with_dependencies(
         CAMERA_INFO_DEFINITION,
-        &[header, time, ("sensor_msgs/RegionOfInterest", ROI_DEFINITION)],
+        &[
+            header,
+            time,
+            ("sensor_msgs/RegionOfInterest", ROI_DEFINITION),
+        ],
     )
 }
 

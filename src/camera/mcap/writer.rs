@@ -20,7 +20,9 @@
 //! ripley's replay checks the frame size and geometry as it does for folders.
 
 use super::ros::{self, CameraInfo, Header, Image, Stamp};
-use crate::camera::record::{RecordError, RecordingSummary, StereoRecording, TrackSink, TrackTally};
+use crate::camera::record::{
+    RecordError, RecordingSummary, StereoRecording, TrackSink, TrackTally,
+};
 use crate::frame::{CameraId, Frame};
 use crate::geometry::{Rig, RigConfig};
 use std::collections::BTreeMap;
@@ -134,7 +136,8 @@ impl TrackSink for McapTrack {
         let sequence = self.tally.frames() as u32;
         self.shared
             .message(self.image_channel, sequence, nanos, &image)?;
-        self.shared.message(self.info_channel, sequence, nanos, &info)?;
+        self.shared
+            .message(self.info_channel, sequence, nanos, &info)?;
         self.tally.count(frame);
         Ok(())
     }
@@ -257,7 +260,6 @@ impl McapRecorder {
             CameraId::Right => self.right.write(frame),
         }
     }
-
 }
 
 impl StereoRecording for McapRecorder {
@@ -269,11 +271,8 @@ impl StereoRecording for McapRecorder {
 
     /// Writes the totals as metadata, then MCAP's summary and footer.
     fn finish(self, skipped_bad_frames: u64) -> Result<RecordingSummary, RecordError> {
-        let summary = RecordingSummary::of_tracks(
-            self.left.tally(),
-            self.right.tally(),
-            skipped_bad_frames,
-        );
+        let summary =
+            RecordingSummary::of_tracks(self.left.tally(), self.right.tally(), skipped_bad_frames);
         let metadata = BTreeMap::from([
             ("left_frames".to_owned(), summary.left_frames.to_string()),
             ("right_frames".to_owned(), summary.right_frames.to_string()),
