@@ -60,6 +60,10 @@ pub struct EventsConfig {
     /// Seconds the pointing condition must hold before pointing starts: a hand slowing
     /// down on its way to a touch is briefly still and aimed at its goal.
     pub pointing_dwell_s: f64,
+    /// How high above the table the fingertip must be for the hand to point, metres: a
+    /// hand resting on the table (its tip about a finger's thickness up) points at
+    /// nothing, however its finger is aimed.
+    pub pointing_min_height_m: f64,
     /// Consecutive frames a movement, touch or pointing condition must hold (or stop
     /// holding) before it is believed: one-frame flicker makes no event.
     pub confirm_frames: u32,
@@ -72,7 +76,7 @@ impl Default for EventsConfig {
         Self {
             appear_frames: 2,
             disappear_s: 0.5,
-            moving_speed: 0.05,
+            moving_speed: 0.08,
             still_speed: 0.03,
             vertical_speed: 0.04,
             touch_margin: 0.025,
@@ -80,8 +84,9 @@ impl Default for EventsConfig {
             pointing_margin: 0.03,
             rest_height_m: 0.015,
             pointing_dwell_s: POINTING_DWELL_S,
+            pointing_min_height_m: 0.025,
             confirm_frames: 2,
-            speed_window_frames: 3,
+            speed_window_frames: 1,
         }
     }
 }
@@ -129,6 +134,7 @@ impl EventsConfig {
             ("pointing_margin", self.pointing_margin),
             ("rest_height_m", self.rest_height_m),
             ("pointing_dwell_s", self.pointing_dwell_s),
+            ("pointing_min_height_m", self.pointing_min_height_m),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return bad(key, format!("must be a finite number ≥ 0, got {value}"));

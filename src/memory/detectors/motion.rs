@@ -2,6 +2,11 @@
 //! situation model measures, averaged over `speed_window_frames` (the smoothed speed).
 //! Starting needs more than `moving_speed`, stopping less than `still_speed`: the gap
 //! between the two is the hysteresis that keeps a thing near one speed from flickering.
+//!
+//! A thing that is already moving when it enters the model (a hand reaching in over the
+//! image border) started moving, as far as the eyes can tell, when it was first seen:
+//! its started_moving is dated to its `first_seen`, as its appeared is, not to the frame
+//! in which the model first gave it a velocity, which comes frames later.
 
 use super::latch::{Confirm, Latch};
 use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, norm, object_ref};
@@ -30,6 +35,9 @@ struct Kinematics {
     falling: Option<Dated>,
     /// The latest smoothed velocity.
     smoothed: [f64; 3],
+    /// While every frame since the thing entered the model measured it moving: when
+    /// it was first seen, which then dates its first started_moving.
+    entering: Option<SessionTime>,
 }
 
 /// The movement detector.
@@ -44,18 +52,24 @@ impl MotionDetector {
         let measured = sensed
             .hands
             .iter()
-            .map(|h| (ThingKey::Hand(h.id), h.velocity, hand_ref(h)))
-            .chain(
-                sensed
-                    .seen_objects()
-                    .map(|o| (ThingKey::Object(o.id), o.velocity, object_ref(o))),
-            );
-        for (key, velocity, subject) in measured {
+            .map(|h| (ThingKey::Hand(h.id), h.velocity, h.first_seen, hand_ref(h)))
+            .chain(sensed.seen_objects().map(|o| {
+                (
+                    ThingKey::Object(o.id),
+                    o.velocity,
+                    o.first_seen,
+                    object_ref(o),
+                )
+            }));
+        for (key, velocity, first_seen, subject) in measured {
             if !velocity.iter().all(|v| v.is_finite()) {
                 // A velocity the model could not measure says nothing about movement.
                 continue;
             }
-            let kin = self.things.entry(key).or_default();
+            let kin = self.things.entry(key).or_insert_with(|| Kinematics {
+                entering: Some(first_seen),
+                ..Kinematics::default()
+            });
             kin.push(velocity, cfg.speed_window_frames);
             kin.update(sensed.t, subject, cfg, drafts);
         }
@@ -132,6 +146,9 @@ impl Kinematics {
             };
             drafts.push(kind, t, m.subject, None, evidence, Vec::new())
         };
+        if speed <= cfg.moving_speed {
+            self.entering = None;
+        }
         if let Some(flip) = self.moving.update(
             now,
             speed > cfg.moving_speed,
@@ -140,12 +157,14 @@ impl Kinematics {
             confirm,
             measured,
         ) {
-            let kind = if flip.active {
-                EventKind::StartedMoving
+            let (kind, t) = if flip.active {
+                let since_seen = self.entering.filter(|seen| seen.0 < flip.first.0);
+                (EventKind::StartedMoving, since_seen.unwrap_or(flip.first))
             } else {
-                EventKind::StoppedMoving
+                (EventKind::StoppedMoving, flip.first)
             };
-            emit(drafts, kind, flip.payload, flip.first);
+            self.entering = None;
+            emit(drafts, kind, flip.payload, t);
         }
         if let Some(flip) = self.up.update(
             now,

@@ -3,6 +3,8 @@
 //! ray passes within the object's radius + `pointing_margin` of, and that it does not
 //! touch. A hand that touches any object points at nothing: a hand resting on the thing
 //! it is about to lift is still and may well be aimed along the table at another one.
+//! Nor does a hand resting on the table: its fingertip must be `pointing_min_height_m`
+//! above it.
 //! Pointing ends when that no longer holds.
 
 use super::latch::{Confirm, Latch};
@@ -89,6 +91,7 @@ impl PointingDetector {
                 .speed(ThingKey::Hand(hand.id))
                 .is_some_and(|s| s < cfg.still_speed);
             let free = touch.touched_by(hand.id).is_empty();
+            let raised = hand.tip.z >= cfg.pointing_min_height_m;
             let offsets: Vec<(&ObjectState, Option<RayOffset>)> = sensed
                 .objects
                 .iter()
@@ -96,7 +99,7 @@ impl PointingDetector {
                 .collect();
             let target = offsets
                 .iter()
-                .filter(|_| still && free)
+                .filter(|_| still && free && raised)
                 .filter_map(|(o, off)| {
                     off.filter(|off| off.off_m < o.radius.0 + cfg.pointing_margin)
                         .map(|off| (o.id, off.along_m))

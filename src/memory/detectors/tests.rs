@@ -59,7 +59,21 @@ struct Script {
 }
 
 impl Script {
+    /// With the thresholds the scripted geometries below were laid out for (their
+    /// comments work the numbers through): a 2.5 cm touch margin and a 3-frame mean
+    /// over velocities starting above 0.05 m/s. They test the mechanisms; the tests of
+    /// the shipped defaults use [`Script::shipped`].
     fn new() -> Self {
+        Self::with(EventsConfig {
+            touch_margin: 0.025,
+            moving_speed: 0.05,
+            speed_window_frames: 3,
+            ..EventsConfig::default()
+        })
+    }
+
+    /// With the shipped defaults.
+    fn shipped() -> Self {
         Self::with(EventsConfig::default())
     }
 
@@ -869,4 +883,72 @@ fn a_hand_the_model_holds_unseen_disappears_from_its_last_sighting() {
     assert_eq!(gone.len(), 1, "{drafts:#?}");
     // First frame unseen is 5; disappear_s = 0.5 s is met at frame 13 (5 + 7.5 frames).
     assert_time(gone[0], 5, 13);
+}
+
+#[test]
+fn a_hand_already_moving_when_it_enters_started_moving_when_first_seen() {
+    // The hand reaches in at 0.3 m/s; the objecter and the model confirmed it over
+    // frames 0–2, so it enters the model at frame 3 with first_seen = frame 0, already
+    // moving. Its started_moving is dated to frame 0, as its appeared is.
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut drafts = Vec::new();
+    for frame in 3..12 {
+        let mut h = hand(1, [0.3 - 0.02 * f64::from(frame), 0.2, 0.1], DOWNWARDS);
+        h.velocity = [-0.3, 0.0, 0.0];
+        h.first_seen = SessionTime(frame_t(0));
+        h.last_seen = SessionTime(frame_t(frame));
+        drafts.extend(observe_at(&mut detector, frame, vec![], vec![h]));
+    }
+    let started: Vec<_> = drafts
+        .iter()
+        .filter(|d| d.kind == EventKind::StartedMoving)
+        .collect();
+    assert_eq!(started.len(), 1, "{drafts:#?}");
+    assert_time(started[0], 0, 4);
+}
+
+#[test]
+fn a_hand_still_when_it_enters_starts_moving_when_it_moves() {
+    // Seen still first: its later start is its own, not its first sighting.
+    let mut s = Script::shipped();
+    for frame in 0..20u32 {
+        let x = 0.3 - 0.02 * f64::from(frame.max(10) - 10);
+        s.step(vec![], vec![hand(1, [x, 0.2, 0.1], DOWNWARDS)]);
+    }
+    assert_time(s.only(EventKind::StartedMoving), 11, 12);
+}
+
+#[test]
+fn a_model_velocity_is_not_averaged_again_by_default() {
+    // The situation model's velocities are already filtered over frames: a hand that
+    // stops is read as still in the first frame its velocity says so, not after a
+    // further mean over `speed_window_frames`.
+    let mut s = Script::shipped();
+    for frame in 0..30u32 {
+        let x = 0.3 - 0.02 * f64::from(frame.clamp(5, 15) - 5);
+        s.step(vec![], vec![hand(1, [x, 0.2, 0.1], DOWNWARDS)]);
+    }
+    // Moving frames 6–15 (0.3 m/s), still from frame 16.
+    assert_time(s.only(EventKind::StoppedMoving), 16, 17);
+}
+
+#[test]
+fn a_hand_resting_on_the_table_points_at_nothing() {
+    // Still, touching nothing, its finger aimed along the table at the ball 15 cm away:
+    // but its tip lies on the table (a finger's thickness up), so it is resting, not
+    // pointing. Raised 10 cm and aimed at the ball the same hand points at it.
+    let mut s = Script::shipped();
+    for _ in 0..20 {
+        s.step(
+            vec![ball(1, REST)],
+            vec![hand(1, [0.15, 0.0, 0.01], [-1.0, 0.0, 0.0])],
+        );
+    }
+    assert!(s.of(EventKind::PointingStart).is_empty(), "{:#?}", s.drafts);
+    let mut s = Script::shipped();
+    let aimed = [-0.15, 0.0, BALL_RADIUS - 0.1];
+    for _ in 0..20 {
+        s.step(vec![ball(1, REST)], vec![hand(1, [0.15, 0.0, 0.1], aimed)]);
+    }
+    assert_eq!(s.of(EventKind::PointingStart).len(), 1, "{:#?}", s.drafts);
 }
