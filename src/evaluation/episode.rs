@@ -338,7 +338,10 @@ mod tests {
         ];
         let pairs = pair_nearest(&sensed, &[resting, carried]);
         assert_eq!(pairs.len(), 2);
-        assert!(pairs.contains(&(0, 1)) && pairs.contains(&(1, 0)), "{pairs:?}");
+        assert!(
+            pairs.contains(&(0, 1)) && pairs.contains(&(1, 0)),
+            "{pairs:?}"
+        );
         // Beyond the naming radius nothing pairs.
         let far = [TablePoint::new(1.0, 1.0, 0.0)];
         assert!(pair_nearest(&far, &[resting]).is_empty());
