@@ -384,7 +384,9 @@ fn offline_commands_do_what_the_table_says() {
     assert!(stderr.contains("cameras.synthetic.noise_sigma"), "{stderr}");
     checked("record");
 
-    assert_all_checked(&["serve", "train --live"]);
+    // calibrate: tests/calibration.rs runs it, the default build's refusal and, with
+    // `--features opencv` (.ci/run), the real calibration of the OpenCV sample pairs.
+    assert_all_checked(&["serve", "train --live", "calibrate"]);
 }
 
 /// Fails unless every README command other than those `elsewhere` has been checked
@@ -596,6 +598,8 @@ struct CurlRequest {
     headers: Vec<(String, String)>,
     body: Option<String>,
     output: Option<PathBuf>,
+    /// `-X`: the method, when it is not curl's default.
+    method: Option<reqwest::Method>,
 }
 
 fn curl_request(words: &[String], address: &str, cwd: &Path) -> CurlRequest {
@@ -604,6 +608,7 @@ fn curl_request(words: &[String], address: &str, cwd: &Path) -> CurlRequest {
         headers: Vec::new(),
         body: None,
         output: None,
+        method: None,
     };
     let mut words = words.iter().skip(1);
     while let Some(word) = words.next() {
@@ -616,6 +621,12 @@ fn curl_request(words: &[String], address: &str, cwd: &Path) -> CurlRequest {
                 request.headers.push((name.trim().into(), v.trim().into()));
             }
             "-d" => request.body = Some(value()),
+            "-X" => {
+                let method = value();
+                let method = reqwest::Method::from_bytes(method.as_bytes())
+                    .unwrap_or_else(|_| panic!("curl -X {method} is not an HTTP method"));
+                request.method = Some(method);
+            }
             "-o" => request.output = Some(cwd.join(value())),
             other if other.starts_with('-') => panic!("curl option {other} is not understood here"),
             url => request.url = format!("http://{}", url.replacen(README_ADDRESS, address, 1)),
@@ -626,10 +637,15 @@ fn curl_request(words: &[String], address: &str, cwd: &Path) -> CurlRequest {
 
 /// Does what the curl line does, with reqwest; the JSON (or PNG bytes) of a 2xx answer.
 async fn perform(client: &reqwest::Client, request: &CurlRequest, line: &str) -> Vec<u8> {
-    let mut builder = match &request.body {
-        Some(body) => client.post(&request.url).body(body.clone()),
-        None => client.get(&request.url),
-    };
+    // curl's default: POST with a body, GET without; `-X` overrides it.
+    let method = request.method.clone().unwrap_or(match request.body {
+        Some(_) => reqwest::Method::POST,
+        None => reqwest::Method::GET,
+    });
+    let mut builder = client.request(method, &request.url);
+    if let Some(body) = &request.body {
+        builder = builder.body(body.clone());
+    }
     for (name, value) in &request.headers {
         builder = builder.header(name, value);
     }
@@ -667,6 +683,7 @@ fn check_answer(request: &CurlRequest, bytes: &[u8], line: &str) {
         "events" => &["events"],
         "scene" => &["objects", "hands"],
         "imagine" => &["object"],
+        "head" => &["t_s", "head"],
         p if p.ends_with("/samples") => &["added", "status"],
         p if p.ends_with("/retrain") => &["retrain", "sweep"],
         other => panic!("{line}: no check for /v1/{other}"),

@@ -219,8 +219,10 @@ fn ripley_record_writes_mcap_that_the_python_reader_parses() {
             );
             // Capture times 1/15 s apart, to the nanosecond's rounding.
             let stamp = image["stamp"].as_u64().expect("stamp");
-            let expected = first_stamp as f64 + seq as f64 / FPS * 1e9;
-            assert!((stamp as f64 - expected).abs() <= 1.0, "{image}");
+            // In integers: stamps near 1.8e18 ns are 256 ns apart as f64.
+            let since_first = stamp.checked_sub(first_stamp).expect("stamps increase");
+            let expected = (seq as f64 / FPS * 1e9).round() as u64;
+            assert!(since_first.abs_diff(expected) <= 1, "{image}");
             assert_eq!(image["log_time"], image["stamp"]);
             let pixels = pattern(camera, seq, &rig);
             assert_eq!(image["size"], pixels.len());

@@ -53,9 +53,14 @@ async fn ready_only_while_frames_and_percepts_are_fresh() {
     assert!(health["percept_age_s"].as_f64().unwrap() < 2.0, "{health}");
     // After the end: not ready, and the checks say which ages are stale.
     let began = std::time::Instant::now();
+    // Frames and percepts go stale a frame apart (the last pair may never reach the
+    // model), so wait until both have.
     let verdict = loop {
         if let Some((503, body)) = status_of("/v1/ready").await {
-            break body;
+            let failed = failing_checks(&body);
+            if failed.contains(&"camera_left") && failed.contains(&"percepts") {
+                break body;
+            }
         }
         assert!(
             began.elapsed() < Duration::from_secs(20),
