@@ -182,16 +182,15 @@ pub fn read_images(path: &Path, choice: &TopicChoice) -> Result<McapImages, Mcap
                     },
                 );
             }
-            mcap::records::Record::Message { header, data } => {
+            mcap::records::Record::Message { header, data }
                 if channels
                     .get(&header.channel_id)
-                    .is_some_and(|c| c.kind.is_some())
-                {
-                    messages
-                        .entry(header.channel_id)
-                        .or_default()
-                        .push(data.into_owned());
-                }
+                    .is_some_and(|c| c.kind.is_some()) =>
+            {
+                messages
+                    .entry(header.channel_id)
+                    .or_default()
+                    .push(data.into_owned());
             }
             mcap::records::Record::Metadata(metadata) if metadata.name == METADATA_NAME => {
                 info = recording_info(&metadata.metadata);
