@@ -48,6 +48,7 @@ fn without_the_feature_the_command_names_how_to_get_it() {
 #[cfg(feature = "opencv")]
 mod with_opencv {
     use super::common::requirements::{require_python_modules, require_shared};
+    use super::common::run_ok;
     use super::ripley;
     use nalgebra::{Matrix3, Rotation3, Vector3};
     use ripley::calibration::{Board, Calibration, EyeCalibration, FORMAT, StereoExtrinsics};
@@ -57,20 +58,6 @@ mod with_opencv {
 
     const INSTALL_HINT: &str = "pip install numpy opencv-python-headless";
     const DATA: &str = "data/opencv-stereo-chessboard";
-
-    fn run_ok(command: &mut Command) -> String {
-        let out = command
-            .output()
-            .unwrap_or_else(|e| panic!("cannot run {command:?}: {e}"));
-        assert!(
-            out.status.success(),
-            "{command:?} failed ({}):\n{}\n{}",
-            out.status,
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    }
 
     fn calibrate(left: &Path, right: &Path, square_mm: &str, out: &Path) -> Command {
         let mut c = ripley();

@@ -14,6 +14,7 @@
 mod common;
 
 use common::requirements::require_python_modules;
+use common::run_ok;
 use ripley::camera::CameraSource;
 use ripley::camera::config::SourceKind;
 use ripley::camera::mcap::reader::TopicChoice;
@@ -41,22 +42,8 @@ fn python_ready(test: &str) -> bool {
     require_python_modules(test, &["mcap", "mcap_ros2"], INSTALL_HINT)
 }
 
-fn run(command: &mut Command) -> String {
-    let out = command
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {command:?}: {e}"));
-    assert!(
-        out.status.success(),
-        "{command:?} failed ({}):\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
 fn python(script: &str, args: &[&Path]) -> String {
-    run(Command::new("python3").arg("-c").arg(script).args(args))
+    run_ok(Command::new("python3").arg("-c").arg(script).args(args))
 }
 
 fn small_rig() -> RigConfig {
@@ -163,11 +150,13 @@ fn ripley_record_writes_mcap_that_the_python_reader_parses() {
     )
     .expect("config");
     let out = work.path().join("rec.mcap");
-    let stdout = run(Command::new(env!("CARGO_BIN_EXE_ripley"))
-        .args(["record", "--format", "mcap", "--seconds", "10", "--config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&out));
+    let stdout = run_ok(
+        Command::new(env!("CARGO_BIN_EXE_ripley"))
+            .args(["record", "--format", "mcap", "--seconds", "10", "--config"])
+            .arg(&config)
+            .arg("--out")
+            .arg(&out),
+    );
     assert!(
         stdout.contains("20 left and 20 right frames"),
         "record said: {stdout}"

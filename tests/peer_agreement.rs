@@ -10,6 +10,7 @@
 mod common;
 
 use common::requirements::{require_python_modules, require_shared};
+use common::run_ok;
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
@@ -21,20 +22,6 @@ const LENGTH_TOLERANCE: f64 = 2e-4;
 const ANGLE_TOLERANCE: f64 = 2e-6;
 /// Below this axis difference the ellipse is (nearly) a circle and its angle is noise.
 const CIRCLE_AXIS_DIFFERENCE: f64 = 1e-3;
-
-fn run(command: &mut Command) -> String {
-    let out = command
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {command:?}: {e}"));
-    assert!(
-        out.status.success(),
-        "{command:?} failed ({}):\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn read_json(path: &Path) -> Value {
     let text = std::fs::read_to_string(path)
@@ -56,37 +43,43 @@ fn angle_difference(a: f64, b: f64) -> f64 {
 /// of regions compared.
 fn compare_on_scene(tools: &Path, dir: &Path, seed: u32, foreground: &str) -> usize {
     let scene = dir.join(format!("scene-{seed}-{foreground}"));
-    run(Command::new("python3")
-        .arg(tools.join("make_scene_frames.py"))
-        .arg("--out")
-        .arg(&scene)
-        .args(["--count", "3", "--train-frames", "4", "--fg", foreground])
-        .args(["--seed", &seed.to_string()]));
+    run_ok(
+        Command::new("python3")
+            .arg(tools.join("make_scene_frames.py"))
+            .arg("--out")
+            .arg(&scene)
+            .args(["--count", "3", "--train-frames", "4", "--fg", foreground])
+            .args(["--seed", &seed.to_string()]),
+    );
     let lut = scene.join("lut.bin");
     let peer_json = scene.join("peer.json");
-    run(Command::new("python3")
-        .arg(tools.join("peer_opencv_segmenter.py"))
-        .arg("--frames")
-        .arg(scene.join("frames"))
-        .arg("--fg-hist")
-        .arg(scene.join("fg_hist.u32"))
-        .arg("--bg-hist")
-        .arg(scene.join("bg_hist.u32"))
-        .arg("--out")
-        .arg(&peer_json)
-        .arg("--dump-lut")
-        .arg(&lut)
-        .args(["--repeat", "1"]));
+    run_ok(
+        Command::new("python3")
+            .arg(tools.join("peer_opencv_segmenter.py"))
+            .arg("--frames")
+            .arg(scene.join("frames"))
+            .arg("--fg-hist")
+            .arg(scene.join("fg_hist.u32"))
+            .arg("--bg-hist")
+            .arg(scene.join("bg_hist.u32"))
+            .arg("--out")
+            .arg(&peer_json)
+            .arg("--dump-lut")
+            .arg(&lut)
+            .args(["--repeat", "1"]),
+    );
     let ours_json = scene.join("ours.json");
-    let stdout = run(Command::new(env!("CARGO_BIN_EXE_ripley"))
-        .arg("segment")
-        .arg("--model")
-        .arg(&lut)
-        .arg("--frames")
-        .arg(scene.join("frames"))
-        .arg("--out")
-        .arg(&ours_json)
-        .args(["--repeat", "1"]));
+    let stdout = run_ok(
+        Command::new(env!("CARGO_BIN_EXE_ripley"))
+            .arg("segment")
+            .arg("--model")
+            .arg(&lut)
+            .arg("--frames")
+            .arg(scene.join("frames"))
+            .arg("--out")
+            .arg(&ours_json)
+            .args(["--repeat", "1"]),
+    );
     let last = stdout.lines().last().unwrap_or_default();
     assert!(
         last.starts_with("ms_per_frame="),
