@@ -953,6 +953,34 @@ fn footprints_overlap(a: &SceneObject, b: &SceneObject) -> bool {
     }
 }
 
+/// A keyframe's time: within the scenario and after the keyframe before it.
+fn keyframe_time(
+    at: &Locator,
+    t: &Spanned<f64>,
+    key: String,
+    previous: Option<f64>,
+    duration: f64,
+) -> Result<f64, ScenarioError> {
+    let value = *t.get_ref();
+    if !(value.is_finite() && (0.0..=duration).contains(&value)) {
+        return Err(at.invalid(
+            &t.span(),
+            key,
+            format!("{value} is outside the scenario (0 to {duration} s)"),
+        ));
+    }
+    if let Some(prev) = previous
+        && value <= prev
+    {
+        return Err(at.invalid(
+            &t.span(),
+            key,
+            format!("keyframes out of order: {value} s does not come after the previous {prev} s"),
+        ));
+    }
+    Ok(value)
+}
+
 fn parse_head(
     at: &Locator,
     raw: &[RawHeadKeyframe],
@@ -961,26 +989,7 @@ fn parse_head(
     let mut keys: Vec<HeadKeyframe> = Vec::with_capacity(raw.len());
     for (i, k) in raw.iter().enumerate() {
         let key = |field: &str| format!("head[{i}].{field}");
-        let t = *k.t.get_ref();
-        if !(t.is_finite() && (0.0..=duration).contains(&t)) {
-            return Err(at.invalid(
-                &k.t.span(),
-                key("t"),
-                format!("{t} is outside the scenario (0 to {duration} s)"),
-            ));
-        }
-        if let Some(prev) = keys.last()
-            && t <= prev.t.0
-        {
-            return Err(at.invalid(
-                &k.t.span(),
-                key("t"),
-                format!(
-                    "keyframes out of order: {t} s does not come after the previous {} s",
-                    prev.t.0
-                ),
-            ));
-        }
+        let t = keyframe_time(at, &k.t, key("t"), keys.last().map(|p| p.t.0), duration)?;
         let angle = |value: &Option<Spanned<f64>>| value.as_ref().map_or(0.0, |v| *v.get_ref());
         let pose = HeadPose::new(angle(&k.pan_deg), angle(&k.tilt_deg)).map_err(|problem| {
             let (field, span) = if problem.starts_with("pan") {
@@ -1008,26 +1017,7 @@ fn parse_hand(
     let mut keys: Vec<HandKeyframe> = Vec::with_capacity(raw.len());
     for (i, k) in raw.iter().enumerate() {
         let key = |field: &str| format!("{table}[{i}].{field}");
-        let t = *k.t.get_ref();
-        if !(t.is_finite() && (0.0..=duration).contains(&t)) {
-            return Err(at.invalid(
-                &k.t.span(),
-                key("t"),
-                format!("{t} is outside the scenario (0 to {duration} s)"),
-            ));
-        }
-        if let Some(prev) = keys.last()
-            && t <= prev.t.0
-        {
-            return Err(at.invalid(
-                &k.t.span(),
-                key("t"),
-                format!(
-                    "keyframes out of order: {t} s does not come after the previous {} s",
-                    prev.t.0
-                ),
-            ));
-        }
+        let t = keyframe_time(at, &k.t, key("t"), keys.last().map(|p| p.t.0), duration)?;
         let point = |value: &Spanned<[f64; 3]>, field: &str| {
             let [x, y, z] = *value.get_ref();
             if !all_finite(&[x, y, z]) {
