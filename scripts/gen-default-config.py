@@ -12,7 +12,7 @@ SECTIONS = {
     "segmenter": "SegmenterConfig", "segmenter.cloth": "ClothConfig", "endpoint": "EndpointConfig", "stereo": "StereoConfig",
     "situation": "SituationConfig", "situation.objecter": "ObjecterConfig", "events": "EventsConfig",
     "storage": "StoreConfig", "pipeline": "PipelineConfig", "supervision": "RestartPolicy",
-    "logging": "LoggingConfig", "server": "ServerConfig",
+    "logging": "LoggingConfig", "server": "ServerConfig", "link": "LinkConfig",
 }
 
 def struct_docs():

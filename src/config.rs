@@ -12,6 +12,7 @@ use crate::camera::config::{CameraConfig, SourceKind};
 use crate::config_loader::{ConfigError, load_layered, parse_layered};
 use crate::geometry::{Rig, RigConfig};
 use crate::head::HeadConfig;
+use crate::link::LinkConfig;
 use crate::memory::detectors::EventsConfig;
 use crate::memory::store::StoreConfig;
 use crate::pipeline::flow::{Bytes, FrameMemory, SourceBuffers};
@@ -123,6 +124,8 @@ pub struct Config {
     pub supervision: RestartPolicy,
     /// `[logging]`: log format and filter.
     pub logging: LoggingConfig,
+    /// `[link]`: the process's role; eyes and memory as two processes over Zenoh.
+    pub link: LinkConfig,
 }
 
 /// A second between the eyes' frames is no stereo pair at any frame rate.
@@ -194,6 +197,7 @@ impl Config {
         self.situation.validate().map_err(|e| bad(e.to_string()))?;
         self.events.validate().map_err(|e| bad(e.to_string()))?;
         self.storage.validate().map_err(|e| bad(e.to_string()))?;
+        self.link.validate().map_err(|e| bad(e.to_string()))?;
         let tolerance = self.pipeline.pair_tolerance_ms;
         if !(0.0..=MAX_PAIR_TOLERANCE_MS).contains(&tolerance) {
             return Err(bad(format!(

@@ -15,7 +15,9 @@ use crate::frame::CameraId;
 use crate::geometry::{Rig, RigConfig, RigError};
 use crate::head::HeadFeed;
 use crate::memory::store::{Store, StoreConfig, StoreError};
-use crate::pipeline::assemble::{FlowMode, Pipeline, PipelineParts};
+use crate::pipeline::assemble::{
+    EyesParts, EyesPipeline, FlowMode, PerceptSink, Pipeline, PipelineParts,
+};
 use crate::pipeline::camera_actor::SourceFactory;
 use crate::pipeline::pairing::PairTolerance;
 use crate::pipeline::stage_shell::StageError;
@@ -281,6 +283,29 @@ pub async fn start_with_source(
     .await
 }
 
+/// The eyes' stages' parts for `config`.
+fn eyes_parts(
+    config: &Config,
+    flow: FlowMode,
+    open_source: SourceFactory,
+    models: &ModelsLocation,
+    head: Arc<HeadFeed>,
+) -> Result<EyesParts, RuntimeError> {
+    tracing::info!(models = %models, "colour models");
+    let rig = Rig::from_config(&config.rig)?;
+    Ok(EyesParts {
+        head,
+        open_source,
+        flow,
+        models: load_models(models)?,
+        segmenter: config.segmenter.clone(),
+        objecter: config.situation.objecter.clone(),
+        endpoint: config.endpoint.clone(),
+        matcher: StereoMatcher::new(rig, config.stereo.clone())?,
+        pair_tolerance: PairTolerance::from_millis(config.pipeline.pair_tolerance_ms),
+    })
+}
+
 async fn launch(
     config: &Config,
     options: RunOptions,
@@ -288,10 +313,18 @@ async fn launch(
     models: &ModelsLocation,
     head: Arc<HeadFeed>,
 ) -> Result<Pipeline, RuntimeError> {
-    tracing::info!(models = %models, "colour models");
+    let eyes = eyes_parts(config, options.flow, open_source, models, Arc::clone(&head))?;
+    launch_memory(config, options, Some(eyes), head).await
+}
+
+/// The memory's stages for `config`, and `eyes` when they run in this pipeline.
+async fn launch_memory(
+    config: &Config,
+    options: RunOptions,
+    eyes: Option<EyesParts>,
+    head: Arc<HeadFeed>,
+) -> Result<Pipeline, RuntimeError> {
     let rig = Rig::from_config(&config.rig)?;
-    let models = load_models(models)?;
-    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())?;
     // The store is opened last: it writes the session row, so a start refused for
     // anything else leaves the file as it was.
     let store_config = options.store.unwrap_or_else(|| config.storage.clone());
@@ -301,17 +334,15 @@ async fn launch(
     let past = store.past_session()?;
     let mut situation = SituationModel::new(rig.clone(), config.situation.clone());
     situation.resume(&past);
+    // A memory without eyes segments nothing: its bank stays empty.
+    let models = eyes
+        .as_ref()
+        .map_or_else(ModelBank::new, |e| Arc::clone(&e.models));
     let parts = PipelineParts {
-        rig: rig.clone(),
+        rig,
+        eyes,
         head,
-        open_source,
-        flow: options.flow,
         models,
-        segmenter: config.segmenter.clone(),
-        objecter: config.situation.objecter.clone(),
-        endpoint: config.endpoint.clone(),
-        matcher,
-        pair_tolerance: PairTolerance::from_millis(config.pipeline.pair_tolerance_ms),
         situation: Arc::new(Mutex::new(situation)),
         events: config.events.clone(),
         store: Arc::new(Mutex::new(store)),
@@ -320,6 +351,40 @@ async fn launch(
         session_start: options.session_start,
     };
     Pipeline::start(parts).await.map_err(RuntimeError::from)
+}
+
+/// The memory of a split pipeline (`--role memory`): situation model, memory and
+/// store; the stereo percepts go in through [`Pipeline::percepts_inlet`].
+pub async fn start_memory(config: &Config, options: RunOptions) -> Result<Pipeline, RuntimeError> {
+    let head = Arc::new(HeadFeed::from_config(
+        Rig::from_config(&config.rig)?,
+        &config.head,
+    ));
+    launch_memory(config, options, None, head).await
+}
+
+/// The eyes of a split pipeline (`--role eyes`), live, with the colour models from
+/// `models`: each pair's percepts go to `sink`.
+pub async fn start_eyes(
+    config: &Config,
+    models: &ModelsLocation,
+    session_start: DateTime<Utc>,
+    sink: Arc<dyn PerceptSink>,
+) -> Result<EyesPipeline, RuntimeError> {
+    let head = Arc::new(HeadFeed::from_config(
+        Rig::from_config(&config.rig)?,
+        &config.head,
+    ));
+    let open_source = source_factory_with_head(
+        config,
+        FlowMode::Live,
+        SessionClock::start_now(),
+        Arc::clone(&head),
+    )?;
+    let eyes = eyes_parts(config, FlowMode::Live, open_source, models, head)?;
+    EyesPipeline::start(eyes, config.supervision.clone(), session_start, sink)
+        .await
+        .map_err(RuntimeError::from)
 }
 
 #[cfg(test)]

@@ -4,9 +4,11 @@
 
 use super::camera_actor::{CameraActor, SourceFactory};
 use super::flow::Credits;
+use super::flow::Tagged;
+use super::live::LiveFeed;
 use super::live::{LiveView, live_channel};
 use super::pairing::PairTolerance;
-use super::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
+use super::stage_shell::{Inlet, Inlets, Stage, StageActor, StageError, StageFactory};
 use super::stages::{
     MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked,
 };
@@ -42,10 +44,8 @@ pub enum FlowMode {
     Lossless,
 }
 
-/// Everything a pipeline is made of.
-pub struct PipelineParts {
-    /// The stereo rig every stage shares (the head at rest).
-    pub rig: Rig,
+/// The eyes' part of a pipeline: cameras, segmenters, objecters and the stereo matcher.
+pub struct EyesParts {
     /// The head's pose stream: written by the API and the synthetic world, read by
     /// the stereo stage at each pair's capture time.
     pub head: Arc<HeadFeed>,
@@ -65,6 +65,19 @@ pub struct PipelineParts {
     pub matcher: StereoMatcher,
     /// How far apart in capture time left and right results may be and still pair.
     pub pair_tolerance: PairTolerance,
+}
+
+/// Everything a pipeline is made of.
+pub struct PipelineParts {
+    /// The stereo rig every stage shares (the head at rest).
+    pub rig: Rig,
+    /// The eyes' stages; `None` for the memory of a split pipeline, whose stereo
+    /// percepts come from elsewhere (`--role memory`: [`Pipeline::percepts_inlet`]).
+    pub eyes: Option<EyesParts>,
+    /// The head's pose stream (the eyes' when they run here).
+    pub head: Arc<HeadFeed>,
+    /// The decision tables in use (the eyes' when they run here).
+    pub models: Arc<ModelBank>,
     /// The situation model; it outlives the stage (the API imagines objects into it).
     pub situation: Arc<Mutex<SituationModel>>,
     /// `[events]`: the event detectors.
@@ -79,10 +92,31 @@ pub struct PipelineParts {
     pub session_start: DateTime<Utc>,
 }
 
+/// Where the eyes of a split pipeline (`--role eyes`) send each pair's percepts: the
+/// link to the memory. Called on the stage's thread; it must not block for long.
+pub trait PerceptSink: Send + Sync {
+    /// Sends one pair's percepts on. A link that is down is no stage failure: the
+    /// sink counts and logs what it could not send.
+    fn send(&self, percepts: &StereoPercepts);
+}
+
+/// The eyes of a split pipeline: their stereo percepts go to a [`PerceptSink`].
+struct LinkOutStage {
+    sink: Arc<dyn PerceptSink>,
+}
+
+impl Stage for LinkOutStage {
+    type Input = StereoPercepts;
+
+    fn process(&mut self, _index: usize, input: Tagged<StereoPercepts>) -> Result<(), StageError> {
+        self.sink.send(&input.value);
+        Ok(())
+    }
+}
+
 /// A started pipeline.
 pub struct Pipeline {
-    supervisor: ActorRef<SupervisorMsg>,
-    status: watch::Receiver<SupervisorStatus>,
+    run: Supervised,
     /// What the API reads of the running pipeline.
     pub view: LiveView,
     /// The decision tables in use (swapped by online training).
@@ -91,8 +125,24 @@ pub struct Pipeline {
     pub situation: Arc<Mutex<SituationModel>>,
     /// The store the memory stage writes.
     pub store: Arc<Mutex<Store>>,
-    credits: Vec<Arc<Credits>>,
+    /// Where percepts from another process enter (the memory of a split pipeline).
+    percepts: Option<Inlet<StereoPercepts>>,
     flusher: tokio::task::JoinHandle<()>,
+}
+
+/// The eyes of a split pipeline (`--role eyes`): cameras to stereo, the percepts to a
+/// [`PerceptSink`].
+pub struct EyesPipeline {
+    run: Supervised,
+    /// The eyes' figures (capture, pairing, stages).
+    pub view: LiveView,
+}
+
+/// A supervisor running stages, and the credits of its cameras.
+struct Supervised {
+    supervisor: ActorRef<SupervisorMsg>,
+    status: watch::Receiver<SupervisorStatus>,
+    credits: Vec<Arc<Credits>>,
 }
 
 /// The stage names, as they appear in figures and logs.
@@ -118,6 +168,8 @@ pub mod names {
     pub const MEMORY: &str = "memory";
     /// Capture to stored events: the whole pipeline.
     pub const PIPELINE: &str = "pipeline";
+    /// The eyes' percepts handed to the link (`--role eyes`).
+    pub const LINK_OUT: &str = "link-out";
 }
 
 fn stage_spec<S: Stage>(
@@ -148,198 +200,200 @@ fn stage_spec<S: Stage>(
     }
 }
 
-impl Pipeline {
-    /// Wires the stages and starts them under a supervisor.
-    pub async fn start(parts: PipelineParts) -> Result<Pipeline, StageError> {
-        let stats = StatsRegistry::default();
-        let (status_tx, status_rx) = watch::channel(SupervisorStatus::default());
-        let store_path = parts
-            .store
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .read()
-            .path()
-            .to_path_buf();
-        let (feed, mut view) = live_channel(
-            stats.clone(),
-            status_rx.clone(),
-            parts.session_start,
-            store_path,
+/// The memory's stages (situation model, then event detectors and store) into
+/// `children`; the situation stage's input, where stereo percepts go in.
+fn memory_children(
+    parts: &PipelineParts,
+    feed: &LiveFeed,
+    stats: &StatsRegistry,
+    children: &mut Vec<ChildSpec>,
+) -> Inlets<StereoPercepts> {
+    let memory_in: Inlets<SituationUpdate> = Inlets::new(1);
+    let situation_in: Inlets<StereoPercepts> = Inlets::new(1);
+    {
+        let (events, store, head, feed, flush_every) = (
+            parts.events.clone(),
+            Arc::clone(&parts.store),
+            Arc::clone(&parts.head),
+            feed.clone(),
+            parts.flush_every,
         );
-        view.head = Some(Arc::clone(&parts.head));
-
-        let memory_in: Inlets<SituationUpdate> = Inlets::new(1);
-        let situation_in: Inlets<StereoPercepts> = Inlets::new(1);
-        let stereo_in: Inlets<Tracked> = Inlets::new(2);
-        let mut children = Vec::new();
-
-        {
-            let (events, store, head, feed, flush_every) = (
-                parts.events.clone(),
-                Arc::clone(&parts.store),
-                Arc::clone(&parts.head),
+        let pipeline_stats = stats.stage(names::PIPELINE);
+        let factory: StageFactory<MemoryStage> = Arc::new(move || {
+            let detector = EventDetector::new(events.clone())
+                .map_err(|e| StageError::new(names::MEMORY, e))?;
+            Ok(MemoryStage::new(
+                detector,
+                Arc::clone(&store),
+                Arc::clone(&head),
                 feed.clone(),
-                parts.flush_every,
-            );
-            let pipeline_stats = stats.stage(names::PIPELINE);
-            let factory: StageFactory<MemoryStage> = Arc::new(move || {
-                let detector = EventDetector::new(events.clone())
-                    .map_err(|e| StageError::new(names::MEMORY, e))?;
-                Ok(MemoryStage::new(
-                    detector,
-                    Arc::clone(&store),
-                    Arc::clone(&head),
-                    feed.clone(),
-                    Arc::clone(&pipeline_stats),
-                    flush_every,
-                ))
-            });
-            children.push(stage_spec(
-                names::MEMORY.into(),
-                memory_in.clone(),
-                stats.stage(names::MEMORY),
-                factory,
-            ));
-        }
+                Arc::clone(&pipeline_stats),
+                flush_every,
+            ))
+        });
+        children.push(stage_spec(
+            names::MEMORY.into(),
+            memory_in.clone(),
+            stats.stage(names::MEMORY),
+            factory,
+        ));
+    }
+    {
+        let (model, out) = (Arc::clone(&parts.situation), memory_in.inlet(0));
+        let factory: StageFactory<SituationStage> =
+            Arc::new(move || Ok(SituationStage::new(Arc::clone(&model), out.clone())));
+        children.push(stage_spec(
+            names::SITUATION.into(),
+            situation_in.clone(),
+            stats.stage(names::SITUATION),
+            factory,
+        ));
+    }
+    situation_in
+}
+
+/// The eyes' stages (stereo, then per eye objecter, segmenter and camera) into
+/// `children`, the stereo percepts offered to `out`; the cameras' credits (lossless).
+fn eyes_children(
+    eyes: &EyesParts,
+    out: Inlet<StereoPercepts>,
+    feed: &LiveFeed,
+    stats: &StatsRegistry,
+    children: &mut Vec<ChildSpec>,
+) -> Vec<Arc<Credits>> {
+    let stereo_in: Inlets<Tracked> = Inlets::new(2);
+    {
+        let (matcher, tolerance, st, figures, head) = (
+            eyes.matcher.clone(),
+            eyes.pair_tolerance,
+            stats.stage(names::STEREO),
+            Arc::clone(&feed.capture),
+            Arc::clone(&eyes.head),
+        );
+        let st2 = Arc::clone(&st);
+        let factory: StageFactory<StereoStage> = Arc::new(move || {
+            Ok(StereoStage::new(
+                matcher.clone(),
+                tolerance,
+                out.clone(),
+                Arc::clone(&st2),
+                Arc::clone(&figures),
+                Arc::clone(&head),
+            ))
+        });
+        let wake = stereo_in.inlet(0);
+        feed.capture.ends.on_end(move |_| wake.wake());
+        children.push(stage_spec(
+            names::STEREO.into(),
+            stereo_in.clone(),
+            st,
+            factory,
+        ));
+    }
+    let mut credits = Vec::new();
+    for (eye, camera) in CameraId::BOTH.into_iter().enumerate() {
+        let objecter_in: Inlets<Segmented> = Inlets::new(1);
+        let segmenter_in: Inlets<Frame> = Inlets::new(1);
         {
-            let (model, out) = (Arc::clone(&parts.situation), memory_in.inlet(0));
-            let factory: StageFactory<SituationStage> =
-                Arc::new(move || Ok(SituationStage::new(Arc::clone(&model), out.clone())));
-            children.push(stage_spec(
-                names::SITUATION.into(),
-                situation_in.clone(),
-                stats.stage(names::SITUATION),
-                factory,
-            ));
-        }
-        {
-            let (matcher, tolerance, out, st, figures, head) = (
-                parts.matcher.clone(),
-                parts.pair_tolerance,
-                situation_in.inlet(0),
-                stats.stage(names::STEREO),
-                Arc::clone(&feed.capture),
-                Arc::clone(&parts.head),
+            let (cfg, endpoint, out, feed) = (
+                eyes.objecter.clone(),
+                eyes.endpoint.clone(),
+                stereo_in.inlet(eye),
+                feed.clone(),
             );
-            let st2 = Arc::clone(&st);
-            let factory: StageFactory<StereoStage> = Arc::new(move || {
-                Ok(StereoStage::new(
-                    matcher.clone(),
-                    tolerance,
+            let factory: StageFactory<ObjecterStage> = Arc::new(move || {
+                Ok(ObjecterStage::new(
+                    camera,
+                    cfg.clone(),
+                    endpoint.clone(),
                     out.clone(),
-                    Arc::clone(&st2),
-                    Arc::clone(&figures),
-                    Arc::clone(&head),
+                    feed.clone(),
                 ))
             });
-            let wake = stereo_in.inlet(0);
-            feed.capture.ends.on_end(move |_| wake.wake());
             children.push(stage_spec(
-                names::STEREO.into(),
-                stereo_in.clone(),
-                st,
+                names::objecter(camera),
+                objecter_in.clone(),
+                stats.stage(&names::objecter(camera)),
                 factory,
             ));
         }
-        let mut credits = Vec::new();
-        for (eye, camera) in CameraId::BOTH.into_iter().enumerate() {
-            let objecter_in: Inlets<Segmented> = Inlets::new(1);
-            let segmenter_in: Inlets<Frame> = Inlets::new(1);
-            {
-                let (cfg, endpoint, out, feed) = (
-                    parts.objecter.clone(),
-                    parts.endpoint.clone(),
-                    stereo_in.inlet(eye),
-                    feed.clone(),
-                );
-                let factory: StageFactory<ObjecterStage> = Arc::new(move || {
-                    Ok(ObjecterStage::new(
-                        camera,
-                        cfg.clone(),
-                        endpoint.clone(),
-                        out.clone(),
-                        feed.clone(),
-                    ))
-                });
-                children.push(stage_spec(
-                    names::objecter(camera),
-                    objecter_in.clone(),
-                    stats.stage(&names::objecter(camera)),
-                    factory,
-                ));
-            }
-            {
-                let (cfg, models, out) = (
-                    parts.segmenter.clone(),
-                    Arc::clone(&parts.models),
-                    objecter_in.inlet(0),
-                );
-                let factory: StageFactory<SegmentStage> = Arc::new(move || {
-                    SegmentStage::new(camera, cfg.clone(), Arc::clone(&models), out.clone())
-                });
-                children.push(stage_spec(
-                    names::segmenter(camera),
-                    segmenter_in.clone(),
-                    stats.stage(&names::segmenter(camera)),
-                    factory,
-                ));
-            }
-            let camera_credits = (parts.flow == FlowMode::Lossless).then(|| Credits::new(1));
-            credits.extend(camera_credits.clone());
-            let cam_stats = stats.stage(&names::camera(camera));
-            let (open, outputs) = (Arc::clone(&parts.open_source), vec![segmenter_in.inlet(0)]);
-            let spawn_stats = Arc::clone(&cam_stats);
-            let figures = Arc::clone(&feed.capture);
-            children.push(ChildSpec {
-                name: names::camera(camera),
-                stats: cam_stats,
-                ends_run: true,
-                spawn: Arc::new(move |sup| {
-                    let actor = CameraActor {
-                        camera,
-                        open: Arc::clone(&open),
-                        outputs: outputs.clone(),
-                        credits: camera_credits.clone(),
-                        stats: Arc::clone(&spawn_stats),
-                        figures: Arc::clone(&figures),
-                    };
-                    Box::pin(async move {
-                        Actor::spawn_linked(None, actor, (), sup)
-                            .await
-                            .map(|(r, _)| r.get_cell())
-                    })
-                }),
+        {
+            let (cfg, models, out) = (
+                eyes.segmenter.clone(),
+                Arc::clone(&eyes.models),
+                objecter_in.inlet(0),
+            );
+            let factory: StageFactory<SegmentStage> = Arc::new(move || {
+                SegmentStage::new(camera, cfg.clone(), Arc::clone(&models), out.clone())
             });
+            children.push(stage_spec(
+                names::segmenter(camera),
+                segmenter_in.clone(),
+                stats.stage(&names::segmenter(camera)),
+                factory,
+            ));
         }
+        let camera_credits = (eyes.flow == FlowMode::Lossless).then(|| Credits::new(1));
+        credits.extend(camera_credits.clone());
+        let cam_stats = stats.stage(&names::camera(camera));
+        let (open, outputs) = (Arc::clone(&eyes.open_source), vec![segmenter_in.inlet(0)]);
+        let spawn_stats = Arc::clone(&cam_stats);
+        let figures = Arc::clone(&feed.capture);
+        children.push(ChildSpec {
+            name: names::camera(camera),
+            stats: cam_stats,
+            ends_run: true,
+            spawn: Arc::new(move |sup| {
+                let actor = CameraActor {
+                    camera,
+                    open: Arc::clone(&open),
+                    outputs: outputs.clone(),
+                    credits: camera_credits.clone(),
+                    stats: Arc::clone(&spawn_stats),
+                    figures: Arc::clone(&figures),
+                };
+                Box::pin(async move {
+                    Actor::spawn_linked(None, actor, (), sup)
+                        .await
+                        .map(|(r, _)| r.get_cell())
+                })
+            }),
+        });
+    }
+    credits
+}
+
+impl Supervised {
+    /// Starts `children` under one supervisor.
+    async fn start(
+        policy: RestartPolicy,
+        children: Vec<ChildSpec>,
+        status: (
+            watch::Sender<SupervisorStatus>,
+            watch::Receiver<SupervisorStatus>,
+        ),
+        credits: Vec<Arc<Credits>>,
+    ) -> Result<Supervised, StageError> {
         let supervisor = Supervisor {
-            policy: parts.restart.clone(),
+            policy,
             children,
-            status: status_tx,
+            status: status.0,
         };
         let (supervisor, _) = Actor::spawn(None, supervisor, ())
             .await
             .map_err(|e| StageError::new("supervisor", e))?;
-        let flusher = spawn_flusher(Arc::clone(&parts.store), parts.flush_every);
-        Ok(Pipeline {
+        Ok(Supervised {
             supervisor,
-            status: status_rx,
-            view,
-            models: parts.models,
-            situation: parts.situation,
-            store: parts.store,
+            status: status.1,
             credits,
-            flusher,
         })
     }
 
-    /// The supervisor's report: finished, failed, restarts.
-    pub fn status(&self) -> SupervisorStatus {
+    fn status(&self) -> SupervisorStatus {
         self.status.borrow().clone()
     }
 
-    /// Waits until both cameras' streams are over and everything they delivered went
-    /// through (lossless runs; a live run of a looping scenario never ends).
-    pub async fn finished(&self) {
+    async fn finished(&self) {
         let mut status = self.status.clone();
         loop {
             let done = status.borrow_and_update().finished.len() >= CameraId::BOTH.len();
@@ -354,12 +408,9 @@ impl Pipeline {
         }
     }
 
-    /// Stops the cameras, lets every stage finish what reached it, then commits the
-    /// store. Stages are drained with the data flow: a stage's last output is in its
-    /// consumer's input before that consumer is drained, so every event published
-    /// before this returns is in the committed store. A stage that takes longer than
-    /// [`STAGE_DRAIN`] is stopped where it is.
-    pub async fn shutdown(self) -> Result<(), StoreError> {
+    /// Stops the cameras and drains the stages in data-flow order (see
+    /// [`Pipeline::shutdown`]).
+    async fn wind_down(&self) {
         for c in &self.credits {
             c.close();
         }
@@ -381,9 +432,131 @@ impl Pipeline {
             .stop_and_wait(Some("shutdown".into()), Some(STAGE_DRAIN))
             .await
             .unwrap_or_else(|e| tracing::warn!(error = %e, "the supervisor did not stop"));
+    }
+}
+
+impl Pipeline {
+    /// Wires the stages and starts them under a supervisor: the whole pipeline, or
+    /// with `parts.eyes` unset the memory of a split one.
+    pub async fn start(parts: PipelineParts) -> Result<Pipeline, StageError> {
+        let stats = StatsRegistry::default();
+        let (status_tx, status_rx) = watch::channel(SupervisorStatus::default());
+        let store_path = parts
+            .store
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .read()
+            .path()
+            .to_path_buf();
+        let (feed, mut view) = live_channel(
+            stats.clone(),
+            status_rx.clone(),
+            parts.session_start,
+            store_path,
+        );
+        view.head = Some(Arc::clone(&parts.head));
+        let mut children = Vec::new();
+        let situation_in = memory_children(&parts, &feed, &stats, &mut children);
+        let (credits, percepts) = match &parts.eyes {
+            Some(eyes) => (
+                eyes_children(eyes, situation_in.inlet(0), &feed, &stats, &mut children),
+                None,
+            ),
+            None => (Vec::new(), Some(situation_in.inlet(0))),
+        };
+        let run = Supervised::start(
+            parts.restart.clone(),
+            children,
+            (status_tx, status_rx),
+            credits,
+        )
+        .await?;
+        let flusher = spawn_flusher(Arc::clone(&parts.store), parts.flush_every);
+        Ok(Pipeline {
+            run,
+            view,
+            models: parts.models,
+            situation: parts.situation,
+            store: parts.store,
+            percepts,
+            flusher,
+        })
+    }
+
+    /// Where stereo percepts from another process go in: the situation stage's input
+    /// (`None` when the eyes run in this pipeline).
+    pub fn percepts_inlet(&self) -> Option<Inlet<StereoPercepts>> {
+        self.percepts.clone()
+    }
+
+    /// The supervisor's report: finished, failed, restarts.
+    pub fn status(&self) -> SupervisorStatus {
+        self.run.status()
+    }
+
+    /// Waits until both cameras' streams are over and everything they delivered went
+    /// through (lossless runs; a live run of a looping scenario never ends).
+    pub async fn finished(&self) {
+        self.run.finished().await
+    }
+
+    /// Stops the cameras, lets every stage finish what reached it, then commits the
+    /// store. Stages are drained with the data flow: a stage's last output is in its
+    /// consumer's input before that consumer is drained, so every event published
+    /// before this returns is in the committed store. A stage that takes longer than
+    /// [`STAGE_DRAIN`] is stopped where it is.
+    pub async fn shutdown(self) -> Result<(), StoreError> {
+        self.run.wind_down().await;
         self.flusher.abort();
         let mut store = self.store.lock().unwrap_or_else(|p| p.into_inner());
         store.flush()
+    }
+}
+
+impl EyesPipeline {
+    /// The eyes' stages under a supervisor, each pair's percepts sent to `sink`.
+    pub async fn start(
+        eyes: EyesParts,
+        restart: RestartPolicy,
+        session_start: DateTime<Utc>,
+        sink: Arc<dyn PerceptSink>,
+    ) -> Result<EyesPipeline, StageError> {
+        let stats = StatsRegistry::default();
+        let (status_tx, status_rx) = watch::channel(SupervisorStatus::default());
+        // The eyes keep no store: the view's store path names none.
+        let (feed, mut view) = live_channel(
+            stats.clone(),
+            status_rx.clone(),
+            session_start,
+            std::path::PathBuf::new(),
+        );
+        view.head = Some(Arc::clone(&eyes.head));
+        let out_in: Inlets<StereoPercepts> = Inlets::new(1);
+        let factory: StageFactory<LinkOutStage> = Arc::new(move || {
+            Ok(LinkOutStage {
+                sink: Arc::clone(&sink),
+            })
+        });
+        let mut children = vec![stage_spec(
+            names::LINK_OUT.into(),
+            out_in.clone(),
+            stats.stage(names::LINK_OUT),
+            factory,
+        )];
+        let credits = eyes_children(&eyes, out_in.inlet(0), &feed, &stats, &mut children);
+        let run = Supervised::start(restart, children, (status_tx, status_rx), credits).await?;
+        Ok(EyesPipeline { run, view })
+    }
+
+    /// The supervisor's report: finished, failed, restarts.
+    pub fn status(&self) -> SupervisorStatus {
+        self.run.status()
+    }
+
+    /// Stops the cameras and lets every stage finish what reached it (the last
+    /// percepts are handed to the sink).
+    pub async fn shutdown(self) {
+        self.run.wind_down().await
     }
 }
 

@@ -177,6 +177,8 @@ pub struct LiveView {
     /// The head's pose stream (`PUT /v1/head`, the stream's `head` message); `None`
     /// for a view with no pipeline behind it.
     pub head: Option<Arc<HeadFeed>>,
+    /// The link to the eyes, for the memory of a split pipeline (`--role memory`).
+    pub link: Option<Arc<crate::link::LinkStatus>>,
 }
 
 /// The write side, held by the pipeline's last stages.
@@ -248,6 +250,7 @@ pub fn live_channel(
         store_path,
         capture,
         head: None,
+        link: None,
     };
     (feed, view)
 }

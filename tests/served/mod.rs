@@ -38,18 +38,38 @@ impl Served {
 
     /// `scenario` (a path from the repository's root), with `env` set for the child.
     pub fn start_with(scenario: &str, env: &[(&str, &str)], data_dir: &Path, log: &Path) -> Served {
-        // A free port: bind one, let it go, hand it over.
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
-            .expect("a free port")
-            .port();
+        let args = ["--scenario", scenario].map(String::from);
+        Self::start_args(&args, env, data_dir, log)
+    }
+
+    /// `ripley serve ARGS` on a free loopback port with `data_dir`, `env` set for it.
+    pub fn start_args(
+        args: &[String],
+        env: &[(&str, &str)],
+        data_dir: &Path,
+        log: &Path,
+    ) -> Served {
+        let port = free_port();
+        let mut all: Vec<String> = args.to_vec();
+        all.extend([
+            "--bind".into(),
+            format!("127.0.0.1:{port}"),
+            "--data-dir".into(),
+        ]);
+        all.push(data_dir.display().to_string());
+        let mut served = Self::spawn(&all, env, log);
+        served.base = format!("http://127.0.0.1:{port}");
+        served
+    }
+
+    /// `ripley serve ARGS` as given (no API port of the test's: `--role eyes`);
+    /// `base` is empty.
+    pub fn spawn(args: &[String], env: &[(&str, &str)], log: &Path) -> Served {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
         let child = Command::new(env!("CARGO_BIN_EXE_ripley"))
             .current_dir(&root)
-            .args(["serve", "--scenario", scenario, "--bind"])
-            .arg(format!("127.0.0.1:{port}"))
-            .arg("--data-dir")
-            .arg(data_dir)
+            .arg("serve")
+            .args(args)
             .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -58,7 +78,7 @@ impl Served {
             .expect("ripley serve starts");
         Served {
             child,
-            base: format!("http://127.0.0.1:{port}"),
+            base: String::new(),
         }
     }
 
@@ -110,6 +130,11 @@ impl Served {
         }
     }
 
+    /// The exit status, if the child has exited.
+    pub fn exited(&mut self) -> Option<ExitStatus> {
+        self.child.try_wait().expect("the child can be waited for")
+    }
+
     /// SIGKILL (what `Child::kill` sends on unix), and reap it.
     pub fn kill(&mut self) {
         let _ = self.child.kill();
@@ -121,6 +146,14 @@ impl Drop for Served {
     fn drop(&mut self) {
         self.kill();
     }
+}
+
+/// A loopback port free now: bind one, let it go, hand it over.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
 }
 
 /// The JSON of a 2xx answer to GET `url`; `None` for anything else (not up yet, 4xx).

@@ -42,6 +42,11 @@ pub struct Health {
     /// config's default, and the pose samples' figures (absent: no pipeline).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub head: Option<crate::head::HeadStatus>,
+    /// The link to the eyes (`--role memory` only): whether they are up, the
+    /// percepts' age and counts, the clocks (docs/ARCHITECTURE.md, "Eyes and memory as
+    /// two processes").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<crate::link::LinkSnapshot>,
 }
 
 /// A camera or the percepts older than this make the pipeline not ready: a frozen or
@@ -118,11 +123,12 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
         pairing: state.live().capture.pairing(),
         cameras: state.live().capture.eyes(),
         head: state.live().head.as_ref().map(|feed| feed.status()),
+        link: state.live().link.as_ref().map(|link| link.snapshot()),
     })
 }
 
-/// The readiness checks on the live view and the controls.
-pub fn readiness(state: &AppState) -> Readiness {
+/// The eyes of this process: each camera's newest frame, and the colour models.
+fn local_eye_checks(state: &AppState) -> Vec<ReadinessCheck> {
     let live = state.live();
     let mut checks: Vec<ReadinessCheck> = CameraId::BOTH
         .into_iter()
@@ -141,11 +147,6 @@ pub fn readiness(state: &AppState) -> Readiness {
             check
         })
         .collect();
-    checks.push(freshness(
-        "percepts".into(),
-        "stereo percepts taken by the situation model",
-        percept_age(state),
-    ));
     let models = state.models().map(|m| {
         CameraId::BOTH
             .into_iter()
@@ -179,6 +180,41 @@ pub fn readiness(state: &AppState) -> Readiness {
             }
         }
     });
+    checks
+}
+
+/// The eyes of a split pipeline: their token is up and their percepts are fresh.
+fn link_check(link: &crate::link::LinkSnapshot) -> ReadinessCheck {
+    ReadinessCheck {
+        name: "link".into(),
+        ok: link.eyes_alive && !link.stale,
+        detail: format!(
+            "eyes of robot {} {}; percepts {}",
+            link.robot,
+            if link.eyes_alive { "up" } else { "not heard" },
+            match link.percept_age_s {
+                Some(age) if link.stale => format!("stale ({age:.3} s old)"),
+                Some(age) => format!("{age:.3} s old"),
+                None => "none yet".into(),
+            }
+        ),
+    }
+}
+
+/// The readiness checks on the live view and the controls.
+pub fn readiness(state: &AppState) -> Readiness {
+    let live = state.live();
+    // The memory of a split pipeline has no cameras nor models of its own: the link
+    // to the eyes stands for them.
+    let mut checks = match &live.link {
+        Some(link) => vec![link_check(&link.snapshot())],
+        None => local_eye_checks(state),
+    };
+    checks.push(freshness(
+        "percepts".into(),
+        "stereo percepts taken by the situation model",
+        percept_age(state),
+    ));
     let status = live.status.borrow().clone();
     checks.push(ReadinessCheck {
         name: "stages".into(),
