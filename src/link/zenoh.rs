@@ -96,8 +96,12 @@ pub fn session_config(link: &LinkConfig) -> Result<zenoh::Config, LinkError> {
         ("scouting/gossip/enabled", "false".to_owned()),
         ("listen/endpoints", list(&link.zenoh_listen)),
         ("connect/endpoints", list(&link.zenoh_connect)),
-        ("connect/retry/period_init_ms", RETRY_INIT_MS.to_string()),
-        ("connect/retry/period_max_ms", RETRY_MAX_MS.to_string()),
+        (
+            "connect/retry",
+            format!(
+                "{{\"period_init_ms\": {RETRY_INIT_MS}, \"period_max_ms\": {RETRY_MAX_MS}, \"period_increase_factor\": 2.0}}"
+            ),
+        ),
         ("transport/link/tx/lease", LEASE_MS.to_string()),
     ];
     let mut config = zenoh::Config::default();
