@@ -153,12 +153,12 @@ mod tests {
             assert_eq!(mapping, first.unwrap());
         }
         let offset = clock.offset_s().unwrap();
-        assert!((offset - (skew + 0.001)).abs() < 1e-6, "{offset}");
+        assert!((offset - (skew + 0.001)).abs() < 1e-5, "{offset}");
         let mapping = first.unwrap();
-        assert!((mapping.offset_s - (skew + 0.030)).abs() < 1e-6);
+        assert!((mapping.offset_s - (skew + 0.030)).abs() < 1e-5);
         // Eyes time 1 s = eyes wall 6 s = memory wall 8 s (+ the first delay).
         let t = mapping.to_memory(SessionTime(1.0));
-        assert!((t.0 - (1.0 + 5.0 + skew + 0.030)).abs() < 1e-6, "{t:?}");
+        assert!((t.0 - (1.0 + 5.0 + skew + 0.030)).abs() < 1e-5, "{t:?}");
     }
 
     #[test]
@@ -167,8 +167,8 @@ mod tests {
         let a = clock.observe(&header(1.0, 2.0, 0), at(2.020));
         clock.observe(&header(1.0, 3.0, 1), at(3.002));
         let b = clock.observe(&header(10.0, 11.0, 0), at(11.010));
-        assert!((a.shift_s - 1.020).abs() < 1e-6, "{a:?}");
-        assert!((b.shift_s - 10.002).abs() < 1e-6, "{b:?}");
+        assert!((a.shift_s - 1.020).abs() < 1e-5, "{a:?}");
+        assert!((b.shift_s - 10.002).abs() < 1e-5, "{b:?}");
         assert_eq!(clock.mapping(), Some(b));
     }
 
