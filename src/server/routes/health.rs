@@ -127,10 +127,10 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
     })
 }
 
-/// The eyes of this process: each camera's newest frame, and the colour models.
-fn local_eye_checks(state: &AppState) -> Vec<ReadinessCheck> {
+/// The eyes of this process: each camera's newest frame.
+fn camera_checks(state: &AppState) -> Vec<ReadinessCheck> {
     let live = state.live();
-    let mut checks: Vec<ReadinessCheck> = CameraId::BOTH
+    CameraId::BOTH
         .into_iter()
         .map(|camera| {
             let mut check = freshness(
@@ -146,14 +146,18 @@ fn local_eye_checks(state: &AppState) -> Vec<ReadinessCheck> {
             }
             check
         })
-        .collect();
+        .collect()
+}
+
+/// The colour models of this process's segmenters.
+fn models_check(state: &AppState) -> ReadinessCheck {
     let models = state.models().map(|m| {
         CameraId::BOTH
             .into_iter()
             .map(|c| (c, m.classes(c)))
             .collect::<Vec<_>>()
     });
-    checks.push(match models {
+    match models {
         None => ReadinessCheck {
             name: "models".into(),
             ok: false,
@@ -179,8 +183,7 @@ fn local_eye_checks(state: &AppState) -> Vec<ReadinessCheck> {
                 },
             }
         }
-    });
-    checks
+    }
 }
 
 /// The eyes of a split pipeline: their token is up and their percepts are fresh.
@@ -208,13 +211,16 @@ pub fn readiness(state: &AppState) -> Readiness {
     // to the eyes stands for them.
     let mut checks = match &live.link {
         Some(link) => vec![link_check(&link.snapshot())],
-        None => local_eye_checks(state),
+        None => camera_checks(state),
     };
     checks.push(freshness(
         "percepts".into(),
         "stereo percepts taken by the situation model",
         percept_age(state),
     ));
+    if live.link.is_none() {
+        checks.push(models_check(state));
+    }
     let status = live.status.borrow().clone();
     checks.push(ReadinessCheck {
         name: "stages".into(),
