@@ -12,6 +12,10 @@
 //!    capture-to-event latency p50/p99 (target p99 ≤ 5 ms) — the `pipeline` stage's
 //!    figure, from a frame leaving its camera to its pair's moment stored and its
 //!    events published — and RSS at the start and the end (and along the way).
+//! 4. **Latency with the face stage**: run 3 again with `[faces]` on (off in run 3):
+//!    the face detector looks at a pair `faces.rate_hz` times a second beside the hot
+//!    path; the ratio of the two p99s shows what it costs capture → event, and the
+//!    `face-detector` row its own ms per pair.
 //!
 //! Every stage's figures (rate, p50/p99 latency, drops) are printed after each run.
 //!
@@ -290,7 +294,8 @@ async fn throughput(config: &Config, held: &Held, pairs: u64, fps: f64, dir: &Pa
     rate
 }
 
-async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Path) {
+/// The paced run; returns the capture-to-event p99, ms.
+async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Path) -> f64 {
     let pairs = (seconds * fps).round() as u64;
     let rss_start = rss_mib();
     let pipeline = start(
@@ -325,9 +330,11 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
     tokio::time::sleep(DRAIN).await;
     let stages = pipeline.view.stats.snapshot();
     let rss_end = rss_mib();
+    let p99 = pipeline_stage(&stages).map_or(f64::NAN, |p| p.latency_p99_ms);
     if let Some(p) = pipeline_stage(&stages) {
         println!(
-            "latency (live, paced {fps} fps): capture to event p50 {:.3} ms, p99 {:.3} ms (target p99 <= {TARGET_P99_MS}; over the last {} pairs), {} pairs, {} events; RSS start {rss_start:.1} MiB, end {rss_end:.1} MiB",
+            "latency (live, paced {fps} fps, faces {}): capture to event p50 {:.3} ms, p99 {:.3} ms (target p99 <= {TARGET_P99_MS}; over the last {} pairs), {} pairs, {} events; RSS start {rss_start:.1} MiB, end {rss_end:.1} MiB",
+            if config.faces.enabled { "on" } else { "off" },
             p.latency_p50_ms,
             p.latency_p99_ms,
             p.processed.min(2048),
@@ -337,6 +344,7 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
     }
     print_stages(&stages);
     pipeline.shutdown().await.expect("the store commits");
+    p99
 }
 
 fn main() {
@@ -367,6 +375,15 @@ fn main() {
             "pipeline / segmentation alone = {:.2} (the pipeline has 2 cores, the baseline 1)",
             rate / base
         );
-        latency(&config, &held, seconds, fps, dir.path()).await;
+        let mut without_faces = config.clone();
+        without_faces.faces.enabled = false;
+        let p99_off = latency(&without_faces, &held, seconds, fps, dir.path()).await;
+        let mut with_faces = config.clone();
+        with_faces.faces.enabled = true;
+        let p99_on = latency(&with_faces, &held, seconds, fps, dir.path()).await;
+        println!(
+            "capture to event p99 with the face stage / without = {:.2} ({p99_on:.3} ms / {p99_off:.3} ms)",
+            p99_on / p99_off
+        );
     });
 }

@@ -18,7 +18,9 @@ use crate::pipeline::flow::{Bytes, FrameMemory, SourceBuffers};
 use crate::pipeline::supervisor::RestartPolicy;
 use crate::server::ServerConfig;
 use crate::situation::config::SituationConfig;
+use crate::situation::human::HumanConfig;
 use crate::vision::endpoint::EndpointConfig;
+use crate::vision::face::FaceConfig;
 use crate::vision::segmenter::SegmenterConfig;
 use crate::vision::stereo::StereoConfig;
 use serde::{Deserialize, Serialize};
@@ -115,6 +117,10 @@ pub struct Config {
     pub situation: SituationConfig,
     /// `[events]`: the event detectors.
     pub events: EventsConfig,
+    /// `[faces]`: face detection beside the hot path (rate, sizes, search region).
+    pub faces: FaceConfig,
+    /// `[human]`: how faces make the human of the situation model.
+    pub human: HumanConfig,
     /// `[storage]`: the SQLite store.
     pub storage: StoreConfig,
     /// `[pipeline]`: flow between stages.
@@ -193,6 +199,8 @@ impl Config {
         self.stereo.validate().map_err(|e| bad(e.to_string()))?;
         self.situation.validate().map_err(|e| bad(e.to_string()))?;
         self.events.validate().map_err(|e| bad(e.to_string()))?;
+        self.faces.validate().map_err(|e| bad(e.to_string()))?;
+        self.human.validate().map_err(|e| bad(e.to_string()))?;
         self.storage.validate().map_err(|e| bad(e.to_string()))?;
         let tolerance = self.pipeline.pair_tolerance_ms;
         if !(0.0..=MAX_PAIR_TOLERANCE_MS).contains(&tolerance) {
@@ -357,7 +365,7 @@ mod tests {
         assert!(
             e.contains(
                 "rig.width x rig.height = 8192x8192 with cameras.source = \"synthetic\" and \
-                 segmenter.block = 5 needs 18.2 GiB for the frames in flight; \
+                 segmenter.block = 5 needs 19.6 GiB for the frames in flight; \
                  pipeline.memory_budget_mb = 1024 holds at most "
             ),
             "{e}"

@@ -299,7 +299,8 @@ async fn launch(
     // A store file with earlier sessions: ids go on after theirs and the objects the
     // last run saw keep their ids when they are seen again.
     let past = store.past_session()?;
-    let mut situation = SituationModel::new(rig.clone(), config.situation.clone());
+    let mut situation =
+        SituationModel::new(rig.clone(), config.situation.clone()).with_human(config.human.clone());
     situation.resume(&past);
     let parts = PipelineParts {
         rig: rig.clone(),
@@ -314,6 +315,7 @@ async fn launch(
         pair_tolerance: PairTolerance::from_millis(config.pipeline.pair_tolerance_ms),
         situation: Arc::new(Mutex::new(situation)),
         events: config.events.clone(),
+        faces: config.faces.clone(),
         store: Arc::new(Mutex::new(store)),
         flush_every: Duration::from_millis(config.storage.flush_interval_ms),
         restart: config.supervision.clone(),

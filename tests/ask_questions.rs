@@ -89,6 +89,7 @@ fn scene() -> InMemory {
         t: SessionTime(NOW_S),
         objects: vec![green, red, blue],
         hands: vec![touching_hand],
+        human: None,
     })
     .with_events(events)
 }
@@ -298,6 +299,7 @@ fn uncertainty_is_said_in_words() {
             ),
         ],
         hands: Vec::new(),
+        human: None,
     };
     now.objects[0].colour_confidence = 0.6; // a borderline green
     now.objects[1].presence = Presence::Occluded;
@@ -1541,6 +1543,7 @@ fn one_eye_scene() -> InMemory {
         t: SessionTime(7.0),
         objects: vec![red.clone()],
         hands: Vec::new(),
+        human: None,
     })
     .with_events(vec![
         notice(1, "left", "yellow", -0.62),

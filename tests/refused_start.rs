@@ -66,7 +66,7 @@ fn a_camera_size_beyond_the_memory_budget_is_refused_before_anything_runs() {
     assert!(!out.status.success(), "{stderr}");
     assert!(
         stderr.contains("rig.width x rig.height = 8192x8192")
-            && stderr.contains("needs 18.2 GiB for the frames in flight")
+            && stderr.contains("needs 19.6 GiB for the frames in flight")
             && stderr.contains("pipeline.memory_budget_mb = 1024 holds at most"),
         "{stderr}"
     );

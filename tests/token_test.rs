@@ -110,6 +110,7 @@ fn world() -> (Vec<Cell>, InMemory, Vec<Event>) {
         t: SessionTime(60.0),
         objects: cells.iter().map(|c| c.object.clone()).collect(),
         hands: vec![hand(0.0, 0.35, 0.1)],
+        human: None,
     };
     let touches: Vec<Event> = events
         .iter()
@@ -347,6 +348,7 @@ fn single_colour_words_name_the_only_object_of_that_colour() {
         t: SessionTime(5.0),
         objects: objects.clone(),
         hands: Vec::new(),
+        human: None,
     });
     for o in &objects {
         let c = o.colour.as_str();

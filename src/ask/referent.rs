@@ -12,7 +12,8 @@
 
 use super::memory::{Memory, MemoryError};
 use super::question::{
-    Action, History, Landmark, ReferentDescription, Relation, Sequence, Superlative, Which,
+    Action, Depth, History, Landmark, LateralSide, ReferentDescription, Relation, Sequence, Side,
+    Superlative, Viewer, Which,
 };
 use super::speech;
 use crate::memory::event::{Event, ThingKind};
@@ -142,16 +143,92 @@ fn by_confidence(a: &Candidate, b: &Candidate) -> std::cmp::Ordering {
     b.confidence.total_cmp(&a.confidence)
 }
 
+/// Where the human is, for "my left", "in front of me", "closest to me": the situation
+/// model's human while present (they face the table's centre from their head), else the
+/// fixed assumption: across the table at +y, facing the robot (−y).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Viewpoint {
+    /// The present human's head, table frame.
+    pub head: Option<TablePoint>,
+}
+
+/// The table-frame (x, y) of a point.
+fn plan(p: TablePoint) -> [f64; 2] {
+    [p.x, p.y]
+}
+
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+impl Viewpoint {
+    /// The viewpoint of a scene: its human if present.
+    pub fn of(scene: &Moment) -> Self {
+        Self {
+            head: scene.human.as_ref().filter(|h| h.present).map(|h| h.head),
+        }
+    }
+
+    /// The unit (x, y) the human faces: from their head towards the table's centre.
+    pub fn facing(&self) -> [f64; 2] {
+        let fixed = [0.0, -1.0];
+        self.head.map_or(fixed, |h| {
+            let n = h.x.hypot(h.y);
+            if n < 1e-6 {
+                fixed
+            } else {
+                [-h.x / n, -h.y / n]
+            }
+        })
+    }
+
+    /// The unit (x, y) towards a side: the human's left is their facing turned a
+    /// quarter counter-clockwise (seen from above); the robot sits at −y facing +y, so
+    /// its left is −x.
+    pub fn lateral(&self, side: LateralSide) -> [f64; 2] {
+        let left = match side.viewer {
+            Viewer::Human => {
+                let f = self.facing();
+                [-f[1], f[0]]
+            }
+            Viewer::Robot => [-1.0, 0.0],
+        };
+        match side.side {
+            Side::Left => left,
+            Side::Right => [-left[0], -left[1]],
+        }
+    }
+
+    /// The unit (x, y) of "in front of" (towards the human) or "behind".
+    pub fn depth(&self, depth: Depth) -> [f64; 2] {
+        let f = self.facing();
+        match depth {
+            Depth::InFront => [-f[0], -f[1]],
+            Depth::Behind => f,
+        }
+    }
+
+    /// How far `p` is from the human, by the measure "nearest to me" minimises: the
+    /// distance on the table's plane to their head, or, with no human in the model,
+    /// how far it is from the human's side (−y).
+    pub fn from_human(&self, p: TablePoint) -> f64 {
+        match self.head {
+            Some(h) => (p.x - h.x).hypot(p.y - h.y),
+            None => -p.y,
+        }
+    }
+}
+
 /// What a superlative minimises over the candidates.
 fn superlative_key(
     superlative: Superlative,
     hand: Option<crate::units::TablePoint>,
+    view: Viewpoint,
 ) -> Box<dyn Fn(&ObjectState) -> f64> {
-    // The human sits at +y, the robot at −y: nearness to a person is measured
-    // along the table's depth.
+    // The robot sits at −y: nearness to it is measured along the table's depth.
     let towards = move |landmark: Landmark, o: &ObjectState| -> f64 {
         match landmark {
-            Landmark::Human => -o.position.y,
+            Landmark::Human => view.from_human(o.position),
             Landmark::Robot => o.position.y,
             Landmark::Hand => hand.map_or(f64::INFINITY, |tip| o.position.distance(tip).0),
         }
@@ -162,8 +239,8 @@ fn superlative_key(
         Superlative::Nearest { landmark } => Box::new(move |o| towards(landmark, o)),
         Superlative::Farthest { landmark } => Box::new(move |o| -towards(landmark, o)),
         Superlative::Outermost { side } => {
-            let sign = side.table_x_sign();
-            Box::new(move |o| -o.position.x * sign)
+            let dir = view.lateral(side);
+            Box::new(move |o| -dot(plan(o.position), dir))
         }
     }
 }
@@ -190,7 +267,7 @@ pub fn more_so(
     {
         return None;
     }
-    let key = superlative_key(superlative, hand);
+    let key = superlative_key(superlative, hand, Viewpoint::of(scene));
     Some(key(a) < key(b))
 }
 
@@ -289,7 +366,7 @@ impl<'a> Resolver<'a> {
                     "I don't see your hand.".to_owned(),
                 )));
             }
-            let key = superlative_key(superlative, hand);
+            let key = superlative_key(superlative, hand, Viewpoint::of(self.scene));
             candidates = candidates
                 .into_iter()
                 .min_by(|a, b| key(&a.object).total_cmp(&key(&b.object)))
@@ -354,17 +431,19 @@ impl<'a> Resolver<'a> {
         candidates: Vec<Candidate>,
         mode: Mode,
     ) -> Result<Step, MemoryError> {
+        let view = Viewpoint::of(self.scene);
+        let along = |dir: [f64; 2]| {
+            move |at: TablePoint, to: TablePoint| dot([at.x - to.x, at.y - to.y], dir)
+        };
         let narrowed = match relation {
             Relation::SideOf { side, anchor } => {
-                let sign = side.table_x_sign();
-                match self.beyond(anchor, candidates, mode, |at, to| (at.x - to.x) * sign)? {
+                match self.beyond(anchor, candidates, mode, along(view.lateral(*side)))? {
                     Ok(narrowed) => narrowed,
                     Err(stop) => return Ok(Step::Stop(stop)),
                 }
             }
             Relation::DepthOf { depth, anchor } => {
-                let sign = depth.table_y_sign();
-                match self.beyond(anchor, candidates, mode, |at, to| (at.y - to.y) * sign)? {
+                match self.beyond(anchor, candidates, mode, along(view.depth(*depth)))? {
                     Ok(narrowed) => narrowed,
                     Err(stop) => return Ok(Step::Stop(stop)),
                 }
@@ -387,12 +466,12 @@ impl<'a> Resolver<'a> {
                 pick(pool, mode, |c| c.object.position.distance(at).0)
             }
             Relation::OnSide { side } => {
-                let sign = side.table_x_sign();
+                let dir = view.lateral(*side);
                 let pool: Vec<Candidate> = candidates
                     .into_iter()
-                    .filter(|c| c.object.position.x * sign > speech::LATERAL_BAND_M)
+                    .filter(|c| dot(plan(c.object.position), dir) > speech::LATERAL_BAND_M)
                     .collect();
-                pick(pool, mode, |c| -c.object.position.x * sign)
+                pick(pool, mode, |c| -dot(plan(c.object.position), dir))
             }
         };
         Ok(Step::Narrowed(narrowed))

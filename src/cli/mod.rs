@@ -6,6 +6,7 @@ mod calibrate;
 mod common;
 mod eval;
 mod evaluate;
+mod faces;
 mod progress;
 mod record;
 mod render;
@@ -54,6 +55,8 @@ pub enum Command {
     Scenarios(scenarios::ScenariosArgs),
     /// Calibrate a stereo pair from chessboard views (intrinsics, distortion, R, T), or with --table the head's pose on the table.
     Calibrate(calibrate::CalibrateArgs),
+    /// The faces found in each image of a folder; last line `faces images=N with_face=M ms_per_frame=X`.
+    Faces(faces::FacesArgs),
     /// Run the whole pipeline on generated episodes, scored against their ground truth; last line the summary.
     Evaluate(evaluate::EvaluateArgs),
 }
@@ -95,5 +98,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(args) => train::run(*args),
         Command::Eval(args) => eval::run(args),
         Command::Record(args) => record::run(args),
+        Command::Faces(args) => faces::run(args),
     }
 }

@@ -50,11 +50,11 @@ pub struct SegmentArgs {
 }
 
 /// One decoded frame.
-struct LoadedFrame {
-    name: String,
-    width: u32,
-    height: u32,
-    rgb: Vec<u8>,
+pub(super) struct LoadedFrame {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<u8>,
 }
 
 /// One region in the JSON, in the peer's field names so outputs can be compared.
@@ -248,7 +248,7 @@ fn raw_table_bins(len: usize) -> Option<u32> {
 }
 
 /// Frame files in `dir`, sorted by name.
-fn list_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub(super) fn list_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir)
         .with_context(|| format!("cannot list frames in {}", dir.display()))?;
     let mut paths = Vec::new();
@@ -274,7 +274,7 @@ fn list_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(paths)
 }
 
-fn load_frame(path: &Path) -> anyhow::Result<LoadedFrame> {
+pub(super) fn load_frame(path: &Path) -> anyhow::Result<LoadedFrame> {
     let image = image::ImageReader::open(path)
         .with_context(|| format!("cannot open frame {}", path.display()))?
         .with_guessed_format()

@@ -35,10 +35,14 @@ pub enum EventKind {
     PointingEnd,
     /// An object is seen by one eye only: a behaviour module may turn the head (seed 7).
     SeenByOneEye,
+    /// A human's face was seen across the table (the human entered the model).
+    HumanAppeared,
+    /// The human's face went unseen where it should have been seen (the human left).
+    HumanLeft,
 }
 
 impl EventKind {
-    pub const ALL: [EventKind; 13] = [
+    pub const ALL: [EventKind; 15] = [
         EventKind::Appeared,
         EventKind::Disappeared,
         EventKind::StartedMoving,
@@ -52,6 +56,8 @@ impl EventKind {
         EventKind::PointingStart,
         EventKind::PointingEnd,
         EventKind::SeenByOneEye,
+        EventKind::HumanAppeared,
+        EventKind::HumanLeft,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -69,6 +75,8 @@ impl EventKind {
             EventKind::PointingStart => "pointing_start",
             EventKind::PointingEnd => "pointing_end",
             EventKind::SeenByOneEye => "seen_by_one_eye",
+            EventKind::HumanAppeared => "human_appeared",
+            EventKind::HumanLeft => "human_left",
         }
     }
 }
@@ -128,7 +136,7 @@ impl<'de> Deserialize<'de> for EventId {
 /// to speak of it, as they were when the event happened.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ThingRef {
-    /// `hand-N` or `obj-N`; a seen_by_one_eye notice names a region not yet in the 3-D
+    /// `hand-N`, `obj-N` or `human`; a seen_by_one_eye notice names a region not yet in the 3-D
     /// model `mono-<camera>-<track>`.
     pub id: String,
     /// `hand` or `object`.
@@ -151,6 +159,8 @@ pub struct ThingRef {
 pub enum ThingKind {
     Hand,
     Object,
+    /// The human across the table (`human`), at their head.
+    Human,
 }
 
 /// Why the detector fired: the measured quantities behind the event.

@@ -7,8 +7,10 @@ use super::flow::Credits;
 use super::live::{LiveView, live_channel};
 use super::pairing::PairTolerance;
 use super::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
+use super::stages::face::{FACE_DETECTOR, FACES};
 use super::stages::{
-    MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked,
+    FaceStage, MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage,
+    Tracked,
 };
 use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
@@ -20,6 +22,7 @@ use crate::memory::store::{Store, StoreError};
 use crate::situation::config::ObjecterConfig;
 use crate::situation::model::{SituationModel, SituationUpdate};
 use crate::vision::endpoint::EndpointConfig;
+use crate::vision::face::FaceConfig;
 use crate::vision::model_bank::ModelBank;
 use crate::vision::percept::StereoPercepts;
 use crate::vision::segmenter::SegmenterConfig;
@@ -69,6 +72,8 @@ pub struct PipelineParts {
     pub situation: Arc<Mutex<SituationModel>>,
     /// `[events]`: the event detectors.
     pub events: EventsConfig,
+    /// `[faces]`: the face stage beside the hot path (off: no face stage).
+    pub faces: FaceConfig,
     /// The store; it outlives the memory stage.
     pub store: Arc<Mutex<Store>>,
     /// How often the store commits.
@@ -171,6 +176,7 @@ impl Pipeline {
         let memory_in: Inlets<SituationUpdate> = Inlets::new(1);
         let situation_in: Inlets<StereoPercepts> = Inlets::new(1);
         let stereo_in: Inlets<Tracked> = Inlets::new(2);
+        let faces_in: Inlets<Frame> = Inlets::new(2);
         let mut children = Vec::new();
 
         {
@@ -241,6 +247,29 @@ impl Pipeline {
                 factory,
             ));
         }
+        if parts.faces.enabled {
+            let (config, lossless, head, model) = (
+                parts.faces.clone(),
+                parts.flow == FlowMode::Lossless,
+                Arc::clone(&parts.head),
+                Arc::clone(&parts.situation),
+            );
+            let (st, worker_st) = (stats.stage(FACES), stats.stage(FACE_DETECTOR));
+            let st2 = Arc::clone(&st);
+            let factory: StageFactory<FaceStage> = Arc::new(move || {
+                FaceStage::new(
+                    config.clone(),
+                    lossless,
+                    Arc::clone(&head),
+                    Arc::clone(&model),
+                    Arc::clone(&st2),
+                    Arc::clone(&worker_st),
+                )
+            });
+            let wake = faces_in.inlet(0);
+            feed.capture.ends.on_end(move |_| wake.wake());
+            children.push(stage_spec(FACES.into(), faces_in.clone(), st, factory));
+        }
         let mut credits = Vec::new();
         for (eye, camera) in CameraId::BOTH.into_iter().enumerate() {
             let objecter_in: Inlets<Segmented> = Inlets::new(1);
@@ -287,7 +316,11 @@ impl Pipeline {
             let camera_credits = (parts.flow == FlowMode::Lossless).then(|| Credits::new(1));
             credits.extend(camera_credits.clone());
             let cam_stats = stats.stage(&names::camera(camera));
-            let (open, outputs) = (Arc::clone(&parts.open_source), vec![segmenter_in.inlet(0)]);
+            let mut outputs = vec![segmenter_in.inlet(0)];
+            if parts.faces.enabled {
+                outputs.push(faces_in.inlet(eye));
+            }
+            let open = Arc::clone(&parts.open_source);
             let spawn_stats = Arc::clone(&cam_stats);
             let figures = Arc::clone(&feed.capture);
             children.push(ChildSpec {

@@ -313,7 +313,7 @@ pub const FRAME_BYTES_PER_PIXEL: u64 = 3;
 /// Where one eye's frames sit, at most, at one time after the camera source has
 /// handed them on, and how many whole frames each place holds. The stereo matcher and
 /// everything after it keep no pixels.
-pub const FRAMES_HELD_PER_EYE: [(&str, u64); 6] = [
+pub const FRAMES_HELD_PER_EYE: [(&str, u64); 9] = [
     ("the segmenter's inlet slot", 1),
     ("the segmenter at work", 1),
     (
@@ -323,7 +323,15 @@ pub const FRAMES_HELD_PER_EYE: [(&str, u64); 6] = [
     ("the objecter at work", 1),
     ("the live view the dashboard reads", 1),
     ("a dashboard picture being drawn over and encoded", 2),
+    ("the face stage's inlet slot", 1),
+    ("the face stage's frame waiting for the other eye", 1),
+    ("the face worker at work", 1),
 ];
+
+/// The face detector's grey copy of a frame (1 byte a pixel) and its image pyramid
+/// (scale 0.8: 1 / (1 − 0.64) ≈ 2.8 times that), counted per eye as 2 bytes: one
+/// worker looks at both eyes in turn.
+const FACE_BYTES_PER_PIXEL: u64 = 2;
 
 /// The camera source's own buffers, which depend on its kind.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -386,7 +394,10 @@ impl FrameMemory {
     /// Bytes a pixel that do not depend on the block size, one eye.
     fn bytes_per_pixel(&self) -> u64 {
         let held: u64 = FRAMES_HELD_PER_EYE.iter().map(|(_, frames)| frames).sum();
-        held * FRAME_BYTES_PER_PIXEL + self.source.bytes_per_pixel() + REFINE_BYTES_PER_PIXEL
+        held * FRAME_BYTES_PER_PIXEL
+            + self.source.bytes_per_pixel()
+            + REFINE_BYTES_PER_PIXEL
+            + FACE_BYTES_PER_PIXEL
     }
 
     /// The frames in flight, both eyes, at `width`×`height`.
@@ -474,22 +485,23 @@ mod tests {
     #[test]
     fn frame_memory_counts_every_place_a_frame_sits() {
         // 720x480, blocks of 5: 345,600 pixels and 144 × 96 = 13,824 blocks an eye.
-        // Held frames 7 × 3 bytes, refinement 4 bytes, the renderer 120 bytes a pixel.
+        // Held frames 10 × 3 bytes (the face stage's three included), refinement 4 bytes,
+        // the face detector's grey copies 2 bytes, the renderer 120 bytes a pixel.
         let m = memory(720, 480, SourceBuffers::Synthetic);
         assert_eq!(
             m.total(),
-            Bytes(2 * (345_600 * (21 + 4 + 120) + 13_824 * 17))
+            Bytes(2 * (345_600 * (30 + 4 + 2 + 120) + 13_824 * 17))
         );
         // Four YUYV driver buffers and the RGB conversion: 8 + 3 bytes a pixel.
         let v4l = memory(720, 480, SourceBuffers::V4l { driver_buffers: 4 });
         assert_eq!(
             v4l.total(),
-            Bytes(2 * (345_600 * (21 + 4 + 11) + 13_824 * 17))
+            Bytes(2 * (345_600 * (30 + 4 + 2 + 11) + 13_824 * 17))
         );
         let replay = memory(720, 480, SourceBuffers::Replay);
         assert_eq!(
             replay.total(),
-            Bytes(2 * (345_600 * (21 + 4 + 10) + 13_824 * 17))
+            Bytes(2 * (345_600 * (30 + 4 + 2 + 10) + 13_824 * 17))
         );
     }
 
@@ -519,7 +531,7 @@ mod tests {
             "{}",
             huge.total()
         );
-        assert_eq!(huge.total().to_string(), "18.2 GiB");
+        assert_eq!(huge.total().to_string(), "19.6 GiB");
         assert_eq!(Bytes::from_mib(500).to_string(), "500 MiB");
     }
 }

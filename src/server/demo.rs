@@ -216,6 +216,7 @@ pub fn moment(t: f64) -> Moment {
         t: SessionTime(t),
         objects,
         hands: vec![hand],
+        human: None,
     }
 }
 

@@ -2,6 +2,7 @@
 //! build the history; event detectors read them; the API serves them as the scene.
 
 use crate::frame::SessionTime;
+use crate::situation::human::HumanState;
 use crate::units::{Meters, Rgb8, TablePoint};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -204,6 +205,10 @@ pub struct Moment {
     pub t: SessionTime,
     pub objects: Vec<ObjectState>,
     pub hands: Vec<HandState>,
+    /// The human across the table, once a face has been seen this session (present or
+    /// not, head position, side of the table).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub human: Option<HumanState>,
 }
 
 impl Moment {
@@ -231,6 +236,7 @@ impl Moment {
             shift(&mut h.first_seen);
             shift(&mut h.last_seen);
         }
+        self.human = self.human.map(|h| h.shifted(dt));
         self
     }
 }

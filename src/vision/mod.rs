@@ -7,6 +7,7 @@ pub mod cloth_model;
 pub mod colour_model;
 pub mod decision_table;
 pub mod endpoint;
+pub mod face;
 pub mod inclination;
 pub mod model_bank;
 pub mod percept;

@@ -8,6 +8,7 @@
 
 pub mod generator;
 pub mod hand;
+pub mod portrait;
 pub mod render;
 pub mod scenario;
 pub mod truth;

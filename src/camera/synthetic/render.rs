@@ -33,6 +33,8 @@ pub const CLASS_TABLE: u8 = 0;
 pub const CLASS_HAND: u8 = 1;
 /// Class-mask value of object 0; object `i` is `CLASS_FIRST_OBJECT + i`.
 pub const CLASS_FIRST_OBJECT: u8 = 2;
+/// Class-mask value of the human's portrait (`[human]`): above every object's class.
+pub const CLASS_HUMAN: u8 = 250;
 
 /// The class-mask value of object `index` (scenarios hold at most
 /// [`super::scenario::MAX_OBJECTS`], so it fits a byte).
@@ -93,6 +95,11 @@ const FIXED_BITS: u32 = 8;
 const NOISE_LUT_SIZE: usize = 512;
 /// Owner value of pixels where only the table (or nothing) is hit.
 const NO_OWNER: u16 = u16::MAX;
+/// Owner value of pixels where the human's portrait is the nearest hit.
+const PORTRAIT_OWNER: u16 = u16::MAX - 1;
+/// The photograph carries its own light: it is drawn at this share of its levels
+/// (with the camera's gains and noise), as a face lit from the room would be.
+const PORTRAIT_EXPOSURE: f32 = 0.9;
 
 /// A pixel rectangle, half-open, clipped to the image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -658,6 +665,8 @@ pub struct EyeRenderer {
     shadow: Vec<f32>,
     primitives: Vec<Primitive>,
     capsules: Vec<Capsule>,
+    /// The human's portrait in the scene being drawn (`[human]`).
+    portrait: Option<super::portrait::Portrait>,
 }
 
 impl EyeRenderer {
@@ -714,6 +723,7 @@ impl EyeRenderer {
             shadow: vec![1.0; pixels],
             primitives: Vec::new(),
             capsules: Vec::new(),
+            portrait: None,
         };
         renderer.cast_table_rays();
         renderer
@@ -898,6 +908,10 @@ impl EyeRenderer {
         self.depth.copy_from_slice(&self.table_depth);
         self.owner.fill(NO_OWNER);
         self.rasterise();
+        self.portrait = state
+            .human
+            .and_then(|head| super::portrait::Portrait::at(head.to_na()));
+        self.rasterise_portrait();
         self.shadow.fill(1.0);
         if self.shadows {
             self.cast_table_shadows();
@@ -1073,6 +1087,29 @@ impl EyeRenderer {
         }
     }
 
+    /// The portrait wherever it is nearer than what was drawn (it casts no shadow: it
+    /// stands beyond the table's far edge).
+    fn rasterise_portrait(&mut self) {
+        let Some(portrait) = self.portrait else {
+            return;
+        };
+        let [a, b, c, d] = portrait.corners();
+        let Some(rect) = self.screen_rect(&[a, b, c, d, a, b, c, d]) else {
+            return;
+        };
+        for y in rect.y0..rect.y1 {
+            let row = y * self.width;
+            for i in row + rect.x0..row + rect.x1 {
+                if let Some(t) = portrait.intersect(&self.eye, &self.rays[i])
+                    && t < self.depth[i]
+                {
+                    self.depth[i] = t;
+                    self.owner[i] = PORTRAIT_OWNER;
+                }
+            }
+        }
+    }
+
     fn cast_table_shadows(&mut self) {
         for primitive in &self.primitives {
             let Some(rect) = primitive.shadow_rect else {
@@ -1107,6 +1144,17 @@ impl EyeRenderer {
             .enumerate();
         for (i, ((((out, class), &owner), lit), &shadow)) in pixels {
             let level = match self.primitives.get(owner as usize) {
+                None if owner == PORTRAIT_OWNER => {
+                    *class = CLASS_HUMAN;
+                    let p = self.eye + self.rays[i] * self.depth[i];
+                    let colour = self.portrait.map_or([0; 3], |q| q.colour_at(&p));
+                    let linear = srgb_to_linear(Rgb8::new(colour[0], colour[1], colour[2]));
+                    srgb_levels(
+                        &self.gamma_lut,
+                        self.gain_steps,
+                        linear.map(|l| l * PORTRAIT_EXPOSURE),
+                    )
+                }
                 None => {
                     *class = CLASS_TABLE;
                     if shadow == 1.0 {

@@ -224,6 +224,8 @@ pub struct SceneState {
     /// The head's scripted pose (`[[head]]`); `None` when the scenario moves no head
     /// (the rig stays at the config's pose).
     pub head: Option<HeadPose>,
+    /// The human's head (`[human]`), while they are at the table.
+    pub human: Option<TablePoint>,
 }
 
 impl SceneState {
@@ -530,6 +532,8 @@ pub struct Scenario {
     pub slides: Vec<Slide>,
     /// Head keyframes (`[[head]]`), strictly increasing in time.
     pub head: Vec<HeadKeyframe>,
+    /// The human across the table (`[human]`), if one is there.
+    pub human: Option<ScenarioHuman>,
     /// Light, cameras and cloth.
     pub conditions: Conditions,
     /// Free-form labels (`[labels]`): what the episode shows, for breakdowns.
@@ -557,6 +561,8 @@ struct RawScenario {
     slide: Vec<RawSlide>,
     #[serde(default)]
     head: Vec<RawHeadKeyframe>,
+    #[serde(default)]
+    human: Option<Spanned<RawHuman>>,
     #[serde(default)]
     conditions: Option<Spanned<Conditions>>,
     #[serde(default)]
@@ -602,6 +608,68 @@ struct RawHeadKeyframe {
     pan_deg: Option<Spanned<f64>>,
     #[serde(default)]
     tilt_deg: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHuman {
+    head: [f64; 3],
+    #[serde(default)]
+    from_s: Option<f64>,
+    #[serde(default)]
+    until_s: Option<f64>,
+}
+
+/// The human across the table (`[human]`): a head at a fixed place, drawn as a flat
+/// portrait facing the robot (`assets/portrait/`), from `from_s` until `until_s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScenarioHuman {
+    /// The point between the eyes, table frame.
+    pub head: TablePoint,
+    /// When they sit down.
+    pub from: Seconds,
+    /// When they leave.
+    pub until: Seconds,
+}
+
+/// How far beyond the table's far edge a human's head may be, metres: a head must be
+/// where both eyes can be turned to it.
+const HUMAN_REACH_M: f64 = 2.0;
+
+fn parse_human(
+    at: &Locator,
+    raw: Option<&Spanned<RawHuman>>,
+    duration: f64,
+) -> Result<Option<ScenarioHuman>, ScenarioError> {
+    let Some(raw) = raw else { return Ok(None) };
+    let span = raw.span();
+    let h = raw.get_ref();
+    if !h
+        .head
+        .iter()
+        .all(|v| v.is_finite() && v.abs() <= HUMAN_REACH_M)
+        || h.head[2] <= 0.0
+    {
+        return Err(at.invalid(
+            &span,
+            "human.head".into(),
+            format!("must be a point above the table within {HUMAN_REACH_M} m of its centre"),
+        ));
+    }
+    let from = h.from_s.unwrap_or(0.0);
+    let until = h.until_s.unwrap_or(duration);
+    if !(from.is_finite() && until.is_finite() && 0.0 <= from && from < until) {
+        return Err(at.invalid(
+            &span,
+            "human.from_s".into(),
+            "from_s must be ≥ 0 and before until_s".into(),
+        ));
+    }
+    Ok(Some(ScenarioHuman {
+        head: TablePoint::new(h.head[0], h.head[1], h.head[2]),
+        from: Seconds(from),
+        until: Seconds(until),
+    }))
 }
 
 #[derive(Deserialize)]
@@ -695,6 +763,7 @@ impl Scenario {
         let second_hand = parse_hand(&at, &raw.second_hand, "second_hand", &objects, duration)?;
         let slides = parse_slides(&at, &raw.slide, &objects, duration)?;
         let head = parse_head(&at, &raw.head, duration)?;
+        let human = parse_human(&at, raw.human.as_ref(), duration)?;
         let conditions = match raw.conditions {
             Some(c) => {
                 if let Some((key, problem)) = c.get_ref().problem() {
@@ -717,6 +786,7 @@ impl Scenario {
             second_hand,
             slides,
             head,
+            human,
             conditions,
             labels: raw.labels,
             expect,
@@ -801,6 +871,10 @@ impl Scenario {
             second_hand,
             objects,
             head: self.head_at(t),
+            human: self
+                .human
+                .filter(|h| h.from.0 <= t.0 && t.0 < h.until.0)
+                .map(|h| h.head),
         }
     }
 

@@ -4,7 +4,7 @@
 //! One file per family: [`presence`] (appeared / disappeared), [`motion`] (started /
 //! stopped moving, moving up / down), [`touch`] ({thing1} touches {thing2}),
 //! [`pointing`], [`composite`] (pick up / put down, built on the primary events) and
-//! [`mono`] (seen by one eye). All of them debounce through [`latch`], which dates every
+//! [`mono`] (seen by one eye), [`human`] (the human appeared / left). All of them debounce through [`latch`], which dates every
 //! event to the first frame in which its condition held.
 //!
 //! Event ids belong to the store: a draft carries a [`DraftId`] instead, and composite
@@ -12,6 +12,7 @@
 //! [`EventId`](crate::memory::event::EventId)s when it appends them.
 
 pub mod composite;
+pub mod human;
 pub mod latch;
 pub mod mono;
 pub mod motion;
@@ -336,6 +337,7 @@ pub struct EventDetector {
     pointing: pointing::PointingDetector,
     composite: composite::CompositeDetector,
     mono: mono::MonoDetector,
+    human: human::HumanDetector,
 }
 
 impl EventDetector {
@@ -350,6 +352,7 @@ impl EventDetector {
             pointing: Default::default(),
             composite: Default::default(),
             mono: Default::default(),
+            human: Default::default(),
         })
     }
 
@@ -383,6 +386,7 @@ impl EventDetector {
             self.composite
                 .observe(&sensed, cfg, &self.motion, &self.touch, &mut drafts);
             self.mono.observe(moment.t, mono, cfg, &mut drafts);
+            self.human.observe(moment.human.as_ref(), &mut drafts);
         }
         for hand in &mut moment.hands {
             hand.touching = self.touch.touched_by(hand.id);

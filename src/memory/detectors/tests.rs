@@ -117,7 +117,12 @@ impl Script {
             h.last_seen = t;
             h.first_seen = *self.first_seen.entry(ThingKey::Hand(h.id)).or_insert(t);
         }
-        let mut moment = Moment { t, objects, hands };
+        let mut moment = Moment {
+            t,
+            objects,
+            hands,
+            human: None,
+        };
         let out = self.detector.observe(&mut moment, mono);
         self.drafts.extend(out.iter().cloned());
         self.last_moment = moment;
@@ -227,6 +232,7 @@ fn a_stale_sighting_counts_as_unseen() {
             t: SessionTime(frame_t(s.frame)),
             objects: vec![stale],
             hands: vec![],
+            human: None,
         };
         s.drafts.extend(s.detector.observe(&mut moment, &[]));
         s.frame += 1;
@@ -842,6 +848,7 @@ fn observe_at(
         t: SessionTime(frame_t(frame)),
         objects,
         hands,
+        human: None,
     };
     detector.observe(&mut moment, &[])
 }

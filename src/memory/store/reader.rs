@@ -429,5 +429,6 @@ fn thing_kind_name(kind: ThingKind) -> &'static str {
     match kind {
         ThingKind::Hand => "hand",
         ThingKind::Object => "object",
+        ThingKind::Human => "human",
     }
 }

@@ -551,6 +551,7 @@ fn scene(t: f64, hand_x: f64) -> Moment {
             first_seen: SessionTime(0.0),
             last_seen: SessionTime(t),
         }],
+        human: None,
     }
 }
 

@@ -4,12 +4,14 @@
 //! [`StageActor`](super::stage_shell::StageActor) shell; each is built anew (from what
 //! outlives it: models, the situation model, the store) when the supervisor restarts it.
 
+pub mod face;
 mod memory;
 mod objecter;
 mod segment;
 mod situation;
 mod stereo;
 
+pub use face::FaceStage;
 pub use memory::MemoryStage;
 pub use objecter::{ObjecterStage, Tracked};
 pub use segment::{SegmentStage, Segmented};

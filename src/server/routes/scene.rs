@@ -6,6 +6,7 @@ use crate::memory::store::wall_time;
 use crate::server::AppState;
 use crate::server::error::{ApiError, ApiPath, ApiQuery, ErrorBody};
 use crate::server::time::parse_time;
+use crate::situation::human::HumanState;
 use crate::situation::moment::{HandState, Moment, ObjectId, ObjectState};
 use axum::Json;
 use axum::extract::State;
@@ -27,6 +28,10 @@ pub struct Scene {
     /// The hands: tip, direction, inclination, moving or not, what each touches and
     /// points at.
     pub hands: Vec<HandState>,
+    /// The human across the table, once a face was seen this session: present or not,
+    /// head position (table frame), the side of the table they are on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub human: Option<HumanState>,
     /// The head now (live scenes of a running pipeline): the pose the latest frame was
     /// interpreted with, and whether it is the config's default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -72,6 +77,7 @@ impl Scene {
             source,
             objects: moment.objects.clone(),
             hands: moment.hands.clone(),
+            human: moment.human.clone(),
             head: match source {
                 SceneSource::Live => state.live().head.as_ref().map(|feed| feed.status()),
                 SceneSource::History => None,

@@ -58,6 +58,7 @@ use crate::geometry::Rig;
 use crate::head::HeadAt;
 use crate::situation::attributes::{name_colour, size_class};
 use crate::situation::config::SituationConfig;
+use crate::situation::human::{FaceSighting, HumanConfig, HumanTracker};
 use crate::situation::moment::{ColourName, HandState, Moment, ObjectState, Shape, SizeClass};
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8, TablePoint};
 use crate::vision::percept::{MonoSighting, StereoPercepts};
@@ -198,6 +199,8 @@ pub struct SituationModel {
     /// When each 2-D track was last part of a pair's percepts (in stereo, as a hand or
     /// seen by one eye): a track seen before began nothing new by its birth.
     reported_tracks: HashMap<(CameraId, u32), SessionTime>,
+    /// The human across the table, from the face stage's sightings.
+    human: HumanTracker,
 }
 
 impl SituationModel {
@@ -217,7 +220,21 @@ impl SituationModel {
             mono_since: HashMap::new(),
             claimed_tracks: HashSet::new(),
             reported_tracks: HashMap::new(),
+            human: HumanTracker::new(HumanConfig::default()),
         }
+    }
+
+    /// The same model with `[human]` settings (they should have passed
+    /// [`HumanConfig::validate`]).
+    pub fn with_human(mut self, config: HumanConfig) -> Self {
+        self.human = HumanTracker::new(config);
+        self
+    }
+
+    /// Takes one face sighting of the face stage (off the hot path, a few a second):
+    /// the human appears, moves or leaves in the next moment.
+    pub fn observe_faces(&mut self, sighting: &FaceSighting) {
+        self.human.observe(sighting);
     }
 
     /// Forgets the timeline (tracks, their times), keeping what a restart keeps.
@@ -231,7 +248,9 @@ impl SituationModel {
             next_object_id: self.next_object_id,
             next_hand_id: self.next_hand_id,
         };
+        let human = self.human.clone();
         *self = Self::new(self.rest_rig.clone(), self.config.clone());
+        self.human = human;
         self.resume(&past);
     }
 
@@ -280,6 +299,11 @@ impl SituationModel {
             .enumerate()
             .map(|(i, h)| self.measure_hand(i, h))
             .collect::<Result<Vec<_>, _>>()?;
+        // A skin region where the face stage found a face is that face, not a hand.
+        let hands: Vec<_> = hands
+            .into_iter()
+            .filter(|h| !self.human.is_face(TablePoint::from_na(h.tip), t))
+            .collect();
         let objects = percepts
             .objects
             .iter()
@@ -350,6 +374,7 @@ impl SituationModel {
             t: self.last_time.unwrap_or_default(),
             objects,
             hands,
+            human: self.human.state().cloned(),
         }
     }
 

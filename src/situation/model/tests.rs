@@ -899,3 +899,72 @@ fn an_object_whose_colour_name_flipped_as_it_left_takes_its_id_back() {
     assert_eq!(returned.id, carried, "{back:?}");
     assert_eq!(back.objects.len(), 2);
 }
+
+/// A face sighting of a head at `head` (the rig's projections as its boxes).
+fn face_sighting(t: SessionTime, head: TablePoint) -> crate::situation::human::FaceSighting {
+    let r = rig();
+    let face = |eye| {
+        let c = r.project(eye, head).unwrap();
+        crate::vision::face::FaceBox {
+            x: c.x - 30.0,
+            y: c.y - 30.0,
+            width: 60.0,
+            height: 60.0,
+            score: 5.0,
+        }
+    };
+    crate::situation::human::FaceSighting {
+        t,
+        left: vec![face(CameraId::Left)],
+        right: vec![face(CameraId::Right)],
+        head: Some(head),
+        rig: r,
+    }
+}
+
+#[test]
+fn a_skin_region_at_a_detected_face_is_not_a_hand() {
+    let mut m = model();
+    // A face low enough for the rest rig to see, as a seated human leaning in would be.
+    let head = TablePoint::new(0.05, 0.22, 0.28);
+    m.observe_faces(&face_sighting(at(0), head));
+    m.observe_faces(&face_sighting(at(5), head));
+    let chin = TablePoint::new(0.05, 0.21, 0.2);
+    let last = feed(
+        &mut m,
+        6..20,
+        &[],
+        &[hand(chin, Vector3::new(0.0, -1.0, -0.3))],
+    );
+    assert!(
+        last.hands.is_empty(),
+        "the face became a hand: {:?}",
+        last.hands
+    );
+    let human = last.human.expect("the human is in the model");
+    assert!(human.present);
+    assert!(human.head.distance(head).0 < 1e-9);
+    // A hand on the table, away from the face, is still a hand.
+    let on_table = TablePoint::new(0.0, 0.0, 0.03);
+    let last = feed(
+        &mut m,
+        20..30,
+        &[],
+        &[hand(on_table, Vector3::new(0.0, -1.0, 0.0))],
+    );
+    assert_eq!(last.hands.len(), 1);
+}
+
+#[test]
+fn without_a_face_the_same_skin_region_is_a_hand() {
+    let mut m = model();
+    let chin = TablePoint::new(0.05, 0.21, 0.2);
+    let last = feed(
+        &mut m,
+        0..10,
+        &[],
+        &[hand(chin, Vector3::new(0.0, -1.0, -0.3))],
+    );
+    assert_eq!(last.hands.len(), 1, "the rule needs a detected face");
+    assert!(last.human.is_none());
+}
