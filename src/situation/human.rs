@@ -26,8 +26,8 @@ pub struct HumanConfig {
     pub leave_after_s: f64,
     /// Capture-time seconds the human is kept while their head is out of view.
     pub out_of_view_hold_s: f64,
-    /// A hand percept within this distance of the face's head position is the face's
-    /// skin, not a hand, metres.
+    /// A hand (or object) percept within this distance of the face's head position is
+    /// the human's head (face, neck, hair), not a hand or a thing on the table, metres.
     pub face_exclusion_radius_m: f64,
     /// Weight of a new head position against the smoothed one (1 = no smoothing).
     pub smoothing: f64,
@@ -39,7 +39,7 @@ impl Default for HumanConfig {
             appear_sightings: 2,
             leave_after_s: 1.5,
             out_of_view_hold_s: 60.0,
-            face_exclusion_radius_m: 0.15,
+            face_exclusion_radius_m: 0.25,
             smoothing: 0.5,
         }
     }

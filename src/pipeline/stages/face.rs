@@ -165,6 +165,13 @@ impl FaceWorker {
             match self.look(&mut detector, &pair) {
                 Ok(sighting) => {
                     self.stats.record(started.elapsed());
+                    tracing::debug!(
+                        t = sighting.t.0,
+                        left = sighting.left.len(),
+                        right = sighting.right.len(),
+                        head = ?sighting.head,
+                        "faces looked for"
+                    );
                     self.situation
                         .lock()
                         .unwrap_or_else(|p| p.into_inner())

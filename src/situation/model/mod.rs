@@ -299,7 +299,8 @@ impl SituationModel {
             .enumerate()
             .map(|(i, h)| self.measure_hand(i, h))
             .collect::<Result<Vec<_>, _>>()?;
-        // A skin region where the face stage found a face is that face, not a hand.
+        // A skin region where the face stage found a face is that face (or its neck and
+        // hair), not a hand; nor is anything else there an object on the table.
         let hands: Vec<_> = hands
             .into_iter()
             .filter(|h| !self.human.is_face(TablePoint::from_na(h.tip), t))
@@ -310,6 +311,10 @@ impl SituationModel {
             .enumerate()
             .map(|(i, o)| self.measure_object(i, o))
             .collect::<Result<Vec<_>, _>>()?;
+        let objects: Vec<ObjectMeasurement> = objects
+            .into_iter()
+            .filter(|o| !self.human.is_face(TablePoint::from_na(o.centre), t))
+            .collect();
         self.last_time = Some(t);
         self.update_hands(t, &hands);
         let objects: Vec<ObjectMeasurement> =
