@@ -62,7 +62,9 @@ pub struct FaceConfig {
     /// the far side of the table is 60–80 px wide at 720×480; a larger minimum is cheaper.
     pub min_face_px: u32,
     /// The detector looks at the frame shrunk this many times (box average): a quarter
-    /// of the pixels at 2, for faces of at least 40 px.
+    /// of the pixels at 2, for faces of at least 40 px. 1 by default: shrunk, the
+    /// synthetic world's far-side face (about 55 px) scores too near the threshold to be
+    /// found two looks in a row.
     pub downscale: u32,
     /// The cascade's last-stage score a face must exceed (rustface's example uses 2.0).
     pub score_threshold: f64,
@@ -86,8 +88,8 @@ impl Default for FaceConfig {
         Self {
             enabled: true,
             rate_hz: 2.0,
-            min_face_px: 40,
-            downscale: 2,
+            min_face_px: 32,
+            downscale: 1,
             score_threshold: 2.0,
             pyramid_scale: 0.8,
             window_step_px: 4,
