@@ -101,6 +101,7 @@ fn moment() -> Moment {
             colour_confidence: 0.9,
             size: SizeClass::Medium,
             shape: Shape::Ball,
+            solid: Default::default(),
             presence: Presence::Occluded,
             moving: false,
             first_seen: SessionTime(0.0),

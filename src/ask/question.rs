@@ -429,7 +429,7 @@ pub fn shape_noun(shape: Shape) -> &'static str {
         Shape::Ball => "ball",
         Shape::Box => "box",
         Shape::Cylinder => "cylinder",
-        Shape::Unknown => "object",
+        Shape::Other | Shape::Unknown => "object",
     }
 }
 

@@ -157,8 +157,8 @@ fn superlative_key(
         }
     };
     match superlative {
-        Superlative::Largest => Box::new(|o| -o.radius.0),
-        Superlative::Smallest => Box::new(|o| o.radius.0),
+        Superlative::Largest => Box::new(|o| -o.size_m()),
+        Superlative::Smallest => Box::new(|o| o.size_m()),
         Superlative::Nearest { landmark } => Box::new(move |o| towards(landmark, o)),
         Superlative::Farthest { landmark } => Box::new(move |o| -towards(landmark, o)),
         Superlative::Outermost { side } => {

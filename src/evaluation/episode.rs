@@ -3,10 +3,11 @@
 //! Plain functions, no I/O.
 
 use crate::camera::synthetic::Scenario;
+use crate::camera::synthetic::scenario::SolidShape;
 use crate::camera::synthetic::truth::TruthEvent;
 use crate::memory::event::{Event, EventKind, ThingKind};
 use crate::simulation::{MATCH_WINDOW_S, NAME_RADIUS_M, event_target};
-use crate::situation::moment::{Moment, Presence};
+use crate::situation::moment::{Moment, Presence, Shape};
 use crate::units::{Seconds, TablePoint};
 use std::collections::BTreeMap;
 
@@ -78,8 +79,49 @@ pub struct EpisodeScore {
     pub tip_error_m: Vec<f64>,
     /// |detected size − true size| per matched object per moment, metres.
     pub size_error_m: Vec<f64>,
+    /// The voxel models against the scenario's solids (docs/EVALUATION.md, "Shapes").
+    pub shapes: ShapeCounts,
     /// What was missed and what was made up.
     pub findings: Findings,
+}
+
+/// The voxel models scored, per matched object per moment that has one.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ShapeCounts {
+    /// Matched objects with a voxel model.
+    pub scored: usize,
+    /// Of those, how many had the true shape class.
+    pub right: usize,
+    /// The largest |extent − true extent| over x, y, z of each, metres.
+    pub extent_error_m: Vec<f64>,
+    /// Moments whose largest matched true object is at least [`BIGGEST_MARGIN_M`]
+    /// bigger than the next, every matched object with a voxel model.
+    pub biggest_cases: usize,
+    /// Of those, how many the biggest by the model's size was the true biggest.
+    pub biggest_right: usize,
+}
+
+impl ShapeCounts {
+    /// Adds another's counts.
+    pub fn add(&mut self, other: &ShapeCounts) {
+        self.scored += other.scored;
+        self.right += other.right;
+        self.extent_error_m.extend(&other.extent_error_m);
+        self.biggest_cases += other.biggest_cases;
+        self.biggest_right += other.biggest_right;
+    }
+}
+
+/// "Which one is the biggest" is scored where the true sizes differ by this, metres.
+pub const BIGGEST_MARGIN_M: f64 = 0.015;
+
+/// The shape class of a scenario solid.
+fn true_shape(shape: SolidShape) -> Shape {
+    match shape {
+        SolidShape::Ball => Shape::Ball,
+        SolidShape::Box => Shape::Box,
+        SolidShape::Cylinder => Shape::Cylinder,
+    }
 }
 
 /// `kind thing@t`: the thing by its scenario name, `hand`, or `nothing` (no scenario
@@ -249,6 +291,9 @@ fn score_moments(scenario: &Scenario, moments: &[Moment], score: &mut EpisodeSco
             .collect();
         let sensed_centres: Vec<TablePoint> = sensed.iter().map(|o| o.position).collect();
         let true_centres: Vec<TablePoint> = state.objects.iter().map(|p| p.centre).collect();
+        // (true size, sensed size) of the matched objects with a voxel model.
+        let mut sizes: Vec<(f64, f64)> = Vec::new();
+        let mut all_modelled = true;
         for (d, k) in pair_nearest(&sensed_centres, &true_centres) {
             let (Some(o), Some(p), Some(object)) =
                 (sensed.get(d), state.objects.get(k), scenario.objects.get(k))
@@ -265,6 +310,32 @@ fn score_moments(scenario: &Scenario, moments: &[Moment], score: &mut EpisodeSco
             score
                 .size_error_m
                 .push((2.0 * o.radius.0 - object.size.0).abs());
+            // Every solid of the synthetic world is as tall and as deep as it is wide,
+            // and its boxes are axis-aligned: the true extent is its size three times.
+            match o.solid.extent_m {
+                Some(extent) => {
+                    let shapes = &mut score.shapes;
+                    shapes.scored += 1;
+                    shapes.right += usize::from(o.shape == true_shape(object.shape));
+                    shapes.extent_error_m.push(
+                        extent
+                            .iter()
+                            .map(|e| (e - object.size.0).abs())
+                            .fold(0.0, f64::max),
+                    );
+                    sizes.push((object.size.0, o.size_m()));
+                }
+                None => all_modelled = false,
+            }
+        }
+        if all_modelled && sizes.len() >= 2 {
+            let mut by_truth = sizes.clone();
+            by_truth.sort_by(|a, b| b.0.total_cmp(&a.0));
+            if by_truth[0].0 - by_truth[1].0 >= BIGGEST_MARGIN_M {
+                let sensed_biggest = sizes.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|s| s.0);
+                score.shapes.biggest_cases += 1;
+                score.shapes.biggest_right += usize::from(sensed_biggest == Some(by_truth[0].0));
+            }
         }
         for hand in &moment.hands {
             let nearest = state

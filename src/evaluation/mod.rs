@@ -233,6 +233,23 @@ impl Tally {
         sum.centre_error_m.extend(&score.centre_error_m);
         sum.tip_error_m.extend(&score.tip_error_m);
         sum.size_error_m.extend(&score.size_error_m);
+        sum.shapes.add(&score.shapes);
+    }
+
+    /// The voxel models' line: `shapes scored=N shape_accuracy=A extent_error_p95_m=E
+    /// biggest_right=B/M`.
+    pub fn shapes_line(&self) -> String {
+        let s = &self.sum.shapes;
+        let share = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
+        format!(
+            "shapes scored={} shape_accuracy={:.3} extent_error_p50_m={:.4} extent_error_p95_m={:.4} biggest_right={}/{}",
+            s.scored,
+            share(s.right, s.scored),
+            quantile(&Self::sorted(&s.extent_error_m), 0.5),
+            quantile(&Self::sorted(&s.extent_error_m), 0.95),
+            s.biggest_right,
+            s.biggest_cases
+        )
     }
 
     fn sorted(values: &[f64]) -> Vec<f64> {
@@ -394,6 +411,7 @@ impl Evaluation {
             quantile(&size, 0.5),
             quantile(&size, 0.95)
         );
+        let _ = writeln!(out, "{}\n", o.shapes_line());
         out.push_str("| group | episodes | precision (lowest kind) | recall (lowest kind) | timing p95 s | id-switch-free | phantom motion | spurious appear/disappear | centre p95 m | tip p95 m | size p95 m |\n");
         out.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
         for (name, tally) in &self.groups {

@@ -8,7 +8,8 @@ use super::live::{LiveView, live_channel};
 use super::pairing::PairTolerance;
 use super::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
 use super::stages::{
-    MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked,
+    HullJob, HullStage, MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage,
+    StereoStage, Tracked,
 };
 use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
@@ -114,6 +115,8 @@ pub mod names {
     pub const STEREO: &str = "stereo";
     /// The situation model.
     pub const SITUATION: &str = "situation";
+    /// The objects' voxel models (off the hot path).
+    pub const HULL: &str = "hull";
     /// The event detectors and the store.
     pub const MEMORY: &str = "memory";
     /// Capture to stored events: the whole pipeline.
@@ -169,6 +172,7 @@ impl Pipeline {
         view.head = Some(Arc::clone(&parts.head));
 
         let memory_in: Inlets<SituationUpdate> = Inlets::new(1);
+        let hull_in: Inlets<HullJob> = Inlets::new(1);
         let situation_in: Inlets<StereoPercepts> = Inlets::new(1);
         let stereo_in: Inlets<Tracked> = Inlets::new(2);
         let mut children = Vec::new();
@@ -201,10 +205,34 @@ impl Pipeline {
                 factory,
             ));
         }
+        let (shape_book, table_z) = {
+            let model = parts.situation.lock().unwrap_or_else(|p| p.into_inner());
+            (model.shape_book(), model.table_z())
+        };
+        view.shapes = Some(Arc::clone(&shape_book));
         {
-            let (model, out) = (Arc::clone(&parts.situation), memory_in.inlet(0));
-            let factory: StageFactory<SituationStage> =
-                Arc::new(move || Ok(SituationStage::new(Arc::clone(&model), out.clone())));
+            let factory: StageFactory<HullStage> =
+                Arc::new(move || Ok(HullStage::new(table_z, Arc::clone(&shape_book))));
+            children.push(stage_spec(
+                names::HULL.into(),
+                hull_in.clone(),
+                stats.stage(names::HULL),
+                factory,
+            ));
+        }
+        {
+            let (model, out, shapes) = (
+                Arc::clone(&parts.situation),
+                memory_in.inlet(0),
+                hull_in.inlet(0),
+            );
+            let factory: StageFactory<SituationStage> = Arc::new(move || {
+                Ok(SituationStage::new(
+                    Arc::clone(&model),
+                    out.clone(),
+                    shapes.clone(),
+                ))
+            });
             children.push(stage_spec(
                 names::SITUATION.into(),
                 situation_in.clone(),

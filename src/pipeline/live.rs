@@ -177,6 +177,9 @@ pub struct LiveView {
     /// The head's pose stream (`PUT /v1/head`, the stream's `head` message); `None`
     /// for a view with no pipeline behind it.
     pub head: Option<Arc<HeadFeed>>,
+    /// The objects' voxel models (`/v1/objects/{id}/shape`); `None` for a view with no
+    /// pipeline behind it.
+    pub shapes: Option<Arc<crate::situation::shape::ShapeBook>>,
 }
 
 /// The write side, held by the pipeline's last stages.
@@ -248,6 +251,7 @@ pub fn live_channel(
         store_path,
         capture,
         head: None,
+        shapes: None,
     };
     (feed, view)
 }

@@ -186,6 +186,7 @@ pub fn moment(t: f64) -> Moment {
             colour_confidence: 0.9,
             size: o.size,
             shape: o.shape,
+            solid: Default::default(),
             presence: Presence::Seen,
             moving: false,
             first_seen: SessionTime(0.0),

@@ -4,7 +4,7 @@
 //! (regenerate with `RIPLEY_BLESS=1 cargo test --test api_specs`).
 
 use super::AppState;
-use super::routes::{ask, events, head, health, imagine, query, scene, training, triggers};
+use super::routes::{ask, events, head, health, imagine, query, scene, shape, training, triggers};
 use super::stream;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
@@ -56,6 +56,7 @@ pub fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(scene::scene))
         .routes(routes!(scene::objects))
         .routes(routes!(scene::object))
+        .routes(routes!(shape::object_shape))
         .routes(routes!(events::events))
         .routes(routes!(events::event))
         .routes(routes!(ask::ask))

@@ -202,7 +202,7 @@ pub fn outline_width_factor(rig: &Rig, centre: TablePoint, size: Meters, shape: 
                 Vector3::new(h * angle.cos(), h * angle.sin(), z)
             })
             .collect(),
-        Shape::Ball | Shape::Unknown => return 1.0,
+        Shape::Ball | Shape::Other | Shape::Unknown => return 1.0,
     };
     let depth = rig.table_to_head(centre).z;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -629,6 +629,7 @@ mod tests {
             colour_confidence: 1.0,
             size: SizeClass::Medium,
             shape: Shape::Ball,
+            solid: Default::default(),
             presence: crate::situation::moment::Presence::Seen,
             moving: false,
             first_seen: crate::frame::SessionTime(0.0),

@@ -6,4 +6,5 @@ pub mod config;
 pub mod model;
 pub mod moment;
 pub mod objecter;
+pub mod shape;
 pub mod track;

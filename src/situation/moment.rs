@@ -2,6 +2,7 @@
 //! build the history; event detectors read them; the API serves them as the scene.
 
 use crate::frame::SessionTime;
+use crate::situation::shape::SolidMeasure;
 use crate::units::{Meters, Rgb8, TablePoint};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -118,13 +119,16 @@ impl SizeClass {
     }
 }
 
-/// A shape guess from the object's image outline.
+/// An object's shape: from its voxel model once it has one (src/situation/shape),
+/// before that a guess from its image outline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Shape {
     Ball,
     Box,
     Cylinder,
+    /// The voxel model fits none of the solids (src/situation/shape).
+    Other,
     Unknown,
 }
 
@@ -134,6 +138,7 @@ impl Shape {
             Shape::Ball => "ball",
             Shape::Box => "box",
             Shape::Cylinder => "cylinder",
+            Shape::Other => "other",
             Shape::Unknown => "unknown",
         }
     }
@@ -167,10 +172,21 @@ pub struct ObjectState {
     pub colour_confidence: f64,
     pub size: SizeClass,
     pub shape: Shape,
+    /// From the object's voxel model: extent, volume, size, and how sure `shape` is.
+    #[serde(flatten)]
+    pub solid: SolidMeasure,
     pub presence: Presence,
     pub moving: bool,
     pub first_seen: SessionTime,
     pub last_seen: SessionTime,
+}
+
+impl ObjectState {
+    /// Its size as the size words take it, metres: the voxel model's when it has one,
+    /// else the width its outlines give (twice the radius).
+    pub fn size_m(&self) -> f64 {
+        self.solid.size_m.unwrap_or(2.0 * self.radius.0)
+    }
 }
 
 /// One human hand of the situation model.

@@ -4,6 +4,7 @@
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
 use crate::head::HeadAt;
+use crate::situation::shape::silhouette::SilhouettePair;
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8};
 use crate::vision::region::Ellipse;
 use serde::{Deserialize, Serialize};
@@ -31,6 +32,10 @@ pub struct ObjectPercept {
     /// Capture time of the first frame either eye saw it (the earlier track's).
     #[serde(default)]
     pub first_seen: SessionTime,
+    /// Its regions in both eyes, shared with the segmenters' results (never copied):
+    /// what the hull stage carves. `None` where no segmentation came with the items.
+    #[serde(skip)]
+    pub silhouettes: Option<SilhouettePair>,
 }
 
 /// A hand matched across the eyes, ranged by its endpoint (seed 5.2, approximation 3).

@@ -443,6 +443,7 @@ impl StereoMatcher {
             bbox_fill: (bbox_fill(&l.region) + bbox_fill(&r.region)) / 2.0,
             match_cost: cost,
             first_seen: earliest(l.first_seen, r.first_seen),
+            silhouettes: None,
         })
     }
 

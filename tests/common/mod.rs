@@ -50,6 +50,7 @@ pub fn object(
         colour_confidence: 0.95,
         size,
         shape,
+        solid: Default::default(),
         presence: Presence::Seen,
         moving: false,
         first_seen: SessionTime(0.0),

@@ -25,6 +25,7 @@ fn ball(id: u32, at: [f64; 3]) -> ObjectState {
         colour_confidence: 0.9,
         size: SizeClass::Medium,
         shape: Shape::Ball,
+        solid: Default::default(),
         presence: Presence::Seen,
         moving: false,
         first_seen: SessionTime(0.0),

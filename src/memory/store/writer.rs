@@ -465,7 +465,8 @@ fn check_draft(draft: &EventDraft) -> Result<(), StoreError> {
 }
 
 /// Whether anything in `now` differs from `last` enough to keep: a thing came or went,
-/// moved beyond `tolerance_m`, or changed its state (presence, touch, pointing).
+/// moved beyond `tolerance_m`, or changed its state (presence, touch, pointing, the
+/// shape and size words).
 fn changed(last: &Moment, now: &Moment, tolerance_m: f64) -> bool {
     if last.objects.len() != now.objects.len() || last.hands.len() != now.hands.len() {
         return true;
@@ -475,6 +476,8 @@ fn changed(last: &Moment, now: &Moment, tolerance_m: f64) -> bool {
             l.position.distance(o.position).0 > tolerance_m
                 || l.presence != o.presence
                 || l.moving != o.moving
+                || l.shape != o.shape
+                || l.size != o.size
         })
     });
     let hands_changed = now.hands.iter().any(|h| {

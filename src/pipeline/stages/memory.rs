@@ -56,6 +56,7 @@ impl Stage for MemoryStage {
             mono,
             head,
             rig,
+            ..
         } = input.value;
         if head.uncertain {
             // The model did not take this pair in: no moment to detect events over.

@@ -4,12 +4,14 @@
 //! [`StageActor`](super::stage_shell::StageActor) shell; each is built anew (from what
 //! outlives it: models, the situation model, the store) when the supervisor restarts it.
 
+mod hull;
 mod memory;
 mod objecter;
 mod segment;
 mod situation;
 mod stereo;
 
+pub use hull::{HullJob, HullStage};
 pub use memory::MemoryStage;
 pub use objecter::{ObjecterStage, Tracked};
 pub use segment::{SegmentStage, Segmented};

@@ -10,7 +10,9 @@ use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::situation::config::ObjecterConfig;
 use crate::situation::objecter::{Objecter, without_hand_fringes};
 use crate::vision::endpoint::{EndpointConfig, hand_ends};
+use crate::vision::segmenter::Segmentation;
 use crate::vision::stereo::StereoInput;
+use std::sync::Arc;
 
 /// One eye's tracked items, ready for the stereo matcher.
 pub struct Tracked {
@@ -20,6 +22,9 @@ pub struct Tracked {
     pub t: SessionTime,
     /// The items seen in this frame, in track order.
     pub items: Vec<StereoInput>,
+    /// The frame's object segmentation, whose regions the object items' labels name:
+    /// the objects' silhouettes (shared, not copied).
+    pub objects: Option<Arc<Segmentation>>,
 }
 
 /// 2-D region permanence for one camera (seed 2: "objecter"), and each hand
@@ -116,7 +121,13 @@ impl Stage for ObjecterStage {
             },
         );
         let camera = self.camera;
-        self.out.offer(input.map(|_| Tracked { camera, t, items }));
+        let objects = Some(Arc::clone(&s.objects));
+        self.out.offer(input.map(|_| Tracked {
+            camera,
+            t,
+            items,
+            objects,
+        }));
         Ok(())
     }
 }

@@ -19,8 +19,8 @@ pub struct Segmented {
     pub frame: Frame,
     /// Its hand regions.
     pub hands: Segmentation,
-    /// Its object regions.
-    pub objects: Segmentation,
+    /// Its object regions (shared on to the hull stage as the objects' silhouettes).
+    pub objects: Arc<Segmentation>,
 }
 
 /// Segments each frame with the hand and the object model of its camera.
@@ -191,6 +191,7 @@ impl Stage for SegmentStage {
                 frame.pixels(),
             );
         }
+        let objects = Arc::new(objects);
         self.out.offer(input.map(|frame| Segmented {
             frame,
             hands,

@@ -1,5 +1,6 @@
 //! The situation stage: stereo percepts into the situation model.
 
+use super::hull::HullJob;
 use crate::pipeline::flow::Tagged;
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::situation::model::{SituationModel, SituationUpdate};
@@ -11,12 +12,19 @@ use std::sync::{Arc, Mutex};
 pub struct SituationStage {
     model: Arc<Mutex<SituationModel>>,
     out: Inlet<SituationUpdate>,
+    /// The hull stage's input: the objects' views with their silhouettes.
+    shapes: Inlet<HullJob>,
 }
 
 impl SituationStage {
-    /// A situation stage over the shared model, offering to `out`.
-    pub fn new(model: Arc<Mutex<SituationModel>>, out: Inlet<SituationUpdate>) -> Self {
-        Self { model, out }
+    /// A situation stage over the shared model, offering to `out` and the objects'
+    /// views to `shapes`.
+    pub fn new(
+        model: Arc<Mutex<SituationModel>>,
+        out: Inlet<SituationUpdate>,
+        shapes: Inlet<HullJob>,
+    ) -> Self {
+        Self { model, out, shapes }
     }
 }
 
@@ -29,7 +37,16 @@ impl Stage for SituationStage {
             model.update(&input.value)
         };
         match update {
-            Ok(update) => {
+            Ok(mut update) => {
+                if !update.head.uncertain {
+                    let job = HullJob {
+                        t: update.moment.t,
+                        rig: update.rig.clone(),
+                        views: std::mem::take(&mut update.shape_views),
+                        present: update.moment.objects.iter().map(|o| o.id).collect(),
+                    };
+                    self.shapes.offer(input.fork(job));
+                }
                 self.out.offer(input.fork(update));
                 Ok(())
             }

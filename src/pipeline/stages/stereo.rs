@@ -9,7 +9,9 @@ use crate::pipeline::live::CaptureFigures;
 use crate::pipeline::pairing::{PairTolerance, Pairer, Settled};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::pipeline::stats::StageStats;
+use crate::situation::shape::silhouette::{Silhouette, SilhouettePair};
 use crate::vision::percept::StereoPercepts;
+use crate::vision::segmenter::Segmentation;
 use crate::vision::stereo::StereoMatcher;
 use std::sync::Arc;
 
@@ -80,7 +82,9 @@ impl StereoStage {
         for pair in settled.pairs {
             metrics::histogram!(PAIR_SKEW_METRIC).record(pair.skew.0.abs());
             let paired = pair.left.join(pair.right, |l, r| {
-                matcher.match_pair(l.t, &l.items, &r.items)
+                let mut percepts = matcher.match_pair(l.t, &l.items, &r.items)?;
+                attach_silhouettes(&mut percepts, &l, &r);
+                Ok::<_, crate::vision::stereo::StereoError>(percepts)
             });
             let mut percepts = paired
                 .transpose()
@@ -94,6 +98,26 @@ impl StereoStage {
             self.out.offer(percepts);
         }
         Ok(())
+    }
+}
+
+/// Gives each object percept its regions in both eyes (the items it was matched from
+/// name them by label in their eye's segmentation).
+fn attach_silhouettes(percepts: &mut StereoPercepts, left: &Tracked, right: &Tracked) {
+    let (Some(left_objects), Some(right_objects)) = (&left.objects, &right.objects) else {
+        return;
+    };
+    let silhouette = |eye: &Tracked, objects: &Arc<Segmentation>, track: u32| {
+        let item = eye
+            .items
+            .iter()
+            .find(|i| i.track == track && i.hand.is_none())?;
+        Silhouette::new(Arc::clone(objects), item.region.label)
+    };
+    for object in &mut percepts.objects {
+        object.silhouettes = silhouette(left, left_objects, object.left_track)
+            .zip(silhouette(right, right_objects, object.right_track))
+            .map(|(left, right)| SilhouettePair { left, right });
     }
 }
 
@@ -130,6 +154,7 @@ mod tests {
             camera,
             t: SessionTime(t),
             items: Vec::new(),
+            objects: None,
         };
         Tagged::new(value, Instant::now(), None)
     }

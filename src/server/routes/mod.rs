@@ -9,5 +9,6 @@ pub mod health;
 pub mod imagine;
 pub mod query;
 pub mod scene;
+pub mod shape;
 pub mod training;
 pub mod triggers;

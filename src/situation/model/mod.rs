@@ -59,6 +59,7 @@ use crate::head::HeadAt;
 use crate::situation::attributes::{name_colour, size_class};
 use crate::situation::config::SituationConfig;
 use crate::situation::moment::{ColourName, HandState, Moment, ObjectState, Shape, SizeClass};
+use crate::situation::shape::{ShapeBook, ShapeView, SolidMeasure};
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8, TablePoint};
 use crate::vision::percept::{MonoSighting, StereoPercepts};
 use hands::ModelHand;
@@ -66,6 +67,7 @@ use identity::Remembered;
 use objects::{ModelObject, ObjectMeasurement};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
 
 /// Pairs at most this much older than the previous ones are out of order and refused;
 /// further back, the source restarted or its clock jumped, seconds.
@@ -162,6 +164,9 @@ pub struct SituationUpdate {
     pub moment: Moment,
     /// This pair's one-eye sightings.
     pub mono: Vec<MonoNotice>,
+    /// This pair's views of the model's confirmed objects with their silhouettes, for
+    /// the hull stage (src/situation/shape).
+    pub shape_views: Vec<ShapeView>,
 }
 
 /// What earlier sessions of the store leave to a new one (`Store::past_session`).
@@ -198,6 +203,9 @@ pub struct SituationModel {
     /// When each 2-D track was last part of a pair's percepts (in stereo, as a hand or
     /// seen by one eye): a track seen before began nothing new by its birth.
     reported_tracks: HashMap<(CameraId, u32), SessionTime>,
+    /// The objects' shapes from their voxel models (the hull stage writes them): the
+    /// shape and size words come from here once an object has one.
+    shapes: Arc<ShapeBook>,
 }
 
 impl SituationModel {
@@ -217,7 +225,19 @@ impl SituationModel {
             mono_since: HashMap::new(),
             claimed_tracks: HashSet::new(),
             reported_tracks: HashMap::new(),
+            shapes: Arc::default(),
         }
+    }
+
+    /// The table plane's height, table frame.
+    pub fn table_z(&self) -> Meters {
+        Meters(self.config.table_z_m)
+    }
+
+    /// The book of the objects' shapes this model reads (the hull stage writes it, the
+    /// API serves it).
+    pub fn shape_book(&self) -> Arc<ShapeBook> {
+        Arc::clone(&self.shapes)
     }
 
     /// Forgets the timeline (tracks, their times), keeping what a restart keeps.
@@ -231,7 +251,9 @@ impl SituationModel {
             next_object_id: self.next_object_id,
             next_hand_id: self.next_hand_id,
         };
+        let shapes = Arc::clone(&self.shapes);
         *self = Self::new(self.rest_rig.clone(), self.config.clone());
+        self.shapes = shapes;
         self.resume(&past);
     }
 
@@ -272,6 +294,7 @@ impl SituationModel {
                 rig: self.rig.clone(),
                 moment: self.moment(),
                 mono: Vec::new(),
+                shape_views: Vec::new(),
             });
         }
         let hands = percepts
@@ -290,7 +313,8 @@ impl SituationModel {
         self.update_hands(t, &hands);
         let objects: Vec<ObjectMeasurement> =
             objects.into_iter().map(|m| self.rest_on_table(m)).collect();
-        self.update_objects(t, &objects);
+        let taken = self.update_objects(t, &objects);
+        let shape_views = self.shape_views(percepts, &taken);
         let mono = self.mono_notices(percepts);
         self.claim_tracks(percepts);
         self.record_tracks(percepts);
@@ -299,7 +323,33 @@ impl SituationModel {
             rig: self.rig.clone(),
             moment: self.moment(),
             mono,
+            shape_views,
         })
+    }
+
+    /// The views of confirmed objects this pair gives the hull stage: each object a
+    /// percept with silhouettes went to (`taken`: percept index, object id, clear).
+    fn shape_views(
+        &self,
+        percepts: &StereoPercepts,
+        taken: &[(usize, crate::situation::moment::ObjectId, bool)],
+    ) -> Vec<ShapeView> {
+        taken
+            .iter()
+            .filter_map(|&(r, id, clear)| {
+                let silhouettes = percepts.objects.get(r)?.silhouettes.clone()?;
+                // An object that took a known id on entering this pair shows from the next.
+                let object = self.objects.iter().find(|o| o.id == id)?;
+                object.life.is_confirmed().then(|| ShapeView {
+                    id,
+                    silhouettes,
+                    centre: TablePoint::from_na(object.kinematics.position),
+                    radius: Meters(object.radius),
+                    clear,
+                    moving: object.kinematics.moving,
+                })
+            })
+            .collect()
     }
 
     /// The model now, as a moment at the last percepts' time.
@@ -311,7 +361,23 @@ impl SituationModel {
             .collect();
         let mut objects: Vec<ObjectState> = shown
             .iter()
-            .map(|o| ObjectState {
+            .map(|o| {
+                // The voxel model's shape and size once there is one; the outline's before.
+                let hull = self.shapes.get(o.id);
+                let (shape, solid) = match &hull {
+                    Some(h) => (h.shape, h.measure()),
+                    None => (
+                        o.shape.shape,
+                        SolidMeasure {
+                            shape_confidence: o.shape.confidence,
+                            ..SolidMeasure::default()
+                        },
+                    ),
+                };
+                let width = solid.size_m.unwrap_or(2.0 * o.radius);
+                (o, shape, solid, width)
+            })
+            .map(|(o, shape, solid, width)| ObjectState {
                 id: o.id,
                 position: TablePoint::from_na(o.kinematics.position),
                 velocity: o.kinematics.velocity.into(),
@@ -319,8 +385,9 @@ impl SituationModel {
                 mean_colour: o.mean_colour,
                 colour: o.colour.name,
                 colour_confidence: o.colour.confidence,
-                size: size_class(Meters(o.radius)),
-                shape: o.shape.shape,
+                size: size_class(Meters(width / 2.0)),
+                shape,
+                solid,
                 presence: o.presence,
                 moving: o.kinematics.moving,
                 first_seen: o.first_seen,

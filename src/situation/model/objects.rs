@@ -245,7 +245,15 @@ impl SituationModel {
             && !near.within_reach
     }
 
-    pub(super) fn update_objects(&mut self, t: SessionTime, measured: &[ObjectMeasurement]) {
+    /// Matches this pair's measurements to the model's objects and updates them;
+    /// returns, for each measurement that an object took, its index, that object's id
+    /// and whether the view is clear for the hull (whole in the image, no hand near,
+    /// not anchored).
+    pub(super) fn update_objects(
+        &mut self,
+        t: SessionTime,
+        measured: &[ObjectMeasurement],
+    ) -> Vec<(usize, ObjectId, bool)> {
         let rules = self.config.object_hysteresis();
         let eye = self.eye();
         let near: Vec<HandNear> = self
@@ -282,10 +290,17 @@ impl SituationModel {
         );
         let mut hit = vec![false; self.objects.len()];
         let mut entered = Vec::new();
+        let mut views = Vec::with_capacity(assignment.pairs.len());
         for &(r, c, _) in &assignment.pairs {
             let index = sensed[c];
             hit[index] = true;
             let m = &measured[r];
+            let hand_near = near[index].hides || near[index].within_reach;
+            views.push((
+                r,
+                self.objects[index].id,
+                m.whole_in_view && !hand_near && !anchored[index],
+            ));
             let config = &self.config;
             let object = &mut self.objects[index];
             if anchored[index] {
@@ -393,6 +408,7 @@ impl SituationModel {
         for id in entered {
             self.take_known_id(id);
         }
+        views
     }
 
     /// Whether a percept no object took is a piece of an anchored object's silhouette (a

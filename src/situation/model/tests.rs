@@ -47,6 +47,7 @@ fn ball(centre: TablePoint, radius: f64, colour: Rgb8, depth_error: f64) -> Obje
         bbox_fill: FRAC_PI_4,
         match_cost: 0.1,
         first_seen: SessionTime(0.0),
+        silhouettes: None,
     }
 }
 
