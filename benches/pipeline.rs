@@ -183,6 +183,24 @@ fn print_stages(stages: &[StageSnapshot]) {
     }
 }
 
+/// The hull stage's figures (the objects' voxel models, off the hot path): its own
+/// cost per stereo pair, beside capture-to-event.
+fn print_hull(stages: &[StageSnapshot]) {
+    let find = |name: &str| stages.iter().find(|s| s.stage == name);
+    use ripley::pipeline::assemble::names;
+    if let (Some(hull), Some(pipeline)) = (find(names::HULL), find(names::PIPELINE)) {
+        println!(
+            "hull (voxel carving and solid fits, off the hot path): {} pairs taken, {} dropped, p50 {:.3} ms, p99 {:.3} ms = {:.2}x capture-to-event p99 ({:.3} ms)",
+            hull.processed,
+            hull.dropped,
+            hull.latency_p50_ms,
+            hull.latency_p99_ms,
+            hull.latency_p99_ms / pipeline.latency_p99_ms.max(f64::EPSILON),
+            pipeline.latency_p99_ms
+        );
+    }
+}
+
 fn pipeline_stage(stages: &[StageSnapshot]) -> Option<&StageSnapshot> {
     stages
         .iter()
@@ -286,6 +304,7 @@ async fn throughput(config: &Config, held: &Held, pairs: u64, fps: f64, dir: &Pa
         events.load(Ordering::Relaxed)
     );
     print_stages(&stages);
+    print_hull(&stages);
     pipeline.shutdown().await.expect("the store commits");
     rate
 }
@@ -336,6 +355,7 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
         );
     }
     print_stages(&stages);
+    print_hull(&stages);
     pipeline.shutdown().await.expect("the store commits");
 }
 

@@ -87,6 +87,12 @@ test("the top view draws the situation model's objects", async () => {
   assert.ok(stages >= 1, "no stage figures shown");
 });
 
+test("the shapes panel draws the objects' voxel models", async () => {
+  await page.waitForFunction(
+    () => Number(document.querySelector("#shape-view").dataset.models) >= 1,
+    null, { timeout: FRAME_TIMEOUT_MS });
+});
+
 test("a touch event reaches the timeline", async () => {
   await page.waitForSelector('#events tr[data-kind="touch_start"]', { timeout: TOUCH_TIMEOUT_MS });
   const row = await page.textContent('#events tr[data-kind="touch_start"]');

@@ -270,7 +270,8 @@ function drawObject(ctx, tf, o, touched, pointed) {
   const lifted = o.position.z - o.radius > LIFTED_M ? ` ↑${(100 * (o.position.z - o.radius)).toFixed(0)}cm` : "";
   ctx.fillText(`${o.id} ${o.colour}${lifted}`, x + r + 5, y - 2);
   ctx.fillStyle = COLOURS.dim;
-  ctx.fillText(`${o.size} ${o.shape}${o.presence === "seen" ? "" : " · " + o.presence}`, x + r + 5, y + 10);
+  const extent = o.extent_m ? ` ${o.extent_m.map((e) => (100 * e).toFixed(1)).join("×")}cm` : "";
+  ctx.fillText(`${o.size} ${o.shape}${extent}${o.presence === "seen" ? "" : " · " + o.presence}`, x + r + 5, y + 10);
   ctx.restore();
 }
 
@@ -344,6 +345,7 @@ function drawTopView(moment) {
 // ---------------------------------------------------------------- state and figures
 
 let sessionNow = 0;
+let latestMoment = null;         // the shapes panel draws the voxel models of its objects
 
 function renderStats(stats) {
   const body = $("#stats tbody");
@@ -378,6 +380,7 @@ async function stateLoop() {
         const occluded = m.objects.filter((o) => o.presence === "occluded").length;
         $("#moment-summary").textContent = `${m.objects.length} objects (${occluded} occluded), ${m.hands.length} hands`;
         drawTopView(m);
+        latestMoment = m;
         renderStats(r.body.stats);
         drawStrip();
       }
@@ -695,7 +698,89 @@ $("#train-reset").addEventListener("click", async () => {
 $("#train-camera").addEventListener("change", trainStatus);
 $("#train-class").addEventListener("change", trainStatus);
 
+// ---------------------------------------------------------------- shapes in 3-D
+
+const SHAPE_POLL_MS = 1500;
+const SHAPES_SHOWN = 4;          // voxel models drawn side by side at most
+
+// The occupancy bits of /v1/objects/{id}/shape: voxel (i, j, k) has flat index
+// n = (k·ny + j)·nx + i and is set when bit n % 8 of byte n / 8 is (docs/ARCHITECTURE.md).
+function occupancy(voxels) {
+  const bytes = atob(voxels.occupancy);
+  const [nx, ny] = voxels.dims;
+  return (i, j, k) => {
+    const n = (k * ny + j) * nx + i;
+    return (bytes.charCodeAt(n >> 3) >> (n & 7)) & 1;
+  };
+}
+
+// One voxel model in an oblique view from the robot's side and above: far voxels first,
+// so nearer ones cover them; the top of each drawn lighter than its front.
+function drawVoxelModel(ctx, cx, cy, size, reply, colour) {
+  const v = reply.voxels;
+  const [nx, ny, nz] = v.dims;
+  const set = occupancy(v);
+  const cell = Math.max(1, Math.floor(size / (Math.max(nx, ny, nz) * 1.6)));
+  const depth = 0.5 * cell;      // how far up the screen a voxel one step farther sits
+  const ox = cx - (nx * cell) / 2 - (ny * depth) / 2, oy = cy + (nz * cell) / 2 - (ny * depth) / 4;
+  let drawn = 0;
+  for (let j = ny - 1; j >= 0; j--) {
+    for (let k = 0; k < nz; k++) {
+      for (let i = 0; i < nx; i++) {
+        if (!set(i, j, k)) continue;
+        const x = ox + i * cell + j * depth, y = oy - k * cell - j * depth / 2;
+        ctx.fillStyle = colour;
+        ctx.fillRect(x, y - cell, cell, cell);
+        if (!set(i, j, k + 1)) {
+          ctx.fillStyle = "rgba(255,255,255,0.35)";
+          ctx.fillRect(x, y - cell, cell, Math.max(1, cell / 3));
+        }
+        drawn++;
+      }
+    }
+  }
+  return drawn;
+}
+
+async function shapeLoop() {
+  const canvas = $("#shape-view");
+  const ctx = canvas.getContext("2d");
+  for (;;) {
+    const objects = (latestMoment ? latestMoment.objects : [])
+      .filter((o) => o.presence !== "imagined").slice(0, SHAPES_SHOWN);
+    const replies = await Promise.all(objects.map(async (o) => {
+      try {
+        const r = await fetchJson(`/v1/objects/${o.id}/shape`);
+        return r.ok ? { object: o, reply: r.body } : null;
+      } catch (_) { return null; }
+    }));
+    ctx.fillStyle = "#15191d";
+    ctx.fillRect(0, 0, canvas.width, canvas.height);
+    const shown = replies.filter(Boolean);
+    const tile = canvas.width / SHAPES_SHOWN;
+    ctx.font = "11px DejaVu Sans Mono, monospace";
+    shown.forEach(({ object, reply }, n) => {
+      const cx = tile * (n + 0.5);
+      drawVoxelModel(ctx, cx, canvas.height / 2 - 8, tile, reply, hex(object.mean_colour));
+      ctx.fillStyle = COLOURS.text;
+      ctx.textAlign = "center";
+      ctx.fillText(`${object.id} ${reply.shape} ${fmt(reply.shape_confidence)}`, cx, canvas.height - 22);
+      ctx.fillStyle = COLOURS.dim;
+      const cm = reply.extent_m.map((e) => (100 * e).toFixed(1)).join("×");
+      ctx.fillText(`${cm} cm · ${fmt(reply.volume_m3 * 1e6, 0)} cm³ · ${reply.views} views`, cx, canvas.height - 8);
+      ctx.textAlign = "left";
+    });
+    if (!shown.length) {
+      ctx.fillStyle = COLOURS.dim;
+      ctx.fillText("no voxel model yet: objects need a clear view while they stand still", 12, canvas.height / 2);
+    }
+    canvas.dataset.models = String(shown.length);
+    await sleep(SHAPE_POLL_MS);
+  }
+}
+
 trainStatus();
+shapeLoop();
 cameraLoop("left");
 cameraLoop("right");
 stateLoop();

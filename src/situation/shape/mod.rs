@@ -115,17 +115,16 @@ pub struct ObjectShape {
     pub voxels: VoxelGrid,
     /// Views carved into it.
     pub views: u16,
+    /// What the moment shows of it, measured once when it is made (the situation model
+    /// reads it every pair, on the hot path).
+    measure: SolidMeasure,
 }
 
 impl ObjectShape {
-    /// What the moment shows of it.
+    /// What the moment shows of it: the voxel model's extent and volume, the solid's
+    /// size, the confidence.
     pub fn measure(&self) -> SolidMeasure {
-        SolidMeasure {
-            extent_m: Some(self.voxels.extent()),
-            volume_m3: Some(self.voxels.volume()),
-            size_m: self.solid.map(|s| s.size()),
-            shape_confidence: self.confidence,
-        }
+        self.measure
     }
 }
 
@@ -289,6 +288,12 @@ impl Standing {
             Some(s) => self.hull.grid(|p| s.contains(p)),
             None => self.hull.grid(|_| true),
         };
+        let measure = SolidMeasure {
+            extent_m: Some(voxels.extent()),
+            volume_m3: Some(voxels.volume()),
+            size_m: solid.map(|s| s.size()),
+            shape_confidence: confidence,
+        };
         ObjectShape {
             t,
             shape,
@@ -297,6 +302,7 @@ impl Standing {
             agreement,
             voxels,
             views,
+            measure,
         }
     }
 }
