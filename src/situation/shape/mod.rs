@@ -197,7 +197,7 @@ impl ShapeEstimator {
             self.standings.remove(&view.id);
             return None;
         }
-        if !view.clear || !(view.radius.0.is_finite() && view.radius.0 > 0.0) {
+        if !(view.clear && view.radius.0.is_finite() && view.radius.0 > 0.0) {
             return None;
         }
         let moved = self
