@@ -7,4 +7,5 @@ pub mod human;
 pub mod model;
 pub mod moment;
 pub mod objecter;
+pub mod shape;
 pub mod track;

@@ -3,6 +3,7 @@
 
 use crate::frame::SessionTime;
 use crate::situation::human::HumanState;
+use crate::situation::shape::SolidMeasure;
 use crate::units::{Meters, Rgb8, TablePoint};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -119,13 +120,16 @@ impl SizeClass {
     }
 }
 
-/// A shape guess from the object's image outline.
+/// An object's shape: from its voxel model once it has one (src/situation/shape),
+/// before that a guess from its image outline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Shape {
     Ball,
     Box,
     Cylinder,
+    /// The voxel model fits none of the solids (src/situation/shape).
+    Other,
     Unknown,
 }
 
@@ -135,6 +139,7 @@ impl Shape {
             Shape::Ball => "ball",
             Shape::Box => "box",
             Shape::Cylinder => "cylinder",
+            Shape::Other => "other",
             Shape::Unknown => "unknown",
         }
     }
@@ -168,10 +173,21 @@ pub struct ObjectState {
     pub colour_confidence: f64,
     pub size: SizeClass,
     pub shape: Shape,
+    /// From the object's voxel model: extent, volume, size, and how sure `shape` is.
+    #[serde(flatten)]
+    pub solid: SolidMeasure,
     pub presence: Presence,
     pub moving: bool,
     pub first_seen: SessionTime,
     pub last_seen: SessionTime,
+}
+
+impl ObjectState {
+    /// Its size as the size words take it, metres: the voxel model's when it has one,
+    /// else the width its outlines give (twice the radius).
+    pub fn size_m(&self) -> f64 {
+        self.solid.size_m.unwrap_or(2.0 * self.radius.0)
+    }
 }
 
 /// One human hand of the situation model.
