@@ -134,8 +134,9 @@ const BUILT_IN: &str = "<built-in defaults>";
 impl Config {
     /// The keys that hold file-system paths: relative values in a config file are
     /// taken from the file's folder.
-    pub const PATH_KEYS: [&'static str; 7] = [
+    pub const PATH_KEYS: [&'static str; 8] = [
         "models.dir",
+        "rig.calibration",
         "cameras.synthetic.scenario",
         "cameras.replay.dir",
         "cameras.replay.mcap",
@@ -403,7 +404,7 @@ mod tests {
         let text = "[models]\ndir = \"m\"\n[cameras]\nsource = \"replay\"\n\
                     [cameras.synthetic]\nscenario = \"s.toml\"\n[cameras.replay]\ndir = \"r\"\n\
                     [cameras.v4l.left]\ndevice = \"l\"\n[cameras.v4l.right]\ndevice = \"d\"\n\
-                    [storage]\ndata_dir = \"data\"\n";
+                    [storage]\ndata_dir = \"data\"\n[rig]\ncalibration = \"stereo.toml\"\n";
         let c = Config::parse(Path::new("/srv/ripley/ripley.toml"), text, Vec::new()).unwrap();
         let at = |name: &str| PathBuf::from("/srv/ripley").join(name);
         assert_eq!(c.models.dir, Some(at("m")));
@@ -412,6 +413,7 @@ mod tests {
         assert_eq!(c.cameras.v4l.left.device, at("l"));
         assert_eq!(c.cameras.v4l.right.device, at("d"));
         assert_eq!(c.storage.data_dir, at("data"));
+        assert_eq!(c.rig.calibration, Some(at("stereo.toml")));
         // From the environment: relative to the working directory.
         let env = vec![("RIPLEY__MODELS__DIR".to_string(), "mine".to_string())];
         let c = Config::parse(Path::new("/srv/ripley/ripley.toml"), text, env).unwrap();

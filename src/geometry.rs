@@ -1,16 +1,30 @@
-//! The stereo head: two identical pinhole cameras with parallel optical axes,
-//! `baseline` apart along the head's x axis, and the head's pose above the table.
+//! The stereo head: two cameras `baseline` apart along the head's x axis, and the
+//! head's pose above the table.
 //!
 //! Conventions (see `units`): the head frame is the virtual middle eye; the left eye
-//! sits at head x = −baseline/2, the right eye at +baseline/2. Both eyes share the
-//! head's orientation, so a point at head depth `z` has disparity
+//! sits at head x = −baseline/2, the right eye at +baseline/2. Stereo works in the
+//! *rectified* view: two identical pinholes ([`Rig::intrinsics`]) with the head's
+//! orientation, so a point at head depth `z` has disparity
 //! `x_left − x_right = f·baseline / z` pixels (positive; negative is impossible, which
-//! is why the stereo matcher punishes it).
+//! is why the stereo matcher punishes it) and lies on one row in both eyes.
+//!
+//! The *ideal* rig of `[rig]` is that view itself: its images are rectified. A
+//! *calibrated* rig (`crate::calibration`) has real lenses ([`EyeLens`]: unequal focal
+//! lengths, `plumb_bob` distortion, each eye turned a little from the head's axes;
+//! the head frame is then the pair's rectified frame). Its images are not rectified:
+//! [`Rig::rectify`] takes an image point to the rectified view, and [`Rig::project`],
+//! [`Rig::project_head`] and [`Rig::pixel_ray`] always speak of the image as the
+//! camera delivers it.
 
 use crate::frame::CameraId;
+use crate::lens::Lens;
 use crate::units::{HeadPoint, Meters, PixelPoint, TablePoint};
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
+};
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Errors in a rig description.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -36,6 +50,12 @@ pub struct RigConfig {
     pub head_position: [f64; 3],
     /// The table point the head looks at, metres (each coordinate within ±100).
     pub look_at: [f64; 3],
+    /// A calibration file (`ripley calibrate`; relative to the config file's folder).
+    /// Set, stereo ranges through its lenses, R, T and (when the file has
+    /// one) its table pose instead of `baseline_m`, `hfov_deg` and, with a table
+    /// pose, `head_position` and `look_at`. Unset: the ideal rig of these keys.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<PathBuf>,
 }
 
 impl Default for RigConfig {
@@ -51,6 +71,7 @@ impl Default for RigConfig {
             height: 480,
             head_position: [0.0, -0.35, 0.70],
             look_at: [0.0, 0.10, 0.0],
+            calibration: None,
         }
     }
 }
@@ -93,13 +114,49 @@ impl Intrinsics {
     }
 }
 
-/// The calibrated stereo head.
+/// One eye of a rig with real lenses: its lens, and how it is turned in the head.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EyeLens {
+    pub lens: Lens,
+    /// Eye frame (OpenCV's: x right, y down, z forward) → head frame; for a calibrated
+    /// pair the rectification rotation.
+    pub to_head: Rotation3<f64>,
+}
+
+/// Where a rig's geometry came from: what `/v1/health` and the dashboard show.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RigOrigin {
+    /// `[rig]`'s ideal pinholes.
+    Ideal,
+    /// A calibration file and its stereo reprojection RMS.
+    Calibrated { file: String, rms_px: f64 },
+    /// A scenario's rendered, non-ideal rig (the synthetic world's truth).
+    Scenario { name: String },
+}
+
+impl std::fmt::Display for RigOrigin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Ideal => write!(f, "ideal rig from [rig]"),
+            Self::Calibrated { file, rms_px } => {
+                write!(f, "calibrated: {file}, rms {rms_px:.3} px")
+            }
+            Self::Scenario { name } => write!(f, "scenario rig: {name}"),
+        }
+    }
+}
+
+/// The stereo head.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rig {
+    /// The rectified pinhole both eyes share in stereo (for the ideal rig, the image's own).
     pub intrinsics: Intrinsics,
     pub baseline: Meters,
     /// Head frame → table frame.
     head_to_table: Isometry3<f64>,
+    /// Real lenses, left then right; `None`: the ideal rig, whose images are rectified.
+    lenses: Option<Arc<[EyeLens; 2]>>,
+    origin: RigOrigin,
 }
 
 /// How far from the table centre a rig point may be, metres: beyond it a table-top rig
@@ -157,7 +214,72 @@ impl Rig {
             intrinsics: Intrinsics::from_hfov(c.width, c.height, c.hfov_deg.to_radians()),
             baseline: Meters(c.baseline_m),
             head_to_table,
+            lenses: None,
+            origin: RigOrigin::Ideal,
         })
+    }
+
+    /// A rig with real lenses: `rectified` is the pinhole stereo works in, the eyes
+    /// sit `baseline` apart on the head's x axis, and each eye's lens and turn in the
+    /// head are `eyes` (left, right).
+    pub fn with_lenses(
+        rectified: Intrinsics,
+        baseline: Meters,
+        head_to_table: Isometry3<f64>,
+        eyes: [EyeLens; 2],
+        origin: RigOrigin,
+    ) -> Rig {
+        Rig {
+            intrinsics: rectified,
+            baseline,
+            head_to_table,
+            lenses: Some(Arc::new(eyes)),
+            origin,
+        }
+    }
+
+    /// Where the geometry came from.
+    pub fn origin(&self) -> &RigOrigin {
+        &self.origin
+    }
+
+    /// An eye's lens and turn; `None` for the ideal rig.
+    pub fn eye_lens(&self, camera: CameraId) -> Option<&EyeLens> {
+        self.lenses.as_deref().map(|eyes| match camera {
+            CameraId::Left => &eyes[0],
+            CameraId::Right => &eyes[1],
+        })
+    }
+
+    /// Where an image point of `camera` lies in the rectified view (undistorted, turned
+    /// to the head's axes, through [`Rig::intrinsics`]): the ideal rig's points are
+    /// already there. `None` when the lens model cannot invert the point or its ray
+    /// turns away from the head's forward direction.
+    pub fn rectify(&self, camera: CameraId, image: PixelPoint) -> Option<PixelPoint> {
+        let Some(eye) = self.eye_lens(camera) else {
+            return Some(image);
+        };
+        let n = eye.lens.to_normalised(image)?;
+        let dir = eye.to_head * Vector3::new(n.x, n.y, 1.0);
+        self.project_rectified_direction(dir)
+    }
+
+    /// A head-frame direction from an eye, in the rectified view.
+    fn project_rectified_direction(&self, dir: Vector3<f64>) -> Option<PixelPoint> {
+        if dir.z <= 1e-9 {
+            return None;
+        }
+        let k = &self.intrinsics;
+        Some(PixelPoint::new(
+            k.cx + k.focal_px * dir.x / dir.z,
+            k.cy + k.focal_px * dir.y / dir.z,
+        ))
+    }
+
+    /// Projects a head-frame point into one eye's rectified view. `None` when the point
+    /// is not in front of the eye.
+    pub fn project_rectified(&self, camera: CameraId, p: HeadPoint) -> Option<PixelPoint> {
+        self.project_rectified_direction(Vector3::new(p.x - self.eye_offset(camera), p.y, p.z))
     }
 
     /// The head frame → table frame transform (the head's pose).
@@ -200,17 +322,20 @@ impl Rig {
         self.head_to_table(HeadPoint::new(self.eye_offset(camera), 0.0, 0.0))
     }
 
-    /// Projects a head-frame point into one eye. `None` when the point is not in front of the eye.
+    /// Projects a head-frame point into one eye's image (through its lens, for a rig
+    /// that has them). `None` when the point is not in front of the eye.
     pub fn project_head(&self, camera: CameraId, p: HeadPoint) -> Option<PixelPoint> {
-        if p.z <= 1e-9 {
+        let Some(eye) = self.eye_lens(camera) else {
+            return self.project_rectified(camera, p);
+        };
+        let in_eye = eye.to_head.inverse() * Vector3::new(p.x - self.eye_offset(camera), p.y, p.z);
+        if in_eye.z <= 1e-9 {
             return None;
         }
-        let k = &self.intrinsics;
-        let x = p.x - self.eye_offset(camera);
-        Some(PixelPoint::new(
-            k.cx + k.focal_px * x / p.z,
-            k.cy + k.focal_px * p.y / p.z,
-        ))
+        Some(
+            eye.lens
+                .to_pixel(Vector2::new(in_eye.x / in_eye.z, in_eye.y / in_eye.z)),
+        )
     }
 
     /// Projects a table point into one eye (it may fall outside the image).
@@ -218,13 +343,27 @@ impl Rig {
         self.project_head(camera, self.table_to_head(p))
     }
 
-    /// The viewing ray of a pixel: its origin (the eye) and unit direction, both in the
-    /// table frame.
+    /// The viewing ray of an image pixel: its origin (the eye) and unit direction, both
+    /// in the table frame. Through a lens, a pixel beyond the region its distortion
+    /// model inverts (a strong barrel's folded rim) keeps its distorted direction.
     pub fn pixel_ray(&self, camera: CameraId, px: PixelPoint) -> (TablePoint, Vector3<f64>) {
-        let k = &self.intrinsics;
-        let dir_head =
-            Vector3::new((px.x - k.cx) / k.focal_px, (px.y - k.cy) / k.focal_px, 1.0).normalize();
-        (self.eye_position(camera), self.head_dir_to_table(dir_head))
+        let dir_head = match self.eye_lens(camera) {
+            None => {
+                let k = &self.intrinsics;
+                Vector3::new((px.x - k.cx) / k.focal_px, (px.y - k.cy) / k.focal_px, 1.0)
+            }
+            Some(eye) => {
+                let n = eye
+                    .lens
+                    .to_normalised(px)
+                    .unwrap_or_else(|| eye.lens.distorted_normalised(px));
+                eye.to_head * Vector3::new(n.x, n.y, 1.0)
+            }
+        };
+        (
+            self.eye_position(camera),
+            self.head_dir_to_table(dir_head.normalize()),
+        )
     }
 }
 

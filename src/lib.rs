@@ -29,6 +29,7 @@ pub mod evaluation;
 pub mod frame;
 pub mod geometry;
 pub mod head;
+pub mod lens;
 pub mod memory;
 pub mod pipeline;
 pub mod runtime;

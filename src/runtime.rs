@@ -4,6 +4,7 @@
 //! the same actors and code paths; [`source_factory`] is the one place cameras are
 //! opened (`ripley record` too).
 
+use crate::calibration::{CalibrationError, configured_rig};
 use crate::camera::clock::SessionClock;
 use crate::camera::config::{CameraConfig, SourceKind, check_recorded_rig};
 use crate::camera::mcap::reader::TopicChoice;
@@ -43,6 +44,9 @@ pub enum RuntimeError {
     /// The rig description is unusable.
     #[error("rig: {0}")]
     Rig(#[from] RigError),
+    /// `rig.calibration` names a file that cannot be read or describes no usable rig.
+    #[error("rig.calibration: {0}")]
+    Calibration(#[from] CalibrationError),
     /// The stereo matcher's settings are unusable.
     #[error("stereo: {0}")]
     Stereo(#[from] StereoError),
@@ -95,15 +99,22 @@ pub fn source_factory(
     flow: FlowMode,
     clock: SessionClock,
 ) -> Result<SourceFactory, RuntimeError> {
-    let head = Arc::new(HeadFeed::from_config(
-        Rig::from_config(&config.rig)?,
-        &config.head,
-    ));
+    let head = Arc::new(HeadFeed::from_config(pipeline_rig(config)?, &config.head));
     source_factory_with_head(config, flow, clock, head)
 }
 
-/// [`source_factory`] whose synthetic world turns its head on `head`'s mount and
+/// The rig the pipeline ranges with: `[rig]`'s ideal one, or the one its
+/// `calibration` file describes (see [`configured_rig`]).
+pub fn pipeline_rig(config: &Config) -> Result<Rig, RuntimeError> {
+    let rig = configured_rig(&config.rig)?;
+    tracing::info!(rig = %rig.origin(), "stereo rig");
+    Ok(rig)
+}
+
+/// [`source_factory`] whose synthetic world turns its head about `head`'s neck and
 /// writes its scripted poses (`[[head]]`) into `head`, as a motor controller would.
+/// The world is rendered through `[rig]`'s ideal rig: the physical truth, which a
+/// calibration file only estimates.
 pub fn source_factory_with_head(
     config: &Config,
     flow: FlowMode,
@@ -246,17 +257,15 @@ pub async fn start_with_models(
     options: RunOptions,
     models: &ModelsLocation,
 ) -> Result<Pipeline, RuntimeError> {
-    let head = Arc::new(HeadFeed::from_config(
-        Rig::from_config(&config.rig)?,
-        &config.head,
-    ));
+    let rig = pipeline_rig(config)?;
+    let head = Arc::new(HeadFeed::from_config(rig.clone(), &config.head));
     let open_source = source_factory_with_head(
         config,
         options.flow,
         SessionClock::start_now(),
         Arc::clone(&head),
     )?;
-    launch(config, options, open_source, models, head).await
+    launch(config, options, open_source, models, rig, head).await
 }
 
 /// [`start`] with the frames coming from `open_source` instead of the configured
@@ -267,15 +276,14 @@ pub async fn start_with_source(
     options: RunOptions,
     open_source: SourceFactory,
 ) -> Result<Pipeline, RuntimeError> {
-    let head = Arc::new(HeadFeed::from_config(
-        Rig::from_config(&config.rig)?,
-        &config.head,
-    ));
+    let rig = pipeline_rig(config)?;
+    let head = Arc::new(HeadFeed::from_config(rig.clone(), &config.head));
     launch(
         config,
         options,
         open_source,
         &locate_config_models(config)?,
+        rig,
         head,
     )
     .await
@@ -286,10 +294,10 @@ async fn launch(
     options: RunOptions,
     open_source: SourceFactory,
     models: &ModelsLocation,
+    rig: Rig,
     head: Arc<HeadFeed>,
 ) -> Result<Pipeline, RuntimeError> {
     tracing::info!(models = %models, "colour models");
-    let rig = Rig::from_config(&config.rig)?;
     let models = load_models(models)?;
     let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone())?;
     // The store is opened last: it writes the session row, so a start refused for

@@ -66,6 +66,11 @@ impl PixelPoint {
     pub const fn new(x: f64, y: f64) -> Self {
         Self { x, y }
     }
+
+    /// The distance to another point, pixels.
+    pub fn distance(self, o: Self) -> f64 {
+        (self.x - o.x).hypot(self.y - o.y)
+    }
 }
 
 macro_rules! point3 {

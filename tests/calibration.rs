@@ -45,6 +45,105 @@ fn without_the_feature_the_command_names_how_to_get_it() {
     }
 }
 
+/// `ripley simulate` with `[rig] calibration` naming `calibration`; its output.
+fn simulate_with_calibration(dir: &std::path::Path, calibration: &str) -> std::process::Output {
+    let file = dir.join("stereo.toml");
+    std::fs::write(&file, calibration).unwrap();
+    let config = dir.join("ripley.toml");
+    std::fs::write(&config, "[rig]\ncalibration = \"stereo.toml\"\n").unwrap();
+    ripley()
+        .arg("simulate")
+        .arg("--config")
+        .arg(&config)
+        .args(["--scenario", "config/scenarios/touch.toml"])
+        .arg("--db")
+        .arg(dir.join("run.sqlite3"))
+        .arg("--events-out")
+        .arg(dir.join("events.jsonl"))
+        .output()
+        .unwrap()
+}
+
+/// A calibration of the default rig's 720×480 eyes (an ideal pair, written as
+/// `ripley calibrate` writes it).
+fn default_rig_calibration() -> ripley::calibration::Calibration {
+    use ripley::calibration::{Board, Calibration, EyeCalibration, FORMAT, StereoExtrinsics};
+    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let eye = |tx: f64| EyeCalibration {
+        fx: 469.1,
+        fy: 469.1,
+        cx: 359.5,
+        cy: 239.5,
+        distortion: [0.0; 5],
+        rms_px: 0.1,
+        rectification: identity,
+        projection: [
+            [469.1, 0.0, 359.5, tx],
+            [0.0, 469.1, 239.5, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+        ],
+    };
+    Calibration {
+        format: FORMAT.into(),
+        image_width: 720,
+        image_height: 480,
+        board: Board {
+            columns: 9,
+            rows: 6,
+            square_m: 0.025,
+        },
+        pairs: 10,
+        left: eye(0.0),
+        right: eye(-469.1 * 0.12),
+        stereo: StereoExtrinsics {
+            rotation: identity,
+            translation_m: [-0.12, 0.0, 0.0],
+            rms_px: 0.25,
+        },
+        table: None,
+    }
+}
+
+/// A calibration file that cannot be read, is damaged, or is of another image size
+/// stops the start, naming the file and what is wrong; a good one runs.
+#[test]
+fn the_pipeline_refuses_a_bad_calibration_file_naming_the_problem() {
+    let good = default_rig_calibration().to_toml().unwrap();
+    let cases = [
+        (
+            "format = \"ripley-calibration-1\"\n".to_string(),
+            "missing field",
+        ),
+        (
+            good.replace("image_width = 720", "image_width = 640"),
+            "640x480",
+        ),
+        (
+            good.replacen("[1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0]", 1),
+            "rectification",
+        ),
+        (good.replace("fy = 469.1", "fy = 0.0"), "left.fy"),
+    ];
+    for (text, needle) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let out = simulate_with_calibration(dir.path(), &text);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{needle}: started with a bad file");
+        assert!(
+            stderr.contains("rig.calibration") && stderr.contains("stereo.toml"),
+            "{needle}: the error names neither key nor file: {stderr}"
+        );
+        assert!(stderr.contains(needle), "{needle} not in {stderr}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = simulate_with_calibration(dir.path(), &good);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "a good calibration file refused: {stderr}"
+    );
+}
+
 #[cfg(feature = "opencv")]
 mod with_opencv {
     use super::common::requirements::{require_python_modules, require_shared};

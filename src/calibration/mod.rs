@@ -22,8 +22,10 @@ pub mod solve;
 pub mod table;
 
 use crate::frame::CameraId;
+use crate::geometry::{EyeLens, Intrinsics, Rig, RigConfig, RigOrigin};
+use crate::lens::{Lens, PlumbBob};
 use crate::units::Meters;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -39,6 +41,10 @@ const ROTATION_TOLERANCE: f64 = 1e-6;
 const HEAD_CONSISTENCY_M: f64 = 1e-6;
 /// How far from the table (an extent that is not a table-top rig) a head may be, metres.
 const MAX_REACH_M: f64 = 100.0;
+/// How far the rectified eyes may be from parallel (max entry of |R2·R·R1ᵀ − I|), and
+/// the baseline from the rectified x axis (its y, z over its length): OpenCV's
+/// `stereoRectify` makes both exact to rounding, so more is a file mixed or edited.
+const RECTIFICATION_TOLERANCE: f64 = 1e-6;
 
 /// Errors loading, validating or writing a calibration.
 #[derive(Debug, thiserror::Error)]
@@ -58,6 +64,8 @@ pub enum CalibrationError {
     Failed(String),
     #[error("calibration: OpenCV: {0}")]
     OpenCv(String),
+    #[error(transparent)]
+    Rig(#[from] crate::geometry::RigError),
 }
 
 impl CalibrationError {
@@ -389,10 +397,115 @@ impl Calibration {
             ));
         }
         validate_rms("stereo.rms_px", self.stereo.rms_px)?;
+        self.validate_rectification()?;
         if let Some(table) = &self.table {
             self.validate_table(table)?;
         }
         Ok(())
+    }
+
+    /// The rectification must be the pair's: both eyes turned parallel, the baseline
+    /// along the rectified x axis, the rectified pinhole a real one. Stereo ranges in it.
+    fn validate_rectification(&self) -> Result<(), CalibrationError> {
+        let r1 = matrix_from_rows(&self.left.rectification);
+        let r2 = matrix_from_rows(&self.right.rectification);
+        let off = (r2 * self.stereo.rotation_matrix() * r1.transpose() - Matrix3::identity())
+            .abs()
+            .max();
+        if off > RECTIFICATION_TOLERANCE {
+            return Err(CalibrationError::invalid(
+                "left.rectification/right.rectification",
+                format!(
+                    "disagree with stereo.rotation: the rectified eyes are {:.4}° from parallel \
+                     (the file was edited or mixed from two calibrations)",
+                    (off.min(1.0)).asin().to_degrees()
+                ),
+            ));
+        }
+        let baseline = r2 * self.stereo.translation();
+        let across = baseline.y.abs().max(baseline.z.abs()) / baseline.norm();
+        if baseline.x >= 0.0 || across > RECTIFICATION_TOLERANCE {
+            return Err(CalibrationError::invalid(
+                "right.rectification",
+                format!(
+                    "does not put the baseline on the rectified x axis with the right eye on \
+                     the right (R2·T = {:?})",
+                    baseline.as_slice()
+                ),
+            ));
+        }
+        let p = &self.left.projection;
+        let f = p[0][0];
+        if !(f.is_finite() && f > 0.0 && (p[1][1] - f).abs() <= 1e-9 * f) {
+            return Err(CalibrationError::invalid(
+                "left.projection",
+                format!(
+                    "the rectified focal lengths must be one positive number, found {} and {}",
+                    p[0][0], p[1][1]
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The rig this calibration describes, for a `[rig]` of the same image size: the
+    /// head frame is the pair's rectified frame, with the middle eye halfway between the
+    /// eyes; it sits on the table where `[table]` says, or (no table pose) where
+    /// `[rig]` puts the ideal head. `file` names the calibration in `/v1/health`.
+    pub fn rig(&self, config: &RigConfig, file: &str) -> Result<Rig, CalibrationError> {
+        if (self.image_width, self.image_height) != (config.width, config.height) {
+            return Err(CalibrationError::invalid(
+                "image_width/image_height",
+                format!(
+                    "the calibration is of {}x{} images, but rig.width x rig.height is {}x{}",
+                    self.image_width, self.image_height, config.width, config.height
+                ),
+            ));
+        }
+        let ideal = Rig::from_config(config)?;
+        let r1 = matrix_from_rows(&self.left.rectification);
+        let r2 = matrix_from_rows(&self.right.rectification);
+        let head_to_table = match &self.table {
+            Some(t) => {
+                // Rectified → left eye → table.
+                let rotation = matrix_from_rows(&t.left_eye_rotation) * r1.transpose();
+                Isometry3::from_parts(
+                    Translation3::from(Vector3::from(t.head_position)),
+                    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                        rotation,
+                    )),
+                )
+            }
+            None => ideal.head_to_table_isometry(),
+        };
+        let p = &self.left.projection;
+        let rectified = Intrinsics {
+            width: self.image_width,
+            height: self.image_height,
+            focal_px: p[0][0],
+            cx: p[0][2],
+            cy: p[1][2],
+        };
+        let eye = |e: &EyeCalibration, to_rectified: &Matrix3<f64>| EyeLens {
+            lens: Lens {
+                fx: e.fx,
+                fy: e.fy,
+                cx: e.cx,
+                cy: e.cy,
+                distortion: PlumbBob::from_coefficients(e.distortion),
+            },
+            to_head: Rotation3::from_matrix_unchecked(*to_rectified),
+        };
+        Ok(Rig::with_lenses(
+            rectified,
+            self.stereo.baseline(),
+            head_to_table,
+            [eye(&self.left, &r1), eye(&self.right, &r2)],
+            RigOrigin::Calibrated {
+                file: file.to_string(),
+                rms_px: self.stereo.rms_px,
+            },
+        ))
     }
 
     fn validate_table(&self, t: &TablePose) -> Result<(), CalibrationError> {
@@ -482,6 +595,27 @@ impl Calibration {
             r = yaml_matrix(3, 3, &rect),
             p = yaml_matrix(3, 4, &proj),
         )
+    }
+}
+
+/// The rig `[rig]` describes: the ideal one, or the one its `calibration` file
+/// describes (loaded and checked here, so a bad file stops the start naming the problem).
+pub fn configured_rig(config: &RigConfig) -> Result<Rig, CalibrationError> {
+    match &config.calibration {
+        None => Ok(Rig::from_config(config)?),
+        Some(path) => {
+            let file = path.display().to_string();
+            let in_file = |e: CalibrationError| match e {
+                CalibrationError::Invalid { key, problem } if !key.starts_with(&file) => {
+                    CalibrationError::Invalid {
+                        key: format!("{file}: {key}"),
+                        problem,
+                    }
+                }
+                other => other,
+            };
+            Calibration::load(path)?.rig(config, &file).map_err(in_file)
+        }
     }
 }
 
@@ -606,8 +740,70 @@ fn validate_rms(key: &str, rms: f64) -> Result<(), CalibrationError> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use crate::units::{HeadPoint, TablePoint};
+
+    /// A real pair on the default rig's 720×480 images: unequal focal lengths, barrel
+    /// distortion, the right eye turned 0.6° about y and 0.3° about x from the left and
+    /// 0.12 m to its right; the left eye is the rectified frame (R1 = I), so R2 = Rᵀ and
+    /// T = −R·(b, 0, 0). No table pose: the head sits where `[rig]` puts it.
+    pub(crate) fn distorted() -> Calibration {
+        let rotation =
+            *Rotation3::from_euler_angles(0.3f64.to_radians(), 0.6f64.to_radians(), 0.0).matrix();
+        let translation = -(rotation * Vector3::new(0.12, 0.0, 0.0));
+        let eye = |fx: f64, fy: f64, cx: f64, cy: f64, d: [f64; 5], r: Matrix3<f64>, tx: f64| {
+            EyeCalibration {
+                fx,
+                fy,
+                cx,
+                cy,
+                distortion: d,
+                rms_px: 0.1,
+                rectification: rows_from_matrix(&r),
+                projection: [
+                    [470.0, 0.0, 359.5, tx],
+                    [0.0, 470.0, 239.5, 0.0],
+                    [0.0, 0.0, 1.0, 0.0],
+                ],
+            }
+        };
+        Calibration {
+            format: FORMAT.into(),
+            image_width: 720,
+            image_height: 480,
+            board: Board {
+                columns: 9,
+                rows: 6,
+                square_m: 0.025,
+            },
+            pairs: 12,
+            left: eye(
+                468.0,
+                472.5,
+                362.0,
+                236.0,
+                [-0.12, 0.03, 0.0008, -0.0005, 0.0],
+                Matrix3::identity(),
+                0.0,
+            ),
+            right: eye(
+                474.0,
+                477.0,
+                355.0,
+                243.0,
+                [-0.10, 0.02, -0.0004, 0.0006, 0.0],
+                rotation.transpose(),
+                -470.0 * 0.12,
+            ),
+            stereo: StereoExtrinsics {
+                rotation: rows_from_matrix(&rotation),
+                translation_m: translation.into(),
+                rms_px: 0.2,
+            },
+            table: None,
+        }
+    }
 
     /// An ideal side-by-side pair 60 mm apart, both eyes alike.
     pub(crate) fn ideal() -> Calibration {
@@ -644,6 +840,144 @@ mod tests {
             },
             table: None,
         }
+    }
+
+    #[test]
+    fn a_calibrated_rig_projects_through_its_lenses_and_rectifies_onto_one_row() {
+        let c = distorted();
+        c.validate().unwrap();
+        let rig = c.rig(&RigConfig::default(), "stereo.toml").unwrap();
+        assert_eq!(
+            rig.origin().to_string(),
+            "calibrated: stereo.toml, rms 0.200 px"
+        );
+        assert!((rig.baseline.0 - 0.12).abs() < 1e-12);
+        let mut bent: f64 = 0.0;
+        for p in [
+            TablePoint::new(-0.2, -0.1, 0.0),
+            TablePoint::new(0.22, 0.2, 0.15),
+            TablePoint::new(0.0, 0.05, 0.3),
+        ] {
+            let head = rig.table_to_head(p);
+            let mut rows = Vec::new();
+            for camera in CameraId::BOTH {
+                let image = rig.project(camera, p).unwrap();
+                assert!(rig.intrinsics.contains(image), "{camera} {image:?}");
+                // The image point is the lens's: undistorting and turning it gives the
+                // rectified pinhole's projection.
+                let rectified = rig.rectify(camera, image).unwrap();
+                let expected = rig.project_rectified(camera, head).unwrap();
+                assert!(
+                    rectified.distance(expected) < 1e-8,
+                    "{rectified:?} {expected:?}"
+                );
+                rows.push(rectified.y);
+                // The image pixel's ray passes through the point.
+                let (o, d) = rig.pixel_ray(camera, image);
+                let along = (p.to_na() - o.to_na()).dot(&d);
+                assert!((o.to_na() + d * along - p.to_na()).norm() < 1e-9);
+                bent = bent.max(image.distance(rectified));
+            }
+            assert!((rows[0] - rows[1]).abs() < 1e-8, "rows {rows:?}");
+        }
+        // The lens bends: the images are not the rectified view.
+        assert!(bent > 3.0, "{bent}");
+        // The head frame is the rectified frame: a point straight ahead of the middle eye
+        // is on the rectified principal row in both eyes.
+        let ahead = HeadPoint::new(0.0, 0.0, 0.8);
+        let l = rig.project_rectified(CameraId::Left, ahead).unwrap();
+        assert!((l.y - 239.5).abs() < 1e-12 && (l.x - (359.5 + 470.0 * 0.06 / 0.8)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_table_pose_places_the_rectified_head_on_the_table() {
+        let mut c = distorted();
+        // The left eye (= rectified frame) 6 cm left of the middle eye of `[rig]`'s
+        // default head, turned like it.
+        let ideal = Rig::from_config(&RigConfig::default()).unwrap();
+        let head = ideal.head_to_table_isometry();
+        let rotation = *head.rotation.to_rotation_matrix().matrix();
+        let left = head * nalgebra::Point3::new(-0.06, 0.0, 0.0);
+        c.table = Some(TablePose {
+            left_eye_rotation: rows_from_matrix(&rotation),
+            left_eye_position_m: left.coords.into(),
+            head_position: table::head_position(&rotation, &left.coords, &c.stereo).into(),
+            look_at: [0.0, 0.1, 0.0],
+            board_origin_m: [0.0, 0.0],
+            views: 3,
+            rms_px: 0.1,
+            spread_m: 0.0,
+            spread_deg: 0.0,
+        });
+        c.validate().unwrap();
+        let rig = c.rig(&RigConfig::default(), "f").unwrap();
+        let eye = rig.eye_position(CameraId::Left);
+        assert!(eye.distance(TablePoint::from_na(left)).0 < 1e-12);
+        let (ideal_right, right) = (
+            ideal.eye_position(CameraId::Right),
+            rig.eye_position(CameraId::Right),
+        );
+        // The right eye sits where R and T put it: 0.12 m along the left eye's x.
+        assert!(
+            ideal_right.distance(right).0 < 1e-9,
+            "{ideal_right:?} {right:?}"
+        );
+    }
+
+    #[test]
+    fn a_calibration_that_cannot_be_the_pairs_is_refused_naming_the_key() {
+        let good = distorted();
+        let mut turned = good.clone();
+        turned.stereo.rotation = rows_from_matrix(&Matrix3::identity());
+        let e = turned.validate().unwrap_err().to_string();
+        assert!(e.contains("left.rectification/right.rectification"), "{e}");
+        assert!(e.contains("from parallel"), "{e}");
+        let mut vertical = good.clone();
+        vertical.stereo.translation_m = [0.0, -0.12, 0.0];
+        vertical.stereo.rotation = rows_from_matrix(&Matrix3::identity());
+        vertical.right.rectification = rows_from_matrix(&Matrix3::identity());
+        let e = vertical.validate().unwrap_err().to_string();
+        assert!(e.contains("right.rectification"), "{e}");
+        assert!(e.contains("baseline"), "{e}");
+        let mut skewed = good.clone();
+        skewed.left.projection[1][1] = 480.0;
+        let e = skewed.validate().unwrap_err().to_string();
+        assert!(e.contains("left.projection"), "{e}");
+        let small = RigConfig {
+            width: 640,
+            ..RigConfig::default()
+        };
+        let e = good.rig(&small, "f").unwrap_err().to_string();
+        assert!(e.contains("720x480") && e.contains("640x480"), "{e}");
+    }
+
+    #[test]
+    fn the_configured_rig_is_ideal_without_a_file_and_names_a_bad_one() {
+        let ideal = configured_rig(&RigConfig::default()).unwrap();
+        assert_eq!(ideal.origin().to_string(), "ideal rig from [rig]");
+        assert!(ideal.eye_lens(CameraId::Left).is_none());
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("none.toml");
+        let config = |path: &Path| RigConfig {
+            calibration: Some(path.to_path_buf()),
+            ..RigConfig::default()
+        };
+        let e = configured_rig(&config(&missing)).unwrap_err().to_string();
+        assert!(e.contains("none.toml"), "{e}");
+        let file = dir.path().join("stereo.toml");
+        let mut bad = distorted();
+        bad.left.fy = f64::NAN;
+        std::fs::write(&file, toml::to_string(&bad).unwrap().replace("nan", "-1.0")).unwrap();
+        let e = configured_rig(&config(&file)).unwrap_err().to_string();
+        assert!(e.contains("stereo.toml") && e.contains("left.fy"), "{e}");
+        distorted().save(&file).unwrap();
+        let rig = configured_rig(&config(&file)).unwrap();
+        assert!(
+            rig.origin().to_string().starts_with("calibrated: "),
+            "{:?}",
+            rig.origin()
+        );
+        assert!(rig.eye_lens(CameraId::Right).is_some());
     }
 
     #[test]

@@ -153,6 +153,10 @@ pub struct DashboardState {
     pub moment: Moment,
     /// The figures.
     pub stats: Stats,
+    /// The stereo rig ranged with: `ideal rig from [rig]` or `calibrated: FILE, rms R
+    /// px` (absent: no pipeline).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rig: Option<String>,
 }
 
 fn stats_of(live: &LiveView) -> Stats {
@@ -238,6 +242,7 @@ async fn state(State(live): State<LiveView>) -> Response {
         session_start: live.session_start.to_rfc3339(),
         moment,
         stats: stats_of(&live),
+        rig: live.rig_origin(),
     };
     fresh(Json(state).into_response())
 }

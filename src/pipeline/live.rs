@@ -261,4 +261,12 @@ impl LiveView {
         };
         slot.read().unwrap_or_else(|p| p.into_inner()).clone()
     }
+
+    /// Where the stereo rig's geometry came from (`ideal rig from [rig]` or the
+    /// calibration file): the head's rest rig, which every stage ranges with.
+    pub fn rig_origin(&self) -> Option<String> {
+        self.head
+            .as_ref()
+            .map(|feed| feed.mount().rest().origin().to_string())
+    }
 }

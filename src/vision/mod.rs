@@ -10,6 +10,7 @@ pub mod endpoint;
 pub mod inclination;
 pub mod model_bank;
 pub mod percept;
+pub mod rectify;
 pub mod region;
 pub mod roc_plot;
 pub mod segmenter;

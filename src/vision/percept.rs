@@ -18,7 +18,7 @@ pub struct ObjectPercept {
     pub position: HeadPoint,
     /// Half its width at that depth (the regions' widths in both eyes), metres.
     pub radius: Meters,
-    /// The virtual middle eye's view of the ellipse (seed 2.3).
+    /// The virtual middle eye's view of the ellipse (seed 2.3), in the rectified view.
     pub middle: Ellipse,
     pub mean_colour: Rgb8,
     /// Region area in the middle eye, pixels (mean of the two).
@@ -40,7 +40,7 @@ pub struct HandPercept {
     pub right_track: u32,
     /// The fingertip, head frame.
     pub tip: HeadPoint,
-    /// The tip in each eye.
+    /// The tip in each eye, in the rig's rectified view (the image itself on the ideal rig).
     pub tip_left: PixelPoint,
     pub tip_right: PixelPoint,
     /// A second point along the hand's axis (towards the wrist), head frame, when it

@@ -1,11 +1,15 @@
 //! Object-level stereo (seed 2.3, 4.2, 5.2): match the regions of the two eyes,
 //! range the pairs, and keep what one eye alone sees.
 //!
+//! * **Rectified view.** Each eye's items are first taken into the rig's rectified
+//!   view ([`crate::vision::rectify`]: undistorted and turned parallel through a
+//!   calibration; unchanged on the ideal rig). Everything below works there; one-eyed
+//!   sightings keep the image's own pixels.
 //! * **Cost.** A composite distance of colour (CIELAB ΔE), size (log area ratio) and
-//!   position. The eyes sit side by side with parallel axes, so a true pair lies on
-//!   one image row (vertical offset weighted heavily), shifted right-to-left by a
-//!   disparity near that of the working depth (horizontal offset weighted lightly),
-//!   and never left-to-right (negative disparity punished hard).
+//!   position. In the rectified view the eyes sit side by side with parallel axes, so a
+//!   true pair lies on one row (the epipolar line: vertical offset weighted heavily),
+//!   shifted right-to-left by a disparity near that of the working depth (horizontal
+//!   offset weighted lightly), and never left-to-right (negative disparity punished hard).
 //! * **Assignment.** Hands with hands, objects with objects, each an optimal
 //!   assignment with a cost gate ([`crate::assignment`]) where leaving an item
 //!   unmatched costs half the gate, so a pair is only made when it costs less than
@@ -21,12 +25,13 @@ use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8};
 use crate::vision::endpoint::{HandEnds, HandTip};
 use crate::vision::inclination::head_pitch;
 use crate::vision::percept::{HandPercept, MonoSighting, ObjectPercept, StereoPercepts};
+use crate::vision::rectify::{Rectifier, normalise_axis_angle};
 use crate::vision::region::{Ellipse, Region};
 use crate::vision::triangulation::{disparity, middle_eye, triangulate};
 use palette::color_difference::DeltaE;
 use palette::{IntoColor, Lab, Srgb};
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::borrow::Cow;
 use thiserror::Error;
 
 /// Hand widths are compared as ratios; a degenerate ellipse counts as this wide.
@@ -166,7 +171,10 @@ pub struct StereoMatcher {
 
 /// One eye's item with its colour in CIELAB, computed once per pair of frames.
 struct Candidate<'a> {
-    input: &'a StereoInput,
+    /// The item in the rectified view (the item itself for the ideal rig).
+    input: Cow<'a, StereoInput>,
+    /// The item as the image shows it: what a one-eyed sighting reports.
+    image: &'a StereoInput,
     lab: Lab,
 }
 
@@ -182,15 +190,6 @@ fn mean_u8(a: u8, b: u8) -> u8 {
 
 fn mean_colour(a: Rgb8, b: Rgb8) -> Rgb8 {
     Rgb8::new(mean_u8(a.r, b.r), mean_u8(a.g, b.g), mean_u8(a.b, b.b))
-}
-
-/// The ellipse angle's range is (−π/2, π/2].
-fn normalise_axis_angle(a: f64) -> f64 {
-    let mut a = a.rem_euclid(PI);
-    if a > FRAC_PI_2 {
-        a -= PI;
-    }
-    a
 }
 
 /// The virtual middle eye's view of a pair (seed 2.3): centres, axes and angles
@@ -253,18 +252,43 @@ fn check_inputs(camera: CameraId, items: &[StereoInput]) -> Result<(), StereoErr
     Ok(())
 }
 
-/// One eye's items of one kind (hands or objects), in track order.
-fn candidates(items: &[StereoInput], hands: bool) -> Vec<Candidate<'_>> {
-    let mut v: Vec<Candidate<'_>> = items
-        .iter()
-        .filter(|i| i.hand.is_some() == hands)
-        .map(|input| Candidate {
-            input,
-            lab: to_lab(input.region.mean_colour),
-        })
-        .collect();
+/// An item in the rectified view of its eye; `None` when a point stereo uses cannot be
+/// carried there (beyond what the lens model inverts).
+fn rectified<'a>(eye: &Rectifier, item: &'a StereoInput) -> Option<Cow<'a, StereoInput>> {
+    if eye.is_identity() {
+        return Some(Cow::Borrowed(item));
+    }
+    let hand = match &item.hand {
+        Some(h) => Some(eye.hand(h)?),
+        None => None,
+    };
+    Some(Cow::Owned(StereoInput {
+        region: eye.region(&item.region)?,
+        hand,
+        ..item.clone()
+    }))
+}
+
+/// One eye's items of one kind (hands or objects) in the rectified view, in track
+/// order, and those that cannot be rectified (each eye's sighting of its own).
+fn candidates<'a>(
+    eye: &Rectifier,
+    items: &'a [StereoInput],
+    hands: bool,
+) -> (Vec<Candidate<'a>>, Vec<&'a StereoInput>) {
+    let (mut v, mut lost) = (Vec::new(), Vec::new());
+    for image in items.iter().filter(|i| i.hand.is_some() == hands) {
+        match rectified(eye, image) {
+            Some(input) => v.push(Candidate {
+                input,
+                image,
+                lab: to_lab(image.region.mean_colour),
+            }),
+            None => lost.push(image),
+        }
+    }
     v.sort_by_key(|c| c.input.track);
-    v
+    (v, lost)
 }
 
 fn mono(camera: CameraId, item: &StereoInput) -> MonoSighting {
@@ -363,7 +387,7 @@ impl StereoMatcher {
             right.len(),
             |i, j| {
                 let (l, r) = (&left[i], &right[j]);
-                Some(self.cost_lab(l.input, l.lab, r.input, r.lab))
+                Some(self.cost_lab(&l.input, l.lab, &r.input, r.lab))
             },
             &gate,
         )
@@ -384,11 +408,20 @@ impl StereoMatcher {
             t,
             ..StereoPercepts::default()
         };
+        let (left_eye, right_eye) = (
+            Rectifier::new(&self.rig, CameraId::Left),
+            Rectifier::new(&self.rig, CameraId::Right),
+        );
         for hands in [false, true] {
-            let (l, r) = (candidates(left, hands), candidates(right, hands));
+            let (l, left_lost) = candidates(&left_eye, left, hands);
+            let (r, right_lost) = candidates(&right_eye, right, hands);
+            out.mono
+                .extend(left_lost.into_iter().map(|i| mono(CameraId::Left, i)));
+            out.mono
+                .extend(right_lost.into_iter().map(|i| mono(CameraId::Right, i)));
             let assignment = self.assign(&l, &r);
             for (i, j, cost) in assignment.pairs {
-                let (li, ri) = (l[i].input, r[j].input);
+                let (li, ri) = (&l[i].input, &r[j].input);
                 let ranged = if hands {
                     self.range_hand(li, ri, cost).map(|h| out.hands.push(h))
                 } else {
@@ -397,21 +430,21 @@ impl StereoMatcher {
                 // A pair that cannot be ranged (no positive disparity) is no 3-D thing:
                 // each eye's region stays a sighting of its own.
                 if ranged.is_none() {
-                    out.mono.push(mono(CameraId::Left, li));
-                    out.mono.push(mono(CameraId::Right, ri));
+                    out.mono.push(mono(CameraId::Left, l[i].image));
+                    out.mono.push(mono(CameraId::Right, r[j].image));
                 }
             }
             out.mono.extend(
                 assignment
                     .unpaired_rows
                     .iter()
-                    .map(|&i| mono(CameraId::Left, l[i].input)),
+                    .map(|&i| mono(CameraId::Left, l[i].image)),
             );
             out.mono.extend(
                 assignment
                     .unpaired_columns
                     .iter()
-                    .map(|&j| mono(CameraId::Right, r[j].input)),
+                    .map(|&j| mono(CameraId::Right, r[j].image)),
             );
         }
         out.mono.sort_by_key(|m| (m.camera, m.track));
@@ -526,6 +559,7 @@ mod tests {
     use crate::vision::endpoint::{EndpointConfig, hand_ends};
     use crate::vision::region::PixelBox;
     use proptest::prelude::*;
+    use std::f64::consts::FRAC_PI_2;
 
     fn rig() -> Rig {
         Rig::from_config(&RigConfig::default()).unwrap()
@@ -537,7 +571,17 @@ mod tests {
 
     /// A ball of `radius` m at table point `at`, as region records in both eyes.
     fn ball(track: u32, at: TablePoint, radius: f64, colour: Rgb8) -> (StereoInput, StereoInput) {
-        let rig = rig();
+        ball_on(&rig(), track, at, radius, colour)
+    }
+
+    /// [`ball`] in the images of `rig` (through its lenses, if it has them).
+    fn ball_on(
+        rig: &Rig,
+        track: u32,
+        at: TablePoint,
+        radius: f64,
+        colour: Rgb8,
+    ) -> (StereoInput, StereoInput) {
         let head = rig.table_to_head(at);
         let eye = |camera| {
             let centre = rig.project_head(camera, head).unwrap();
@@ -592,6 +636,64 @@ mod tests {
             right.push(r);
         }
         (left, right, places)
+    }
+
+    /// A distorted pair whose eyes are not parallel: its images do not share rows, and
+    /// taken for the ideal rig they range centimetres off. Through the calibration the
+    /// matcher undistorts and rectifies them, pairs them on the calibrated epipolar
+    /// lines and ranges them to the truth.
+    #[test]
+    fn a_calibrated_rig_ranges_its_distorted_images_to_the_truth() {
+        let config = RigConfig::default();
+        let calibrated = crate::calibration::tests::distorted()
+            .rig(&config, "stereo.toml")
+            .unwrap();
+        let m = StereoMatcher::new(calibrated.clone(), StereoConfig::default()).unwrap();
+        let ideal = matcher();
+        let places = [
+            TablePoint::new(-0.22, -0.12, 0.03),
+            TablePoint::new(0.0, 0.05, 0.03),
+            TablePoint::new(0.21, 0.22, 0.03),
+            TablePoint::new(0.15, -0.1, 0.2),
+        ];
+        let (mut left, mut right) = (Vec::new(), Vec::new());
+        for (k, &p) in places.iter().enumerate() {
+            let (l, mut r) = ball_on(
+                &calibrated,
+                k as u32 + 1,
+                p,
+                0.03,
+                [GREEN, RED, BLUE, GREEN][k],
+            );
+            r.track += 10;
+            left.push(l);
+            right.push(r);
+        }
+        let rows_apart = left
+            .iter()
+            .zip(&right)
+            .map(|(l, r)| (l.region.ellipse.centre.y - r.region.ellipse.centre.y).abs())
+            .fold(0.0, f64::max);
+        assert!(rows_apart > 2.0, "the images share rows: {rows_apart}");
+        let out = m.match_pair(SessionTime(0.0), &left, &right).unwrap();
+        assert_eq!(out.objects.len(), places.len(), "{:?}", out.mono);
+        let mut worst_ideal: f64 = 0.0;
+        for o in &out.objects {
+            assert_eq!(o.right_track, o.left_track + 10);
+            let truth = places[o.left_track as usize - 1];
+            let sensed = calibrated.head_to_table(o.position);
+            assert!(sensed.distance(truth).0 < 1e-6, "{sensed:?} vs {truth:?}");
+            assert!((o.radius.0 - 0.03).abs() < 0.002, "radius {}", o.radius.0);
+        }
+        let uncalibrated = ideal.match_pair(SessionTime(0.0), &left, &right).unwrap();
+        for o in &uncalibrated.objects {
+            let truth = places[o.left_track as usize - 1];
+            worst_ideal = worst_ideal.max(ideal.rig().head_to_table(o.position).distance(truth).0);
+        }
+        assert!(
+            uncalibrated.objects.len() < places.len() || worst_ideal > 0.01,
+            "without the calibration the pair ranges within {worst_ideal} m"
+        );
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Depth from a left/right pixel pair (seed 2.3, 4.2).
 //!
-//! The rig's eyes are identical pinholes with parallel optical axes, `B` apart along
+//! Pixels here are in the rig's rectified view (`geometry`; a calibrated rig's image
+//! points are taken there first, `vision::rectify`), where the eyes are identical
+//! pinholes with parallel optical axes, `B` apart along
 //! the head's x axis, so a head point at depth `z` shows the disparity
 //! `d = x_left − x_right = f·B / z` and the exact depth is `z = f·B / d`. The virtual
 //! middle eye (seed 2.3) sits between the two: its image of the point is the mean of

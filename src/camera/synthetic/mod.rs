@@ -275,10 +275,14 @@ impl SyntheticCamera {
     /// Renders through the head of `feed` (its neck; its default pose when the
     /// scenario scripts no head) and writes every scripted pose into it at the frame's
     /// capture time, before the frame leaves: the pipeline reads them as it reads a
-    /// motor controller's.
+    /// motor controller's. The eyes stay this source's own rig's: the feed's rig is
+    /// what the pipeline believes (a calibration's estimate), not the world.
     pub fn with_head(mut self, feed: Arc<HeadFeed>) -> Self {
-        self.renderer
-            .set_mount(feed.mount().clone(), feed.default_pose());
+        let mount = crate::head::HeadMount::new(
+            self.renderer.rest_rig().clone(),
+            Some(feed.mount().neck()),
+        );
+        self.renderer.set_mount(mount, feed.default_pose());
         self.head = Some(feed);
         self
     }

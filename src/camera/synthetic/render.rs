@@ -719,6 +719,11 @@ impl EyeRenderer {
         renderer
     }
 
+    /// The rig at pan = tilt = 0 this renderer was made with.
+    pub fn rest_rig(&self) -> &Rig {
+        self.mount.rest()
+    }
+
     /// Renders through a head on `mount` (its rest rig must be this renderer's),
     /// turned to `default_pose` unless a scene scripts the head (`[[head]]`).
     pub fn set_mount(&mut self, mount: HeadMount, default_pose: HeadPose) {

@@ -379,6 +379,7 @@ async function stateLoop() {
         $("#moment-summary").textContent = `${m.objects.length} objects (${occluded} occluded), ${m.hands.length} hands`;
         drawTopView(m);
         renderStats(r.body.stats);
+        $("#rig-origin").textContent = r.body.rig || "–";
         drawStrip();
       }
     } catch (err) {

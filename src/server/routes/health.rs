@@ -42,6 +42,10 @@ pub struct Health {
     /// config's default, and the pose samples' figures (absent: no pipeline).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub head: Option<crate::head::HeadStatus>,
+    /// The stereo rig ranged with: `ideal rig from [rig]`, or `calibrated: FILE, rms R
+    /// px` when `rig.calibration` names a file (absent: no pipeline).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<String>,
 }
 
 /// A camera or the percepts older than this make the pipeline not ready: a frozen or
@@ -118,6 +122,7 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
         pairing: state.live().capture.pairing(),
         cameras: state.live().capture.eyes(),
         head: state.live().head.as_ref().map(|feed| feed.status()),
+        rig: state.live().rig_origin(),
     })
 }
 
