@@ -113,8 +113,8 @@ pub fn pipeline_rig(config: &Config) -> Result<Rig, RuntimeError> {
 
 /// [`source_factory`] whose synthetic world turns its head about `head`'s neck and
 /// writes its scripted poses (`[[head]]`) into `head`, as a motor controller would.
-/// The world is rendered through `[rig]`'s ideal rig: the physical truth, which a
-/// calibration file only estimates.
+/// The world is rendered through `[rig]`'s ideal rig with the scenario's `[lens]`:
+/// the physical truth, which a calibration file only estimates.
 pub fn source_factory_with_head(
     config: &Config,
     flow: FlowMode,
@@ -125,13 +125,13 @@ pub fn source_factory_with_head(
     cameras.validate(&config.rig).map_err(CameraError::from)?;
     match cameras.source {
         SourceKind::Synthetic => {
-            let rig = Rig::from_config(&config.rig)?;
             let settings = cameras.synthetic.clone();
             let location = locate_scenario(
                 settings.scenario.as_deref(),
                 &SearchPlaces::of_this_process(),
             );
             let scenario = Arc::new(location.load()?);
+            let rig = scenario.world_rig(&Rig::from_config(&config.rig)?);
             tracing::info!(scenario = %location, "synthetic cameras");
             Ok(Arc::new(move |camera| {
                 let source = SyntheticCamera::new(

@@ -7,25 +7,20 @@
 //! rig sees the table at 0.70–0.91 m from the eyes; the objects tested lie across that
 //! whole span (their centres 0.72–0.90 m from the middle eye), since nothing nearer rests on the table.
 
+mod common;
+
+use common::perceive::percepts;
 use ripley::camera::synthetic::{Scenario, SceneState, SyntheticWorld};
 use ripley::config::Config;
-use ripley::frame::{CameraId, SessionTime};
 use ripley::geometry::Rig;
-use ripley::runtime::{load_models, locate_config_models};
 use ripley::units::HeadPoint;
-use ripley::vision::colour_model::ColourClass;
-use ripley::vision::endpoint::hand_ends;
 use ripley::vision::percept::StereoPercepts;
-use ripley::vision::segmenter::{Segmenter, refine};
-use ripley::vision::stereo::{StereoInput, StereoMatcher};
 use std::path::Path;
 use std::sync::Arc;
 
 /// The tolerances.
 const OBJECT_TOLERANCE_M: f64 = 0.01;
 const HAND_TIP_TOLERANCE_M: f64 = 0.02;
-/// Track ids for hands start here so they never collide with objects' (as in the pipeline).
-const HAND_TRACK_BASE: u32 = 1 << 20;
 
 /// Balls across the visible table, nearest to farthest from the eyes; a hand whose tip
 /// hovers at `tip`.
@@ -56,51 +51,7 @@ fn perceive(text: &str) -> (Rig, StereoPercepts, SceneState) {
     let scenario = Arc::new(Scenario::parse(text, "depth").expect("scene parses"));
     let mut world = SyntheticWorld::new(scenario, rig.clone(), &config.cameras.synthetic);
     let view = world.render(0).expect("render");
-    let models = locate_config_models(&config)
-        .and_then(|location| load_models(&location))
-        .expect("shipped models");
-    let mut segmenter = Segmenter::new(config.segmenter.clone()).expect("segmenter");
-    let mut per_eye = |camera: CameraId| -> Vec<StereoInput> {
-        let frame = &view.eye(camera).frame;
-        let table = |class| models.get(camera, class).expect("model loaded");
-        // As the pipeline's segmenter stage does: the block vote, then pixel level.
-        let segment = |segmenter: &mut Segmenter, class| {
-            let table = table(class);
-            let mut seg = segmenter.segment(&table, frame).expect("segment");
-            if config.segmenter.refine_pixels {
-                refine(&mut seg, &table, frame.width, frame.height, frame.pixels());
-            }
-            seg
-        };
-        let hands = segment(&mut segmenter, ColourClass::Hand);
-        let objects = segment(&mut segmenter, ColourClass::Objects);
-        let mut items = Vec::new();
-        for (i, region) in hands.regions.iter().enumerate() {
-            if let Ok(ends) = hand_ends(&hands, region, frame.width, frame.height, &config.endpoint)
-            {
-                items.push(StereoInput {
-                    track: HAND_TRACK_BASE + i as u32,
-                    region: region.clone(),
-                    hand: Some(ends),
-                    first_seen: SessionTime(0.0),
-                });
-            }
-        }
-        for (i, region) in objects.regions.iter().enumerate() {
-            items.push(StereoInput {
-                track: i as u32,
-                region: region.clone(),
-                hand: None,
-                first_seen: SessionTime(0.0),
-            });
-        }
-        items
-    };
-    let (left, right) = (per_eye(CameraId::Left), per_eye(CameraId::Right));
-    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone()).expect("matcher");
-    let percepts = matcher
-        .match_pair(SessionTime(0.0), &left, &right)
-        .expect("match");
+    let percepts = percepts(&config, &view, &rig);
     (rig, percepts, view.state)
 }
 

@@ -127,7 +127,7 @@ impl Board {
         (self.columns * self.rows) as usize
     }
 
-    fn validate(&self, key: &str) -> Result<(), CalibrationError> {
+    pub(crate) fn validate(&self, key: &str) -> Result<(), CalibrationError> {
         if self.columns < 2 || self.rows < 2 || self.columns > 100 || self.rows > 100 {
             return Err(CalibrationError::invalid(
                 format!("{key}.columns/rows"),

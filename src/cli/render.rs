@@ -128,7 +128,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     let config = load_config(args.config.as_deref())?;
     let synthetic = &config.cameras.synthetic;
     synthetic.validate()?;
-    let rig = Rig::from_config(&config.rig)?;
+    let rig = scenario.world_rig(&Rig::from_config(&config.rig)?);
 
     let frames = frame_selection(scenario.frame_count(), args.frames);
     if frames.is_empty() {

@@ -424,7 +424,7 @@ pub async fn evaluate_episode(
     session_start: DateTime<Utc>,
 ) -> Result<(Scenario, EpisodeScore), EvaluationError> {
     let scenario = Scenario::load(path)?;
-    let rig = Rig::from_config(&config.rig)?;
+    let rig = scenario.world_rig(&Rig::from_config(&config.rig)?);
     let truth = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
     let db = work.join(format!("episode-{}.sqlite3", scenario.seed));
     let run = simulate(config, path, &db, session_start)

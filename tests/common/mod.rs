@@ -2,6 +2,7 @@
 //! `/v1/ready` answer, and what tests need from outside the repository (`requirements`).
 #![allow(dead_code)]
 
+pub mod perceive;
 pub mod requirements;
 
 use ripley::frame::SessionTime;

@@ -8,6 +8,7 @@
 
 pub mod generator;
 pub mod hand;
+pub mod lens_rig;
 pub mod render;
 pub mod scenario;
 pub mod truth;

@@ -536,6 +536,12 @@ pub struct Scenario {
     pub labels: std::collections::BTreeMap<String, String>,
     /// Authored expectations.
     pub expect: Vec<Expectation>,
+    /// The world's real cameras (`[lens]`); `None`: the ideal rig of `[rig]`.
+    pub lens: Option<super::lens_rig::LensRig>,
+    /// The calibration board (`[board]`) and where it is for each view pair
+    /// (`[[board_view]]`), for `ripley calibrate` on rendered views.
+    pub board: Option<crate::calibration::Board>,
+    pub board_views: Vec<super::lens_rig::BoardView>,
     /// Per object, its phases in time order (the first rests from −∞).
     phases: Vec<Vec<Phase>>,
 }
@@ -563,6 +569,12 @@ struct RawScenario {
     labels: std::collections::BTreeMap<String, String>,
     #[serde(default)]
     expect: Vec<RawExpect>,
+    #[serde(default)]
+    lens: Option<Spanned<super::lens_rig::LensRig>>,
+    #[serde(default)]
+    board: Option<Spanned<crate::calibration::Board>>,
+    #[serde(default)]
+    board_view: Vec<super::lens_rig::BoardView>,
 }
 
 #[derive(Deserialize)]
@@ -705,6 +717,31 @@ impl Scenario {
             None => Conditions::default(),
         };
         let expect = parse_expect(&at, &raw.expect, &objects, duration)?;
+        let lens = match raw.lens {
+            Some(l) => {
+                if let Some((key, problem)) = l.get_ref().problem() {
+                    return Err(at.invalid(&l.span(), key, problem));
+                }
+                Some(l.into_inner())
+            }
+            None => None,
+        };
+        let board = match raw.board {
+            Some(b) => {
+                if let Err(e) = b.get_ref().validate("board") {
+                    return Err(at.invalid(&b.span(), "board".into(), e.to_string()));
+                }
+                Some(b.into_inner())
+            }
+            None => None,
+        };
+        if board.is_none() && !raw.board_view.is_empty() {
+            return Err(at.invalid(
+                &(0..0),
+                "board_view".into(),
+                "board views need a [board]".into(),
+            ));
+        }
 
         let mut scenario = Scenario {
             name: raw.name.into_inner(),
@@ -720,10 +757,22 @@ impl Scenario {
             conditions,
             labels: raw.labels,
             expect,
+            lens,
+            board,
+            board_views: raw.board_view,
             phases: Vec::new(),
         };
         scenario.phases = build_phases(&scenario, &at, [&raw.hand, &raw.second_hand], &raw.slide)?;
         Ok(scenario)
+    }
+
+    /// The rig the world is seen through: `ideal` (`[rig]`'s) with the scenario's
+    /// `[lens]`, if it has one.
+    pub fn world_rig(&self, ideal: &crate::geometry::Rig) -> crate::geometry::Rig {
+        match &self.lens {
+            Some(lens) => lens.rig(ideal, &self.name),
+            None => ideal.clone(),
+        }
     }
 
     /// How many frames the cameras deliver: one at t = 0 and one every 1/fps up to the end.
