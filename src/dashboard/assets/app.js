@@ -382,6 +382,7 @@ async function stateLoop() {
         drawTopView(m);
         latestMoment = m;
         renderStats(r.body.stats);
+        $("#rig-origin").textContent = r.body.rig || "–";
         drawStrip();
       }
     } catch (err) {
