@@ -6,7 +6,7 @@
 use super::common::{load_config, runtime};
 use anyhow::Context;
 use chrono::{DateTime, Utc};
-use ripley::evaluation::{Evaluation, SeedSet, episode_files, evaluate_episode};
+use ripley::evaluation::{Evaluation, SeedSet, episode_files, evaluate_episode_with_moments};
 use std::path::PathBuf;
 
 /// A fixed session start: runs are comparable and the store's times reproducible.
@@ -29,6 +29,11 @@ pub struct EvaluateArgs {
     /// Config file (default: the built-in defaults, as config/default.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Keep each episode's moments in this folder; an episode whose moments are there
+    /// already only has the event detectors replayed over them (for tuning detectors:
+    /// the situation model must be the one that made them).
+    #[arg(long)]
+    moments: Option<PathBuf>,
 }
 
 pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
@@ -45,11 +50,21 @@ pub fn run(args: EvaluateArgs) -> anyhow::Result<()> {
     );
     let start: DateTime<Utc> = SESSION_START.parse().context("the fixed session start")?;
     let work = tempfile::tempdir().context("cannot make a temporary directory")?;
+    if let Some(dir) = &args.moments {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot make the moments folder {}", dir.display()))?;
+    }
     let rt = runtime()?;
     let mut evaluation = Evaluation::default();
     let started = std::time::Instant::now();
     for (k, (_, path)) in files.iter().enumerate() {
-        let (scenario, score) = rt.block_on(evaluate_episode(&config, path, work.path(), start))?;
+        let (scenario, score) = rt.block_on(evaluate_episode_with_moments(
+            &config,
+            path,
+            work.path(),
+            start,
+            args.moments.as_deref(),
+        ))?;
         let name = path.file_name().map_or_else(
             || path.display().to_string(),
             |n| n.to_string_lossy().into_owned(),

@@ -7,6 +7,7 @@
 //! development set (tune on them), the others the test set (report them).
 
 pub mod episode;
+pub mod replay;
 
 pub use episode::{EpisodeScore, SCORED_KINDS, score_episode};
 
@@ -79,6 +80,9 @@ pub enum EvaluationError {
     /// The pipeline failed on an episode.
     #[error("episode {path}: {source}")]
     Run { path: PathBuf, source: RuntimeError },
+    /// Saved moments could not be kept or replayed.
+    #[error(transparent)]
+    Replay(#[from] replay::ReplayError),
 }
 
 /// The episode files (`*.toml`) of `dir` whose seed is in `set`, in seed order.
@@ -423,22 +427,55 @@ pub async fn evaluate_episode(
     work: &Path,
     session_start: DateTime<Utc>,
 ) -> Result<(Scenario, EpisodeScore), EvaluationError> {
+    evaluate_episode_with_moments(config, path, work, session_start, None).await
+}
+
+/// As [`evaluate_episode`], with the run's moments kept in `moments` (a folder): when
+/// the episode's moments are there from an earlier run, only the detectors of `config`
+/// are replayed over them ([`replay`]: the situation model must be the one that made
+/// them); when not, the whole pipeline runs, keeping every moment, and saves them.
+pub async fn evaluate_episode_with_moments(
+    config: &Config,
+    path: &Path,
+    work: &Path,
+    session_start: DateTime<Utc>,
+    moments: Option<&Path>,
+) -> Result<(Scenario, EpisodeScore), EvaluationError> {
     let scenario = Scenario::load(path)?;
     let rig = Rig::from_config(&config.rig)?;
     let truth = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
+    let saved = moments.map(|dir| dir.join(format!("episode-{}.moments.jsonl", scenario.seed)));
+    if let Some(file) = saved.as_ref().filter(|f| f.exists()) {
+        let moments = replay::load_moments(file)?;
+        let events = replay::replay_detectors(&config.events, &moments, work, session_start)?;
+        let score = score_episode(&scenario, &truth, &events, &moments);
+        return Ok((scenario, score));
+    }
+    let config = match saved {
+        Some(_) => replay::keep_every_moment(config),
+        None => config.clone(),
+    };
     let db = work.join(format!("episode-{}.sqlite3", scenario.seed));
-    let run = simulate(config, path, &db, session_start)
+    let run = simulate(&config, path, &db, session_start)
         .await
         .map_err(|source| EvaluationError::Run {
             path: path.to_path_buf(),
             source,
         })?;
     // The store is only the run's way to hand over its moments; it is not kept.
-    for suffix in ["", "-wal", "-shm"] {
-        let mut name = db.clone().into_os_string();
-        name.push(suffix);
-        let _ = std::fs::remove_file(PathBuf::from(name));
+    remove_store(&db);
+    if let Some(file) = &saved {
+        replay::save_moments(file, &run.moments)?;
     }
     let score = score_episode(&scenario, &truth, &run.events, &run.moments);
     Ok((scenario, score))
+}
+
+/// Removes a scratch store file with its WAL and shared-memory files.
+fn remove_store(db: &Path) {
+    for suffix in ["", "-wal", "-shm"] {
+        let mut name = db.as_os_str().to_owned();
+        name.push(suffix);
+        let _ = std::fs::remove_file(PathBuf::from(name));
+    }
 }
