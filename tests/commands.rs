@@ -386,7 +386,8 @@ fn offline_commands_do_what_the_table_says() {
 
     // calibrate: tests/calibration.rs runs it, the default build's refusal and, with
     // `--features opencv` (.ci/run), the real calibration of the OpenCV sample pairs.
-    assert_all_checked(&["serve", "train --live", "calibrate"]);
+    // faces: tests/faces_real.rs runs it on the benchmark's portraits and checks its lines.
+    assert_all_checked(&["serve", "train --live", "calibrate", "faces"]);
 }
 
 /// Fails unless every README command other than those `elsewhere` has been checked

@@ -119,6 +119,7 @@ fn moment() -> Moment {
             first_seen: SessionTime(0.0),
             last_seen: SessionTime(2.0),
         }],
+        human: None,
     }
 }
 

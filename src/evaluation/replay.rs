@@ -164,6 +164,7 @@ mod tests {
                         moving: false,
                         first_seen: SessionTime(0.0),
                         last_seen: SessionTime(t),
+                        solid: Default::default(),
                     }],
                     hands: vec![HandState {
                         id: HandId(1),
@@ -177,6 +178,7 @@ mod tests {
                         first_seen: SessionTime(0.0),
                         last_seen: SessionTime(t),
                     }],
+                    human: None,
                 }
             })
             .collect()

@@ -246,7 +246,6 @@ impl SituationModel {
         self.human.observe(sighting);
     }
 
-
     /// The table plane's height, table frame.
     pub fn table_z(&self) -> Meters {
         Meters(self.config.table_z_m)
