@@ -350,13 +350,16 @@ mod with_opencv {
             distortion: [0.0; 5],
             rms_px: 0.0,
             rectification: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            // The rectified pinhole has one focal length (stereoRectify's P1, P2).
             projection: [
                 [k[(0, 0)], 0.0, k[(0, 2)], 0.0],
-                [0.0, k[(1, 1)], k[(1, 2)], 0.0],
+                [0.0, k[(0, 0)], k[(1, 2)], 0.0],
                 [0.0, 0.0, 1.0, 0.0],
             ],
         };
         let r = right_from_left.matrix();
+        let mut right_projection = eye.projection;
+        right_projection[0][3] = -k[(0, 0)] * t.norm();
         Calibration {
             format: FORMAT.into(),
             image_width: 640,
@@ -368,7 +371,13 @@ mod with_opencv {
             },
             pairs: 10,
             left: eye.clone(),
-            right: eye,
+            // The right eye's rectification undoes the pair's rotation (R2 = Rᵀ with
+            // R1 = I), as a file from stereoRectify has it; the loader checks this.
+            right: EyeCalibration {
+                rectification: std::array::from_fn(|i| std::array::from_fn(|j| r[(j, i)])),
+                projection: right_projection,
+                ..eye
+            },
             stereo: StereoExtrinsics {
                 rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
                 translation_m: [t.x, t.y, t.z],
@@ -488,8 +497,9 @@ mod with_opencv {
         let level = Matrix3::from_columns(&[right_axis, down, forward]);
         let roll = Rotation3::from_axis_angle(&Vector3::z_axis(), 2f64.to_radians());
         let left_rotation = level * roll.matrix();
-        // The right eye 100 mm along the left eye's x (2 mm down), turned 1° inwards.
-        let right_in_left = Vector3::new(0.1, 0.002, 0.0);
+        // The right eye 100 mm along the left eye's x, turned 1° inwards (on the left eye's
+        // x axis, so the file's rectification R1 = I, R2 = Rᵀ is the pair's).
+        let right_in_left = Vector3::new(0.1, 0.0, 0.0);
         let right_from_left = Rotation3::from_axis_angle(&Vector3::y_axis(), -1f64.to_radians());
         let t = -(right_from_left * right_in_left);
         let left = Eye {
