@@ -13,7 +13,7 @@
 
 mod common;
 
-use common::perceive::percepts;
+use common::perceive::{depth_scene_text, percepts};
 use common::run_ok;
 use ripley::calibration::configured_rig;
 use ripley::camera::synthetic::lens_rig::render_board;
@@ -129,26 +129,6 @@ fn calibrate(dir: &Path, ideal: &Rig) -> std::path::PathBuf {
     file
 }
 
-fn scene_text(balls: &[[f64; 2]], tip: [f64; 3], wrist: [f64; 3]) -> String {
-    let mut text = format!("name = \"depth\"\nduration_s = 1.0\nfps = 15.0\nseed = 3\n{LENS}\n");
-    let colours = ["#e3c22a", "#2e9e4a", "#c8322d", "#3050c8"];
-    for (i, at) in balls.iter().enumerate() {
-        text.push_str(&format!(
-            "[[objects]]\nname = \"b{i}\"\nshape = \"ball\"\ncolor = \"{}\"\nsize_m = 0.05\nat = [{:.3}, {:.3}]\n",
-            colours[i % colours.len()],
-            at[0],
-            at[1]
-        ));
-    }
-    for t in [0.0, 1.0] {
-        text.push_str(&format!(
-            "[[hand]]\nt = {t}\ntip = [{:.3}, {:.3}, {:.3}]\nwrist = [{:.3}, {:.3}, {:.3}]\n",
-            tip[0], tip[1], tip[2], wrist[0], wrist[1], wrist[2]
-        ));
-    }
-    text
-}
-
 /// The worst distance of a sensed thing from its truth, per rig: for each true point,
 /// the nearest percept (infinity when none).
 fn worst(truths: &[TablePoint], sensed: &[TablePoint]) -> f64 {
@@ -186,7 +166,13 @@ fn calibrated_from_rendered_boards_the_distorted_rig_keeps_the_depth_promises() 
     scenes.extend(hands.iter().map(|&(tip, wrist)| (Vec::new(), tip, wrist)));
     let (mut objects, mut tips) = ([0.0f64; 2], [0.0f64; 2]);
     for (balls, tip, wrist) in scenes {
-        let scenario = Arc::new(Scenario::parse(&scene_text(&balls, tip, wrist), "depth").unwrap());
+        let scenario = Arc::new(
+            Scenario::parse(
+                &depth_scene_text(&format!("{LENS}\n"), &balls, tip, wrist),
+                "depth",
+            )
+            .unwrap(),
+        );
         let world = scenario.world_rig(&ideal);
         let mut synthetic =
             SyntheticWorld::new(Arc::clone(&scenario), world, &config.cameras.synthetic);

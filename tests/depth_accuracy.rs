@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::perceive::percepts;
+use common::perceive::{depth_scene_text, percepts};
 use ripley::camera::synthetic::{Scenario, SceneState, SyntheticWorld};
 use ripley::config::Config;
 use ripley::geometry::Rig;
@@ -21,28 +21,6 @@ use std::sync::Arc;
 /// The tolerances.
 const OBJECT_TOLERANCE_M: f64 = 0.01;
 const HAND_TIP_TOLERANCE_M: f64 = 0.02;
-
-/// Balls across the visible table, nearest to farthest from the eyes; a hand whose tip
-/// hovers at `tip`.
-fn scene_text(balls: &[[f64; 2]], tip: [f64; 3], wrist: [f64; 3]) -> String {
-    let mut text = String::from("name = \"depth\"\nduration_s = 1.0\nfps = 15.0\nseed = 3\n");
-    let colours = ["#e3c22a", "#2e9e4a", "#c8322d", "#3050c8"];
-    for (i, at) in balls.iter().enumerate() {
-        text.push_str(&format!(
-            "[[objects]]\nname = \"b{i}\"\nshape = \"ball\"\ncolor = \"{}\"\nsize_m = 0.05\nat = [{:.3}, {:.3}]\n",
-            colours[i % colours.len()],
-            at[0],
-            at[1]
-        ));
-    }
-    for t in [0.0, 1.0] {
-        text.push_str(&format!(
-            "[[hand]]\nt = {t}\ntip = [{:.3}, {:.3}, {:.3}]\nwrist = [{:.3}, {:.3}, {:.3}]\n",
-            tip[0], tip[1], tip[2], wrist[0], wrist[1], wrist[2]
-        ));
-    }
-    text
-}
 
 /// Renders frame 0 of `text`, segments and ranges it: the percepts and the truth.
 fn perceive(text: &str) -> (Rig, StereoPercepts, SceneState) {
@@ -64,8 +42,12 @@ fn objects_across_the_table_are_ranged_within_a_centimetre() {
     // Near edge to far edge of the working area, left, middle and right.
     let balls = [[-0.15, -0.12], [0.15, -0.05], [0.0, 0.06], [-0.12, 0.16]];
     // The hand far back, out of the objects' way.
-    let (rig, percepts, state) =
-        perceive(&scene_text(&balls, [0.2, 0.38, 0.15], [0.22, 0.55, 0.21]));
+    let (rig, percepts, state) = perceive(&depth_scene_text(
+        "",
+        &balls,
+        [0.2, 0.38, 0.15],
+        [0.22, 0.55, 0.21],
+    ));
     let mut depths = Vec::new();
     for (i, placement) in state.objects.iter().enumerate() {
         // The matcher triangulates the two silhouettes' centres: the ball's centre.
@@ -103,7 +85,7 @@ fn the_hand_tip_is_ranged_within_two_centimetres() {
         ([-0.05, 0.05, 0.10], [0.12, 0.12, 0.16]),
     ];
     for (tip, wrist) in poses {
-        let (rig, percepts, state) = perceive(&scene_text(&[], tip, wrist));
+        let (rig, percepts, state) = perceive(&depth_scene_text("", &[], tip, wrist));
         let truth = rig.table_to_head(state.hand.expect("the hand is in the scene").tip);
         let best = percepts
             .hands

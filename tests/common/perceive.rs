@@ -64,3 +64,25 @@ pub fn percepts(config: &Config, view: &StereoView, rig: &Rig) -> StereoPercepts
         .match_pair(SessionTime(0.0), &left, &right)
         .expect("match")
 }
+
+/// A one-second scene for the depth checks: 5 cm balls at `balls` on the table and a hand
+/// whose tip hovers at `tip`; `extra` goes in after the header (e.g. a `[lens]` table).
+pub fn depth_scene_text(extra: &str, balls: &[[f64; 2]], tip: [f64; 3], wrist: [f64; 3]) -> String {
+    let mut text = format!("name = \"depth\"\nduration_s = 1.0\nfps = 15.0\nseed = 3\n{extra}");
+    let colours = ["#e3c22a", "#2e9e4a", "#c8322d", "#3050c8"];
+    for (i, at) in balls.iter().enumerate() {
+        text.push_str(&format!(
+            "[[objects]]\nname = \"b{i}\"\nshape = \"ball\"\ncolor = \"{}\"\nsize_m = 0.05\nat = [{:.3}, {:.3}]\n",
+            colours[i % colours.len()],
+            at[0],
+            at[1]
+        ));
+    }
+    for t in [0.0, 1.0] {
+        text.push_str(&format!(
+            "[[hand]]\nt = {t}\ntip = [{:.3}, {:.3}, {:.3}]\nwrist = [{:.3}, {:.3}, {:.3}]\n",
+            tip[0], tip[1], tip[2], wrist[0], wrist[1], wrist[2]
+        ));
+    }
+    text
+}
