@@ -308,6 +308,7 @@ mod split {
         let side = MemorySide {
             inlet,
             head,
+            situation: Arc::clone(&pipeline.situation),
             session_start: view.session_start,
             view,
             status,

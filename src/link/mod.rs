@@ -6,6 +6,7 @@
 //! [`clock`] (the eyes' clock on the memory's side). The transport itself is
 //! [`zenoh`](self::zenoh) (feature `zenoh`); the key expressions are [`keys`].
 
+pub mod body;
 pub mod clock;
 pub mod keys;
 pub mod wire;

@@ -5,6 +5,7 @@
 //! Peers find each other only at the endpoints of `[link]`: multicast scouting and
 //! gossip are off, so nothing leaves the host but what those endpoints name.
 
+use super::body::{EyesPair, FaceLook};
 use super::clock::EyesClock;
 use super::wire::{self, Arrival, Message, Receiver, Sender};
 use super::{LinkConfig, LinkStatus, Role, keys};
@@ -14,13 +15,16 @@ use crate::pipeline::assemble::PerceptSink;
 use crate::pipeline::flow::Tagged;
 use crate::pipeline::live::LiveView;
 use crate::pipeline::stage_shell::Inlet;
+use crate::pipeline::stages::face::FaceSink;
+use crate::situation::human::FaceSighting;
+use crate::situation::model::SituationModel;
 use crate::vision::percept::StereoPercepts;
 use chrono::{DateTime, Utc};
 use std::collections::HashSet;
 use std::future::Future;
 use std::pin::Pin;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{broadcast, mpsc};
 use tokio::task::JoinHandle;
@@ -39,6 +43,10 @@ pub const LEASE_MS: u64 = 3_000;
 /// Reconnection to a `connect` endpoint: first retry, and the longest wait between two.
 const RETRY_INIT_MS: u64 = 200;
 const RETRY_MAX_MS: u64 = 1_000;
+
+/// Face sightings the eyes hold for the next pair's message; beyond, the oldest go
+/// (the face stage looks a few times a second, pairs go out 15 times).
+pub const FACE_QUEUE: usize = 8;
 
 /// How many distinct reasons for refusing messages are logged (each once).
 const REFUSALS_LOGGED: usize = 16;
@@ -176,6 +184,18 @@ pub struct EyesLink {
 struct QueueSink {
     queue: mpsc::Sender<StereoPercepts>,
     dropped: AtomicU64,
+    /// Sightings since the last pair went out: they ride on the next one.
+    faces: Arc<Mutex<Vec<FaceLook>>>,
+}
+
+impl FaceSink for QueueSink {
+    fn sighted(&self, sighting: &FaceSighting, pose: crate::head::HeadPose) {
+        let mut faces = self.faces.lock().unwrap_or_else(|p| p.into_inner());
+        if faces.len() == FACE_QUEUE {
+            faces.remove(0);
+        }
+        faces.push(FaceLook::new(sighting, pose));
+    }
 }
 
 impl PerceptSink for QueueSink {
@@ -211,10 +231,15 @@ impl EyesLink {
             .map_err(declare_error("the percept publisher", &key))?;
         let (queue, mut pending) = mpsc::channel::<StereoPercepts>(PERCEPT_QUEUE);
         let mut sender = Sender::new(&robot, session_start);
+        let faces = Arc::new(Mutex::new(Vec::new()));
+        let faces_out = Arc::clone(&faces);
         let publish = tokio::spawn(async move {
             let mut failing = false;
             while let Some(percepts) = pending.recv().await {
-                let message = sender.wrap(percepts);
+                let looks =
+                    std::mem::take(&mut *faces_out.lock().unwrap_or_else(|p| p.into_inner()));
+                // Masks are made here, off the eyes' stages (the percepts hold handles).
+                let message = sender.wrap(EyesPair::new(percepts, looks));
                 let sent = match wire::encode(&message) {
                     Ok(bytes) => publisher.put(bytes).await.map_err(|e| e.to_string()),
                     Err(e) => Err(e.to_string()),
@@ -243,6 +268,7 @@ impl EyesLink {
         let sink: Arc<dyn PerceptSink> = Arc::new(QueueSink {
             queue,
             dropped: AtomicU64::new(0),
+            faces,
         });
         Ok((
             EyesLink {
@@ -285,6 +311,8 @@ pub type AskHandler =
 pub struct MemorySide {
     /// Where percepts go in: the situation stage's input.
     pub inlet: Inlet<StereoPercepts>,
+    /// The situation model, where the eyes' face sightings go.
+    pub situation: Arc<Mutex<SituationModel>>,
     /// The head's mount, with which each pair's rig is rebuilt from its pose.
     pub head: Arc<HeadFeed>,
     /// The events and moments to publish.
@@ -323,7 +351,7 @@ impl Intake {
     }
 
     fn take(&mut self, bytes: &[u8]) {
-        let message: Message<StereoPercepts> = match wire::decode(bytes) {
+        let message: Message<EyesPair> = match wire::decode(bytes) {
             Ok(m) => m,
             Err(e) => return self.refuse(e.to_string()),
         };
@@ -343,10 +371,25 @@ impl Intake {
             Arrival::InOrder => {}
         }
         let mapping = self.clock.observe(&header, Utc::now());
-        let mut percepts = message.body;
-        mapping.percepts_to_memory(&mut percepts);
         // The rig is not sent: both sides build it from the same [rig] and [head].
-        percepts.rig = Some(self.side.head.mount().rig_at(percepts.head.pose));
+        let mount = self.side.head.mount();
+        let (percepts, faces) = match message
+            .body
+            .into_memory(&mapping, |pose| mount.rig_at(pose))
+        {
+            Ok(parts) => parts,
+            Err(e) => return self.refuse(format!("refused: {e}")),
+        };
+        if !faces.is_empty() {
+            let mut model = self
+                .side
+                .situation
+                .lock()
+                .unwrap_or_else(|p| p.into_inner());
+            for sighting in &faces {
+                model.observe_faces(sighting);
+            }
+        }
         let offset = self.clock.offset_s();
         self.side.status.update(|s| {
             s.percepts += 1;

@@ -9,8 +9,10 @@ use super::live::LiveFeed;
 use super::live::{LiveView, live_channel};
 use super::pairing::PairTolerance;
 use super::stage_shell::{Inlet, Inlets, Stage, StageActor, StageError, StageFactory};
+use super::stages::face::{FACE_DETECTOR, FACES, FaceSink};
 use super::stages::{
-    MemoryStage, ObjecterStage, SegmentStage, Segmented, SituationStage, StereoStage, Tracked,
+    FaceStage, HullJob, HullStage, MemoryStage, ObjecterStage, SegmentStage, Segmented,
+    SituationStage, StereoStage, Tracked,
 };
 use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
@@ -22,6 +24,7 @@ use crate::memory::store::{Store, StoreError};
 use crate::situation::config::ObjecterConfig;
 use crate::situation::model::{SituationModel, SituationUpdate};
 use crate::vision::endpoint::EndpointConfig;
+use crate::vision::face::FaceConfig;
 use crate::vision::model_bank::ModelBank;
 use crate::vision::percept::StereoPercepts;
 use crate::vision::segmenter::SegmenterConfig;
@@ -65,6 +68,9 @@ pub struct EyesParts {
     pub matcher: StereoMatcher,
     /// How far apart in capture time left and right results may be and still pair.
     pub pair_tolerance: PairTolerance,
+    /// `[faces]`: the face stage beside the hot path (off: no face stage). It needs
+    /// the frames' pixels, so it runs with the cameras.
+    pub faces: FaceConfig,
 }
 
 /// Everything a pipeline is made of.
@@ -92,9 +98,10 @@ pub struct PipelineParts {
     pub session_start: DateTime<Utc>,
 }
 
-/// Where the eyes of a split pipeline (`--role eyes`) send each pair's percepts: the
-/// link to the memory. Called on the stage's thread; it must not block for long.
-pub trait PerceptSink: Send + Sync {
+/// Where the eyes of a split pipeline (`--role eyes`) send each pair's percepts and
+/// each face sighting: the link to the memory. Called on the stages' threads; it must
+/// not block for long.
+pub trait PerceptSink: FaceSink {
     /// Sends one pair's percepts on. A link that is down is no stage failure: the
     /// sink counts and logs what it could not send.
     fn send(&self, percepts: &StereoPercepts);
@@ -164,6 +171,8 @@ pub mod names {
     pub const STEREO: &str = "stereo";
     /// The situation model.
     pub const SITUATION: &str = "situation";
+    /// The objects' voxel models (off the hot path).
+    pub const HULL: &str = "hull";
     /// The event detectors and the store.
     pub const MEMORY: &str = "memory";
     /// Capture to stored events: the whole pipeline.
@@ -205,6 +214,7 @@ fn stage_spec<S: Stage>(
 fn memory_children(
     parts: &PipelineParts,
     feed: &LiveFeed,
+    view: &mut LiveView,
     stats: &StatsRegistry,
     children: &mut Vec<ChildSpec>,
 ) -> Inlets<StereoPercepts> {
@@ -238,10 +248,37 @@ fn memory_children(
             factory,
         ));
     }
+    // The hull stage carves from the silhouettes the percepts carry (shared with the
+    // segmenters in one process, masks over the link): it needs the model's objects.
+    let hull_in: Inlets<HullJob> = Inlets::new(1);
+    let (shape_book, table_z) = {
+        let model = parts.situation.lock().unwrap_or_else(|p| p.into_inner());
+        (model.shape_book(), model.table_z())
+    };
+    view.shapes = Some(Arc::clone(&shape_book));
     {
-        let (model, out) = (Arc::clone(&parts.situation), memory_in.inlet(0));
-        let factory: StageFactory<SituationStage> =
-            Arc::new(move || Ok(SituationStage::new(Arc::clone(&model), out.clone())));
+        let factory: StageFactory<HullStage> =
+            Arc::new(move || Ok(HullStage::new(table_z, Arc::clone(&shape_book))));
+        children.push(stage_spec(
+            names::HULL.into(),
+            hull_in.clone(),
+            stats.stage(names::HULL),
+            factory,
+        ));
+    }
+    {
+        let (model, out, shapes) = (
+            Arc::clone(&parts.situation),
+            memory_in.inlet(0),
+            hull_in.inlet(0),
+        );
+        let factory: StageFactory<SituationStage> = Arc::new(move || {
+            Ok(SituationStage::new(
+                Arc::clone(&model),
+                out.clone(),
+                shapes.clone(),
+            ))
+        });
         children.push(stage_spec(
             names::SITUATION.into(),
             situation_in.clone(),
@@ -252,11 +289,13 @@ fn memory_children(
     situation_in
 }
 
-/// The eyes' stages (stereo, then per eye objecter, segmenter and camera) into
-/// `children`, the stereo percepts offered to `out`; the cameras' credits (lossless).
+/// The eyes' stages (stereo, the face stage, then per eye objecter, segmenter and
+/// camera) into `children`, the stereo percepts offered to `out` and the face
+/// sightings to `faces_out`; the cameras' credits (lossless).
 fn eyes_children(
     eyes: &EyesParts,
     out: Inlet<StereoPercepts>,
+    faces_out: Arc<dyn FaceSink>,
     feed: &LiveFeed,
     stats: &StatsRegistry,
     children: &mut Vec<ChildSpec>,
@@ -289,6 +328,29 @@ fn eyes_children(
             st,
             factory,
         ));
+    }
+    let faces_in: Inlets<Frame> = Inlets::new(2);
+    if eyes.faces.enabled {
+        let (config, lossless, head) = (
+            eyes.faces.clone(),
+            eyes.flow == FlowMode::Lossless,
+            Arc::clone(&eyes.head),
+        );
+        let (st, worker_st) = (stats.stage(FACES), stats.stage(FACE_DETECTOR));
+        let st2 = Arc::clone(&st);
+        let factory: StageFactory<FaceStage> = Arc::new(move || {
+            FaceStage::new(
+                config.clone(),
+                lossless,
+                Arc::clone(&head),
+                Arc::clone(&faces_out),
+                Arc::clone(&st2),
+                Arc::clone(&worker_st),
+            )
+        });
+        let wake = faces_in.inlet(0);
+        feed.capture.ends.on_end(move |_| wake.wake());
+        children.push(stage_spec(FACES.into(), faces_in.clone(), st, factory));
     }
     let mut credits = Vec::new();
     for (eye, camera) in CameraId::BOTH.into_iter().enumerate() {
@@ -336,7 +398,11 @@ fn eyes_children(
         let camera_credits = (eyes.flow == FlowMode::Lossless).then(|| Credits::new(1));
         credits.extend(camera_credits.clone());
         let cam_stats = stats.stage(&names::camera(camera));
-        let (open, outputs) = (Arc::clone(&eyes.open_source), vec![segmenter_in.inlet(0)]);
+        let mut outputs = vec![segmenter_in.inlet(0)];
+        if eyes.faces.enabled {
+            outputs.push(faces_in.inlet(eye));
+        }
+        let open = Arc::clone(&eyes.open_source);
         let spawn_stats = Arc::clone(&cam_stats);
         let figures = Arc::clone(&feed.capture);
         children.push(ChildSpec {
@@ -456,12 +522,15 @@ impl Pipeline {
         );
         view.head = Some(Arc::clone(&parts.head));
         let mut children = Vec::new();
-        let situation_in = memory_children(&parts, &feed, &stats, &mut children);
+        let situation_in = memory_children(&parts, &feed, &mut view, &stats, &mut children);
         let (credits, percepts) = match &parts.eyes {
-            Some(eyes) => (
-                eyes_children(eyes, situation_in.inlet(0), &feed, &stats, &mut children),
-                None,
-            ),
+            Some(eyes) => {
+                // In one process the face sightings go straight into the model.
+                let faces: Arc<dyn FaceSink> = Arc::clone(&parts.situation) as _;
+                let out = situation_in.inlet(0);
+                let credits = eyes_children(eyes, out, faces, &feed, &stats, &mut children);
+                (credits, None)
+            }
             None => (Vec::new(), Some(situation_in.inlet(0))),
         };
         let run = Supervised::start(
@@ -532,6 +601,7 @@ impl EyesPipeline {
         );
         view.head = Some(Arc::clone(&eyes.head));
         let out_in: Inlets<StereoPercepts> = Inlets::new(1);
+        let faces: Arc<dyn FaceSink> = Arc::clone(&sink) as _;
         let factory: StageFactory<LinkOutStage> = Arc::new(move || {
             Ok(LinkOutStage {
                 sink: Arc::clone(&sink),
@@ -543,7 +613,7 @@ impl EyesPipeline {
             stats.stage(names::LINK_OUT),
             factory,
         )];
-        let credits = eyes_children(&eyes, out_in.inlet(0), &feed, &stats, &mut children);
+        let credits = eyes_children(&eyes, out_in.inlet(0), faces, &feed, &stats, &mut children);
         let run = Supervised::start(restart, children, (status_tx, status_rx), credits).await?;
         Ok(EyesPipeline { run, view })
     }

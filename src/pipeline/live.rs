@@ -179,6 +179,9 @@ pub struct LiveView {
     pub head: Option<Arc<HeadFeed>>,
     /// The link to the eyes, for the memory of a split pipeline (`--role memory`).
     pub link: Option<Arc<crate::link::LinkStatus>>,
+    /// The objects' voxel models (`/v1/objects/{id}/shape`); `None` for a view with no
+    /// pipeline behind it.
+    pub shapes: Option<Arc<crate::situation::shape::ShapeBook>>,
 }
 
 /// The write side, held by the pipeline's last stages.
@@ -251,6 +254,7 @@ pub fn live_channel(
         capture,
         head: None,
         link: None,
+        shapes: None,
     };
     (feed, view)
 }
@@ -263,5 +267,13 @@ impl LiveView {
             CameraId::Right => &self.right,
         };
         slot.read().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    /// Where the stereo rig's geometry came from (`ideal rig from [rig]` or the
+    /// calibration file): the head's rest rig, which every stage ranges with.
+    pub fn rig_origin(&self) -> Option<String> {
+        self.head
+            .as_ref()
+            .map(|feed| feed.mount().rest().origin().to_string())
     }
 }

@@ -3,7 +3,9 @@
 
 pub mod attributes;
 pub mod config;
+pub mod human;
 pub mod model;
 pub mod moment;
 pub mod objecter;
+pub mod shape;
 pub mod track;

@@ -25,6 +25,7 @@ fn ball(id: u32, at: [f64; 3]) -> ObjectState {
         colour_confidence: 0.9,
         size: SizeClass::Medium,
         shape: Shape::Ball,
+        solid: Default::default(),
         presence: Presence::Seen,
         moving: false,
         first_seen: SessionTime(0.0),
@@ -117,7 +118,12 @@ impl Script {
             h.last_seen = t;
             h.first_seen = *self.first_seen.entry(ThingKey::Hand(h.id)).or_insert(t);
         }
-        let mut moment = Moment { t, objects, hands };
+        let mut moment = Moment {
+            t,
+            objects,
+            hands,
+            human: None,
+        };
         let out = self.detector.observe(&mut moment, mono);
         self.drafts.extend(out.iter().cloned());
         self.last_moment = moment;
@@ -227,6 +233,7 @@ fn a_stale_sighting_counts_as_unseen() {
             t: SessionTime(frame_t(s.frame)),
             objects: vec![stale],
             hands: vec![],
+            human: None,
         };
         s.drafts.extend(s.detector.observe(&mut moment, &[]));
         s.frame += 1;
@@ -842,6 +849,7 @@ fn observe_at(
         t: SessionTime(frame_t(frame)),
         objects,
         hands,
+        human: None,
     };
     detector.observe(&mut moment, &[])
 }

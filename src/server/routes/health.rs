@@ -47,6 +47,10 @@ pub struct Health {
     /// two processes").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub link: Option<crate::link::LinkSnapshot>,
+    /// The stereo rig ranged with: `ideal rig from [rig]`, or `calibrated: FILE, rms R
+    /// px` when `rig.calibration` names a file (absent: no pipeline).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<String>,
 }
 
 /// A camera or the percepts older than this make the pipeline not ready: a frozen or
@@ -124,6 +128,7 @@ pub async fn health(State(state): State<AppState>) -> Json<Health> {
         cameras: state.live().capture.eyes(),
         head: state.live().head.as_ref().map(|feed| feed.status()),
         link: state.live().link.as_ref().map(|link| link.snapshot()),
+        rig: state.live().rig_origin(),
     })
 }
 
