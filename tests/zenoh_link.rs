@@ -13,8 +13,25 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// One frame of the demo (15 fps): how far apart the two runs' event times may be.
+/// One frame of the demo (15 fps).
 const FRAME_S: f64 = 1.0 / 15.0;
+
+/// The tests of this file run one at a time: each starts two or three servers, and
+/// side by side on a small machine they would starve each other's live pipelines.
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
+/// How far apart the two runs' event times may be: both are live (latest wins), so a
+/// loaded machine drops frames in either, and the motion filters fire later for it.
+/// On 2 cores at a load of 7 (other builds beside) the runs came out up to 4 frames
+/// apart, with the same events; five frames. An exact comparison needs a lossless
+/// link (credits across it), which the link does not have.
+const TOLERANCE_S: f64 = 5.0 * FRAME_S;
+
+/// Both runs of the comparison are live (latest wins): the demo has no human, and the
+/// face stage's whole-frame searches would only take CPU from the stages whose
+/// dropped frames move event times. The face path across the link has its own tests
+/// (`link::body`).
+const NO_FACES: (&str, &str) = ("RIPLEY__FACES__ENABLED", "false");
 
 /// The demo's length: one loop of the scenario (its `duration_s`).
 fn demo_loop_s() -> f64 {
@@ -65,7 +82,7 @@ async fn first_loop(
 }
 
 /// Pairs each event of `one` with an unpaired one of `two` of the same kind and
-/// object within a frame; what is left unpaired on either side.
+/// object within [`TOLERANCE_S`]; what is left unpaired on either side.
 fn unpaired(one: &[Logged], two: &[Logged]) -> (Vec<Logged>, Vec<Logged>) {
     let mut left = Vec::new();
     let mut rest: Vec<Option<&Logged>> = two.iter().map(Some).collect();
@@ -76,7 +93,7 @@ fn unpaired(one: &[Logged], two: &[Logged]) -> (Vec<Logged>, Vec<Logged>) {
             .filter_map(|(i, o)| o.map(|o| (i, o)))
             .filter(|(_, o)| o.kind == e.kind && o.object == e.object)
             .map(|(i, o)| (i, (o.t_s - e.t_s).abs()))
-            .filter(|(_, d)| *d <= FRAME_S + 1e-3)
+            .filter(|(_, d)| *d <= TOLERANCE_S + 1e-3)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         match best {
             Some((i, _)) => rest[i] = None,
@@ -98,7 +115,8 @@ async fn test_session(endpoint: &str) -> zenoh::Session {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn eyes_and_memory_over_zenoh_give_the_events_of_one_process() {
+async fn eyes_and_memory_over_the_link_give_the_events_of_one_process() {
+    let _alone = ONE_AT_A_TIME.lock().await;
     let dir = tempfile::tempdir().unwrap();
     let client = reqwest::Client::new();
     let loop_s = demo_loop_s();
@@ -106,7 +124,7 @@ async fn eyes_and_memory_over_zenoh_give_the_events_of_one_process() {
     // --- one process --------------------------------------------------------------
     let log_all = dir.path().join("all.log");
     let demo = ["--scenario", DEMO].map(String::from);
-    let all = Served::start_args(&demo, &[], &dir.path().join("all"), &log_all);
+    let all = Served::start_args(&demo, &[NO_FACES], &dir.path().join("all"), &log_all);
     let one = first_loop(&client, &all.base, &log_all, 0.0, loop_s).await;
     drop(all);
 
@@ -122,7 +140,12 @@ async fn eyes_and_memory_over_zenoh_give_the_events_of_one_process() {
         &endpoint,
     ]
     .map(String::from);
-    let memory = Served::start_args(&memory_args, &[], &dir.path().join("memory"), &log_memory);
+    let memory = Served::start_args(
+        &memory_args,
+        &[NO_FACES],
+        &dir.path().join("memory"),
+        &log_memory,
+    );
     let health = wait_for(
         &client,
         &format!("{}/v1/health", memory.base),
@@ -164,7 +187,7 @@ async fn eyes_and_memory_over_zenoh_give_the_events_of_one_process() {
         DEMO,
     ]
     .map(String::from);
-    let mut eyes = Served::spawn(&eyes_args, &[], &log_eyes);
+    let mut eyes = Served::spawn(&eyes_args, &[NO_FACES], &log_eyes);
     let ready = wait_for(
         &client,
         &format!("{}/v1/ready", memory.base),
@@ -190,7 +213,7 @@ async fn eyes_and_memory_over_zenoh_give_the_events_of_one_process() {
         .expect("the shift of the eyes' times");
     let two = first_loop(&client, &memory.base, &log_memory, shift_s, loop_s).await;
 
-    // --- the same events, within a frame ----------------------------------------------
+    // --- the same events, within five frames -----------------------------------------------
     let (only_one, only_two) = unpaired(&one, &two);
     assert!(
         only_one.is_empty() && only_two.is_empty() && !one.is_empty(),
@@ -331,7 +354,8 @@ async fn scene_objects(client: &reqwest::Client, base: &str) -> Vec<String> {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_go_on() {
+async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_link_again() {
+    let _alone = ONE_AT_A_TIME.lock().await;
     let dir = tempfile::tempdir().unwrap();
     let client = reqwest::Client::new();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
@@ -407,7 +431,8 @@ async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_go_on() 
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_killed_memory_leaves_the_eyes_running_and_a_new_one_takes_their_percepts() {
+async fn a_killed_memory_leaves_the_eyes_running_and_a_new_one_links_to_them() {
+    let _alone = ONE_AT_A_TIME.lock().await;
     let dir = tempfile::tempdir().unwrap();
     let client = reqwest::Client::new();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());

@@ -40,6 +40,11 @@ pub const PERCEPT_QUEUE: usize = 32;
 /// and is seen at once; this bounds a link that stalls.
 pub const LEASE_MS: u64 = 3_000;
 
+/// How long the eyes wait at start for a memory subscribed to their percepts before
+/// their cameras start anyway: a memory already up gets the session's first pairs (a
+/// one-eye sighting at the start is made of them), and eyes alone still run.
+pub const FIRST_SUBSCRIBER_WAIT: Duration = Duration::from_secs(3);
+
 /// Reconnection to a `connect` endpoint: first retry, and the longest wait between two.
 const RETRY_INIT_MS: u64 = 200;
 const RETRY_MAX_MS: u64 = 1_000;
@@ -229,6 +234,27 @@ impl EyesLink {
             .declare_publisher(key.clone())
             .await
             .map_err(declare_error("the percept publisher", &key))?;
+        let waiting = Instant::now();
+        loop {
+            let matched = publisher
+                .matching_status()
+                .await
+                .is_ok_and(|status| status.matching());
+            if matched {
+                tracing::info!(
+                    waited_ms = waiting.elapsed().as_millis() as u64,
+                    "link: a memory takes the percepts"
+                );
+                break;
+            }
+            if waiting.elapsed() >= FIRST_SUBSCRIBER_WAIT {
+                tracing::warn!(
+                    "link: no memory takes the percepts yet; the eyes start without one"
+                );
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
         let (queue, mut pending) = mpsc::channel::<StereoPercepts>(PERCEPT_QUEUE);
         let mut sender = Sender::new(&robot, session_start);
         let faces = Arc::new(Mutex::new(Vec::new()));
