@@ -13,6 +13,7 @@ SECTIONS = {
     "situation": "SituationConfig", "situation.objecter": "ObjecterConfig", "events": "EventsConfig",
     "storage": "StoreConfig", "pipeline": "PipelineConfig", "supervision": "RestartPolicy",
     "logging": "LoggingConfig", "server": "ServerConfig", "link": "LinkConfig",
+    "faces": "FaceConfig", "human": "HumanConfig",
 }
 
 def struct_docs():

@@ -37,12 +37,6 @@ pub fn alive(robot: &str, role: Role) -> String {
     format!("{ROOT}/{robot}/alive/{}", role.as_str())
 }
 
-/// `ripley/<robot>/link/gaps`: the eyes tell the memory, once it is back, how long
-/// it was away (it cannot see its own absence).
-pub fn gaps(robot: &str) -> String {
-    format!("{ROOT}/{robot}/link/gaps")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
