@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{event, hand, hand_thing, object, thing};
+use common::{ask_ok, event, hand, hand_thing, object, objects, thing};
 use ripley::ask::question::Asked;
 use ripley::ask::{AskError, InMemory, Match, Outcome, Reply, Utterance, ask, parse_imagined};
 use ripley::frame::SessionTime;
@@ -92,10 +92,6 @@ fn scene() -> InMemory {
         human: None,
     })
     .with_events(events)
-}
-
-fn ask_ok(memory: &InMemory, question: &str) -> Reply {
-    ask(question, memory).unwrap_or_else(|e| panic!("{question:?}: {e}"))
 }
 
 fn asked(reply: &Reply) -> Asked {
@@ -582,16 +578,6 @@ fn yes(memory: &InMemory, question: &str) -> bool {
     match value(memory, question) {
         Value::YesNo { yes } => yes,
         other => panic!("{question}: not a yes/no: {other:?}"),
-    }
-}
-
-fn objects(value: &Value) -> Vec<u32> {
-    match value {
-        Value::Objects { objects } => objects.iter().map(|o| o.0).collect(),
-        Value::Place {
-            object: Some(o), ..
-        } => vec![o.0],
-        other => panic!("not objects: {other:?}"),
     }
 }
 

@@ -67,24 +67,9 @@ fn simulate_with_calibration(dir: &std::path::Path, calibration: &str) -> std::p
 /// A calibration of the default rig's 720×480 eyes (an ideal pair, written as
 /// `ripley calibrate` writes it).
 fn default_rig_calibration() -> ripley::calibration::Calibration {
-    use ripley::calibration::{Board, Calibration, EyeCalibration, FORMAT, StereoExtrinsics};
-    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let eye = |tx: f64| EyeCalibration {
-        fx: 469.1,
-        fy: 469.1,
-        cx: 359.5,
-        cy: 239.5,
-        distortion: [0.0; 5],
-        rms_px: 0.1,
-        rectification: identity,
-        projection: [
-            [469.1, 0.0, 359.5, tx],
-            [0.0, 469.1, 239.5, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-        ],
-    };
-    Calibration {
-        format: FORMAT.into(),
+    use ripley::calibration::{Board, Calibration, MeasuredEye, MeasuredPair};
+    let eye = MeasuredEye::pinhole(469.1, 359.5, 239.5);
+    let measured = MeasuredPair {
         image_width: 720,
         image_height: 480,
         board: Board {
@@ -93,15 +78,13 @@ fn default_rig_calibration() -> ripley::calibration::Calibration {
             square_m: 0.025,
         },
         pairs: 10,
-        left: eye(0.0),
-        right: eye(-469.1 * 0.12),
-        stereo: StereoExtrinsics {
-            rotation: identity,
-            translation_m: [-0.12, 0.0, 0.0],
-            rms_px: 0.25,
-        },
-        table: None,
-    }
+        left: eye,
+        right: eye,
+        rotation: nalgebra::Rotation3::identity(),
+        translation_m: nalgebra::Vector3::new(-0.12, 0.0, 0.0),
+        rms_px: 0.25,
+    };
+    Calibration::rectified(&measured, 469.1)
 }
 
 /// A calibration file that cannot be read, is damaged, or is of another image size
@@ -150,7 +133,7 @@ mod with_opencv {
     use super::common::run_ok;
     use super::ripley;
     use nalgebra::{Matrix3, Rotation3, Vector3};
-    use ripley::calibration::{Board, Calibration, EyeCalibration, FORMAT, StereoExtrinsics};
+    use ripley::calibration::{Board, Calibration, MeasuredEye, MeasuredPair};
     use serde_json::Value;
     use std::path::{Path, PathBuf};
     use std::process::{Command, Output};
@@ -342,26 +325,14 @@ mod with_opencv {
         right_from_left: &Rotation3<f64>,
         t: Vector3<f64>,
     ) -> Calibration {
-        let eye = EyeCalibration {
+        let eye = MeasuredEye {
             fx: k[(0, 0)],
             fy: k[(1, 1)],
             cx: k[(0, 2)],
             cy: k[(1, 2)],
             distortion: [0.0; 5],
-            rms_px: 0.0,
-            rectification: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            // The rectified pinhole has one focal length (stereoRectify's P1, P2).
-            projection: [
-                [k[(0, 0)], 0.0, k[(0, 2)], 0.0],
-                [0.0, k[(0, 0)], k[(1, 2)], 0.0],
-                [0.0, 0.0, 1.0, 0.0],
-            ],
         };
-        let r = right_from_left.matrix();
-        let mut right_projection = eye.projection;
-        right_projection[0][3] = -k[(0, 0)] * t.norm();
-        Calibration {
-            format: FORMAT.into(),
+        let measured = MeasuredPair {
             image_width: 640,
             image_height: 480,
             board: Board {
@@ -370,21 +341,14 @@ mod with_opencv {
                 square_m: 0.03,
             },
             pairs: 10,
-            left: eye.clone(),
-            // The right eye's rectification undoes the pair's rotation (R2 = Rᵀ with
-            // R1 = I), as a file from stereoRectify has it; the loader checks this.
-            right: EyeCalibration {
-                rectification: std::array::from_fn(|i| std::array::from_fn(|j| r[(j, i)])),
-                projection: right_projection,
-                ..eye
-            },
-            stereo: StereoExtrinsics {
-                rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
-                translation_m: [t.x, t.y, t.z],
-                rms_px: 0.0,
-            },
-            table: None,
-        }
+            left: eye,
+            right: eye,
+            rotation: *right_from_left,
+            translation_m: t,
+            rms_px: 0.0,
+        };
+        // The rectified pinhole has one focal length (stereoRectify's P1, P2).
+        Calibration::rectified(&measured, k[(0, 0)])
     }
 
     #[test]

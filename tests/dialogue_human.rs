@@ -6,7 +6,7 @@
 mod common;
 
 use common::object;
-use ripley::ask::{InMemory, Value, ask};
+use ripley::ask::InMemory;
 use ripley::frame::SessionTime;
 use ripley::situation::human::{HumanState, TableSide};
 use ripley::situation::moment::{ColourName, Moment, Shape, SizeClass};
@@ -54,14 +54,7 @@ fn human_at(x: f64, y: f64, present: bool) -> HumanState {
 }
 
 fn objects(memory: &InMemory, question: &str) -> Vec<u32> {
-    let reply = ask(question, memory).unwrap_or_else(|e| panic!("{question}: {e}"));
-    let mut ids: Vec<u32> = match reply.value {
-        Value::Objects { objects } => objects.iter().map(|o| o.0).collect(),
-        Value::Place {
-            object: Some(o), ..
-        } => vec![o.0],
-        other => panic!("{question}: not objects: {other:?}"),
-    };
+    let mut ids = common::objects(&common::ask_ok(memory, question).value);
     ids.sort();
     ids
 }

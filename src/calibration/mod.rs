@@ -295,6 +295,49 @@ pub struct Calibration {
     pub table: Option<TablePose>,
 }
 
+/// One eye as a calibration measures it: pinhole intrinsics and lens distortion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasuredEye {
+    /// Focal lengths, pixels.
+    pub fx: f64,
+    pub fy: f64,
+    /// Principal point, pixels.
+    pub cx: f64,
+    pub cy: f64,
+    /// k1, k2, p1, p2, k3 (OpenCV's order).
+    pub distortion: [f64; 5],
+}
+
+impl MeasuredEye {
+    /// An eye without distortion and with square pixels.
+    pub fn pinhole(focal_px: f64, cx: f64, cy: f64) -> Self {
+        Self {
+            fx: focal_px,
+            fy: focal_px,
+            cx,
+            cy,
+            distortion: [0.0; 5],
+        }
+    }
+}
+
+/// What calibrating a pair measures, from which [`Calibration::rectified`] derives the
+/// rest of the file: known values, e.g. from a stereo camera's factory calibration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeasuredPair {
+    pub image_width: u32,
+    pub image_height: u32,
+    pub board: Board,
+    pub pairs: u32,
+    pub left: MeasuredEye,
+    pub right: MeasuredEye,
+    /// Left-eye frame → right-eye frame: `p_right = rotation · p_left + translation_m`.
+    pub rotation: Rotation3<f64>,
+    pub translation_m: Vector3<f64>,
+    /// The reprojection RMS given to each eye and to the pair, pixels.
+    pub rms_px: f64,
+}
+
 /// The comment block at the head of a written file: the file says what it is.
 const FILE_HEADER: &str = "\
 # ripley stereo calibration (written by `ripley calibrate`; docs/CAMERAS.md,
@@ -306,6 +349,60 @@ const FILE_HEADER: &str = "\
 ";
 
 impl Calibration {
+    /// The calibration file of a measured pair. Both eyes are rectified onto one pinhole
+    /// of `rectified_focal_px` centred in the image, the rectified x axis along the
+    /// baseline and the left eye's optical axis kept as nearly as that allows (Fusiello's
+    /// construction). A pair whose right eye lies on the left eye's x axis gets R1 = I and
+    /// R2 = Rᵀ. A baseline along the optical axis cannot be rectified; [`Self::validate`]
+    /// refuses what comes out.
+    pub fn rectified(pair: &MeasuredPair, rectified_focal_px: f64) -> Self {
+        let rotation = *pair.rotation.matrix();
+        let right_eye_in_left = -(rotation.transpose() * pair.translation_m);
+        let along = right_eye_in_left
+            .try_normalize(f64::EPSILON)
+            .unwrap_or_else(Vector3::x);
+        let down = Vector3::z()
+            .cross(&along)
+            .try_normalize(f64::EPSILON)
+            .unwrap_or_else(Vector3::y);
+        let r1 = Matrix3::from_rows(&[
+            along.transpose(),
+            down.transpose(),
+            along.cross(&down).transpose(),
+        ]);
+        let r2 = r1 * rotation.transpose();
+        let (f, cx, cy) = (
+            rectified_focal_px,
+            (pair.image_width as f64 - 1.0) / 2.0,
+            (pair.image_height as f64 - 1.0) / 2.0,
+        );
+        let eye = |m: &MeasuredEye, r: &Matrix3<f64>, tx: f64| EyeCalibration {
+            fx: m.fx,
+            fy: m.fy,
+            cx: m.cx,
+            cy: m.cy,
+            distortion: m.distortion,
+            rms_px: pair.rms_px,
+            rectification: rows_from_matrix(r),
+            projection: [[f, 0.0, cx, tx], [0.0, f, cy, 0.0], [0.0, 0.0, 1.0, 0.0]],
+        };
+        Self {
+            format: FORMAT.into(),
+            image_width: pair.image_width,
+            image_height: pair.image_height,
+            board: pair.board,
+            pairs: pair.pairs,
+            left: eye(&pair.left, &r1, 0.0),
+            right: eye(&pair.right, &r2, -f * right_eye_in_left.norm()),
+            stereo: StereoExtrinsics {
+                rotation: rows_from_matrix(&rotation),
+                translation_m: pair.translation_m.into(),
+                rms_px: pair.rms_px,
+            },
+            table: None,
+        }
+    }
+
     pub fn eye(&self, camera: CameraId) -> &EyeCalibration {
         match camera {
             CameraId::Left => &self.left,
@@ -744,102 +841,79 @@ pub(crate) mod tests {
     use super::*;
     use crate::units::{HeadPoint, TablePoint};
 
+    const BOARD: Board = Board {
+        columns: 9,
+        rows: 6,
+        square_m: 0.025,
+    };
+
     /// A real pair on the default rig's 720×480 images: unequal focal lengths, barrel
     /// distortion, the right eye turned 0.6° about y and 0.3° about x from the left and
-    /// 0.12 m to its right; the left eye is the rectified frame (R1 = I), so R2 = Rᵀ and
-    /// T = −R·(b, 0, 0). No table pose: the head sits where `[rig]` puts it.
+    /// 0.12 m to its right. No table pose: the head sits where `[rig]` puts it.
     pub(crate) fn distorted() -> Calibration {
-        let rotation =
-            *Rotation3::from_euler_angles(0.3f64.to_radians(), 0.6f64.to_radians(), 0.0).matrix();
-        let translation = -(rotation * Vector3::new(0.12, 0.0, 0.0));
-        let eye = |fx: f64, fy: f64, cx: f64, cy: f64, d: [f64; 5], r: Matrix3<f64>, tx: f64| {
-            EyeCalibration {
-                fx,
-                fy,
-                cx,
-                cy,
-                distortion: d,
-                rms_px: 0.1,
-                rectification: rows_from_matrix(&r),
-                projection: [
-                    [470.0, 0.0, 359.5, tx],
-                    [0.0, 470.0, 239.5, 0.0],
-                    [0.0, 0.0, 1.0, 0.0],
-                ],
-            }
-        };
-        Calibration {
-            format: FORMAT.into(),
+        let rotation = Rotation3::from_euler_angles(0.3f64.to_radians(), 0.6f64.to_radians(), 0.0);
+        let measured = MeasuredPair {
             image_width: 720,
             image_height: 480,
-            board: Board {
-                columns: 9,
-                rows: 6,
-                square_m: 0.025,
-            },
+            board: BOARD,
             pairs: 12,
-            left: eye(
-                468.0,
-                472.5,
-                362.0,
-                236.0,
-                [-0.12, 0.03, 0.0008, -0.0005, 0.0],
-                Matrix3::identity(),
-                0.0,
-            ),
-            right: eye(
-                474.0,
-                477.0,
-                355.0,
-                243.0,
-                [-0.10, 0.02, -0.0004, 0.0006, 0.0],
-                rotation.transpose(),
-                -470.0 * 0.12,
-            ),
-            stereo: StereoExtrinsics {
-                rotation: rows_from_matrix(&rotation),
-                translation_m: translation.into(),
-                rms_px: 0.2,
+            left: MeasuredEye {
+                fx: 468.0,
+                fy: 472.5,
+                cx: 362.0,
+                cy: 236.0,
+                distortion: [-0.12, 0.03, 0.0008, -0.0005, 0.0],
             },
-            table: None,
-        }
+            right: MeasuredEye {
+                fx: 474.0,
+                fy: 477.0,
+                cx: 355.0,
+                cy: 243.0,
+                distortion: [-0.10, 0.02, -0.0004, 0.0006, 0.0],
+            },
+            rotation,
+            translation_m: -(rotation * Vector3::new(0.12, 0.0, 0.0)),
+            rms_px: 0.1,
+        };
+        Calibration::rectified(&measured, 470.0)
     }
 
     /// An ideal side-by-side pair 60 mm apart, both eyes alike.
     pub(crate) fn ideal() -> Calibration {
-        let eye = |tx: f64| EyeCalibration {
-            fx: 500.0,
-            fy: 500.0,
-            cx: 319.5,
-            cy: 239.5,
-            distortion: [0.0; 5],
-            rms_px: 0.1,
-            rectification: rows_from_matrix(&Matrix3::identity()),
-            projection: [
-                [500.0, 0.0, 319.5, tx],
-                [0.0, 500.0, 239.5, 0.0],
-                [0.0, 0.0, 1.0, 0.0],
-            ],
-        };
-        Calibration {
-            format: FORMAT.into(),
+        Calibration::rectified(&ideal_pair(), 500.0)
+    }
+
+    fn ideal_pair() -> MeasuredPair {
+        let eye = MeasuredEye::pinhole(500.0, 319.5, 239.5);
+        MeasuredPair {
             image_width: 640,
             image_height: 480,
-            board: Board {
-                columns: 9,
-                rows: 6,
-                square_m: 0.025,
-            },
+            board: BOARD,
             pairs: 10,
-            left: eye(0.0),
-            right: eye(-500.0 * 0.06),
-            stereo: StereoExtrinsics {
-                rotation: rows_from_matrix(&Matrix3::identity()),
-                translation_m: [-0.06, 0.0, 0.0],
-                rms_px: 0.2,
-            },
-            table: None,
+            left: eye,
+            right: eye,
+            rotation: Rotation3::identity(),
+            translation_m: Vector3::new(-0.06, 0.0, 0.0),
+            rms_px: 0.1,
         }
+    }
+
+    #[test]
+    fn a_pair_off_the_left_eyes_x_axis_is_rectified_onto_one_row() {
+        let rotation = Rotation3::from_euler_angles(0.0, 2f64.to_radians(), 0.0);
+        let right_eye_in_left = Vector3::new(0.10, 0.004, -0.006);
+        let measured = MeasuredPair {
+            translation_m: -(rotation * right_eye_in_left),
+            rotation,
+            ..ideal_pair()
+        };
+        let c = Calibration::rectified(&measured, 480.0);
+        c.validate().unwrap();
+        let r1 = matrix_from_rows(&c.left.rectification);
+        let rectified_baseline = r1 * right_eye_in_left;
+        assert!((rectified_baseline.x - right_eye_in_left.norm()).abs() < 1e-12);
+        assert!(rectified_baseline.y.abs() < 1e-12 && rectified_baseline.z.abs() < 1e-12);
+        assert!((c.right.projection[0][3] + 480.0 * right_eye_in_left.norm()).abs() < 1e-9);
     }
 
     #[test]
@@ -849,7 +923,7 @@ pub(crate) mod tests {
         let rig = c.rig(&RigConfig::default(), "stereo.toml").unwrap();
         assert_eq!(
             rig.origin().to_string(),
-            "calibrated: stereo.toml, rms 0.200 px"
+            "calibrated: stereo.toml, rms 0.100 px"
         );
         assert!((rig.baseline.0 - 0.12).abs() < 1e-12);
         let mut bent: f64 = 0.0;

@@ -607,6 +607,8 @@ impl V4lCamera {
 
     /// Dequeues one buffer: its bytes (copied out of the mapping, up to what the
     /// driver used, or a bad frame) and its stamp.
+    // `timeval`'s fields are i64 here but i32 on 32-bit targets (a Raspberry Pi's).
+    #[allow(clippy::useless_conversion)]
     fn dequeue(&mut self) -> Result<Result<Dequeued, FrameFault>, CameraError> {
         let needed = match self.options.format {
             PixelFormat::Yuyv => {

@@ -5,6 +5,7 @@
 pub mod perceive;
 pub mod requirements;
 
+use ripley::ask::{InMemory, Reply, Value, ask};
 use ripley::frame::SessionTime;
 use ripley::memory::event::{Event, EventId, EventKind, Evidence, ThingKind, ThingRef};
 use ripley::situation::moment::{
@@ -204,4 +205,20 @@ pub fn run_ok(command: &mut std::process::Command) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The reply to a question that must be understood.
+pub fn ask_ok(memory: &InMemory, question: &str) -> Reply {
+    ask(question, memory).unwrap_or_else(|e| panic!("{question:?}: {e}"))
+}
+
+/// The objects an answer names, in its order (a place names its object).
+pub fn objects(value: &Value) -> Vec<u32> {
+    match value {
+        Value::Objects { objects } => objects.iter().map(|o| o.0).collect(),
+        Value::Place {
+            object: Some(o), ..
+        } => vec![o.0],
+        other => panic!("not objects: {other:?}"),
+    }
 }
