@@ -3,19 +3,22 @@
 //! and store), fed stereo pairs of the synthetic demo rendered beforehand and held in
 //! memory, so the renderer's cost is out of the figures.
 //!
-//! Three runs, one after the other, printed as they finish:
+//! Runs, one after the other, printed as they finish:
 //! 1. **Baseline**: segmentation alone of the same frames on one thread (both
 //!    classes, both eyes: the work every pair needs at the least).
-//! 2. **Throughput**: lossless flow (as `simulate`), frames as fast as the pipeline
-//!    takes them; stereo pairs a second through to the memory stage (target ≥ 300).
-//! 3. **Latency**: live flow (as `serve`: latest wins), the cameras paced at 30 fps;
-//!    capture-to-event latency p50/p99 (target p99 ≤ 5 ms) — the `pipeline` stage's
-//!    figure, from a frame leaving its camera to its pair's moment stored and its
-//!    events published — and RSS at the start and the end (and along the way).
-//! 4. **Latency with the face stage**: run 3 again with `[faces]` on (off in run 3):
-//!    the face detector looks at a pair `faces.rate_hz` times a second beside the hot
-//!    path; the ratio of the two p99s shows what it costs capture → event, and the
-//!    `face-detector` row its own ms per pair.
+//! 2. **Throughput**: lossless flow (as `simulate`, every stage on), frames as fast as
+//!    the pipeline takes them; stereo pairs a second through to the memory stage
+//!    (target ≥ 300).
+//! 3. **Latency**, five paced runs: live flow (as `serve`: latest wins), the cameras
+//!    paced at 30 fps; capture-to-event latency p50/p99 (target p99 ≤ 5 ms) — the
+//!    `pipeline` stage's figure, from a frame leaving its camera to its pair's moment
+//!    stored and its events published — and RSS at the start and the end. The runs
+//!    differ only in what runs beside the hot path: neither the face stage nor the hull
+//!    stage, faces only, the hull only, both, and neither again (the two runs with
+//!    neither say how far the figure moves by itself on this machine: the noise). The
+//!    summary gives each p99 as a ratio of the first run's, the carving's own cost per
+//!    object view and the face detector's per look, each beside the segmenter's per
+//!    frame.
 //!
 //! Every stage's figures (rate, p50/p99 latency, drops) are printed after each run.
 //!
@@ -35,8 +38,10 @@ use ripley::config::Config;
 use ripley::frame::{CameraId, Frame, SessionTime};
 use ripley::geometry::Rig;
 use ripley::memory::store::StoreConfig;
-use ripley::pipeline::assemble::{FlowMode, Pipeline};
+use ripley::pipeline::assemble::{FlowMode, Pipeline, names};
 use ripley::pipeline::camera_actor::SourceFactory;
+use ripley::pipeline::stages::face::FACE_DETECTOR;
+use ripley::pipeline::stages::hull::{HULL_CARVER, HULL_CARVING};
 use ripley::pipeline::stats::StageSnapshot;
 use ripley::runtime::{self, RunOptions};
 use ripley::vision::colour_model::ColourClass;
@@ -187,28 +192,29 @@ fn print_stages(stages: &[StageSnapshot]) {
     }
 }
 
-/// The hull stage's figures (the objects' voxel models, off the hot path): its own
-/// cost per stereo pair, beside capture-to-event.
+fn find<'a>(stages: &'a [StageSnapshot], name: &str) -> Option<&'a StageSnapshot> {
+    stages.iter().find(|s| s.stage == name)
+}
+
+/// The hull's figures (the objects' voxel models, off the hot path): per object view
+/// carved (the votes and three solid fits) and per pair the carver took.
 fn print_hull(stages: &[StageSnapshot]) {
-    let find = |name: &str| stages.iter().find(|s| s.stage == name);
-    use ripley::pipeline::assemble::names;
-    if let (Some(hull), Some(pipeline)) = (find(names::HULL), find(names::PIPELINE)) {
+    if let (Some(carving), Some(carver)) = (find(stages, HULL_CARVING), find(stages, HULL_CARVER)) {
         println!(
-            "hull (voxel carving and solid fits, off the hot path): {} pairs taken, {} dropped, p50 {:.3} ms, p99 {:.3} ms = {:.2}x capture-to-event p99 ({:.3} ms)",
-            hull.processed,
-            hull.dropped,
-            hull.latency_p50_ms,
-            hull.latency_p99_ms,
-            hull.latency_p99_ms / pipeline.latency_p99_ms.max(f64::EPSILON),
-            pipeline.latency_p99_ms
+            "hull (off the hot path): {} object views carved, p50 {:.2} ms, p99 {:.2} ms each; {} pairs taken (p50 {:.3} ms, p99 {:.2} ms), {} skipped while carving",
+            carving.processed,
+            carving.latency_p50_ms,
+            carving.latency_p99_ms,
+            carver.processed,
+            carver.latency_p50_ms,
+            carver.latency_p99_ms,
+            find(stages, names::HULL).map_or(0, |h| h.dropped),
         );
     }
 }
 
 fn pipeline_stage(stages: &[StageSnapshot]) -> Option<&StageSnapshot> {
-    stages
-        .iter()
-        .find(|s| s.stage == ripley::pipeline::assemble::names::PIPELINE)
+    find(stages, names::PIPELINE)
 }
 
 /// Segmentation alone: both classes of both eyes of every held pair, one thread.
@@ -313,8 +319,45 @@ async fn throughput(config: &Config, held: &Held, pairs: u64, fps: f64, dir: &Pa
     rate
 }
 
-/// The paced run; returns the capture-to-event p99, ms.
-async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Path) -> f64 {
+/// What beside the hot path a paced run has on.
+#[derive(Clone, Copy)]
+struct Beside {
+    faces: bool,
+    hull: bool,
+}
+
+impl Beside {
+    fn describe(self) -> &'static str {
+        match (self.faces, self.hull) {
+            (false, false) => "neither",
+            (true, false) => "faces",
+            (false, true) => "hull",
+            (true, true) => "faces + hull",
+        }
+    }
+}
+
+/// One paced run's figures.
+struct Paced {
+    beside: Beside,
+    p50_ms: f64,
+    p99_ms: f64,
+    stages: Vec<StageSnapshot>,
+}
+
+/// The paced run with `beside` on.
+async fn latency(
+    config: &Config,
+    beside: Beside,
+    held: &Held,
+    seconds: f64,
+    fps: f64,
+    dir: &Path,
+) -> Paced {
+    let mut config = config.clone();
+    config.faces.enabled = beside.faces;
+    config.shape.enabled = beside.hull;
+    let config = &config;
     let pairs = (seconds * fps).round() as u64;
     let rss_start = rss_mib();
     let pipeline = start(
@@ -326,7 +369,8 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
     .await;
     let events = count_events(&pipeline);
     println!(
-        "paced run: {pairs} pairs at {fps} fps ({seconds} s); RSS at start {rss_start:.1} MiB"
+        "paced run, beside the hot path: {}; {pairs} pairs at {fps} fps ({seconds} s); RSS at start {rss_start:.1} MiB",
+        beside.describe()
     );
     // A line every tenth of the run: RSS and the latency so far, to see it stay flat.
     let report_every = Duration::from_secs_f64((seconds / 10.0).max(1.0));
@@ -349,11 +393,13 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
     tokio::time::sleep(DRAIN).await;
     let stages = pipeline.view.stats.snapshot();
     let rss_end = rss_mib();
-    let p99 = pipeline_stage(&stages).map_or(f64::NAN, |p| p.latency_p99_ms);
+    let (p50_ms, p99_ms) = pipeline_stage(&stages).map_or((f64::NAN, f64::NAN), |p| {
+        (p.latency_p50_ms, p.latency_p99_ms)
+    });
     if let Some(p) = pipeline_stage(&stages) {
         println!(
-            "latency (live, paced {fps} fps, faces {}): capture to event p50 {:.3} ms, p99 {:.3} ms (target p99 <= {TARGET_P99_MS}; over the last {} pairs), {} pairs, {} events; RSS start {rss_start:.1} MiB, end {rss_end:.1} MiB",
-            if config.faces.enabled { "on" } else { "off" },
+            "latency (live, paced {fps} fps, beside: {}): capture to event p50 {:.3} ms, p99 {:.3} ms (target p99 <= {TARGET_P99_MS}; over the last {} pairs), {} pairs, {} events; RSS start {rss_start:.1} MiB, end {rss_end:.1} MiB",
+            beside.describe(),
             p.latency_p50_ms,
             p.latency_p99_ms,
             p.processed.min(2048),
@@ -364,7 +410,63 @@ async fn latency(config: &Config, held: &Held, seconds: f64, fps: f64, dir: &Pat
     print_stages(&stages);
     print_hull(&stages);
     pipeline.shutdown().await.expect("the store commits");
-    p99
+    Paced {
+        beside,
+        p50_ms,
+        p99_ms,
+        stages,
+    }
+}
+
+/// The paced runs side by side: each p99 against the first run's (nothing beside the
+/// hot path), and the off-path work's own cost against the segmenter's.
+fn print_summary(runs: &[Paced]) {
+    let Some(alone) = runs.first() else { return };
+    println!(
+        "capture to event, paced, by what runs beside the hot path (one run each, in this order):"
+    );
+    println!(
+        "  {:<14} {:>8} {:>8} {:>10}",
+        "beside", "p50_ms", "p99_ms", "p99/first"
+    );
+    for run in runs {
+        println!(
+            "  {:<14} {:>8.3} {:>8.3} {:>10.2}",
+            run.beside.describe(),
+            run.p50_ms,
+            run.p99_ms,
+            run.p99_ms / alone.p99_ms
+        );
+    }
+    // The segmenter's time per frame (both models), in the run with both beside it.
+    let Some(both) = runs.iter().find(|r| r.beside.faces && r.beside.hull) else {
+        return;
+    };
+    let segmenter = find(
+        &both.stages,
+        &names::segmenter(ripley::frame::CameraId::Left),
+    )
+    .map_or(f64::NAN, |s| s.latency_p50_ms);
+    if let Some(carving) = find(&both.stages, HULL_CARVING) {
+        println!(
+            "hull carving, per object view (votes + 3 solid fits): p50 {:.2} ms, p99 {:.2} ms over {} views = {:.0}x / {:.0}x the segmenter's p50 per frame ({segmenter:.3} ms)",
+            carving.latency_p50_ms,
+            carving.latency_p99_ms,
+            carving.processed,
+            carving.latency_p50_ms / segmenter,
+            carving.latency_p99_ms / segmenter,
+        );
+    }
+    if let Some(faces) = find(&both.stages, FACE_DETECTOR) {
+        println!(
+            "face detector, per look (a stereo pair): p50 {:.2} ms, p99 {:.2} ms over {} looks = {:.0}x / {:.0}x the segmenter's p50 per frame",
+            faces.latency_p50_ms,
+            faces.latency_p99_ms,
+            faces.processed,
+            faces.latency_p50_ms / segmenter,
+            faces.latency_p99_ms / segmenter,
+        );
+    }
 }
 
 fn main() {
@@ -395,15 +497,17 @@ fn main() {
             "pipeline / segmentation alone = {:.2} (the pipeline has 2 cores, the baseline 1)",
             rate / base
         );
-        let mut without_faces = config.clone();
-        without_faces.faces.enabled = false;
-        let p99_off = latency(&without_faces, &held, seconds, fps, dir.path()).await;
-        let mut with_faces = config.clone();
-        with_faces.faces.enabled = true;
-        let p99_on = latency(&with_faces, &held, seconds, fps, dir.path()).await;
-        println!(
-            "capture to event p99 with the face stage / without = {:.2} ({p99_on:.3} ms / {p99_off:.3} ms)",
-            p99_on / p99_off
-        );
+        let mut runs = Vec::new();
+        for (faces, hull) in [
+            (false, false),
+            (true, false),
+            (false, true),
+            (true, true),
+            (false, false),
+        ] {
+            let beside = Beside { faces, hull };
+            runs.push(latency(&config, beside, &held, seconds, fps, dir.path()).await);
+        }
+        print_summary(&runs);
     });
 }

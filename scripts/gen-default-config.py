@@ -13,6 +13,7 @@ SECTIONS = {
     "situation": "SituationConfig", "situation.objecter": "ObjecterConfig", "events": "EventsConfig",
     "storage": "StoreConfig", "pipeline": "PipelineConfig", "supervision": "RestartPolicy",
     "logging": "LoggingConfig", "server": "ServerConfig",
+    "shape": "ShapeConfig",
 }
 
 def struct_docs():

@@ -19,6 +19,7 @@ use crate::pipeline::supervisor::RestartPolicy;
 use crate::server::ServerConfig;
 use crate::situation::config::SituationConfig;
 use crate::situation::human::HumanConfig;
+use crate::situation::shape::ShapeConfig;
 use crate::vision::endpoint::EndpointConfig;
 use crate::vision::face::FaceConfig;
 use crate::vision::segmenter::SegmenterConfig;
@@ -121,6 +122,8 @@ pub struct Config {
     pub faces: FaceConfig,
     /// `[human]`: how faces make the human of the situation model.
     pub human: HumanConfig,
+    /// `[shape]`: the objects' voxel models beside the hot path (voxels, refinement).
+    pub shape: ShapeConfig,
     /// `[storage]`: the SQLite store.
     pub storage: StoreConfig,
     /// `[pipeline]`: flow between stages.
@@ -202,6 +205,7 @@ impl Config {
         self.events.validate().map_err(|e| bad(e.to_string()))?;
         self.faces.validate().map_err(|e| bad(e.to_string()))?;
         self.human.validate().map_err(|e| bad(e.to_string()))?;
+        self.shape.validate().map_err(|e| bad(e.to_string()))?;
         self.storage.validate().map_err(|e| bad(e.to_string()))?;
         let tolerance = self.pipeline.pair_tolerance_ms;
         if !(0.0..=MAX_PAIR_TOLERANCE_MS).contains(&tolerance) {

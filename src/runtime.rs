@@ -324,6 +324,7 @@ async fn launch(
         situation: Arc::new(Mutex::new(situation)),
         events: config.events.clone(),
         faces: config.faces.clone(),
+        shape: config.shape.clone(),
         store: Arc::new(Mutex::new(store)),
         flush_every: Duration::from_millis(config.storage.flush_interval_ms),
         restart: config.supervision.clone(),

@@ -8,9 +8,10 @@ use super::live::{LiveView, live_channel};
 use super::pairing::PairTolerance;
 use super::stage_shell::{Inlets, Stage, StageActor, StageError, StageFactory};
 use super::stages::face::{FACE_DETECTOR, FACES};
+use super::stages::hull::{HULL_CARVER, HULL_CARVING};
 use super::stages::{
-    FaceStage, HullJob, HullStage, MemoryStage, ObjecterStage, SegmentStage, Segmented,
-    SituationStage, StereoStage, Tracked,
+    CarverStats, FaceStage, HullJob, HullStage, MemoryStage, ObjecterStage, SegmentStage,
+    Segmented, SituationStage, StereoStage, Tracked,
 };
 use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
@@ -21,6 +22,7 @@ use crate::memory::detectors::{EventDetector, EventsConfig};
 use crate::memory::store::{Store, StoreError};
 use crate::situation::config::ObjecterConfig;
 use crate::situation::model::{SituationModel, SituationUpdate};
+use crate::situation::shape::ShapeConfig;
 use crate::vision::endpoint::EndpointConfig;
 use crate::vision::face::FaceConfig;
 use crate::vision::model_bank::ModelBank;
@@ -74,6 +76,8 @@ pub struct PipelineParts {
     pub events: EventsConfig,
     /// `[faces]`: the face stage beside the hot path (off: no face stage).
     pub faces: FaceConfig,
+    /// `[shape]`: the hull stage beside the hot path (off: no hull stage).
+    pub shape: ShapeConfig,
     /// The store; it outlives the memory stage.
     pub store: Arc<Mutex<Store>>,
     /// How often the store commits.
@@ -215,21 +219,34 @@ impl Pipeline {
             (model.shape_book(), model.table_z())
         };
         view.shapes = Some(Arc::clone(&shape_book));
-        {
-            let factory: StageFactory<HullStage> =
-                Arc::new(move || Ok(HullStage::new(table_z, Arc::clone(&shape_book))));
-            children.push(stage_spec(
-                names::HULL.into(),
-                hull_in.clone(),
-                stats.stage(names::HULL),
-                factory,
-            ));
+        if parts.shape.enabled {
+            let (config, lossless) = (parts.shape.clone(), parts.flow == FlowMode::Lossless);
+            let st = stats.stage(names::HULL);
+            let (st2, per_pair, per_carving) = (
+                Arc::clone(&st),
+                stats.stage(HULL_CARVER),
+                stats.stage(HULL_CARVING),
+            );
+            let factory: StageFactory<HullStage> = Arc::new(move || {
+                HullStage::new(
+                    table_z,
+                    config.clone(),
+                    lossless,
+                    Arc::clone(&shape_book),
+                    Arc::clone(&st2),
+                    CarverStats {
+                        per_pair: Arc::clone(&per_pair),
+                        per_carving: Arc::clone(&per_carving),
+                    },
+                )
+            });
+            children.push(stage_spec(names::HULL.into(), hull_in.clone(), st, factory));
         }
         {
             let (model, out, shapes) = (
                 Arc::clone(&parts.situation),
                 memory_in.inlet(0),
-                hull_in.inlet(0),
+                parts.shape.enabled.then(|| hull_in.inlet(0)),
             );
             let factory: StageFactory<SituationStage> = Arc::new(move || {
                 Ok(SituationStage::new(

@@ -17,6 +17,7 @@ pub mod camera_actor;
 pub mod controls;
 pub mod flow;
 pub mod live;
+pub mod off_path;
 pub mod pairing;
 pub mod stage_shell;
 pub mod stages;

@@ -4,7 +4,8 @@
 //!
 //! The cameras hand this stage every frame, beside the segmenters. The stage keeps only
 //! the frames that are due (one pair per period), and gives each due pair to its own
-//! worker thread, where the detector lives (it costs tens of milliseconds a frame and
+//! worker thread ([`off_path`](crate::pipeline::off_path), at a lower priority than the
+//! hot path), where the detector lives (it costs tens of milliseconds a frame and
 //! `rustface`'s detector cannot move between threads). Frames that are not due are
 //! dropped at once. While the worker is busy a live run skips due pairs; a lossless run
 //! cannot meet a busy worker: the pair it works on holds both eyes' credits, so no
@@ -13,12 +14,13 @@
 use crate::frame::{CameraId, Frame};
 use crate::head::HeadFeed;
 use crate::pipeline::flow::Tagged;
+use crate::pipeline::off_path::{Handed, OffPathWorker};
 use crate::pipeline::stage_shell::{Stage, StageError};
 use crate::pipeline::stats::StageStats;
 use crate::situation::human::FaceSighting;
 use crate::situation::model::SituationModel;
 use crate::vision::face::{FaceBox, FaceConfig, FaceDetector, PixelRect, locate_head, pair_faces};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::Receiver;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -39,9 +41,8 @@ pub struct FaceStage {
     max_skew_s: f64,
     next_due: f64,
     waiting: [Option<Tagged<Frame>>; 2],
-    to_worker: SyncSender<DuePair>,
-    /// Lossless runs wait for the worker rather than skip a due pair.
-    lossless: bool,
+    /// The detector's thread (a lossless run waits for it rather than skip a due pair).
+    worker: OffPathWorker<DuePair>,
     stats: Arc<StageStats>,
 }
 
@@ -58,9 +59,6 @@ impl FaceStage {
         worker_stats: Arc<StageStats>,
     ) -> Result<Self, StageError> {
         config.validate().map_err(|e| StageError::new(FACES, e))?;
-        // One pair in hand, none queued: a due pair that finds the worker busy is
-        // skipped (live), never left waiting with stale pixels.
-        let (to_worker, from_stage) = sync_channel::<DuePair>(0);
         let worker = FaceWorker {
             config: config.clone(),
             head,
@@ -68,17 +66,14 @@ impl FaceStage {
             stats: worker_stats,
             last_face: None,
         };
-        std::thread::Builder::new()
-            .name("face-detector".into())
-            .spawn(move || worker.run(from_stage))
+        let worker = OffPathWorker::spawn(FACE_DETECTOR, lossless, move |pairs| worker.run(pairs))
             .map_err(|e| StageError::new(FACES, e))?;
         Ok(Self {
             period_s: config.period_s(),
             max_skew_s: config.max_pair_skew_s,
             next_due: f64::NEG_INFINITY,
             waiting: [None, None],
-            to_worker,
-            lossless,
+            worker,
             stats,
         })
     }
@@ -110,23 +105,10 @@ impl Stage for FaceStage {
         let (Some(left), Some(right)) = (self.waiting[0].take(), self.waiting[1].take()) else {
             return Ok(());
         };
-        let pair = DuePair { left, right };
-        let sent = if self.lossless {
-            self.to_worker
-                .send(pair)
-                .map_err(|_| TrySendError::Disconnected(()))
-        } else {
-            self.to_worker.try_send(pair).map_err(|e| match e {
-                TrySendError::Full(_) => TrySendError::Full(()),
-                TrySendError::Disconnected(_) => TrySendError::Disconnected(()),
-            })
-        };
-        match sent {
-            Ok(()) => self.next_due = tl.max(tr) + self.period_s,
-            Err(TrySendError::Full(())) => self.stats.add_dropped(1),
-            Err(TrySendError::Disconnected(())) => {
-                return Err(StageError::new(FACES, "the face worker stopped"));
-            }
+        match self.worker.hand(DuePair { left, right }) {
+            Ok(Handed::Taken) => self.next_due = tl.max(tr) + self.period_s,
+            Ok(Handed::Skipped) => self.stats.add_dropped(1),
+            Err(e) => return Err(StageError::new(FACES, e)),
         }
         Ok(())
     }

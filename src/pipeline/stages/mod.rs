@@ -5,7 +5,7 @@
 //! outlives it: models, the situation model, the store) when the supervisor restarts it.
 
 pub mod face;
-mod hull;
+pub mod hull;
 mod memory;
 mod objecter;
 mod segment;
@@ -13,7 +13,7 @@ mod situation;
 mod stereo;
 
 pub use face::FaceStage;
-pub use hull::{HullJob, HullStage};
+pub use hull::{CarverStats, HullJob, HullStage};
 pub use memory::MemoryStage;
 pub use objecter::{ObjecterStage, Tracked};
 pub use segment::{SegmentStage, Segmented};

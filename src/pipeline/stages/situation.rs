@@ -12,17 +12,18 @@ use std::sync::{Arc, Mutex};
 pub struct SituationStage {
     model: Arc<Mutex<SituationModel>>,
     out: Inlet<SituationUpdate>,
-    /// The hull stage's input: the objects' views with their silhouettes.
-    shapes: Inlet<HullJob>,
+    /// The hull stage's input: the objects' views with their silhouettes (`None`: no
+    /// hull stage, `shape.enabled = false`).
+    shapes: Option<Inlet<HullJob>>,
 }
 
 impl SituationStage {
     /// A situation stage over the shared model, offering to `out` and the objects'
-    /// views to `shapes`.
+    /// views to `shapes` when there is a hull stage.
     pub fn new(
         model: Arc<Mutex<SituationModel>>,
         out: Inlet<SituationUpdate>,
-        shapes: Inlet<HullJob>,
+        shapes: Option<Inlet<HullJob>>,
     ) -> Self {
         Self { model, out, shapes }
     }
@@ -38,14 +39,17 @@ impl Stage for SituationStage {
         };
         match update {
             Ok(mut update) => {
-                if !update.head.uncertain {
+                // The views hold the segmentations: without a hull they go at once (in a
+                // lossless run an offered job nobody takes would keep its credits).
+                let views = std::mem::take(&mut update.shape_views);
+                if let Some(shapes) = self.shapes.as_ref().filter(|_| !update.head.uncertain) {
                     let job = HullJob {
                         t: update.moment.t,
                         rig: update.rig.clone(),
-                        views: std::mem::take(&mut update.shape_views),
+                        views,
                         present: update.moment.objects.iter().map(|o| o.id).collect(),
                     };
-                    self.shapes.offer(input.fork(job));
+                    shapes.offer(input.fork(job));
                 }
                 self.out.offer(input.fork(update));
                 Ok(())

@@ -5,8 +5,8 @@
 //! shape words take.
 //!
 //! Per object and view ([`ShapeEstimator::observe`]):
-//! 1. the hull: a grid of [`VOXEL_M`] voxels round the object, from the table plane
-//!    up, each voxel voted for by every view in whose two silhouettes it projects
+//! 1. the hull: a grid of `shape.voxel_m` voxels round the object, from the table
+//!    plane up, each voxel voted for by every view in whose two silhouettes it projects
 //!    ([`voxels`]);
 //! 2. the solids: for each kind ([`solids::SolidKind`]) the solid resting on the table
 //!    whose silhouettes in both eyes agree best with the observed ones (intersection
@@ -21,9 +21,12 @@
 //! Only clear views count: both silhouettes whole in the image and no hand near the
 //! object (a hand cuts a silhouette, and a cut silhouette would carve the object away).
 
+pub mod config;
 pub mod silhouette;
 pub mod solids;
 pub mod voxels;
+
+pub use config::{ShapeConfig, ShapeConfigError};
 
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
@@ -36,14 +39,6 @@ use std::collections::HashMap;
 use std::sync::{Arc, RwLock};
 use voxels::{VoxelGrid, VoxelHull};
 
-/// Edge of the hull's voxels, metres (the issue asks for 5 mm or finer).
-pub const VOXEL_M: f64 = 0.0025;
-/// An object's hull is carved at most this often, seconds of capture time: the
-/// carving's own rate, off the hot path, the same in live and headless runs.
-pub const CARVE_INTERVAL_S: f64 = 0.25;
-/// An object that stands this far from where its hull began has moved: the hull is
-/// rebuilt, metres.
-pub const REBUILD_AFTER_M: f64 = 0.01;
 /// A best solid agreeing less than this with the silhouettes makes the object `other`.
 pub const MIN_AGREEMENT: f64 = 0.8;
 /// Agreement at which a fit counts as perfect for the confidence (pixel rounding at the
@@ -177,14 +172,17 @@ struct Standing {
 #[derive(Clone, Debug)]
 pub struct ShapeEstimator {
     table_z: f64,
+    config: ShapeConfig,
     standings: HashMap<ObjectId, Standing>,
 }
 
 impl ShapeEstimator {
-    /// An estimator for objects on the table plane `z = table_z`.
-    pub fn new(table_z: Meters) -> Self {
+    /// An estimator for objects on the table plane `z = table_z`, carving as `config`
+    /// says (validated by the caller: `Config::validate`, `HullStage::new`).
+    pub fn new(table_z: Meters, config: ShapeConfig) -> Self {
         Self {
             table_z: table_z.0,
+            config,
             standings: HashMap::new(),
         }
     }
@@ -200,18 +198,23 @@ impl ShapeEstimator {
         if !(view.clear && view.radius.0.is_finite() && view.radius.0 > 0.0) {
             return None;
         }
+        let (rebuild_after_m, interval_s, voxel_m) = (
+            self.config.rebuild_after_m,
+            self.config.carve_interval_s,
+            self.config.voxel_m,
+        );
         let moved = self
             .standings
             .get(&view.id)
-            .is_some_and(|s| horizontal_distance(s.anchor, view.centre) > REBUILD_AFTER_M);
+            .is_some_and(|s| horizontal_distance(s.anchor, view.centre) > rebuild_after_m);
         if moved {
             self.standings.remove(&view.id);
         }
-        if self
-            .standings
-            .get(&view.id)
-            .is_some_and(|s| t.0 - s.last_carved.0 < CARVE_INTERVAL_S)
-        {
+        let refine_views = self.config.refine_views;
+        if self.standings.get(&view.id).is_some_and(|s| {
+            t.0 - s.last_carved.0 < interval_s
+                || (refine_views > 0 && s.hull.views() >= refine_views)
+        }) {
             return None;
         }
         let left = view.silhouettes.left.mask()?;
@@ -226,7 +229,7 @@ impl ShapeEstimator {
                     GRID_RADII_ACROSS * r + GRID_MARGIN_M,
                     GRID_RADII_UP * r + GRID_MARGIN_M,
                     table_z,
-                    VOXEL_M,
+                    voxel_m,
                 ),
                 fits: [None; 3],
                 agreement_sum: [0.0; 3],
@@ -276,7 +279,6 @@ impl Standing {
                 quality * (0.5 + 0.5 * lead),
                 Some(f.solid),
             ),
-            // Nothing fits: the hull itself is all there is.
             // Nothing fits: the hull itself is all there is; the worse the best fit, the
             // surer that none is right.
             None => {
