@@ -48,9 +48,10 @@ pub struct EventsConfig {
     pub still_speed: f64,
     /// Vertical velocity beyond which a thing is moving up (+) or down (−), metres a second.
     pub vertical_speed: f64,
-    /// Added to the object radius (or the sum of two radii) to decide a touch, metres.
+    /// The largest gap between two surfaces that is a touch, metres: a hand's finger and
+    /// an object's solid, or two objects' spheres (their radii).
     pub touch_margin: f64,
-    /// How far beyond the touch threshold the distance must rise to end a touch, metres.
+    /// How far beyond the touch margin the gap must rise to end a touch, metres.
     pub touch_hysteresis: f64,
     /// Added to the object radius to decide that the pointing ray meets it, metres.
     pub pointing_margin: f64,
@@ -79,7 +80,7 @@ impl Default for EventsConfig {
             moving_speed: 0.08,
             still_speed: 0.03,
             vertical_speed: 0.04,
-            touch_margin: 0.025,
+            touch_margin: 0.01,
             touch_hysteresis: 0.01,
             pointing_margin: 0.03,
             rest_height_m: 0.015,

@@ -3,6 +3,15 @@
 //! Starting needs more than `moving_speed`, stopping less than `still_speed`: the gap
 //! between the two is the hysteresis that keeps a thing near one speed from flickering.
 //!
+//! Between the two speeds lies a band in which a thing may be speeding up or slowing
+//! down: a start is dated to the first frame of the run that left the still band
+//! (speed at or above `still_speed`) and went on past `moving_speed`, a stop to the first
+//! frame of the run that fell to `moving_speed` or below and went on under `still_speed`.
+//! The situation model's velocity is filtered and lags the thing by a few frames, and a
+//! stop's last few centimetres a second are where it lags most: a hand that halts at
+//! 0.3 m/s is measured under 0.08 m/s some 4 frames later and under 0.03 m/s some 7
+//! frames later, when the halt was long over.
+//!
 //! A thing that is already moving when it enters the model (a hand reaching in over the
 //! image border) started moving, as far as the eyes can tell, when it was first seen:
 //! its started_moving is dated to its `first_seen`, as its appeared is, not to the frame
@@ -38,6 +47,12 @@ struct Kinematics {
     /// While every frame since the thing entered the model measured it moving: when
     /// it was first seen, which then dates its first started_moving.
     entering: Option<SessionTime>,
+    /// The first frame of the current run at or above `still_speed`: where a start
+    /// that this run confirms began.
+    left_still: Option<SessionTime>,
+    /// The first frame of the current run at or below `moving_speed`: where a stop
+    /// that this run confirms began.
+    left_moving: Option<SessionTime>,
 }
 
 /// The movement detector.
@@ -148,6 +163,14 @@ impl Kinematics {
         };
         if speed <= cfg.moving_speed {
             self.entering = None;
+            self.left_moving.get_or_insert(now);
+        } else {
+            self.left_moving = None;
+        }
+        if speed >= cfg.still_speed {
+            self.left_still.get_or_insert(now);
+        } else {
+            self.left_still = None;
         }
         if let Some(flip) = self.moving.update(
             now,
@@ -157,11 +180,15 @@ impl Kinematics {
             confirm,
             measured,
         ) {
+            let earliest = |band: Option<SessionTime>| {
+                band.filter(|t| t.0 < flip.first.0).unwrap_or(flip.first)
+            };
             let (kind, t) = if flip.active {
                 let since_seen = self.entering.filter(|seen| seen.0 < flip.first.0);
-                (EventKind::StartedMoving, since_seen.unwrap_or(flip.first))
+                let started = since_seen.unwrap_or_else(|| earliest(self.left_still));
+                (EventKind::StartedMoving, started)
             } else {
-                (EventKind::StoppedMoving, flip.first)
+                (EventKind::StoppedMoving, earliest(self.left_moving))
             };
             self.entering = None;
             emit(drafts, kind, flip.payload, t);

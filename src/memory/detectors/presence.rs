@@ -12,6 +12,11 @@ use crate::units::{Meters, TablePoint};
 use std::collections::btree_map::Entry;
 use std::collections::{BTreeMap, BTreeSet};
 
+/// A hand's tip within this of an unseen object's footprint (its radius, on the table)
+/// is over where it was, metres: the hand may hide it or have taken it, so it has not
+/// disappeared. Wider than a touch: a hand hides what lies under its palm too.
+const HAND_OVER_MARGIN_M: f64 = 0.025;
+
 /// One thing the model has shown, with how it was when last seen.
 #[derive(Debug)]
 struct Tracked {
@@ -89,7 +94,7 @@ impl PresenceDetector {
                 sensed.hands.iter().any(|h| {
                     let across =
                         ((h.tip.x - centre.x).powi(2) + (h.tip.y - centre.y).powi(2)).sqrt();
-                    across < radius.0 + cfg.touch_margin
+                    across < radius.0 + HAND_OVER_MARGIN_M
                 })
             });
             let Some(tracked) = self.entry(&sighting) else {

@@ -297,13 +297,15 @@ fn glide(s: &mut Script) {
 fn started_and_stopped_moving_on_the_smoothed_speed() {
     let mut s = Script::new();
     glide(&mut s);
-    // Velocity 0.1 from frame 10; the 3-frame mean first exceeds 0.05 at frame 11
-    // (0.067), confirmed at 12.
+    // Velocity 0.1 from frame 10; the 3-frame mean is 0.033 there (out of the still
+    // band, 0.03) and first exceeds 0.05 at frame 11 (0.067), confirmed at 12: dated to
+    // frame 10, where the rise began.
     let started = s.only(EventKind::StartedMoving);
-    assert_time(started, 11, 12);
+    assert_time(started, 10, 12);
     assert!(started.evidence.speed_m_s.is_some_and(|v| v > 0.05));
-    // Still from frame 30: the mean is 0.067, 0.033, then 0 at frame 32 (below 0.03).
-    assert_time(s.only(EventKind::StoppedMoving), 32, 33);
+    // Still from frame 30: the mean is 0.067, 0.033 at 31 (no longer above 0.05), then
+    // 0 at frame 32 (below 0.03), confirmed at 33: dated to 31, where the fall began.
+    assert_time(s.only(EventKind::StoppedMoving), 31, 33);
     assert!(s.of(EventKind::MovingUp).is_empty() && s.of(EventKind::MovingDown).is_empty());
 }
 
@@ -359,17 +361,18 @@ fn approach(s: &mut Script, closest: f64) {
 fn touch_start_and_end_with_thresholds_as_evidence() {
     let mut s = Script::new();
     approach(&mut s, 0.02);
-    // Threshold 0.03 + 0.025 = 0.055; d = 0.2 - 0.01·f < 0.055 first at frame 15 (0.05).
+    // The finger lies along the approach, so the gap is the tip's to the ball's surface,
+    // d − 0.03; below the margin 0.025 first at frame 15 (d = 0.05, gap 0.02).
     let start = s.only(EventKind::TouchStart);
     assert_time(start, 15, 16);
     assert_eq!(start.subject.id, "hand-1");
     assert_eq!(start.object.as_ref().map(|o| o.id.as_str()), Some("obj-1"));
-    assert!((start.evidence.distance_m.unwrap() - 0.05).abs() < 1e-9);
-    assert!((start.evidence.threshold_m.unwrap() - 0.055).abs() < 1e-12);
-    // Back out: d = 0.02 + 0.01·(f − 29) > 0.065 first at frame 34 (0.07).
+    assert!((start.evidence.distance_m.unwrap() - 0.02).abs() < 1e-9);
+    assert!((start.evidence.threshold_m.unwrap() - 0.025).abs() < 1e-12);
+    // Back out: gap 0.02 + 0.01·(f − 29) − 0.03 > 0.035 first at frame 34 (0.04).
     let end = s.only(EventKind::TouchEnd);
     assert_time(end, 34, 35);
-    assert!((end.evidence.threshold_m.unwrap() - 0.065).abs() < 1e-12);
+    assert!((end.evidence.threshold_m.unwrap() - 0.035).abs() < 1e-12);
 }
 
 #[test]
@@ -378,6 +381,83 @@ fn a_near_miss_three_centimetres_beyond_makes_no_touch() {
     approach(&mut s, 0.055 + 0.03);
     assert!(s.of(EventKind::TouchStart).is_empty());
     assert!(s.of(EventKind::TouchEnd).is_empty());
+}
+
+fn box_at(id: u32, at: [f64; 3], radius: f64) -> ObjectState {
+    ObjectState {
+        radius: Meters(radius),
+        shape: Shape::Box,
+        ..ball(id, at)
+    }
+}
+
+#[test]
+fn the_gap_is_measured_to_the_shapes_solid() {
+    // A tip 3 cm beside a 5 cm box's centre and 1 cm above its top (z 0.06): 0.5 cm
+    // beyond its side, so 1.12 cm from its top edge; the sphere of its radius is
+    // sqrt(0.03² + 0.035²) − 0.025 = 2.11 cm away. Pointing straight down, the finger
+    // adds nothing nearer (it rises from the tip).
+    let cube = box_at(1, [0.0, 0.0, 0.025], 0.025);
+    let sphere = ObjectState {
+        shape: Shape::Ball,
+        ..cube.clone()
+    };
+    let tip = hand(1, [0.03, 0.0, 0.06], [0.0, 0.0, -1.0]);
+    let to_box = touch::object_gap(&tip, &cube).0 + touch::FINGER_RADIUS_M;
+    let to_ball = touch::object_gap(&tip, &sphere).0 + touch::FINGER_RADIUS_M;
+    // The finger's capsule is measured from its axis, which ends a finger's radius
+    // inside the tip: the gap plus that radius is the distance from that end.
+    let end = [0.03, 0.0, 0.06 + touch::FINGER_RADIUS_M];
+    let expect_box = (0.005f64).hypot(end[2] - 0.05);
+    let expect_ball = (0.03f64).hypot(end[2] - 0.025) - 0.025;
+    assert!(
+        (to_box - expect_box).abs() < 1e-9,
+        "{to_box} vs {expect_box}"
+    );
+    assert!(
+        (to_ball - expect_ball).abs() < 1e-9,
+        "{to_ball} vs {expect_ball}"
+    );
+}
+
+#[test]
+fn a_finger_laid_over_a_box_touches_it_though_its_tip_hangs_past_the_edge() {
+    // A 5 cm box on the table (top at 5 cm). The finger lies level along −y over it,
+    // its underside 3 mm above the top (axis at 0.05 + 0.003 + the finger's radius),
+    // its tip 1.5 cm past the box's near edge (y = −0.04). By the physical definition
+    // (surfaces within 1 cm) that is a touch; the tip alone is 2.9 cm from the sphere of
+    // the box's radius, so a tip-to-centre rule missed it.
+    let mut s = Script::shipped();
+    let z = 0.05 + 0.003 + touch::FINGER_RADIUS_M;
+    for _ in 0..5 {
+        s.step(
+            vec![box_at(1, [0.0, 0.0, 0.025], 0.025)],
+            vec![hand(1, [0.0, -0.04, z], [0.0, -1.0, 0.0])],
+        );
+    }
+    let start = s.only(EventKind::TouchStart);
+    assert!(
+        (start.evidence.distance_m.unwrap() - 0.003).abs() < 1e-9,
+        "{start:#?}"
+    );
+}
+
+#[test]
+fn a_fingertip_stopping_two_centimetres_short_is_no_touch_with_the_shipped_margin() {
+    // The episodes' near misses stop the fingertip 2–4 cm from the surface; the
+    // physical definition of a touch is a 1 cm gap. Coming along −x at a ball at the
+    // origin, the finger along the approach: the gap is the tip's, d − 0.03.
+    for (closest, touches) in [(0.03 + 0.02, false), (0.03 + 0.005, true)] {
+        let mut s = Script::shipped();
+        approach(&mut s, closest);
+        assert_eq!(
+            !s.of(EventKind::TouchStart).is_empty(),
+            touches,
+            "stopping {} cm from the surface: {:#?}",
+            (closest - 0.03) * 100.0,
+            s.drafts
+        );
+    }
 }
 
 #[test]
@@ -931,6 +1011,50 @@ fn a_model_velocity_is_not_averaged_again_by_default() {
     }
     // Moving frames 6–15 (0.3 m/s), still from frame 16.
     assert_time(s.only(EventKind::StoppedMoving), 16, 17);
+}
+
+#[test]
+fn a_stop_read_through_a_lagging_velocity_is_dated_to_where_its_fall_began() {
+    // The hand halts at frame 10 after moving at 0.3 m/s; the model's filtered velocity
+    // lags the halt and decays by 0.7 a frame: 0.21, 0.147, 0.103, 0.072 (frame 13, no
+    // longer above moving_speed = 0.08), 0.050, 0.035, 0.025 (frame 16, under
+    // still_speed = 0.03), confirmed at 17. The stop is dated to frame 13, not 16:
+    // 3 frames after the halt instead of 6.
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut drafts = Vec::new();
+    let mut speed: f64 = 0.3;
+    for frame in 0..30u32 {
+        if frame >= 10 {
+            speed *= 0.7;
+        }
+        let mut h = hand(1, [0.0, 0.2, 0.1], DOWNWARDS);
+        h.velocity = [-speed, 0.0, 0.0];
+        h.last_seen = SessionTime(frame_t(frame));
+        drafts.extend(observe_at(&mut detector, frame, vec![], vec![h]));
+    }
+    let stopped: Vec<_> = drafts
+        .iter()
+        .filter(|d| d.kind == EventKind::StoppedMoving)
+        .collect();
+    assert_eq!(stopped.len(), 1, "{drafts:#?}");
+    assert_time(stopped[0], 13, 17);
+}
+
+#[test]
+fn a_start_is_dated_to_where_the_speed_left_the_still_band() {
+    // A ball pushed from rest speeds up 0.025 m/s a frame from frame 5: 0.025, 0.05
+    // (frame 6, at or above still_speed = 0.03), 0.075, 0.1 (frame 8, above
+    // moving_speed = 0.08), confirmed at 9. Started at frame 6, where it left the
+    // still band, not at 8.
+    let mut s = Script::shipped();
+    let mut x = 0.0;
+    for frame in 0..20u32 {
+        if frame >= 5 {
+            x += 0.025 * f64::from(frame - 4) * DT;
+        }
+        s.step(vec![ball(1, [x, 0.0, BALL_RADIUS])], vec![]);
+    }
+    assert_time(s.only(EventKind::StartedMoving), 6, 9);
 }
 
 #[test]

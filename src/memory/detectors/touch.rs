@@ -1,13 +1,18 @@
 //! touch_start / touch_end: {thing1} touches {thing2} (seed 4.5), hand–object and
-//! object–object. A hand touches an object when its tip is nearer the object's centre
-//! than the object's radius + `touch_margin`; two objects touch when their centres are
-//! nearer than the sum of their radii + `touch_margin`. A touch ends when that distance
-//! rises above the threshold + `touch_hysteresis`, except that a hand's touch of an
-//! object does not end while the hand carries it: while the object is moving (an object
-//! does not move by itself, so one that moves while the hand touches it is carried or
-//! pushed by that hand) or the hand holds it (picked up, not yet put down). The carried
-//! object's centre is measured low while the hand hides its top, and its measured speed
-//! dips now and then: either alone would end the touch mid-carry.
+//! object–object. A hand touches an object when the surface of its extended finger
+//! comes within `touch_margin` of the object's surface (docs/EVENTS.md): the finger is
+//! a capsule whose far end is the measured tip, lying back along the hand's direction
+//! ([`FINGER_LENGTH_M`], [`FINGER_RADIUS_M`]), and the object the solid of its shape and
+//! radius ([`object_gap`]). The tip alone is not the hand: a finger laid over a box's
+//! top touches it with its underside while its tip hangs past the edge, and a box's flat
+//! top is nearer a finger over its edge than the sphere of its radius. Two objects touch
+//! when their centres are nearer than the sum of their radii + `touch_margin`. A touch
+//! ends when that gap rises above the margin + `touch_hysteresis`, except that a hand's
+//! touch of an object does not end while the hand carries it: while the object is
+//! moving (an object does not move by itself, so one that moves while the hand touches
+//! it is carried or pushed by that hand) or the hand holds it (picked up, not yet put
+//! down). The carried object's centre is measured low while the hand hides its top, and
+//! its measured speed dips now and then: either alone would end the touch mid-carry.
 //!
 //! A pair whose thing is missing from a moment keeps its state (a frame lost is not a
 //! touch ended); when the thing disappears, its touches end at the time it went missing.
@@ -18,9 +23,61 @@ use super::motion::MotionDetector;
 use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
 use crate::memory::event::{EventKind, Evidence, ThingRef};
-use crate::situation::moment::{HandId, ObjectId};
+use crate::situation::moment::{HandId, HandState, ObjectId, ObjectState, Shape};
 use crate::units::Meters;
+use nalgebra::{Point3, Vector3};
 use std::collections::BTreeMap;
+
+/// Length of the extended finger, from its tip back to the knuckle, metres (an adult
+/// index finger).
+pub const FINGER_LENGTH_M: f64 = 0.07;
+/// Radius of the extended finger, metres (half an adult finger's thickness).
+pub const FINGER_RADIUS_M: f64 = 0.009;
+/// Points along the finger's axis at which the gap is measured: 7 mm apart, fine beside
+/// the smallest objects' 1.5 cm radius.
+const FINGER_SAMPLES: usize = 9;
+
+/// The gap between a hand's finger and an object's surface, metres (negative when the
+/// measurements overlap). The object is the solid its shape names, of its radius: a
+/// ball a sphere; a box or a cylinder an upright cylinder as high as it is wide, whose
+/// flat top and round side hold for a box at any turn about the vertical (its corners,
+/// reaching further, are not assumed); an object of unknown shape a sphere. The finger
+/// is a capsule of [`FINGER_RADIUS_M`] whose far end is the tip, back along the hand's
+/// direction for [`FINGER_LENGTH_M`]; a hand with no usable direction is its tip alone.
+pub fn object_gap(hand: &HandState, object: &ObjectState) -> Meters {
+    let tip = hand.tip.to_na();
+    let direction = Vector3::from(hand.direction);
+    let Some(forward) = direction
+        .try_normalize(f64::EPSILON)
+        .filter(|d| d.iter().all(|c| c.is_finite()))
+    else {
+        return Meters(solid_distance(object, tip));
+    };
+    let near_end = tip - forward * FINGER_RADIUS_M;
+    let span = FINGER_LENGTH_M - FINGER_RADIUS_M;
+    let nearest = (0..FINGER_SAMPLES)
+        .map(|k| {
+            let back = span * k as f64 / (FINGER_SAMPLES - 1) as f64;
+            solid_distance(object, near_end - forward * back)
+        })
+        .fold(f64::INFINITY, f64::min);
+    Meters(nearest - FINGER_RADIUS_M)
+}
+
+/// Distance from `p` to the object's solid (see [`object_gap`]), 0 inside it.
+fn solid_distance(object: &ObjectState, p: Point3<f64>) -> f64 {
+    let centre = object.position.to_na();
+    let radius = object.radius.0;
+    match object.shape {
+        Shape::Ball | Shape::Unknown => ((p - centre).norm() - radius).max(0.0),
+        Shape::Box | Shape::Cylinder => {
+            let across = (p.x - centre.x).hypot(p.y - centre.y);
+            let beside = (across - radius).max(0.0);
+            let above_or_below = ((p.z - centre.z).abs() - radius).max(0.0);
+            beside.hypot(above_or_below)
+        }
+    }
+}
 
 /// Thing 1 (a hand, or the object with the lower id) and thing 2 (an object).
 pub type Pair = (ThingKey, ObjectId);
@@ -30,7 +87,9 @@ pub type Pair = (ThingKey, ObjectId);
 struct Measured {
     subject: ThingRef,
     object: ThingRef,
+    /// The gap between the two surfaces.
     distance: Meters,
+    /// The gap below which they touch.
     threshold: Meters,
 }
 
@@ -67,8 +126,8 @@ impl TouchDetector {
                     Measured {
                         subject: hand_ref(hand),
                         object: object_ref(object),
-                        distance: hand.tip.distance(object.position),
-                        threshold: object.radius + Meters(cfg.touch_margin),
+                        distance: object_gap(hand, object),
+                        threshold: Meters(cfg.touch_margin),
                     },
                 ));
             }
@@ -81,8 +140,9 @@ impl TouchDetector {
                     Measured {
                         subject: object_ref(first),
                         object: object_ref(second),
-                        distance: first.position.distance(second.position),
-                        threshold: first.radius + second.radius + Meters(cfg.touch_margin),
+                        distance: first.position.distance(second.position)
+                            - (first.radius + second.radius),
+                        threshold: Meters(cfg.touch_margin),
                     },
                 ));
             }
