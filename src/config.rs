@@ -18,7 +18,9 @@ use crate::pipeline::flow::{Bytes, FrameMemory, SourceBuffers};
 use crate::pipeline::supervisor::RestartPolicy;
 use crate::server::ServerConfig;
 use crate::situation::config::SituationConfig;
+use crate::situation::human::HumanConfig;
 use crate::vision::endpoint::EndpointConfig;
+use crate::vision::face::FaceConfig;
 use crate::vision::segmenter::SegmenterConfig;
 use crate::vision::stereo::StereoConfig;
 use serde::{Deserialize, Serialize};
@@ -115,6 +117,10 @@ pub struct Config {
     pub situation: SituationConfig,
     /// `[events]`: the event detectors.
     pub events: EventsConfig,
+    /// `[faces]`: face detection beside the hot path (rate, sizes, search region).
+    pub faces: FaceConfig,
+    /// `[human]`: how faces make the human of the situation model.
+    pub human: HumanConfig,
     /// `[storage]`: the SQLite store.
     pub storage: StoreConfig,
     /// `[pipeline]`: flow between stages.
@@ -134,8 +140,9 @@ const BUILT_IN: &str = "<built-in defaults>";
 impl Config {
     /// The keys that hold file-system paths: relative values in a config file are
     /// taken from the file's folder.
-    pub const PATH_KEYS: [&'static str; 7] = [
+    pub const PATH_KEYS: [&'static str; 8] = [
         "models.dir",
+        "rig.calibration",
         "cameras.synthetic.scenario",
         "cameras.replay.dir",
         "cameras.replay.mcap",
@@ -193,6 +200,8 @@ impl Config {
         self.stereo.validate().map_err(|e| bad(e.to_string()))?;
         self.situation.validate().map_err(|e| bad(e.to_string()))?;
         self.events.validate().map_err(|e| bad(e.to_string()))?;
+        self.faces.validate().map_err(|e| bad(e.to_string()))?;
+        self.human.validate().map_err(|e| bad(e.to_string()))?;
         self.storage.validate().map_err(|e| bad(e.to_string()))?;
         let tolerance = self.pipeline.pair_tolerance_ms;
         if !(0.0..=MAX_PAIR_TOLERANCE_MS).contains(&tolerance) {
@@ -357,7 +366,7 @@ mod tests {
         assert!(
             e.contains(
                 "rig.width x rig.height = 8192x8192 with cameras.source = \"synthetic\" and \
-                 segmenter.block = 5 needs 18.2 GiB for the frames in flight; \
+                 segmenter.block = 5 needs 19.6 GiB for the frames in flight; \
                  pipeline.memory_budget_mb = 1024 holds at most "
             ),
             "{e}"
@@ -403,7 +412,7 @@ mod tests {
         let text = "[models]\ndir = \"m\"\n[cameras]\nsource = \"replay\"\n\
                     [cameras.synthetic]\nscenario = \"s.toml\"\n[cameras.replay]\ndir = \"r\"\n\
                     [cameras.v4l.left]\ndevice = \"l\"\n[cameras.v4l.right]\ndevice = \"d\"\n\
-                    [storage]\ndata_dir = \"data\"\n";
+                    [storage]\ndata_dir = \"data\"\n[rig]\ncalibration = \"stereo.toml\"\n";
         let c = Config::parse(Path::new("/srv/ripley/ripley.toml"), text, Vec::new()).unwrap();
         let at = |name: &str| PathBuf::from("/srv/ripley").join(name);
         assert_eq!(c.models.dir, Some(at("m")));
@@ -412,6 +421,7 @@ mod tests {
         assert_eq!(c.cameras.v4l.left.device, at("l"));
         assert_eq!(c.cameras.v4l.right.device, at("d"));
         assert_eq!(c.storage.data_dir, at("data"));
+        assert_eq!(c.rig.calibration, Some(at("stereo.toml")));
         // From the environment: relative to the working directory.
         let env = vec![("RIPLEY__MODELS__DIR".to_string(), "mine".to_string())];
         let c = Config::parse(Path::new("/srv/ripley/ripley.toml"), text, env).unwrap();

@@ -101,6 +101,7 @@ fn moment() -> Moment {
             colour_confidence: 0.9,
             size: SizeClass::Medium,
             shape: Shape::Ball,
+            solid: Default::default(),
             presence: Presence::Occluded,
             moving: false,
             first_seen: SessionTime(0.0),
@@ -118,6 +119,7 @@ fn moment() -> Moment {
             first_seen: SessionTime(0.0),
             last_seen: SessionTime(2.0),
         }],
+        human: None,
     }
 }
 

@@ -7,47 +7,20 @@
 //! rig sees the table at 0.70–0.91 m from the eyes; the objects tested lie across that
 //! whole span (their centres 0.72–0.90 m from the middle eye), since nothing nearer rests on the table.
 
+mod common;
+
+use common::perceive::{depth_scene_text, percepts};
 use ripley::camera::synthetic::{Scenario, SceneState, SyntheticWorld};
 use ripley::config::Config;
-use ripley::frame::{CameraId, SessionTime};
 use ripley::geometry::Rig;
-use ripley::runtime::{load_models, locate_config_models};
 use ripley::units::HeadPoint;
-use ripley::vision::colour_model::ColourClass;
-use ripley::vision::endpoint::hand_ends;
 use ripley::vision::percept::StereoPercepts;
-use ripley::vision::segmenter::{Segmenter, refine};
-use ripley::vision::stereo::{StereoInput, StereoMatcher};
 use std::path::Path;
 use std::sync::Arc;
 
 /// The tolerances.
 const OBJECT_TOLERANCE_M: f64 = 0.01;
 const HAND_TIP_TOLERANCE_M: f64 = 0.02;
-/// Track ids for hands start here so they never collide with objects' (as in the pipeline).
-const HAND_TRACK_BASE: u32 = 1 << 20;
-
-/// Balls across the visible table, nearest to farthest from the eyes; a hand whose tip
-/// hovers at `tip`.
-fn scene_text(balls: &[[f64; 2]], tip: [f64; 3], wrist: [f64; 3]) -> String {
-    let mut text = String::from("name = \"depth\"\nduration_s = 1.0\nfps = 15.0\nseed = 3\n");
-    let colours = ["#e3c22a", "#2e9e4a", "#c8322d", "#3050c8"];
-    for (i, at) in balls.iter().enumerate() {
-        text.push_str(&format!(
-            "[[objects]]\nname = \"b{i}\"\nshape = \"ball\"\ncolor = \"{}\"\nsize_m = 0.05\nat = [{:.3}, {:.3}]\n",
-            colours[i % colours.len()],
-            at[0],
-            at[1]
-        ));
-    }
-    for t in [0.0, 1.0] {
-        text.push_str(&format!(
-            "[[hand]]\nt = {t}\ntip = [{:.3}, {:.3}, {:.3}]\nwrist = [{:.3}, {:.3}, {:.3}]\n",
-            tip[0], tip[1], tip[2], wrist[0], wrist[1], wrist[2]
-        ));
-    }
-    text
-}
 
 /// Renders frame 0 of `text`, segments and ranges it: the percepts and the truth.
 fn perceive(text: &str) -> (Rig, StereoPercepts, SceneState) {
@@ -56,51 +29,7 @@ fn perceive(text: &str) -> (Rig, StereoPercepts, SceneState) {
     let scenario = Arc::new(Scenario::parse(text, "depth").expect("scene parses"));
     let mut world = SyntheticWorld::new(scenario, rig.clone(), &config.cameras.synthetic);
     let view = world.render(0).expect("render");
-    let models = locate_config_models(&config)
-        .and_then(|location| load_models(&location))
-        .expect("shipped models");
-    let mut segmenter = Segmenter::new(config.segmenter.clone()).expect("segmenter");
-    let mut per_eye = |camera: CameraId| -> Vec<StereoInput> {
-        let frame = &view.eye(camera).frame;
-        let table = |class| models.get(camera, class).expect("model loaded");
-        // As the pipeline's segmenter stage does: the block vote, then pixel level.
-        let segment = |segmenter: &mut Segmenter, class| {
-            let table = table(class);
-            let mut seg = segmenter.segment(&table, frame).expect("segment");
-            if config.segmenter.refine_pixels {
-                refine(&mut seg, &table, frame.width, frame.height, frame.pixels());
-            }
-            seg
-        };
-        let hands = segment(&mut segmenter, ColourClass::Hand);
-        let objects = segment(&mut segmenter, ColourClass::Objects);
-        let mut items = Vec::new();
-        for (i, region) in hands.regions.iter().enumerate() {
-            if let Ok(ends) = hand_ends(&hands, region, frame.width, frame.height, &config.endpoint)
-            {
-                items.push(StereoInput {
-                    track: HAND_TRACK_BASE + i as u32,
-                    region: region.clone(),
-                    hand: Some(ends),
-                    first_seen: SessionTime(0.0),
-                });
-            }
-        }
-        for (i, region) in objects.regions.iter().enumerate() {
-            items.push(StereoInput {
-                track: i as u32,
-                region: region.clone(),
-                hand: None,
-                first_seen: SessionTime(0.0),
-            });
-        }
-        items
-    };
-    let (left, right) = (per_eye(CameraId::Left), per_eye(CameraId::Right));
-    let matcher = StereoMatcher::new(rig.clone(), config.stereo.clone()).expect("matcher");
-    let percepts = matcher
-        .match_pair(SessionTime(0.0), &left, &right)
-        .expect("match");
+    let percepts = percepts(&config, &view, &rig);
     (rig, percepts, view.state)
 }
 
@@ -113,8 +42,12 @@ fn objects_across_the_table_are_ranged_within_a_centimetre() {
     // Near edge to far edge of the working area, left, middle and right.
     let balls = [[-0.15, -0.12], [0.15, -0.05], [0.0, 0.06], [-0.12, 0.16]];
     // The hand far back, out of the objects' way.
-    let (rig, percepts, state) =
-        perceive(&scene_text(&balls, [0.2, 0.38, 0.15], [0.22, 0.55, 0.21]));
+    let (rig, percepts, state) = perceive(&depth_scene_text(
+        "",
+        &balls,
+        [0.2, 0.38, 0.15],
+        [0.22, 0.55, 0.21],
+    ));
     let mut depths = Vec::new();
     for (i, placement) in state.objects.iter().enumerate() {
         // The matcher triangulates the two silhouettes' centres: the ball's centre.
@@ -152,7 +85,7 @@ fn the_hand_tip_is_ranged_within_two_centimetres() {
         ([-0.05, 0.05, 0.10], [0.12, 0.12, 0.16]),
     ];
     for (tip, wrist) in poses {
-        let (rig, percepts, state) = perceive(&scene_text(&[], tip, wrist));
+        let (rig, percepts, state) = perceive(&depth_scene_text("", &[], tip, wrist));
         let truth = rig.table_to_head(state.hand.expect("the hand is in the scene").tip);
         let best = percepts
             .hands

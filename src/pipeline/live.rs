@@ -177,6 +177,9 @@ pub struct LiveView {
     /// The head's pose stream (`PUT /v1/head`, the stream's `head` message); `None`
     /// for a view with no pipeline behind it.
     pub head: Option<Arc<HeadFeed>>,
+    /// The objects' voxel models (`/v1/objects/{id}/shape`); `None` for a view with no
+    /// pipeline behind it.
+    pub shapes: Option<Arc<crate::situation::shape::ShapeBook>>,
 }
 
 /// The write side, held by the pipeline's last stages.
@@ -248,6 +251,7 @@ pub fn live_channel(
         store_path,
         capture,
         head: None,
+        shapes: None,
     };
     (feed, view)
 }
@@ -260,5 +264,13 @@ impl LiveView {
             CameraId::Right => &self.right,
         };
         slot.read().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    /// Where the stereo rig's geometry came from (`ideal rig from [rig]` or the
+    /// calibration file): the head's rest rig, which every stage ranges with.
+    pub fn rig_origin(&self) -> Option<String> {
+        self.head
+            .as_ref()
+            .map(|feed| feed.mount().rest().origin().to_string())
     }
 }

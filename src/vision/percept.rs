@@ -4,6 +4,7 @@
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
 use crate::head::HeadAt;
+use crate::situation::shape::silhouette::SilhouettePair;
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8};
 use crate::vision::region::Ellipse;
 use serde::{Deserialize, Serialize};
@@ -18,7 +19,7 @@ pub struct ObjectPercept {
     pub position: HeadPoint,
     /// Half its width at that depth (the regions' widths in both eyes), metres.
     pub radius: Meters,
-    /// The virtual middle eye's view of the ellipse (seed 2.3).
+    /// The virtual middle eye's view of the ellipse (seed 2.3), in the rectified view.
     pub middle: Ellipse,
     pub mean_colour: Rgb8,
     /// Region area in the middle eye, pixels (mean of the two).
@@ -31,6 +32,10 @@ pub struct ObjectPercept {
     /// Capture time of the first frame either eye saw it (the earlier track's).
     #[serde(default)]
     pub first_seen: SessionTime,
+    /// Its regions in both eyes, shared with the segmenters' results (never copied):
+    /// what the hull stage carves. `None` where no segmentation came with the items.
+    #[serde(skip)]
+    pub silhouettes: Option<SilhouettePair>,
 }
 
 /// A hand matched across the eyes, ranged by its endpoint (seed 5.2, approximation 3).
@@ -40,7 +45,7 @@ pub struct HandPercept {
     pub right_track: u32,
     /// The fingertip, head frame.
     pub tip: HeadPoint,
-    /// The tip in each eye.
+    /// The tip in each eye, in the rig's rectified view (the image itself on the ideal rig).
     pub tip_left: PixelPoint,
     pub tip_right: PixelPoint,
     /// A second point along the hand's axis (towards the wrist), head frame, when it

@@ -2,6 +2,7 @@
 //! `/v1/ready` answer, and what tests need from outside the repository (`requirements`).
 #![allow(dead_code)]
 
+pub mod perceive;
 pub mod requirements;
 
 use ripley::frame::SessionTime;
@@ -50,6 +51,7 @@ pub fn object(
         colour_confidence: 0.95,
         size,
         shape,
+        solid: Default::default(),
         presence: Presence::Seen,
         moving: false,
         first_seen: SessionTime(0.0),

@@ -41,7 +41,7 @@ const FINGER_SAMPLES: usize = 9;
 /// measurements overlap). The object is the solid its shape names, of its radius: a
 /// ball a sphere; a box or a cylinder an upright cylinder as high as it is wide, whose
 /// flat top and round side hold for a box at any turn about the vertical (its corners,
-/// reaching further, are not assumed); an object of unknown shape a sphere. The finger
+/// reaching further, are not assumed); an object of unknown or other shape a sphere. The finger
 /// is a capsule of [`FINGER_RADIUS_M`] whose far end is the tip, back along the hand's
 /// direction for [`FINGER_LENGTH_M`]; a hand with no usable direction is its tip alone.
 pub fn object_gap(hand: &HandState, object: &ObjectState) -> Meters {
@@ -69,7 +69,7 @@ fn solid_distance(object: &ObjectState, p: Point3<f64>) -> f64 {
     let centre = object.position.to_na();
     let radius = object.radius.0;
     match object.shape {
-        Shape::Ball | Shape::Unknown => ((p - centre).norm() - radius).max(0.0),
+        Shape::Ball | Shape::Other | Shape::Unknown => ((p - centre).norm() - radius).max(0.0),
         Shape::Box | Shape::Cylinder => {
             let across = (p.x - centre.x).hypot(p.y - centre.y);
             let beside = (across - radius).max(0.0);
