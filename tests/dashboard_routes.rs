@@ -112,6 +112,7 @@ fn moment() -> Moment {
             tip: TablePoint::new(0.1, 0.08, 0.05),
             direction: [0.0, -0.8, -0.6],
             inclination: 0.64,
+            palm_half_width: None,
             velocity: [0.0; 3],
             moving: false,
             touching: vec![ObjectId(3)],

@@ -171,6 +171,7 @@ mod tests {
                         tip: TablePoint::new(x, 0.0, 0.03),
                         direction: [-1.0, 0.0, 0.0],
                         inclination: 0.0,
+                        palm_half_width: None,
                         velocity: [vx, 0.0, 0.0],
                         moving: vx != 0.0,
                         touching: Vec::new(),

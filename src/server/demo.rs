@@ -202,6 +202,7 @@ pub fn moment(t: f64) -> Moment {
         ),
         direction: [0.0, -1.0, 0.0],
         inclination: 0.3,
+        palm_half_width: None,
         velocity: [0.0; 3],
         moving: false,
         touching: if touching {

@@ -200,6 +200,10 @@ pub struct HandState {
     pub direction: [f64; 3],
     /// Pitch of the hand below the horizontal, radians (positive = pointing down).
     pub inclination: f64,
+    /// Half the hand's width across its axis behind the finger (the palm's), metres,
+    /// measured from its regions in both eyes; absent until measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub palm_half_width: Option<Meters>,
     pub velocity: [f64; 3],
     pub moving: bool,
     /// Objects the hand touches now.

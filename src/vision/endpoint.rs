@@ -191,6 +191,10 @@ pub struct HandTip {
     /// The middle of the hand `axis_point_back_px` back from the tip along the axis;
     /// `None` when the region is shorter than that there.
     pub axis_point: Option<PixelPoint>,
+    /// The region's width across the axis at `axis_point`, pixels: the palm's, behind
+    /// a pointing finger. `None` with `axis_point`.
+    #[serde(default)]
+    pub axis_width_px: Option<f64>,
 }
 
 /// Both ends of a hand region's major axis, and what the region's own image says
@@ -248,13 +252,25 @@ struct Band {
     along: f64,
     across: f64,
     count: u64,
+    least_across: f64,
+    most_across: f64,
 }
 
 impl Band {
     fn add(&mut self, along: f64, across: f64) {
+        if self.count == 0 {
+            (self.least_across, self.most_across) = (across, across);
+        }
         self.along += along;
         self.across += across;
         self.count += 1;
+        self.least_across = self.least_across.min(across);
+        self.most_across = self.most_across.max(across);
+    }
+
+    /// The band's extent across the axis, pixels (a pixel's own width included).
+    fn width(&self) -> Option<f64> {
+        (self.count > 0).then(|| self.most_across - self.least_across + 1.0)
     }
 
     fn mean(&self) -> Option<(f64, f64)> {
@@ -398,15 +414,14 @@ pub fn hand_ends(
             x: ux * signs[i],
             y: uy * signs[i],
         };
-        let axis_point = if ends[0] - ends[1] > back {
-            axes[i].mean().map(|(a, c)| to_pixel(a, c))
-        } else {
-            None
-        };
+        let axis_band = (ends[0] - ends[1] > back).then_some(axes[i]);
         HandTip {
             tip: to_pixel(ends[i], across),
             direction,
-            axis_point,
+            axis_point: axis_band
+                .and_then(|b| b.mean())
+                .map(|(a, c)| to_pixel(a, c)),
+            axis_width_px: axis_band.and_then(|b| b.width()),
         }
     };
     let candidates = [candidate(0), candidate(1)];

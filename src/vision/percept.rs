@@ -57,6 +57,10 @@ pub struct HandPercept {
     /// vector out of the head's x–y plane, radians, positive when the tip is farther
     /// from the eyes. The situation model re-expresses it against the table.
     pub inclination: Option<f64>,
+    /// Half the hand's width across its axis at `axis_point` (the palm's, behind a
+    /// pointing finger), metres: the regions' widths there in both eyes at its depth.
+    #[serde(default)]
+    pub palm_half_width: Option<Meters>,
     pub mean_colour: Rgb8,
     pub match_cost: f64,
     /// Capture time of the first frame either eye saw it (the earlier track's).

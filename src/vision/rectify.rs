@@ -119,7 +119,25 @@ impl<'a> Rectifier<'a> {
                 Some(a) => Some(self.point(a)?),
                 None => None,
             },
+            axis_width_px: match (t.axis_point, t.axis_width_px) {
+                (Some(a), Some(w)) => Some(self.across_width(a, t.direction, w)?),
+                _ => None,
+            },
         })
+    }
+
+    /// A width `width_px` across `direction` at `at`, measured again between its two
+    /// ends in the rectified view.
+    fn across_width(
+        &self,
+        at: PixelPoint,
+        direction: PixelDirection,
+        width_px: f64,
+    ) -> Option<f64> {
+        let (dx, dy) = (-direction.y * width_px / 2.0, direction.x * width_px / 2.0);
+        let one = self.point(Self::offset(at, dx, dy))?;
+        let other = self.point(Self::offset(at, -dx, -dy))?;
+        Some(one.distance(other))
     }
 
     /// Both candidate tips, their directions and axis points carried over; which one

@@ -458,7 +458,12 @@ impl StereoMatcher {
     /// as a 7 cm ball's.
     fn half_width_at(&self, left: &Region, right: &Region, z: f64) -> Meters {
         let width_px = (f64::from(left.bbox.width) + f64::from(right.bbox.width)) / 2.0;
-        Meters(width_px / 2.0 * z / self.rig.intrinsics.focal_px)
+        self.metres_at(width_px / 2.0, z)
+    }
+
+    /// An image length of `px` pixels at depth `z`, metres.
+    fn metres_at(&self, px: f64, z: f64) -> Meters {
+        Meters(px * z / self.rig.intrinsics.focal_px)
     }
 
     fn range_object(&self, l: &StereoInput, r: &StereoInput, cost: f64) -> Option<ObjectPercept> {
@@ -488,6 +493,10 @@ impl StereoMatcher {
             _ => None,
         };
         let inclination = axis_point.and_then(|a| head_pitch(a, tip));
+        let palm_half_width = match (axis_point, lt.axis_width_px, rt.axis_width_px) {
+            (Some(a), Some(lw), Some(rw)) => Some(self.metres_at((lw + rw) / 4.0, a.z)),
+            _ => None,
+        };
         Some(HandPercept {
             left_track: l.track,
             right_track: r.track,
@@ -497,6 +506,7 @@ impl StereoMatcher {
             axis_point,
             direction: hand_direction(axis_point, tip, lt, rt),
             inclination,
+            palm_half_width,
             mean_colour: mean_colour(l.region.mean_colour, r.region.mean_colour),
             match_cost: cost,
             first_seen: earliest(l.first_seen, r.first_seen),

@@ -66,6 +66,7 @@ pub fn hand(x: f64, y: f64, z: f64) -> HandState {
         tip: TablePoint::new(x, y, z),
         direction: [0.0, -1.0, 0.0],
         inclination: 0.3,
+        palm_half_width: None,
         velocity: [0.0; 3],
         moving: false,
         touching: Vec::new(),

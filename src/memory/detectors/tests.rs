@@ -39,6 +39,7 @@ fn hand(id: u32, tip: [f64; 3], direction: [f64; 3]) -> HandState {
         tip: TablePoint::new(tip[0], tip[1], tip[2]),
         direction,
         inclination: 0.0,
+        palm_half_width: None,
         velocity: [0.0; 3],
         moving: false,
         touching: Vec::new(),
@@ -462,6 +463,97 @@ fn a_fingertip_stopping_two_centimetres_short_is_no_touch_with_the_shipped_margi
             touches,
             "stopping {} cm from the surface: {:#?}",
             (closest - 0.03) * 100.0,
+            s.drafts
+        );
+    }
+}
+
+/// A level hand pointing along −y whose palm (half-width `palm`) hangs over a ball
+/// 3 cm in radius: the palm's sphere lies 7 cm + its radius behind the tip, over the
+/// ball's centre, its underside `clearance` above the ball's top; the finger reaches
+/// forward, away from the ball.
+fn palm_over_ball(palm: Option<f64>, clearance: f64) -> (HandState, ObjectState) {
+    let radius = 0.03;
+    let behind = touch::FINGER_LENGTH_M + palm.unwrap_or(0.04);
+    let palm_centre_z = 2.0 * radius + clearance + palm.unwrap_or(0.04);
+    let mut h = hand(1, [0.0, -behind, palm_centre_z], [0.0, -1.0, 0.0]);
+    h.palm_half_width = palm.map(Meters);
+    let object = ObjectState {
+        radius: Meters(radius),
+        ..ball(1, [0.0, 0.0, radius])
+    };
+    (h, object)
+}
+
+#[test]
+fn the_palm_is_a_sphere_behind_the_finger_of_the_measured_half_width() {
+    // The palm 0.5 cm over the ball's top: the gap is the palm's, 0.5 cm. The finger's
+    // nearest point, its knuckle end 4 cm short of over the centre and 7.5 cm above
+    // it, is sqrt(0.04² + 0.075²) − 0.03 − 0.009 = 4.6 cm from the ball's surface.
+    let (with_palm, object) = palm_over_ball(Some(0.04), 0.005);
+    let gap = touch::object_gap(&with_palm, &object).0;
+    assert!((gap - 0.005).abs() < 1e-9, "{gap}");
+    let finger_only = HandState {
+        palm_half_width: None,
+        ..with_palm.clone()
+    };
+    let finger_gap = touch::object_gap(&finger_only, &object).0;
+    let expect = 0.04f64.hypot(0.075) - 0.03 - touch::FINGER_RADIUS_M;
+    assert!(
+        (finger_gap - expect).abs() < 1e-9,
+        "{finger_gap} vs {expect}"
+    );
+    // A measured width beyond a hand's (merged with what it holds) is held to the
+    // widest palm: the sphere shrinks, its front stays at the knuckle.
+    let mut too_wide = with_palm;
+    too_wide.palm_half_width = Some(Meters(0.2));
+    let shrunk = touch::object_gap(&too_wide, &object).0;
+    let r = touch::MAX_PALM_HALF_WIDTH_M;
+    let centre_y = -(touch::FINGER_LENGTH_M + 0.04) + touch::FINGER_LENGTH_M + r;
+    let centre_z = 0.06 + 0.005 + 0.04;
+    let expect = centre_y.hypot(centre_z - 0.03) - 0.03 - r;
+    assert!((shrunk - expect).abs() < 1e-9, "{shrunk} vs {expect}");
+}
+
+#[test]
+fn a_hand_closing_palm_first_over_a_ball_touches_it() {
+    // The hand comes down over the ball, palm first, 1 mm a frame from 4.05 cm above
+    // its top to 0.4 cm; the finger stays 4.6 cm away or more. By the physical
+    // definition (the hand's surface within 1 cm) it touches once the palm is within
+    // 1 cm: at frame 31 (0.95 cm; 1.05 cm at frame 30), confirmed at 32.
+    let mut s = Script::shipped();
+    for frame in 0..45u32 {
+        let clearance = (0.0405 - 0.001 * f64::from(frame)).max(0.004);
+        let (h, object) = palm_over_ball(Some(0.04), clearance);
+        s.step(vec![object], vec![h]);
+    }
+    let start = s.only(EventKind::TouchStart);
+    assert_time(start, 31, 32);
+    assert!(start.evidence.distance_m.is_some_and(|d| d < 0.01));
+    // The same hand with no palm measured is its finger alone, which never gets there.
+    let mut finger_only = Script::shipped();
+    for frame in 0..45u32 {
+        let clearance = (0.0405 - 0.001 * f64::from(frame)).max(0.004);
+        let (h, object) = palm_over_ball(None, clearance);
+        finger_only.step(vec![object], vec![h]);
+    }
+    assert!(finger_only.of(EventKind::TouchStart).is_empty());
+}
+
+#[test]
+fn a_palm_passing_two_to_four_centimetres_over_an_object_is_no_touch() {
+    // The episodes' near misses keep the hand 2–4 cm from the surface: the palm held
+    // that far over the ball touches nothing.
+    for clearance in [0.02, 0.03, 0.04] {
+        let mut s = Script::shipped();
+        for _ in 0..10 {
+            let (h, object) = palm_over_ball(Some(0.04), clearance);
+            s.step(vec![object], vec![h]);
+        }
+        assert!(
+            s.of(EventKind::TouchStart).is_empty(),
+            "palm {} cm over the ball: {:#?}",
+            clearance * 100.0,
             s.drafts
         );
     }

@@ -1,11 +1,15 @@
 //! touch_start / touch_end: {thing1} touches {thing2} (seed 4.5), hand–object and
-//! object–object. A hand touches an object when the surface of its extended finger
-//! comes within `touch_margin` of the object's surface (docs/EVENTS.md): the finger is
-//! a capsule whose far end is the measured tip, lying back along the hand's direction
-//! ([`FINGER_LENGTH_M`], [`FINGER_RADIUS_M`]), and the object the solid of its shape and
-//! radius ([`object_gap`]). The tip alone is not the hand: a finger laid over a box's
-//! top touches it with its underside while its tip hangs past the edge, and a box's flat
-//! top is nearer a finger over its edge than the sphere of its radius. Two objects touch
+//! object–object. A hand touches an object when the surface of its extended finger or
+//! of its palm comes within `touch_margin` of the object's surface (docs/EVENTS.md):
+//! the finger is a capsule whose far end is the measured tip, lying back along the
+//! hand's direction ([`FINGER_LENGTH_M`], [`FINGER_RADIUS_M`]); the palm a sphere behind
+//! the finger on the same axis, as wide as the hand's regions measured it there
+//! (`HandState::palm_half_width`); the object the solid of its shape and radius
+//! ([`object_gap`]). The tip alone is not the hand: a finger laid over a box's top
+//! touches it with its underside while its tip hangs past the edge, a box's flat top is
+//! nearer a finger over its edge than the sphere of its radius, and a hand closing
+//! over an object from above or behind meets it with its palm and curled fingers
+//! before its fingertip gets there. Two objects touch
 //! when their centres are nearer than the sum of their radii + `touch_margin`. A touch
 //! ends when that gap rises above the margin + `touch_hysteresis`, except that a hand's
 //! touch of an object does not end while the hand carries it: while the object is
@@ -36,6 +40,10 @@ pub const FINGER_RADIUS_M: f64 = 0.009;
 /// Points along the finger's axis at which the gap is measured: 7 mm apart, fine beside
 /// the smallest objects' 1.5 cm radius.
 const FINGER_SAMPLES: usize = 9;
+/// The widest palm believed, half its width, metres: a large adult hand is 10 cm
+/// across. A wider measurement has taken in the arm or what the hand holds (its regions
+/// merge), and would make the whole neighbourhood touched.
+pub const MAX_PALM_HALF_WIDTH_M: f64 = 0.05;
 
 /// The gap between a hand's finger and an object's surface, metres (negative when the
 /// measurements overlap). The object is the solid its shape names, of its radius: a
@@ -44,6 +52,10 @@ const FINGER_SAMPLES: usize = 9;
 /// reaching further, are not assumed); an object of unknown or other shape a sphere. The finger
 /// is a capsule of [`FINGER_RADIUS_M`] whose far end is the tip, back along the hand's
 /// direction for [`FINGER_LENGTH_M`]; a hand with no usable direction is its tip alone.
+/// The palm, once measured, is a sphere of the measured half-width (at most
+/// [`MAX_PALM_HALF_WIDTH_M`]) whose front touches the finger's knuckle end: it lies
+/// behind the tip along the measured direction, and so below it as much as the hand
+/// is inclined. The gap is the nearer of the finger's and the palm's.
 pub fn object_gap(hand: &HandState, object: &ObjectState) -> Meters {
     let tip = hand.tip.to_na();
     let direction = Vector3::from(hand.direction);
@@ -61,7 +73,13 @@ pub fn object_gap(hand: &HandState, object: &ObjectState) -> Meters {
             solid_distance(object, near_end - forward * back)
         })
         .fold(f64::INFINITY, f64::min);
-    Meters(nearest - FINGER_RADIUS_M)
+    let finger = nearest - FINGER_RADIUS_M;
+    let palm = hand
+        .palm_half_width
+        .map(|w| w.0.min(MAX_PALM_HALF_WIDTH_M))
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .map(|r| solid_distance(object, tip - forward * (FINGER_LENGTH_M + r)) - r);
+    Meters(palm.map_or(finger, |palm| finger.min(palm)))
 }
 
 /// Distance from `p` to the object's solid (see [`object_gap`]), 0 inside it.

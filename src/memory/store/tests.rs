@@ -544,6 +544,7 @@ fn scene(t: f64, hand_x: f64) -> Moment {
             tip: TablePoint::new(hand_x, 0.2, 0.1),
             direction: [0.0, -1.0, 0.0],
             inclination: 0.0,
+            palm_half_width: None,
             velocity: [0.0; 3],
             moving: false,
             touching: Vec::new(),

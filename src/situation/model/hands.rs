@@ -23,6 +23,9 @@ pub(super) struct ModelHand {
     pub(super) kinematics: Kinematics,
     pub(super) direction: Vector3<f64>,
     pub(super) inclination: f64,
+    /// Half the palm's width, metres, smoothed as the direction is; `None` until a
+    /// percept measured it.
+    pub(super) palm_half_width: Option<f64>,
     pub(super) life: TrackLife,
     pub(super) first_seen: SessionTime,
     pub(super) last_seen: SessionTime,
@@ -35,6 +38,8 @@ pub(super) struct HandMeasurement {
     pub(super) direction: Vector3<f64>,
     /// Pitch below the horizontal, when the hand's axis was ranged.
     pub(super) inclination: Option<f64>,
+    /// Half the palm's width, metres, when the percept measured it.
+    pub(super) palm_half_width: Option<f64>,
     pub(super) first_seen: SessionTime,
 }
 
@@ -74,10 +79,17 @@ impl SituationModel {
                 (flat, None)
             }
         };
+        let palm_half_width = match p.palm_half_width {
+            Some(w) if !(w.0.is_finite() && w.0 >= 0.0) => {
+                return Err(bad("palm half-width is not a finite length"));
+            }
+            w => w.map(|w| w.0),
+        };
         Ok(HandMeasurement {
             tip,
             direction,
             inclination,
+            palm_half_width,
             first_seen: p.first_seen,
         })
     }
@@ -108,6 +120,10 @@ impl SituationModel {
             if let Some(pitch) = m.inclination {
                 hand.inclination += (pitch - hand.inclination) * self.config.smoothing_alpha;
             }
+            if let Some(width) = m.palm_half_width {
+                let last = hand.palm_half_width.unwrap_or(width);
+                hand.palm_half_width = Some(last + (width - last) * self.config.smoothing_alpha);
+            }
             hand.life.hit(rules);
             hand.last_seen = t;
         }
@@ -123,6 +139,7 @@ impl SituationModel {
                 kinematics: Kinematics::new(m.tip, t),
                 direction: m.direction,
                 inclination: m.inclination.unwrap_or(0.0),
+                palm_half_width: m.palm_half_width,
                 life: TrackLife::born(rules),
                 first_seen: seen_since(m.first_seen, t),
                 last_seen: t,

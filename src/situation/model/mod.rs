@@ -433,6 +433,7 @@ impl SituationModel {
                 tip: TablePoint::from_na(h.kinematics.position),
                 direction: h.direction.into(),
                 inclination: h.inclination,
+                palm_half_width: h.palm_half_width.map(Meters),
                 velocity: h.kinematics.velocity.into(),
                 moving: h.kinematics.moving,
                 touching: Vec::new(),

@@ -67,6 +67,7 @@ fn hand(tip: TablePoint, direction: Vector3<f64>) -> HandPercept {
         axis_point: Some(axis_h),
         direction: dir_h.into(),
         inclination: None,
+        palm_half_width: None,
         mean_colour: Rgb8::new(0xd0, 0xa0, 0x80),
         match_cost: 0.1,
         first_seen: SessionTime(0.0),
