@@ -39,6 +39,7 @@ fn hand(id: u32, tip: [f64; 3], direction: [f64; 3]) -> HandState {
         tip: TablePoint::new(tip[0], tip[1], tip[2]),
         direction,
         inclination: 0.0,
+        palm_half_width: None,
         velocity: [0.0; 3],
         moving: false,
         touching: Vec::new(),
@@ -304,13 +305,15 @@ fn glide(s: &mut Script) {
 fn started_and_stopped_moving_on_the_smoothed_speed() {
     let mut s = Script::new();
     glide(&mut s);
-    // Velocity 0.1 from frame 10; the 3-frame mean first exceeds 0.05 at frame 11
-    // (0.067), confirmed at 12.
+    // Velocity 0.1 from frame 10; the 3-frame mean is 0.033 there (out of the still
+    // band, 0.03) and first exceeds 0.05 at frame 11 (0.067), confirmed at 12: dated to
+    // frame 10, where the rise began.
     let started = s.only(EventKind::StartedMoving);
-    assert_time(started, 11, 12);
+    assert_time(started, 10, 12);
     assert!(started.evidence.speed_m_s.is_some_and(|v| v > 0.05));
-    // Still from frame 30: the mean is 0.067, 0.033, then 0 at frame 32 (below 0.03).
-    assert_time(s.only(EventKind::StoppedMoving), 32, 33);
+    // Still from frame 30: the mean is 0.067, 0.033 at 31 (no longer above 0.05), then
+    // 0 at frame 32 (below 0.03), confirmed at 33: dated to 31, where the fall began.
+    assert_time(s.only(EventKind::StoppedMoving), 31, 33);
     assert!(s.of(EventKind::MovingUp).is_empty() && s.of(EventKind::MovingDown).is_empty());
 }
 
@@ -366,17 +369,18 @@ fn approach(s: &mut Script, closest: f64) {
 fn touch_start_and_end_with_thresholds_as_evidence() {
     let mut s = Script::new();
     approach(&mut s, 0.02);
-    // Threshold 0.03 + 0.025 = 0.055; d = 0.2 - 0.01·f < 0.055 first at frame 15 (0.05).
+    // The finger lies along the approach, so the gap is the tip's to the ball's surface,
+    // d − 0.03; below the margin 0.025 first at frame 15 (d = 0.05, gap 0.02).
     let start = s.only(EventKind::TouchStart);
     assert_time(start, 15, 16);
     assert_eq!(start.subject.id, "hand-1");
     assert_eq!(start.object.as_ref().map(|o| o.id.as_str()), Some("obj-1"));
-    assert!((start.evidence.distance_m.unwrap() - 0.05).abs() < 1e-9);
-    assert!((start.evidence.threshold_m.unwrap() - 0.055).abs() < 1e-12);
-    // Back out: d = 0.02 + 0.01·(f − 29) > 0.065 first at frame 34 (0.07).
+    assert!((start.evidence.distance_m.unwrap() - 0.02).abs() < 1e-9);
+    assert!((start.evidence.threshold_m.unwrap() - 0.025).abs() < 1e-12);
+    // Back out: gap 0.02 + 0.01·(f − 29) − 0.03 > 0.035 first at frame 34 (0.04).
     let end = s.only(EventKind::TouchEnd);
     assert_time(end, 34, 35);
-    assert!((end.evidence.threshold_m.unwrap() - 0.065).abs() < 1e-12);
+    assert!((end.evidence.threshold_m.unwrap() - 0.035).abs() < 1e-12);
 }
 
 #[test]
@@ -385,6 +389,174 @@ fn a_near_miss_three_centimetres_beyond_makes_no_touch() {
     approach(&mut s, 0.055 + 0.03);
     assert!(s.of(EventKind::TouchStart).is_empty());
     assert!(s.of(EventKind::TouchEnd).is_empty());
+}
+
+fn box_at(id: u32, at: [f64; 3], radius: f64) -> ObjectState {
+    ObjectState {
+        radius: Meters(radius),
+        shape: Shape::Box,
+        ..ball(id, at)
+    }
+}
+
+#[test]
+fn the_gap_is_measured_to_the_shapes_solid() {
+    // A tip 3 cm beside a 5 cm box's centre and 1 cm above its top (z 0.06): 0.5 cm
+    // beyond its side, so 1.12 cm from its top edge; the sphere of its radius is
+    // sqrt(0.03² + 0.035²) − 0.025 = 2.11 cm away. Pointing straight down, the finger
+    // adds nothing nearer (it rises from the tip).
+    let cube = box_at(1, [0.0, 0.0, 0.025], 0.025);
+    let sphere = ObjectState {
+        shape: Shape::Ball,
+        ..cube.clone()
+    };
+    let tip = hand(1, [0.03, 0.0, 0.06], [0.0, 0.0, -1.0]);
+    let to_box = touch::object_gap(&tip, &cube).0 + touch::FINGER_RADIUS_M;
+    let to_ball = touch::object_gap(&tip, &sphere).0 + touch::FINGER_RADIUS_M;
+    // The finger's capsule is measured from its axis, which ends a finger's radius
+    // inside the tip: the gap plus that radius is the distance from that end.
+    let end = [0.03, 0.0, 0.06 + touch::FINGER_RADIUS_M];
+    let expect_box = (0.005f64).hypot(end[2] - 0.05);
+    let expect_ball = (0.03f64).hypot(end[2] - 0.025) - 0.025;
+    assert!(
+        (to_box - expect_box).abs() < 1e-9,
+        "{to_box} vs {expect_box}"
+    );
+    assert!(
+        (to_ball - expect_ball).abs() < 1e-9,
+        "{to_ball} vs {expect_ball}"
+    );
+}
+
+#[test]
+fn a_finger_laid_over_a_box_touches_it_though_its_tip_hangs_past_the_edge() {
+    // A 5 cm box on the table (top at 5 cm). The finger lies level along −y over it,
+    // its underside 3 mm above the top (axis at 0.05 + 0.003 + the finger's radius),
+    // its tip 1.5 cm past the box's near edge (y = −0.04). By the physical definition
+    // (surfaces within 1 cm) that is a touch; the tip alone is 2.9 cm from the sphere of
+    // the box's radius, so a tip-to-centre rule missed it.
+    let mut s = Script::shipped();
+    let z = 0.05 + 0.003 + touch::FINGER_RADIUS_M;
+    for _ in 0..5 {
+        s.step(
+            vec![box_at(1, [0.0, 0.0, 0.025], 0.025)],
+            vec![hand(1, [0.0, -0.04, z], [0.0, -1.0, 0.0])],
+        );
+    }
+    let start = s.only(EventKind::TouchStart);
+    assert!(
+        (start.evidence.distance_m.unwrap() - 0.003).abs() < 1e-9,
+        "{start:#?}"
+    );
+}
+
+#[test]
+fn a_fingertip_stopping_two_centimetres_short_is_no_touch_with_the_shipped_margin() {
+    // The episodes' near misses stop the fingertip 2–4 cm from the surface; the
+    // physical definition of a touch is a 1 cm gap. Coming along −x at a ball at the
+    // origin, the finger along the approach: the gap is the tip's, d − 0.03.
+    for (closest, touches) in [(0.03 + 0.02, false), (0.03 + 0.005, true)] {
+        let mut s = Script::shipped();
+        approach(&mut s, closest);
+        assert_eq!(
+            !s.of(EventKind::TouchStart).is_empty(),
+            touches,
+            "stopping {} cm from the surface: {:#?}",
+            (closest - 0.03) * 100.0,
+            s.drafts
+        );
+    }
+}
+
+/// A level hand pointing along −y whose palm (half-width `palm`) hangs over a ball
+/// 3 cm in radius: the palm's sphere lies 7 cm + its radius behind the tip, over the
+/// ball's centre, its underside `clearance` above the ball's top; the finger reaches
+/// forward, away from the ball.
+fn palm_over_ball(palm: Option<f64>, clearance: f64) -> (HandState, ObjectState) {
+    let radius = 0.03;
+    let behind = touch::FINGER_LENGTH_M + palm.unwrap_or(0.04);
+    let palm_centre_z = 2.0 * radius + clearance + palm.unwrap_or(0.04);
+    let mut h = hand(1, [0.0, -behind, palm_centre_z], [0.0, -1.0, 0.0]);
+    h.palm_half_width = palm.map(Meters);
+    let object = ObjectState {
+        radius: Meters(radius),
+        ..ball(1, [0.0, 0.0, radius])
+    };
+    (h, object)
+}
+
+#[test]
+fn the_palm_is_a_sphere_behind_the_finger_of_the_measured_half_width() {
+    // The palm 0.5 cm over the ball's top: the gap is the palm's, 0.5 cm. The finger's
+    // nearest point, its knuckle end 4 cm short of over the centre and 7.5 cm above
+    // it, is sqrt(0.04² + 0.075²) − 0.03 − 0.009 = 4.6 cm from the ball's surface.
+    let (with_palm, object) = palm_over_ball(Some(0.04), 0.005);
+    let gap = touch::object_gap(&with_palm, &object).0;
+    assert!((gap - 0.005).abs() < 1e-9, "{gap}");
+    let finger_only = HandState {
+        palm_half_width: None,
+        ..with_palm.clone()
+    };
+    let finger_gap = touch::object_gap(&finger_only, &object).0;
+    let expect = 0.04f64.hypot(0.075) - 0.03 - touch::FINGER_RADIUS_M;
+    assert!(
+        (finger_gap - expect).abs() < 1e-9,
+        "{finger_gap} vs {expect}"
+    );
+    // A measured width beyond a hand's (merged with what it holds) is held to the
+    // widest palm: the sphere shrinks, its front stays at the knuckle.
+    let mut too_wide = with_palm;
+    too_wide.palm_half_width = Some(Meters(0.2));
+    let shrunk = touch::object_gap(&too_wide, &object).0;
+    let r = touch::MAX_PALM_HALF_WIDTH_M;
+    let centre_y = -(touch::FINGER_LENGTH_M + 0.04) + touch::FINGER_LENGTH_M + r;
+    let centre_z = 0.06 + 0.005 + 0.04;
+    let expect = centre_y.hypot(centre_z - 0.03) - 0.03 - r;
+    assert!((shrunk - expect).abs() < 1e-9, "{shrunk} vs {expect}");
+}
+
+#[test]
+fn a_hand_closing_palm_first_over_a_ball_touches_it() {
+    // The hand comes down over the ball, palm first, 1 mm a frame from 4.05 cm above
+    // its top to 0.4 cm; the finger stays 4.6 cm away or more. By the physical
+    // definition (the hand's surface within 1 cm) it touches once the palm is within
+    // 1 cm: at frame 31 (0.95 cm; 1.05 cm at frame 30), confirmed at 32.
+    let mut s = Script::shipped();
+    for frame in 0..45u32 {
+        let clearance = (0.0405 - 0.001 * f64::from(frame)).max(0.004);
+        let (h, object) = palm_over_ball(Some(0.04), clearance);
+        s.step(vec![object], vec![h]);
+    }
+    let start = s.only(EventKind::TouchStart);
+    assert_time(start, 31, 32);
+    assert!(start.evidence.distance_m.is_some_and(|d| d < 0.01));
+    // The same hand with no palm measured is its finger alone, which never gets there.
+    let mut finger_only = Script::shipped();
+    for frame in 0..45u32 {
+        let clearance = (0.0405 - 0.001 * f64::from(frame)).max(0.004);
+        let (h, object) = palm_over_ball(None, clearance);
+        finger_only.step(vec![object], vec![h]);
+    }
+    assert!(finger_only.of(EventKind::TouchStart).is_empty());
+}
+
+#[test]
+fn a_palm_passing_two_to_four_centimetres_over_an_object_is_no_touch() {
+    // The episodes' near misses keep the hand 2–4 cm from the surface: the palm held
+    // that far over the ball touches nothing.
+    for clearance in [0.02, 0.03, 0.04] {
+        let mut s = Script::shipped();
+        for _ in 0..10 {
+            let (h, object) = palm_over_ball(Some(0.04), clearance);
+            s.step(vec![object], vec![h]);
+        }
+        assert!(
+            s.of(EventKind::TouchStart).is_empty(),
+            "palm {} cm over the ball: {:#?}",
+            clearance * 100.0,
+            s.drafts
+        );
+    }
 }
 
 #[test]
@@ -939,6 +1111,50 @@ fn a_model_velocity_is_not_averaged_again_by_default() {
     }
     // Moving frames 6–15 (0.3 m/s), still from frame 16.
     assert_time(s.only(EventKind::StoppedMoving), 16, 17);
+}
+
+#[test]
+fn a_stop_read_through_a_lagging_velocity_is_dated_to_where_its_fall_began() {
+    // The hand halts at frame 10 after moving at 0.3 m/s; the model's filtered velocity
+    // lags the halt and decays by 0.7 a frame: 0.21, 0.147, 0.103, 0.072 (frame 13, no
+    // longer above moving_speed = 0.08), 0.050, 0.035, 0.025 (frame 16, under
+    // still_speed = 0.03), confirmed at 17. The stop is dated to frame 13, not 16:
+    // 3 frames after the halt instead of 6.
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut drafts = Vec::new();
+    let mut speed: f64 = 0.3;
+    for frame in 0..30u32 {
+        if frame >= 10 {
+            speed *= 0.7;
+        }
+        let mut h = hand(1, [0.0, 0.2, 0.1], DOWNWARDS);
+        h.velocity = [-speed, 0.0, 0.0];
+        h.last_seen = SessionTime(frame_t(frame));
+        drafts.extend(observe_at(&mut detector, frame, vec![], vec![h]));
+    }
+    let stopped: Vec<_> = drafts
+        .iter()
+        .filter(|d| d.kind == EventKind::StoppedMoving)
+        .collect();
+    assert_eq!(stopped.len(), 1, "{drafts:#?}");
+    assert_time(stopped[0], 13, 17);
+}
+
+#[test]
+fn a_start_is_dated_to_where_the_speed_left_the_still_band() {
+    // A ball pushed from rest speeds up 0.025 m/s a frame from frame 5: 0.025, 0.05
+    // (frame 6, at or above still_speed = 0.03), 0.075, 0.1 (frame 8, above
+    // moving_speed = 0.08), confirmed at 9. Started at frame 6, where it left the
+    // still band, not at 8.
+    let mut s = Script::shipped();
+    let mut x = 0.0;
+    for frame in 0..20u32 {
+        if frame >= 5 {
+            x += 0.025 * f64::from(frame - 4) * DT;
+        }
+        s.step(vec![ball(1, [x, 0.0, BALL_RADIUS])], vec![]);
+    }
+    assert_time(s.only(EventKind::StartedMoving), 6, 9);
 }
 
 #[test]
