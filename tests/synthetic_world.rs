@@ -43,20 +43,27 @@ fn rig() -> Rig {
 }
 
 #[test]
-fn every_shipped_scenario_expects_what_its_geometry_implies_within_the_match_window() {
+fn every_shipped_scenario_expects_what_its_geometry_implies_to_the_frame() {
     let rig = rig();
+    let mut wrong = Vec::new();
     for name in SHIPPED {
         let scenario = load(name);
         assert!(!scenario.expect.is_empty(), "{name} has no [[expect]]");
         let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
-        let window = Seconds(ripley::simulation::MATCH_WINDOW_S);
+        // The geometry's events fall on frame instants and the file keeps two decimals:
+        // an authored time further than half a frame from its event was not read off the
+        // geometry (the tests that score the detectors against it trust it as truth).
+        let window = Seconds(0.5 / scenario.fps);
         let mismatches = check_expectations(&scenario, &events, window);
         let described: Vec<String> = mismatches
             .iter()
             .map(|m| describe_mismatch(&scenario, m))
             .collect();
-        assert!(described.is_empty(), "{name}:\n{}", described.join("\n"));
+        if !described.is_empty() {
+            wrong.push(format!("{name}:\n{}", described.join("\n")));
+        }
     }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
 }
 
 #[test]
