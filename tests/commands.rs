@@ -309,6 +309,33 @@ fn offline_commands_do_what_the_table_says() {
         let again = std::fs::read_to_string(cwd.join("again").join(&file)).expect("episode");
         assert_eq!(text, again);
     }
+
+    // scenarios truth: the geometry's events as [[expect]] entries, which the scenario
+    // takes back (touch.toml's red ball is touched 3.47 – 5.07 s by its geometry).
+    let stdout = ok(
+        cwd,
+        &[
+            "scenarios",
+            "truth",
+            path_str(&touch),
+            "--kinds",
+            "touch_start,touch_end",
+        ],
+    );
+    assert!(
+        stdout.contains("t = 3.47\nkind = \"touch_start\"\nobject = \"red\""),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("t = 5.07\nkind = \"touch_end\"\nobject = \"red\""),
+        "{stdout}"
+    );
+    assert_eq!(stdout.matches("[[expect]]").count(), 2, "{stdout}");
+    let scene = std::fs::read_to_string(&touch).expect("touch.toml");
+    let without: String = scene.split("[[expect]]").next().unwrap_or_default().into();
+    let retold = ripley::camera::synthetic::Scenario::parse(&(without + &stdout), "retold")
+        .expect("the printed entries are a scenario's [[expect]]");
+    assert_eq!(retold.expect.len(), 2);
     checked("scenarios");
 
     // evaluate: the pipeline on them, the table, the summary line last.

@@ -42,28 +42,59 @@ fn rig() -> Rig {
     Rig::from_config(&RigConfig::default()).expect("default rig")
 }
 
+/// Every authored time that is not the geometry's to half a frame, or event of a kind
+/// the file names that no entry names: empty when the file's `[[expect]]` is its truth.
+fn stale_expectations(path: &Path) -> Vec<String> {
+    let scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        !scenario.expect.is_empty(),
+        "{} has no [[expect]]",
+        path.display()
+    );
+    let events = ground_truth_events(&scenario, &rig(), &TruthThresholds::default());
+    // The geometry's events fall on frame instants and the file keeps two decimals:
+    // an authored time further than half a frame from its event was not read off the
+    // geometry (the tests that score the detectors against it trust it as truth).
+    let window = Seconds(0.5 / scenario.fps);
+    check_expectations(&scenario, &events, window)
+        .iter()
+        .map(|m| describe_mismatch(&scenario, m))
+        .collect()
+}
+
+fn assert_expectations_are_the_geometry(paths: impl IntoIterator<Item = PathBuf>) {
+    let wrong: Vec<String> = paths
+        .into_iter()
+        .flat_map(|path| stale_expectations(&path))
+        .collect();
+    assert!(
+        wrong.is_empty(),
+        "{}\n(`ripley scenarios truth FILE` prints the geometry's events)",
+        wrong.join("\n")
+    );
+}
+
 #[test]
 fn every_shipped_scenario_expects_what_its_geometry_implies_to_the_frame() {
-    let rig = rig();
-    let mut wrong = Vec::new();
-    for name in SHIPPED {
-        let scenario = load(name);
-        assert!(!scenario.expect.is_empty(), "{name} has no [[expect]]");
-        let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
-        // The geometry's events fall on frame instants and the file keeps two decimals:
-        // an authored time further than half a frame from its event was not read off the
-        // geometry (the tests that score the detectors against it trust it as truth).
-        let window = Seconds(0.5 / scenario.fps);
-        let mismatches = check_expectations(&scenario, &events, window);
-        let described: Vec<String> = mismatches
-            .iter()
-            .map(|m| describe_mismatch(&scenario, m))
-            .collect();
-        if !described.is_empty() {
-            wrong.push(format!("{name}:\n{}", described.join("\n")));
-        }
-    }
-    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    assert_expectations_are_the_geometry(SHIPPED.map(scenario_path));
+}
+
+/// The scenes of tests/unseen_scenes.rs are scored against their `[[expect]]` too.
+#[test]
+fn every_test_scene_expects_what_its_geometry_implies_to_the_frame() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenarios");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    assert!(
+        paths.len() >= 10,
+        "tests/scenarios holds {} scenes",
+        paths.len()
+    );
+    assert_expectations_are_the_geometry(paths);
 }
 
 #[test]

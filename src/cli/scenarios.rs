@@ -1,8 +1,15 @@
 //! `ripley scenarios generate`: episodes sampled from the grammar of table-top actions
-//! (`camera::synthetic::generator`), written as scenario files.
+//! (`camera::synthetic::generator`), written as scenario files. `ripley scenarios
+//! truth`: the events a scenario's geometry implies by the physical definitions of
+//! docs/EVENTS.md, written as `[[expect]]` entries to paste into the file.
 
+use super::common::load_config;
 use anyhow::Context;
+use ripley::camera::synthetic::Scenario;
 use ripley::camera::synthetic::generator::write_episodes;
+use ripley::camera::synthetic::truth::{TruthThresholds, expectations_toml, ground_truth_events};
+use ripley::geometry::Rig;
+use ripley::memory::event::EventKind;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -15,6 +22,21 @@ pub struct ScenariosArgs {
 enum ScenariosCommand {
     /// Write N generated episodes, seeds S, S+1, …, as `episode-<seed>.toml` into a folder.
     Generate(GenerateArgs),
+    /// Print the events a scenario's geometry implies (docs/EVENTS.md, "Ground truth")
+    /// as `[[expect]]` entries, seen through the configured rig.
+    Truth(TruthArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct TruthArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// Only these kinds, comma-separated (e.g. touch_start,touch_end); all when absent.
+    #[arg(long, value_delimiter = ',')]
+    kinds: Vec<EventKind>,
+    /// Config file whose `[rig]` sees the scene (default: the built-in defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -42,6 +64,18 @@ pub fn run(args: ScenariosArgs) -> anyhow::Result<()> {
                 g.seed.saturating_add(g.count as u64),
                 g.out.display()
             );
+            Ok(())
+        }
+        ScenariosCommand::Truth(t) => {
+            let config = load_config(t.config.as_deref())?;
+            let scenario = Scenario::load(&t.scenario)?;
+            let rig = scenario.world_rig(&Rig::from_config(&config.rig)?);
+            let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
+            println!(
+                "# {}: the geometry's events (docs/EVENTS.md, \"Ground truth\")\n",
+                scenario.name
+            );
+            print!("{}", expectations_toml(&scenario, &events, &t.kinds));
             Ok(())
         }
     }

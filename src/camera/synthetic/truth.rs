@@ -515,6 +515,32 @@ pub fn describe_mismatch(scenario: &Scenario, mismatch: &Mismatch) -> String {
     }
 }
 
+/// `events` as `[[expect]]` entries of a scenario file, two decimals of a second (under
+/// half a frame at any frame rate the format accepts), objects by their names. Only the
+/// `kinds` given are written, all when empty: a file's `[[expect]]` is checked both ways
+/// for the kinds it names, so it may leave whole kinds out but no event of a kind it keeps.
+pub fn expectations_toml(
+    scenario: &Scenario,
+    events: &[TruthEvent],
+    kinds: &[EventKind],
+) -> String {
+    let mut out = String::new();
+    for event in events
+        .iter()
+        .filter(|e| kinds.is_empty() || kinds.contains(&e.kind))
+    {
+        out.push_str(&format!(
+            "[[expect]]\nt = {:.2}\nkind = \"{}\"\n",
+            event.t.0, event.kind
+        ));
+        if let Some(object) = event.target().and_then(|i| scenario.objects.get(i)) {
+            out.push_str(&format!("object = \"{}\"\n", object.name));
+        }
+        out.push('\n');
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
