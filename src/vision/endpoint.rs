@@ -270,7 +270,7 @@ impl Band {
 
     /// The band's extent across the axis, pixels (a pixel's own width included).
     fn width(&self) -> Option<f64> {
-        (self.count > 0).then(|| self.most_across - self.least_across + 1.0)
+        (self.count > 0).then_some(self.most_across - self.least_across + 1.0)
     }
 
     fn mean(&self) -> Option<(f64, f64)> {
