@@ -82,15 +82,50 @@ at = [0.02, -0.06]
 "##,
 ];
 
-fn scenario_file(dir: &Path, index: usize) -> std::path::PathBuf {
-    let text = format!(
-        "name = \"shapes-{index}\"\nduration_s = 2.5\nfps = 15.0\nseed = {}\n{}",
-        20 + index,
-        SCENES[index]
-    );
-    let path = dir.join(format!("shapes-{index}.toml"));
+/// Episode 28 of the development seeds, still: an orange cylinder with a blue one 7.5 cm
+/// behind it along the eyes' line of sight (the head looks from (0, -0.35, 0.7)), so in
+/// each eye the blue one's silhouette rises from behind the orange one's top, and a
+/// green ball, the biggest, in the clear.
+const OCCLUDED_SCENE: &str = r##"
+[[objects]]
+name = "orange"
+shape = "cylinder"
+color = "#e07a1f"
+size_m = 0.0565
+at = [0.14, 0.06]
+
+[[objects]]
+name = "blue"
+shape = "cylinder"
+color = "#3a78e0"
+size_m = 0.047
+at = [0.17, 0.13]
+
+[[objects]]
+name = "green"
+shape = "ball"
+color = "#2e9e4a"
+size_m = 0.0775
+at = [-0.10, 0.05]
+"##;
+
+fn scenario_file(dir: &Path, name: &str, seed: usize, objects: &str) -> std::path::PathBuf {
+    let text = format!("name = \"{name}\"\nduration_s = 2.5\nfps = 15.0\nseed = {seed}\n{objects}");
+    let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).expect("scenario written");
     path
+}
+
+/// The scenario's object that is truly the biggest.
+fn truly_biggest(scenario: &Scenario) -> usize {
+    (0..scenario.objects.len())
+        .max_by(|&a, &b| {
+            scenario.objects[a]
+                .size
+                .0
+                .total_cmp(&scenario.objects[b].size.0)
+        })
+        .expect("objects")
 }
 
 fn true_shape(shape: SolidShape) -> Shape {
@@ -121,7 +156,12 @@ fn sensed_for<'a>(moment: &'a Moment, scenario: &Scenario, k: usize) -> &'a Obje
 fn voxel_models_give_shape_extent_and_the_biggest() {
     let dir = tempfile::tempdir().expect("temp dir");
     for index in 0..SCENES.len() {
-        let path = scenario_file(dir.path(), index);
+        let path = scenario_file(
+            dir.path(),
+            &format!("shapes-{index}"),
+            20 + index,
+            SCENES[index],
+        );
         let scenario = Scenario::load(&path).expect("scenario loads");
         let run = simulate_with_shipped_config(&path, &dir.path().join(format!("s{index}.db")));
         let last = run.moments.last().expect("moments stored");
@@ -166,17 +206,82 @@ fn voxel_models_give_shape_extent_and_the_biggest() {
                 biggest = (k, sensed.size_m());
             }
         }
-        let truly_biggest = (0..scenario.objects.len())
-            .max_by(|&a, &b| {
-                scenario.objects[a]
-                    .size
-                    .0
-                    .total_cmp(&scenario.objects[b].size.0)
-            })
-            .expect("objects");
         assert_eq!(
-            scenario.objects[biggest.0].name, scenario.objects[truly_biggest].name,
+            scenario.objects[biggest.0].name,
+            scenario.objects[truly_biggest(&scenario)].name,
             "scene {index}: the biggest"
+        );
+    }
+}
+
+/// An object partly hidden by another in the eyes' view is not sized by the pair: in
+/// every moment with voxel models, each seen object's size (what the size words take)
+/// is within 1.5 cm (the margin "the biggest" must resolve) of the true object nearest
+/// it, and the biggest seen object is the green ball, by the script the biggest. (The
+/// blue cylinder's silhouettes join the orange one's in both eyes: it is not seen on
+/// its own, and the joined outline is nearest the orange one.)
+#[test]
+fn an_object_partly_hidden_by_another_keeps_its_size_and_the_biggest_stays_right() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = scenario_file(dir.path(), "occluded", 28, OCCLUDED_SCENE);
+    let scenario = Scenario::load(&path).expect("scenario loads");
+    let run = simulate_with_shipped_config(&path, &dir.path().join("occluded.db"));
+    let biggest = truly_biggest(&scenario);
+    let modelled: Vec<&Moment> = run
+        .moments
+        .iter()
+        .filter(|m| m.objects.iter().any(|o| o.solid.extent_m.is_some()))
+        .collect();
+    assert!(
+        modelled.len() >= 2,
+        "only {} moments with a voxel model",
+        modelled.len()
+    );
+    for moment in modelled {
+        let seen: Vec<&ObjectState> = moment
+            .objects
+            .iter()
+            .filter(|o| o.presence == Presence::Seen)
+            .collect();
+        for sensed in &seen {
+            let nearest = scenario
+                .objects
+                .iter()
+                .min_by(|a, b| {
+                    a.rest
+                        .distance(sensed.position)
+                        .0
+                        .total_cmp(&b.rest.distance(sensed.position).0)
+                })
+                .expect("objects");
+            let size = sensed.size_m();
+            println!(
+                "t = {:.2} s: seen near {} ({}): {:?} ({:.2}) extent {:.3?} size {size:.4}",
+                moment.t.0,
+                nearest.name,
+                nearest.size.0,
+                sensed.shape,
+                sensed.solid.shape_confidence,
+                sensed.solid.extent_m
+            );
+            assert!(
+                (size - nearest.size.0).abs() <= 0.015,
+                "t = {:.2} s: the object near {} is {size:.4} m, truly {}",
+                moment.t.0,
+                nearest.name,
+                nearest.size.0
+            );
+        }
+        let largest = seen
+            .iter()
+            .max_by(|a, b| a.size_m().total_cmp(&b.size_m()))
+            .expect("objects seen");
+        assert_eq!(
+            largest.id,
+            sensed_for(moment, &scenario, biggest).id,
+            "t = {:.2} s: the biggest is not the {}",
+            moment.t.0,
+            scenario.objects[biggest].name
         );
     }
 }

@@ -41,6 +41,10 @@ use voxels::{VoxelGrid, VoxelHull};
 
 /// A best solid agreeing less than this with the silhouettes makes the object `other`.
 pub const MIN_AGREEMENT: f64 = 0.8;
+/// A fit less sure than this gives no size (`size_m`): the outline's width stands.
+/// Measured on development seeds 1-40: every wrong "biggest" was a fit at 0.16-0.19
+/// (docs/EVALUATION.md).
+pub const MIN_SIZE_CONFIDENCE: f64 = 0.5;
 /// Agreement at which a fit counts as perfect for the confidence (pixel rounding at the
 /// outline keeps real fits a few per cent short of 1).
 const FULL_AGREEMENT: f64 = 0.92;
@@ -85,7 +89,8 @@ pub struct SolidMeasure {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub volume_m3: Option<f64>,
     /// Its size as the size words use it: the largest of the fitted solid's own
-    /// dimensions (diameter, edge, height), metres; absent without a fitted solid.
+    /// dimensions (diameter, edge, height), metres; absent without a fitted solid or
+    /// when the fit's confidence is below 0.5 (the outline's width is the size then).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size_m: Option<f64>,
     /// How sure `shape` is, 0..1: from the voxel model's fit once there is one, else
@@ -293,7 +298,12 @@ impl Standing {
         let measure = SolidMeasure {
             extent_m: Some(voxels.extent()),
             volume_m3: Some(voxels.volume()),
-            size_m: solid.map(|s| s.size()),
+            // A poor fit is no measure of size: the silhouettes it was fitted to may
+            // not be this object's alone (one behind it, joined to its outline in both
+            // eyes, adds its height), so the outline's width stands instead.
+            size_m: solid
+                .filter(|_| confidence >= MIN_SIZE_CONFIDENCE)
+                .map(|s| s.size()),
             shape_confidence: confidence,
         };
         ObjectShape {
@@ -374,4 +384,54 @@ fn sample_rays(rig: &Rig, camera: CameraId, mask: &SilhouetteMask) -> Vec<Sample
 
 fn horizontal_distance(a: TablePoint, b: TablePoint) -> f64 {
     (a.x - b.x).hypot(a.y - b.y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A standing whose kinds agree with the silhouettes as `agreement` says (one
+    /// view's worth), each fitted to a 5 cm solid of its kind.
+    fn standing(agreement: [f64; 3]) -> Standing {
+        let centre = TablePoint::new(0.0, 0.1, 0.0);
+        let fitted = |kind| Fitted {
+            solid: Solid {
+                kind,
+                x: centre.x,
+                y: centre.y,
+                width: 0.05,
+                height: 0.05,
+                yaw: 0.0,
+                table_z: 0.0,
+            },
+            agreement: 0.0,
+        };
+        Standing {
+            anchor: centre,
+            hull: VoxelHull::around(centre, 0.06, 0.135, 0.0, 0.005),
+            fits: SolidKind::ALL.map(|k| Some(fitted(k))),
+            agreement_sum: agreement,
+            last_carved: SessionTime(0.0),
+        }
+    }
+
+    #[test]
+    fn a_sure_fit_gives_the_size_and_a_poor_one_leaves_it_to_the_outline() {
+        let sure = standing([0.95, 0.85, 0.80]).shape(SessionTime(1.0));
+        assert_eq!(sure.shape, Shape::Ball);
+        assert!(
+            sure.confidence >= MIN_SIZE_CONFIDENCE,
+            "{}",
+            sure.confidence
+        );
+        assert_eq!(sure.measure().size_m, Some(0.05));
+        // Episode 28's kind of fit: above the class threshold, far from a full one,
+        // barely ahead of the next kind (confidence 0.25 × (0.5 + 0.5 / 3) ≈ 0.17).
+        let poor = standing([0.83, 0.82, 0.81]).shape(SessionTime(1.0));
+        assert_eq!(poor.shape, Shape::Ball);
+        assert!(poor.confidence < MIN_SIZE_CONFIDENCE, "{}", poor.confidence);
+        assert_eq!(poor.measure().size_m, None);
+        // The voxel model's extent and volume are shown all the same.
+        assert!(poor.measure().extent_m.is_some() && poor.measure().volume_m3.is_some());
+    }
 }
