@@ -155,13 +155,8 @@ fn sensed_for<'a>(moment: &'a Moment, scenario: &Scenario, k: usize) -> &'a Obje
 #[test]
 fn voxel_models_give_shape_extent_and_the_biggest() {
     let dir = tempfile::tempdir().expect("temp dir");
-    for index in 0..SCENES.len() {
-        let path = scenario_file(
-            dir.path(),
-            &format!("shapes-{index}"),
-            20 + index,
-            SCENES[index],
-        );
+    for (index, objects) in SCENES.iter().enumerate() {
+        let path = scenario_file(dir.path(), &format!("shapes-{index}"), 20 + index, objects);
         let scenario = Scenario::load(&path).expect("scenario loads");
         let run = simulate_with_shipped_config(&path, &dir.path().join(format!("s{index}.db")));
         let last = run.moments.last().expect("moments stored");
