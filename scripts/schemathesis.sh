@@ -26,12 +26,16 @@ source scripts/serve-under-test.sh
 start_serve
 
 echo "== schemathesis against $SERVE_BASE"
-# /v1/stream is a WebSocket (tested by tests/api_stream.rs).
+# /v1/stream is a WebSocket (tested by tests/api_stream.rs). /v1/calibration/live answers
+# 501 (documented) in this default build, which lacks the opencv feature, and the
+# not_a_server_error check counts every 5xx; tests/live_calibration.rs drives it with
+# the feature, tests/api_specs.rs the 501.
 status=0
 "$venv/bin/schemathesis" --config-file api/schemathesis.toml run api/openapi.json \
     --url "$SERVE_BASE" \
     --checks not_a_server_error,status_code_conformance,content_type_conformance,response_schema_conformance \
     --exclude-path /v1/stream \
+    --exclude-path /v1/calibration/live \
     --max-examples "$max_examples" \
     --seed 1 \
     --no-color "$@" || status=$?

@@ -132,6 +132,14 @@ pub enum RigOrigin {
     Calibrated { file: String, rms_px: f64 },
     /// A scenario's rendered, non-ideal rig (the synthetic world's truth).
     Scenario { name: String },
+    /// A live calibration committed while the service ran: when (RFC 3339), from how
+    /// many pairs, its stereo reprojection RMS, and the file it was saved to.
+    Live {
+        at: String,
+        pairs: u32,
+        rms_px: f64,
+        file: String,
+    },
 }
 
 impl std::fmt::Display for RigOrigin {
@@ -142,6 +150,15 @@ impl std::fmt::Display for RigOrigin {
                 write!(f, "calibrated: {file}, rms {rms_px:.3} px")
             }
             Self::Scenario { name } => write!(f, "scenario rig: {name}"),
+            Self::Live {
+                at,
+                pairs,
+                rms_px,
+                file,
+            } => write!(
+                f,
+                "calibrated live at {at}: {pairs} pairs, rms {rms_px:.3} px (saved to {file})"
+            ),
         }
     }
 }

@@ -385,7 +385,8 @@ fn offline_commands_do_what_the_table_says() {
     checked("record");
 
     // calibrate: tests/calibration.rs runs it, the default build's refusal and, with
-    // `--features opencv` (.ci/run), the real calibration of the OpenCV sample pairs.
+    // `--features opencv` (.ci/run), the real calibration of the OpenCV sample pairs;
+    // tests/live_calibration.rs runs `calibrate --live` on a scenario with board views.
     // faces: tests/faces_real.rs runs it on the benchmark's portraits and checks its lines.
     assert_all_checked(&["serve", "train --live", "calibrate", "faces"]);
 }

@@ -17,6 +17,7 @@
 //! The numerics that produce a calibration (OpenCV's) live in [`solve`] behind the
 //! `opencv` cargo feature; this module and [`table`] are plain Rust.
 
+pub mod live;
 #[cfg(feature = "opencv")]
 pub mod solve;
 pub mod table;
@@ -453,16 +454,41 @@ impl Calibration {
     /// eyes; it sits on the table where `[table]` says, or (no table pose) where
     /// `[rig]` puts the ideal head. `file` names the calibration in `/v1/health`.
     pub fn rig(&self, config: &RigConfig, file: &str) -> Result<Rig, CalibrationError> {
-        if (self.image_width, self.image_height) != (config.width, config.height) {
+        self.check_size(config.width, config.height, "rig.width x rig.height")?;
+        let ideal = Rig::from_config(config)?;
+        Ok(self.rig_at(
+            ideal.head_to_table_isometry(),
+            RigOrigin::Calibrated {
+                file: file.to_string(),
+                rms_px: self.stereo.rms_px,
+            },
+        ))
+    }
+
+    /// The rig of a live calibration in place of `current` (the rig the pipeline
+    /// ranges with now, of the same image size): without a table pose the head stays
+    /// where `current` has it.
+    pub fn rig_replacing(&self, current: &Rig, origin: RigOrigin) -> Result<Rig, CalibrationError> {
+        let size = &current.intrinsics;
+        self.check_size(size.width, size.height, "the running rig")?;
+        Ok(self.rig_at(current.head_to_table_isometry(), origin))
+    }
+
+    fn check_size(&self, width: u32, height: u32, what: &str) -> Result<(), CalibrationError> {
+        if (self.image_width, self.image_height) != (width, height) {
             return Err(CalibrationError::invalid(
                 "image_width/image_height",
                 format!(
-                    "the calibration is of {}x{} images, but rig.width x rig.height is {}x{}",
-                    self.image_width, self.image_height, config.width, config.height
+                    "the calibration is of {}x{} images, but {what} is {width}x{height}",
+                    self.image_width, self.image_height
                 ),
             ));
         }
-        let ideal = Rig::from_config(config)?;
+        Ok(())
+    }
+
+    /// The rig with the head at `head_to_table` unless `[table]` places it.
+    fn rig_at(&self, untabled_head_to_table: Isometry3<f64>, origin: RigOrigin) -> Rig {
         let r1 = matrix_from_rows(&self.left.rectification);
         let r2 = matrix_from_rows(&self.right.rectification);
         let head_to_table = match &self.table {
@@ -476,7 +502,7 @@ impl Calibration {
                     )),
                 )
             }
-            None => ideal.head_to_table_isometry(),
+            None => untabled_head_to_table,
         };
         let p = &self.left.projection;
         let rectified = Intrinsics {
@@ -496,16 +522,44 @@ impl Calibration {
             },
             to_head: Rotation3::from_matrix_unchecked(*to_rectified),
         };
-        Ok(Rig::with_lenses(
+        Rig::with_lenses(
             rectified,
             self.stereo.baseline(),
             head_to_table,
             [eye(&self.left, &r1), eye(&self.right, &r2)],
-            RigOrigin::Calibrated {
-                file: file.to_string(),
-                rms_px: self.stereo.rms_px,
-            },
-        ))
+            origin,
+        )
+    }
+
+    /// Writes the calibration file `out` and each eye's ROS `camera_info` beside it
+    /// (see [`camera_info_path`]): what `ripley calibrate` writes. Returns the files.
+    pub fn write_files(&self, out: &Path) -> Result<Vec<std::path::PathBuf>, CalibrationError> {
+        self.save(out)?;
+        let mut files = vec![out.to_path_buf()];
+        for eye in CameraId::BOTH {
+            let path = camera_info_path(out, eye);
+            std::fs::write(&path, self.camera_info_yaml(eye)).map_err(|source| {
+                CalibrationError::Io {
+                    path: path.display().to_string(),
+                    source,
+                }
+            })?;
+            files.push(path);
+        }
+        Ok(files)
+    }
+
+    /// The line `ripley calibrate` ends with: `calibration pairs=N rms_px=R fx=FX
+    /// fy=FY baseline=B` (the left eye's focal lengths, B in millimetres).
+    pub fn summary_line(&self) -> String {
+        format!(
+            "calibration pairs={} rms_px={:.4} fx={:.3} fy={:.3} baseline={:.3}",
+            self.pairs,
+            self.stereo.rms_px,
+            self.left.fx,
+            self.left.fy,
+            self.stereo.baseline().0 * 1000.0
+        )
     }
 
     fn validate_table(&self, t: &TablePose) -> Result<(), CalibrationError> {
@@ -617,6 +671,16 @@ pub fn configured_rig(config: &RigConfig) -> Result<Rig, CalibrationError> {
             Calibration::load(path)?.rig(config, &file).map_err(in_file)
         }
     }
+}
+
+/// Where an eye's ROS `camera_info` goes beside the calibration file `out`:
+/// `<stem>.left.yaml` / `<stem>.right.yaml`.
+pub fn camera_info_path(out: &Path, eye: CameraId) -> std::path::PathBuf {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "calibration".into());
+    out.with_file_name(format!("{stem}.{}.yaml", eye.as_str()))
 }
 
 /// The file extensions read as board views.

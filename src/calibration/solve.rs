@@ -116,26 +116,54 @@ pub struct StereoReport {
     pub rejected: Vec<Rejection>,
 }
 
-/// A view's corners in both eyes.
-struct Detected {
-    name: String,
-    left: Vector<Point2f>,
-    right: Vector<Point2f>,
+/// A view's corners in both eyes, sub-pixel, in OpenCV's order (row by row).
+#[derive(Clone, Debug)]
+pub struct Detected {
+    pub name: String,
+    pub left: Vector<Point2f>,
+    pub right: Vector<Point2f>,
+}
+
+/// The corners as pixel points.
+pub fn pixel_points(corners: &Vector<Point2f>) -> Vec<crate::units::PixelPoint> {
+    corners
+        .iter()
+        .map(|p| crate::units::PixelPoint::new(f64::from(p.x), f64::from(p.y)))
+        .collect()
 }
 
 fn pattern_size(board: &Board) -> Size {
     Size::new(board.columns as i32, board.rows as i32)
 }
 
+/// How hard the corner finder looks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Search {
+    /// Every image is searched in full (views chosen to show the board).
+    Thorough,
+    /// A quick look for a board first (OpenCV's `CALIB_CB_FAST_CHECK`), as ROS's live
+    /// calibrator does: most live frames show none, and the full search of such a
+    /// frame costs a camera period or more.
+    FastCheck,
+}
+
 /// The board's inner corners to sub-pixel accuracy, in OpenCV's order; `None` when the
 /// whole board is not found.
-fn find_corners(image: &Mat, board: &Board) -> Result<Option<Vector<Point2f>>, CalibrationError> {
+pub fn find_corners(
+    image: &Mat,
+    board: &Board,
+    search: Search,
+) -> Result<Option<Vector<Point2f>>, CalibrationError> {
     let mut corners = Vector::<Point2f>::new();
+    let fast = match search {
+        Search::Thorough => 0,
+        Search::FastCheck => calib3d::CALIB_CB_FAST_CHECK,
+    };
     let found = calib3d::find_chessboard_corners(
         image,
         pattern_size(board),
         &mut corners,
-        calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE,
+        calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE | fast,
     )?;
     if !found || corners.len() != board.corner_count() {
         return Ok(None);
@@ -179,7 +207,7 @@ fn detect_all(
                 }
                 _ => size = Some(this),
             }
-            match find_corners(image, board)? {
+            match find_corners(image, board, Search::Thorough)? {
                 Some(c) => corners.push(c),
                 None => {
                     rejected.push(Rejection::CornersNotFound {
@@ -390,20 +418,35 @@ pub fn calibrate_stereo(
     board: &Board,
 ) -> Result<StereoReport, CalibrationError> {
     let mut rejected = Vec::new();
-    let (mut detected, size) = detect_all(views, board, &mut rejected)?;
-    let too_few = |kept: usize, rejected: &[Rejection]| {
-        let reasons: Vec<String> = rejected.iter().map(|r| r.to_string()).collect();
-        CalibrationError::Failed(format!(
-            "{kept} usable view pair(s) of {}, at least {MIN_PAIRS} needed{}{}",
-            views.len(),
-            if reasons.is_empty() { "" } else { ": " },
-            reasons.join("; ")
-        ))
-    };
-    let size = match size {
-        Some(s) if detected.len() >= MIN_PAIRS => s,
-        _ => return Err(too_few(detected.len(), &rejected)),
-    };
+    let (detected, size) = detect_all(views, board, &mut rejected)?;
+    match size {
+        Some(size) => calibrate_detected(detected, board, size, rejected, views.len()),
+        None => Err(too_few(0, views.len(), &rejected)),
+    }
+}
+
+fn too_few(kept: usize, offered: usize, rejected: &[Rejection]) -> CalibrationError {
+    let reasons: Vec<String> = rejected.iter().map(|r| r.to_string()).collect();
+    CalibrationError::Failed(format!(
+        "{kept} usable view pair(s) of {offered}, at least {MIN_PAIRS} needed{}{}",
+        if reasons.is_empty() { "" } else { ": " },
+        reasons.join("; ")
+    ))
+}
+
+/// The solve of [`calibrate_stereo`] on views whose corners are found already (the
+/// live collector's): outliers rejected as there, then the pair rectified. `size` is
+/// the images'; `rejected` the views left out before, `offered` how many there were.
+pub fn calibrate_detected(
+    mut detected: Vec<Detected>,
+    board: &Board,
+    size: Size,
+    mut rejected: Vec<Rejection>,
+    offered: usize,
+) -> Result<StereoReport, CalibrationError> {
+    if detected.len() < MIN_PAIRS {
+        return Err(too_few(detected.len(), offered, &rejected));
+    }
     let fit = loop {
         let fit = fit_pair(&detected, board, size)?;
         let rms: Vec<f64> = fit
@@ -426,7 +469,7 @@ pub fn calibrate_stereo(
                     limit_px,
                 });
                 if detected.len() < MIN_PAIRS {
-                    return Err(too_few(detected.len(), &rejected));
+                    return Err(too_few(detected.len(), offered, &rejected));
                 }
             }
             _ => break fit,

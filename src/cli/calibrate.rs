@@ -1,7 +1,9 @@
 //! `ripley calibrate`: a stereo pair's calibration from chessboard views, and with
 //! `--table` the head's pose from views of a board lying on the table (docs/CAMERAS.md,
-//! "Calibrating a stereo pair"). The numerics are OpenCV's (feature `opencv`); a build
-//! without it still has the command, which says how to get it.
+//! "Calibrating a stereo pair"). With `--live` the views come from the configured
+//! cameras instead, collected as ROS's calibrator does (`calibration::live`). The
+//! numerics are OpenCV's (feature `opencv`); a build without it still has the
+//! command, which says how to get it.
 
 #[cfg(feature = "opencv")]
 use std::path::Path;
@@ -15,11 +17,25 @@ const OPENCV_FEATURE_MISSING: &str = "ripley calibrate needs the opencv feature,
 #[derive(clap::Args, Debug)]
 pub struct CalibrateArgs {
     /// Folder of the left eye's board views (pairs are named alike: left07.jpg, right07.jpg).
-    #[arg(long)]
-    left: PathBuf,
+    #[arg(long, required_unless_present = "live", conflicts_with = "live")]
+    left: Option<PathBuf>,
     /// Folder of the right eye's board views.
-    #[arg(long)]
-    right: PathBuf,
+    #[arg(long, required_unless_present = "live", conflicts_with = "live")]
+    right: Option<PathBuf>,
+    /// Collect the views from the cameras of --config (the synthetic world by
+    /// default) while a board is moved in front of them; calibrate once they cover
+    /// the image (x, y, size, skew, as ROS's camera_calibration judges it).
+    #[arg(long, conflicts_with = "table")]
+    live: bool,
+    /// With --live: the config whose cameras are read (with `RIPLEY__…` overrides).
+    #[arg(long, requires = "live")]
+    config: Option<PathBuf>,
+    /// With --live: play this scenario on the synthetic cameras (overrides the config's cameras).
+    #[arg(long, requires = "live")]
+    scenario: Option<PathBuf>,
+    /// With --live: give up after this many seconds of capture time without enough coverage.
+    #[arg(long, requires = "live", default_value_t = 120.0)]
+    seconds: f64,
     /// Inner corners of the chessboard, COLUMNSxROWS (9x6 for a board of 10×7 squares).
     #[arg(long, default_value = "9x6")]
     board: String,
@@ -40,16 +56,6 @@ pub struct CalibrateArgs {
     /// (default: the board centred on the table centre).
     #[arg(long, requires = "table", allow_hyphen_values = true)]
     board_origin: Option<String>,
-}
-
-/// `<stem>.left.yaml` / `<stem>.right.yaml` beside the calibration file.
-#[cfg(feature = "opencv")]
-fn camera_info_path(out: &Path, eye: &str) -> PathBuf {
-    let stem = out
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "calibration".into());
-    out.with_file_name(format!("{stem}.{eye}.yaml"))
 }
 
 /// "X,Y" in metres.
@@ -76,11 +82,16 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     use ripley::calibration::solve::{calibrate_stereo, calibrate_table};
     use ripley::calibration::table::centred_board_origin;
     use ripley::calibration::{Board, Calibration};
-    use ripley::frame::CameraId;
     use ripley::units::Meters;
 
     let board = Board::parse(&args.board, Meters(args.square_mm / 1000.0))?;
-    let views = read_views(&args.left, &args.right)?;
+    if args.live {
+        return live::run(&args, board);
+    }
+    let (Some(left), Some(right)) = (&args.left, &args.right) else {
+        anyhow::bail!("--left and --right name the folders of board views (or use --live)");
+    };
+    let views = read_views(left, right)?;
     if args.table {
         let mut calibration = Calibration::load(&args.out).with_context(|| {
             format!(
@@ -120,6 +131,13 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     }
 
     let report = calibrate_stereo(&views, &board)?;
+    finish(&report, &args.out)
+}
+
+/// Prints the rejections and each view's error, writes the files, and ends with the
+/// summary line.
+#[cfg(feature = "opencv")]
+fn finish(report: &ripley::calibration::solve::StereoReport, out: &Path) -> anyhow::Result<()> {
     for rejection in &report.rejected {
         println!("{rejection}");
     }
@@ -137,21 +155,108 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         "rms_px left={:.4} right={:.4} stereo={:.4}",
         c.left.rms_px, c.right.rms_px, c.stereo.rms_px
     );
-    c.save(&args.out)?;
-    for eye in CameraId::BOTH {
-        let path = camera_info_path(&args.out, eye.as_str());
-        std::fs::write(&path, c.camera_info_yaml(eye))
-            .with_context(|| format!("cannot write {}", path.display()))?;
-    }
-    println!(
-        "calibration pairs={} rms_px={:.4} fx={:.3} fy={:.3} baseline={:.3}",
-        c.pairs,
-        c.stereo.rms_px,
-        c.left.fx,
-        c.left.fy,
-        c.stereo.baseline().0 * 1000.0
-    );
+    c.write_files(out)?;
+    println!("{}", c.summary_line());
     Ok(())
+}
+
+/// `--live`: the configured cameras, paired by capture time, through the collector.
+#[cfg(feature = "opencv")]
+mod live {
+    use super::CalibrateArgs;
+    use crate::cli::common::{init_logging, load_config};
+    use ripley::calibration::Board;
+    use ripley::calibration::live::{LiveCollector, Look};
+    use ripley::camera::clock::SessionClock;
+    use ripley::camera::config::SourceKind;
+    use ripley::frame::{CameraId, Frame};
+    use ripley::pipeline::assemble::FlowMode;
+    use ripley::pipeline::pairing::{PairTolerance, Pairer};
+    use ripley::runtime::source_factory;
+
+    pub fn run(args: &CalibrateArgs, board: Board) -> anyhow::Result<()> {
+        if !(args.seconds.is_finite() && args.seconds > 0.0) {
+            anyhow::bail!(
+                "--seconds must be a positive number, found {}",
+                args.seconds
+            );
+        }
+        let mut config = load_config(args.config.as_deref())?;
+        if let Some(s) = &args.scenario {
+            config.cameras.source = SourceKind::Synthetic;
+            config.cameras.synthetic.scenario = Some(s.clone());
+        }
+        init_logging(&config);
+        // Lossless: the synthetic world renders every frame of both eyes; real
+        // cameras deliver at their own pace either way.
+        let open = source_factory(&config, FlowMode::Lossless, SessionClock::start_now())?;
+        let mut sources = [open(CameraId::Left)?, open(CameraId::Right)?];
+        let mut collector = LiveCollector::new(board, config.rig.width, config.rig.height);
+        let mut pairer: Pairer<Frame> = Pairer::new(PairTolerance::from_millis(
+            config.pipeline.pair_tolerance_ms,
+        ));
+        for (eye, source) in CameraId::BOTH.into_iter().zip(&sources) {
+            pairer.set_negotiated_period(eye, source.status().frame_interval);
+        }
+        println!(
+            "live calibration: move the {}x{} board through the view of {} and {}",
+            board.columns,
+            board.rows,
+            sources[0].describe(),
+            sources[1].describe()
+        );
+        let mut ended = [false; 2];
+        loop {
+            let mut pairs = Vec::new();
+            for (k, (eye, source)) in CameraId::BOTH.into_iter().zip(&mut sources).enumerate() {
+                if ended[k] {
+                    continue;
+                }
+                match source.next_frame()? {
+                    Some(frame) => pairs.extend(pairer.push(eye, frame.captured_at, frame).pairs),
+                    None => {
+                        ended[k] = true;
+                        pairs.extend(pairer.end(eye).pairs);
+                    }
+                }
+            }
+            for pair in pairs {
+                let t = pair.left.captured_at.0;
+                if let Look::Kept(_) = collector.look(&pair.left, &pair.right)? {
+                    let coverage = collector.coverage();
+                    println!(
+                        "t={t:.2}s kept view {}: {}",
+                        coverage.views,
+                        coverage.line()
+                    );
+                }
+                if collector.coverage().ready {
+                    println!(
+                        "coverage suffices after {} pairs: calibrating",
+                        collector.pairs_seen()
+                    );
+                    let report = collector.calibrate()?;
+                    return super::finish(&report, &args.out);
+                }
+                if t > args.seconds {
+                    anyhow::bail!(
+                        "coverage did not suffice in {} s ({} pairs looked at): {}; show the \
+                         board nearer and farther, at the edges of the view and tilted",
+                        args.seconds,
+                        collector.pairs_seen(),
+                        collector.coverage().line()
+                    );
+                }
+            }
+            if ended.iter().all(|e| *e) {
+                anyhow::bail!(
+                    "the cameras' streams ended before coverage sufficed ({} pairs looked at): {}",
+                    collector.pairs_seen(),
+                    collector.coverage().line()
+                );
+            }
+        }
+    }
 }
 
 /// The view files of a folder, by extension.
@@ -214,14 +319,6 @@ fn read_views(
 #[cfg(all(test, feature = "opencv"))]
 mod tests {
     use super::*;
-
-    #[test]
-    fn camera_info_files_sit_beside_the_calibration() {
-        assert_eq!(
-            camera_info_path(Path::new("/a/stereo.toml"), "left"),
-            PathBuf::from("/a/stereo.left.yaml")
-        );
-    }
 
     #[test]
     fn board_origins_parse_and_bad_ones_are_named() {

@@ -113,6 +113,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
                 live: pipeline.view.clone(),
             })),
             models_dir: models.dir().map(PathBuf::from),
+            calibration_dir: Some(config.storage.data_dir.clone()),
         };
         let state = AppState::open(config.server.clone(), pipeline.view.clone(), controls)?;
         let addr = listener.local_addr()?;

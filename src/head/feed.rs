@@ -10,7 +10,8 @@ use crate::frame::SessionTime;
 use crate::geometry::Rig;
 use crate::units::TablePoint;
 use serde::{Deserialize, Serialize};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, RwLock};
 
 /// The head now, for the API.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
@@ -46,7 +47,11 @@ struct State {
 /// The shared pose stream (cheap to share behind an `Arc`).
 #[derive(Debug)]
 pub struct HeadFeed {
-    mount: HeadMount,
+    /// Behind a lock: a live calibration swaps the rest rig while the pipeline runs.
+    mount: RwLock<HeadMount>,
+    /// Bumped at every swap, so a stage holding something built from the rig (the
+    /// stereo matcher) knows to build it again.
+    rig_version: AtomicU64,
     default_pose: HeadPose,
     state: Mutex<State>,
 }
@@ -55,7 +60,8 @@ impl HeadFeed {
     /// A feed for a head on `mount`, read by `config`'s rules (validated before).
     pub fn new(mount: HeadMount, config: &HeadConfig) -> Self {
         Self {
-            mount,
+            mount: RwLock::new(mount),
+            rig_version: AtomicU64::new(0),
             default_pose: config.default_pose(),
             state: Mutex::new(State {
                 timeline: HeadTimeline::new(config.clone()),
@@ -78,8 +84,30 @@ impl HeadFeed {
     }
 
     /// The head's kinematics.
-    pub fn mount(&self) -> &HeadMount {
-        &self.mount
+    pub fn mount(&self) -> HeadMount {
+        self.read_mount().clone()
+    }
+
+    fn read_mount(&self) -> std::sync::RwLockReadGuard<'_, HeadMount> {
+        self.mount.read().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// The rig at rest the pipeline ranges with.
+    pub fn rest_rig(&self) -> Rig {
+        self.read_mount().rest().clone()
+    }
+
+    /// Puts `rig` in place of the rest rig (the neck stays where it is): every pair
+    /// interpreted from now on uses it. The head of a live calibration's commit.
+    pub fn swap_rest_rig(&self, rig: Rig) {
+        let mut mount = self.mount.write().unwrap_or_else(|p| p.into_inner());
+        *mount = HeadMount::new(rig, Some(mount.neck()));
+        self.rig_version.fetch_add(1, Ordering::SeqCst);
+    }
+
+    /// How many times the rest rig was swapped.
+    pub fn rig_version(&self) -> u64 {
+        self.rig_version.load(Ordering::SeqCst)
     }
 
     /// The pose assumed while no sample has arrived (`[head]`).
@@ -115,12 +143,12 @@ impl HeadFeed {
             }
             at
         };
-        (at, self.mount.rig_at(at.pose))
+        (at, self.read_mount().rig_at(at.pose))
     }
 
     /// The pose that would put `target` on the middle eye's axis, seen by both eyes.
     pub fn pose_towards(&self, target: TablePoint) -> Option<HeadPose> {
-        self.mount.pose_towards(target)
+        self.read_mount().pose_towards(target)
     }
 
     /// The head now.

@@ -294,6 +294,8 @@ pub fn status_code_name(status: StatusCode) -> &'static str {
         StatusCode::UPGRADE_REQUIRED => "upgrade_required",
         StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE => "headers_too_large",
         StatusCode::SERVICE_UNAVAILABLE => "unavailable",
+        StatusCode::NOT_IMPLEMENTED => "not_implemented",
+        StatusCode::CONFLICT => "conflict",
         s if s.is_server_error() => "internal",
         _ => "client_error",
     }

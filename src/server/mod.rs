@@ -20,6 +20,7 @@
 
 pub mod auth;
 pub mod backlog;
+pub mod calibration;
 pub mod demo;
 pub mod describe;
 pub mod error;
@@ -256,6 +257,7 @@ struct Shared {
     models: Option<Arc<dyn ModelControl>>,
     scene: Option<Arc<dyn SceneControl>>,
     training: Arc<training::TrainingDesk>,
+    calibration: Arc<calibration::CalibrationDesk>,
     subscribers: AtomicUsize,
     wire: OnceLock<broadcast::Sender<Arc<stream::WireEvent>>>,
     dialogue: Arc<routes::dialogue::Dialogue>,
@@ -272,6 +274,8 @@ pub struct Controls {
     /// Where the running colour models were loaded from: online training merges with
     /// them and saves into it.
     pub models_dir: Option<PathBuf>,
+    /// Where a live calibration's commit writes its files (the data directory).
+    pub calibration_dir: Option<PathBuf>,
 }
 
 impl AppState {
@@ -295,6 +299,7 @@ impl AppState {
                 models: controls.models,
                 scene: controls.scene,
                 training: Arc::new(training::TrainingDesk::new(controls.models_dir)),
+                calibration: Arc::new(calibration::CalibrationDesk::new(controls.calibration_dir)),
                 subscribers: AtomicUsize::new(0),
                 wire: OnceLock::new(),
                 dialogue: Arc::default(),
@@ -345,6 +350,11 @@ impl AppState {
     /// The online training sessions.
     pub fn training(&self) -> &Arc<training::TrainingDesk> {
         &self.inner.training
+    }
+
+    /// The live calibration sessions.
+    pub fn calibration(&self) -> &Arc<calibration::CalibrationDesk> {
+        &self.inner.calibration
     }
 
     /// Stream subscribers connected now.

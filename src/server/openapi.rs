@@ -4,7 +4,9 @@
 //! (regenerate with `RIPLEY_BLESS=1 cargo test --test api_specs`).
 
 use super::AppState;
-use super::routes::{ask, events, head, health, imagine, query, scene, shape, training, triggers};
+use super::routes::{
+    ask, calibration, events, head, health, imagine, query, scene, shape, training, triggers,
+};
 use super::stream;
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
@@ -25,6 +27,7 @@ use utoipa_axum::routes;
         (name = "events", description = "The event memory"),
         (name = "ask", description = "Questions in words or as typed queries; conditional commands"),
         (name = "training", description = "Colour models tuned online"),
+        (name = "calibration", description = "The stereo pair calibrated live from board views and swapped in"),
         (name = "stream", description = "Events over WebSocket"),
     )
 )]
@@ -69,6 +72,7 @@ pub fn api_router() -> OpenApiRouter<AppState> {
         .routes(routes!(training::sample, training::clear_samples))
         .routes(routes!(training::retrain))
         .routes(routes!(training::roc_png))
+        .routes(routes!(calibration::status, calibration::act))
         .routes(routes!(stream::upgrade))
 }
 

@@ -122,9 +122,54 @@ pub struct BoardView {
     /// the far side, as `ripley calibrate --table` expects): about table x, y, z, degrees.
     #[serde(default)]
     pub turn_deg: [f64; 3],
+    /// When the board is held there in the scene the cameras play, scenario seconds
+    /// (live calibration: `ripley calibrate --live`, `POST /v1/calibration/live`);
+    /// unset: the view is only rendered on its own (`render_board`), never in the scene.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_s: Option<f64>,
+    /// How long it is held there from `at_s`, seconds.
+    #[serde(default = "default_hold_s")]
+    pub hold_s: f64,
+}
+
+fn default_hold_s() -> f64 {
+    1.0
 }
 
 impl BoardView {
+    /// Whether the board is held in the scene at scenario time `t`.
+    pub fn held_at(&self, t: f64) -> bool {
+        self.at_s.is_some_and(|at| at <= t && t < at + self.hold_s)
+    }
+
+    /// What is wrong with its times, naming the key.
+    pub fn problem(&self) -> Option<(String, String)> {
+        if !self
+            .centre
+            .iter()
+            .chain(&self.turn_deg)
+            .all(|v| v.is_finite())
+        {
+            return Some((
+                "board_view.centre/turn_deg".into(),
+                "must be finite numbers".into(),
+            ));
+        }
+        if self.at_s.is_some_and(|t| !(t.is_finite() && t >= 0.0)) {
+            return Some((
+                "board_view.at_s".into(),
+                "must be a time of the scenario, seconds from 0".into(),
+            ));
+        }
+        if !(self.hold_s.is_finite() && self.hold_s > 0.0) {
+            return Some((
+                "board_view.hold_s".into(),
+                "must be a positive number of seconds".into(),
+            ));
+        }
+        None
+    }
+
     /// Board frame (OpenCV's: x along a row, y along a column, origin the first inner
     /// corner) → table frame.
     pub fn board_to_table(&self, board: &Board) -> Isometry3<f64> {
@@ -230,6 +275,8 @@ mod tests {
         let view = BoardView {
             centre: [0.0, 0.05, 0.0],
             turn_deg: [0.0, 0.0, 0.0],
+            at_s: None,
+            hold_s: 1.0,
         };
         let pose = view.board_to_table(&board);
         // The board's centre sits at `centre`.

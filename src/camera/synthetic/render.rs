@@ -97,6 +97,11 @@ const NOISE_LUT_SIZE: usize = 512;
 const NO_OWNER: u16 = u16::MAX;
 /// Owner value of pixels where the human's portrait is the nearest hit.
 const PORTRAIT_OWNER: u16 = u16::MAX - 1;
+/// Owner value of pixels where a calibration board held in the scene is the nearest hit.
+const BOARD_OWNER: u16 = u16::MAX - 2;
+/// A printed board's dark and light squares, sRGB levels (those of `render_board`).
+const BOARD_DARK: u8 = 20;
+const BOARD_LIGHT: u8 = 235;
 /// The photograph carries its own light: it is drawn at this share of its levels
 /// (with the camera's gains and noise), as a face lit from the room would be.
 const PORTRAIT_EXPOSURE: f32 = 0.9;
@@ -667,6 +672,9 @@ pub struct EyeRenderer {
     capsules: Vec<Capsule>,
     /// The human's portrait in the scene being drawn (`[human]`).
     portrait: Option<super::portrait::Portrait>,
+    /// Per pixel the board covers, the share of its footprint on dark squares (only
+    /// pixels the board owns are meaningful).
+    board_dark: Vec<f32>,
 }
 
 impl EyeRenderer {
@@ -724,6 +732,7 @@ impl EyeRenderer {
             primitives: Vec::new(),
             capsules: Vec::new(),
             portrait: None,
+            board_dark: vec![0.0; pixels],
         };
         renderer.cast_table_rays();
         renderer
@@ -917,6 +926,9 @@ impl EyeRenderer {
             .human
             .and_then(|head| super::portrait::Portrait::at(head.to_na()));
         self.rasterise_portrait();
+        if let (Some(board), Some(view)) = (&scenario.board, &state.board) {
+            self.rasterise_board(board, &view.board_to_table(board));
+        }
         self.shadow.fill(1.0);
         if self.shadows {
             self.cast_table_shadows();
@@ -1115,6 +1127,76 @@ impl EyeRenderer {
         }
     }
 
+    /// A chessboard held in the scene wherever it is nearer than what was drawn. Its
+    /// squares are anti-aliased analytically: each pixel's footprint on the board (from
+    /// where its neighbours' rays meet the board's plane) box-filters the checker, so
+    /// the corner finder's sub-pixel refinement has the grey levels a real camera gives,
+    /// without casting more rays than one a pixel.
+    fn rasterise_board(
+        &mut self,
+        board: &crate::calibration::Board,
+        board_to_table: &nalgebra::Isometry3<f64>,
+    ) {
+        let table_to_board = board_to_table.inverse();
+        let eye = table_to_board * self.eye;
+        let square = board.square_m;
+        let (columns, rows) = (f64::from(board.columns), f64::from(board.rows));
+        // The board with its white margin of one square, in squares of the board frame.
+        let (lo, hi) = (-2.0, [columns + 1.0, rows + 1.0]);
+        let corners = [(lo, lo), (hi[0], lo), (hi[0], hi[1]), (lo, hi[1])]
+            .map(|(u, v)| board_to_table * Point3::new(u * square, v * square, 0.0));
+        let [a, b, c, d] = corners;
+        let Some(rect) = self.screen_rect(&[a, b, c, d, a, b, c, d]) else {
+            return;
+        };
+        // Where pixel `i`'s ray meets the board's plane, in squares; `None` when it
+        // runs parallel or away.
+        let on_board = |ray: &Vector3<f64>| -> Option<(f64, f64, f64)> {
+            let dir = table_to_board.rotation * ray;
+            if dir.z.abs() < 1e-12 {
+                return None;
+            }
+            let t = -eye.z / dir.z;
+            (t > MIN_HIT_DISTANCE_M).then(|| {
+                let p = eye + dir * t;
+                (p.x / square, p.y / square, t)
+            })
+        };
+        let (w, h) = (self.width, self.height);
+        for y in rect.y0..rect.y1 {
+            for x in rect.x0..rect.x1 {
+                let i = y * w + x;
+                let Some((u, v, t)) = on_board(&self.rays[i]) else {
+                    continue;
+                };
+                if !(lo..hi[0]).contains(&u) || !(lo..hi[1]).contains(&v) || t >= self.depth[i] {
+                    continue;
+                }
+                let across = if x + 1 < w { i + 1 } else { i - 1 };
+                let down = if y + 1 < h { i + w } else { i - w };
+                let (du, dv) = [across, down]
+                    .iter()
+                    .filter_map(|&j| on_board(&self.rays[j]))
+                    .fold((0.0, 0.0), |(du, dv), (uj, vj, _)| {
+                        (du + (uj - u).abs(), dv + (vj - v).abs())
+                    });
+                let inside = |at: f64, width: f64, from: f64, to: f64| {
+                    if width <= 1e-9 {
+                        return f64::from(u8::from((from..to).contains(&at)));
+                    }
+                    ((at + width / 2.0).min(to) - (at - width / 2.0).max(from)).max(0.0) / width
+                };
+                let squares = inside(u, du, -1.0, columns) * inside(v, dv, -1.0, rows);
+                let dark = squares
+                    * (1.0 + filtered_square_wave(u, du) * filtered_square_wave(v, dv))
+                    / 2.0;
+                self.depth[i] = t;
+                self.owner[i] = BOARD_OWNER;
+                self.board_dark[i] = dark as f32;
+            }
+        }
+    }
+
     fn cast_table_shadows(&mut self) {
         for primitive in &self.primitives {
             let Some(rect) = primitive.shadow_rect else {
@@ -1159,6 +1241,15 @@ impl EyeRenderer {
                         self.gain_steps,
                         linear.map(|l| l * PORTRAIT_EXPOSURE),
                     )
+                }
+                None if owner == BOARD_OWNER => {
+                    // The board is neither hand nor object: background in the truth.
+                    *class = CLASS_TABLE;
+                    let dark = self.board_dark[i];
+                    let [d, l] =
+                        [BOARD_DARK, BOARD_LIGHT].map(|v| srgb_to_linear(Rgb8::new(v, v, v))[0]);
+                    let level = d * dark + l * (1.0 - dark);
+                    srgb_levels(&self.gamma_lut, self.gain_steps, [level; 3])
                 }
                 None => {
                     *class = CLASS_TABLE;
@@ -1213,6 +1304,21 @@ impl EyeRenderer {
             .albedo
             .map(|a| a * texture * (self.ambient + diffuse) + highlight)
     }
+}
+
+/// The square wave that is +1 on squares of even index (0 ≤ u < 1, 2 ≤ u < 3, …) and
+/// −1 on odd ones, box-filtered over `width` around `u` (squares): its integral is the
+/// triangle wave `1 − |(u mod 2) − 1|`.
+fn filtered_square_wave(u: f64, width: f64) -> f64 {
+    let integral = |u: f64| 1.0 - (u.rem_euclid(2.0) - 1.0).abs();
+    if width <= 1e-9 {
+        return if u.floor().rem_euclid(2.0) == 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+    }
+    (integral(u + width / 2.0) - integral(u - width / 2.0)) / width
 }
 
 /// Sum of two noise bytes → noise of standard deviation `sigma` (8-bit levels), fixed point.

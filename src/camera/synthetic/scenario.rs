@@ -226,6 +226,8 @@ pub struct SceneState {
     pub head: Option<HeadPose>,
     /// The human's head (`[human]`), while they are at the table.
     pub human: Option<TablePoint>,
+    /// The calibration board, while one is held in the scene (`[[board_view]]` with `at_s`).
+    pub board: Option<super::lens_rig::BoardView>,
 }
 
 impl SceneState {
@@ -811,6 +813,9 @@ impl Scenario {
                 "board views need a [board]".into(),
             ));
         }
+        if let Some((key, problem)) = raw.board_view.iter().find_map(|v| v.problem()) {
+            return Err(at.invalid(&(0..0), key, problem));
+        }
 
         let mut scenario = Scenario {
             name: raw.name.into_inner(),
@@ -924,6 +929,7 @@ impl Scenario {
                 .human
                 .filter(|h| h.from.0 <= t.0 && t.0 < h.until.0)
                 .map(|h| h.head),
+            board: self.board_views.iter().find(|v| v.held_at(t.0)).copied(),
         }
     }
 

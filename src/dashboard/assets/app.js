@@ -780,7 +780,91 @@ async function shapeLoop() {
   }
 }
 
+// ---------------------------------------------------------------- calibrate
+// Live calibration (/v1/calibration/live): the coverage bars are ROS camera_calibration's
+// x, y, size and skew; a build without the opencv feature answers 501, said here.
+
+const CALIBRATE_POLL_MS = 500;
+
+function calibrateSays(state, message) {
+  const result = $("#calibrate-result");
+  result.dataset.state = state;
+  result.textContent = message;
+}
+
+function showCoverage(status) {
+  const body = $("#calibrate-coverage tbody");
+  body.replaceChildren();
+  for (const p of status.coverage.parameters) {
+    const row = document.createElement("tr");
+    row.append(text("td", p.name));
+    const cell = text("td", undefined, "bar");
+    const bar = document.createElement("div");
+    bar.style.width = `${Math.round(100 * p.progress)}%`;
+    if (p.progress >= 1) bar.className = "full";
+    cell.append(bar);
+    row.append(cell, text("td", fmt(p.progress, 2)));
+    body.append(row);
+  }
+  const ready = status.coverage.ready ? "ready to calibrate" : "not enough coverage yet";
+  $("#calibrate-views").textContent =
+    `${status.state} · ${status.coverage.views} views kept of ${status.pairs_seen} pairs · ${ready}` +
+    (status.last_look ? ` · last: ${status.last_look}` : "");
+  const panel = $("#calibrate-panel");
+  panel.dataset.state = status.state;
+  panel.dataset.views = String(status.coverage.views);
+  panel.dataset.ready = String(status.coverage.ready);
+  if (status.error) calibrateSays("error", status.error);
+  else if (status.committed && status.state === "committed") {
+    const c = status.committed;
+    calibrateSays("done", `in use: ${c.pairs} pairs, rms ${fmt(c.rms_px, 3)} px, fx ${fmt(c.fx, 1)}, baseline ${fmt(1000 * c.baseline_m, 1)} mm · ${status.rig}`);
+  }
+}
+
+async function calibrateCall(method, body) {
+  const options = { method };
+  if (body) {
+    options.headers = { "content-type": "application/json" };
+    options.body = JSON.stringify(body);
+  }
+  try {
+    const r = await fetchJson("/v1/calibration/live", options);
+    if (!r.ok) {
+      calibrateSays("error", r.body && r.body.error ? r.body.error.message : `the server answered ${r.status}`);
+      $("#calibrate-panel").dataset.available = String(r.status !== 501);
+      return null;
+    }
+    $("#calibrate-panel").dataset.available = "true";
+    showCoverage(r.body);
+    return r.body;
+  } catch (err) {
+    calibrateSays("error", `could not reach the service: ${err.message}`);
+    return null;
+  }
+}
+
+$("#calibrate-start").addEventListener("click", async () => {
+  const square = Number($("#calibrate-square").value);
+  const status = await calibrateCall("POST", { action: "start", board: $("#calibrate-board").value, square_mm: square });
+  if (status) calibrateSays("pending", "collecting: move the board through both views");
+});
+$("#calibrate-stop").addEventListener("click", () => calibrateCall("POST", { action: "stop" }));
+$("#calibrate-commit").addEventListener("click", async () => {
+  calibrateSays("pending", "calibrating…");
+  await calibrateCall("POST", { action: "commit" });
+});
+
+async function calibrateLoop() {
+  for (;;) {
+    const status = await calibrateCall("GET");
+    // Without the feature there is nothing to follow: the message stays.
+    if (status === null && $("#calibrate-panel").dataset.available === "false") return;
+    await sleep(CALIBRATE_POLL_MS);
+  }
+}
+
 trainStatus();
+calibrateLoop();
 shapeLoop();
 cameraLoop("left");
 cameraLoop("right");

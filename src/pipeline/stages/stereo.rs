@@ -29,6 +29,9 @@ pub struct StereoStage {
     figures: Arc<CaptureFigures>,
     /// The head's pose stream: each pair is interpreted with the pose at its capture time.
     head: Arc<HeadFeed>,
+    /// The feed's rig version the matcher was built for: a live calibration swaps the
+    /// rig, and the next pair is ranged through the new one.
+    rig_version: u64,
 }
 
 impl StereoStage {
@@ -49,6 +52,7 @@ impl StereoStage {
             out,
             stats,
             figures,
+            rig_version: head.rig_version(),
             head,
         }
     }
@@ -77,6 +81,12 @@ impl StereoStage {
         // must give theirs up, or neither eye would ever deliver again.
         for held in self.pairer.awaited_mut() {
             held.release_credits();
+        }
+        let version = self.head.rig_version();
+        if version != self.rig_version && !settled.pairs.is_empty() {
+            self.matcher = StereoMatcher::new(self.head.rest_rig(), self.matcher.config().clone())
+                .map_err(|e| StageError::new(names::STEREO, e))?;
+            self.rig_version = version;
         }
         let matcher = &self.matcher;
         for pair in settled.pairs {
@@ -157,6 +167,44 @@ mod tests {
             objects: None,
         };
         Tagged::new(value, Instant::now(), None)
+    }
+
+    #[test]
+    fn a_rig_swapped_into_the_head_feed_ranges_the_next_pair() {
+        let rig = Rig::from_config(&RigConfig::default()).expect("default rig");
+        let head = Arc::new(HeadFeed::from_config(rig.clone(), &Default::default()));
+        let matcher = StereoMatcher::new(rig.clone(), StereoConfig::default()).expect("matcher");
+        let out: Inlets<StereoPercepts> = Inlets::new(1);
+        let mut stage = StereoStage::new(
+            matcher,
+            PairTolerance::Derived,
+            out.inlet(0),
+            StageStats::new(names::STEREO),
+            Arc::new(CaptureFigures::default()),
+            Arc::clone(&head),
+        );
+        let wider = Rig::from_config(&RigConfig {
+            baseline_m: 0.2,
+            ..RigConfig::default()
+        })
+        .expect("a wider rig");
+        let mut ranged = Vec::new();
+        for k in 0..4 {
+            if k == 2 {
+                head.swap_rest_rig(wider.clone());
+            }
+            let t = k as f64 / 15.0;
+            stage.process(0, tracked(CameraId::Left, t)).expect("left");
+            stage
+                .process(1, tracked(CameraId::Right, t))
+                .expect("right");
+            ranged.push(stage.matcher.rig().baseline.0);
+        }
+        assert_eq!(head.rig_version(), 1);
+        // The pair settled at the second push of each round was ranged by the rig in
+        // force then: the swap takes from the next pair on.
+        assert_eq!(ranged, vec![0.12, 0.12, 0.2, 0.2]);
+        assert_eq!(head.rest_rig().baseline.0, 0.2);
     }
 
     #[test]

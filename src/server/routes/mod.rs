@@ -2,6 +2,7 @@
 //! OpenAPI document ([`super::openapi`]) and answers errors as [`super::error::ApiError`].
 
 pub mod ask;
+pub mod calibration;
 pub mod dialogue;
 pub mod events;
 pub mod head;
