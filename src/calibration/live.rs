@@ -701,7 +701,9 @@ distortion = [-0.13, 0.03, -0.0005, 0.0007, 0.0]
         assert!(coverage.ready, "{coverage:?}");
         let report = collector.calibrate().unwrap();
         let c = &report.calibration;
-        assert_eq!(c.pairs as usize, kept);
+        // The solver may reject outliers, as it does from files, and says so.
+        assert_eq!(c.pairs as usize + report.rejected.len(), kept);
+        assert!(c.pairs >= 3);
         let truth = scenario.lens.unwrap();
         for (got, want) in [
             (c.left.fx, truth.left.fx),

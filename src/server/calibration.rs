@@ -57,6 +57,8 @@ pub enum SessionState {
     Collecting,
     /// Stopped by request: the views are kept, a commit may still use them.
     Stopped,
+    /// A commit is solving the calibration (seconds, on a blocking thread).
+    Solving,
     /// Solved and swapped into the pipeline.
     Committed,
 }
@@ -243,20 +245,24 @@ impl CalibrationDesk {
         self.status(live)
     }
 
-    /// Solves the calibration from the kept views, writes its files and swaps its rig
-    /// into the running pipeline. Refused until the coverage suffices.
+    /// Starts solving the calibration from the kept views; when done, its files are
+    /// written and its rig swapped into the running pipeline (the state goes from
+    /// `solving` to `committed`, or to `stopped` with the error). Refused until the
+    /// coverage suffices. The solve takes seconds, longer than a request may.
     #[cfg(feature = "opencv")]
     pub async fn commit(&self, live: &LiveView) -> Result<LiveStatus, DeskError> {
-        use crate::geometry::RigOrigin;
         let head = Arc::clone(live.head.as_ref().ok_or_else(no_pipeline)?);
-        let collector = {
-            let desk = self.lock();
-            let session = desk.session.as_ref().ok_or_else(|| {
+        let (collector, id) = {
+            let mut desk = self.lock();
+            let session = desk.session.as_mut().ok_or_else(|| {
                 DeskError::Conflict("no live calibration to commit: start one first".into())
             })?;
-            if session.state == SessionState::Committed {
+            if matches!(
+                session.state,
+                SessionState::Committed | SessionState::Solving
+            ) {
                 return Err(DeskError::Conflict(
-                    "this session is committed already: start a new one".into(),
+                    "this session is committed already (or solving): start a new one".into(),
                 ));
             }
             if !session.coverage.ready {
@@ -266,54 +272,32 @@ impl CalibrationDesk {
                     session.coverage.line()
                 )));
             }
-            Arc::clone(&session.collector)
+            session.state = SessionState::Solving;
+            (Arc::clone(&session.collector), session.id)
         };
-        let files_dir = self.files_dir.clone();
-        let solved = tokio::task::spawn_blocking(move || {
-            let collector = collector.lock().unwrap_or_else(|p| p.into_inner());
-            let report = collector.calibrate()?;
-            let files = match &files_dir {
-                Some(dir) => report
-                    .calibration
-                    .write_files(&dir.join(LIVE_CALIBRATION_FILE))?,
-                None => Vec::new(),
+        let (desk, files_dir, view) =
+            (Arc::clone(&self.desk), self.files_dir.clone(), live.clone());
+        tokio::spawn(async move {
+            let outcome = solve_and_swap(collector, files_dir, &head).await;
+            let mut desk = desk.lock().unwrap_or_else(|p| p.into_inner());
+            let committed = match outcome {
+                Ok(committed) => Some(committed),
+                Err(e) => {
+                    if let Some(s) = desk.session.as_mut().filter(|s| s.id == id) {
+                        s.error = Some(e.to_string());
+                        s.state = SessionState::Stopped;
+                    }
+                    None
+                }
             };
-            Ok::<_, CalibrationError>((report.calibration, files))
-        })
-        .await
-        .map_err(|e| DeskError::Unavailable(format!("the solver stopped: {e}")))?;
-        let (calibration, files) = solved?;
-        let at = Utc::now();
-        let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-        let rig = calibration.rig_replacing(
-            &head.rest_rig(),
-            RigOrigin::Live {
-                at: at.to_rfc3339_opts(chrono::SecondsFormat::Secs, true),
-                pairs: calibration.pairs,
-                rms_px: calibration.stereo.rms_px,
-                file: files
-                    .first()
-                    .cloned()
-                    .unwrap_or_else(|| "not saved: the server has no data directory".into()),
-            },
-        )?;
-        head.swap_rest_rig(rig);
-        {
-            let mut desk = self.lock();
-            desk.committed = Some(Committed {
-                at,
-                pairs: calibration.pairs,
-                rms_px: calibration.stereo.rms_px,
-                fx: calibration.left.fx,
-                fy: calibration.left.fy,
-                baseline_m: calibration.stereo.baseline().0,
-                files,
-            });
-            if let Some(s) = desk.session.as_mut() {
-                s.state = SessionState::Committed;
+            if let Some(committed) = committed {
+                desk.committed = Some(committed);
+                if let Some(s) = desk.session.as_mut().filter(|s| s.id == id) {
+                    s.state = SessionState::Committed;
+                }
+                tracing::info!(rig = ?view.rig_origin(), "live calibration swapped in");
             }
-        }
-        tracing::info!(rig = ?live.rig_origin(), "live calibration swapped in");
+        });
         self.status(live)
     }
 
@@ -321,6 +305,54 @@ impl CalibrationDesk {
     pub async fn commit(&self, _live: &LiveView) -> Result<LiveStatus, DeskError> {
         Err(DeskError::FeatureMissing)
     }
+}
+
+/// The solve of a commit: the calibration, its files, its rig in the head feed.
+#[cfg(feature = "opencv")]
+async fn solve_and_swap(
+    collector: Arc<Mutex<crate::calibration::live::LiveCollector>>,
+    files_dir: Option<PathBuf>,
+    head: &crate::head::HeadFeed,
+) -> Result<Committed, DeskError> {
+    use crate::geometry::RigOrigin;
+    let solved = tokio::task::spawn_blocking(move || {
+        let collector = collector.lock().unwrap_or_else(|p| p.into_inner());
+        let report = collector.calibrate()?;
+        let files = match &files_dir {
+            Some(dir) => report
+                .calibration
+                .write_files(&dir.join(LIVE_CALIBRATION_FILE))?,
+            None => Vec::new(),
+        };
+        Ok::<_, CalibrationError>((report.calibration, files))
+    })
+    .await
+    .map_err(|e| DeskError::Unavailable(format!("the solver stopped: {e}")))?;
+    let (calibration, files) = solved?;
+    let at = Utc::now();
+    let files: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    let rig = calibration.rig_replacing(
+        &head.rest_rig(),
+        RigOrigin::Live {
+            at: at.to_rfc3339_opts(chrono::SecondsFormat::Secs, true),
+            pairs: calibration.pairs,
+            rms_px: calibration.stereo.rms_px,
+            file: files
+                .first()
+                .cloned()
+                .unwrap_or_else(|| "not saved: the server has no data directory".into()),
+        },
+    )?;
+    head.swap_rest_rig(rig);
+    Ok(Committed {
+        at,
+        pairs: calibration.pairs,
+        rms_px: calibration.stereo.rms_px,
+        fx: calibration.left.fx,
+        fy: calibration.left.fy,
+        baseline_m: calibration.stereo.baseline().0,
+        files,
+    })
 }
 
 #[cfg(feature = "opencv")]

@@ -64,10 +64,10 @@ pub async fn status(State(state): State<AppState>) -> Result<Json<LiveStatus>, A
     Ok(Json(state.calibration().status(state.live())?))
 }
 
-/// Starts, stops or commits the live calibration. A commit solves the calibration as
-/// `ripley calibrate` does, writes `live-calibration.toml` (and each eye's ROS
-/// `camera_info`) into the data directory, and the stereo stage ranges the next pair
-/// through it.
+/// Starts, stops or commits the live calibration. A commit answers at once (state
+/// `solving`) and solves the calibration as `ripley calibrate` does; then it writes
+/// `live-calibration.toml` (and each eye's ROS `camera_info`) into the data directory,
+/// the stereo stage ranges the next pair through it and the state is `committed`.
 #[utoipa::path(post, path = "/v1/calibration/live", tag = "calibration",
     request_body = LiveRequest,
     responses(
