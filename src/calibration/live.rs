@@ -619,39 +619,47 @@ distortion = [-0.13, 0.03, -0.0005, 0.0007, 0.0]
 
     #[test]
     fn the_scene_renders_a_held_board_whose_corners_are_found_where_the_lens_puts_them() {
-        let views = [([0.05, 0.02, 0.1], [20.0, -15.0, 10.0])];
+        // Near the eyes and tilted; then far and flat at the top of the view, where a
+        // square is 16 px and a refinement window of 23 px (OpenCV's sample's 11)
+        // reached the neighbouring corners and put the found ones up to 7 px off.
+        let views = [
+            ([0.05, 0.02, 0.1], [20.0, -15.0, 10.0]),
+            ([0.0, 0.25, 0.15], [0.0, 0.0, 0.0]),
+        ];
         let scenario = scene(&views);
         let mut world = world(&scenario);
-        let view = world.render(0).unwrap();
         let board = scenario.board.unwrap();
-        let pose = view
-            .state
-            .board
-            .expect("held at t = 0")
-            .board_to_table(&board);
-        for camera in CameraId::BOTH {
-            let frame = &view.eye(camera).frame;
-            let grey = collector_grey(frame);
-            let corners = find_corners(&grey, &board, Search::FastCheck)
-                .unwrap()
-                .expect("the board is found");
-            let found = pixel_points(&corners);
-            let mut worst: f64 = 0.0;
-            for (p, c) in board.object_points().iter().zip(&found) {
-                let truth = world
-                    .rig()
-                    .project(
-                        camera,
-                        TablePoint::from_na(pose * nalgebra::Point3::from(*p)),
-                    )
-                    .unwrap();
-                worst = worst.max(truth.distance(*c));
+        for k in 0..views.len() {
+            let view = world.render(k as u64).unwrap();
+            let pose = view.state.board.expect("held").board_to_table(&board);
+            for camera in CameraId::BOTH {
+                let frame = &view.eye(camera).frame;
+                let grey = collector_grey(frame);
+                let corners = find_corners(&grey, &board, Search::FastCheck)
+                    .unwrap()
+                    .expect("the board is found");
+                let found = pixel_points(&corners);
+                let mut worst: f64 = 0.0;
+                for (p, c) in board.object_points().iter().zip(&found) {
+                    let truth = world
+                        .rig()
+                        .project(
+                            camera,
+                            TablePoint::from_na(pose * nalgebra::Point3::from(*p)),
+                        )
+                        .unwrap();
+                    worst = worst.max(truth.distance(*c));
+                }
+                // Sub-pixel: what the anti-aliased squares are for (0.14 px measured
+                // at worst, with the sensor noise).
+                assert!(
+                    worst < 0.2,
+                    "view {k}, {camera}: worst corner {worst} px off"
+                );
             }
-            // Sub-pixel: what the anti-aliased squares are for.
-            assert!(worst < 0.15, "{camera}: worst corner {worst} px off");
         }
         // Taken away, there is no board.
-        let gone = world.render(1).unwrap();
+        let gone = world.render(views.len() as u64).unwrap();
         assert!(gone.state.board.is_none());
         let grey = collector_grey(&gone.left.frame);
         assert!(

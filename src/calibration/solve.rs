@@ -147,6 +147,36 @@ pub enum Search {
     FastCheck,
 }
 
+/// The half-width of `cornerSubPix`'s search window of OpenCV's `stereo_calib` sample,
+/// pixels (an 11 × 11 half-window: 23 × 23 pixels)...
+const MAX_REFINEMENT_HALF_WINDOW: i32 = 11;
+/// ...and the smallest one refined with.
+const MIN_REFINEMENT_HALF_WINDOW: i32 = 2;
+
+/// The half-width of the window the corners are refined in: half the shortest distance
+/// between neighbouring corners (ROS's `camera_calibration`, `_get_corners`), at most
+/// the sample's 11. A window wider than a square reaches the neighbouring corners, and
+/// their edges pull the refined corner off by pixels: boards 15 px a square, far from
+/// the eyes or at the image's corners, came out up to 10 px off with 11 (rms 2–5 px a
+/// view), in rendered files and the live scene alike; with half the spacing, 0.1 px.
+fn refinement_half_window(corners: &[crate::units::PixelPoint], board: &Board) -> i32 {
+    let columns = board.columns as usize;
+    let along_rows = corners
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| (i + 1) % columns != 0)
+        .filter_map(|(i, p)| corners.get(i + 1).map(|q| p.distance(*q)));
+    let down_columns = corners
+        .iter()
+        .zip(corners.iter().skip(columns))
+        .map(|(p, q)| p.distance(*q));
+    let spacing = along_rows.chain(down_columns).fold(f64::INFINITY, f64::min);
+    if !spacing.is_finite() {
+        return MAX_REFINEMENT_HALF_WINDOW;
+    }
+    ((spacing / 2.0).ceil() as i32).clamp(MIN_REFINEMENT_HALF_WINDOW, MAX_REFINEMENT_HALF_WINDOW)
+}
+
 /// The board's inner corners to sub-pixel accuracy, in OpenCV's order; `None` when the
 /// whole board is not found.
 pub fn find_corners(
@@ -168,10 +198,11 @@ pub fn find_corners(
     if !found || corners.len() != board.corner_count() {
         return Ok(None);
     }
+    let half_window = refinement_half_window(&pixel_points(&corners), board);
     imgproc::corner_sub_pix(
         image,
         &mut corners,
-        Size::new(11, 11),
+        Size::new(half_window, half_window),
         Size::new(-1, -1),
         TermCriteria::new(
             TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
@@ -722,4 +753,44 @@ pub fn calibrate_table(
         views: per_view,
         rejected,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::units::PixelPoint;
+
+    fn board() -> Board {
+        Board {
+            columns: 9,
+            rows: 6,
+            square_m: 0.03,
+        }
+    }
+
+    /// A board's corners, `along` pixels apart in a row and `down` apart in a column.
+    fn grid(along: f64, down: f64) -> Vec<PixelPoint> {
+        (0..6)
+            .flat_map(|j| {
+                (0..9)
+                    .map(move |i| PixelPoint::new(100.0 + i as f64 * along, 80.0 + j as f64 * down))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_refinement_window_is_half_the_shortest_corner_spacing_at_most_the_samples() {
+        // Rows 16 px apart, columns 15: the window reaches no neighbouring corner.
+        assert_eq!(refinement_half_window(&grid(15.0, 16.0), &board()), 8);
+        // The spacing is the shorter of rows and columns, whichever it is.
+        assert_eq!(refinement_half_window(&grid(30.0, 13.0), &board()), 7);
+        // Big squares keep OpenCV's sample's window.
+        assert_eq!(refinement_half_window(&grid(40.0, 44.0), &board()), 11);
+        // Never below a few pixels.
+        assert_eq!(refinement_half_window(&grid(1.0, 1.0), &board()), 2);
+        // A row's last corner and the next row's first are not neighbours.
+        let mut wrapped = grid(20.0, 20.0);
+        wrapped[9] = PixelPoint::new(wrapped[8].x + 1.0, wrapped[8].y);
+        assert_eq!(refinement_half_window(&wrapped, &board()), 10);
+    }
 }
