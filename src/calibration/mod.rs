@@ -563,12 +563,31 @@ impl Calibration {
     }
 
     /// The rig of a live calibration in place of `current` (the rig the pipeline
-    /// ranges with now, of the same image size): without a table pose the head stays
-    /// where `current` has it.
+    /// ranges with now, of the same image size). Without a table pose the calibrated
+    /// left eye is put where `current` has its left eye, looking where it looks; the
+    /// head (the rectified frame, turned from the left eye by the rectification, half
+    /// the eyes' relative turn) follows from it. Putting the rectified head where
+    /// `current`'s head was instead turned every eye by that rotation, a few tenths of
+    /// a degree: 12 mm at the edge of the table.
     pub fn rig_replacing(&self, current: &Rig, origin: RigOrigin) -> Result<Rig, CalibrationError> {
         let size = &current.intrinsics;
         self.check_size(size.width, size.height, "the running rig")?;
-        Ok(self.rig_at(current.head_to_table_isometry(), origin))
+        let current_left_to_head = current
+            .eye_lens(CameraId::Left)
+            .map(|eye| eye.to_head)
+            .unwrap_or_else(Rotation3::identity);
+        let left_eye_to_table = Isometry3::from_parts(
+            Translation3::from(current.eye_position(CameraId::Left).to_na().coords),
+            current.head_to_table_isometry().rotation
+                * UnitQuaternion::from_rotation_matrix(&current_left_to_head),
+        );
+        let rectification =
+            Rotation3::from_matrix_unchecked(matrix_from_rows(&self.left.rectification));
+        let left_eye_to_head = Isometry3::from_parts(
+            Translation3::new(-self.stereo.baseline().0 / 2.0, 0.0, 0.0),
+            UnitQuaternion::from_rotation_matrix(&rectification),
+        );
+        Ok(self.rig_at(left_eye_to_table * left_eye_to_head.inverse(), origin))
     }
 
     fn check_size(&self, width: u32, height: u32, what: &str) -> Result<(), CalibrationError> {

@@ -1,6 +1,7 @@
 //! The calibration numerics, by OpenCV (feature `opencv`): the same calls, flags and
 //! criteria as OpenCV's `stereo_calib` sample and ROS's `camera_calibration` —
-//! `findChessboardCorners`, `cornerSubPix` (11×11), `calibrateCamera` per eye
+//! `findChessboardCorners`, `cornerSubPix` (in ROS's window, at most the sample's
+//! 11×11), `calibrateCamera` per eye
 //! (k1, k2, p1, p2, k3), `stereoCalibrate` with those intrinsics fixed,
 //! `stereoRectify`; for the table, `solvePnP` per eye and view.
 //!
