@@ -922,7 +922,7 @@ fn validate_rms(key: &str, rms: f64) -> Result<(), CalibrationError> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::units::{HeadPoint, TablePoint};
+    use crate::units::{HeadPoint, PixelPoint, TablePoint};
 
     const BOARD: Board = Board {
         columns: 9,
@@ -997,6 +997,35 @@ pub(crate) mod tests {
         assert!((rectified_baseline.x - right_eye_in_left.norm()).abs() < 1e-12);
         assert!(rectified_baseline.y.abs() < 1e-12 && rectified_baseline.z.abs() < 1e-12);
         assert!((c.right.projection[0][3] + 480.0 * right_eye_in_left.norm()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_live_calibration_keeps_the_running_rigs_left_eye_and_its_gaze() {
+        let current = Rig::from_config(&RigConfig::default()).unwrap();
+        let origin = RigOrigin::Live {
+            at: "2026-12-24T00:00:00Z".into(),
+            pairs: 12,
+            rms_px: 0.1,
+            file: "live-calibration.toml".into(),
+        };
+        let c = distorted();
+        let rig = c.rig_replacing(&current, origin).unwrap();
+        let (was, now) = (
+            current.eye_position(CameraId::Left),
+            rig.eye_position(CameraId::Left),
+        );
+        assert!(was.distance(now).0 < 1e-9, "{was:?} → {now:?}");
+        // The ray through each left eye's principal point (where the lens bends
+        // nothing) is its optical axis: the same one.
+        let k = &current.intrinsics;
+        let (_, axis_was) = current.pixel_ray(CameraId::Left, PixelPoint::new(k.cx, k.cy));
+        let (_, axis_now) = rig.pixel_ray(CameraId::Left, PixelPoint::new(c.left.cx, c.left.cy));
+        assert!(
+            axis_was.normalize().angle(&axis_now.normalize()) < 1e-9,
+            "{axis_was:?} → {axis_now:?}"
+        );
+        let right = rig.eye_position(CameraId::Right);
+        assert!((right.distance(now).0 - 0.12).abs() < 1e-9);
     }
 
     #[test]
