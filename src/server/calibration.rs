@@ -134,7 +134,9 @@ struct Desk {
 /// The live calibration sessions of one server (at most one at a time).
 pub struct CalibrationDesk {
     desk: Arc<Mutex<Desk>>,
-    /// Where a commit writes its files (the data directory).
+    /// Where a commit writes its files (the data directory); a build without OpenCV
+    /// never commits.
+    #[cfg_attr(not(feature = "opencv"), allow(dead_code))]
     files_dir: Option<PathBuf>,
 }
 
