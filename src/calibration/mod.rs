@@ -17,6 +17,7 @@
 //! The numerics that produce a calibration (OpenCV's) live in [`solve`] behind the
 //! `opencv` cargo feature; this module and [`table`] are plain Rust.
 
+pub mod live;
 #[cfg(feature = "opencv")]
 pub mod solve;
 pub mod table;
@@ -550,16 +551,60 @@ impl Calibration {
     /// eyes; it sits on the table where `[table]` says, or (no table pose) where
     /// `[rig]` puts the ideal head. `file` names the calibration in `/v1/health`.
     pub fn rig(&self, config: &RigConfig, file: &str) -> Result<Rig, CalibrationError> {
-        if (self.image_width, self.image_height) != (config.width, config.height) {
+        self.check_size(config.width, config.height, "rig.width x rig.height")?;
+        let ideal = Rig::from_config(config)?;
+        Ok(self.rig_at(
+            ideal.head_to_table_isometry(),
+            RigOrigin::Calibrated {
+                file: file.to_string(),
+                rms_px: self.stereo.rms_px,
+            },
+        ))
+    }
+
+    /// The rig of a live calibration in place of `current` (the rig the pipeline
+    /// ranges with now, of the same image size). Without a table pose the calibrated
+    /// left eye is put where `current` has its left eye, looking where it looks; the
+    /// head (the rectified frame, turned from the left eye by the rectification, half
+    /// the eyes' relative turn) follows from it. Putting the rectified head where
+    /// `current`'s head was instead turned every eye by that rotation, a few tenths of
+    /// a degree: 12 mm at the edge of the table.
+    pub fn rig_replacing(&self, current: &Rig, origin: RigOrigin) -> Result<Rig, CalibrationError> {
+        let size = &current.intrinsics;
+        self.check_size(size.width, size.height, "the running rig")?;
+        let current_left_to_head = current
+            .eye_lens(CameraId::Left)
+            .map(|eye| eye.to_head)
+            .unwrap_or_else(Rotation3::identity);
+        let left_eye_to_table = Isometry3::from_parts(
+            Translation3::from(current.eye_position(CameraId::Left).to_na().coords),
+            current.head_to_table_isometry().rotation
+                * UnitQuaternion::from_rotation_matrix(&current_left_to_head),
+        );
+        let rectification =
+            Rotation3::from_matrix_unchecked(matrix_from_rows(&self.left.rectification));
+        let left_eye_to_head = Isometry3::from_parts(
+            Translation3::new(-self.stereo.baseline().0 / 2.0, 0.0, 0.0),
+            UnitQuaternion::from_rotation_matrix(&rectification),
+        );
+        Ok(self.rig_at(left_eye_to_table * left_eye_to_head.inverse(), origin))
+    }
+
+    fn check_size(&self, width: u32, height: u32, what: &str) -> Result<(), CalibrationError> {
+        if (self.image_width, self.image_height) != (width, height) {
             return Err(CalibrationError::invalid(
                 "image_width/image_height",
                 format!(
-                    "the calibration is of {}x{} images, but rig.width x rig.height is {}x{}",
-                    self.image_width, self.image_height, config.width, config.height
+                    "the calibration is of {}x{} images, but {what} is {width}x{height}",
+                    self.image_width, self.image_height
                 ),
             ));
         }
-        let ideal = Rig::from_config(config)?;
+        Ok(())
+    }
+
+    /// The rig with the head at `head_to_table` unless `[table]` places it.
+    fn rig_at(&self, untabled_head_to_table: Isometry3<f64>, origin: RigOrigin) -> Rig {
         let r1 = matrix_from_rows(&self.left.rectification);
         let r2 = matrix_from_rows(&self.right.rectification);
         let head_to_table = match &self.table {
@@ -573,7 +618,7 @@ impl Calibration {
                     )),
                 )
             }
-            None => ideal.head_to_table_isometry(),
+            None => untabled_head_to_table,
         };
         let p = &self.left.projection;
         let rectified = Intrinsics {
@@ -593,16 +638,44 @@ impl Calibration {
             },
             to_head: Rotation3::from_matrix_unchecked(*to_rectified),
         };
-        Ok(Rig::with_lenses(
+        Rig::with_lenses(
             rectified,
             self.stereo.baseline(),
             head_to_table,
             [eye(&self.left, &r1), eye(&self.right, &r2)],
-            RigOrigin::Calibrated {
-                file: file.to_string(),
-                rms_px: self.stereo.rms_px,
-            },
-        ))
+            origin,
+        )
+    }
+
+    /// Writes the calibration file `out` and each eye's ROS `camera_info` beside it
+    /// (see [`camera_info_path`]): what `ripley calibrate` writes. Returns the files.
+    pub fn write_files(&self, out: &Path) -> Result<Vec<std::path::PathBuf>, CalibrationError> {
+        self.save(out)?;
+        let mut files = vec![out.to_path_buf()];
+        for eye in CameraId::BOTH {
+            let path = camera_info_path(out, eye);
+            std::fs::write(&path, self.camera_info_yaml(eye)).map_err(|source| {
+                CalibrationError::Io {
+                    path: path.display().to_string(),
+                    source,
+                }
+            })?;
+            files.push(path);
+        }
+        Ok(files)
+    }
+
+    /// The line `ripley calibrate` ends with: `calibration pairs=N rms_px=R fx=FX
+    /// fy=FY baseline=B` (the left eye's focal lengths, B in millimetres).
+    pub fn summary_line(&self) -> String {
+        format!(
+            "calibration pairs={} rms_px={:.4} fx={:.3} fy={:.3} baseline={:.3}",
+            self.pairs,
+            self.stereo.rms_px,
+            self.left.fx,
+            self.left.fy,
+            self.stereo.baseline().0 * 1000.0
+        )
     }
 
     fn validate_table(&self, t: &TablePose) -> Result<(), CalibrationError> {
@@ -714,6 +787,16 @@ pub fn configured_rig(config: &RigConfig) -> Result<Rig, CalibrationError> {
             Calibration::load(path)?.rig(config, &file).map_err(in_file)
         }
     }
+}
+
+/// Where an eye's ROS `camera_info` goes beside the calibration file `out`:
+/// `<stem>.left.yaml` / `<stem>.right.yaml`.
+pub fn camera_info_path(out: &Path, eye: CameraId) -> std::path::PathBuf {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "calibration".into());
+    out.with_file_name(format!("{stem}.{}.yaml", eye.as_str()))
 }
 
 /// The file extensions read as board views.
@@ -839,7 +922,7 @@ fn validate_rms(key: &str, rms: f64) -> Result<(), CalibrationError> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::units::{HeadPoint, TablePoint};
+    use crate::units::{HeadPoint, PixelPoint, TablePoint};
 
     const BOARD: Board = Board {
         columns: 9,
@@ -914,6 +997,35 @@ pub(crate) mod tests {
         assert!((rectified_baseline.x - right_eye_in_left.norm()).abs() < 1e-12);
         assert!(rectified_baseline.y.abs() < 1e-12 && rectified_baseline.z.abs() < 1e-12);
         assert!((c.right.projection[0][3] + 480.0 * right_eye_in_left.norm()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_live_calibration_keeps_the_running_rigs_left_eye_and_its_gaze() {
+        let current = Rig::from_config(&RigConfig::default()).unwrap();
+        let origin = RigOrigin::Live {
+            at: "2026-12-24T00:00:00Z".into(),
+            pairs: 12,
+            rms_px: 0.1,
+            file: "live-calibration.toml".into(),
+        };
+        let c = distorted();
+        let rig = c.rig_replacing(&current, origin).unwrap();
+        let (was, now) = (
+            current.eye_position(CameraId::Left),
+            rig.eye_position(CameraId::Left),
+        );
+        assert!(was.distance(now).0 < 1e-9, "{was:?} → {now:?}");
+        // The ray through each left eye's principal point (where the lens bends
+        // nothing) is its optical axis: the same one.
+        let k = &current.intrinsics;
+        let (_, axis_was) = current.pixel_ray(CameraId::Left, PixelPoint::new(k.cx, k.cy));
+        let (_, axis_now) = rig.pixel_ray(CameraId::Left, PixelPoint::new(c.left.cx, c.left.cy));
+        assert!(
+            axis_was.normalize().angle(&axis_now.normalize()) < 1e-9,
+            "{axis_was:?} → {axis_now:?}"
+        );
+        let right = rig.eye_position(CameraId::Right);
+        assert!((right.distance(now).0 - 0.12).abs() < 1e-9);
     }
 
     #[test]
