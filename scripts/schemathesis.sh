@@ -26,10 +26,10 @@ source scripts/serve-under-test.sh
 start_serve
 
 echo "== schemathesis against $SERVE_BASE"
-# /v1/stream is a WebSocket (tested by tests/api_stream.rs). /v1/calibration/live answers
-# 501 (documented) in this default build, which lacks the opencv feature, and the
-# not_a_server_error check counts every 5xx; tests/live_calibration.rs drives it with
-# the feature, tests/api_specs.rs the 501.
+# /v1/stream is a WebSocket (tested by tests/api_stream.rs). /v1/calibration/live's POST
+# answers 501 (documented) in this default build, which lacks the opencv feature, and
+# the not_a_server_error check counts every 5xx; tests/live_calibration.rs drives it
+# with the feature.
 status=0
 "$venv/bin/schemathesis" --config-file api/schemathesis.toml run api/openapi.json \
     --url "$SERVE_BASE" \

@@ -85,6 +85,11 @@ pub struct Committed {
 /// The session now: what `GET /v1/calibration/live` answers.
 #[derive(Clone, Debug, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct LiveStatus {
+    /// Whether this build can calibrate (the `opencv` feature); when not, `unavailable`
+    /// says how to build one that can, and every POST answers 501.
+    pub available: bool,
+    /// Why this build cannot calibrate, when it cannot.
+    pub unavailable: Option<String>,
     pub state: SessionState,
     /// The board looked for: inner corners and square side.
     #[schema(value_type = Option<Object>)]
@@ -160,13 +165,16 @@ impl CalibrationDesk {
 
     /// The session now.
     pub fn status(&self, live: &LiveView) -> Result<LiveStatus, DeskError> {
-        if !Self::available() {
-            return Err(DeskError::FeatureMissing);
-        }
+        // A build without the feature has a status too: a client (the dashboard) asks
+        // what it can do before it asks for a session, and only the asking fails.
+        let unavailable = (!Self::available()).then(|| DeskError::FeatureMissing.to_string());
+        let available = unavailable.is_none();
         let desk = self.lock();
         let empty = crate::calibration::live::CoverageBook::new().coverage();
         Ok(match &desk.session {
             None => LiveStatus {
+                available,
+                unavailable,
                 state: SessionState::Idle,
                 board: None,
                 started_at: None,
@@ -178,6 +186,8 @@ impl CalibrationDesk {
                 rig: live.rig_origin(),
             },
             Some(s) => LiveStatus {
+                available,
+                unavailable,
                 state: s.state,
                 board: Some(s.board),
                 started_at: Some(s.started_at),

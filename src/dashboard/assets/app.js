@@ -782,7 +782,8 @@ async function shapeLoop() {
 
 // ---------------------------------------------------------------- calibrate
 // Live calibration (/v1/calibration/live): the coverage bars are ROS camera_calibration's
-// x, y, size and skew; a build without the opencv feature answers 501, said here.
+// x, y, size and skew; a build without the opencv feature says so in the status (its
+// POSTs answer 501), said here.
 
 const CALIBRATE_POLL_MS = 500;
 
@@ -834,7 +835,11 @@ async function calibrateCall(method, body) {
       $("#calibrate-panel").dataset.available = String(r.status !== 501);
       return null;
     }
-    $("#calibrate-panel").dataset.available = "true";
+    $("#calibrate-panel").dataset.available = String(r.body.available);
+    if (!r.body.available) {
+      calibrateSays("error", r.body.unavailable);
+      return null;
+    }
     showCoverage(r.body);
     return r.body;
   } catch (err) {

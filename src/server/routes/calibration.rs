@@ -53,12 +53,12 @@ pub struct LiveRequest {
     pub square_mm: Option<f64>,
 }
 
-/// The live calibration now: coverage of the kept views, the last commit, the rig in use.
+/// The live calibration now: coverage of the kept views, the last commit, the rig in
+/// use, and whether this build can calibrate at all (`available`).
 #[utoipa::path(get, path = "/v1/calibration/live", tag = "calibration",
     responses(
-        (status = 200, description = "The session", body = LiveStatus),
+        (status = 200, description = "The session; in a build without the opencv feature `available` is false and `unavailable` says how to build it", body = LiveStatus),
         (status = 401, description = "A token is required", body = ErrorBody),
-        (status = 501, description = "This build lacks the opencv feature (the message says how to build it)", body = ErrorBody),
     ))]
 pub async fn status(State(state): State<AppState>) -> Result<Json<LiveStatus>, ApiError> {
     Ok(Json(state.calibration().status(state.live())?))
