@@ -127,3 +127,34 @@ async fn the_served_demo_says_when_the_hand_touched_the_green_one() {
     assert!(!out.status.success());
     assert!(text(&out.stderr).contains("only http://"));
 }
+
+/// A build without the opencv feature (the default) says so when asked what live
+/// calibration can do, and refuses a session naming the feature.
+#[cfg(not(feature = "opencv"))]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_build_without_opencv_says_so_and_refuses_live_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("serve.log");
+    let server = Served::start(&dir.path().join("data"), &log);
+    let client = reqwest::Client::new();
+    let url = format!("{}/v1/calibration/live", server.base);
+    // Any answer of 200 is the status: wait_for polls until the server is up.
+    let status = served::wait_for(&client, &url, &log, |_| true).await;
+    assert_eq!(status["available"], json!(false), "{status:#}");
+    assert!(
+        status["unavailable"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("opencv"),
+        "{status:#}"
+    );
+    let refused = client
+        .post(&url)
+        .json(&json!({ "action": "start", "square_mm": 30.0 }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(refused.status().as_u16(), 501);
+    let body: Value = refused.json().await.unwrap();
+    assert_eq!(body["error"]["code"], json!("feature_missing"), "{body:#}");
+}
