@@ -3,7 +3,7 @@
 //! carry, pointing for a point, no touch for a near miss).
 
 use ripley::camera::synthetic::generator::{episode_seeds, generate_episode};
-use ripley::camera::synthetic::truth::{TruthThresholds, ground_truth_events};
+use ripley::camera::synthetic::truth::scenario_truth;
 use ripley::geometry::{Rig, RigConfig};
 use ripley::memory::event::EventKind;
 
@@ -23,7 +23,7 @@ fn every_generated_episode_parses_and_its_truth_has_what_its_action_implies() {
         }
         let action = s.labels.get("action").cloned().unwrap_or_default();
         *actions.entry(action.clone()).or_default() += 1;
-        let events = ground_truth_events(s, &rig, &TruthThresholds::default());
+        let events = scenario_truth(s, &rig);
         let has = |kind: EventKind| events.iter().any(|e| e.kind == kind);
         let hand_touched = events
             .iter()

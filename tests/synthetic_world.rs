@@ -2,9 +2,7 @@
 //! determinism, occlusion, projection consistency, the camera source and `ripley render`.
 
 use ripley::camera::CameraSource;
-use ripley::camera::synthetic::truth::{
-    TruthThresholds, check_expectations, describe_mismatch, ground_truth_events,
-};
+use ripley::camera::synthetic::truth::{check_expectations, describe_mismatch, scenario_truth};
 use ripley::camera::synthetic::{
     CLASS_HAND, Scenario, ScenarioError, SyntheticCamera, SyntheticConfig, SyntheticWorld,
     object_class,
@@ -51,7 +49,7 @@ fn stale_expectations(path: &Path) -> Vec<String> {
         "{} has no [[expect]]",
         path.display()
     );
-    let events = ground_truth_events(&scenario, &rig(), &TruthThresholds::default());
+    let events = scenario_truth(&scenario, &rig());
     // The geometry's events fall on frame instants and the file keeps two decimals:
     // an authored time further than half a frame from its event was not read off the
     // geometry (the tests that score the detectors against it trust it as truth).
@@ -130,7 +128,7 @@ fn the_demo_tells_its_story() {
 #[test]
 fn near_misses_stay_three_centimetres_beyond_the_touch_threshold() {
     let scenario = load("near-miss");
-    let events = ground_truth_events(&scenario, &rig(), &TruthThresholds::default());
+    let events = scenario_truth(&scenario, &rig());
     // The clearance is the scenario's promise to the detectors: their tip-to-centre margin.
     let detectors = ripley::memory::detectors::EventsConfig::default();
     assert!(

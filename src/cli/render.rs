@@ -14,7 +14,7 @@
 
 use super::common::load_config;
 use anyhow::{Context, bail};
-use ripley::camera::synthetic::truth::{TruthThresholds, ground_truth_events};
+use ripley::camera::synthetic::truth::scenario_truth;
 use ripley::camera::synthetic::{RenderedView, Scenario, SyntheticWorld};
 use ripley::frame::CameraId;
 use ripley::geometry::Rig;
@@ -128,7 +128,8 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     let config = load_config(args.config.as_deref())?;
     let synthetic = &config.cameras.synthetic;
     synthetic.validate()?;
-    let rig = scenario.world_rig(&Rig::from_config(&config.rig)?);
+    let ideal = Rig::from_config(&config.rig)?;
+    let rig = scenario.world_rig(&ideal);
 
     let frames = frame_selection(scenario.frame_count(), args.frames);
     if frames.is_empty() {
@@ -183,7 +184,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     progress.finish_and_clear();
     truth.flush()?;
 
-    let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
+    let events = scenario_truth(&scenario, &ideal);
     let events_path = args.out.join("events.json");
     std::fs::write(&events_path, serde_json::to_string_pretty(&events)?)
         .with_context(|| format!("cannot write {}", events_path.display()))?;

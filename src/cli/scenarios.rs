@@ -7,7 +7,7 @@ use super::common::load_config;
 use anyhow::Context;
 use ripley::camera::synthetic::Scenario;
 use ripley::camera::synthetic::generator::write_episodes;
-use ripley::camera::synthetic::truth::{TruthThresholds, expectations_toml, ground_truth_events};
+use ripley::camera::synthetic::truth::{expectations_toml, scenario_truth};
 use ripley::geometry::Rig;
 use ripley::memory::event::EventKind;
 use std::path::PathBuf;
@@ -69,8 +69,7 @@ pub fn run(args: ScenariosArgs) -> anyhow::Result<()> {
         ScenariosCommand::Truth(t) => {
             let config = load_config(t.config.as_deref())?;
             let scenario = Scenario::load(&t.scenario)?;
-            let rig = scenario.world_rig(&Rig::from_config(&config.rig)?);
-            let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
+            let events = scenario_truth(&scenario, &Rig::from_config(&config.rig)?);
             println!(
                 "# {}: the geometry's events (docs/EVENTS.md, \"Ground truth\")\n",
                 scenario.name

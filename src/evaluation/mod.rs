@@ -12,7 +12,7 @@ pub mod replay;
 pub use episode::{EpisodeScore, SCORED_KINDS, score_episode};
 
 use crate::camera::synthetic::Scenario;
-use crate::camera::synthetic::truth::{TruthThresholds, ground_truth_events};
+use crate::camera::synthetic::truth::scenario_truth;
 use crate::config::Config;
 use crate::geometry::{Rig, RigError};
 use crate::memory::event::EventKind;
@@ -460,8 +460,7 @@ pub async fn evaluate_episode_with_moments(
     moments: Option<&Path>,
 ) -> Result<(Scenario, EpisodeScore), EvaluationError> {
     let scenario = Scenario::load(path)?;
-    let rig = scenario.world_rig(&Rig::from_config(&config.rig)?);
-    let truth = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
+    let truth = scenario_truth(&scenario, &Rig::from_config(&config.rig)?);
     let saved = moments.map(|dir| dir.join(format!("episode-{}.moments.jsonl", scenario.seed)));
     if let Some(file) = saved.as_ref().filter(|f| f.exists()) {
         let moments = replay::load_moments(file)?;

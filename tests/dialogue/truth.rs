@@ -6,9 +6,7 @@
 
 use ripley::camera::synthetic::Scenario;
 use ripley::camera::synthetic::scenario::SolidShape;
-use ripley::camera::synthetic::truth::{
-    TruthEvent, TruthSubject, TruthThresholds, ground_truth_events,
-};
+use ripley::camera::synthetic::truth::{TruthEvent, TruthSubject, scenario_truth};
 use ripley::config::Config;
 use ripley::geometry::Rig;
 use ripley::memory::event::EventKind;
@@ -39,7 +37,7 @@ impl Truth {
         let path = format!("config/scenarios/{name}.toml");
         let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
         let rig = Rig::from_config(&config.rig).expect("the shipped rig");
-        let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
+        let events = scenario_truth(&scenario, &rig);
         let objects = scenario
             .objects
             .iter()

@@ -220,6 +220,18 @@ struct HandTrack {
     candidate: Option<(usize, (u64, Seconds))>,
 }
 
+/// The ground-truth events of `scenario` on the rig configured as `ideal` (`[rig]`),
+/// seen through the scenario's `[lens]` if it has one, by the physical definitions'
+/// thresholds. The one way the CLI, the evaluation and the tests take a scenario's truth,
+/// so none of them can judge against a rig or a threshold the others do not.
+pub fn scenario_truth(scenario: &Scenario, ideal: &Rig) -> Vec<TruthEvent> {
+    ground_truth_events(
+        scenario,
+        &scenario.world_rig(ideal),
+        &TruthThresholds::default(),
+    )
+}
+
 /// The ground-truth events of `scenario` seen through `rig`, in time order. A
 /// scenario that turns the head (`[[head]]`) is seen through the rig turned about the
 /// middle eye to each frame's scripted pose.
