@@ -29,24 +29,8 @@ use std::sync::Arc;
 const OBJECT_TOLERANCE_M: f64 = 0.01;
 const HAND_TIP_TOLERANCE_M: f64 = 0.02;
 
-/// The world's cameras: a percent or two between the focal lengths, barrel distortion
-/// like a webcam's, the right eye turned by about half a degree.
-const LENS: &str = "
-[lens]
-right_turn_deg = [0.4, -0.6, 0.3]
-[lens.left]
-fx = 462.0
-fy = 469.0
-cx = 363.5
-cy = 236.0
-distortion = [-0.16, 0.05, 0.0006, -0.0004, 0.0]
-[lens.right]
-fx = 474.0
-fy = 478.5
-cx = 354.0
-cy = 244.5
-distortion = [-0.13, 0.03, -0.0005, 0.0007, 0.0]
-";
+/// The world's cameras: two webcams as they come out of the box.
+const LENS: &str = include_str!("fixtures/webcam-lens.toml");
 
 /// Board views across the working volume, tilted every way, and one lying flat,
 /// centred on the table (what `--table` reads).

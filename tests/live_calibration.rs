@@ -35,47 +35,18 @@ const HOLD_S: f64 = 0.6;
 /// The still tail of each loop after the boards, seconds.
 const TAIL_S: f64 = 8.0;
 
-/// The world's cameras (tests/calibrated_rig.rs's).
-const LENS: &str = "
-[lens]
-right_turn_deg = [0.4, -0.6, 0.3]
-[lens.left]
-fx = 462.0
-fy = 469.0
-cx = 363.5
-cy = 236.0
-distortion = [-0.16, 0.05, 0.0006, -0.0004, 0.0]
-[lens.right]
-fx = 474.0
-fy = 478.5
-cx = 354.0
-cy = 244.5
-distortion = [-0.13, 0.03, -0.0005, 0.0007, 0.0]
-";
+/// The world's cameras: two webcams as they come out of the box.
+const LENS: &str = include_str!("fixtures/webcam-lens.toml");
 
-/// Board places across the working volume, at the edges of the view, near the eyes
-/// and far, tilted every way (src/calibration/live.rs's unit test's).
+/// Where the board is held (tests/fixtures/board-sweep.toml).
 fn sweep() -> Vec<([f64; 3], [f64; 3])> {
-    vec![
-        ([-0.3, 0.05, 0.2], [8.0, -28.0, 12.0]),
-        ([0.3, 0.05, 0.2], [25.0, 0.0, 5.0]),
-        ([0.0, -0.1, 0.05], [0.0, 0.0, 0.0]),
-        ([0.0, 0.05, 0.35], [25.0, 0.0, 5.0]),
-        ([0.15, -0.1, 0.35], [25.0, 0.0, 5.0]),
-        ([-0.3, -0.1, 0.2], [8.0, -28.0, 12.0]),
-        ([0.0, -0.1, 0.2], [-20.0, 20.0, -8.0]),
-        ([-0.15, -0.1, 0.35], [25.0, 0.0, 5.0]),
-        ([0.3, -0.1, 0.05], [0.0, 0.0, 0.0]),
-        ([-0.3, 0.2, 0.2], [25.0, 0.0, 5.0]),
-        ([0.15, 0.2, 0.2], [0.0, 0.0, 0.0]),
-        ([0.0, -0.15, 0.42], [35.0, 0.0, 0.0]),
-        ([0.05, -0.2, 0.45], [40.0, 0.0, 0.0]),
-        ([-0.05, -0.12, 0.4], [30.0, 10.0, 0.0]),
-        ([0.0, 0.15, 0.3], [0.0, 0.0, 0.0]),
-        ([0.0, -0.16, 0.08], [0.0, 0.0, 0.0]),
-        ([0.15, -0.17, 0.1], [25.0, 0.0, 5.0]),
-        ([0.0, 0.25, 0.15], [0.0, 0.0, 0.0]),
-    ]
+    #[derive(serde::Deserialize)]
+    struct Sweep {
+        views: Vec<([f64; 3], [f64; 3])>,
+    }
+    let sweep: Sweep =
+        toml::from_str(include_str!("fixtures/board-sweep.toml")).expect("board-sweep.toml");
+    sweep.views
 }
 
 /// The scenario's text and the time its still tail begins in each loop.

@@ -524,24 +524,8 @@ mod collector_tests {
     use crate::units::TablePoint;
     use std::sync::Arc;
 
-    /// The world's cameras: unequal focal lengths, barrel distortion, the right eye
-    /// turned half a degree (tests/calibrated_rig.rs's).
-    const LENS: &str = "
-[lens]
-right_turn_deg = [0.4, -0.6, 0.3]
-[lens.left]
-fx = 462.0
-fy = 469.0
-cx = 363.5
-cy = 236.0
-distortion = [-0.16, 0.05, 0.0006, -0.0004, 0.0]
-[lens.right]
-fx = 474.0
-fy = 478.5
-cx = 354.0
-cy = 244.5
-distortion = [-0.13, 0.03, -0.0005, 0.0007, 0.0]
-";
+    /// The world's cameras: two webcams as they come out of the box.
+    const LENS: &str = include_str!("../../tests/fixtures/webcam-lens.toml");
 
     /// A scene at 2 frames a second in which the board is held at `views` (centre,
     /// turn), one frame each, then taken away for the last frame.
@@ -566,29 +550,15 @@ distortion = [-0.13, 0.03, -0.0005, 0.0007, 0.0]
         SyntheticWorld::new(Arc::clone(scenario), rig, &SyntheticConfig::default())
     }
 
-    /// Views across the working volume: at the edges of the view, near the eyes and
-    /// far, tilted every way.
+    /// Where the board is held (tests/fixtures/board-sweep.toml).
     fn sweep() -> Vec<([f64; 3], [f64; 3])> {
-        vec![
-            ([-0.3, 0.05, 0.2], [8.0, -28.0, 12.0]),
-            ([0.3, 0.05, 0.2], [25.0, 0.0, 5.0]),
-            ([0.0, -0.1, 0.05], [0.0, 0.0, 0.0]),
-            ([0.0, 0.05, 0.35], [25.0, 0.0, 5.0]),
-            ([0.15, -0.1, 0.35], [25.0, 0.0, 5.0]),
-            ([-0.3, -0.1, 0.2], [8.0, -28.0, 12.0]),
-            ([0.0, -0.1, 0.2], [-20.0, 20.0, -8.0]),
-            ([-0.15, -0.1, 0.35], [25.0, 0.0, 5.0]),
-            ([0.3, -0.1, 0.05], [0.0, 0.0, 0.0]),
-            ([-0.3, 0.2, 0.2], [25.0, 0.0, 5.0]),
-            ([0.15, 0.2, 0.2], [0.0, 0.0, 0.0]),
-            ([0.0, -0.15, 0.42], [35.0, 0.0, 0.0]),
-            ([0.05, -0.2, 0.45], [40.0, 0.0, 0.0]),
-            ([-0.05, -0.12, 0.4], [30.0, 10.0, 0.0]),
-            ([0.0, 0.15, 0.3], [0.0, 0.0, 0.0]),
-            ([0.0, -0.16, 0.08], [0.0, 0.0, 0.0]),
-            ([0.15, -0.17, 0.1], [25.0, 0.0, 5.0]),
-            ([0.0, 0.25, 0.15], [0.0, 0.0, 0.0]),
-        ]
+        #[derive(serde::Deserialize)]
+        struct Sweep {
+            views: Vec<([f64; 3], [f64; 3])>,
+        }
+        let text = include_str!("../../tests/fixtures/board-sweep.toml");
+        let sweep: Sweep = toml::from_str(text).expect("board-sweep.toml");
+        sweep.views
     }
 
     /// Whether every inner corner of the board at `view` lies at least 8 px inside

@@ -170,35 +170,29 @@ impl CalibrationDesk {
         let unavailable = (!Self::available()).then(|| DeskError::FeatureMissing.to_string());
         let available = unavailable.is_none();
         let desk = self.lock();
-        let empty = crate::calibration::live::CoverageBook::new().coverage();
-        Ok(match &desk.session {
-            None => LiveStatus {
-                available,
-                unavailable,
-                state: SessionState::Idle,
-                board: None,
-                started_at: None,
-                pairs_seen: 0,
-                last_look: None,
-                error: None,
-                coverage: empty,
-                committed: desk.committed.clone(),
-                rig: live.rig_origin(),
-            },
-            Some(s) => LiveStatus {
-                available,
-                unavailable,
-                state: s.state,
-                board: Some(s.board),
-                started_at: Some(s.started_at),
-                pairs_seen: s.pairs_seen,
-                last_look: s.last_look.clone(),
-                error: s.error.clone(),
-                coverage: s.coverage.clone(),
-                committed: desk.committed.clone(),
-                rig: live.rig_origin(),
-            },
-        })
+        let mut status = LiveStatus {
+            available,
+            unavailable,
+            state: SessionState::Idle,
+            board: None,
+            started_at: None,
+            pairs_seen: 0,
+            last_look: None,
+            error: None,
+            coverage: crate::calibration::live::CoverageBook::new().coverage(),
+            committed: desk.committed.clone(),
+            rig: live.rig_origin(),
+        };
+        if let Some(s) = &desk.session {
+            status.state = s.state;
+            status.board = Some(s.board);
+            status.started_at = Some(s.started_at);
+            status.pairs_seen = s.pairs_seen;
+            status.last_look = s.last_look.clone();
+            status.error = s.error.clone();
+            status.coverage = s.coverage.clone();
+        }
+        Ok(status)
     }
 
     /// Starts a new session for `board` (the one before, if any, is dropped) and the

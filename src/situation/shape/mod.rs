@@ -203,22 +203,17 @@ impl ShapeEstimator {
         if !(view.clear && view.radius.0.is_finite() && view.radius.0 > 0.0) {
             return None;
         }
-        let (rebuild_after_m, interval_s, voxel_m) = (
-            self.config.rebuild_after_m,
-            self.config.carve_interval_s,
-            self.config.voxel_m,
-        );
+        let config = &self.config;
         let moved = self
             .standings
             .get(&view.id)
-            .is_some_and(|s| horizontal_distance(s.anchor, view.centre) > rebuild_after_m);
+            .is_some_and(|s| horizontal_distance(s.anchor, view.centre) > config.rebuild_after_m);
         if moved {
             self.standings.remove(&view.id);
         }
-        let refine_views = self.config.refine_views;
         if self.standings.get(&view.id).is_some_and(|s| {
-            t.0 - s.last_carved.0 < interval_s
-                || (refine_views > 0 && s.hull.views() >= refine_views)
+            t.0 - s.last_carved.0 < config.carve_interval_s
+                || (config.refine_views > 0 && s.hull.views() >= config.refine_views)
         }) {
             return None;
         }
@@ -234,7 +229,7 @@ impl ShapeEstimator {
                     GRID_RADII_ACROSS * r + GRID_MARGIN_M,
                     GRID_RADII_UP * r + GRID_MARGIN_M,
                     table_z,
-                    voxel_m,
+                    config.voxel_m,
                 ),
                 fits: [None; 3],
                 agreement_sum: [0.0; 3],
