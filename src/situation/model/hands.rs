@@ -169,7 +169,7 @@ fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {
 
 /// Shortest distance between segments `p1–q1` and `p2–q2` (Ericson, Real-Time
 /// Collision Detection, 5.1.9).
-fn segment_distance(p1: Point3<f64>, q1: Point3<f64>, p2: Point3<f64>, q2: Point3<f64>) -> f64 {
+pub(super) fn segment_distance(p1: Point3<f64>, q1: Point3<f64>, p2: Point3<f64>, q2: Point3<f64>) -> f64 {
     const EPSILON: f64 = 1e-12;
     let (d1, d2, r) = (q1 - p1, q2 - p2, p1 - p2);
     let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));

@@ -10,6 +10,7 @@
 //! the object nor changes its size: only a hand within reach can displace it. Sizes are
 //! likewise taken only from views no hand cuts into.
 
+use super::hands::segment_distance;
 use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
 use crate::assignment::assign;
@@ -29,6 +30,9 @@ const OBJECT_COLOUR_WEIGHT: f64 = 0.5;
 /// How far inside the image border an outline must stay to count as whole, pixels
 /// (about a segmenter block).
 const OUTLINE_BORDER_PX: f64 = 5.0;
+/// Where a hand's palm begins behind its tip, metres: what the fingers hold lies
+/// within this of the tip, so only the body behind it can hold no object.
+const FINGERS_LENGTH_M: f64 = 0.04;
 
 #[derive(Clone, Debug)]
 pub(super) struct ModelObject {
@@ -371,13 +375,24 @@ impl SituationModel {
                 object.life.excuse();
             }
         }
+        // An object not yet confirmed that the hand's palm passes through was the hand.
+        let hand_parts: Vec<bool> = self
+            .objects
+            .iter()
+            .map(|o| {
+                !o.life.is_confirmed() && self.inside_a_hand(o.kinematics.position, o.radius)
+            })
+            .collect();
+        let mut part = hand_parts.into_iter();
+        self.objects.retain(|_| !part.next().unwrap_or(false));
         let (gone, kept): (Vec<ModelObject>, Vec<ModelObject>) = std::mem::take(&mut self.objects)
             .into_iter()
             .partition(|o| o.presence != Presence::Imagined && o.life.is_expired(rules));
         self.objects = kept;
         self.remember_gone(gone);
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
-            if self.is_fragment_of_anchored(m, &anchors, eye) {
+            if self.is_fragment_of_anchored(m, &anchors, eye) || self.inside_a_hand(m.centre, m.radius)
+            {
                 continue;
             }
             let id = self.new_object_id();
@@ -423,6 +438,22 @@ impl SituationModel {
             delta_e(m.mean_colour, colour) <= self.config.object_max_colour_delta_e
                 && line_of_sight_distance(eye, position, m.centre) <= self.config.object_gate_m
         })
+    }
+
+    /// Whether a thing off the table at `centre` would have a hand's palm pass through
+    /// it: closer to the palm's axis (from behind the fingers to the wrist) than its own
+    /// radius. No solid can be there, so it is the hand's own skin, ranged where the
+    /// hand is, that the object colours claimed (a warm light moves skin into an orange
+    /// object's colours). What a hand holds is at its fingers, outside the palm.
+    fn inside_a_hand(&self, centre: Point3<f64>, radius: f64) -> bool {
+        let off_table = centre.z - radius > self.config.table_z_m + self.config.rest_tolerance_m;
+        off_table
+            && self.hands.iter().any(|h| {
+                let tip = h.kinematics.position;
+                let palm = tip - h.direction * FINGERS_LENGTH_M;
+                let wrist = tip - h.direction * self.config.hand_length_m;
+                segment_distance(palm, wrist, centre, centre) < radius
+            })
     }
 
     /// Normalised cost of a percept against a sensed model object, `None` outside a gate.

@@ -970,3 +970,34 @@ fn without_a_face_the_same_skin_region_is_a_hand() {
     assert_eq!(last.hands.len(), 1, "the rule needs a detected face");
     assert!(last.human.is_none());
 }
+
+#[test]
+fn skin_the_object_colours_claim_inside_the_palm_is_no_object_but_what_the_fingers_hold_is() {
+    // A warm light moves skin into an orange object's colours: the object segmenter then
+    // finds the back of the hand, ranged where the palm is, off the table.
+    let skin = Rgb8::new(0xc6, 0x80, 0x57);
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let tip = TablePoint::new(-0.07, 0.37, 0.21);
+    let palm = TablePoint::from_na(tip.to_na() - towards_tip * 0.07);
+    let mut m = model();
+    let last = feed(
+        &mut m,
+        0..15,
+        &[ball(palm, 0.034, skin, 0.0)],
+        &[hand(tip, towards_tip)],
+    );
+    assert!(last.objects.is_empty(), "{:#?}", last.objects);
+    assert_eq!(last.hands.len(), 1);
+
+    // The same hand bringing a ball into view under its fingers: that one is an object.
+    let held = TablePoint::new(tip.x, tip.y, tip.z - 0.035);
+    let mut m = model();
+    let last = feed(
+        &mut m,
+        0..15,
+        &[ball(held, 0.03, GREEN, 0.0)],
+        &[hand(tip, towards_tip)],
+    );
+    assert_eq!(last.objects.len(), 1, "{:#?}", last.objects);
+    assert!(last.objects[0].position.z > 0.1, "{:?}", last.objects[0].position);
+}
