@@ -8,6 +8,7 @@ use crate::assignment::assign;
 use crate::frame::SessionTime;
 use crate::situation::moment::HandId;
 use crate::situation::track::{TRACKING_GATE, TrackLife};
+use crate::units::Rgb8;
 use crate::vision::percept::HandPercept;
 use nalgebra::{Point3, Vector3};
 
@@ -40,6 +41,7 @@ pub(super) struct HandMeasurement {
     pub(super) inclination: Option<f64>,
     /// Half the palm's width, metres, when the percept measured it.
     pub(super) palm_half_width: Option<f64>,
+    pub(super) mean_colour: Rgb8,
     pub(super) first_seen: SessionTime,
 }
 
@@ -90,6 +92,7 @@ impl SituationModel {
             direction,
             inclination,
             palm_half_width,
+            mean_colour: p.mean_colour,
             first_seen: p.first_seen,
         })
     }

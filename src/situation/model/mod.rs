@@ -31,6 +31,13 @@
 //! beside it (back in view over the image border before the hand that carries it) is
 //! in the nearest hand, at its offset from that hand's tip when hidden.
 //!
+//! Skin is no object: under a light the colour models were not trained in (a warm lamp),
+//! the object colours claim parts of the hand and forearm, and stereo ranges them as
+//! orange things in the air. A percept no object takes is not born, and one not yet
+//! confirmed is dropped, when it has the colour of a hand seen in the same pair (within
+//! `SKIN_MATCH_DELTA_E`) or lies off the table where a hand's palm would pass through it.
+//! A new object of a hand's own colour is reported once no such hand is in view.
+//!
 //! Dating: a thing entering the model was first seen when its 2-D tracks were born,
 //! unless those tracks fed a 3-D object before (then it begins in this frame); a
 //! one-eye sighting likewise begins when its region was born, or, for a region that
@@ -191,6 +198,9 @@ pub struct SituationModel {
     config: SituationConfig,
     objects: Vec<ModelObject>,
     hands: Vec<ModelHand>,
+    /// The mean colours of the hands seen in the pair being taken in: the skin as this
+    /// light shows it (see `objects::SKIN_MATCH_DELTA_E`).
+    skin_in_view: Vec<Rgb8>,
     /// Objects of the previous session not yet seen again (see [`Self::resume`]).
     remembered: Vec<Remembered>,
     next_object_id: u32,
@@ -221,6 +231,7 @@ impl SituationModel {
             config,
             objects: Vec::new(),
             hands: Vec::new(),
+            skin_in_view: Vec::new(),
             remembered: Vec::new(),
             next_object_id: 1,
             next_hand_id: 1,
@@ -339,6 +350,7 @@ impl SituationModel {
             .filter(|o| !self.human.is_face(TablePoint::from_na(o.centre), t))
             .collect();
         self.last_time = Some(t);
+        self.skin_in_view = hands.iter().map(|h| h.mean_colour).collect();
         self.update_hands(t, &hands);
         let objects: Vec<ObjectMeasurement> =
             objects.into_iter().map(|m| self.rest_on_table(m)).collect();

@@ -33,6 +33,11 @@ const OUTLINE_BORDER_PX: f64 = 5.0;
 /// Where a hand's palm begins behind its tip, metres: what the fingers hold lies
 /// within this of the tip, so only the body behind it can hold no object.
 const FINGERS_LENGTH_M: f64 = 0.04;
+/// A colour this near (CIEDE2000) to a hand's in the same pair is that hand's skin: the
+/// light that moved the skin into the object colours moved the hand's own colour with
+/// it. The objects' palette is saturated, skin is not: an orange ball and the skin
+/// under a warm lamp lie 20 and more apart, two samples of the same skin under 5.
+pub(super) const SKIN_MATCH_DELTA_E: f64 = 10.0;
 
 #[derive(Clone, Debug)]
 pub(super) struct ModelObject {
@@ -375,12 +380,13 @@ impl SituationModel {
                 object.life.excuse();
             }
         }
-        // An object not yet confirmed that the hand's palm passes through was the hand.
+        // An object not yet confirmed that was a hand's skin all along goes unreported.
         let hand_parts: Vec<bool> = self
             .objects
             .iter()
             .map(|o| {
-                !o.life.is_confirmed() && self.inside_a_hand(o.kinematics.position, o.radius)
+                !o.life.is_confirmed()
+                    && self.is_hand_skin(o.kinematics.position, o.radius, o.mean_colour)
             })
             .collect();
         let mut part = hand_parts.into_iter();
@@ -391,7 +397,8 @@ impl SituationModel {
         self.objects = kept;
         self.remember_gone(gone);
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
-            if self.is_fragment_of_anchored(m, &anchors, eye) || self.inside_a_hand(m.centre, m.radius)
+            if self.is_fragment_of_anchored(m, &anchors, eye)
+                || self.is_hand_skin(m.centre, m.radius, m.mean_colour)
             {
                 continue;
             }
@@ -440,11 +447,22 @@ impl SituationModel {
         })
     }
 
+    /// Whether a thing is a hand's own skin that the object colours claimed (a warm light
+    /// moves skin into an orange object's colours): of the colour of a hand seen in
+    /// the same pair, or off the table where that hand's palm would pass through it.
+    /// Such a thing is never born as an object. A new object of a hand's colour is
+    /// therefore reported only once no hand of that colour is in view.
+    fn is_hand_skin(&self, centre: Point3<f64>, radius: f64, colour: Rgb8) -> bool {
+        self.skin_in_view
+            .iter()
+            .any(|&skin| delta_e(colour, skin) <= SKIN_MATCH_DELTA_E)
+            || self.inside_a_hand(centre, radius)
+    }
+
     /// Whether a thing off the table at `centre` would have a hand's palm pass through
     /// it: closer to the palm's axis (from behind the fingers to the wrist) than its own
-    /// radius. No solid can be there, so it is the hand's own skin, ranged where the
-    /// hand is, that the object colours claimed (a warm light moves skin into an orange
-    /// object's colours). What a hand holds is at its fingers, outside the palm.
+    /// radius. No solid can be there, so it is the hand, ranged where the hand is. What
+    /// a hand holds is at its fingers, outside the palm.
     fn inside_a_hand(&self, centre: Point3<f64>, radius: f64) -> bool {
         let off_table = centre.z - radius > self.config.table_z_m + self.config.rest_tolerance_m;
         off_table

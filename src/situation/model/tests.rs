@@ -1001,3 +1001,23 @@ fn skin_the_object_colours_claim_inside_the_palm_is_no_object_but_what_the_finge
     assert_eq!(last.objects.len(), 1, "{:#?}", last.objects);
     assert!(last.objects[0].position.z > 0.1, "{:?}", last.objects[0].position);
 }
+
+#[test]
+fn a_new_thing_of_the_hand_s_own_colour_waits_until_no_such_hand_is_in_view() {
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let tip = TablePoint::new(-0.07, 0.30, 0.15);
+    let hand_now = hand(tip, towards_tip);
+    let skin = hand_now.mean_colour;
+    let orange = Rgb8::new(0xe0, 0x7a, 0x1f);
+    // The hand's forearm or a second patch of its skin, ranged anywhere (skin blobs
+    // pair badly across the eyes), and an orange ball set down beside it.
+    let patch = ball(TablePoint::new(0.1, 0.2, 0.03), 0.03, skin, 0.0);
+    let set_down = ball(TablePoint::new(-0.1, 0.05, 0.03), 0.03, orange, 0.0);
+    let mut m = model();
+    let last = feed(&mut m, 0..15, &[patch.clone(), set_down.clone()], &[hand_now]);
+    assert_eq!(last.objects.len(), 1, "{:#?}", last.objects);
+    assert_eq!(last.objects[0].colour, ColourName::Orange);
+    // A thing of that colour that stays once the hand has gone is an object after all.
+    let last = feed(&mut m, 15..30, &[patch, set_down], &[]);
+    assert_eq!(last.objects.len(), 2, "{:#?}", last.objects);
+}
