@@ -5,10 +5,11 @@
 use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
 use crate::assignment::assign;
-use crate::frame::SessionTime;
+use crate::frame::{CameraId, SessionTime};
+use crate::geometry::Rig;
 use crate::situation::moment::HandId;
 use crate::situation::track::{TRACKING_GATE, TrackLife};
-use crate::units::Rgb8;
+use crate::units::{Rgb8, TablePoint};
 use crate::vision::percept::HandPercept;
 use nalgebra::{Point3, Vector3};
 
@@ -133,7 +134,12 @@ impl SituationModel {
         for &c in &assignment.unpaired_columns {
             self.hands[c].life.miss();
         }
-        self.hands.retain(|h| !h.life.is_expired(rules));
+        // A hand unseen where it was last seen at the edge of an eye's view has left the
+        // view: held, it would stay frozen there while the real one goes on moving away.
+        let rig = &self.rig;
+        self.hands.retain(|h| {
+            !(h.life.is_expired(rules) || (h.last_seen < t && at_view_border(rig, h.kinematics.position)))
+        });
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
             let id = HandId(self.next_hand_id);
             self.next_hand_id = self.next_hand_id.wrapping_add(1).max(1);
@@ -163,6 +169,26 @@ impl SituationModel {
         let wrist = tip - hand.direction * self.config.hand_length_m;
         segment_distance(tip, wrist, eye, centre) <= self.config.occlusion_radius_m + radius
     }
+}
+
+/// How near the image border a hand's tip must have been last seen to have left the
+/// view when it is no longer seen, pixels: about what a hand moving at 0.3 m/s crosses
+/// in two frames at the table's distance.
+const VIEW_EXIT_BORDER_PX: f64 = 40.0;
+
+/// Whether `p` (table frame) is outside either eye's image or within
+/// [`VIEW_EXIT_BORDER_PX`] of its border.
+pub(super) fn at_view_border(rig: &Rig, p: Point3<f64>) -> bool {
+    let head = rig.table_to_head(TablePoint::from_na(p));
+    let size = &rig.intrinsics;
+    CameraId::BOTH.iter().any(|&eye| {
+        rig.project_head(eye, head).is_none_or(|px| {
+            px.x < VIEW_EXIT_BORDER_PX
+                || px.y < VIEW_EXIT_BORDER_PX
+                || px.x > f64::from(size.width) - VIEW_EXIT_BORDER_PX
+                || px.y > f64::from(size.height) - VIEW_EXIT_BORDER_PX
+        })
+    })
 }
 
 fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {

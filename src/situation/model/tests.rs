@@ -1021,3 +1021,22 @@ fn a_new_thing_of_the_hand_s_own_colour_waits_until_no_such_hand_is_in_view() {
     let last = feed(&mut m, 15..30, &[patch, set_down], &[]);
     assert_eq!(last.objects.len(), 2, "{:#?}", last.objects);
 }
+
+#[test]
+fn a_hand_gone_at_the_edge_of_the_view_has_left_but_one_gone_mid_view_is_held() {
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let mid = TablePoint::new(0.0, 0.1, 0.15);
+    assert!(!super::hands::at_view_border(&rig(), mid.to_na()));
+    // Towards the human's side of the table until the far border of an eye's view.
+    let edge = (0..200)
+        .map(|k| TablePoint::new(0.0, 0.1 + 0.005 * f64::from(k), 0.15))
+        .find(|p| super::hands::at_view_border(&rig(), p.to_na()))
+        .expect("the far border is within a metre");
+    for (tip, held) in [(mid, true), (edge, false)] {
+        let mut m = model();
+        let seen = feed(&mut m, 0..10, &[], &[hand(tip, towards_tip)]);
+        assert_eq!(seen.hands.len(), 1);
+        let next = feed(&mut m, 10..11, &[], &[]);
+        assert_eq!(next.hands.len(), usize::from(held), "{tip:?}: {:#?}", next.hands);
+    }
+}
