@@ -138,7 +138,8 @@ impl SituationModel {
         // view: held, it would stay frozen there while the real one goes on moving away.
         let rig = &self.rig;
         self.hands.retain(|h| {
-            !(h.life.is_expired(rules) || (h.last_seen < t && at_view_border(rig, h.kinematics.position)))
+            !(h.life.is_expired(rules)
+                || (h.last_seen < t && at_view_border(rig, h.kinematics.position)))
         });
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
             let id = HandId(self.next_hand_id);
@@ -198,7 +199,12 @@ fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {
 
 /// Shortest distance between segments `p1–q1` and `p2–q2` (Ericson, Real-Time
 /// Collision Detection, 5.1.9).
-pub(super) fn segment_distance(p1: Point3<f64>, q1: Point3<f64>, p2: Point3<f64>, q2: Point3<f64>) -> f64 {
+pub(super) fn segment_distance(
+    p1: Point3<f64>,
+    q1: Point3<f64>,
+    p2: Point3<f64>,
+    q2: Point3<f64>,
+) -> f64 {
     const EPSILON: f64 = 1e-12;
     let (d1, d2, r) = (q1 - p1, q2 - p2, p1 - p2);
     let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));

@@ -999,7 +999,11 @@ fn skin_the_object_colours_claim_inside_the_palm_is_no_object_but_what_the_finge
         &[hand(tip, towards_tip)],
     );
     assert_eq!(last.objects.len(), 1, "{:#?}", last.objects);
-    assert!(last.objects[0].position.z > 0.1, "{:?}", last.objects[0].position);
+    assert!(
+        last.objects[0].position.z > 0.1,
+        "{:?}",
+        last.objects[0].position
+    );
 }
 
 #[test]
@@ -1014,7 +1018,12 @@ fn a_new_thing_of_the_hand_s_own_colour_waits_until_no_such_hand_is_in_view() {
     let patch = ball(TablePoint::new(0.1, 0.2, 0.03), 0.03, skin, 0.0);
     let set_down = ball(TablePoint::new(-0.1, 0.05, 0.03), 0.03, orange, 0.0);
     let mut m = model();
-    let last = feed(&mut m, 0..15, &[patch.clone(), set_down.clone()], &[hand_now]);
+    let last = feed(
+        &mut m,
+        0..15,
+        &[patch.clone(), set_down.clone()],
+        &[hand_now],
+    );
     assert_eq!(last.objects.len(), 1, "{:#?}", last.objects);
     assert_eq!(last.objects[0].colour, ColourName::Orange);
     // A thing of that colour that stays once the hand has gone is an object after all.
@@ -1037,7 +1046,12 @@ fn a_hand_gone_at_the_edge_of_the_view_has_left_but_one_gone_mid_view_is_held() 
         let seen = feed(&mut m, 0..10, &[], &[hand(tip, towards_tip)]);
         assert_eq!(seen.hands.len(), 1);
         let next = feed(&mut m, 10..11, &[], &[]);
-        assert_eq!(next.hands.len(), usize::from(held), "{tip:?}: {:#?}", next.hands);
+        assert_eq!(
+            next.hands.len(),
+            usize::from(held),
+            "{tip:?}: {:#?}",
+            next.hands
+        );
     }
 }
 
