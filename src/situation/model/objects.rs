@@ -2,13 +2,12 @@
 //! followed frame to frame by a gated assignment on position and colour, and held
 //! (`Occluded`) while a hand hides them.
 //!
-//! An object does not move by itself. One resting on the table with no hand touching
-//! it stays where it is even when a hand passes between it and the eyes: the hand
+//! An object does not move by itself. One resting on the table with no hand within
+//! reach stays where it is even when a hand passes between it and the eyes: the hand
 //! cuts its silhouette differently in each eye, and the point triangulated from the cut
 //! silhouettes slides along the line of sight, centimetres off. Such a measurement is
 //! matched to the object by its distance from that line of sight, and it neither moves
-//! the object nor changes its size: only a hand in contact can displace it (its tip
-//! within `anchor_release_m` of the surface; a finger pointing over it is not). Sizes are
+//! the object nor changes its size: only a hand within reach can displace it. Sizes are
 //! likewise taken only from views no hand cuts into.
 
 use super::hands::segment_distance;
@@ -78,8 +77,6 @@ struct HandNear {
     hides: bool,
     /// A hand tip is within carrying distance of its surface.
     within_reach: bool,
-    /// A hand tip is near enough its surface to set it moving (`anchor_release_m`).
-    in_contact: bool,
 }
 
 impl SituationModel {
@@ -165,13 +162,9 @@ impl SituationModel {
 
     /// Whether a confirmed hand's tip is within carrying distance of an object's surface.
     pub(super) fn hand_within_reach(&self, centre: Point3<f64>, radius: f64) -> bool {
-        self.hand_tip_within(centre, radius + self.config.carry_distance_m)
-    }
-
-    /// Whether a confirmed hand's tip is within `distance` of `centre`.
-    fn hand_tip_within(&self, centre: Point3<f64>, distance: f64) -> bool {
-        self.confirmed_hands()
-            .any(|h| (h.kinematics.position - centre).norm() <= distance)
+        self.confirmed_hands().any(|h| {
+            (h.kinematics.position - centre).norm() <= radius + self.config.carry_distance_m
+        })
     }
 
     /// Records, for every object seen in this frame, where it sits relative to the tip
@@ -247,19 +240,18 @@ impl SituationModel {
                 .confirmed_hands()
                 .any(|h| self.hand_hides(h, centre, o.radius, eye)),
             within_reach: self.hand_within_reach(centre, o.radius),
-            in_contact: self.hand_tip_within(centre, o.radius + self.config.anchor_release_m),
         }
     }
 
     /// Whether an object stays put whatever this frame measures of it: it rests on the
-    /// table, still, no hand touches it, and a hand cuts into its view.
+    /// table, still, no hand can reach it, and a hand cuts into its view.
     fn anchored(&self, o: &ModelObject, near: HandNear) -> bool {
         o.life.is_confirmed()
             && o.presence != Presence::Imagined
             && !o.kinematics.moving
             && !self.lifted(o)
             && near.hides
-            && !near.in_contact
+            && !near.within_reach
     }
 
     /// Matches this pair's measurements to the model's objects and updates them;

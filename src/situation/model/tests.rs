@@ -1054,26 +1054,3 @@ fn a_hand_gone_at_the_edge_of_the_view_has_left_but_one_gone_mid_view_is_held() 
         );
     }
 }
-
-#[test]
-fn a_finger_pointing_over_a_resting_object_does_not_lift_it() {
-    let centre = TablePoint::new(0.0, 0.05, 0.04);
-    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
-    // 2.8 cm from the surface: within carrying distance, not in contact.
-    let tip = TablePoint::new(0.0, 0.07, 0.105);
-    let mut m = model();
-    let rested = feed(&mut m, 0..10, &[ball(centre, 0.04, BLUE, 0.0)], &[]);
-    let id = rested.objects[0].id;
-    // The finger cuts the silhouettes differently in each eye: the point triangulated
-    // from them comes 4 cm nearer the eyes, up along the line of sight.
-    let last = feed(
-        &mut m,
-        10..25,
-        &[ball(centre, 0.04, BLUE, -0.04)],
-        &[hand(tip, towards_tip)],
-    );
-    let o = &last.objects[0];
-    assert_eq!(o.id, id);
-    assert!(!o.moving, "{o:?}");
-    assert!((o.position.z - 0.04).abs() < 0.005, "{:?}", o.position);
-}
