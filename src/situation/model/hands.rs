@@ -102,6 +102,14 @@ impl SituationModel {
         self.hands.iter().filter(|h| h.life.is_confirmed())
     }
 
+    /// Whether a hand unseen in the pair at `now` was last seen at the edge of an eye's
+    /// view: it has left the view. The model still holds it (a carried object that left
+    /// with it is found again through it), but the moment no longer reports it, as held
+    /// it would stay frozen at the border while the real one goes on moving away.
+    pub(super) fn left_the_view(&self, hand: &ModelHand, now: SessionTime) -> bool {
+        hand.last_seen < now && at_view_border(&self.rig, hand.kinematics.position)
+    }
+
     pub(super) fn update_hands(&mut self, t: SessionTime, measured: &[HandMeasurement]) {
         let rules = self.config.hand_hysteresis();
         let gate = self.config.hand_gate_m;
@@ -134,13 +142,7 @@ impl SituationModel {
         for &c in &assignment.unpaired_columns {
             self.hands[c].life.miss();
         }
-        // A hand unseen where it was last seen at the edge of an eye's view has left the
-        // view: held, it would stay frozen there while the real one goes on moving away.
-        let rig = &self.rig;
-        self.hands.retain(|h| {
-            !(h.life.is_expired(rules)
-                || (h.last_seen < t && at_view_border(rig, h.kinematics.position)))
-        });
+        self.hands.retain(|h| !h.life.is_expired(rules));
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
             let id = HandId(self.next_hand_id);
             self.next_hand_id = self.next_hand_id.wrapping_add(1).max(1);

@@ -436,10 +436,10 @@ impl SituationModel {
             })
             .collect();
         objects.sort_by_key(|o| o.id);
+        let now = self.last_time.unwrap_or_default();
         let mut hands: Vec<HandState> = self
-            .hands
-            .iter()
-            .filter(|h| h.life.is_confirmed())
+            .confirmed_hands()
+            .filter(|h| !self.left_the_view(h, now))
             .map(|h| HandState {
                 id: h.id,
                 tip: TablePoint::from_na(h.kinematics.position),
