@@ -360,6 +360,20 @@ impl Rig {
         self.project_head(camera, self.table_to_head(p))
     }
 
+    /// Whether both eyes see `p` at least `inset_x` / `inset_y` pixels inside their
+    /// images (on the border counts as inside).
+    pub fn both_eyes_see_inset(&self, p: TablePoint, inset_x: f64, inset_y: f64) -> bool {
+        let (w, h) = (
+            f64::from(self.intrinsics.width),
+            f64::from(self.intrinsics.height),
+        );
+        CameraId::BOTH.into_iter().all(|eye| {
+            self.project(eye, p).is_some_and(|px| {
+                px.x >= inset_x && px.x <= w - inset_x && px.y >= inset_y && px.y <= h - inset_y
+            })
+        })
+    }
+
     /// The viewing ray of an image pixel: its origin (the eye) and unit direction, both
     /// in the table frame. Through a lens, a pixel beyond the region its distortion
     /// model inverts (a strong barrel's folded rim) keeps its distorted direction.

@@ -9,7 +9,7 @@
 //! both eyes' view (the robot looks down at the table) nothing speaks against them: the
 //! model keeps them, at the last position, for `out_of_view_hold_s`.
 
-use crate::frame::{CameraId, SessionTime};
+use crate::frame::SessionTime;
 use crate::geometry::Rig;
 use crate::units::{Meters, TablePoint};
 use crate::vision::face::FaceBox;
@@ -287,14 +287,7 @@ const IN_VIEW_MARGIN: f64 = 0.1;
 pub fn head_in_view(rig: &Rig, p: TablePoint) -> bool {
     let k = &rig.intrinsics;
     let (w, h) = (f64::from(k.width), f64::from(k.height));
-    CameraId::BOTH.into_iter().all(|eye| {
-        rig.project(eye, p).is_some_and(|px| {
-            px.x >= w * IN_VIEW_MARGIN
-                && px.x <= w * (1.0 - IN_VIEW_MARGIN)
-                && px.y >= h * IN_VIEW_MARGIN
-                && px.y <= h * (1.0 - IN_VIEW_MARGIN)
-        })
-    })
+    rig.both_eyes_see_inset(p, w * IN_VIEW_MARGIN, h * IN_VIEW_MARGIN)
 }
 
 #[cfg(test)]

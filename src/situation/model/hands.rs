@@ -5,7 +5,7 @@
 use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
 use crate::assignment::assign;
-use crate::frame::{CameraId, SessionTime};
+use crate::frame::SessionTime;
 use crate::geometry::Rig;
 use crate::situation::moment::HandId;
 use crate::situation::track::{TRACKING_GATE, TrackLife};
@@ -182,16 +182,11 @@ const VIEW_EXIT_BORDER_PX: f64 = 40.0;
 /// Whether `p` (table frame) is outside either eye's image or within
 /// [`VIEW_EXIT_BORDER_PX`] of its border.
 pub(super) fn at_view_border(rig: &Rig, p: Point3<f64>) -> bool {
-    let head = rig.table_to_head(TablePoint::from_na(p));
-    let size = &rig.intrinsics;
-    CameraId::BOTH.iter().any(|&eye| {
-        rig.project_head(eye, head).is_none_or(|px| {
-            px.x < VIEW_EXIT_BORDER_PX
-                || px.y < VIEW_EXIT_BORDER_PX
-                || px.x > f64::from(size.width) - VIEW_EXIT_BORDER_PX
-                || px.y > f64::from(size.height) - VIEW_EXIT_BORDER_PX
-        })
-    })
+    !rig.both_eyes_see_inset(
+        TablePoint::from_na(p),
+        VIEW_EXIT_BORDER_PX,
+        VIEW_EXIT_BORDER_PX,
+    )
 }
 
 fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {

@@ -198,9 +198,6 @@ pub struct SituationModel {
     config: SituationConfig,
     objects: Vec<ModelObject>,
     hands: Vec<ModelHand>,
-    /// The mean colours of the hands seen in the pair being taken in: the skin as this
-    /// light shows it (see `objects::SKIN_MATCH_DELTA_E`).
-    skin_in_view: Vec<Rgb8>,
     /// Objects of the previous session not yet seen again (see [`Self::resume`]).
     remembered: Vec<Remembered>,
     next_object_id: u32,
@@ -231,7 +228,6 @@ impl SituationModel {
             config,
             objects: Vec::new(),
             hands: Vec::new(),
-            skin_in_view: Vec::new(),
             remembered: Vec::new(),
             next_object_id: 1,
             next_hand_id: 1,
@@ -350,11 +346,12 @@ impl SituationModel {
             .filter(|o| !self.human.is_face(TablePoint::from_na(o.centre), t))
             .collect();
         self.last_time = Some(t);
-        self.skin_in_view = hands.iter().map(|h| h.mean_colour).collect();
         self.update_hands(t, &hands);
         let objects: Vec<ObjectMeasurement> =
             objects.into_iter().map(|m| self.rest_on_table(m)).collect();
-        let taken = self.update_objects(t, &objects);
+        // The skin as this light shows it (see `objects::SKIN_MATCH_DELTA_E`).
+        let skin: Vec<Rgb8> = hands.iter().map(|h| h.mean_colour).collect();
+        let taken = self.update_objects(t, &objects, &skin);
         let shape_views = self.shape_views(percepts, &taken);
         let mono = self.mono_notices(percepts);
         self.claim_tracks(percepts);

@@ -262,6 +262,7 @@ impl SituationModel {
         &mut self,
         t: SessionTime,
         measured: &[ObjectMeasurement],
+        skin: &[Rgb8],
     ) -> Vec<(usize, ObjectId, bool)> {
         let rules = self.config.object_hysteresis();
         let eye = self.eye();
@@ -381,16 +382,16 @@ impl SituationModel {
             }
         }
         // An object not yet confirmed that was a hand's skin all along goes unreported.
-        let hand_parts: Vec<bool> = self
+        let hand_parts: Vec<ObjectId> = self
             .objects
             .iter()
-            .map(|o| {
+            .filter(|o| {
                 !o.life.is_confirmed()
-                    && self.is_hand_skin(o.kinematics.position, o.radius, o.mean_colour)
+                    && self.is_hand_skin(skin, o.kinematics.position, o.radius, o.mean_colour)
             })
+            .map(|o| o.id)
             .collect();
-        let mut part = hand_parts.into_iter();
-        self.objects.retain(|_| !part.next().unwrap_or(false));
+        self.objects.retain(|o| !hand_parts.contains(&o.id));
         let (gone, kept): (Vec<ModelObject>, Vec<ModelObject>) = std::mem::take(&mut self.objects)
             .into_iter()
             .partition(|o| o.presence != Presence::Imagined && o.life.is_expired(rules));
@@ -398,7 +399,7 @@ impl SituationModel {
         self.remember_gone(gone);
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
             if self.is_fragment_of_anchored(m, &anchors, eye)
-                || self.is_hand_skin(m.centre, m.radius, m.mean_colour)
+                || self.is_hand_skin(skin, m.centre, m.radius, m.mean_colour)
             {
                 continue;
             }
@@ -449,12 +450,11 @@ impl SituationModel {
 
     /// Whether a thing is a hand's own skin that the object colours claimed (a warm light
     /// moves skin into an orange object's colours): of the colour of a hand seen in
-    /// the same pair, or off the table where that hand's palm would pass through it.
+    /// the same pair (`skin`), or off the table where a hand's palm would pass through it.
     /// Such a thing is never born as an object. A new object of a hand's colour is
     /// therefore reported only once no hand of that colour is in view.
-    fn is_hand_skin(&self, centre: Point3<f64>, radius: f64, colour: Rgb8) -> bool {
-        self.skin_in_view
-            .iter()
+    fn is_hand_skin(&self, skin: &[Rgb8], centre: Point3<f64>, radius: f64, colour: Rgb8) -> bool {
+        skin.iter()
             .any(|&skin| delta_e(colour, skin) <= SKIN_MATCH_DELTA_E)
             || self.inside_a_hand(centre, radius)
     }
