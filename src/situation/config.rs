@@ -147,6 +147,11 @@ pub struct SituationConfig {
     /// A hand tip within this distance of an object's surface may be carrying it: the
     /// object's measured height is kept, metres.
     pub carry_distance_m: f64,
+    /// A hand whose finger or palm comes within this distance of a resting object's
+    /// solid (`situation::contact`) can set it moving, metres. A hand farther away that
+    /// cuts into the object's view (a finger pointing over it) leaves it where it is:
+    /// an object does not start moving without contact.
+    pub anchor_release_m: f64,
     /// An imagined object is replaced by a sensed one of its colour (and shape, when
     /// both are known) within this distance of its described position, metres.
     pub imagined_match_radius_m: f64,
@@ -174,6 +179,7 @@ impl Default for SituationConfig {
             hand_length_m: 0.18,
             rest_tolerance_m: 0.02,
             carry_distance_m: 0.04,
+            anchor_release_m: 0.015,
             imagined_match_radius_m: 0.15,
             radius_smoothing: 0.3,
         }
@@ -238,6 +244,7 @@ impl SituationConfig {
         positive("situation.hand_length_m", self.hand_length_m)?;
         at_least("situation.rest_tolerance_m", self.rest_tolerance_m, 0.0)?;
         at_least("situation.carry_distance_m", self.carry_distance_m, 0.0)?;
+        at_least("situation.anchor_release_m", self.anchor_release_m, 0.0)?;
         positive(
             "situation.imagined_match_radius_m",
             self.imagined_match_radius_m,

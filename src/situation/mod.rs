@@ -3,6 +3,7 @@
 
 pub mod attributes;
 pub mod config;
+pub mod contact;
 pub mod human;
 pub mod model;
 pub mod moment;

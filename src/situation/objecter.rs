@@ -27,6 +27,12 @@ const FRINGE_NEAR_SHARE: f64 = 0.8;
 /// colours also take) is as large as its hand region and stays an object.
 const FRINGE_MAX_AREA_SHARE: f64 = 0.25;
 
+/// Share of the blocks around a skin region that one object region holds from which
+/// the skin region is that object's highlight: the specular spot on a glossy ball under
+/// a bright lamp is a pale, skin-like patch enclosed by the ball's own colour. A hand
+/// reaches in from outside: around its outline lies the cloth, and the arm it joins.
+const HIGHLIGHT_RING_SHARE: f64 = 0.75;
+
 /// Bad input to the objecter.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ObjecterError {
@@ -211,6 +217,85 @@ impl Objecter {
     }
 }
 
+/// Whether two segmentations share one block grid, so that their labels can be
+/// compared block by block.
+fn same_grid(a: &Segmentation, b: &Segmentation) -> bool {
+    a.block == b.block
+        && a.grid_width == b.grid_width
+        && a.grid_height == b.grid_height
+        && a.labels.len() == b.labels.len()
+}
+
+/// The hand regions of a frame without the objects' highlights: skin regions that touch
+/// no image border, are no larger than an object region, and are enclosed by it (at
+/// least [`HIGHLIGHT_RING_SHARE`] of the blocks around them are that object's). Tracked,
+/// such a patch is a hand that appears on the object, rests there for the whole episode
+/// and touches it. Two segmentations on different block grids cannot be compared: then
+/// every hand region is kept.
+pub fn without_object_highlights(hands: &Segmentation, objects: &Segmentation) -> Vec<Region> {
+    if !same_grid(hands, objects) || objects.regions.is_empty() {
+        return hands.regions.clone();
+    }
+    let (w, h) = (hands.grid_width as usize, hands.grid_height as usize);
+    let mut at_border = vec![false; hands.regions.len()];
+    // Per hand region: the blocks around it, and of those, how many each object holds.
+    let mut ring = vec![0u32; hands.regions.len()];
+    let mut ring_objects: Vec<Vec<(u16, u32)>> = vec![Vec::new(); hands.regions.len()];
+    let count = hands.regions.len();
+    let hand_index = |label: u16| usize::from(label).checked_sub(1).filter(|&k| k < count);
+    let mut bordered = Vec::with_capacity(8);
+    for by in 0..h {
+        for bx in 0..w {
+            let label = hands.labels[by * w + bx];
+            if let Some(k) = hand_index(label) {
+                if bx == 0 || by == 0 || bx + 1 == w || by + 1 == h {
+                    at_border[k] = true;
+                }
+                continue;
+            }
+            bordered.clear();
+            for ny in by.saturating_sub(1)..(by + 2).min(h) {
+                for nx in bx.saturating_sub(1)..(bx + 2).min(w) {
+                    if let Some(k) = hand_index(hands.labels[ny * w + nx]) {
+                        if !bordered.contains(&k) {
+                            bordered.push(k);
+                        }
+                    }
+                }
+            }
+            let object = objects.labels[by * w + bx];
+            for &k in &bordered {
+                ring[k] += 1;
+                if object == 0 {
+                    continue;
+                }
+                match ring_objects[k].iter_mut().find(|(o, _)| *o == object) {
+                    Some((_, n)) => *n += 1,
+                    None => ring_objects[k].push((object, 1)),
+                }
+            }
+        }
+    }
+    hands
+        .regions
+        .iter()
+        .enumerate()
+        .filter(|&(k, region)| {
+            let enclosing = ring_objects[k]
+                .iter()
+                .max_by_key(|(_, n)| *n)
+                .and_then(|&(o, n)| objects.region(o).map(|o| (o, n)));
+            let highlight = !at_border[k]
+                && enclosing.is_some_and(|(object, n)| {
+                    f64::from(n) >= HIGHLIGHT_RING_SHARE * f64::from(ring[k])
+                        && region.area_px <= object.area_px
+                });
+            !highlight
+        })
+        .map(|(_, region)| region.clone())
+        .collect()
+}
+
 /// The object regions of a frame without the hand's fringes: regions lying along a
 /// hand region's outline (at least [`FRINGE_NEAR_SHARE`] of their blocks within one
 /// block of the hand's) and small beside it (at most [`FRINGE_MAX_AREA_SHARE`] of its
@@ -219,11 +304,7 @@ impl Objecter {
 /// Two segmentations on different block grids cannot be compared: then every object
 /// region is kept.
 pub fn without_hand_fringes(objects: &Segmentation, hands: &Segmentation) -> Vec<Region> {
-    let same_grid = objects.block == hands.block
-        && objects.grid_width == hands.grid_width
-        && objects.grid_height == hands.grid_height
-        && objects.labels.len() == hands.labels.len();
-    if !same_grid || hands.regions.is_empty() {
+    if !same_grid(objects, hands) || hands.regions.is_empty() {
         return objects.regions.clone();
     }
     let (w, h) = (objects.grid_width as usize, objects.grid_height as usize);
@@ -455,6 +536,40 @@ mod tests {
         // With no hand in the frame, nothing is taken away.
         let no_hands = segment(&[]);
         assert_eq!(without_hand_fringes(&objects, &no_hands).len(), 3);
+    }
+
+    #[test]
+    fn an_objects_highlight_is_no_hand_but_a_hand_on_it_and_a_look_alike_are() {
+        use crate::vision::endpoint::drawing::{HandShape, segment};
+        let hand = HandShape {
+            tip: PixelPoint::new(300.0, 250.0),
+            direction: (0.0, 1.0),
+            arm_length: 150.0,
+        };
+        let on_hand = |x: f64, y: f64| hand.contains(x, y);
+        // A ball under the fingertip, and a glossy one with a pale spot on its top.
+        let touched = |x: f64, y: f64| (x - 300.0).hypot(y - 275.0) <= 25.0;
+        let spot = |x: f64, y: f64| (x - 495.0).hypot(y - 295.0) <= 9.0;
+        let glossy = |x: f64, y: f64| (x - 500.0).hypot(y - 300.0) <= 30.0;
+        // A ball the skin colours claim whole: the cloth is around it, not an object.
+        let look_alike = |x: f64, y: f64| (x - 150.0).hypot(y - 380.0) <= 15.0;
+        let hands = segment(&[&on_hand, &spot, &look_alike]);
+        let objects = segment(&[&touched, &glossy, &look_alike]);
+        assert_eq!(hands.regions.len(), 3);
+        let kept = without_object_highlights(&hands, &objects);
+        let kept_centres: Vec<PixelPoint> = kept.iter().map(|r| r.ellipse.centre).collect();
+        let spot_centre = hands.regions[1].ellipse.centre;
+        assert_eq!(
+            kept_centres,
+            vec![
+                hands.regions[0].ellipse.centre,
+                hands.regions[2].ellipse.centre
+            ],
+            "the spot at {spot_centre:?} goes, the hand and the look-alike stay",
+        );
+        // With no object in the frame, nothing is taken away.
+        let no_objects = segment(&[]);
+        assert_eq!(without_object_highlights(&hands, &no_objects).len(), 3);
     }
 
     #[test]

@@ -5,12 +5,8 @@
 //! hand's direction ([`FINGER_LENGTH_M`], [`FINGER_RADIUS_M`]); the palm a sphere behind
 //! the finger on the same axis, as wide as the hand's regions measured it there
 //! (`HandState::palm_half_width`); the object the solid of its shape and radius
-//! ([`object_gap`]). The tip alone is not the hand: a finger laid over a box's top
-//! touches it with its underside while its tip hangs past the edge, a box's flat top is
-//! nearer a finger over its edge than the sphere of its radius, and a hand closing
-//! over an object from above or behind meets it with its palm and curled fingers
-//! before its fingertip gets there. Two objects touch
-//! when their centres are nearer than the sum of their radii + `touch_margin`. A touch
+//! ([`object_gap`], measured by `situation::contact`, which says why the tip alone is not
+//! the hand). Two objects touch when their centres are nearer than the sum of their radii + `touch_margin`. A touch
 //! ends when that gap rises above the margin + `touch_hysteresis`, except that a hand's
 //! touch of an object does not end while the hand carries it: while the object is
 //! moving (an object does not move by itself, so one that moves while the hand touches
@@ -27,74 +23,29 @@ use super::motion::MotionDetector;
 use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
 use crate::memory::event::{EventKind, Evidence, ThingRef};
-use crate::situation::moment::{HandId, HandState, ObjectId, ObjectState, Shape};
+use crate::situation::contact::{self, HandSurface, ObjectSolid};
+use crate::situation::moment::{HandId, HandState, ObjectId, ObjectState};
 use crate::units::Meters;
-use nalgebra::{Point3, Vector3};
+use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
-/// Length of the extended finger, from its tip back to the knuckle, metres (an adult
-/// index finger).
-pub const FINGER_LENGTH_M: f64 = 0.07;
-/// Radius of the extended finger, metres (half an adult finger's thickness).
-pub const FINGER_RADIUS_M: f64 = 0.009;
-/// Points along the finger's axis at which the gap is measured: 7 mm apart, fine beside
-/// the smallest objects' 1.5 cm radius.
-const FINGER_SAMPLES: usize = 9;
-/// The widest palm believed, half its width, metres: a large adult hand is 10 cm
-/// across. A wider measurement has taken in the arm or what the hand holds (its regions
-/// merge), and would make the whole neighbourhood touched.
-pub const MAX_PALM_HALF_WIDTH_M: f64 = 0.05;
+pub use crate::situation::contact::{FINGER_LENGTH_M, FINGER_RADIUS_M, MAX_PALM_HALF_WIDTH_M};
 
-/// The gap between a hand's finger and an object's surface, metres (negative when the
-/// measurements overlap). The object is the solid its shape names, of its radius: a
-/// ball a sphere; a box or a cylinder an upright cylinder as high as it is wide, whose
-/// flat top and round side hold for a box at any turn about the vertical (its corners,
-/// reaching further, are not assumed); an object of unknown or other shape a sphere. The finger
-/// is a capsule of [`FINGER_RADIUS_M`] whose far end is the tip, back along the hand's
-/// direction for [`FINGER_LENGTH_M`]; a hand with no usable direction is its tip alone.
-/// The palm, once measured, is a sphere of the measured half-width (at most
-/// [`MAX_PALM_HALF_WIDTH_M`]) whose front touches the finger's knuckle end: it lies
-/// behind the tip along the measured direction, and so below it as much as the hand
-/// is inclined. The gap is the nearer of the finger's and the palm's.
+/// The gap between a hand's finger and palm and an object's solid, metres (negative
+/// when the measurements overlap): [`contact::hand_gap`] of the moment's hand and
+/// object.
 pub fn object_gap(hand: &HandState, object: &ObjectState) -> Meters {
-    let tip = hand.tip.to_na();
-    let direction = Vector3::from(hand.direction);
-    let Some(forward) = direction
-        .try_normalize(f64::EPSILON)
-        .filter(|d| d.iter().all(|c| c.is_finite()))
-    else {
-        return Meters(solid_distance(object, tip));
+    let surface = HandSurface {
+        tip: hand.tip.to_na(),
+        direction: Vector3::from(hand.direction),
+        palm_half_width: hand.palm_half_width.map(|w| w.0),
     };
-    let near_end = tip - forward * FINGER_RADIUS_M;
-    let span = FINGER_LENGTH_M - FINGER_RADIUS_M;
-    let nearest = (0..FINGER_SAMPLES)
-        .map(|k| {
-            let back = span * k as f64 / (FINGER_SAMPLES - 1) as f64;
-            solid_distance(object, near_end - forward * back)
-        })
-        .fold(f64::INFINITY, f64::min);
-    let finger = nearest - FINGER_RADIUS_M;
-    let palm = hand
-        .palm_half_width
-        .map(|w| w.0.min(MAX_PALM_HALF_WIDTH_M))
-        .filter(|r| r.is_finite() && *r > 0.0)
-        .map(|r| solid_distance(object, tip - forward * (FINGER_LENGTH_M + r)) - r);
-    Meters(palm.map_or(finger, |palm| finger.min(palm)))
-}
-
-/// Distance from `p` to the object's solid (see [`object_gap`]), 0 inside it.
-fn solid_distance(object: &ObjectState, p: Point3<f64>) -> f64 {
-    let centre = object.position.to_na();
-    let radius = object.radius.0;
-    match object.shape {
-        Shape::Ball | Shape::Other | Shape::Unknown => ((p - centre).norm() - radius).max(0.0),
-        Shape::Box | Shape::Cylinder => {
-            let across = (p.x - centre.x).hypot(p.y - centre.y);
-            let beside = (across - radius).max(0.0);
-            let above_or_below = ((p.z - centre.z).abs() - radius).max(0.0);
-            beside.hypot(above_or_below)
-        }
-    }
+    let solid = ObjectSolid {
+        centre: object.position.to_na(),
+        radius: object.radius.0,
+        shape: object.shape,
+    };
+    contact::hand_gap(&surface, &solid)
 }
 
 /// Thing 1 (a hand, or the object with the lower id) and thing 2 (an object).

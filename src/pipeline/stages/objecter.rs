@@ -8,7 +8,7 @@ use crate::pipeline::flow::Tagged;
 use crate::pipeline::live::{CameraView, LiveFeed};
 use crate::pipeline::stage_shell::{Inlet, Stage, StageError};
 use crate::situation::config::ObjecterConfig;
-use crate::situation::objecter::{Objecter, without_hand_fringes};
+use crate::situation::objecter::{Objecter, without_hand_fringes, without_object_highlights};
 use crate::vision::endpoint::{EndpointConfig, hand_ends};
 use crate::vision::segmenter::Segmentation;
 use crate::vision::stereo::StereoInput;
@@ -70,7 +70,7 @@ impl Stage for ObjecterStage {
         let t = s.frame.captured_at;
         let hand_tracks = self
             .hands
-            .update(t, &s.hands.regions)
+            .update(t, &without_object_highlights(&s.hands, &s.objects))
             .map_err(|e| StageError::new(&name, e))?;
         let object_tracks = self
             .objects

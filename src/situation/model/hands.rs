@@ -7,6 +7,7 @@ use super::{SituationError, SituationModel, finite_head, seen_since};
 use crate::assignment::assign;
 use crate::frame::SessionTime;
 use crate::geometry::Rig;
+use crate::situation::contact::HandSurface;
 use crate::situation::moment::HandId;
 use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::units::{Rgb8, TablePoint};
@@ -31,6 +32,17 @@ pub(super) struct ModelHand {
     pub(super) life: TrackLife,
     pub(super) first_seen: SessionTime,
     pub(super) last_seen: SessionTime,
+}
+
+impl ModelHand {
+    /// What of it can touch an object (`situation::contact`).
+    pub(super) fn surface(&self) -> HandSurface {
+        HandSurface {
+            tip: self.kinematics.position,
+            direction: self.direction,
+            palm_half_width: self.palm_half_width,
+        }
+    }
 }
 
 /// A hand percept in table coordinates.

@@ -173,6 +173,7 @@ impl SituationModel {
             first_seen: t,
             last_seen: t,
             carry_offset: None,
+            in_contact: false,
         });
         Ok(id)
     }

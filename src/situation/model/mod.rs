@@ -390,6 +390,13 @@ impl SituationModel {
             .collect()
     }
 
+    /// An object's shape: its voxel model's once there is one, its outline's before.
+    fn solid_shape(&self, o: &ModelObject) -> Shape {
+        self.shapes
+            .get(o.id)
+            .map_or(o.shape.shape, |hull| hull.shape)
+    }
+
     /// The model now, as a moment at the last percepts' time.
     pub fn moment(&self) -> Moment {
         let shown: Vec<&ModelObject> = self

@@ -2,13 +2,14 @@
 //! followed frame to frame by a gated assignment on position and colour, and held
 //! (`Occluded`) while a hand hides them.
 //!
-//! An object does not move by itself. One resting on the table with no hand within
-//! reach stays where it is even when a hand passes between it and the eyes: the hand
+//! An object does not move by itself. One resting on the table with no hand touching
+//! it stays where it is even when a hand passes between it and the eyes: the hand
 //! cuts its silhouette differently in each eye, and the point triangulated from the cut
 //! silhouettes slides along the line of sight, centimetres off. Such a measurement is
 //! matched to the object by its distance from that line of sight, and it neither moves
-//! the object nor changes its size: only a hand within reach can displace it. Sizes are
-//! likewise taken only from views no hand cuts into.
+//! the object nor changes its size: only a hand in contact can displace it (its finger
+//! or palm within `anchor_release_m` of its solid; a finger pointing over it is not).
+//! Sizes are likewise taken only from views no hand cuts into.
 
 use super::hands::segment_distance;
 use super::kinematics::Kinematics;
@@ -18,6 +19,7 @@ use crate::frame::SessionTime;
 use crate::situation::attributes::{
     ColourGuess, ShapeGuess, delta_e, guess_shape, name_colour, outline_width_factor,
 };
+use crate::situation::contact::{ObjectSolid, hand_gap};
 use crate::situation::moment::{ObjectId, Presence};
 use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::units::{HeadPoint, PixelPoint, Rgb8};
@@ -54,6 +56,9 @@ pub(super) struct ModelObject {
     /// Where it sat relative to the tip of the hand within reach of it when last seen:
     /// hidden by that hand, it moves with it.
     pub(super) carry_offset: Option<Vector3<f64>>,
+    /// A hand touched it and has stayed within reach since: that hand may be moving it,
+    /// though a fast lift takes the tip out of contact in the frame it begins.
+    pub(super) in_contact: bool,
 }
 
 /// An object percept in table coordinates.
@@ -77,6 +82,9 @@ struct HandNear {
     hides: bool,
     /// A hand tip is within carrying distance of its surface.
     within_reach: bool,
+    /// A hand's surface is near enough its solid to set it moving (`anchor_release_m`),
+    /// or was and has stayed within reach since.
+    in_contact: bool,
 }
 
 impl SituationModel {
@@ -167,6 +175,20 @@ impl SituationModel {
         })
     }
 
+    /// Whether a confirmed hand's finger or palm is within `anchor_release_m` of an
+    /// object's solid: the touch detector's measure of contact (`situation::contact`),
+    /// not the tip's distance from the sphere of its radius, which a grasp from above
+    /// holds farther from a box than a finger pointing over it.
+    fn hand_in_contact(&self, o: &ModelObject) -> bool {
+        let solid = ObjectSolid {
+            centre: o.kinematics.position,
+            radius: o.radius,
+            shape: self.solid_shape(o),
+        };
+        self.confirmed_hands()
+            .any(|h| hand_gap(&h.surface(), &solid).0 <= self.config.anchor_release_m)
+    }
+
     /// Records, for every object seen in this frame, where it sits relative to the tip
     /// of a hand within reach of it (none when no hand is).
     fn note_carriers(&mut self, seen: &[bool]) {
@@ -235,23 +257,25 @@ impl SituationModel {
 
     fn hands_near(&self, o: &ModelObject, eye: Point3<f64>) -> HandNear {
         let centre = o.kinematics.position;
+        let within_reach = self.hand_within_reach(centre, o.radius);
         HandNear {
             hides: self
                 .confirmed_hands()
                 .any(|h| self.hand_hides(h, centre, o.radius, eye)),
-            within_reach: self.hand_within_reach(centre, o.radius),
+            within_reach,
+            in_contact: self.hand_in_contact(o) || (o.in_contact && within_reach),
         }
     }
 
     /// Whether an object stays put whatever this frame measures of it: it rests on the
-    /// table, still, no hand can reach it, and a hand cuts into its view.
+    /// table, still, no hand touches it, and a hand cuts into its view.
     fn anchored(&self, o: &ModelObject, near: HandNear) -> bool {
         o.life.is_confirmed()
             && o.presence != Presence::Imagined
             && !o.kinematics.moving
             && !self.lifted(o)
             && near.hides
-            && !near.within_reach
+            && !near.in_contact
     }
 
     /// Matches this pair's measurements to the model's objects and updates them;
@@ -271,6 +295,9 @@ impl SituationModel {
             .iter()
             .map(|o| self.hands_near(o, eye))
             .collect();
+        for (object, near) in self.objects.iter_mut().zip(&near) {
+            object.in_contact = near.in_contact;
+        }
         let anchored: Vec<bool> = self
             .objects
             .iter()
@@ -423,6 +450,7 @@ impl SituationModel {
                 first_seen,
                 last_seen: t,
                 carry_offset: None,
+                in_contact: false,
             });
             if rules.confirm_frames <= 1 {
                 entered.push(id);

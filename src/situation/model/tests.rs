@@ -1054,3 +1054,80 @@ fn a_hand_gone_at_the_edge_of_the_view_has_left_but_one_gone_mid_view_is_held() 
         );
     }
 }
+
+/// A box of half-width `radius`: a ball's percept whose region fills its bounding box.
+fn cube(centre: TablePoint, radius: f64, colour: Rgb8, depth_error: f64) -> ObjectPercept {
+    ObjectPercept {
+        bbox_fill: 1.0,
+        ..ball(centre, radius, colour, depth_error)
+    }
+}
+
+/// Rests `object` at `centre` for 10 frames, then feeds it measured `nearer` metres
+/// nearer the eyes along the line of sight, with a hand at `tip` pointing along
+/// `towards_tip`, for 15 more; returns the object as the model ends.
+fn with_a_hand_over(
+    config: SituationConfig,
+    object: fn(TablePoint, f64, Rgb8, f64) -> ObjectPercept,
+    centre: TablePoint,
+    nearer: f64,
+    tip: TablePoint,
+    towards_tip: Vector3<f64>,
+) -> ObjectState {
+    let mut m = SituationModel::new(rig(), config);
+    let rested = feed(&mut m, 0..10, &[object(centre, 0.04, BLUE, 0.0)], &[]);
+    let id = rested.objects[0].id;
+    let last = feed(
+        &mut m,
+        10..25,
+        &[object(centre, 0.04, BLUE, -nearer)],
+        &[hand(tip, towards_tip)],
+    );
+    let o = last.objects[0].clone();
+    assert_eq!(o.id, id);
+    o
+}
+
+#[test]
+fn a_finger_pointing_over_a_resting_object_does_not_lift_it() {
+    let centre = TablePoint::new(0.0, 0.05, 0.04);
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    // The finger's underside 1.9 cm from the ball: within carrying distance of its
+    // tip, not in contact.
+    let tip = TablePoint::new(0.0, 0.07, 0.105);
+    // The finger cuts the silhouettes differently in each eye: the point triangulated
+    // from them comes 4 cm nearer the eyes, up along the line of sight.
+    let o = with_a_hand_over(
+        SituationConfig::default(),
+        ball,
+        centre,
+        0.04,
+        tip,
+        towards_tip,
+    );
+    assert!(!o.moving, "{o:?}");
+    assert!((o.position.z - 0.04).abs() < 0.005, "{:?}", o.position);
+}
+
+#[test]
+fn a_hand_grasping_a_box_from_above_lifts_it_though_its_tip_is_off_the_boxs_sphere() {
+    let centre = TablePoint::new(0.0, 0.05, 0.04);
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    // Over the box's far edge, 1.1 cm above its top: the finger's underside is on the
+    // box, the tip 2.1 cm from the sphere of the box's radius.
+    let tip = TablePoint::new(0.0, 0.0835, 0.091);
+    let lifted = |config| with_a_hand_over(config, cube, centre, 0.04, tip, towards_tip);
+    let o = lifted(SituationConfig::default());
+    assert!(o.position.z > 0.05, "{:?}", o.position);
+    // The same grasp with contact required closer than the finger is: the hand hides
+    // the box, and the box stays where it rested.
+    let unmoved = lifted(SituationConfig {
+        anchor_release_m: 0.0,
+        ..SituationConfig::default()
+    });
+    assert!(
+        (unmoved.position.z - 0.04).abs() < 0.005,
+        "{:?}",
+        unmoved.position
+    );
+}
