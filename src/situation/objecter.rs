@@ -256,10 +256,10 @@ pub fn without_object_highlights(hands: &Segmentation, objects: &Segmentation) -
             bordered.clear();
             for ny in by.saturating_sub(1)..(by + 2).min(h) {
                 for nx in bx.saturating_sub(1)..(bx + 2).min(w) {
-                    if let Some(k) = hand_index(hands.labels[ny * w + nx]) {
-                        if !bordered.contains(&k) {
-                            bordered.push(k);
-                        }
+                    if let Some(k) = hand_index(hands.labels[ny * w + nx])
+                        && !bordered.contains(&k)
+                    {
+                        bordered.push(k);
                     }
                 }
             }
