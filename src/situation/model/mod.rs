@@ -66,7 +66,9 @@ use crate::head::HeadAt;
 use crate::situation::attributes::{name_colour, size_class};
 use crate::situation::config::SituationConfig;
 use crate::situation::human::{FaceSighting, HumanConfig, HumanTracker};
-use crate::situation::moment::{ColourName, HandState, Moment, ObjectState, Shape, SizeClass};
+use crate::situation::moment::{
+    ColourName, HandState, Moment, ObjectState, Presence, Shape, SizeClass,
+};
 use crate::situation::shape::{ShapeBook, ShapeView, SolidMeasure};
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8, TablePoint};
 use crate::vision::percept::{MonoSighting, StereoPercepts};
@@ -399,6 +401,28 @@ impl SituationModel {
 
     /// The model now, as a moment at the last percepts' time.
     pub fn moment(&self) -> Moment {
+        let now = self.last_time.unwrap_or_default();
+        // A hand that has left the view is held in the model for its hold frames (what it
+        // carried out is found again through it) but is not in the moment.
+        let hands_in_view: Vec<&ModelHand> = self
+            .confirmed_hands()
+            .filter(|h| !self.left_the_view(h, now))
+            .collect();
+        let eye = self.eye();
+        // Occluded is "a hand is over where it was": an object only a hand that left the
+        // view hides went out with it, and the moment shows it as it shows any object
+        // missing from the latest pair (seen, last seen when it was), so it disappears
+        // from when it was last seen.
+        let presence = |o: &ModelObject| match o.presence {
+            Presence::Occluded
+                if !hands_in_view
+                    .iter()
+                    .any(|h| self.hand_hides(h, o.kinematics.position, o.radius, eye)) =>
+            {
+                Presence::Seen
+            }
+            shown => shown,
+        };
         let shown: Vec<&ModelObject> = self
             .objects
             .iter()
@@ -433,17 +457,15 @@ impl SituationModel {
                 size: size_class(Meters(width / 2.0)),
                 shape,
                 solid,
-                presence: o.presence,
+                presence: presence(o),
                 moving: o.kinematics.moving,
                 first_seen: o.first_seen,
                 last_seen: o.last_seen,
             })
             .collect();
         objects.sort_by_key(|o| o.id);
-        let now = self.last_time.unwrap_or_default();
-        let mut hands: Vec<HandState> = self
-            .confirmed_hands()
-            .filter(|h| !self.left_the_view(h, now))
+        let mut hands: Vec<HandState> = hands_in_view
+            .iter()
             .map(|h| HandState {
                 id: h.id,
                 tip: TablePoint::from_na(h.kinematics.position),

@@ -249,7 +249,7 @@ impl SituationModel {
     }
 
     /// The middle eye's position, table frame.
-    fn eye(&self) -> Point3<f64> {
+    pub(super) fn eye(&self) -> Point3<f64> {
         self.rig
             .head_to_table(HeadPoint::new(0.0, 0.0, 0.0))
             .to_na()
