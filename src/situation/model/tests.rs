@@ -1031,16 +1031,22 @@ fn a_new_thing_of_the_hand_s_own_colour_waits_until_no_such_hand_is_in_view() {
     assert_eq!(last.objects.len(), 2, "{:#?}", last.objects);
 }
 
+/// Where a point `z` above the table, moving from the middle of the table towards the
+/// human's side, first reaches an eye's view border (`hands::at_view_border`).
+fn far_view_border(z: f64) -> TablePoint {
+    (0..200)
+        .map(|k| TablePoint::new(0.0, 0.1 + 0.005 * f64::from(k), z))
+        .find(|p| super::hands::at_view_border(&rig(), p.to_na()))
+        .expect("the far border is within a metre")
+}
+
 #[test]
 fn a_hand_gone_at_the_edge_of_the_view_has_left_but_one_gone_mid_view_is_held() {
     let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
     let mid = TablePoint::new(0.0, 0.1, 0.15);
     assert!(!super::hands::at_view_border(&rig(), mid.to_na()));
     // Towards the human's side of the table until the far border of an eye's view.
-    let edge = (0..200)
-        .map(|k| TablePoint::new(0.0, 0.1 + 0.005 * f64::from(k), 0.15))
-        .find(|p| super::hands::at_view_border(&rig(), p.to_na()))
-        .expect("the far border is within a metre");
+    let edge = far_view_border(0.15);
     for (tip, held) in [(mid, true), (edge, false)] {
         let mut m = model();
         let seen = feed(&mut m, 0..10, &[], &[hand(tip, towards_tip)]);
@@ -1130,4 +1136,37 @@ fn a_hand_grasping_a_box_from_above_lifts_it_though_its_tip_is_off_the_boxs_sphe
         "{:?}",
         unmoved.position
     );
+}
+
+#[test]
+fn an_object_carried_out_of_view_is_missing_from_the_moment_not_occluded() {
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let mid = TablePoint::new(0.0, 0.1, 0.15);
+    for (tip, gone_with_the_hand) in [(mid, false), (far_view_border(0.15), true)] {
+        let mut m = model();
+        // A ball in the fingers, just below the tip.
+        let held = TablePoint::new(tip.x, tip.y, tip.z - 0.04);
+        let seen = feed(
+            &mut m,
+            0..10,
+            &[ball(held, 0.03, BLUE, 0.0)],
+            &[hand(tip, towards_tip)],
+        );
+        let id = seen.objects[0].id;
+        // Both unseen: mid view the hand hides the ball still; at the border it took the
+        // ball out of the view with it.
+        let next = feed(&mut m, 10..12, &[], &[]);
+        let o = next
+            .objects
+            .iter()
+            .find(|o| o.id == id)
+            .expect("still in the model");
+        let expected = if gone_with_the_hand {
+            Presence::Seen
+        } else {
+            Presence::Occluded
+        };
+        assert_eq!(o.presence, expected, "{tip:?}: {o:?}");
+        assert!(o.last_seen.0 < next.t.0, "{o:?}");
+    }
 }
