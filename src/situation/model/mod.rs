@@ -409,10 +409,11 @@ impl SituationModel {
             .filter(|h| !self.left_the_view(h, now))
             .collect();
         let eye = self.eye();
-        // Occluded is "a hand is over where it was": an object only a hand that left the
-        // view hides went out with it, and the moment shows it as it shows any object
-        // missing from the latest pair (seen, last seen when it was), so it disappears
-        // from when it was last seen.
+        // Occluded is "a hand is over where it was". An object the model holds as
+        // occluded that no hand in the moment hides (one carried out of view by a hand
+        // that left it, or one lost under a hand that has since moved off) is shown as
+        // any object missing from the latest pair is (seen, last seen when it was), so it
+        // disappears from when it was last seen.
         let presence = |o: &ModelObject| match o.presence {
             Presence::Occluded
                 if !hands_in_view
