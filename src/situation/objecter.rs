@@ -233,15 +233,15 @@ fn same_grid(a: &Segmentation, b: &Segmentation) -> bool {
 /// and touches it. Two segmentations on different block grids cannot be compared: then
 /// every hand region is kept.
 pub fn without_object_highlights(hands: &Segmentation, objects: &Segmentation) -> Vec<Region> {
-    if !same_grid(hands, objects) || objects.regions.is_empty() {
+    if !same_grid(hands, objects) || objects.regions.is_empty() || hands.regions.is_empty() {
         return hands.regions.clone();
     }
     let (w, h) = (hands.grid_width as usize, hands.grid_height as usize);
-    let mut at_border = vec![false; hands.regions.len()];
-    // Per hand region: the blocks around it, and of those, how many each object holds.
-    let mut ring = vec![0u32; hands.regions.len()];
-    let mut ring_objects: Vec<Vec<(u16, u32)>> = vec![Vec::new(); hands.regions.len()];
     let count = hands.regions.len();
+    let mut at_border = vec![false; count];
+    // Per hand region: the blocks around it, and of those, how many each object holds.
+    let mut ring = vec![0u32; count];
+    let mut ring_objects: Vec<Vec<(u16, u32)>> = vec![Vec::new(); count];
     let hand_index = |label: u16| usize::from(label).checked_sub(1).filter(|&k| k < count);
     let mut bordered = Vec::with_capacity(8);
     for by in 0..h {
@@ -368,6 +368,7 @@ fn check_region(region: &Region) -> Result<(), ObjecterError> {
 mod tests {
     use super::*;
     use crate::units::Rgb8;
+    use crate::vision::endpoint::drawing::{HandShape, segment};
     use crate::vision::region::{Ellipse, PixelBox};
 
     fn region(x: f64, y: f64, area: u32, colour: Rgb8) -> Region {
@@ -503,14 +504,18 @@ mod tests {
         assert!(tracks.iter().all(|t| !t.seen_now));
     }
 
-    #[test]
-    fn the_hand_s_fringe_is_no_object_but_what_it_holds_and_a_look_alike_are() {
-        use crate::vision::endpoint::drawing::{HandShape, segment};
-        let hand = HandShape {
+    /// A hand reaching down the image, its fingertip at (300, 250).
+    fn reaching_hand() -> HandShape {
+        HandShape {
             tip: PixelPoint::new(300.0, 250.0),
             direction: (0.0, 1.0),
             arm_length: 150.0,
-        };
+        }
+    }
+
+    #[test]
+    fn the_hand_s_fringe_is_no_object_but_what_it_holds_and_a_look_alike_are() {
+        let hand = reaching_hand();
         let on_hand = |x: f64, y: f64| hand.contains(x, y);
         // The fringe: a strip a block wide along the hand's left edge.
         let along_edge = |x: f64, y: f64| !hand.contains(x, y) && hand.contains(x + 5.0, y);
@@ -540,12 +545,7 @@ mod tests {
 
     #[test]
     fn an_objects_highlight_is_no_hand_but_a_hand_on_it_and_a_look_alike_are() {
-        use crate::vision::endpoint::drawing::{HandShape, segment};
-        let hand = HandShape {
-            tip: PixelPoint::new(300.0, 250.0),
-            direction: (0.0, 1.0),
-            arm_length: 150.0,
-        };
+        let hand = reaching_hand();
         let on_hand = |x: f64, y: f64| hand.contains(x, y);
         // A ball under the fingertip, and a glossy one with a pale spot on its top.
         let touched = |x: f64, y: f64| (x - 300.0).hypot(y - 275.0) <= 25.0;

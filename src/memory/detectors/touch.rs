@@ -6,8 +6,8 @@
 //! the finger on the same axis, as wide as the hand's regions measured it there
 //! (`HandState::palm_half_width`); the object the solid of its shape and radius
 //! ([`object_gap`], measured by `situation::contact`, which says why the tip alone is not
-//! the hand). Two objects touch when their centres are nearer than the sum of their radii + `touch_margin`. A touch
-//! ends when that gap rises above the margin + `touch_hysteresis`, except that a hand's
+//! the hand). Two objects touch when their centres are nearer than the sum of their
+//! radii + `touch_margin`. A touch ends when that gap rises above the margin + `touch_hysteresis`, except that a hand's
 //! touch of an object does not end while the hand carries it: while the object is
 //! moving (an object does not move by itself, so one that moves while the hand touches
 //! it is carried or pushed by that hand) or the hand holds it (picked up, not yet put
