@@ -249,7 +249,7 @@ pub use collector::{LiveCollector, Look};
 mod collector {
     use super::{Coverage, CoverageBook, ViewParameters};
     use crate::calibration::solve::{
-        Detected, Search, StereoReport, calibrate_detected, find_corners, pixel_points,
+        Bounded, BoundedSearch, Detected, StereoReport, calibrate_detected, pixel_points,
     };
     use crate::calibration::{Board, CalibrationError};
     use crate::frame::{CameraId, Frame};
@@ -261,6 +261,9 @@ mod collector {
     pub enum Look {
         /// The board is not (whole) in this eye.
         NoBoard(CameraId),
+        /// The search in this eye was still running at its deadline (a board partly
+        /// out of view, most often), or earlier such searches still ran.
+        SearchGaveUp(CameraId),
         /// Both eyes show it, but a kept view is too like it.
         TooSimilar(ViewParameters),
         /// Both eyes show it and it adds coverage: kept.
@@ -275,7 +278,12 @@ mod collector {
         book: CoverageBook,
         kept: Vec<Detected>,
         pairs_seen: u64,
+        search: BoundedSearch,
     }
+
+    /// How long a look waits for one eye's corner search: a hundred times a whole
+    /// board's 2–3 ms, well under the second a board partly out of view can take.
+    pub const SEARCH_DEADLINE: std::time::Duration = std::time::Duration::from_millis(250);
 
     impl LiveCollector {
         /// A collector for `board` in images of `width` × `height` pixels.
@@ -287,6 +295,7 @@ mod collector {
                 book: CoverageBook::new(),
                 kept: Vec::new(),
                 pairs_seen: 0,
+                search: BoundedSearch::new(SEARCH_DEADLINE),
             }
         }
 
@@ -312,9 +321,10 @@ mod collector {
                         frame.camera, frame.width, frame.height, self.width, self.height
                     )));
                 }
-                match find_corners(&grey(frame)?, &self.board, Search::FastCheck)? {
-                    Some(c) => corners.push(c),
-                    None => return Ok(Look::NoBoard(frame.camera)),
+                match self.search.find(grey(frame)?, &self.board)? {
+                    Bounded::Found(c) => corners.push(c),
+                    Bounded::NoBoard => return Ok(Look::NoBoard(frame.camera)),
+                    Bounded::GaveUp => return Ok(Look::SearchGaveUp(frame.camera)),
                 }
             }
             let (Some(right_corners), Some(left_corners)) = (corners.pop(), corners.pop()) else {
@@ -517,7 +527,7 @@ mod tests {
 #[cfg(all(test, feature = "opencv"))]
 mod collector_tests {
     use super::*;
-    use crate::calibration::solve::{Search, find_corners, pixel_points};
+    use crate::calibration::solve::{Bounded, BoundedSearch, Search, find_corners, pixel_points};
     use crate::camera::synthetic::{Scenario, SyntheticConfig, SyntheticWorld};
     use crate::frame::CameraId;
     use crate::geometry::{Rig, RigConfig};
@@ -638,6 +648,87 @@ mod collector_tests {
         );
     }
 
+    /// Near the eyes and tilted towards them: part of the board is out of the left
+    /// eye's view, and OpenCV's full search spends about a second failing on it.
+    const PARTLY_OUT_OF_VIEW: ([f64; 3], [f64; 3]) = ([0.0, 0.12, 0.35], [35.0, 0.0, 0.0]);
+
+    #[test]
+    fn a_search_past_its_deadline_is_given_up_and_searches_at_once_are_bounded() {
+        let views = [PARTLY_OUT_OF_VIEW, ([0.0, 0.1, 0.1], [10.0, 0.0, 0.0])];
+        let scenario = scene(&views);
+        let mut w = world(&scenario);
+        let board = scenario.board.unwrap();
+        let partial = collector_grey(&w.render(0).unwrap().left.frame);
+        let whole = collector_grey(&w.render(1).unwrap().left.frame);
+
+        let impatient = BoundedSearch::new(std::time::Duration::ZERO);
+        for _ in 0..BoundedSearch::MAX_RUNNING {
+            let gave_up = impatient.find(partial.clone(), &board).unwrap();
+            assert!(matches!(gave_up, Bounded::GaveUp), "{gave_up:?}");
+        }
+        // Both left behind still search: a third is not started, even on a whole board.
+        assert_eq!(impatient.running(), BoundedSearch::MAX_RUNNING);
+        let refused = impatient.find(whole.clone(), &board).unwrap();
+        assert!(matches!(refused, Bounded::GaveUp), "{refused:?}");
+        let waited = std::time::Instant::now();
+        while impatient.running() > 0 {
+            assert!(
+                waited.elapsed().as_secs() < 60,
+                "the searches left behind never ended"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        eprintln!(
+            "the searches left behind ended {:?} later",
+            waited.elapsed()
+        );
+
+        let patient = BoundedSearch::new(std::time::Duration::from_secs(60));
+        assert!(matches!(patient.find(whole, &board).unwrap(), Bounded::Found(c) if c.len() == 54));
+        assert!(matches!(
+            patient.find(partial, &board).unwrap(),
+            Bounded::NoBoard
+        ));
+        assert_eq!(patient.running(), 0);
+    }
+
+    #[test]
+    fn a_board_partly_out_of_view_does_not_hold_up_the_views_after_it() {
+        let views = [PARTLY_OUT_OF_VIEW, ([0.0, 0.1, 0.1], [10.0, 0.0, 0.0])];
+        let scenario = scene(&views);
+        let mut w = world(&scenario);
+        let board = scenario.board.unwrap();
+        let mut collector = LiveCollector::new(board, 720, 480);
+
+        let partial = w.render(0).unwrap();
+        assert!(!wholly_in_view(
+            &w,
+            &board,
+            partial.state.board.as_ref().unwrap()
+        ));
+        let started = std::time::Instant::now();
+        let look = collector
+            .look(&partial.left.frame, &partial.right.frame)
+            .unwrap();
+        eprintln!("the partial view: {look:?} after {:?}", started.elapsed());
+        assert!(
+            matches!(
+                look,
+                Look::NoBoard(CameraId::Left) | Look::SearchGaveUp(CameraId::Left)
+            ),
+            "{look:?}"
+        );
+
+        let next = w.render(1).unwrap();
+        assert!(wholly_in_view(
+            &w,
+            &board,
+            next.state.board.as_ref().unwrap()
+        ));
+        let look = collector.look(&next.left.frame, &next.right.frame).unwrap();
+        assert!(matches!(look, Look::Kept(_)), "{look:?}");
+    }
+
     fn collector_grey(frame: &crate::frame::Frame) -> opencv::core::Mat {
         super::collector::grey(frame).unwrap()
     }
@@ -660,7 +751,8 @@ mod collector_tests {
             match (whole, &look) {
                 (true, Look::Kept(_)) => kept += 1,
                 // Two views of the sweep may be alike by ROS's measure.
-                (true, Look::TooSimilar(_)) | (false, Look::NoBoard(_)) => {}
+                (true, Look::TooSimilar(_)) | (false, Look::NoBoard(_) | Look::SearchGaveUp(_)) => {
+                }
                 (whole, look) => panic!("frame {k}: board wholly in view {whole}, {look:?}"),
             }
         }

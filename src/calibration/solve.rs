@@ -214,6 +214,86 @@ pub fn find_corners(
     Ok(Some(corners))
 }
 
+/// What a corner search that does not wait past its deadline gave.
+#[derive(Debug)]
+pub enum Bounded {
+    Found(Vector<Point2f>),
+    NoBoard,
+    /// Still searching at the deadline, or not started because earlier searches still
+    /// run: no answer for this image.
+    GaveUp,
+}
+
+/// OpenCV's corner search with a deadline, for live frames. A board partly out of
+/// view passes the fast check and then keeps the full search busy for about a second
+/// (4.7 s seen under load) trying groupings of its squares, where a whole board is
+/// found in 2–3 ms and an empty frame rejected in 6 ms. OpenCV cannot be interrupted,
+/// so a search past its deadline is left to finish on its own thread and its answer
+/// dropped; the caller goes on with later frames meanwhile.
+pub struct BoundedSearch {
+    deadline: std::time::Duration,
+    running: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl BoundedSearch {
+    /// Searches, counting those left behind, that may run at once: beyond it a frame
+    /// gets no search, so a board held partly out of view cannot take every core.
+    pub const MAX_RUNNING: usize = 2;
+
+    pub fn new(deadline: std::time::Duration) -> Self {
+        Self {
+            deadline,
+            running: std::sync::Arc::default(),
+        }
+    }
+
+    pub fn deadline(&self) -> std::time::Duration {
+        self.deadline
+    }
+
+    /// Searches running now, those given up on included.
+    pub fn running(&self) -> usize {
+        self.running.load(std::sync::atomic::Ordering::Acquire)
+    }
+
+    /// Searches `image` for `board` (`Search::FastCheck`), waiting at most the deadline.
+    pub fn find(&self, image: Mat, board: &Board) -> Result<Bounded, CalibrationError> {
+        use std::sync::atomic::Ordering;
+        let started = self
+            .running
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < Self::MAX_RUNNING).then_some(n + 1)
+            });
+        if started.is_err() {
+            return Ok(Bounded::GaveUp);
+        }
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        let running = std::sync::Arc::clone(&self.running);
+        let board = *board;
+        let spawned = std::thread::Builder::new()
+            .name("corner-search".into())
+            .spawn(move || {
+                let found = find_corners(&image, &board, Search::FastCheck);
+                running.fetch_sub(1, Ordering::AcqRel);
+                // The receiver is gone when the caller gave up: nobody needs the answer.
+                let _ = tx.send(found);
+            });
+        if let Err(e) = spawned {
+            self.running.fetch_sub(1, Ordering::AcqRel);
+            return Err(CalibrationError::Failed(format!(
+                "cannot start the corner search: {e}"
+            )));
+        }
+        match rx.recv_timeout(self.deadline) {
+            Ok(found) => Ok(found?.map_or(Bounded::NoBoard, Bounded::Found)),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(Bounded::GaveUp),
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => Err(CalibrationError::Failed(
+                "the corner search stopped without an answer".into(),
+            )),
+        }
+    }
+}
+
 /// Detects the board in every pair; the pairs whose corners are not found in either
 /// eye, or whose size differs from the first image's, are rejected.
 fn detect_all(

@@ -412,6 +412,9 @@ async fn collect(desk: Arc<Mutex<Desk>>, id: u64, live: LiveView) {
                     Look::Kept(_) => "kept".to_string(),
                     Look::TooSimilar(_) => "too_similar".to_string(),
                     Look::NoBoard(eye) => format!("no board in the {eye} eye"),
+                    Look::SearchGaveUp(eye) => format!(
+                        "the {eye} eye's corner search took too long (a board partly out of view?)"
+                    ),
                 });
                 session.coverage = coverage;
                 session.pairs_seen = pairs_seen;
