@@ -6,8 +6,13 @@
 //! through the calibration — objects within 1 cm, the tip within 2 cm — and through the
 //! ideal rig of `[rig]`, which shows how far off an uncalibrated pair is.
 //!
+//! Then the shipped event scenarios are played through the same lenses by `ripley
+//! simulate`, once with the calibration and once with the ideal rig, and scored
+//! against their scripted `[[expect]]`.
+//!
 //! Truth is the scene's geometry (the ball centres and the hand tip the scenario
-//! places), in the table frame; the calibration only ever sees the rendered boards.
+//! places, in the table frame) and the scenarios' scripts; the calibration only ever
+//! sees the rendered boards.
 
 #![cfg(feature = "opencv")]
 
@@ -24,7 +29,7 @@ use ripley::geometry::{Rig, RigConfig};
 use ripley::units::TablePoint;
 use std::path::Path;
 use std::process::Command;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 const OBJECT_TOLERANCE_M: f64 = 0.01;
 const HAND_TIP_TOLERANCE_M: f64 = 0.02;
@@ -127,14 +132,100 @@ fn worst(truths: &[TablePoint], sensed: &[TablePoint]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The calibration from the rendered boards, made once for the tests of this file.
+fn calibration_file() -> &'static Path {
+    static FILE: OnceLock<(tempfile::TempDir, std::path::PathBuf)> = OnceLock::new();
+    let (_dir, file) = FILE.get_or_init(|| {
+        let config = Config::load(Path::new("config/default.toml")).expect("shipped config");
+        let ideal = Rig::from_config(&config.rig).expect("default rig");
+        let dir = tempfile::tempdir().unwrap();
+        let file = calibrate(dir.path(), &ideal);
+        (dir, file)
+    });
+    file
+}
+
+/// `ripley simulate`'s score line of a run: precision and recall.
+fn simulated_score(scenario: &Path, config: &Path, events: &Path) -> (f64, f64) {
+    let printed = run_ok(
+        ripley()
+            .arg("simulate")
+            .arg("--scenario")
+            .arg(scenario)
+            .arg("--config")
+            .arg(config)
+            .arg("--events-out")
+            .arg(events)
+            .args(["--start", "2026-01-01T12:00:00Z"]),
+    );
+    let line = printed
+        .lines()
+        .find(|l| l.starts_with("events precision="))
+        .unwrap_or_else(|| panic!("no score line in\n{printed}"));
+    let value = |key: &str| -> f64 {
+        line.split_whitespace()
+            .find_map(|w| w.strip_prefix(key))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no {key} in {line:?}"))
+    };
+    for l in printed
+        .lines()
+        .filter(|l| l.starts_with("missed") || l.starts_with("spurious"))
+    {
+        eprintln!("  {l}");
+    }
+    (value("precision="), value("recall="))
+}
+
+#[test]
+fn calibrated_the_distorted_rig_scores_the_event_scenarios_where_the_ideal_rig_falls_short() {
+    let dir = tempfile::tempdir().unwrap();
+    let calibrated = dir.path().join("calibrated.toml");
+    std::fs::write(
+        &calibrated,
+        format!("[rig]\ncalibration = {:?}\n", calibration_file()),
+    )
+    .unwrap();
+    let ideal = dir.path().join("ideal.toml");
+    std::fs::write(&ideal, "").unwrap();
+    // The scenes whose events do not hang on where the view's edges fall (one-eye's
+    // do: the lenses move them).
+    let mut ideal_falls_short = Vec::new();
+    for name in ["touch", "near-miss", "occlusion", "pick-place", "demo"] {
+        let shipped = std::fs::read_to_string(format!("config/scenarios/{name}.toml")).unwrap();
+        let scenario = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&scenario, format!("{shipped}\n{LENS}")).unwrap();
+        let events = dir.path().join(format!("{name}.jsonl"));
+        eprintln!("{name}, calibrated:");
+        let (p, r) = simulated_score(&scenario, &calibrated, &events);
+        eprintln!("{name}, ideal [rig]:");
+        let (p_ideal, r_ideal) = simulated_score(&scenario, &ideal, &events);
+        eprintln!(
+            "{name}: calibrated precision={p:.3} recall={r:.3}; ideal [rig] precision={p_ideal:.3} recall={r_ideal:.3}"
+        );
+        // As on the ideal world: every scripted event, none else.
+        assert!(
+            p >= 0.999 && r >= 0.999,
+            "{name} through the calibration: precision {p:.3}, recall {r:.3}"
+        );
+        if p_ideal < 0.999 || r_ideal < 0.999 {
+            ideal_falls_short.push(name);
+        }
+    }
+    // Without the calibration the bent, turned eyes cost events (2026-12-24: touch,
+    // pick-place and demo).
+    assert!(
+        !ideal_falls_short.is_empty(),
+        "the ideal rig scored every scenario in full on the distorted world"
+    );
+}
+
 #[test]
 fn calibrated_from_rendered_boards_the_distorted_rig_keeps_the_depth_promises() {
     let config = Config::load(Path::new("config/default.toml")).expect("shipped config");
     let ideal = Rig::from_config(&config.rig).expect("default rig");
-    let dir = tempfile::tempdir().unwrap();
-    let file = calibrate(dir.path(), &ideal);
     let calibrated = configured_rig(&RigConfig {
-        calibration: Some(file),
+        calibration: Some(calibration_file().to_path_buf()),
         ..config.rig.clone()
     })
     .expect("the calibration loads");
