@@ -235,6 +235,21 @@ impl SequenceGaps {
         missed
     }
 
+    /// Notes a dequeued buffer's sequence number, good buffer or bad, then checks the
+    /// buffer (`check_buffer`): a bad frame is counted once, as bad, and not again as
+    /// lost by the driver when the next good one comes.
+    pub fn admit(
+        &mut self,
+        sequence: u32,
+        flags: u32,
+        bytesused: u32,
+        length: usize,
+        needed: usize,
+    ) -> Result<usize, FrameFault> {
+        self.note(sequence);
+        check_buffer(flags, bytesused, length, needed)
+    }
+
     /// Frames lost so far.
     pub fn dropped(&self) -> u64 {
         self.dropped
@@ -627,19 +642,24 @@ impl V4lCamera {
             .stream
             .as_mut()
             .ok_or_else(|| "the stream is closed".to_owned());
+        let gaps = &mut self.gaps;
         let result = match stream {
             Err(reason) => return Err(self.disconnected(reason)),
             Ok(stream) => catch_unwind(AssertUnwindSafe(|| {
                 CaptureStream::next(stream).map(|(bytes, meta)| {
-                    check_buffer(meta.flags.bits(), meta.bytesused, bytes.len(), needed).map(
-                        |used| Dequeued {
-                            bytes: bytes[..used].to_vec(),
-                            flags: meta.flags.bits(),
-                            sec: i64::from(meta.timestamp.sec),
-                            usec: i64::from(meta.timestamp.usec),
-                            sequence: meta.sequence,
-                        },
+                    gaps.admit(
+                        meta.sequence,
+                        meta.flags.bits(),
+                        meta.bytesused,
+                        bytes.len(),
+                        needed,
                     )
+                    .map(|used| Dequeued {
+                        bytes: bytes[..used].to_vec(),
+                        flags: meta.flags.bits(),
+                        sec: i64::from(meta.timestamp.sec),
+                        usec: i64::from(meta.timestamp.usec),
+                    })
                 })
             })),
         };
@@ -676,7 +696,6 @@ struct Dequeued {
     flags: u32,
     sec: i64,
     usec: i64,
-    sequence: u32,
 }
 
 impl CameraSource for V4lCamera {
@@ -712,7 +731,6 @@ impl CameraSource for V4lCamera {
         let camera = self.camera;
         let bad_frame = |fault: FrameFault| CameraError::BadFrame { camera, fault };
         let buffer = buffer.map_err(bad_frame)?;
-        self.gaps.note(buffer.sequence);
         let Negotiated {
             width,
             height,
@@ -964,6 +982,24 @@ mod tests {
         assert_eq!(gaps.note(0), 0);
         assert_eq!(gaps.note(0), 0);
         assert_eq!(gaps.dropped(), 2);
+    }
+
+    #[test]
+    fn a_bad_buffer_is_no_frame_lost_by_the_driver() {
+        let mut gaps = SequenceGaps::default();
+        let (needed, length) = (691_200, 691_200);
+        assert!(gaps.admit(4, 0, 691_200, length, needed).is_ok());
+        // Sequence 5 comes flagged by the driver, 6 short: bad frames, not lost ones.
+        assert_eq!(
+            gaps.admit(5, BufferFlags::ERROR.bits(), 691_200, length, needed),
+            Err(FrameFault::DriverFlagged)
+        );
+        assert!(gaps.admit(6, 0, 1_000, length, needed).is_err());
+        assert!(gaps.admit(7, 0, 691_200, length, needed).is_ok());
+        assert_eq!(gaps.dropped(), 0);
+        // 8 never came: that one the driver lost.
+        assert!(gaps.admit(9, 0, 691_200, length, needed).is_ok());
+        assert_eq!(gaps.dropped(), 1);
     }
 
     #[test]
