@@ -22,7 +22,6 @@ use crate::pipeline::pairing::PairTolerance;
 use crate::pipeline::stage_shell::StageError;
 use crate::shipped::{ModelsLocation, SearchPlaces, ShippedError, locate_models, locate_scenario};
 use crate::situation::model::SituationModel;
-use crate::units::Seconds;
 use crate::vision::colour_model::ColourClass;
 use crate::vision::model_bank::ModelBank;
 use crate::vision::stereo::{StereoError, StereoMatcher};
@@ -154,7 +153,7 @@ pub fn source_factory_with_head(
             let settings = &cameras.replay;
             let options = ReplayOptions {
                 speed: settings.speed,
-                pair_tolerance: Seconds(settings.pair_tolerance_ms / 1_000.0),
+                pair_tolerance: PairTolerance::from_millis(settings.pair_tolerance_ms),
             };
             let recording = settings.mcap.as_ref().unwrap_or(&settings.dir);
             let replay = match &settings.mcap {

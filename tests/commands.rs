@@ -380,7 +380,9 @@ fn offline_commands_do_what_the_table_says() {
         &cwd.join("rec"),
         ripley::camera::replay::ReplayOptions {
             speed: ripley::camera::replay::ReplaySpeed::Fast,
-            pair_tolerance: ripley::units::Seconds(0.02),
+            pair_tolerance: ripley::pipeline::pairing::PairTolerance::Fixed(
+                ripley::units::Seconds(0.02),
+            ),
         },
     )
     .expect("the recording replays");

@@ -142,7 +142,7 @@ fn camera_sources_hold_no_more_than_the_budget_counts() {
         dir.path(),
         ReplayOptions {
             speed: ReplaySpeed::Fast,
-            pair_tolerance: Seconds(0.02),
+            pair_tolerance: ripley::pipeline::pairing::PairTolerance::Fixed(Seconds(0.02)),
         },
     )
     .unwrap();

@@ -276,7 +276,7 @@ fn ripley_record_writes_mcap_that_the_python_reader_parses() {
 fn fast() -> ReplayOptions {
     ReplayOptions {
         speed: ReplaySpeed::Fast,
-        pair_tolerance: Seconds(0.02),
+        pair_tolerance: ripley::pipeline::pairing::PairTolerance::Fixed(Seconds(0.02)),
     }
 }
 

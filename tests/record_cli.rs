@@ -76,7 +76,7 @@ fn record_copies_a_replay_for_the_asked_seconds_in_jpeg() {
         &out,
         ReplayOptions {
             speed: ReplaySpeed::Fast,
-            pair_tolerance: Seconds(0.02),
+            pair_tolerance: ripley::pipeline::pairing::PairTolerance::Fixed(Seconds(0.02)),
         },
     )
     .unwrap();

@@ -345,7 +345,8 @@ pub struct ReplaySettings {
     pub right_topic: Option<String>,
     /// `recorded` (the captured pace) or `fast` (as fast as frames decode).
     pub speed: ReplaySpeed,
-    /// Left and right frames at most this far apart in capture time pair, milliseconds.
+    /// Left and right frames at most this far apart in capture time pair,
+    /// milliseconds; 0 derives it from the recording's frame period.
     pub pair_tolerance_ms: f64,
 }
 
@@ -357,8 +358,8 @@ impl Default for ReplaySettings {
             left_topic: None,
             right_topic: None,
             speed: ReplaySpeed::Recorded,
-            // A third of a frame period at 15 fps: a frame's partner, never its neighbour's.
-            pair_tolerance_ms: 20.0,
+            // Derived: two free-running webcams' frames are up to half a period apart.
+            pair_tolerance_ms: 0.0,
         }
     }
 }
@@ -419,11 +420,11 @@ impl CameraConfig {
                     }
                 }
                 let tolerance = replay.pair_tolerance_ms;
-                if !(tolerance > 0.0 && tolerance <= MAX_PAIR_TOLERANCE_MS) {
+                if !(0.0..=MAX_PAIR_TOLERANCE_MS).contains(&tolerance) {
                     return Err(invalid(
                         "cameras.replay.pair_tolerance_ms",
                         format!(
-                            "must be above 0 and at most {MAX_PAIR_TOLERANCE_MS}, found {tolerance}"
+                            "must be 0 (derived from the recording's frame period) to {MAX_PAIR_TOLERANCE_MS}, found {tolerance}"
                         ),
                     ));
                 }
@@ -646,7 +647,7 @@ mod tests {
         );
         assert!(problem("source = \"replay\"").starts_with("cameras.replay.dir: is empty"));
         assert!(
-            problem("source = \"replay\"\n[replay]\ndir = \"r\"\npair_tolerance_ms = 0")
+            problem("source = \"replay\"\n[replay]\ndir = \"r\"\npair_tolerance_ms = -5")
                 .starts_with("cameras.replay.pair_tolerance_ms")
         );
         assert_eq!(

@@ -673,7 +673,7 @@ mod tests {
             source_dir.path(),
             ReplayOptions {
                 speed: ReplaySpeed::Fast,
-                pair_tolerance: Seconds(0.02),
+                pair_tolerance: crate::pipeline::pairing::PairTolerance::Fixed(Seconds(0.02)),
             },
         )
         .unwrap();
@@ -699,7 +699,7 @@ mod tests {
             &out_dir,
             ReplayOptions {
                 speed: ReplaySpeed::Fast,
-                pair_tolerance: Seconds(0.02),
+                pair_tolerance: crate::pipeline::pairing::PairTolerance::Fixed(Seconds(0.02)),
             },
         )
         .unwrap();

@@ -4,7 +4,8 @@
 //! capture times (session time 0 at the earliest image stamp of the eyes' topics).
 //!
 //! Left and right frames are paired by capture time within a tolerance
-//! ([`pair_by_time`]); frames without a partner are left out. A frame whose file is
+//! ([`pair_by_time`]), by default half the recording's own frame period plus a margin,
+//! as live pairing does; frames without a partner are left out. A frame whose file is
 //! missing or does not decode (or has the wrong size) is skipped and counted, as is an
 //! index line that does not parse (the last line of a cut-off recording): a damaged
 //! recording plays what it has.
@@ -18,6 +19,7 @@ use super::record::{INDEX_FILE, INDEX_HEADER, MANIFEST_FILE, RecordingManifest};
 use super::{CameraError, CameraSource};
 use crate::frame::{CameraId, Frame, SessionTime};
 use crate::geometry::RigConfig;
+use crate::pipeline::pairing::{PairTolerance, recorded_tolerance};
 use crate::units::Seconds;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -211,8 +213,9 @@ pub struct ReplayStats {
 pub struct ReplayOptions {
     /// Recorded pace or as fast as possible.
     pub speed: ReplaySpeed,
-    /// The largest capture-time gap between a left and a right frame that pair.
-    pub pair_tolerance: Seconds,
+    /// The largest capture-time gap between a left and a right frame that pair: fixed,
+    /// or derived from the recording's own frame period.
+    pub pair_tolerance: PairTolerance,
 }
 
 /// Where a frame's image is.
@@ -324,7 +327,9 @@ impl Replay {
         let times = |entries: &[IndexEntry]| -> Vec<SessionTime> {
             entries.iter().map(|e| e.captured_at).collect()
         };
-        let pairing = pair_by_time(&times(&left), &times(&right), options.pair_tolerance);
+        let (left_times, right_times) = (times(&left), times(&right));
+        let tolerance = recorded_tolerance(options.pair_tolerance, &left_times, &right_times);
+        let pairing = pair_by_time(&left_times, &right_times, tolerance);
         let frame = |dir: &Path, entry: &IndexEntry| PairedFrame {
             captured_at: entry.captured_at,
             origin: FrameOrigin::File(dir.join(&entry.file)),
@@ -376,14 +381,15 @@ impl Replay {
                 .collect()
         };
         let (left_times, right_times) = (times(&left), times(&right));
-        let pairing = pair_by_time(&left_times, &right_times, options.pair_tolerance);
+        let tolerance = recorded_tolerance(options.pair_tolerance, &left_times, &right_times);
+        let pairing = pair_by_time(&left_times, &right_times, tolerance);
         if pairing.pairs.is_empty() {
             return Err(ReplayError::NoPairs {
                 path: path.to_path_buf(),
                 topics: images.topics.join(" and "),
                 left: left.len(),
                 right: right.len(),
-                tolerance_ms: options.pair_tolerance.0 * 1_000.0,
+                tolerance_ms: tolerance.0 * 1_000.0,
             });
         }
         let mut left_slots: Vec<Option<ImageMessage>> = left.into_iter().map(Some).collect();
@@ -870,6 +876,16 @@ mod tests {
     }
 
     fn record(dir: &Path, format: FrameImageFormat, frames: usize) -> Vec<Frame> {
+        record_with_right_late(dir, format, frames, 0.004)
+    }
+
+    /// A recording at 15 fps whose right eye captures `late_s` after the left.
+    fn record_with_right_late(
+        dir: &Path,
+        format: FrameImageFormat,
+        frames: usize,
+        late_s: f64,
+    ) -> Vec<Frame> {
         let options = RecordOptions {
             image_format: format,
             ..RecordOptions::default()
@@ -885,7 +901,7 @@ mod tests {
         let mut written = Vec::new();
         for seq in 0..frames as u64 {
             let t = seq as f64 / 15.0;
-            for (camera, jitter) in [(CameraId::Left, 0.0), (CameraId::Right, 0.004)] {
+            for (camera, jitter) in [(CameraId::Left, 0.0), (CameraId::Right, late_s)] {
                 let f = frame(camera, seq, t + jitter);
                 recorder.write(&f).unwrap();
                 written.push(f);
@@ -898,12 +914,33 @@ mod tests {
     fn fast() -> ReplayOptions {
         ReplayOptions {
             speed: ReplaySpeed::Fast,
-            pair_tolerance: TOLERANCE,
+            pair_tolerance: PairTolerance::Fixed(TOLERANCE),
         }
     }
 
     fn drain(source: &mut ReplaySource) -> Vec<Frame> {
         std::iter::from_fn(|| source.next_frame().unwrap()).collect()
+    }
+
+    #[test]
+    fn a_recording_of_free_running_eyes_pairs_within_half_its_own_frame_period() {
+        // The right eye 30 ms late at 15 fps: nearly half a period, as two webcams
+        // out of phase are; a fixed 20 ms pairs none of it.
+        let dir = tempfile::tempdir().unwrap();
+        record_with_right_late(dir.path(), FrameImageFormat::Png, 6, 0.030);
+        let open = |pair_tolerance| {
+            let options = ReplayOptions {
+                speed: ReplaySpeed::Fast,
+                pair_tolerance,
+            };
+            let (mut left, _) = Replay::open(dir.path(), options)?.sources();
+            Ok::<_, ReplayError>(drain(&mut left).len())
+        };
+        assert_eq!(open(PairTolerance::Derived).unwrap(), 6);
+        assert!(matches!(
+            open(PairTolerance::Fixed(TOLERANCE)),
+            Ok(0) | Err(ReplayError::NoPairs { .. })
+        ));
     }
 
     #[test]
@@ -1053,7 +1090,7 @@ mod tests {
         record(dir.path(), FrameImageFormat::Png, 4); // 0 .. 0.2 s
         let options = ReplayOptions {
             speed: ReplaySpeed::Recorded,
-            pair_tolerance: TOLERANCE,
+            pair_tolerance: PairTolerance::Fixed(TOLERANCE),
         };
         let (mut left, _) = Replay::open(dir.path(), options).unwrap().sources();
         let start = Instant::now();

@@ -61,6 +61,37 @@ impl PairTolerance {
     }
 }
 
+/// An eye's frame period in a whole recording: the median spacing of its capture
+/// stamps (a dropped frame's double spacing does not move a median); `None` with
+/// fewer than two distinct stamps.
+pub fn recorded_period(times: &[SessionTime]) -> Option<Seconds> {
+    let mut sorted: Vec<f64> = times.iter().map(|t| t.0).collect();
+    sorted.sort_by(f64::total_cmp);
+    let mut spacings: Vec<f64> = sorted
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|s| *s > 0.0)
+        .collect();
+    spacings.sort_by(f64::total_cmp);
+    spacings.get(spacings.len() / 2).map(|s| Seconds(*s))
+}
+
+/// The tolerance for pairing two recorded eyes: as `tolerance` says for the slower
+/// eye's recorded period ([`ASSUMED_FRAME_PERIOD`] when neither has one).
+pub fn recorded_tolerance(
+    tolerance: PairTolerance,
+    left: &[SessionTime],
+    right: &[SessionTime],
+) -> Seconds {
+    let period = [recorded_period(left), recorded_period(right)]
+        .into_iter()
+        .flatten()
+        .map(|p| p.0)
+        .reduce(f64::max)
+        .map_or(ASSUMED_FRAME_PERIOD, Seconds);
+    tolerance.for_period(period)
+}
+
 /// A left and a right item taken as one stereo moment.
 #[derive(Debug, PartialEq)]
 pub struct Pair<T> {
@@ -728,5 +759,35 @@ mod tests {
         );
         let derived = PairTolerance::Derived.for_period(period).0;
         assert!((derived - (1.0 / 30.0 + 0.005)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_recordings_period_is_its_median_spacing_and_the_tolerance_the_slower_eyes() {
+        let stamps = |ts: &[f64]| ts.iter().map(|&t| SessionTime(t)).collect::<Vec<_>>();
+        // 15 fps with a frame lost (one double spacing) and a repeated stamp.
+        let left = stamps(&[
+            0.0,
+            1.0 / 15.0,
+            3.0 / 15.0,
+            3.0 / 15.0,
+            4.0 / 15.0,
+            5.0 / 15.0,
+        ]);
+        let right = stamps(&[0.01, 0.11, 0.21, 0.31]);
+        let period = recorded_period(&left).unwrap();
+        assert!((period.0 - 1.0 / 15.0).abs() < 1e-9, "{period:?}");
+        assert!(recorded_period(&stamps(&[0.5])).is_none());
+        let derived = recorded_tolerance(PairTolerance::Derived, &left, &right);
+        assert!(
+            (derived.0 - (0.05 + PAIR_MARGIN.0)).abs() < 1e-9,
+            "{derived:?}"
+        );
+        let fixed = recorded_tolerance(PairTolerance::Fixed(Seconds(0.02)), &left, &right);
+        assert_eq!(fixed, Seconds(0.02));
+        let none = recorded_tolerance(PairTolerance::Derived, &[], &[]);
+        assert_eq!(
+            none,
+            PairTolerance::Derived.for_period(ASSUMED_FRAME_PERIOD)
+        );
     }
 }
