@@ -7,7 +7,7 @@
 use ractor::Actor;
 use ripley::camera::FrameFault;
 use ripley::camera::convert::ConvertError;
-use ripley::camera::{CameraError, CameraSource};
+use ripley::camera::{CameraError, CameraSource, ControlReading, SourceStatus};
 use ripley::frame::{CameraId, Frame, SessionTime};
 use ripley::pipeline::camera_actor::{CameraActor, SourceFactory};
 use ripley::pipeline::flow::Tagged;
@@ -275,6 +275,26 @@ struct Scripted {
     seq: u64,
     good_until: Option<Instant>,
     failed_at: Arc<Mutex<Vec<Instant>>>,
+    /// Which opening of the camera this is, from 0.
+    opening: usize,
+}
+
+/// What a scripted camera's device reads back after its `opening`-th opening: the
+/// exposure settles 2 below the asked 150 more with each opening; the white balance
+/// does not say.
+fn controls_read_back(opening: usize) -> Vec<ControlReading> {
+    vec![
+        ControlReading {
+            name: "exposure_absolute".into(),
+            asked: 150,
+            read_back: Some(150 - 2 * opening as i64),
+        },
+        ControlReading {
+            name: "white_balance_temperature_auto".into(),
+            asked: 0,
+            read_back: None,
+        },
+    ]
 }
 
 impl Scripted {
@@ -303,6 +323,14 @@ impl CameraSource for Scripted {
     }
     fn describe(&self) -> String {
         "scripted test camera".into()
+    }
+    fn status(&self) -> SourceStatus {
+        SourceStatus {
+            frame_interval: None,
+            // One frame in five lost by the "driver", counted from this opening.
+            driver_drops: self.seq / 5,
+            controls: controls_read_back(self.opening),
+        }
     }
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
         if let Some(until) = self.good_until {
@@ -358,8 +386,9 @@ impl ScriptedCamera {
         );
         Arc::new(move |_| {
             let mut opened = opens.lock().unwrap();
+            let opening = opened.len();
             let script = scripts
-                .get(opened.len())
+                .get(opening)
                 .or(scripts.last())
                 .cloned()
                 .unwrap_or_default();
@@ -369,6 +398,7 @@ impl ScriptedCamera {
                 seq: 0,
                 good_until: None,
                 failed_at: Arc::clone(&fails),
+                opening,
             }) as Box<dyn CameraSource>)
         })
     }
@@ -424,6 +454,49 @@ async fn bad_frames_between_good_ones_are_skipped_without_a_reopen() {
     assert_eq!(eyes[1].bad_frames, 0);
     sup.send_message(SupervisorMsg::StopAll).unwrap();
     sup.stop(None);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn what_the_device_reads_back_and_drops_is_reported_over_its_reopenings() {
+    // 20 good frames, unplugged, then good frames for ever on the second opening.
+    let mut first = vec![Step::Good; 20];
+    first.push(Step::Unplugged);
+    let camera = ScriptedCamera::new(vec![first, vec![Step::Good]]);
+    let figures = Arc::new(CaptureFigures::default());
+    let (seen, _status, sup) = supervise_camera(
+        camera.factory(),
+        None,
+        RestartPolicy::default(),
+        Arc::clone(&figures),
+    )
+    .await;
+    let reopened_and_flowing = || {
+        camera.opened_at.lock().unwrap().len() >= 2 && seen.load(Ordering::SeqCst) >= 40
+    };
+    assert!(
+        wait_until(reopened_and_flowing).await,
+        "{} openings, {} frames",
+        camera.opened_at.lock().unwrap().len(),
+        seen.load(Ordering::SeqCst)
+    );
+    let eyes = figures.eyes();
+    sup.send_message(SupervisorMsg::StopAll).unwrap();
+    sup.stop(None);
+    // The second opening's readings, not the first's.
+    assert_eq!(eyes[0].controls, controls_read_back(1));
+    assert!(eyes[1].controls.is_empty());
+    // The first opening's 4 drops are kept when the second starts counting from 0.
+    assert!(eyes[0].driver_drops >= 4 + 4, "{eyes:?}");
+    // As `/v1/health` gives them.
+    let health = serde_json::to_value(&eyes[0]).unwrap();
+    assert_eq!(
+        health["controls"],
+        serde_json::json!([
+            {"name": "exposure_absolute", "asked": 150, "read_back": 148},
+            {"name": "white_balance_temperature_auto", "asked": 0, "read_back": null}
+        ]),
+        "{health}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
