@@ -319,6 +319,49 @@ mod with_opencv {
         assert_eq!(value(&summary(&stdout), "pairs"), 5.0, "{stdout}");
     }
 
+    #[test]
+    fn a_pair_whose_board_moved_between_the_eyes_and_a_pair_of_another_size_are_rejected() {
+        let Some(data) = real_pairs("calibration::a_pair_whose_board_moved") else {
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let (left, right) = (dir.path().join("l"), dir.path().join("r"));
+        for (eye, folder) in [("left", &left), ("right", &right)] {
+            std::fs::create_dir(folder).unwrap();
+            for n in ["01", "02", "03", "04", "05", "06", "07"] {
+                let name = format!("{eye}{n}.jpg");
+                std::fs::copy(data.join(eye).join(&name), folder.join(&name)).unwrap();
+            }
+            // Pair 98: the board in both eyes, but the images at half size.
+            let half = image::open(data.join(eye).join(format!("{eye}08.jpg")))
+                .unwrap()
+                .resize_exact(320, 240, image::imageops::FilterType::Triangle);
+            half.save(folder.join(format!("{eye}98.png"))).unwrap();
+        }
+        // Pair 09: the right eye's image is pair 11's: the board moved between the
+        // exposures, its corners are found in both eyes, and the pair cannot agree.
+        std::fs::copy(data.join("left/left09.jpg"), left.join("left09.jpg")).unwrap();
+        std::fs::copy(data.join("right/right11.jpg"), right.join("right09.jpg")).unwrap();
+        let stdout = run_ok(&mut calibrate(
+            &left,
+            &right,
+            "25",
+            &dir.path().join("c.toml"),
+        ));
+        assert!(
+            stdout.contains(
+                "rejected left98.png|right98.png: the left image is 320×240, unlike the first view's"
+            ),
+            "{stdout}"
+        );
+        let outlier = stdout
+            .lines()
+            .find(|l| l.starts_with("rejected left09.jpg|right09.jpg: reprojection RMS "))
+            .unwrap_or_else(|| panic!("pair 09 not rejected as an outlier:\n{stdout}"));
+        assert!(outlier.contains("px is an outlier (limit "), "{outlier}");
+        assert_eq!(value(&summary(&stdout), "pairs"), 7.0, "{stdout}");
+    }
+
     /// A calibration of a known ideal pair (no distortion), as the table test's rig.
     fn known_calibration(
         k: &Matrix3<f64>,
