@@ -138,7 +138,7 @@ mod with_opencv {
     use std::path::{Path, PathBuf};
     use std::process::{Command, Output};
 
-    const INSTALL_HINT: &str = "pip install numpy opencv-python-headless";
+    const INSTALL_HINT: &str = "pip install numpy opencv-python-headless pyyaml";
     const DATA: &str = "data/opencv-stereo-chessboard";
 
     fn calibrate(left: &Path, right: &Path, square_mm: &str, out: &Path) -> Command {
@@ -195,7 +195,7 @@ mod with_opencv {
 
     fn real_pairs(test: &str) -> Option<PathBuf> {
         let data = require_shared(test, DATA)?;
-        if !require_python_modules(test, &["numpy", "cv2"], INSTALL_HINT) {
+        if !require_python_modules(test, &["numpy", "cv2", "yaml"], INSTALL_HINT) {
             return None;
         }
         Some(data)
@@ -273,16 +273,48 @@ mod with_opencv {
             stdout.lines().filter(|l| l.starts_with("view ")).count(),
             13
         );
-        // Each eye's camera_info, with this calibration's numbers.
+        // Each eye's camera_info, read as ROS reads it, with this calibration's numbers.
         for (eye, mine) in [("left", &ours.left), ("right", &ours.right)] {
-            let yaml =
-                std::fs::read_to_string(dir.path().join(format!("stereo.{eye}.yaml"))).unwrap();
-            assert!(yaml.contains(&format!("camera_name: {eye}")), "{yaml}");
-            assert!(yaml.contains("distortion_model: plumb_bob"), "{yaml}");
-            assert!(
-                yaml.contains(&format!("data: [{:?}, 0.0, {:?},", mine.fx, mine.cx)),
-                "{yaml}"
+            let info: Value = serde_json::from_str(&run_ok(
+                Command::new("python3")
+                    .arg(
+                        Path::new(env!("CARGO_MANIFEST_DIR"))
+                            .join("tests/calibration/camera_info_read.py"),
+                    )
+                    .arg(dir.path().join(format!("stereo.{eye}.yaml"))),
+            ))
+            .expect("the reader prints JSON");
+            assert_eq!(info["name"], eye);
+            assert_eq!(info["model"], "plumb_bob");
+            assert_eq!(
+                (info["width"].as_u64(), info["height"].as_u64()),
+                (Some(640), Some(480))
             );
+            let flat = |key: &str| -> Vec<f64> {
+                info[key]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect()
+            };
+            let k = mine.camera_matrix();
+            let want: Vec<(&str, Vec<f64>)> = vec![
+                ("K", k.transpose().iter().copied().collect()),
+                ("D", mine.distortion.to_vec()),
+                ("R", mine.rectification.iter().flatten().copied().collect()),
+                ("P", mine.projection.iter().flatten().copied().collect()),
+            ];
+            for (key, want) in want {
+                let got = flat(key);
+                assert_eq!(got.len(), want.len(), "{eye} {key}: {got:?}");
+                for (g, w) in got.iter().zip(&want) {
+                    assert!(
+                        (g - w).abs() <= 1e-9 * w.abs().max(1.0),
+                        "{eye} {key}: {got:?} vs {want:?}"
+                    );
+                }
+            }
         }
     }
 

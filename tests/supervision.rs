@@ -470,9 +470,8 @@ async fn what_the_device_reads_back_and_drops_is_reported_over_its_reopenings() 
         Arc::clone(&figures),
     )
     .await;
-    let reopened_and_flowing = || {
-        camera.opened_at.lock().unwrap().len() >= 2 && seen.load(Ordering::SeqCst) >= 40
-    };
+    let reopened_and_flowing =
+        || camera.opened_at.lock().unwrap().len() >= 2 && seen.load(Ordering::SeqCst) >= 40;
     assert!(
         wait_until(reopened_and_flowing).await,
         "{} openings, {} frames",
