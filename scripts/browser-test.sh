@@ -2,7 +2,8 @@
 # The dashboard in a real browser (tests/browser/dashboard.test.mjs): starts `ripley
 # serve` on the demo scenario (scripts/serve-under-test.sh), drives Debian's Chromium at
 # it with playwright-core — camera frames, the top view, a touch on the timeline, the
-# question box, the train panel — and saves a screenshot.
+# question box, the rig line and the calibrate panel, the train panel — and saves a
+# screenshot.
 #
 # Needs: chromium (Debian's: apt-get install -y chromium), node + npm, curl.
 # Env: CHROMIUM (/usr/bin/chromium), SCREENSHOT (docs/dashboard.png), CARGO_TARGET_DIR.

@@ -23,9 +23,12 @@ const ANSWER_TIMEOUT_MS = 15_000;
 let browser, page, profile;
 
 // Chromium logs every 404 as a console error, and a camera answers 404 until its first
-// frame. Script errors still count.
-function expectedNetworkNotice(text) {
-  return /^Failed to load resource: the server responded with a status of 404/.test(text);
+// frame; a build without the opencv feature answers live calibration's POSTs 501, as
+// designed. Script errors still count.
+function expectedNetworkNotice(message) {
+  const text = message.text();
+  if (/^Failed to load resource: the server responded with a status of 404/.test(text)) return true;
+  return /status of 501/.test(text) && /\/v1\/calibration\/live$/.test(message.location().url ?? "");
 }
 const consoleErrors = [];
 
@@ -44,7 +47,7 @@ before(async () => {
   });
   page = browser.pages()[0] ?? await browser.newPage();
   page.on("console", (m) => {
-    if (m.type() === "error" && !expectedNetworkNotice(m.text())) consoleErrors.push(m.text());
+    if (m.type() === "error" && !expectedNetworkNotice(m)) consoleErrors.push(m.text());
   });
   page.on("pageerror", (e) => consoleErrors.push(String(e)));
   await page.goto(`${BASE}/`, { waitUntil: "load" });
@@ -126,6 +129,37 @@ test("the page logs no errors, and a screenshot is saved", async () => {
   await page.waitForTimeout(2 * 1000);
   mkdirSync(dirname(SCREENSHOT), { recursive: true });
   await page.screenshot({ path: SCREENSHOT, fullPage: true });
+});
+
+test("the rig line and the calibrate panel say what this build has", async () => {
+  await page.waitForFunction(() => document.querySelector("#rig-origin").textContent !== "–",
+    null, { timeout: ANSWER_TIMEOUT_MS });
+  // serve-under-test.sh runs the shipped config: no calibration file.
+  assert.equal(await page.textContent("#rig-origin"), "ideal rig from [rig]");
+  const live = await (await fetch(`${BASE}/v1/calibration/live`)).json();
+  await page.waitForFunction((want) => document.querySelector("#calibrate-panel").dataset.available === want,
+    String(live.available), { timeout: ANSWER_TIMEOUT_MS });
+  if (!live.available) {
+    // The panel says how to get live calibration, and start gets the server's 501 saying so.
+    const says = /^live calibration needs the opencv feature, .*cargo build --features opencv$/;
+    assert.match(await page.textContent("#calibrate-result"), says);
+    await page.evaluate(() => { document.querySelector("#calibrate-result").textContent = ""; });
+    await page.click("#calibrate-start");
+    await page.waitForFunction(() => document.querySelector("#calibrate-result").textContent !== "",
+      null, { timeout: ANSWER_TIMEOUT_MS });
+    assert.equal(await page.getAttribute("#calibrate-result", "data-state"), "error");
+    assert.match(await page.textContent("#calibrate-result"), says);
+  } else {
+    // Start collecting (the demo shows no board), see the bars, stop.
+    await page.click("#calibrate-start");
+    await page.waitForFunction(() => document.querySelector("#calibrate-panel").dataset.state === "collecting",
+      null, { timeout: ANSWER_TIMEOUT_MS });
+    assert.equal(await page.$$eval("#calibrate-coverage tr", (rows) => rows.length), 4);
+    await page.click("#calibrate-stop");
+    await page.waitForFunction(() => document.querySelector("#calibrate-panel").dataset.state === "stopped",
+      null, { timeout: ANSWER_TIMEOUT_MS });
+  }
+  assert.deepEqual(consoleErrors, []);
 });
 
 // Last, because it swaps a live model: the objects model of the right eye, so the
