@@ -71,6 +71,13 @@ pub struct EventsConfig {
     pub confirm_frames: u32,
     /// Frames over which velocities are averaged into the smoothed speed.
     pub speed_window_frames: u32,
+    /// A moving hand's brief halt: its smoothed speed dips to under this share of its
+    /// fastest in the `halt_window_s` before (0 turns the rule off)...
+    pub halt_ratio: f64,
+    /// ...and under this speed, metres a second, and rises again.
+    pub halt_speed: f64,
+    /// The seconds before a dip whose fastest speed it is compared with.
+    pub halt_window_s: f64,
 }
 
 impl Default for EventsConfig {
@@ -89,6 +96,9 @@ impl Default for EventsConfig {
             pointing_min_height_m: 0.025,
             confirm_frames: 2,
             speed_window_frames: 1,
+            halt_ratio: 0.3,
+            halt_speed: 0.1,
+            halt_window_s: 0.5,
         }
     }
 }
@@ -137,10 +147,18 @@ impl EventsConfig {
             ("rest_height_m", self.rest_height_m),
             ("pointing_dwell_s", self.pointing_dwell_s),
             ("pointing_min_height_m", self.pointing_min_height_m),
+            ("halt_speed", self.halt_speed),
+            ("halt_window_s", self.halt_window_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return bad(key, format!("must be a finite number ≥ 0, got {value}"));
             }
+        }
+        if !(0.0..=1.0).contains(&self.halt_ratio) {
+            return bad(
+                "halt_ratio",
+                format!("must be 0 to 1, got {}", self.halt_ratio),
+            );
         }
         if self.still_speed > self.moving_speed {
             return bad(

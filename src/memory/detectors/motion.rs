@@ -12,6 +12,15 @@
 //! 0.3 m/s is measured under 0.08 m/s some 4 frames later and under 0.03 m/s some 7
 //! frames later, when the halt was long over.
 //!
+//! The same lag hides a hand's brief halt (a tap, a touch and away): halted for a frame
+//! or three, it is measured slowing from 0.4 m/s to 0.05 m/s and speeding up again,
+//! never under `still_speed`. So a moving hand also stops at a dip of its smoothed
+//! speed (`is_halt`): the speed fell into the dip frame and rises (or holds) after it,
+//! and lies under `halt_speed` and under `halt_ratio` of the fastest of the
+//! `halt_window_s` before. The stop is dated to the dip frame; the start after it
+//! follows the usual rule. Objects are not watched so: the model's object velocities
+//! dip without a halt wherever a hand's passing cuts a silhouette.
+//!
 //! A thing that is already moving when it enters the model (a hand reaching in over the
 //! image border) started moving, as far as the eyes can tell, when it was first seen:
 //! its started_moving is dated to its `first_seen`, as its appeared is, not to the frame
@@ -53,6 +62,63 @@ struct Kinematics {
     /// The first frame of the current run at or below `moving_speed`: where a stop
     /// that this run confirms began.
     left_moving: Option<SessionTime>,
+    /// For a hand: its recent speeds, for the halt rule.
+    halts: Option<HaltWatch>,
+}
+
+/// A hand's recent smoothed speeds, oldest first, and what its last frame measured.
+#[derive(Debug, Default)]
+struct HaltWatch {
+    speeds: VecDeque<(SessionTime, f64)>,
+    last: Option<Measured>,
+}
+
+impl HaltWatch {
+    /// Takes this frame's speed; returns the frame before it, with what it measured,
+    /// when that frame was a halt.
+    fn take(
+        &mut self,
+        now: SessionTime,
+        measured: Measured,
+        cfg: &EventsConfig,
+    ) -> Option<(SessionTime, Measured)> {
+        let speed = measured.speed;
+        let last = self.last.replace(measured);
+        let n = self.speeds.len();
+        let halt = match (
+            n.checked_sub(2).and_then(|k| self.speeds.get(k)),
+            self.speeds.back(),
+        ) {
+            (Some(&(_, before)), Some(&(dip_t, dip))) => {
+                let peak = self
+                    .speeds
+                    .iter()
+                    .take(n - 1)
+                    .filter(|(t, _)| t.0 >= dip_t.0 - cfg.halt_window_s)
+                    .map(|(_, s)| *s)
+                    .fold(0.0, f64::max);
+                is_halt(peak, before, dip, speed, cfg).then_some(dip_t)
+            }
+            _ => None,
+        };
+        self.speeds.push_back((now, speed));
+        while self
+            .speeds
+            .front()
+            .is_some_and(|(t, _)| t.0 < now.0 - cfg.halt_window_s - 0.5)
+        {
+            self.speeds.pop_front();
+        }
+        halt.zip(last)
+    }
+}
+
+/// Whether a frame whose smoothed speed was `dip`, between frames at `before` and
+/// `after`, was a moving hand's brief halt: the speed fell into it and does not fall
+/// further after it, and it is under `halt_speed` and under `halt_ratio` of `peak`,
+/// the fastest of the `halt_window_s` before it.
+fn is_halt(peak: f64, before: f64, dip: f64, after: f64, cfg: &EventsConfig) -> bool {
+    dip <= before && after >= dip && dip < cfg.halt_speed && dip < cfg.halt_ratio * peak
 }
 
 /// The movement detector.
@@ -83,6 +149,7 @@ impl MotionDetector {
             }
             let kin = self.things.entry(key).or_insert_with(|| Kinematics {
                 entering: Some(first_seen),
+                halts: matches!(key, ThingKey::Hand(_)).then(HaltWatch::default),
                 ..Kinematics::default()
             });
             kin.push(velocity, cfg.speed_window_frames);
@@ -161,6 +228,18 @@ impl Kinematics {
             };
             drafts.push(kind, t, m.subject, None, evidence, Vec::new())
         };
+        let halt = self
+            .halts
+            .as_mut()
+            .and_then(|w| w.take(now, measured(), cfg));
+        if let Some((dip, m)) = halt.filter(|_| self.moving.is_active()) {
+            self.moving.reset();
+            self.entering = None;
+            self.left_moving = None;
+            // A start after the halt begins after it.
+            self.left_still = None;
+            emit(drafts, EventKind::StoppedMoving, m, dip);
+        }
         if speed <= cfg.moving_speed {
             self.entering = None;
             self.left_moving.get_or_insert(now);

@@ -1140,6 +1140,57 @@ fn a_stop_read_through_a_lagging_velocity_is_dated_to_where_its_fall_began() {
     assert_time(stopped[0], 13, 17);
 }
 
+/// The movement events of a hand, and of a ball, whose model velocities are `speeds`
+/// (m/s, one a frame), with the shipped thresholds: (kind, frame) each, in order.
+fn movements_at(speeds: &[f64]) -> [Vec<(EventKind, u32)>; 2] {
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let (mut hand_moves, mut ball_moves) = (Vec::new(), Vec::new());
+    for (frame, &speed) in (0u32..).zip(speeds) {
+        let mut h = hand(1, [0.0, 0.2, 0.15], DOWNWARDS);
+        h.velocity = [-speed, 0.0, 0.0];
+        h.last_seen = SessionTime(frame_t(frame));
+        let mut b = ball(2, [0.2, 0.0, BALL_RADIUS]);
+        b.velocity = [speed, 0.0, 0.0];
+        b.last_seen = SessionTime(frame_t(frame));
+        for d in observe_at(&mut detector, frame, vec![b], vec![h]) {
+            if matches!(d.kind, EventKind::StartedMoving | EventKind::StoppedMoving) {
+                let at = (d.kind, (d.t.0 / DT).round() as u32);
+                match d.subject.kind {
+                    crate::memory::event::ThingKind::Hand => hand_moves.push(at),
+                    _ => ball_moves.push(at),
+                }
+            }
+        }
+    }
+    [hand_moves, ball_moves]
+}
+
+#[test]
+fn a_hand_halting_for_a_frame_at_a_tap_stops_and_starts_again() {
+    use EventKind::{StartedMoving, StoppedMoving};
+    // Reaching at 0.4 m/s, halted on the object at frame 6 for a frame, and away again:
+    // the filtered speed never falls under still_speed (0.03), but dips to 0.04, under
+    // halt_speed (0.1) and under halt_ratio (0.3) of the 0.4 before it.
+    let tap = [
+        0.0, 0.0, 0.4, 0.4, 0.4, 0.25, 0.04, 0.22, 0.4, 0.4, 0.4, 0.4,
+    ];
+    let [hand_moves, ball_moves] = movements_at(&tap);
+    assert_eq!(
+        hand_moves,
+        vec![(StartedMoving, 2), (StoppedMoving, 6), (StartedMoving, 7)]
+    );
+    // An object's velocity is not read so: the model's dips where a hand cuts its
+    // silhouette, halt or no halt.
+    assert_eq!(ball_moves, vec![(StartedMoving, 2)]);
+
+    // Slowing to 0.15 m/s and going on is no halt (over halt_speed); nor is falling
+    // to 0.04 from 0.1 (over halt_ratio of the peak).
+    let [slowing, _] = movements_at(&[0.0, 0.4, 0.4, 0.4, 0.2, 0.15, 0.15, 0.2, 0.4]);
+    assert_eq!(slowing, vec![(StartedMoving, 1)]);
+    let [ambling, _] = movements_at(&[0.0, 0.1, 0.1, 0.1, 0.1, 0.06, 0.04, 0.06, 0.1]);
+    assert_eq!(ambling, vec![(StartedMoving, 1)]);
+}
+
 #[test]
 fn a_start_is_dated_to_where_the_speed_left_the_still_band() {
     // A ball pushed from rest speeds up 0.025 m/s a frame from frame 5: 0.025, 0.05
