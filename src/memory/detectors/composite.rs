@@ -1,5 +1,9 @@
 //! pick_up / put_down: composite events built on the primary ones (seed 4.5). A hand
-//! picks an object up when the two touch and both move up. After a pick-up, the hand
+//! picks an object up when the two touch and both move up, or when, touching, the hand
+//! moves up and the object is off the table: more than `rest_height_m` above where its
+//! centre was when the touch began. (A fast lift hides the object under the fingers for
+//! the frames it rises in; the model finds it again at its new height, with no velocity
+//! to rise by.) After a pick-up, the hand
 //! puts the object down when, still touching it, the object that was off the table
 //! rests on it again: its centre within `rest_height_m` of its resting height for
 //! `confirm_frames`. A hand that starts lowering what it carries has not put it down:
@@ -24,6 +28,12 @@ struct Hold {
     picked: Option<Dated>,
     /// Whether the object has been off the table since the pick-up.
     lifted: bool,
+    /// Before a pick-up: the height of the object's centre when this touch began (or
+    /// when it was put down), metres...
+    rest_z: Option<f64>,
+    /// ...and the first frame of the run in which it has been more than
+    /// `rest_height_m` above that: off the table.
+    off_table_since: Option<SessionTime>,
     /// The debounce of "rests on the table again" while picked up.
     landing: Latch<()>,
 }
@@ -73,6 +83,11 @@ impl CompositeDetector {
                     hold.lifted = true;
                 }
                 let object_key = ThingKey::Object(object_id);
+                // Measured from where it rested in the hand, not from its radius: a
+                // centre a few millimetres high is no lift.
+                let rest_z = *hold.rest_z.get_or_insert(object.position.z);
+                hold.off_table_since = (object.position.z - rest_z > cfg.rest_height_m)
+                    .then(|| hold.off_table_since.unwrap_or(sensed.t));
                 // The events it is built from, and when its own condition began.
                 let parts: Option<(Vec<Dated>, SessionTime)> = match hold.picked {
                     None => match [
@@ -81,6 +96,11 @@ impl CompositeDetector {
                     ] {
                         [Some(hand_part), Some(object_part)] => {
                             Some((vec![hand_part, object_part], object_part.t))
+                        }
+                        // Off the table with the rising hand, though the model gave it
+                        // no rise: it came back from under the hand at its new height.
+                        [Some(hand_part), None] => {
+                            hold.off_table_since.map(|since| (vec![hand_part], since))
                         }
                         _ => None,
                     },

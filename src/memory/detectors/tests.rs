@@ -831,6 +831,76 @@ fn lowering_a_carried_object_in_mid_air_is_no_put_down() {
     assert!(s.of(EventKind::PutDown).is_empty(), "{:#?}", s.drafts);
 }
 
+/// Pick-ups and put-downs of a hand touching a ball from above, fed with velocities as
+/// given, not measured from the positions: `frames` gives the ball's centre height
+/// (`None`: hidden under the hand), the hand's height over it and the hand's vertical
+/// velocity, frame by frame. (kind, frame) each, in order.
+fn carries(frames: &[(Option<f64>, f64, f64)]) -> Vec<(EventKind, u32)> {
+    let mut detector = EventDetector::new(EventsConfig::default()).unwrap();
+    let mut out = Vec::new();
+    let mut last_z = BALL_RADIUS;
+    for (frame, &(ball_z, hand_z, hand_vz)) in (0u32..).zip(frames) {
+        let t = SessionTime(frame_t(frame));
+        let mut b = ball(1, [0.0, 0.0, ball_z.unwrap_or(last_z)]);
+        match ball_z {
+            Some(z) => {
+                last_z = z;
+                b.last_seen = t;
+            }
+            None => b.presence = Presence::Occluded,
+        }
+        let mut h = hand(1, [0.0, 0.0, hand_z], DOWNWARDS);
+        h.velocity = [0.0, 0.0, hand_vz];
+        h.last_seen = t;
+        for d in observe_at(&mut detector, frame, vec![b], vec![h]) {
+            if matches!(d.kind, EventKind::PickUp | EventKind::PutDown) {
+                out.push((d.kind, (d.t.0 / DT).round() as u32));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_ball_back_from_under_the_hand_off_the_table_was_picked_up() {
+    // The ball lies alone for 20 frames; the hand closes on it (frames 20–29) and lifts
+    // it 6 cm in frames 30–32. Its fingers hide the ball at frame 30, and the model finds
+    // it again at its new height at frame 31 with no velocity (a jump says nothing of
+    // one): no moving_up of the ball, yet it left the table with the rising hand.
+    // Lowered the same way in frames 50–52, it rests again.
+    let over = |z: f64| z + BALL_RADIUS + 0.005;
+    let lifted = BALL_RADIUS + 0.06;
+    let frames: Vec<_> = (0..65u32)
+        .map(|frame| match frame {
+            0..20 => (Some(BALL_RADIUS), over(BALL_RADIUS) + 0.2, 0.0),
+            30 => (None, over(BALL_RADIUS + 0.03), 0.3),
+            31..33 => (Some(lifted), over(lifted), 0.3),
+            33..50 => (Some(lifted), over(lifted), 0.0),
+            50 => (None, over(BALL_RADIUS + 0.03), -0.3),
+            51..53 => (Some(BALL_RADIUS), over(BALL_RADIUS), -0.3),
+            _ => (Some(BALL_RADIUS), over(BALL_RADIUS), 0.0),
+        })
+        .collect();
+    use EventKind::{PickUp, PutDown};
+    // Picked up where it was first seen off the table, put down where it first rests.
+    assert_eq!(carries(&frames), vec![(PickUp, 31), (PutDown, 51)]);
+}
+
+#[test]
+fn a_hand_rising_off_a_ball_measured_high_does_not_pick_it_up() {
+    // The ball's centre is measured 2.5 cm above its radius (its outline cut by the
+    // hand): above the rest band by its radius, but it never moves. The hand rises off it.
+    let high = BALL_RADIUS + 0.025;
+    let frames: Vec<_> = (0..40u32)
+        .map(|frame| {
+            let rising = (15..25).contains(&frame);
+            let hand_z = high + BALL_RADIUS + 0.005 + 0.01 * f64::from(frame.clamp(15, 25) - 15);
+            (Some(high), hand_z, if rising { 0.15 } else { 0.0 })
+        })
+        .collect();
+    assert_eq!(carries(&frames), vec![]);
+}
+
 #[test]
 fn lifting_the_hand_alone_is_no_pick_up() {
     let mut s = Script::new();
