@@ -392,7 +392,7 @@ impl EventDetector {
             let gone = self.presence.observe(&sensed, cfg, &mut drafts);
             for (key, since) in gone {
                 self.motion.forget(key);
-                self.touch.forget(key, since, &mut drafts);
+                self.touch.forget(key, since, &sensed, &mut drafts);
                 self.pointing.forget(key, since, &mut drafts);
                 self.composite.forget(key);
             }

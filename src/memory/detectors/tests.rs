@@ -631,6 +631,76 @@ fn touch_ends_when_its_object_disappears() {
     assert!(s.last_moment.hands[0].touching.is_empty());
 }
 
+/// A hand touching the ball from the side (frames 0–9); then, from frame 10, both out
+/// of the model for `gone` frames, and back (the ball under its id, the hand as hand 2)
+/// touching for 10 frames, then the hand away. Touch events (kind, frame).
+fn touch_carried_out(gone: u32, ball_stays: bool) -> Vec<(EventKind, u32)> {
+    let mut s = Script::new();
+    let touching = |id| hand(id, [0.04, 0.0, BALL_RADIUS], [-1.0, 0.0, 0.0]);
+    for _ in 0..10 {
+        s.step(vec![ball(1, REST)], vec![touching(1)]);
+    }
+    for _ in 0..gone {
+        let objects = if ball_stays {
+            vec![ball(1, REST)]
+        } else {
+            vec![]
+        };
+        s.step(objects, vec![]);
+    }
+    for _ in 0..10 {
+        s.step(vec![ball(1, REST)], vec![touching(2)]);
+    }
+    for _ in 0..5 {
+        s.step(vec![ball(1, REST)], vec![hand(2, AWAY, DOWNWARDS)]);
+    }
+    s.drafts
+        .iter()
+        .filter(|d| matches!(d.kind, EventKind::TouchStart | EventKind::TouchEnd))
+        .map(|d| (d.kind, (d.t.0 / DT).round() as u32))
+        .collect()
+}
+
+#[test]
+fn a_touch_carried_out_of_view_and_back_is_one_touch() {
+    use EventKind::{TouchEnd, TouchStart};
+    // Out for 2 s: the ball comes back under its id, touched: the same touch goes on,
+    // and ends when the hand leaves it (frame 50, confirmed a frame later).
+    assert_eq!(
+        touch_carried_out(30, false),
+        vec![(TouchStart, 0), (TouchEnd, 50)]
+    );
+    // The hand leaves alone, the ball in view: the touch ended when the hand went
+    // missing, and the hand that comes back touches it anew.
+    assert_eq!(
+        touch_carried_out(30, true),
+        vec![
+            (TouchStart, 0),
+            (TouchEnd, 10),
+            (TouchStart, 40),
+            (TouchEnd, 50)
+        ]
+    );
+}
+
+#[test]
+fn a_touch_carried_out_for_good_ends_when_the_hand_went_missing() {
+    // Out for longer than the hold: the touch ended where the hand went missing (frame
+    // 10), told once the hold ran out; the hand that comes back touches anew.
+    let gone = (touch::CARRIED_OUT_HOLD_S * FPS) as u32 + 20;
+    let events = touch_carried_out(gone, false);
+    use EventKind::{TouchEnd, TouchStart};
+    assert_eq!(
+        events,
+        vec![
+            (TouchStart, 0),
+            (TouchEnd, 10),
+            (TouchStart, 10 + gone),
+            (TouchEnd, 20 + gone)
+        ]
+    );
+}
+
 #[test]
 fn pointing_at_the_nearest_object_along_the_ray() {
     let mut s = Script::new();

@@ -16,6 +16,10 @@
 //!
 //! A pair whose thing is missing from a moment keeps its state (a frame lost is not a
 //! touch ended); when the thing disappears, its touches end at the time it went missing.
+//! Except when a hand disappears while the object it touches has been unseen since
+//! (carried out of view with it): that touch is held open, and when a hand touches the object again, back in
+//! view under its id, it goes on as the same touch; if none does within
+//! [`CARRIED_OUT_HOLD_S`], it ends when the hand went missing.
 
 use super::composite::CompositeDetector;
 use super::latch::{Confirm, Latch};
@@ -51,6 +55,19 @@ pub fn object_gap(hand: &HandState, object: &ObjectState) -> Meters {
 /// Thing 1 (a hand, or the object with the lower id) and thing 2 (an object).
 pub type Pair = (ThingKey, ObjectId);
 
+/// How long the touch of an object carried out of view is held open for a hand to
+/// bring it back, seconds.
+pub const CARRIED_OUT_HOLD_S: f64 = 10.0;
+
+/// A touch held open while its object is out of view with the hand that carried it.
+#[derive(Clone, Debug)]
+struct CarriedOut {
+    start: Dated,
+    /// When the hand went missing: the touch's end, if it does not go on.
+    left_at: SessionTime,
+    last: Measured,
+}
+
 /// What one frame measured of a pair.
 #[derive(Clone, Debug)]
 struct Measured {
@@ -75,6 +92,7 @@ struct Contact {
 #[derive(Debug, Default)]
 pub struct TouchDetector {
     pairs: BTreeMap<Pair, Contact>,
+    carried_out: BTreeMap<ObjectId, CarriedOut>,
 }
 
 impl TouchDetector {
@@ -142,13 +160,20 @@ impl TouchDetector {
                 continue;
             };
             if flip.active {
-                contact.start = Some(emit(
-                    drafts,
-                    EventKind::TouchStart,
-                    flip.first,
-                    flip.payload,
-                    Meters(0.0),
-                ));
+                let back = matches!(pair.0, ThingKey::Hand(_))
+                    .then(|| self.carried_out.remove(&pair.1))
+                    .flatten();
+                contact.start = Some(match back {
+                    // Brought back into view: the touch that left goes on.
+                    Some(held) => held.start,
+                    None => emit(
+                        drafts,
+                        EventKind::TouchStart,
+                        flip.first,
+                        flip.payload,
+                        Meters(0.0),
+                    ),
+                });
             } else {
                 contact.start = None;
                 emit(
@@ -162,10 +187,35 @@ impl TouchDetector {
         }
         self.pairs
             .retain(|_, c| c.latch.is_active() || c.latch.is_pending());
+        let expired: Vec<ObjectId> = self
+            .carried_out
+            .iter()
+            .filter(|(_, held)| sensed.t.0 - held.left_at.0 > CARRIED_OUT_HOLD_S)
+            .map(|(object, _)| *object)
+            .collect();
+        for object in expired {
+            if let Some(held) = self.carried_out.remove(&object) {
+                emit(
+                    drafts,
+                    EventKind::TouchEnd,
+                    held.left_at,
+                    held.last,
+                    Meters(0.0),
+                );
+            }
+        }
     }
 
-    /// Ends the touches of a thing that left the model, dated to when it went missing.
-    pub(crate) fn forget(&mut self, key: ThingKey, since: SessionTime, drafts: &mut Drafts) {
+    /// Ends the touches of a thing that left the model, dated to when it went missing;
+    /// the touches of a hand that left, of objects unseen in `sensed` (carried out with
+    /// it), are held open instead.
+    pub(crate) fn forget(
+        &mut self,
+        key: ThingKey,
+        since: SessionTime,
+        sensed: &Sensed<'_>,
+        drafts: &mut Drafts,
+    ) {
         let involved: Vec<Pair> = self
             .pairs
             .keys()
@@ -176,7 +226,23 @@ impl TouchDetector {
             let Some(mut contact) = self.pairs.remove(&pair) else {
                 continue;
             };
+            let start = contact.start;
             if let (true, Some(last)) = (contact.latch.reset(), contact.last.take()) {
+                let object_unseen = sensed
+                    .object(pair.1)
+                    .is_none_or(|o| !super::is_fresh(o, sensed.t));
+                let hand_left = matches!(key, ThingKey::Hand(_));
+                if let (true, true, Some(start)) = (hand_left, object_unseen, start) {
+                    self.carried_out.insert(
+                        pair.1,
+                        CarriedOut {
+                            start,
+                            left_at: since,
+                            last,
+                        },
+                    );
+                    continue;
+                }
                 // No distance crossed the end threshold: the evidence is the last
                 // measurement against the touch threshold itself.
                 emit(drafts, EventKind::TouchEnd, since, last, Meters(0.0));
