@@ -34,6 +34,10 @@ struct Hold {
     /// ...and the first frame of the run in which it has been more than
     /// `rest_height_m` above that: off the table.
     off_table_since: Option<SessionTime>,
+    /// The hand put the object down in this touch. Its centre was measured low under
+    /// the releasing hand and comes up as the hand leaves it: no sign of a lift, so
+    /// only a rise of both (velocities) picks it up again in the same touch.
+    put_down: bool,
     /// The debounce of "rests on the table again" while picked up.
     landing: Latch<()>,
 }
@@ -99,7 +103,7 @@ impl CompositeDetector {
                         }
                         // Off the table with the rising hand, though the model gave it
                         // no rise: it came back from under the hand at its new height.
-                        [Some(hand_part), None] => {
+                        [Some(hand_part), None] if !hold.put_down => {
                             hold.off_table_since.map(|since| (vec![hand_part], since))
                         }
                         _ => None,
@@ -146,6 +150,7 @@ impl CompositeDetector {
                     );
                     hold = Hold {
                         picked: (kind == EventKind::PickUp).then_some(event),
+                        put_down: kind == EventKind::PutDown,
                         ..Hold::default()
                     };
                 }

@@ -937,18 +937,28 @@ fn a_ball_back_from_under_the_hand_off_the_table_was_picked_up() {
     // it 6 cm in frames 30–32. Its fingers hide the ball at frame 30, and the model finds
     // it again at its new height at frame 31 with no velocity (a jump says nothing of
     // one): no moving_up of the ball, yet it left the table with the rising hand.
-    // Lowered the same way in frames 50–52, it rests again.
+    // Lowered the same way in frames 50–52, it rests again, its centre read 2 cm low
+    // under the releasing hand; as the hand rises off it (frames 56–59), it reads
+    // right again: 2 cm up, no lift.
     let over = |z: f64| z + BALL_RADIUS + 0.005;
     let lifted = BALL_RADIUS + 0.06;
+    let low = BALL_RADIUS - 0.02;
     let frames: Vec<_> = (0..65u32)
         .map(|frame| match frame {
             0..20 => (Some(BALL_RADIUS), over(BALL_RADIUS) + 0.2, 0.0),
+            20..30 => (Some(BALL_RADIUS), over(BALL_RADIUS), 0.0),
             30 => (None, over(BALL_RADIUS + 0.03), 0.3),
             31..33 => (Some(lifted), over(lifted), 0.3),
             33..50 => (Some(lifted), over(lifted), 0.0),
             50 => (None, over(BALL_RADIUS + 0.03), -0.3),
-            51..53 => (Some(BALL_RADIUS), over(BALL_RADIUS), -0.3),
-            _ => (Some(BALL_RADIUS), over(BALL_RADIUS), 0.0),
+            51..53 => (Some(low), over(BALL_RADIUS), -0.3),
+            53..56 => (Some(low), over(BALL_RADIUS), 0.0),
+            56..60 => (
+                Some(BALL_RADIUS),
+                over(BALL_RADIUS) + 0.005 * f64::from(frame - 55),
+                0.08,
+            ),
+            _ => (Some(BALL_RADIUS), over(BALL_RADIUS) + 0.02, 0.0),
         })
         .collect();
     use EventKind::{PickUp, PutDown};
