@@ -11,15 +11,16 @@ use std::path::Path;
 
 const EPISODES: usize = 20;
 
-/// Measured on these 20 episodes after the cloth model and the tracking fixes
-/// (pooled over the scored kinds; the lowest kind's figures are far noisier on 20
-/// episodes), and the floors are these less the margin.
-const MEASURED_PRECISION: f64 = 0.744;
-const MEASURED_RECALL: f64 = 0.672;
-const MEASURED_SWITCH_FREE: f64 = 0.85;
+/// Measured on these 20 episodes after the brief-halt, off-table pick-up and
+/// carried-out touch rules of 2026-12-24 (pooled over the scored kinds; the lowest
+/// kind's figures are far noisier on 20 episodes), and the floors are these less the
+/// margin.
+const MEASURED_PRECISION: f64 = 0.835;
+const MEASURED_RECALL: f64 = 0.828;
+const MEASURED_SWITCH_FREE: f64 = 0.90;
 const FLOOR_MARGIN: f64 = 0.05;
-/// Ceilings: measured (0.400 s, 1, 0.0213 m), plus a margin.
-const MAX_TIMING_P95_S: f64 = 0.45;
+/// Ceilings: measured (0.267 s, 1, 0.0203 m), plus a margin.
+const MAX_TIMING_P95_S: f64 = 0.35;
 const MAX_PHANTOM_MOTION: usize = 10;
 const MAX_SIZE_ERROR_P95_M: f64 = 0.035;
 
