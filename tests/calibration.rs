@@ -318,20 +318,28 @@ mod with_opencv {
         }
     }
 
+    /// Folders `l` and `r` in `dir` holding the real pairs numbered `numbers`.
+    fn real_pair_folders(data: &Path, dir: &Path, numbers: &[&str]) -> (PathBuf, PathBuf) {
+        let (left, right) = (dir.join("l"), dir.join("r"));
+        for (eye, folder) in [("left", &left), ("right", &right)] {
+            std::fs::create_dir(folder).unwrap();
+            for n in numbers {
+                let name = format!("{eye}{n}.jpg");
+                std::fs::copy(data.join(eye).join(&name), folder.join(&name)).unwrap();
+            }
+        }
+        (left, right)
+    }
+
     #[test]
     fn a_view_without_a_board_is_rejected_by_name() {
         let Some(data) = real_pairs("calibration::a_view_without_a_board") else {
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let (left, right) = (dir.path().join("l"), dir.path().join("r"));
+        let (left, right) = real_pair_folders(&data, dir.path(), &["01", "02", "03", "04", "05"]);
         for (eye, folder) in [("left", &left), ("right", &right)] {
-            std::fs::create_dir(folder).unwrap();
             // Five real pairs, and a sixth of no board at all: a smooth gradient.
-            for n in ["01", "02", "03", "04", "05"] {
-                let name = format!("{eye}{n}.jpg");
-                std::fs::copy(data.join(eye).join(&name), folder.join(&name)).unwrap();
-            }
             let gradient =
                 image::GrayImage::from_fn(640, 480, |x, y| image::Luma([((x + y) / 5) as u8]));
             gradient.save(folder.join(format!("{eye}99.png"))).unwrap();
@@ -357,13 +365,9 @@ mod with_opencv {
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let (left, right) = (dir.path().join("l"), dir.path().join("r"));
+        let numbers = ["01", "02", "03", "04", "05", "06", "07"];
+        let (left, right) = real_pair_folders(&data, dir.path(), &numbers);
         for (eye, folder) in [("left", &left), ("right", &right)] {
-            std::fs::create_dir(folder).unwrap();
-            for n in ["01", "02", "03", "04", "05", "06", "07"] {
-                let name = format!("{eye}{n}.jpg");
-                std::fs::copy(data.join(eye).join(&name), folder.join(&name)).unwrap();
-            }
             // Pair 98: the board in both eyes, but the images at half size.
             let half = image::open(data.join(eye).join(format!("{eye}08.jpg")))
                 .unwrap()

@@ -652,12 +652,16 @@ mod collector_tests {
     /// eye's view, and OpenCV's full search spends about a second failing on it.
     const PARTLY_OUT_OF_VIEW: ([f64; 3], [f64; 3]) = ([0.0, 0.12, 0.35], [35.0, 0.0, 0.0]);
 
+    /// The board and a world that holds it partly out of view (frame 0), then wholly
+    /// in view (frame 1).
+    fn partly_out_then_whole() -> (Board, SyntheticWorld) {
+        let scenario = scene(&[PARTLY_OUT_OF_VIEW, ([0.0, 0.1, 0.1], [10.0, 0.0, 0.0])]);
+        (scenario.board.unwrap(), world(&scenario))
+    }
+
     #[test]
     fn a_search_past_its_deadline_is_given_up_and_searches_at_once_are_bounded() {
-        let views = [PARTLY_OUT_OF_VIEW, ([0.0, 0.1, 0.1], [10.0, 0.0, 0.0])];
-        let scenario = scene(&views);
-        let mut w = world(&scenario);
-        let board = scenario.board.unwrap();
+        let (board, mut w) = partly_out_then_whole();
         let partial = collector_grey(&w.render(0).unwrap().left.frame);
         let whole = collector_grey(&w.render(1).unwrap().left.frame);
 
@@ -694,10 +698,7 @@ mod collector_tests {
 
     #[test]
     fn a_board_partly_out_of_view_does_not_hold_up_the_views_after_it() {
-        let views = [PARTLY_OUT_OF_VIEW, ([0.0, 0.1, 0.1], [10.0, 0.0, 0.0])];
-        let scenario = scene(&views);
-        let mut w = world(&scenario);
-        let board = scenario.board.unwrap();
+        let (board, mut w) = partly_out_then_whole();
         let mut collector = LiveCollector::new(board, 720, 480);
 
         let partial = w.render(0).unwrap();

@@ -102,10 +102,11 @@ impl HaltWatch {
             _ => None,
         };
         self.speeds.push_back((now, speed));
+        // The next dip is this frame; the window before it reaches back from here.
         while self
             .speeds
             .front()
-            .is_some_and(|(t, _)| t.0 < now.0 - cfg.halt_window_s - 0.5)
+            .is_some_and(|(t, _)| t.0 < now.0 - cfg.halt_window_s)
         {
             self.speeds.pop_front();
         }
