@@ -162,10 +162,10 @@ fn simulated_score(scenario: &Path, config: &Path, events: &Path) -> (f64, f64) 
         .lines()
         .find(|l| l.starts_with("events precision="))
         .unwrap_or_else(|| panic!("no score line in\n{printed}"));
+    let figures = ripley::evaluation::summary_figures(line);
     let value = |key: &str| -> f64 {
-        line.split_whitespace()
-            .find_map(|w| w.strip_prefix(key))
-            .and_then(|v| v.parse().ok())
+        *figures
+            .get(key)
             .unwrap_or_else(|| panic!("no {key} in {line:?}"))
     };
     for l in printed
@@ -174,7 +174,7 @@ fn simulated_score(scenario: &Path, config: &Path, events: &Path) -> (f64, f64) 
     {
         eprintln!("  {l}");
     }
-    (value("precision="), value("recall="))
+    (value("precision"), value("recall"))
 }
 
 #[test]

@@ -7,19 +7,19 @@
 //! (`HandState::palm_half_width`); the object the solid of its shape and radius
 //! ([`object_gap`], measured by `situation::contact`, which says why the tip alone is not
 //! the hand). Two objects touch when their centres are nearer than the sum of their
-//! radii + `touch_margin`. A touch ends when that gap rises above the margin + `touch_hysteresis`, except that a hand's
-//! touch of an object does not end while the hand carries it: while the object is
-//! moving (an object does not move by itself, so one that moves while the hand touches
-//! it is carried or pushed by that hand) or the hand holds it (picked up, not yet put
-//! down). The carried object's centre is measured low while the hand hides its top, and
+//! radii + `touch_margin`. A touch ends when that gap rises above the margin +
+//! `touch_hysteresis`, except that a hand's touch of an object does not end while the
+//! hand carries it: while the object is moving (an object does not move by itself, so
+//! one that moves while the hand touches it is carried or pushed by that hand) or the
+//! hand holds it (picked up, not yet put down). The carried object's centre is measured low while the hand hides its top, and
 //! its measured speed dips now and then: either alone would end the touch mid-carry.
 //!
 //! A pair whose thing is missing from a moment keeps its state (a frame lost is not a
 //! touch ended); when the thing disappears, its touches end at the time it went missing.
 //! Except when a hand disappears while the object it touches has been unseen since
-//! (carried out of view with it): that touch is held open, and when a hand touches the object again, back in
-//! view under its id, it goes on as the same touch; if none does within
-//! [`CARRIED_OUT_HOLD_S`], it ends when the hand went missing.
+//! (carried out of view with it): that touch is held open, and when a hand touches the
+//! object again, back in view under its id, it goes on as the same touch; if none does
+//! within [`CARRIED_OUT_HOLD_S`], it ends when the hand went missing.
 
 use super::composite::CompositeDetector;
 use super::latch::{Confirm, Latch};
