@@ -13,7 +13,7 @@ SECTIONS = {
     "situation": "SituationConfig", "situation.objecter": "ObjecterConfig", "events": "EventsConfig",
     "storage": "StoreConfig", "pipeline": "PipelineConfig", "supervision": "RestartPolicy",
     "logging": "LoggingConfig", "server": "ServerConfig", "link": "LinkConfig",
-    "faces": "FaceConfig", "human": "HumanConfig",
+    "faces": "FaceConfig", "human": "HumanConfig", "shape": "ShapeConfig",
 }
 
 def struct_docs():

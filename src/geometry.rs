@@ -132,6 +132,14 @@ pub enum RigOrigin {
     Calibrated { file: String, rms_px: f64 },
     /// A scenario's rendered, non-ideal rig (the synthetic world's truth).
     Scenario { name: String },
+    /// A live calibration committed while the service ran: when (RFC 3339), from how
+    /// many pairs, its stereo reprojection RMS, and the file it was saved to.
+    Live {
+        at: String,
+        pairs: u32,
+        rms_px: f64,
+        file: String,
+    },
 }
 
 impl std::fmt::Display for RigOrigin {
@@ -142,6 +150,15 @@ impl std::fmt::Display for RigOrigin {
                 write!(f, "calibrated: {file}, rms {rms_px:.3} px")
             }
             Self::Scenario { name } => write!(f, "scenario rig: {name}"),
+            Self::Live {
+                at,
+                pairs,
+                rms_px,
+                file,
+            } => write!(
+                f,
+                "calibrated live at {at}: {pairs} pairs, rms {rms_px:.3} px (saved to {file})"
+            ),
         }
     }
 }
@@ -341,6 +358,20 @@ impl Rig {
     /// Projects a table point into one eye (it may fall outside the image).
     pub fn project(&self, camera: CameraId, p: TablePoint) -> Option<PixelPoint> {
         self.project_head(camera, self.table_to_head(p))
+    }
+
+    /// Whether both eyes see `p` at least `inset_x` / `inset_y` pixels inside their
+    /// images (on the border counts as inside).
+    pub fn both_eyes_see_inset(&self, p: TablePoint, inset_x: f64, inset_y: f64) -> bool {
+        let (w, h) = (
+            f64::from(self.intrinsics.width),
+            f64::from(self.intrinsics.height),
+        );
+        CameraId::BOTH.into_iter().all(|eye| {
+            self.project(eye, p).is_some_and(|px| {
+                px.x >= inset_x && px.x <= w - inset_x && px.y >= inset_y && px.y <= h - inset_y
+            })
+        })
     }
 
     /// The viewing ray of an image pixel: its origin (the eye) and unit direction, both

@@ -24,7 +24,6 @@ use crate::pipeline::pairing::PairTolerance;
 use crate::pipeline::stage_shell::StageError;
 use crate::shipped::{ModelsLocation, SearchPlaces, ShippedError, locate_models, locate_scenario};
 use crate::situation::model::SituationModel;
-use crate::units::Seconds;
 use crate::vision::colour_model::ColourClass;
 use crate::vision::model_bank::ModelBank;
 use crate::vision::stereo::{StereoError, StereoMatcher};
@@ -156,7 +155,7 @@ pub fn source_factory_with_head(
             let settings = &cameras.replay;
             let options = ReplayOptions {
                 speed: settings.speed,
-                pair_tolerance: Seconds(settings.pair_tolerance_ms / 1_000.0),
+                pair_tolerance: PairTolerance::from_millis(settings.pair_tolerance_ms),
             };
             let recording = settings.mcap.as_ref().unwrap_or(&settings.dir);
             let replay = match &settings.mcap {
@@ -360,9 +359,11 @@ async fn launch_memory(
         rig,
         eyes,
         head,
+        flow: options.flow,
         models,
         situation: Arc::new(Mutex::new(situation)),
         events: config.events.clone(),
+        shape: config.shape.clone(),
         store: Arc::new(Mutex::new(store)),
         flush_every: Duration::from_millis(config.storage.flush_interval_ms),
         restart: config.supervision.clone(),

@@ -67,24 +67,9 @@ fn simulate_with_calibration(dir: &std::path::Path, calibration: &str) -> std::p
 /// A calibration of the default rig's 720×480 eyes (an ideal pair, written as
 /// `ripley calibrate` writes it).
 fn default_rig_calibration() -> ripley::calibration::Calibration {
-    use ripley::calibration::{Board, Calibration, EyeCalibration, FORMAT, StereoExtrinsics};
-    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let eye = |tx: f64| EyeCalibration {
-        fx: 469.1,
-        fy: 469.1,
-        cx: 359.5,
-        cy: 239.5,
-        distortion: [0.0; 5],
-        rms_px: 0.1,
-        rectification: identity,
-        projection: [
-            [469.1, 0.0, 359.5, tx],
-            [0.0, 469.1, 239.5, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-        ],
-    };
-    Calibration {
-        format: FORMAT.into(),
+    use ripley::calibration::{Board, Calibration, MeasuredEye, MeasuredPair};
+    let eye = MeasuredEye::pinhole(469.1, 359.5, 239.5);
+    let measured = MeasuredPair {
         image_width: 720,
         image_height: 480,
         board: Board {
@@ -93,15 +78,13 @@ fn default_rig_calibration() -> ripley::calibration::Calibration {
             square_m: 0.025,
         },
         pairs: 10,
-        left: eye(0.0),
-        right: eye(-469.1 * 0.12),
-        stereo: StereoExtrinsics {
-            rotation: identity,
-            translation_m: [-0.12, 0.0, 0.0],
-            rms_px: 0.25,
-        },
-        table: None,
-    }
+        left: eye,
+        right: eye,
+        rotation: nalgebra::Rotation3::identity(),
+        translation_m: nalgebra::Vector3::new(-0.12, 0.0, 0.0),
+        rms_px: 0.25,
+    };
+    Calibration::rectified(&measured, 469.1)
 }
 
 /// A calibration file that cannot be read, is damaged, or is of another image size
@@ -150,12 +133,12 @@ mod with_opencv {
     use super::common::run_ok;
     use super::ripley;
     use nalgebra::{Matrix3, Rotation3, Vector3};
-    use ripley::calibration::{Board, Calibration, EyeCalibration, FORMAT, StereoExtrinsics};
+    use ripley::calibration::{Board, Calibration, MeasuredEye, MeasuredPair};
     use serde_json::Value;
     use std::path::{Path, PathBuf};
     use std::process::{Command, Output};
 
-    const INSTALL_HINT: &str = "pip install numpy opencv-python-headless";
+    const INSTALL_HINT: &str = "pip install numpy opencv-python-headless pyyaml";
     const DATA: &str = "data/opencv-stereo-chessboard";
 
     fn calibrate(left: &Path, right: &Path, square_mm: &str, out: &Path) -> Command {
@@ -212,7 +195,7 @@ mod with_opencv {
 
     fn real_pairs(test: &str) -> Option<PathBuf> {
         let data = require_shared(test, DATA)?;
-        if !require_python_modules(test, &["numpy", "cv2"], INSTALL_HINT) {
+        if !require_python_modules(test, &["numpy", "cv2", "yaml"], INSTALL_HINT) {
             return None;
         }
         Some(data)
@@ -290,17 +273,62 @@ mod with_opencv {
             stdout.lines().filter(|l| l.starts_with("view ")).count(),
             13
         );
-        // Each eye's camera_info, with this calibration's numbers.
+        // Each eye's camera_info, read as ROS reads it, with this calibration's numbers.
         for (eye, mine) in [("left", &ours.left), ("right", &ours.right)] {
-            let yaml =
-                std::fs::read_to_string(dir.path().join(format!("stereo.{eye}.yaml"))).unwrap();
-            assert!(yaml.contains(&format!("camera_name: {eye}")), "{yaml}");
-            assert!(yaml.contains("distortion_model: plumb_bob"), "{yaml}");
-            assert!(
-                yaml.contains(&format!("data: [{:?}, 0.0, {:?},", mine.fx, mine.cx)),
-                "{yaml}"
+            let info: Value = serde_json::from_str(&run_ok(
+                Command::new("python3")
+                    .arg(
+                        Path::new(env!("CARGO_MANIFEST_DIR"))
+                            .join("tests/calibration/camera_info_read.py"),
+                    )
+                    .arg(dir.path().join(format!("stereo.{eye}.yaml"))),
+            ))
+            .expect("the reader prints JSON");
+            assert_eq!(info["name"], eye);
+            assert_eq!(info["model"], "plumb_bob");
+            assert_eq!(
+                (info["width"].as_u64(), info["height"].as_u64()),
+                (Some(640), Some(480))
             );
+            let flat = |key: &str| -> Vec<f64> {
+                info[key]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect()
+            };
+            let k = mine.camera_matrix();
+            let want: Vec<(&str, Vec<f64>)> = vec![
+                ("K", k.transpose().iter().copied().collect()),
+                ("D", mine.distortion.to_vec()),
+                ("R", mine.rectification.iter().flatten().copied().collect()),
+                ("P", mine.projection.iter().flatten().copied().collect()),
+            ];
+            for (key, want) in want {
+                let got = flat(key);
+                assert_eq!(got.len(), want.len(), "{eye} {key}: {got:?}");
+                for (g, w) in got.iter().zip(&want) {
+                    assert!(
+                        (g - w).abs() <= 1e-9 * w.abs().max(1.0),
+                        "{eye} {key}: {got:?} vs {want:?}"
+                    );
+                }
+            }
         }
+    }
+
+    /// Folders `l` and `r` in `dir` holding the real pairs numbered `numbers`.
+    fn real_pair_folders(data: &Path, dir: &Path, numbers: &[&str]) -> (PathBuf, PathBuf) {
+        let (left, right) = (dir.join("l"), dir.join("r"));
+        for (eye, folder) in [("left", &left), ("right", &right)] {
+            std::fs::create_dir(folder).unwrap();
+            for n in numbers {
+                let name = format!("{eye}{n}.jpg");
+                std::fs::copy(data.join(eye).join(&name), folder.join(&name)).unwrap();
+            }
+        }
+        (left, right)
     }
 
     #[test]
@@ -309,14 +337,9 @@ mod with_opencv {
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let (left, right) = (dir.path().join("l"), dir.path().join("r"));
+        let (left, right) = real_pair_folders(&data, dir.path(), &["01", "02", "03", "04", "05"]);
         for (eye, folder) in [("left", &left), ("right", &right)] {
-            std::fs::create_dir(folder).unwrap();
             // Five real pairs, and a sixth of no board at all: a smooth gradient.
-            for n in ["01", "02", "03", "04", "05"] {
-                let name = format!("{eye}{n}.jpg");
-                std::fs::copy(data.join(eye).join(&name), folder.join(&name)).unwrap();
-            }
             let gradient =
                 image::GrayImage::from_fn(640, 480, |x, y| image::Luma([((x + y) / 5) as u8]));
             gradient.save(folder.join(format!("{eye}99.png"))).unwrap();
@@ -336,32 +359,59 @@ mod with_opencv {
         assert_eq!(value(&summary(&stdout), "pairs"), 5.0, "{stdout}");
     }
 
+    #[test]
+    fn a_pair_whose_board_moved_between_the_eyes_and_a_pair_of_another_size_are_rejected() {
+        let Some(data) = real_pairs("calibration::a_pair_whose_board_moved") else {
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let numbers = ["01", "02", "03", "04", "05", "06", "07"];
+        let (left, right) = real_pair_folders(&data, dir.path(), &numbers);
+        for (eye, folder) in [("left", &left), ("right", &right)] {
+            // Pair 98: the board in both eyes, but the images at half size.
+            let half = image::open(data.join(eye).join(format!("{eye}08.jpg")))
+                .unwrap()
+                .resize_exact(320, 240, image::imageops::FilterType::Triangle);
+            half.save(folder.join(format!("{eye}98.png"))).unwrap();
+        }
+        // Pair 09: the right eye's image is pair 11's: the board moved between the
+        // exposures, its corners are found in both eyes, and the pair cannot agree.
+        std::fs::copy(data.join("left/left09.jpg"), left.join("left09.jpg")).unwrap();
+        std::fs::copy(data.join("right/right11.jpg"), right.join("right09.jpg")).unwrap();
+        let stdout = run_ok(&mut calibrate(
+            &left,
+            &right,
+            "25",
+            &dir.path().join("c.toml"),
+        ));
+        assert!(
+            stdout.contains(
+                "rejected left98.png|right98.png: the left image is 320×240, unlike the first view's"
+            ),
+            "{stdout}"
+        );
+        let outlier = stdout
+            .lines()
+            .find(|l| l.starts_with("rejected left09.jpg|right09.jpg: reprojection RMS "))
+            .unwrap_or_else(|| panic!("pair 09 not rejected as an outlier:\n{stdout}"));
+        assert!(outlier.contains("px is an outlier (limit "), "{outlier}");
+        assert_eq!(value(&summary(&stdout), "pairs"), 7.0, "{stdout}");
+    }
+
     /// A calibration of a known ideal pair (no distortion), as the table test's rig.
     fn known_calibration(
         k: &Matrix3<f64>,
         right_from_left: &Rotation3<f64>,
         t: Vector3<f64>,
     ) -> Calibration {
-        let eye = EyeCalibration {
+        let eye = MeasuredEye {
             fx: k[(0, 0)],
             fy: k[(1, 1)],
             cx: k[(0, 2)],
             cy: k[(1, 2)],
             distortion: [0.0; 5],
-            rms_px: 0.0,
-            rectification: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            // The rectified pinhole has one focal length (stereoRectify's P1, P2).
-            projection: [
-                [k[(0, 0)], 0.0, k[(0, 2)], 0.0],
-                [0.0, k[(0, 0)], k[(1, 2)], 0.0],
-                [0.0, 0.0, 1.0, 0.0],
-            ],
         };
-        let r = right_from_left.matrix();
-        let mut right_projection = eye.projection;
-        right_projection[0][3] = -k[(0, 0)] * t.norm();
-        Calibration {
-            format: FORMAT.into(),
+        let measured = MeasuredPair {
             image_width: 640,
             image_height: 480,
             board: Board {
@@ -370,21 +420,14 @@ mod with_opencv {
                 square_m: 0.03,
             },
             pairs: 10,
-            left: eye.clone(),
-            // The right eye's rectification undoes the pair's rotation (R2 = Rᵀ with
-            // R1 = I), as a file from stereoRectify has it; the loader checks this.
-            right: EyeCalibration {
-                rectification: std::array::from_fn(|i| std::array::from_fn(|j| r[(j, i)])),
-                projection: right_projection,
-                ..eye
-            },
-            stereo: StereoExtrinsics {
-                rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
-                translation_m: [t.x, t.y, t.z],
-                rms_px: 0.0,
-            },
-            table: None,
-        }
+            left: eye,
+            right: eye,
+            rotation: *right_from_left,
+            translation_m: t,
+            rms_px: 0.0,
+        };
+        // The rectified pinhole has one focal length (stereoRectify's P1, P2).
+        Calibration::rectified(&measured, k[(0, 0)])
     }
 
     #[test]

@@ -2,9 +2,7 @@
 //! determinism, occlusion, projection consistency, the camera source and `ripley render`.
 
 use ripley::camera::CameraSource;
-use ripley::camera::synthetic::truth::{
-    TruthThresholds, check_expectations, describe_mismatch, ground_truth_events,
-};
+use ripley::camera::synthetic::truth::{check_expectations, describe_mismatch, scenario_truth};
 use ripley::camera::synthetic::{
     CLASS_HAND, Scenario, ScenarioError, SyntheticCamera, SyntheticConfig, SyntheticWorld,
     object_class,
@@ -42,21 +40,59 @@ fn rig() -> Rig {
     Rig::from_config(&RigConfig::default()).expect("default rig")
 }
 
+/// Every authored time that is not the geometry's to half a frame, or event of a kind
+/// the file names that no entry names: empty when the file's `[[expect]]` is its truth.
+fn stale_expectations(path: &Path) -> Vec<String> {
+    let scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        !scenario.expect.is_empty(),
+        "{} has no [[expect]]",
+        path.display()
+    );
+    let events = scenario_truth(&scenario, &rig());
+    // The geometry's events fall on frame instants and the file keeps two decimals:
+    // an authored time further than half a frame from its event was not read off the
+    // geometry (the tests that score the detectors against it trust it as truth).
+    let window = Seconds(0.5 / scenario.fps);
+    check_expectations(&scenario, &events, window)
+        .iter()
+        .map(|m| describe_mismatch(&scenario, m))
+        .collect()
+}
+
+fn assert_expectations_are_the_geometry(paths: impl IntoIterator<Item = PathBuf>) {
+    let wrong: Vec<String> = paths
+        .into_iter()
+        .flat_map(|path| stale_expectations(&path))
+        .collect();
+    assert!(
+        wrong.is_empty(),
+        "{}\n(`ripley scenarios truth FILE` prints the geometry's events)",
+        wrong.join("\n")
+    );
+}
+
 #[test]
-fn every_shipped_scenario_expects_what_its_geometry_implies_within_the_match_window() {
-    let rig = rig();
-    for name in SHIPPED {
-        let scenario = load(name);
-        assert!(!scenario.expect.is_empty(), "{name} has no [[expect]]");
-        let events = ground_truth_events(&scenario, &rig, &TruthThresholds::default());
-        let window = Seconds(ripley::simulation::MATCH_WINDOW_S);
-        let mismatches = check_expectations(&scenario, &events, window);
-        let described: Vec<String> = mismatches
-            .iter()
-            .map(|m| describe_mismatch(&scenario, m))
-            .collect();
-        assert!(described.is_empty(), "{name}:\n{}", described.join("\n"));
-    }
+fn every_shipped_scenario_expects_what_its_geometry_implies_to_the_frame() {
+    assert_expectations_are_the_geometry(SHIPPED.map(scenario_path));
+}
+
+/// The scenes of tests/unseen_scenes.rs are scored against their `[[expect]]` too.
+#[test]
+fn every_test_scene_expects_what_its_geometry_implies_to_the_frame() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenarios");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    assert!(
+        paths.len() >= 10,
+        "tests/scenarios holds {} scenes",
+        paths.len()
+    );
+    assert_expectations_are_the_geometry(paths);
 }
 
 #[test]
@@ -92,7 +128,7 @@ fn the_demo_tells_its_story() {
 #[test]
 fn near_misses_stay_three_centimetres_beyond_the_touch_threshold() {
     let scenario = load("near-miss");
-    let events = ground_truth_events(&scenario, &rig(), &TruthThresholds::default());
+    let events = scenario_truth(&scenario, &rig());
     // The clearance is the scenario's promise to the detectors: their tip-to-centre margin.
     let detectors = ripley::memory::detectors::EventsConfig::default();
     assert!(

@@ -1,6 +1,7 @@
 //! The calibration numerics, by OpenCV (feature `opencv`): the same calls, flags and
 //! criteria as OpenCV's `stereo_calib` sample and ROS's `camera_calibration` —
-//! `findChessboardCorners`, `cornerSubPix` (11×11), `calibrateCamera` per eye
+//! `findChessboardCorners`, `cornerSubPix` (in ROS's window, at most the sample's
+//! 11×11), `calibrateCamera` per eye
 //! (k1, k2, p1, p2, k3), `stereoCalibrate` with those intrinsics fixed,
 //! `stereoRectify`; for the table, `solvePnP` per eye and view.
 //!
@@ -116,34 +117,93 @@ pub struct StereoReport {
     pub rejected: Vec<Rejection>,
 }
 
-/// A view's corners in both eyes.
-struct Detected {
-    name: String,
-    left: Vector<Point2f>,
-    right: Vector<Point2f>,
+/// A view's corners in both eyes, sub-pixel, in OpenCV's order (row by row).
+#[derive(Clone, Debug)]
+pub struct Detected {
+    pub name: String,
+    pub left: Vector<Point2f>,
+    pub right: Vector<Point2f>,
+}
+
+/// The corners as pixel points.
+pub fn pixel_points(corners: &Vector<Point2f>) -> Vec<crate::units::PixelPoint> {
+    corners
+        .iter()
+        .map(|p| crate::units::PixelPoint::new(f64::from(p.x), f64::from(p.y)))
+        .collect()
 }
 
 fn pattern_size(board: &Board) -> Size {
     Size::new(board.columns as i32, board.rows as i32)
 }
 
+/// How hard the corner finder looks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Search {
+    /// Every image is searched in full (views chosen to show the board).
+    Thorough,
+    /// A quick look for a board first (OpenCV's `CALIB_CB_FAST_CHECK`), as ROS's live
+    /// calibrator does: most live frames show none, and the full search of such a
+    /// frame costs a camera period or more.
+    FastCheck,
+}
+
+/// The half-width of `cornerSubPix`'s search window of OpenCV's `stereo_calib` sample,
+/// pixels (an 11 × 11 half-window: 23 × 23 pixels)...
+const MAX_REFINEMENT_HALF_WINDOW: i32 = 11;
+/// ...and the smallest one refined with.
+const MIN_REFINEMENT_HALF_WINDOW: i32 = 2;
+
+/// The half-width of the window the corners are refined in: half the shortest distance
+/// between neighbouring corners (ROS's `camera_calibration`, `_get_corners`), at most
+/// the sample's 11. A window wider than a square reaches the neighbouring corners, and
+/// their edges pull the refined corner off by pixels: boards 15 px a square, far from
+/// the eyes or at the image's corners, came out up to 10 px off with 11 (rms 2–5 px a
+/// view), in rendered files and the live scene alike; with half the spacing, 0.1 px.
+fn refinement_half_window(corners: &[crate::units::PixelPoint], board: &Board) -> i32 {
+    let columns = board.columns as usize;
+    let along_rows = corners
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| (i + 1) % columns != 0)
+        .filter_map(|(i, p)| corners.get(i + 1).map(|q| p.distance(*q)));
+    let down_columns = corners
+        .iter()
+        .zip(corners.iter().skip(columns))
+        .map(|(p, q)| p.distance(*q));
+    let spacing = along_rows.chain(down_columns).fold(f64::INFINITY, f64::min);
+    if !spacing.is_finite() {
+        return MAX_REFINEMENT_HALF_WINDOW;
+    }
+    ((spacing / 2.0).ceil() as i32).clamp(MIN_REFINEMENT_HALF_WINDOW, MAX_REFINEMENT_HALF_WINDOW)
+}
+
 /// The board's inner corners to sub-pixel accuracy, in OpenCV's order; `None` when the
 /// whole board is not found.
-fn find_corners(image: &Mat, board: &Board) -> Result<Option<Vector<Point2f>>, CalibrationError> {
+pub fn find_corners(
+    image: &Mat,
+    board: &Board,
+    search: Search,
+) -> Result<Option<Vector<Point2f>>, CalibrationError> {
     let mut corners = Vector::<Point2f>::new();
+    let fast = match search {
+        Search::Thorough => 0,
+        Search::FastCheck => calib3d::CALIB_CB_FAST_CHECK,
+    };
     let found = calib3d::find_chessboard_corners(
         image,
         pattern_size(board),
         &mut corners,
-        calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE,
+        calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE | fast,
     )?;
     if !found || corners.len() != board.corner_count() {
         return Ok(None);
     }
+    let half_window = refinement_half_window(&pixel_points(&corners), board);
     imgproc::corner_sub_pix(
         image,
         &mut corners,
-        Size::new(11, 11),
+        Size::new(half_window, half_window),
         Size::new(-1, -1),
         TermCriteria::new(
             TermCriteria_Type::COUNT as i32 + TermCriteria_Type::EPS as i32,
@@ -152,6 +212,86 @@ fn find_corners(image: &Mat, board: &Board) -> Result<Option<Vector<Point2f>>, C
         )?,
     )?;
     Ok(Some(corners))
+}
+
+/// What a corner search that does not wait past its deadline gave.
+#[derive(Debug)]
+pub enum Bounded {
+    Found(Vector<Point2f>),
+    NoBoard,
+    /// Still searching at the deadline, or not started because earlier searches still
+    /// run: no answer for this image.
+    GaveUp,
+}
+
+/// OpenCV's corner search with a deadline, for live frames. A board partly out of
+/// view passes the fast check and then keeps the full search busy for about a second
+/// (4.7 s seen under load) trying groupings of its squares, where a whole board is
+/// found in 2–3 ms and an empty frame rejected in 6 ms. OpenCV cannot be interrupted,
+/// so a search past its deadline is left to finish on its own thread and its answer
+/// dropped; the caller goes on with later frames meanwhile.
+pub struct BoundedSearch {
+    deadline: std::time::Duration,
+    running: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl BoundedSearch {
+    /// Searches, counting those left behind, that may run at once: beyond it a frame
+    /// gets no search, so a board held partly out of view cannot take every core.
+    pub const MAX_RUNNING: usize = 2;
+
+    pub fn new(deadline: std::time::Duration) -> Self {
+        Self {
+            deadline,
+            running: std::sync::Arc::default(),
+        }
+    }
+
+    pub fn deadline(&self) -> std::time::Duration {
+        self.deadline
+    }
+
+    /// Searches running now, those given up on included.
+    pub fn running(&self) -> usize {
+        self.running.load(std::sync::atomic::Ordering::Acquire)
+    }
+
+    /// Searches `image` for `board` (`Search::FastCheck`), waiting at most the deadline.
+    pub fn find(&self, image: Mat, board: &Board) -> Result<Bounded, CalibrationError> {
+        use std::sync::atomic::Ordering;
+        let started = self
+            .running
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < Self::MAX_RUNNING).then_some(n + 1)
+            });
+        if started.is_err() {
+            return Ok(Bounded::GaveUp);
+        }
+        let (tx, rx) = std::sync::mpsc::sync_channel(1);
+        let running = std::sync::Arc::clone(&self.running);
+        let board = *board;
+        let spawned = std::thread::Builder::new()
+            .name("corner-search".into())
+            .spawn(move || {
+                let found = find_corners(&image, &board, Search::FastCheck);
+                running.fetch_sub(1, Ordering::AcqRel);
+                // The receiver is gone when the caller gave up: nobody needs the answer.
+                let _ = tx.send(found);
+            });
+        if let Err(e) = spawned {
+            self.running.fetch_sub(1, Ordering::AcqRel);
+            return Err(CalibrationError::Failed(format!(
+                "cannot start the corner search: {e}"
+            )));
+        }
+        match rx.recv_timeout(self.deadline) {
+            Ok(found) => Ok(found?.map_or(Bounded::NoBoard, Bounded::Found)),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(Bounded::GaveUp),
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => Err(CalibrationError::Failed(
+                "the corner search stopped without an answer".into(),
+            )),
+        }
+    }
 }
 
 /// Detects the board in every pair; the pairs whose corners are not found in either
@@ -179,7 +319,7 @@ fn detect_all(
                 }
                 _ => size = Some(this),
             }
-            match find_corners(image, board)? {
+            match find_corners(image, board, Search::Thorough)? {
                 Some(c) => corners.push(c),
                 None => {
                     rejected.push(Rejection::CornersNotFound {
@@ -390,20 +530,35 @@ pub fn calibrate_stereo(
     board: &Board,
 ) -> Result<StereoReport, CalibrationError> {
     let mut rejected = Vec::new();
-    let (mut detected, size) = detect_all(views, board, &mut rejected)?;
-    let too_few = |kept: usize, rejected: &[Rejection]| {
-        let reasons: Vec<String> = rejected.iter().map(|r| r.to_string()).collect();
-        CalibrationError::Failed(format!(
-            "{kept} usable view pair(s) of {}, at least {MIN_PAIRS} needed{}{}",
-            views.len(),
-            if reasons.is_empty() { "" } else { ": " },
-            reasons.join("; ")
-        ))
-    };
-    let size = match size {
-        Some(s) if detected.len() >= MIN_PAIRS => s,
-        _ => return Err(too_few(detected.len(), &rejected)),
-    };
+    let (detected, size) = detect_all(views, board, &mut rejected)?;
+    match size {
+        Some(size) => calibrate_detected(detected, board, size, rejected, views.len()),
+        None => Err(too_few(0, views.len(), &rejected)),
+    }
+}
+
+fn too_few(kept: usize, offered: usize, rejected: &[Rejection]) -> CalibrationError {
+    let reasons: Vec<String> = rejected.iter().map(|r| r.to_string()).collect();
+    CalibrationError::Failed(format!(
+        "{kept} usable view pair(s) of {offered}, at least {MIN_PAIRS} needed{}{}",
+        if reasons.is_empty() { "" } else { ": " },
+        reasons.join("; ")
+    ))
+}
+
+/// The solve of [`calibrate_stereo`] on views whose corners are found already (the
+/// live collector's): outliers rejected as there, then the pair rectified. `size` is
+/// the images'; `rejected` the views left out before, `offered` how many there were.
+pub fn calibrate_detected(
+    mut detected: Vec<Detected>,
+    board: &Board,
+    size: Size,
+    mut rejected: Vec<Rejection>,
+    offered: usize,
+) -> Result<StereoReport, CalibrationError> {
+    if detected.len() < MIN_PAIRS {
+        return Err(too_few(detected.len(), offered, &rejected));
+    }
     let fit = loop {
         let fit = fit_pair(&detected, board, size)?;
         let rms: Vec<f64> = fit
@@ -426,7 +581,7 @@ pub fn calibrate_stereo(
                     limit_px,
                 });
                 if detected.len() < MIN_PAIRS {
-                    return Err(too_few(detected.len(), &rejected));
+                    return Err(too_few(detected.len(), offered, &rejected));
                 }
             }
             _ => break fit,
@@ -679,4 +834,44 @@ pub fn calibrate_table(
         views: per_view,
         rejected,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::units::PixelPoint;
+
+    fn board() -> Board {
+        Board {
+            columns: 9,
+            rows: 6,
+            square_m: 0.03,
+        }
+    }
+
+    /// A board's corners, `along` pixels apart in a row and `down` apart in a column.
+    fn grid(along: f64, down: f64) -> Vec<PixelPoint> {
+        (0..6)
+            .flat_map(|j| {
+                (0..9)
+                    .map(move |i| PixelPoint::new(100.0 + i as f64 * along, 80.0 + j as f64 * down))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_refinement_window_is_half_the_shortest_corner_spacing_at_most_the_samples() {
+        // Rows 16 px apart, columns 15: the window reaches no neighbouring corner.
+        assert_eq!(refinement_half_window(&grid(15.0, 16.0), &board()), 8);
+        // The spacing is the shorter of rows and columns, whichever it is.
+        assert_eq!(refinement_half_window(&grid(30.0, 13.0), &board()), 7);
+        // Big squares keep OpenCV's sample's window.
+        assert_eq!(refinement_half_window(&grid(40.0, 44.0), &board()), 11);
+        // Never below a few pixels.
+        assert_eq!(refinement_half_window(&grid(1.0, 1.0), &board()), 2);
+        // A row's last corner and the next row's first are not neighbours.
+        let mut wrapped = grid(20.0, 20.0);
+        wrapped[9] = PixelPoint::new(wrapped[8].x + 1.0, wrapped[8].y);
+        assert_eq!(refinement_half_window(&wrapped, &board()), 10);
+    }
 }

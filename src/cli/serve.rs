@@ -185,6 +185,7 @@ async fn serve_api(config: &Config, role: Role) -> anyhow::Result<()> {
             live: view.clone(),
         })),
         models_dir,
+        calibration_dir: Some(config.storage.data_dir.clone()),
     };
     let state = AppState::open(config.server.clone(), view.clone(), controls)?;
     let addr = listener.local_addr()?;

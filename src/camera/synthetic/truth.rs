@@ -220,6 +220,18 @@ struct HandTrack {
     candidate: Option<(usize, (u64, Seconds))>,
 }
 
+/// The ground-truth events of `scenario` on the rig configured as `ideal` (`[rig]`),
+/// seen through the scenario's `[lens]` if it has one, by the physical definitions'
+/// thresholds. The one way the CLI, the evaluation and the tests take a scenario's truth,
+/// so none of them can judge against a rig or a threshold the others do not.
+pub fn scenario_truth(scenario: &Scenario, ideal: &Rig) -> Vec<TruthEvent> {
+    ground_truth_events(
+        scenario,
+        &scenario.world_rig(ideal),
+        &TruthThresholds::default(),
+    )
+}
+
 /// The ground-truth events of `scenario` seen through `rig`, in time order. A
 /// scenario that turns the head (`[[head]]`) is seen through the rig turned about the
 /// middle eye to each frame's scripted pose.
@@ -513,6 +525,32 @@ pub fn describe_mismatch(scenario: &Scenario, mismatch: &Mismatch) -> String {
             e.t.0
         ),
     }
+}
+
+/// `events` as `[[expect]]` entries of a scenario file, two decimals of a second (under
+/// half a frame at any frame rate the format accepts), objects by their names. Only the
+/// `kinds` given are written, all when empty: a file's `[[expect]]` is checked both ways
+/// for the kinds it names, so it may leave whole kinds out but no event of a kind it keeps.
+pub fn expectations_toml(
+    scenario: &Scenario,
+    events: &[TruthEvent],
+    kinds: &[EventKind],
+) -> String {
+    let mut out = String::new();
+    for event in events
+        .iter()
+        .filter(|e| kinds.is_empty() || kinds.contains(&e.kind))
+    {
+        out.push_str(&format!(
+            "[[expect]]\nt = {:.2}\nkind = \"{}\"\n",
+            event.t.0, event.kind
+        ));
+        if let Some(object) = event.target().and_then(|i| scenario.objects.get(i)) {
+            out.push_str(&format!("object = \"{}\"\n", object.name));
+        }
+        out.push('\n');
+    }
+    out
 }
 
 #[cfg(test)]

@@ -49,9 +49,10 @@ pub struct EventsConfig {
     pub still_speed: f64,
     /// Vertical velocity beyond which a thing is moving up (+) or down (−), metres a second.
     pub vertical_speed: f64,
-    /// Added to the object radius (or the sum of two radii) to decide a touch, metres.
+    /// The largest gap between two surfaces that is a touch, metres: a hand's finger and
+    /// an object's solid, or two objects' spheres (their radii).
     pub touch_margin: f64,
-    /// How far beyond the touch threshold the distance must rise to end a touch, metres.
+    /// How far beyond the touch margin the gap must rise to end a touch, metres.
     pub touch_hysteresis: f64,
     /// Added to the object radius to decide that the pointing ray meets it, metres.
     pub pointing_margin: f64,
@@ -70,6 +71,13 @@ pub struct EventsConfig {
     pub confirm_frames: u32,
     /// Frames over which velocities are averaged into the smoothed speed.
     pub speed_window_frames: u32,
+    /// A moving hand's brief halt: its smoothed speed dips to under this share of its
+    /// fastest in the `halt_window_s` before (0 turns the rule off)...
+    pub halt_ratio: f64,
+    /// ...and under this speed, metres a second, and rises again.
+    pub halt_speed: f64,
+    /// The seconds before a dip whose fastest speed it is compared with.
+    pub halt_window_s: f64,
 }
 
 impl Default for EventsConfig {
@@ -80,7 +88,7 @@ impl Default for EventsConfig {
             moving_speed: 0.08,
             still_speed: 0.03,
             vertical_speed: 0.04,
-            touch_margin: 0.025,
+            touch_margin: 0.01,
             touch_hysteresis: 0.01,
             pointing_margin: 0.03,
             rest_height_m: 0.015,
@@ -88,6 +96,9 @@ impl Default for EventsConfig {
             pointing_min_height_m: 0.025,
             confirm_frames: 2,
             speed_window_frames: 1,
+            halt_ratio: 0.3,
+            halt_speed: 0.1,
+            halt_window_s: 0.5,
         }
     }
 }
@@ -136,10 +147,18 @@ impl EventsConfig {
             ("rest_height_m", self.rest_height_m),
             ("pointing_dwell_s", self.pointing_dwell_s),
             ("pointing_min_height_m", self.pointing_min_height_m),
+            ("halt_speed", self.halt_speed),
+            ("halt_window_s", self.halt_window_s),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return bad(key, format!("must be a finite number ≥ 0, got {value}"));
             }
+        }
+        if !(0.0..=1.0).contains(&self.halt_ratio) {
+            return bad(
+                "halt_ratio",
+                format!("must be 0 to 1, got {}", self.halt_ratio),
+            );
         }
         if self.still_speed > self.moving_speed {
             return bad(
@@ -373,7 +392,7 @@ impl EventDetector {
             let gone = self.presence.observe(&sensed, cfg, &mut drafts);
             for (key, since) in gone {
                 self.motion.forget(key);
-                self.touch.forget(key, since, &mut drafts);
+                self.touch.forget(key, since, &sensed, &mut drafts);
                 self.pointing.forget(key, since, &mut drafts);
                 self.composite.forget(key);
             }

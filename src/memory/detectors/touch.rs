@@ -1,16 +1,25 @@
 //! touch_start / touch_end: {thing1} touches {thing2} (seed 4.5), hand–object and
-//! object–object. A hand touches an object when its tip is nearer the object's centre
-//! than the object's radius + `touch_margin`; two objects touch when their centres are
-//! nearer than the sum of their radii + `touch_margin`. A touch ends when that distance
-//! rises above the threshold + `touch_hysteresis`, except that a hand's touch of an
-//! object does not end while the hand carries it: while the object is moving (an object
-//! does not move by itself, so one that moves while the hand touches it is carried or
-//! pushed by that hand) or the hand holds it (picked up, not yet put down). The carried
-//! object's centre is measured low while the hand hides its top, and its measured speed
-//! dips now and then: either alone would end the touch mid-carry.
+//! object–object. A hand touches an object when the surface of its extended finger or
+//! of its palm comes within `touch_margin` of the object's surface (docs/EVENTS.md):
+//! the finger is a capsule whose far end is the measured tip, lying back along the
+//! hand's direction ([`FINGER_LENGTH_M`], [`FINGER_RADIUS_M`]); the palm a sphere behind
+//! the finger on the same axis, as wide as the hand's regions measured it there
+//! (`HandState::palm_half_width`); the object the solid of its shape and radius
+//! ([`object_gap`], measured by `situation::contact`, which says why the tip alone is not
+//! the hand). Two objects touch when their centres are nearer than the sum of their
+//! radii + `touch_margin`. A touch ends when that gap rises above the margin +
+//! `touch_hysteresis`, except that a hand's touch of an object does not end while the
+//! hand carries it: while the object is moving (an object does not move by itself, so
+//! one that moves while the hand touches it is carried or pushed by that hand) or the
+//! hand holds it (picked up, not yet put down). The carried object's centre is measured low while the hand hides its top, and
+//! its measured speed dips now and then: either alone would end the touch mid-carry.
 //!
 //! A pair whose thing is missing from a moment keeps its state (a frame lost is not a
 //! touch ended); when the thing disappears, its touches end at the time it went missing.
+//! Except when a hand disappears while the object it touches has been unseen since
+//! (carried out of view with it): that touch is held open, and when a hand touches the
+//! object again, back in view under its id, it goes on as the same touch; if none does
+//! within [`CARRIED_OUT_HOLD_S`], it ends when the hand went missing.
 
 use super::composite::CompositeDetector;
 use super::latch::{Confirm, Latch};
@@ -18,19 +27,55 @@ use super::motion::MotionDetector;
 use super::{Dated, Drafts, EventsConfig, Sensed, ThingKey, hand_ref, object_ref};
 use crate::frame::SessionTime;
 use crate::memory::event::{EventKind, Evidence, ThingRef};
-use crate::situation::moment::{HandId, ObjectId};
+use crate::situation::contact::{self, HandSurface, ObjectSolid};
+use crate::situation::moment::{HandId, HandState, ObjectId, ObjectState};
 use crate::units::Meters;
+use nalgebra::Vector3;
 use std::collections::BTreeMap;
+
+pub use crate::situation::contact::{FINGER_LENGTH_M, FINGER_RADIUS_M, MAX_PALM_HALF_WIDTH_M};
+
+/// The gap between a hand's finger and palm and an object's solid, metres (negative
+/// when the measurements overlap): [`contact::hand_gap`] of the moment's hand and
+/// object.
+pub fn object_gap(hand: &HandState, object: &ObjectState) -> Meters {
+    let surface = HandSurface {
+        tip: hand.tip.to_na(),
+        direction: Vector3::from(hand.direction),
+        palm_half_width: hand.palm_half_width.map(|w| w.0),
+    };
+    let solid = ObjectSolid {
+        centre: object.position.to_na(),
+        radius: object.radius.0,
+        shape: object.shape,
+    };
+    contact::hand_gap(&surface, &solid)
+}
 
 /// Thing 1 (a hand, or the object with the lower id) and thing 2 (an object).
 pub type Pair = (ThingKey, ObjectId);
+
+/// How long the touch of an object carried out of view is held open for a hand to
+/// bring it back, seconds.
+pub const CARRIED_OUT_HOLD_S: f64 = 10.0;
+
+/// A touch held open while its object is out of view with the hand that carried it.
+#[derive(Clone, Debug)]
+struct CarriedOut {
+    start: Dated,
+    /// When the hand went missing: the touch's end, if it does not go on.
+    left_at: SessionTime,
+    last: Measured,
+}
 
 /// What one frame measured of a pair.
 #[derive(Clone, Debug)]
 struct Measured {
     subject: ThingRef,
     object: ThingRef,
+    /// The gap between the two surfaces.
     distance: Meters,
+    /// The gap below which they touch.
     threshold: Meters,
 }
 
@@ -47,6 +92,7 @@ struct Contact {
 #[derive(Debug, Default)]
 pub struct TouchDetector {
     pairs: BTreeMap<Pair, Contact>,
+    carried_out: BTreeMap<ObjectId, CarriedOut>,
 }
 
 impl TouchDetector {
@@ -67,8 +113,8 @@ impl TouchDetector {
                     Measured {
                         subject: hand_ref(hand),
                         object: object_ref(object),
-                        distance: hand.tip.distance(object.position),
-                        threshold: object.radius + Meters(cfg.touch_margin),
+                        distance: object_gap(hand, object),
+                        threshold: Meters(cfg.touch_margin),
                     },
                 ));
             }
@@ -81,8 +127,9 @@ impl TouchDetector {
                     Measured {
                         subject: object_ref(first),
                         object: object_ref(second),
-                        distance: first.position.distance(second.position),
-                        threshold: first.radius + second.radius + Meters(cfg.touch_margin),
+                        distance: first.position.distance(second.position)
+                            - (first.radius + second.radius),
+                        threshold: Meters(cfg.touch_margin),
                     },
                 ));
             }
@@ -113,13 +160,20 @@ impl TouchDetector {
                 continue;
             };
             if flip.active {
-                contact.start = Some(emit(
-                    drafts,
-                    EventKind::TouchStart,
-                    flip.first,
-                    flip.payload,
-                    Meters(0.0),
-                ));
+                let back = matches!(pair.0, ThingKey::Hand(_))
+                    .then(|| self.carried_out.remove(&pair.1))
+                    .flatten();
+                contact.start = Some(match back {
+                    // Brought back into view: the touch that left goes on.
+                    Some(held) => held.start,
+                    None => emit(
+                        drafts,
+                        EventKind::TouchStart,
+                        flip.first,
+                        flip.payload,
+                        Meters(0.0),
+                    ),
+                });
             } else {
                 contact.start = None;
                 emit(
@@ -133,10 +187,35 @@ impl TouchDetector {
         }
         self.pairs
             .retain(|_, c| c.latch.is_active() || c.latch.is_pending());
+        let expired: Vec<ObjectId> = self
+            .carried_out
+            .iter()
+            .filter(|(_, held)| sensed.t.0 - held.left_at.0 > CARRIED_OUT_HOLD_S)
+            .map(|(object, _)| *object)
+            .collect();
+        for object in expired {
+            if let Some(held) = self.carried_out.remove(&object) {
+                emit(
+                    drafts,
+                    EventKind::TouchEnd,
+                    held.left_at,
+                    held.last,
+                    Meters(0.0),
+                );
+            }
+        }
     }
 
-    /// Ends the touches of a thing that left the model, dated to when it went missing.
-    pub(crate) fn forget(&mut self, key: ThingKey, since: SessionTime, drafts: &mut Drafts) {
+    /// Ends the touches of a thing that left the model, dated to when it went missing;
+    /// the touches of a hand that left, of objects unseen in `sensed` (carried out with
+    /// it), are held open instead.
+    pub(crate) fn forget(
+        &mut self,
+        key: ThingKey,
+        since: SessionTime,
+        sensed: &Sensed<'_>,
+        drafts: &mut Drafts,
+    ) {
         let involved: Vec<Pair> = self
             .pairs
             .keys()
@@ -147,7 +226,23 @@ impl TouchDetector {
             let Some(mut contact) = self.pairs.remove(&pair) else {
                 continue;
             };
+            let start = contact.start;
             if let (true, Some(last)) = (contact.latch.reset(), contact.last.take()) {
+                let object_unseen = sensed
+                    .object(pair.1)
+                    .is_none_or(|o| !super::is_fresh(o, sensed.t));
+                let hand_left = matches!(key, ThingKey::Hand(_));
+                if let (true, true, Some(start)) = (hand_left, object_unseen, start) {
+                    self.carried_out.insert(
+                        pair.1,
+                        CarriedOut {
+                            start,
+                            left_at: since,
+                            last,
+                        },
+                    );
+                    continue;
+                }
                 // No distance crossed the end threshold: the evidence is the last
                 // measurement against the touch threshold itself.
                 emit(drafts, EventKind::TouchEnd, since, last, Meters(0.0));

@@ -6,8 +6,11 @@ use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
 use crate::assignment::assign;
 use crate::frame::SessionTime;
+use crate::geometry::Rig;
+use crate::situation::contact::HandSurface;
 use crate::situation::moment::HandId;
 use crate::situation::track::{TRACKING_GATE, TrackLife};
+use crate::units::{Rgb8, TablePoint};
 use crate::vision::percept::HandPercept;
 use nalgebra::{Point3, Vector3};
 
@@ -23,9 +26,23 @@ pub(super) struct ModelHand {
     pub(super) kinematics: Kinematics,
     pub(super) direction: Vector3<f64>,
     pub(super) inclination: f64,
+    /// Half the palm's width, metres, smoothed as the direction is; `None` until a
+    /// percept measured it.
+    pub(super) palm_half_width: Option<f64>,
     pub(super) life: TrackLife,
     pub(super) first_seen: SessionTime,
     pub(super) last_seen: SessionTime,
+}
+
+impl ModelHand {
+    /// What of it can touch an object (`situation::contact`).
+    pub(super) fn surface(&self) -> HandSurface {
+        HandSurface {
+            tip: self.kinematics.position,
+            direction: self.direction,
+            palm_half_width: self.palm_half_width,
+        }
+    }
 }
 
 /// A hand percept in table coordinates.
@@ -35,6 +52,9 @@ pub(super) struct HandMeasurement {
     pub(super) direction: Vector3<f64>,
     /// Pitch below the horizontal, when the hand's axis was ranged.
     pub(super) inclination: Option<f64>,
+    /// Half the palm's width, metres, when the percept measured it.
+    pub(super) palm_half_width: Option<f64>,
+    pub(super) mean_colour: Rgb8,
     pub(super) first_seen: SessionTime,
 }
 
@@ -74,16 +94,32 @@ impl SituationModel {
                 (flat, None)
             }
         };
+        let palm_half_width = match p.palm_half_width {
+            Some(w) if !(w.0.is_finite() && w.0 >= 0.0) => {
+                return Err(bad("palm half-width is not a finite length"));
+            }
+            w => w.map(|w| w.0),
+        };
         Ok(HandMeasurement {
             tip,
             direction,
             inclination,
+            palm_half_width,
+            mean_colour: p.mean_colour,
             first_seen: p.first_seen,
         })
     }
 
     pub(super) fn confirmed_hands(&self) -> impl Iterator<Item = &ModelHand> {
         self.hands.iter().filter(|h| h.life.is_confirmed())
+    }
+
+    /// Whether a hand unseen in the pair at `now` was last seen at the edge of an eye's
+    /// view: it has left the view. The model still holds it (a carried object that left
+    /// with it is found again through it), but the moment no longer reports it, as held
+    /// it would stay frozen at the border while the real one goes on moving away.
+    pub(super) fn left_the_view(&self, hand: &ModelHand, now: SessionTime) -> bool {
+        hand.last_seen < now && at_view_border(&self.rig, hand.kinematics.position)
     }
 
     pub(super) fn update_hands(&mut self, t: SessionTime, measured: &[HandMeasurement]) {
@@ -108,6 +144,10 @@ impl SituationModel {
             if let Some(pitch) = m.inclination {
                 hand.inclination += (pitch - hand.inclination) * self.config.smoothing_alpha;
             }
+            if let Some(width) = m.palm_half_width {
+                let last = hand.palm_half_width.unwrap_or(width);
+                hand.palm_half_width = Some(last + (width - last) * self.config.smoothing_alpha);
+            }
             hand.life.hit(rules);
             hand.last_seen = t;
         }
@@ -123,6 +163,7 @@ impl SituationModel {
                 kinematics: Kinematics::new(m.tip, t),
                 direction: m.direction,
                 inclination: m.inclination.unwrap_or(0.0),
+                palm_half_width: m.palm_half_width,
                 life: TrackLife::born(rules),
                 first_seen: seen_since(m.first_seen, t),
                 last_seen: t,
@@ -145,6 +186,21 @@ impl SituationModel {
     }
 }
 
+/// How near the image border a hand's tip must have been last seen to have left the
+/// view when it is no longer seen, pixels: about what a hand moving at 0.3 m/s crosses
+/// in two frames at the table's distance.
+const VIEW_EXIT_BORDER_PX: f64 = 40.0;
+
+/// Whether `p` (table frame) is outside either eye's image or within
+/// [`VIEW_EXIT_BORDER_PX`] of its border.
+pub(super) fn at_view_border(rig: &Rig, p: Point3<f64>) -> bool {
+    !rig.both_eyes_see_inset(
+        TablePoint::from_na(p),
+        VIEW_EXIT_BORDER_PX,
+        VIEW_EXIT_BORDER_PX,
+    )
+}
+
 fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {
     let norm = v.norm();
     (norm.is_finite() && norm > MIN_DIRECTION_NORM).then(|| v / norm)
@@ -152,7 +208,12 @@ fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {
 
 /// Shortest distance between segments `p1–q1` and `p2–q2` (Ericson, Real-Time
 /// Collision Detection, 5.1.9).
-fn segment_distance(p1: Point3<f64>, q1: Point3<f64>, p2: Point3<f64>, q2: Point3<f64>) -> f64 {
+pub(super) fn segment_distance(
+    p1: Point3<f64>,
+    q1: Point3<f64>,
+    p2: Point3<f64>,
+    q2: Point3<f64>,
+) -> f64 {
     const EPSILON: f64 = 1e-12;
     let (d1, d2, r) = (q1 - p1, q2 - p2, p1 - p2);
     let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));

@@ -31,6 +31,13 @@
 //! beside it (back in view over the image border before the hand that carries it) is
 //! in the nearest hand, at its offset from that hand's tip when hidden.
 //!
+//! Skin is no object: under a light the colour models were not trained in (a warm lamp),
+//! the object colours claim parts of the hand and forearm, and stereo ranges them as
+//! orange things in the air. A percept no object takes is not born, and one not yet
+//! confirmed is dropped, when it has the colour of a hand seen in the same pair (within
+//! `SKIN_MATCH_DELTA_E`) or lies off the table where a hand's palm would pass through it.
+//! A new object of a hand's own colour is reported once no such hand is in view.
+//!
 //! Dating: a thing entering the model was first seen when its 2-D tracks were born,
 //! unless those tracks fed a 3-D object before (then it begins in this frame); a
 //! one-eye sighting likewise begins when its region was born, or, for a region that
@@ -59,7 +66,9 @@ use crate::head::HeadAt;
 use crate::situation::attributes::{name_colour, size_class};
 use crate::situation::config::SituationConfig;
 use crate::situation::human::{FaceSighting, HumanConfig, HumanTracker};
-use crate::situation::moment::{ColourName, HandState, Moment, ObjectState, Shape, SizeClass};
+use crate::situation::moment::{
+    ColourName, HandState, Moment, ObjectState, Presence, Shape, SizeClass,
+};
 use crate::situation::shape::{ShapeBook, ShapeView, SolidMeasure};
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8, TablePoint};
 use crate::vision::percept::{MonoSighting, StereoPercepts};
@@ -342,7 +351,9 @@ impl SituationModel {
         self.update_hands(t, &hands);
         let objects: Vec<ObjectMeasurement> =
             objects.into_iter().map(|m| self.rest_on_table(m)).collect();
-        let taken = self.update_objects(t, &objects);
+        // The skin as this light shows it (see `objects::SKIN_MATCH_DELTA_E`).
+        let skin: Vec<Rgb8> = hands.iter().map(|h| h.mean_colour).collect();
+        let taken = self.update_objects(t, &objects, &skin);
         let shape_views = self.shape_views(percepts, &taken);
         let mono = self.mono_notices(percepts);
         self.claim_tracks(percepts);
@@ -381,8 +392,38 @@ impl SituationModel {
             .collect()
     }
 
+    /// An object's shape: its voxel model's once there is one, its outline's before.
+    fn solid_shape(&self, o: &ModelObject) -> Shape {
+        self.shapes
+            .get(o.id)
+            .map_or(o.shape.shape, |hull| hull.shape)
+    }
+
     /// The model now, as a moment at the last percepts' time.
     pub fn moment(&self) -> Moment {
+        let now = self.last_time.unwrap_or_default();
+        // A hand that has left the view is held in the model for its hold frames (what it
+        // carried out is found again through it) but is not in the moment.
+        let hands_in_view: Vec<&ModelHand> = self
+            .confirmed_hands()
+            .filter(|h| !self.left_the_view(h, now))
+            .collect();
+        let eye = self.eye();
+        // Occluded is "a hand is over where it was". An object the model holds as
+        // occluded that no hand in the moment hides (one carried out of view by a hand
+        // that left it, or one lost under a hand that has since moved off) is shown as
+        // any object missing from the latest pair is (seen, last seen when it was), so it
+        // disappears from when it was last seen.
+        let presence = |o: &ModelObject| match o.presence {
+            Presence::Occluded
+                if !hands_in_view
+                    .iter()
+                    .any(|h| self.hand_hides(h, o.kinematics.position, o.radius, eye)) =>
+            {
+                Presence::Seen
+            }
+            shown => shown,
+        };
         let shown: Vec<&ModelObject> = self
             .objects
             .iter()
@@ -417,22 +458,21 @@ impl SituationModel {
                 size: size_class(Meters(width / 2.0)),
                 shape,
                 solid,
-                presence: o.presence,
+                presence: presence(o),
                 moving: o.kinematics.moving,
                 first_seen: o.first_seen,
                 last_seen: o.last_seen,
             })
             .collect();
         objects.sort_by_key(|o| o.id);
-        let mut hands: Vec<HandState> = self
-            .hands
+        let mut hands: Vec<HandState> = hands_in_view
             .iter()
-            .filter(|h| h.life.is_confirmed())
             .map(|h| HandState {
                 id: h.id,
                 tip: TablePoint::from_na(h.kinematics.position),
                 direction: h.direction.into(),
                 inclination: h.inclination,
+                palm_half_width: h.palm_half_width.map(Meters),
                 velocity: h.kinematics.velocity.into(),
                 moving: h.kinematics.moving,
                 touching: Vec::new(),

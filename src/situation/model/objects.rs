@@ -2,14 +2,16 @@
 //! followed frame to frame by a gated assignment on position and colour, and held
 //! (`Occluded`) while a hand hides them.
 //!
-//! An object does not move by itself. One resting on the table with no hand within
-//! reach stays where it is even when a hand passes between it and the eyes: the hand
+//! An object does not move by itself. One resting on the table with no hand touching
+//! it stays where it is even when a hand passes between it and the eyes: the hand
 //! cuts its silhouette differently in each eye, and the point triangulated from the cut
 //! silhouettes slides along the line of sight, centimetres off. Such a measurement is
 //! matched to the object by its distance from that line of sight, and it neither moves
-//! the object nor changes its size: only a hand within reach can displace it. Sizes are
-//! likewise taken only from views no hand cuts into.
+//! the object nor changes its size: only a hand in contact can displace it (its finger
+//! or palm within `anchor_release_m` of its solid; a finger pointing over it is not).
+//! Sizes are likewise taken only from views no hand cuts into.
 
+use super::hands::segment_distance;
 use super::kinematics::Kinematics;
 use super::{SituationError, SituationModel, finite_head, seen_since};
 use crate::assignment::assign;
@@ -17,6 +19,7 @@ use crate::frame::SessionTime;
 use crate::situation::attributes::{
     ColourGuess, ShapeGuess, delta_e, guess_shape, name_colour, outline_width_factor,
 };
+use crate::situation::contact::{ObjectSolid, hand_gap};
 use crate::situation::moment::{ObjectId, Presence};
 use crate::situation::track::{TRACKING_GATE, TrackLife};
 use crate::units::{HeadPoint, PixelPoint, Rgb8};
@@ -29,6 +32,14 @@ const OBJECT_COLOUR_WEIGHT: f64 = 0.5;
 /// How far inside the image border an outline must stay to count as whole, pixels
 /// (about a segmenter block).
 const OUTLINE_BORDER_PX: f64 = 5.0;
+/// Where a hand's palm begins behind its tip, metres: what the fingers hold lies
+/// within this of the tip, so only the body behind it can hold no object.
+const FINGERS_LENGTH_M: f64 = 0.04;
+/// A colour this near (CIEDE2000) to a hand's in the same pair is that hand's skin: the
+/// light that moved the skin into the object colours moved the hand's own colour with
+/// it. The objects' palette is saturated, skin is not: an orange ball and the skin
+/// under a warm lamp lie 20 and more apart, two samples of the same skin under 5.
+pub(super) const SKIN_MATCH_DELTA_E: f64 = 10.0;
 
 #[derive(Clone, Debug)]
 pub(super) struct ModelObject {
@@ -45,6 +56,9 @@ pub(super) struct ModelObject {
     /// Where it sat relative to the tip of the hand within reach of it when last seen:
     /// hidden by that hand, it moves with it.
     pub(super) carry_offset: Option<Vector3<f64>>,
+    /// A hand touched it and has stayed within reach since: that hand may be moving it,
+    /// though a fast lift takes the tip out of contact in the frame it begins.
+    pub(super) in_contact: bool,
 }
 
 /// An object percept in table coordinates.
@@ -68,6 +82,9 @@ struct HandNear {
     hides: bool,
     /// A hand tip is within carrying distance of its surface.
     within_reach: bool,
+    /// A hand's surface is near enough its solid to set it moving (`anchor_release_m`),
+    /// or was and has stayed within reach since.
+    in_contact: bool,
 }
 
 impl SituationModel {
@@ -158,6 +175,20 @@ impl SituationModel {
         })
     }
 
+    /// Whether a confirmed hand's finger or palm is within `anchor_release_m` of an
+    /// object's solid: the touch detector's measure of contact (`situation::contact`),
+    /// not the tip's distance from the sphere of its radius, which a grasp from above
+    /// holds farther from a box than a finger pointing over it.
+    fn hand_in_contact(&self, o: &ModelObject) -> bool {
+        let solid = ObjectSolid {
+            centre: o.kinematics.position,
+            radius: o.radius,
+            shape: self.solid_shape(o),
+        };
+        self.confirmed_hands()
+            .any(|h| hand_gap(&h.surface(), &solid).0 <= self.config.anchor_release_m)
+    }
+
     /// Records, for every object seen in this frame, where it sits relative to the tip
     /// of a hand within reach of it (none when no hand is).
     fn note_carriers(&mut self, seen: &[bool]) {
@@ -218,7 +249,7 @@ impl SituationModel {
     }
 
     /// The middle eye's position, table frame.
-    fn eye(&self) -> Point3<f64> {
+    pub(super) fn eye(&self) -> Point3<f64> {
         self.rig
             .head_to_table(HeadPoint::new(0.0, 0.0, 0.0))
             .to_na()
@@ -226,23 +257,25 @@ impl SituationModel {
 
     fn hands_near(&self, o: &ModelObject, eye: Point3<f64>) -> HandNear {
         let centre = o.kinematics.position;
+        let within_reach = self.hand_within_reach(centre, o.radius);
         HandNear {
             hides: self
                 .confirmed_hands()
                 .any(|h| self.hand_hides(h, centre, o.radius, eye)),
-            within_reach: self.hand_within_reach(centre, o.radius),
+            within_reach,
+            in_contact: self.hand_in_contact(o) || (o.in_contact && within_reach),
         }
     }
 
     /// Whether an object stays put whatever this frame measures of it: it rests on the
-    /// table, still, no hand can reach it, and a hand cuts into its view.
+    /// table, still, no hand touches it, and a hand cuts into its view.
     fn anchored(&self, o: &ModelObject, near: HandNear) -> bool {
         o.life.is_confirmed()
             && o.presence != Presence::Imagined
             && !o.kinematics.moving
             && !self.lifted(o)
             && near.hides
-            && !near.within_reach
+            && !near.in_contact
     }
 
     /// Matches this pair's measurements to the model's objects and updates them;
@@ -253,6 +286,7 @@ impl SituationModel {
         &mut self,
         t: SessionTime,
         measured: &[ObjectMeasurement],
+        skin: &[Rgb8],
     ) -> Vec<(usize, ObjectId, bool)> {
         let rules = self.config.object_hysteresis();
         let eye = self.eye();
@@ -261,6 +295,9 @@ impl SituationModel {
             .iter()
             .map(|o| self.hands_near(o, eye))
             .collect();
+        for (object, near) in self.objects.iter_mut().zip(&near) {
+            object.in_contact = near.in_contact;
+        }
         let anchored: Vec<bool> = self
             .objects
             .iter()
@@ -371,13 +408,26 @@ impl SituationModel {
                 object.life.excuse();
             }
         }
+        // An object not yet confirmed that was a hand's skin all along goes unreported.
+        let hand_parts: Vec<ObjectId> = self
+            .objects
+            .iter()
+            .filter(|o| {
+                !o.life.is_confirmed()
+                    && self.is_hand_skin(skin, o.kinematics.position, o.radius, o.mean_colour)
+            })
+            .map(|o| o.id)
+            .collect();
+        self.objects.retain(|o| !hand_parts.contains(&o.id));
         let (gone, kept): (Vec<ModelObject>, Vec<ModelObject>) = std::mem::take(&mut self.objects)
             .into_iter()
             .partition(|o| o.presence != Presence::Imagined && o.life.is_expired(rules));
         self.objects = kept;
         self.remember_gone(gone);
         for m in assignment.unpaired_rows.iter().map(|&r| &measured[r]) {
-            if self.is_fragment_of_anchored(m, &anchors, eye) {
+            if self.is_fragment_of_anchored(m, &anchors, eye)
+                || self.is_hand_skin(skin, m.centre, m.radius, m.mean_colour)
+            {
                 continue;
             }
             let id = self.new_object_id();
@@ -400,6 +450,7 @@ impl SituationModel {
                 first_seen,
                 last_seen: t,
                 carry_offset: None,
+                in_contact: false,
             });
             if rules.confirm_frames <= 1 {
                 entered.push(id);
@@ -423,6 +474,32 @@ impl SituationModel {
             delta_e(m.mean_colour, colour) <= self.config.object_max_colour_delta_e
                 && line_of_sight_distance(eye, position, m.centre) <= self.config.object_gate_m
         })
+    }
+
+    /// Whether a thing is a hand's own skin that the object colours claimed (a warm light
+    /// moves skin into an orange object's colours): of the colour of a hand seen in
+    /// the same pair (`skin`), or off the table where a hand's palm would pass through it.
+    /// Such a thing is never born as an object. A new object of a hand's colour is
+    /// therefore reported only once no hand of that colour is in view.
+    fn is_hand_skin(&self, skin: &[Rgb8], centre: Point3<f64>, radius: f64, colour: Rgb8) -> bool {
+        skin.iter()
+            .any(|&skin| delta_e(colour, skin) <= SKIN_MATCH_DELTA_E)
+            || self.inside_a_hand(centre, radius)
+    }
+
+    /// Whether a thing off the table at `centre` would have a hand's palm pass through
+    /// it: closer to the palm's axis (from behind the fingers to the wrist) than its own
+    /// radius. No solid can be there, so it is the hand, ranged where the hand is. What
+    /// a hand holds is at its fingers, outside the palm.
+    fn inside_a_hand(&self, centre: Point3<f64>, radius: f64) -> bool {
+        let off_table = centre.z - radius > self.config.table_z_m + self.config.rest_tolerance_m;
+        off_table
+            && self.hands.iter().any(|h| {
+                let tip = h.kinematics.position;
+                let palm = tip - h.direction * FINGERS_LENGTH_M;
+                let wrist = tip - h.direction * self.config.hand_length_m;
+                segment_distance(palm, wrist, centre, centre) < radius
+            })
     }
 
     /// Normalised cost of a percept against a sensed model object, `None` outside a gate.

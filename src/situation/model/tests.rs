@@ -67,6 +67,7 @@ fn hand(tip: TablePoint, direction: Vector3<f64>) -> HandPercept {
         axis_point: Some(axis_h),
         direction: dir_h.into(),
         inclination: None,
+        palm_half_width: None,
         mean_colour: Rgb8::new(0xd0, 0xa0, 0x80),
         match_cost: 0.1,
         first_seen: SessionTime(0.0),
@@ -968,4 +969,204 @@ fn without_a_face_the_same_skin_region_is_a_hand() {
     );
     assert_eq!(last.hands.len(), 1, "the rule needs a detected face");
     assert!(last.human.is_none());
+}
+
+#[test]
+fn skin_the_object_colours_claim_inside_the_palm_is_no_object_but_what_the_fingers_hold_is() {
+    // A warm light moves skin into an orange object's colours: the object segmenter then
+    // finds the back of the hand, ranged where the palm is, off the table.
+    let skin = Rgb8::new(0xc6, 0x80, 0x57);
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let tip = TablePoint::new(-0.07, 0.37, 0.21);
+    let palm = TablePoint::from_na(tip.to_na() - towards_tip * 0.07);
+    let mut m = model();
+    let last = feed(
+        &mut m,
+        0..15,
+        &[ball(palm, 0.034, skin, 0.0)],
+        &[hand(tip, towards_tip)],
+    );
+    assert!(last.objects.is_empty(), "{:#?}", last.objects);
+    assert_eq!(last.hands.len(), 1);
+
+    // The same hand bringing a ball into view under its fingers: that one is an object.
+    let held = TablePoint::new(tip.x, tip.y, tip.z - 0.035);
+    let mut m = model();
+    let last = feed(
+        &mut m,
+        0..15,
+        &[ball(held, 0.03, GREEN, 0.0)],
+        &[hand(tip, towards_tip)],
+    );
+    assert_eq!(last.objects.len(), 1, "{:#?}", last.objects);
+    assert!(
+        last.objects[0].position.z > 0.1,
+        "{:?}",
+        last.objects[0].position
+    );
+}
+
+#[test]
+fn a_new_thing_of_the_hand_s_own_colour_waits_until_no_such_hand_is_in_view() {
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let tip = TablePoint::new(-0.07, 0.30, 0.15);
+    let hand_now = hand(tip, towards_tip);
+    let skin = hand_now.mean_colour;
+    let orange = Rgb8::new(0xe0, 0x7a, 0x1f);
+    // The hand's forearm or a second patch of its skin, ranged anywhere (skin blobs
+    // pair badly across the eyes), and an orange ball set down beside it.
+    let patch = ball(TablePoint::new(0.1, 0.2, 0.03), 0.03, skin, 0.0);
+    let set_down = ball(TablePoint::new(-0.1, 0.05, 0.03), 0.03, orange, 0.0);
+    let mut m = model();
+    let last = feed(
+        &mut m,
+        0..15,
+        &[patch.clone(), set_down.clone()],
+        &[hand_now],
+    );
+    assert_eq!(last.objects.len(), 1, "{:#?}", last.objects);
+    assert_eq!(last.objects[0].colour, ColourName::Orange);
+    // A thing of that colour that stays once the hand has gone is an object after all.
+    let last = feed(&mut m, 15..30, &[patch, set_down], &[]);
+    assert_eq!(last.objects.len(), 2, "{:#?}", last.objects);
+}
+
+/// Where a point `z` above the table, moving from the middle of the table towards the
+/// human's side, first reaches an eye's view border (`hands::at_view_border`).
+fn far_view_border(z: f64) -> TablePoint {
+    (0..200)
+        .map(|k| TablePoint::new(0.0, 0.1 + 0.005 * f64::from(k), z))
+        .find(|p| super::hands::at_view_border(&rig(), p.to_na()))
+        .expect("the far border is within a metre")
+}
+
+#[test]
+fn a_hand_gone_at_the_edge_of_the_view_has_left_but_one_gone_mid_view_is_held() {
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let mid = TablePoint::new(0.0, 0.1, 0.15);
+    assert!(!super::hands::at_view_border(&rig(), mid.to_na()));
+    // Towards the human's side of the table until the far border of an eye's view.
+    let edge = far_view_border(0.15);
+    for (tip, held) in [(mid, true), (edge, false)] {
+        let mut m = model();
+        let seen = feed(&mut m, 0..10, &[], &[hand(tip, towards_tip)]);
+        assert_eq!(seen.hands.len(), 1);
+        let next = feed(&mut m, 10..11, &[], &[]);
+        assert_eq!(
+            next.hands.len(),
+            usize::from(held),
+            "{tip:?}: {:#?}",
+            next.hands
+        );
+    }
+}
+
+/// A box of half-width `radius`: a ball's percept whose region fills its bounding box.
+fn cube(centre: TablePoint, radius: f64, colour: Rgb8, depth_error: f64) -> ObjectPercept {
+    ObjectPercept {
+        bbox_fill: 1.0,
+        ..ball(centre, radius, colour, depth_error)
+    }
+}
+
+/// Rests `object` at `centre` for 10 frames, then feeds it measured `nearer` metres
+/// nearer the eyes along the line of sight, with a hand at `tip` pointing along
+/// `towards_tip`, for 15 more; returns the object as the model ends.
+fn with_a_hand_over(
+    config: SituationConfig,
+    object: fn(TablePoint, f64, Rgb8, f64) -> ObjectPercept,
+    centre: TablePoint,
+    nearer: f64,
+    tip: TablePoint,
+    towards_tip: Vector3<f64>,
+) -> ObjectState {
+    let mut m = SituationModel::new(rig(), config);
+    let rested = feed(&mut m, 0..10, &[object(centre, 0.04, BLUE, 0.0)], &[]);
+    let id = rested.objects[0].id;
+    let last = feed(
+        &mut m,
+        10..25,
+        &[object(centre, 0.04, BLUE, -nearer)],
+        &[hand(tip, towards_tip)],
+    );
+    let o = last.objects[0].clone();
+    assert_eq!(o.id, id);
+    o
+}
+
+#[test]
+fn a_finger_pointing_over_a_resting_object_does_not_lift_it() {
+    let centre = TablePoint::new(0.0, 0.05, 0.04);
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    // The finger's underside 1.9 cm from the ball: within carrying distance of its
+    // tip, not in contact.
+    let tip = TablePoint::new(0.0, 0.07, 0.105);
+    // The finger cuts the silhouettes differently in each eye: the point triangulated
+    // from them comes 4 cm nearer the eyes, up along the line of sight.
+    let o = with_a_hand_over(
+        SituationConfig::default(),
+        ball,
+        centre,
+        0.04,
+        tip,
+        towards_tip,
+    );
+    assert!(!o.moving, "{o:?}");
+    assert!((o.position.z - 0.04).abs() < 0.005, "{:?}", o.position);
+}
+
+#[test]
+fn a_hand_grasping_a_box_from_above_lifts_it_though_its_tip_is_off_the_boxs_sphere() {
+    let centre = TablePoint::new(0.0, 0.05, 0.04);
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    // Over the box's far edge, 1.1 cm above its top: the finger's underside is on the
+    // box, the tip 2.1 cm from the sphere of the box's radius.
+    let tip = TablePoint::new(0.0, 0.0835, 0.091);
+    let lifted = |config| with_a_hand_over(config, cube, centre, 0.04, tip, towards_tip);
+    let o = lifted(SituationConfig::default());
+    assert!(o.position.z > 0.05, "{:?}", o.position);
+    // The same grasp with contact required closer than the finger is: the hand hides
+    // the box, and the box stays where it rested.
+    let unmoved = lifted(SituationConfig {
+        anchor_release_m: 0.0,
+        ..SituationConfig::default()
+    });
+    assert!(
+        (unmoved.position.z - 0.04).abs() < 0.005,
+        "{:?}",
+        unmoved.position
+    );
+}
+
+#[test]
+fn an_object_carried_out_of_view_is_missing_from_the_moment_not_occluded() {
+    let towards_tip = Vector3::new(0.0, -1.0, -0.5).normalize();
+    let mid = TablePoint::new(0.0, 0.1, 0.15);
+    for (tip, gone_with_the_hand) in [(mid, false), (far_view_border(0.15), true)] {
+        let mut m = model();
+        // A ball in the fingers, just below the tip.
+        let held = TablePoint::new(tip.x, tip.y, tip.z - 0.04);
+        let seen = feed(
+            &mut m,
+            0..10,
+            &[ball(held, 0.03, BLUE, 0.0)],
+            &[hand(tip, towards_tip)],
+        );
+        let id = seen.objects[0].id;
+        // Both unseen: mid view the hand hides the ball still; at the border it took the
+        // ball out of the view with it.
+        let next = feed(&mut m, 10..12, &[], &[]);
+        let o = next
+            .objects
+            .iter()
+            .find(|o| o.id == id)
+            .expect("still in the model");
+        let expected = if gone_with_the_hand {
+            Presence::Seen
+        } else {
+            Presence::Occluded
+        };
+        assert_eq!(o.presence, expected, "{tip:?}: {o:?}");
+        assert!(o.last_seen.0 < next.t.0, "{o:?}");
+    }
 }
