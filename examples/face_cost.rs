@@ -10,6 +10,7 @@
 
 use ripley::camera::synthetic::{Scenario, SyntheticWorld};
 use ripley::config::Config;
+use ripley::frame::{CameraId, Frame, SessionTime};
 use ripley::geometry::Rig;
 use ripley::vision::colour_model::ColourModel;
 use ripley::vision::decision_table::DecisionTable;
@@ -21,12 +22,6 @@ use std::time::Instant;
 
 const ROUNDS: usize = 3;
 const DEMO_FRAMES: u64 = 8;
-
-struct Image {
-    width: u32,
-    height: u32,
-    rgb: Vec<u8>,
-}
 
 fn table(name: &str) -> DecisionTable {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -40,7 +35,7 @@ fn table(name: &str) -> DecisionTable {
 
 /// Mean ms per image of `work` over `ROUNDS` passes (after one untimed pass); and
 /// how many images `work` said yes for in the untimed pass.
-fn time(images: &[Image], mut work: impl FnMut(&Image) -> bool) -> (f64, usize) {
+fn time(images: &[Frame], mut work: impl FnMut(&Frame) -> bool) -> (f64, usize) {
     let yes = images.iter().filter(|i| work(i)).count();
     let started = Instant::now();
     for _ in 0..ROUNDS {
@@ -52,7 +47,7 @@ fn time(images: &[Image], mut work: impl FnMut(&Image) -> bool) -> (f64, usize) 
     (ms, yes)
 }
 
-fn portraits() -> Option<Vec<Image>> {
+fn portraits() -> Option<Vec<Frame>> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/egohands-hof-bench30/rgb");
     if !dir.exists() {
         return None;
@@ -64,17 +59,22 @@ fn portraits() -> Option<Vec<Image>> {
                 let rgb = image::open(&path)
                     .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
                     .into_rgb8();
-                Image {
-                    width: rgb.width(),
-                    height: rgb.height(),
-                    rgb: rgb.into_raw(),
-                }
+                let (width, height) = rgb.dimensions();
+                Frame::new(
+                    CameraId::Left,
+                    0,
+                    SessionTime(0.0),
+                    width,
+                    height,
+                    rgb.into_raw(),
+                )
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
             })
             .collect(),
     )
 }
 
-fn demo_frames(config: &Config) -> Vec<Image> {
+fn demo_frames(config: &Config) -> Vec<Frame> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/scenarios/demo.toml");
     let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let total = scenario.frame_count();
@@ -82,16 +82,11 @@ fn demo_frames(config: &Config) -> Vec<Image> {
     let mut world = SyntheticWorld::new(Arc::new(scenario), rig, &config.cameras.synthetic);
     (0..DEMO_FRAMES)
         .map(|k| {
-            let frame = world
+            world
                 .render(k * total / DEMO_FRAMES)
                 .unwrap_or_else(|e| panic!("{e}"))
                 .left
-                .frame;
-            Image {
-                width: frame.width,
-                height: frame.height,
-                rgb: frame.pixels().to_vec(),
-            }
+                .frame
         })
         .collect()
 }
@@ -109,15 +104,10 @@ fn main() {
                 ..FaceConfig::default()
             })
             .expect("face detector");
-            let (face_ms, with_face) = time(&images, |i| {
-                !faces
-                    .detect(i.width, i.height, &i.rgb)
-                    .expect("faces")
-                    .is_empty()
-            });
+            let (face_ms, with_face) = time(&images, |i| !faces.detect(i).is_empty());
             let (seg_ms, _) = time(&images, |i| {
                 segmenter
-                    .segment_into(&hand, i.width, i.height, &i.rgb, &mut segmentation)
+                    .segment_into(&hand, i.width, i.height, i.pixels(), &mut segmentation)
                     .expect("segment");
                 !segmentation.regions.is_empty()
             });
@@ -132,16 +122,11 @@ fn main() {
     let config = Config::default();
     let frames = demo_frames(&config);
     let mut faces = FaceDetector::new(config.faces.clone()).expect("face detector");
-    let (face_ms, _) = time(&frames, |i| {
-        !faces
-            .detect(i.width, i.height, &i.rgb)
-            .expect("faces")
-            .is_empty()
-    });
+    let (face_ms, _) = time(&frames, |i| !faces.detect(i).is_empty());
     let (seg_ms, _) = time(&frames, |i| {
         for t in [&hand, &objects] {
             segmenter
-                .segment_into(t, i.width, i.height, &i.rgb, &mut segmentation)
+                .segment_into(t, i.width, i.height, i.pixels(), &mut segmentation)
                 .expect("segment");
         }
         true

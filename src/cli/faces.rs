@@ -6,6 +6,7 @@
 use super::segment::{list_frames, load_frame};
 use anyhow::Context;
 use regex::Regex;
+use ripley::frame::{CameraId, Frame, SessionTime};
 use ripley::vision::face::{FaceConfig, FaceDetector};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -58,10 +59,17 @@ pub fn run(args: FacesArgs) -> anyhow::Result<()> {
     let (mut with_face, mut detect_s) = (0usize, 0.0f64);
     for path in &paths {
         let image = load_frame(path)?;
+        let frame = Frame::new(
+            CameraId::Left,
+            0,
+            SessionTime(0.0),
+            image.width,
+            image.height,
+            image.rgb,
+        )
+        .with_context(|| format!("reading {}", image.name))?;
         let started = Instant::now();
-        let faces = detector
-            .detect(image.width, image.height, &image.rgb)
-            .with_context(|| format!("detecting faces in {}", image.name))?;
+        let faces = detector.detect(&frame);
         detect_s += started.elapsed().as_secs_f64();
         with_face += usize::from(!faces.is_empty());
         let boxes: Vec<String> = faces

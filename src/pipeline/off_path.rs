@@ -3,7 +3,12 @@
 //! workers (one per core). Run there, a carving held a worker — on two cores, half the
 //! pipeline — for its whole length; on a thread of its own it still competes for the
 //! cores, so the thread also lowers its scheduling priority: when a hot-path stage
-//! wakes, the kernel gives it the core (docs/BENCHMARKS.md, "Pipeline").
+//! wakes, the kernel gives it the core (docs/BENCHMARKS.md, "Pipeline"). A live run's
+//! worker is put in Linux's idle class (`SCHED_IDLE`): a waking hot-path thread takes
+//! its core at once, where ten nice levels still left it waiting for the worker's
+//! slice (capture → event p99 1.4–1.5× with both workers busy). A lossless run's
+//! worker stays in the normal class, 10 nice levels down: the run waits for it, and in
+//! the idle class a busy machine (a test suite) could starve it for seconds.
 //!
 //! The intake (a stage's actor) hands jobs over a rendezvous channel: a live run skips
 //! a job that finds the worker busy (the next one is as good, and fresher); a lossless
@@ -54,7 +59,7 @@ impl<T: Send + 'static> OffPathWorker<T> {
         std::thread::Builder::new()
             .name(thread.clone())
             .spawn(move || {
-                lower_this_threads_priority(&thread);
+                lower_this_threads_priority(&thread, lossless);
                 run(jobs);
             })?;
         Ok(Self {
@@ -83,13 +88,25 @@ impl<T: Send + 'static> OffPathWorker<T> {
     }
 }
 
-/// Lowers the calling thread's scheduling priority by [`OFF_PATH_NICE`] nice levels
-/// (Linux applies `setpriority` on a thread id to that thread alone; a process already
-/// niced keeps the difference). Lowering is always allowed; a failure is logged and the
-/// work goes on at the priority it had.
-fn lower_this_threads_priority(thread: &str) {
+/// Lowers the calling thread's scheduling priority: into the idle class for a live
+/// worker, else by [`OFF_PATH_NICE`] nice levels (Linux applies both to the calling
+/// thread alone; a process already niced keeps the difference). Lowering is always
+/// allowed; a failure is logged and the work goes on at the priority it had.
+fn lower_this_threads_priority(thread: &str, lossless: bool) {
     #[cfg(target_os = "linux")]
     {
+        if !lossless {
+            let param = libc::sched_param { sched_priority: 0 };
+            // SAFETY: a plain system call on the calling thread (id 0); `param` outlives it.
+            if unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) } == 0 {
+                return;
+            }
+            tracing::warn!(
+                thread,
+                error = %std::io::Error::last_os_error(),
+                "cannot put the thread in the idle class; lowering its nice level instead"
+            );
+        }
         let lowered = (this_threads_nice() + OFF_PATH_NICE).min(MAX_NICE);
         // SAFETY: plain system calls on the calling thread's own id; no memory is shared.
         let status = unsafe {
@@ -105,7 +122,11 @@ fn lower_this_threads_priority(thread: &str) {
         }
     }
     #[cfg(not(target_os = "linux"))]
-    tracing::debug!(thread, "thread priorities are left alone on this platform");
+    tracing::debug!(
+        thread,
+        lossless,
+        "thread priorities are left alone on this platform"
+    );
 }
 
 /// The lowest priority there is (the highest nice level).
@@ -198,6 +219,26 @@ mod tests {
             this_threads_nice(),
             before,
             "the caller's own priority is untouched"
+        );
+        drop(worker);
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_live_worker_runs_in_the_idle_class() {
+        // SAFETY: a plain system call on the calling thread.
+        let policy = || unsafe { libc::sched_getscheduler(0) };
+        let (tx, rx) = channel();
+        let worker = OffPathWorker::spawn("test-idle", false, move |jobs: Receiver<()>| {
+            let _ = tx.send(policy());
+            while jobs.recv().is_ok() {}
+        })
+        .expect("thread");
+        assert_eq!(rx.recv().expect("the worker reports"), libc::SCHED_IDLE);
+        assert_ne!(
+            policy(),
+            libc::SCHED_IDLE,
+            "the caller's own class is untouched"
         );
         drop(worker);
     }

@@ -8,6 +8,7 @@
 //! (`pipeline::stages::face`), inside a region of interest once the head is known.
 
 use crate::assignment::{Gate, assign};
+use crate::frame::Frame;
 use crate::geometry::Rig;
 use crate::units::{PixelPoint, TablePoint};
 use crate::vision::triangulation::{TriangulationError, triangulate};
@@ -19,6 +20,10 @@ static FRONTAL_MODEL: &[u8] = include_bytes!("../../assets/models/seeta_fd_front
 
 /// The smallest face window the cascade accepts, pixels.
 pub const MIN_WINDOW_PX: u32 = 20;
+
+/// The most candidates of a coarse whole-frame search checked at full scale (the best
+/// scoring first): each check costs a full-scale search of its region.
+const MAX_COARSE_CANDIDATES: usize = 4;
 
 /// Why faces cannot be looked for.
 #[derive(Debug, thiserror::Error)]
@@ -36,18 +41,6 @@ pub enum FaceError {
         /// What it must be.
         why: &'static str,
     },
-    /// The pixels do not make an RGB8 image of the stated size.
-    #[error("an RGB8 image of {width}×{height} needs {expected} bytes, got {got}")]
-    Image {
-        /// Width stated.
-        width: u32,
-        /// Height stated.
-        height: u32,
-        /// Bytes it needs.
-        expected: usize,
-        /// Bytes given.
-        got: usize,
-    },
 }
 
 /// How faces are looked for (`[faces]` in the config).
@@ -61,13 +54,16 @@ pub struct FaceConfig {
     /// The smallest face looked for, full-frame pixels (≥ 20 × `downscale`). A head at
     /// the far side of the table is 60–80 px wide at 720×480; a larger minimum is cheaper.
     pub min_face_px: u32,
-    /// The detector looks at the frame shrunk this many times (box average): a quarter
-    /// of the pixels at 2, for faces of at least 40 px. 1 by default: shrunk, the
-    /// synthetic world's far-side face (about 55 px) scores too near the threshold to be
-    /// found two looks in a row.
+    /// A search of the whole frame (no head known yet) looks at it shrunk this many
+    /// times (box average): a quarter of the pixels at 2, for faces of at least 40 px.
+    /// The search around a head already found is at full scale, where a face found
+    /// near the threshold shrunk scores surely.
     pub downscale: u32,
     /// The cascade's last-stage score a face must exceed (rustface's example uses 2.0).
     pub score_threshold: f64,
+    /// The score a candidate of the shrunk whole-frame search must exceed to be checked
+    /// at full scale (≤ `score_threshold`; a lenient first pass).
+    pub coarse_score_threshold: f64,
     /// The image pyramid's scale step (0 < s < 1; smaller is faster, coarser).
     pub pyramid_scale: f32,
     /// The sliding window's step, pixels.
@@ -88,9 +84,10 @@ impl Default for FaceConfig {
         Self {
             enabled: true,
             rate_hz: 2.0,
-            min_face_px: 32,
-            downscale: 1,
+            min_face_px: 40,
+            downscale: 2,
             score_threshold: 2.0,
+            coarse_score_threshold: 0.5,
             pyramid_scale: 0.8,
             window_step_px: 4,
             roi_scale: 2.5,
@@ -120,6 +117,16 @@ impl FaceConfig {
         }
         if !(self.score_threshold.is_finite() && self.score_threshold > 0.0) {
             return bad("faces.score_threshold", self.score_threshold, "must be > 0");
+        }
+        if !(self.coarse_score_threshold.is_finite()
+            && self.coarse_score_threshold > 0.0
+            && self.coarse_score_threshold <= self.score_threshold)
+        {
+            return bad(
+                "faces.coarse_score_threshold",
+                self.coarse_score_threshold,
+                "must be > 0 and at most faces.score_threshold",
+            );
         }
         if !(self.pyramid_scale > 0.0 && self.pyramid_scale < 1.0) {
             return bad(
@@ -228,7 +235,6 @@ impl FaceDetector {
         config.validate()?;
         let model = rustface::read_model(FRONTAL_MODEL)?;
         let mut detector = rustface::create_detector_with_model(model);
-        detector.set_min_face_size(config.min_face_px / config.downscale);
         detector.set_score_thresh(config.score_threshold);
         detector.set_pyramid_scale_factor(config.pyramid_scale);
         detector.set_slide_window_step(config.window_step_px, config.window_step_px);
@@ -244,56 +250,64 @@ impl FaceDetector {
         &self.config
     }
 
-    /// The faces in an RGB8 image (row-major, 3 bytes a pixel), best first.
-    pub fn detect(
-        &mut self,
-        width: u32,
-        height: u32,
-        rgb: &[u8],
-    ) -> Result<Vec<FaceBox>, FaceError> {
-        self.detect_in(
-            width,
-            height,
-            rgb,
-            PixelRect {
-                x: 0,
-                y: 0,
-                width,
-                height,
-            },
-        )
+    /// The faces in the whole frame, best first: a search with no head known yet.
+    ///
+    /// Coarse to fine: the frame shrunk `faces.downscale` times is searched with the
+    /// lenient `faces.coarse_score_threshold`, and each candidate is kept only if the
+    /// full-scale search around it (its box grown `faces.roi_scale` times) finds the
+    /// face at `faces.score_threshold`. Shrunk, a far-side face of 55 px scores near the
+    /// threshold and is missed look after look; unshrunk it scores surely.
+    pub fn detect(&mut self, frame: &Frame) -> Vec<FaceBox> {
+        let whole = PixelRect {
+            x: 0,
+            y: 0,
+            width: frame.width,
+            height: frame.height,
+        };
+        let k = self.config.downscale;
+        if k == 1 {
+            return self.search(frame, whole, 1);
+        }
+        self.detector
+            .set_score_thresh(self.config.coarse_score_threshold);
+        let candidates = self.search(frame, whole, k);
+        self.detector.set_score_thresh(self.config.score_threshold);
+        let mut faces: Vec<FaceBox> = Vec::new();
+        for candidate in candidates.iter().take(MAX_COARSE_CANDIDATES) {
+            let region = candidate.grown(self.config.roi_scale, frame.width, frame.height);
+            for face in self.search(frame, region, 1) {
+                // Two candidates' regions can overlap and find one face twice.
+                if !faces.iter().any(|f| f.contains(face.centre())) {
+                    faces.push(face);
+                }
+            }
+        }
+        faces.sort_by(|a, b| b.score.total_cmp(&a.score));
+        faces
     }
 
-    /// The faces inside `region` of an RGB8 image, in full-frame pixels, best first.
-    pub fn detect_in(
-        &mut self,
-        width: u32,
-        height: u32,
-        rgb: &[u8],
-        region: PixelRect,
-    ) -> Result<Vec<FaceBox>, FaceError> {
-        let expected = width as usize * height as usize * 3;
-        if rgb.len() != expected {
-            return Err(FaceError::Image {
-                width,
-                height,
-                expected,
-                got: rgb.len(),
-            });
-        }
-        let x1 = region.x.saturating_add(region.width).min(width);
-        let y1 = region.y.saturating_add(region.height).min(height);
+    /// The faces inside `region` of the frame, in full-frame pixels, best first. The
+    /// region is searched at full scale: it is small (around a head already found), and
+    /// a face found shrunk is kept more surely unshrunk.
+    pub fn detect_in(&mut self, frame: &Frame, region: PixelRect) -> Vec<FaceBox> {
+        self.search(frame, region, 1)
+    }
+
+    /// The cascade over `region` shrunk `shrink` times.
+    fn search(&mut self, frame: &Frame, region: PixelRect, shrink: u32) -> Vec<FaceBox> {
+        let x1 = region.x.saturating_add(region.width).min(frame.width);
+        let y1 = region.y.saturating_add(region.height).min(frame.height);
         let (x0, y0) = (region.x.min(x1), region.y.min(y1));
-        let k = self.config.downscale;
-        let (w, h) = ((x1 - x0) / k, (y1 - y0) / k);
+        let (w, h) = ((x1 - x0) / shrink, (y1 - y0) / shrink);
         // Smaller than the smallest face: nothing to find (and the cascade needs a window).
-        let min_window = self.config.min_face_px / k;
+        let min_window = self.config.min_face_px / shrink;
         if w < min_window || h < min_window {
-            return Ok(Vec::new());
+            return Vec::new();
         }
-        self.shrink_to_grey(width, rgb, (x0, y0), (w, h));
+        self.detector.set_min_face_size(min_window);
+        self.shrink_to_grey(frame, (x0, y0), (w, h), shrink);
         let image = rustface::ImageData::new(&self.grey, w, h);
-        let scale = f64::from(k);
+        let scale = f64::from(shrink);
         let mut faces: Vec<FaceBox> = self
             .detector
             .detect(&image)
@@ -310,13 +324,19 @@ impl FaceDetector {
             })
             .collect();
         faces.sort_by(|a, b| b.score.total_cmp(&a.score));
-        Ok(faces)
+        faces
     }
 
     /// The grey levels (ITU-R BT.601 luma, in integers, as image's `to_luma8`) of the
-    /// `w`×`h` grid of `downscale`-square cells from `origin`, each the cells' mean.
-    fn shrink_to_grey(&mut self, width: u32, rgb: &[u8], origin: (u32, u32), (w, h): (u32, u32)) {
-        let k = self.config.downscale as usize;
+    /// `w`×`h` grid of `shrink`-square cells from `origin`, each the cells' mean.
+    fn shrink_to_grey(
+        &mut self,
+        frame: &Frame,
+        origin: (u32, u32),
+        (w, h): (u32, u32),
+        shrink: u32,
+    ) {
+        let (k, width, rgb) = (shrink as usize, frame.width as usize, frame.pixels());
         let luma = |p: &[u8]| {
             (u32::from(p[0]) * 299 + u32::from(p[1]) * 587 + u32::from(p[2]) * 114 + 500) / 1000
         };
@@ -328,7 +348,7 @@ impl FaceDetector {
                 let mut sum = 0;
                 for dy in 0..k {
                     let row = origin.1 as usize + gy * k + dy;
-                    let start = (row * width as usize + origin.0 as usize + gx * k) * 3;
+                    let start = (row * width + origin.0 as usize + gx * k) * 3;
                     sum += rgb[start..start + 3 * k]
                         .chunks_exact(3)
                         .map(luma)
@@ -382,7 +402,7 @@ pub fn locate_head(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frame::CameraId;
+    use crate::frame::{CameraId, SessionTime};
     use crate::geometry::RigConfig;
 
     fn square(centre: PixelPoint, size: f64) -> FaceBox {
@@ -395,31 +415,31 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_compiled_in_model_loads_and_a_blank_frame_has_no_face() {
-        let mut detector = FaceDetector::new(FaceConfig::default()).expect("model");
-        let (w, h) = (160, 120);
-        let grey = vec![128u8; (w * h * 3) as usize];
-        assert!(detector.detect(w, h, &grey).expect("detect").is_empty());
+    fn grey_frame(width: u32, height: u32, level: u8) -> Frame {
+        let pixels = vec![level; (width * height * 3) as usize];
+        Frame::new(CameraId::Left, 0, SessionTime(0.0), width, height, pixels).expect("frame")
     }
 
     #[test]
-    fn bad_settings_and_bad_buffers_are_refused_by_name() {
+    fn the_compiled_in_model_loads_and_a_blank_frame_has_no_face() {
+        let mut detector = FaceDetector::new(FaceConfig::default()).expect("model");
+        assert!(detector.detect(&grey_frame(160, 120, 128)).is_empty());
+    }
+
+    #[test]
+    fn bad_settings_are_refused_by_name() {
         let small = FaceConfig {
-            min_face_px: 10,
+            min_face_px: 30,
+            downscale: 2,
             ..FaceConfig::default()
         };
         let e = FaceDetector::new(small).err().expect("refused");
         assert!(e.to_string().contains("faces.min_face_px"), "{e}");
-        let mut detector = FaceDetector::new(FaceConfig::default()).expect("model");
-        let e = detector.detect(10, 10, &[0; 7]).expect_err("short buffer");
-        assert!(e.to_string().contains("300 bytes"), "{e}");
     }
 
     #[test]
     fn a_region_smaller_than_the_smallest_face_is_empty_not_a_panic() {
         let mut detector = FaceDetector::new(FaceConfig::default()).expect("model");
-        let rgb = vec![200u8; 64 * 64 * 3];
         let region = PixelRect {
             x: 50,
             y: 50,
@@ -428,10 +448,11 @@ mod tests {
         };
         assert!(
             detector
-                .detect_in(64, 64, &rgb, region)
-                .expect("ok")
+                .detect_in(&grey_frame(64, 64, 200), region)
                 .is_empty()
         );
+        // A frame smaller shrunk than the smallest face, too.
+        assert!(detector.detect(&grey_frame(60, 60, 200)).is_empty());
     }
 
     #[test]

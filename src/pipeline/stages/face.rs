@@ -144,38 +144,27 @@ impl FaceWorker {
         // Ends when the stage (the sender) is dropped: stopped or restarted.
         while let Ok(pair) = pairs.recv() {
             let started = Instant::now();
-            match self.look(&mut detector, &pair) {
-                Ok(sighting) => {
-                    self.stats.record(started.elapsed());
-                    tracing::debug!(
-                        t = sighting.t.0,
-                        left = sighting.left.len(),
-                        right = sighting.right.len(),
-                        head = ?sighting.head,
-                        "faces looked for"
-                    );
-                    self.situation
-                        .lock()
-                        .unwrap_or_else(|p| p.into_inner())
-                        .observe_faces(&sighting);
-                }
-                Err(e) => {
-                    self.stats.add_error();
-                    tracing::warn!(error = %e, "face detection skipped a pair");
-                }
-            }
+            let sighting = self.look(&mut detector, &pair);
+            self.stats.record(started.elapsed());
+            tracing::debug!(
+                t = sighting.t.0,
+                left = sighting.left.len(),
+                right = sighting.right.len(),
+                head = ?sighting.head,
+                "faces looked for"
+            );
+            self.situation
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .observe_faces(&sighting);
             // Dropping the pair here gives the cameras' credits back.
             drop(pair);
         }
     }
 
-    fn look(
-        &mut self,
-        detector: &mut FaceDetector,
-        pair: &DuePair,
-    ) -> Result<FaceSighting, crate::vision::face::FaceError> {
+    fn look(&mut self, detector: &mut FaceDetector, pair: &DuePair) -> FaceSighting {
         let t = pair.left.value.captured_at;
-        let left = self.faces_in(detector, &pair.left.value)?;
+        let left = self.faces_in(detector, &pair.left.value);
         // The right eye sees the same head in the same rows, further left: it is looked
         // at only there, and not at all when the left eye saw no face.
         let right = match left.first() {
@@ -190,7 +179,7 @@ impl FaceWorker {
                         .max(0.0) as u32,
                     height: (best.height * self.config.max_size_ratio + 2.0 * margin).ceil() as u32,
                 };
-                detector.detect_in(frame.width, frame.height, frame.pixels(), band)?
+                detector.detect_in(frame, band)
             }
             None => Vec::new(),
         };
@@ -200,31 +189,27 @@ impl FaceWorker {
             .into_iter()
             .min_by_key(|&(l, _)| l)
             .and_then(|(l, r)| locate_head(&rig, &left[l], &right[r]).ok());
-        Ok(FaceSighting {
+        FaceSighting {
             t,
             left,
             right,
             head,
             rig,
-        })
+        }
     }
 
     /// The left eye's faces: inside the region around its last face first, the whole
     /// frame when there was none or nothing is found there.
-    fn faces_in(
-        &mut self,
-        detector: &mut FaceDetector,
-        frame: &Frame,
-    ) -> Result<Vec<FaceBox>, crate::vision::face::FaceError> {
-        let (w, h, rgb) = (frame.width, frame.height, frame.pixels());
-        let mut faces = match self.last_face {
-            Some(last) => detector.detect_in(w, h, rgb, last.grown(self.config.roi_scale, w, h))?,
-            None => Vec::new(),
+    fn faces_in(&mut self, detector: &mut FaceDetector, frame: &Frame) -> Vec<FaceBox> {
+        let around_last = self.last_face.map(|last| {
+            let region = last.grown(self.config.roi_scale, frame.width, frame.height);
+            detector.detect_in(frame, region)
+        });
+        let faces = match around_last {
+            Some(faces) if !faces.is_empty() => faces,
+            _ => detector.detect(frame),
         };
-        if faces.is_empty() {
-            faces = detector.detect(w, h, rgb)?;
-        }
         self.last_face = faces.first().copied();
-        Ok(faces)
+        faces
     }
 }
