@@ -227,6 +227,17 @@ async fn eyes_and_memory_over_the_link_give_the_events_of_one_process() {
         .unwrap();
     let link = &health["link"];
     assert_eq!(link["refused"], 0, "{health}");
+    // The cameras are on the eyes' side: the memory says so rather than collect nothing.
+    let calibration = get(&client, &format!("{}/v1/calibration/live", memory.base))
+        .await
+        .unwrap();
+    assert_eq!(calibration["available"], false, "{calibration}");
+    assert!(
+        calibration["unavailable"]
+            .as_str()
+            .is_some_and(|why| why.contains("--role memory")),
+        "{calibration}"
+    );
     assert_eq!(link["dropped_stale"], 0, "{health}");
     assert!(
         link["clock_offset_s"].as_f64().unwrap().abs() < 0.5,

@@ -23,6 +23,12 @@ use thiserror::Error;
 pub const FEATURE_MISSING: &str = "live calibration needs the opencv feature, which this \
      build lacks: apt install libopencv-dev clang libclang-dev, then cargo build --features opencv";
 
+/// What the memory of a split pipeline answers: the cameras are on the eyes' host.
+pub const NO_CAMERAS_HERE: &str = "live calibration looks at the cameras, and this is the \
+     memory of a split pipeline (--role memory): they run with the eyes (--role eyes). \
+     Calibrate with --role all on the eyes' host, or with `ripley calibrate` on pairs \
+     recorded there";
+
 /// The calibration file a commit writes into the data directory (each eye's ROS
 /// `camera_info` beside it); `rig.calibration` may name it for the next start.
 pub const LIVE_CALIBRATION_FILE: &str = "live-calibration.toml";
@@ -167,7 +173,14 @@ impl CalibrationDesk {
     pub fn status(&self, live: &LiveView) -> Result<LiveStatus, DeskError> {
         // A build without the feature has a status too: a client (the dashboard) asks
         // what it can do before it asks for a session, and only the asking fails.
-        let unavailable = (!Self::available()).then(|| DeskError::FeatureMissing.to_string());
+        // The memory of a split pipeline cannot calibrate in any build: say that first.
+        let unavailable = if live.link.is_some() {
+            Some(NO_CAMERAS_HERE.to_string())
+        } else if !Self::available() {
+            Some(DeskError::FeatureMissing.to_string())
+        } else {
+            None
+        };
         let available = unavailable.is_none();
         let desk = self.lock();
         let mut status = LiveStatus {
@@ -200,6 +213,9 @@ impl CalibrationDesk {
     #[cfg(feature = "opencv")]
     pub fn start(&self, board: Board, live: &LiveView) -> Result<LiveStatus, DeskError> {
         use crate::calibration::live::LiveCollector;
+        if live.link.is_some() {
+            return Err(DeskError::Unavailable(NO_CAMERAS_HERE.into()));
+        }
         let head = live.head.as_ref().ok_or_else(no_pipeline)?;
         let size = head.rest_rig().intrinsics;
         let id = {

@@ -161,35 +161,24 @@ impl FaceWorker {
         // Ends when the stage (the sender) is dropped: stopped or restarted.
         while let Ok(pair) = pairs.recv() {
             let started = Instant::now();
-            match self.look(&mut detector, &pair) {
-                Ok((sighting, pose)) => {
-                    self.stats.record(started.elapsed());
-                    tracing::debug!(
-                        t = sighting.t.0,
-                        left = sighting.left.len(),
-                        right = sighting.right.len(),
-                        head = ?sighting.head,
-                        "faces looked for"
-                    );
-                    self.sink.sighted(&sighting, pose);
-                }
-                Err(e) => {
-                    self.stats.add_error();
-                    tracing::warn!(error = %e, "face detection skipped a pair");
-                }
-            }
+            let (sighting, pose) = self.look(&mut detector, &pair);
+            self.stats.record(started.elapsed());
+            tracing::debug!(
+                t = sighting.t.0,
+                left = sighting.left.len(),
+                right = sighting.right.len(),
+                head = ?sighting.head,
+                "faces looked for"
+            );
+            self.sink.sighted(&sighting, pose);
             // Dropping the pair here gives the cameras' credits back.
             drop(pair);
         }
     }
 
-    fn look(
-        &mut self,
-        detector: &mut FaceDetector,
-        pair: &DuePair,
-    ) -> Result<(FaceSighting, HeadPose), crate::vision::face::FaceError> {
+    fn look(&mut self, detector: &mut FaceDetector, pair: &DuePair) -> (FaceSighting, HeadPose) {
         let t = pair.left.value.captured_at;
-        let left = self.faces_in(detector, &pair.left.value)?;
+        let left = self.faces_in(detector, &pair.left.value);
         // The right eye sees the same head in the same rows, further left: it is looked
         // at only there, and not at all when the left eye saw no face.
         let right = match left.first() {
@@ -204,7 +193,7 @@ impl FaceWorker {
                         .max(0.0) as u32,
                     height: (best.height * self.config.max_size_ratio + 2.0 * margin).ceil() as u32,
                 };
-                detector.detect_in(frame.width, frame.height, frame.pixels(), band)?
+                detector.detect_in(frame, band)
             }
             None => Vec::new(),
         };
@@ -221,25 +210,21 @@ impl FaceWorker {
             head,
             rig,
         };
-        Ok((sighting, at.pose))
+        (sighting, at.pose)
     }
 
     /// The left eye's faces: inside the region around its last face first, the whole
     /// frame when there was none or nothing is found there.
-    fn faces_in(
-        &mut self,
-        detector: &mut FaceDetector,
-        frame: &Frame,
-    ) -> Result<Vec<FaceBox>, crate::vision::face::FaceError> {
-        let (w, h, rgb) = (frame.width, frame.height, frame.pixels());
-        let mut faces = match self.last_face {
-            Some(last) => detector.detect_in(w, h, rgb, last.grown(self.config.roi_scale, w, h))?,
-            None => Vec::new(),
+    fn faces_in(&mut self, detector: &mut FaceDetector, frame: &Frame) -> Vec<FaceBox> {
+        let around_last = self.last_face.map(|last| {
+            let region = last.grown(self.config.roi_scale, frame.width, frame.height);
+            detector.detect_in(frame, region)
+        });
+        let faces = match around_last {
+            Some(faces) if !faces.is_empty() => faces,
+            _ => detector.detect(frame),
         };
-        if faces.is_empty() {
-            faces = detector.detect(w, h, rgb)?;
-        }
         self.last_face = faces.first().copied();
-        Ok(faces)
+        faces
     }
 }
