@@ -9,10 +9,9 @@ use common::requirements::require_shared;
 use common::run_ok;
 use std::process::Command;
 
-/// Measured 9 of 10 with the shipped model (the figure, and this test's run);
-/// the floor leaves one portrait for changes that should not matter (the grey
-/// conversion, rounding), not for a detector that got worse.
-const WITH_FACE_FLOOR: usize = 8;
+/// Measured 9 of 10 with the shipped model (the figure; 29 is missed). It was 8
+/// while the grey levels were BT.601's: the model takes image's `to_luma8`, Rec. 709.
+const WITH_FACE_FLOOR: usize = 9;
 
 #[test]
 fn the_portraits_of_the_benchmark_have_faces_found_in_them() {

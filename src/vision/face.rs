@@ -327,8 +327,10 @@ impl FaceDetector {
         faces
     }
 
-    /// The grey levels (ITU-R BT.601 luma, in integers, as image's `to_luma8`) of the
-    /// `w`×`h` grid of `shrink`-square cells from `origin`, each the cells' mean.
+    /// The grey levels of the `w`×`h` grid of `shrink`-square cells from `origin`, each
+    /// the cells' mean: Rec. 709 luma in integers, as image's `to_luma8` gives it and
+    /// rustface's example feeds the model (with BT.601's weights one portrait fewer of
+    /// ten is found).
     fn shrink_to_grey(
         &mut self,
         frame: &Frame,
@@ -338,7 +340,7 @@ impl FaceDetector {
     ) {
         let (k, width, rgb) = (shrink as usize, frame.width as usize, frame.pixels());
         let luma = |p: &[u8]| {
-            (u32::from(p[0]) * 299 + u32::from(p[1]) * 587 + u32::from(p[2]) * 114 + 500) / 1000
+            (u32::from(p[0]) * 2126 + u32::from(p[1]) * 7152 + u32::from(p[2]) * 722 + 5000) / 10000
         };
         self.grey.clear();
         self.grey.reserve(w as usize * h as usize);
