@@ -274,8 +274,7 @@ impl FaceDetector {
         self.detector.set_score_thresh(self.config.score_threshold);
         let mut faces: Vec<FaceBox> = Vec::new();
         for candidate in candidates.iter().take(MAX_COARSE_CANDIDATES) {
-            let region = candidate.grown(self.config.roi_scale, frame.width, frame.height);
-            for face in self.search(frame, region, 1) {
+            for face in self.detect_around(frame, candidate) {
                 // Two candidates' regions can overlap and find one face twice.
                 if !faces.iter().any(|f| f.contains(face.centre())) {
                     faces.push(face);
@@ -291,6 +290,13 @@ impl FaceDetector {
     /// a face found shrunk is kept more surely unshrunk.
     pub fn detect_in(&mut self, frame: &Frame, region: PixelRect) -> Vec<FaceBox> {
         self.search(frame, region, 1)
+    }
+
+    /// The faces at full scale in `face`'s box grown `faces.roi_scale` times: where a face
+    /// found before (the last look's, or a coarse candidate) is looked for again.
+    pub fn detect_around(&mut self, frame: &Frame, face: &FaceBox) -> Vec<FaceBox> {
+        let region = face.grown(self.config.roi_scale, frame.width, frame.height);
+        self.detect_in(frame, region)
     }
 
     /// The cascade over `region` shrunk `shrink` times.

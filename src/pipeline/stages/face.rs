@@ -216,10 +216,9 @@ impl FaceWorker {
     /// The left eye's faces: inside the region around its last face first, the whole
     /// frame when there was none or nothing is found there.
     fn faces_in(&mut self, detector: &mut FaceDetector, frame: &Frame) -> Vec<FaceBox> {
-        let around_last = self.last_face.map(|last| {
-            let region = last.grown(self.config.roi_scale, frame.width, frame.height);
-            detector.detect_in(frame, region)
-        });
+        let around_last = self
+            .last_face
+            .map(|last| detector.detect_around(frame, &last));
         let faces = match around_last {
             Some(faces) if !faces.is_empty() => faces,
             _ => detector.detect(frame),
