@@ -8,7 +8,9 @@ mod served;
 
 use ripley::link::LinkConfig;
 use serde_json::{Value, json};
-use served::{DEMO, Served, free_port, get, wait_for};
+use served::link::STALE_AFTER_MS;
+use served::link::{assert_ids_increase, of_kind, start_eyes, start_memory, stored_events};
+use served::{DEMO, Served, free_port, get, record_events, subscribe, wait_for};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -262,7 +264,10 @@ async fn eyes_and_memory_over_the_link_give_the_events_of_one_process() {
             on_zenoh["key"],
             format!("ripley/t1/events/{}", event["kind"].as_str().unwrap())
         );
-        assert_eq!(on_zenoh["message"]["header"]["schema"], "1.0");
+        assert_eq!(
+            on_zenoh["message"]["header"]["schema"],
+            ripley::link::wire::SCHEMA.to_string()
+        );
     }
     drop(subscriber);
 
@@ -319,36 +324,6 @@ async fn eyes_and_memory_over_the_link_give_the_events_of_one_process() {
     session.close().await.unwrap();
 }
 
-/// `ripley serve --role memory` for robot `t1`, listening for the eyes at `endpoint`.
-fn start_memory(endpoint: &str, data: &Path, log: &Path) -> Served {
-    let args = [
-        "--role",
-        "memory",
-        "--robot",
-        "t1",
-        "--zenoh-listen",
-        endpoint,
-    ]
-    .map(String::from);
-    Served::start_args(&args, &[("RIPLEY__LINK__STALE_AFTER_MS", "600")], data, log)
-}
-
-/// `ripley serve --role eyes` for robot `t1` on the demo, connecting to `endpoint`.
-fn start_eyes(endpoint: &str, log: &Path) -> Served {
-    let args = [
-        "--role",
-        "eyes",
-        "--robot",
-        "t1",
-        "--zenoh-connect",
-        endpoint,
-        "--scenario",
-        DEMO,
-    ]
-    .map(String::from);
-    Served::spawn(&args, &[], log)
-}
-
 /// The ids of the objects of the memory's scene now.
 async fn scene_objects(client: &reqwest::Client, base: &str) -> Vec<String> {
     let scene = get(client, &format!("{base}/v1/scene"))
@@ -388,11 +363,17 @@ async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_link_aga
     })
     .await;
     let objects = scene_objects(&client, &memory.base).await;
+    let (streamed, _recording) = record_events(subscribe(&memory.base).await);
     let last_event = get(&client, &format!("{}/v1/events?limit=1000", memory.base))
         .await
         .unwrap()["events"]
         .as_array()
         .and_then(|e| e.last().map(|e| e["id"].clone()));
+    let last_seen = get(&client, &format!("{}/v1/scene", memory.base))
+        .await
+        .unwrap()["t_s"]
+        .as_f64()
+        .unwrap();
 
     eyes.kill();
     let after = wait_for(&client, &health_url, &log_memory, |h| {
@@ -415,6 +396,24 @@ async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_link_aga
     assert!(
         new.iter().all(|e| e["kind"] != "disappeared"),
         "objects disappeared because the eyes went: {new:?}"
+    );
+    // The gap is an event: one link_lost, dated to the last pair heard.
+    let lost = of_kind(&stored_events(&client, &memory.base).await, "link_lost")
+        .into_iter()
+        .cloned()
+        .collect::<Vec<_>>();
+    assert_eq!(lost.len(), 1, "{lost:?}");
+    let lost = &lost[0];
+    assert_eq!(lost["subject"]["kind"], "eyes", "{lost}");
+    let lost_t = lost["t_s"].as_f64().unwrap();
+    assert!(
+        lost_t >= last_seen && lost_t < last_seen + 1.0,
+        "link_lost at {lost_t} s, the scene last at {last_seen} s"
+    );
+    let lost_delay = lost["detected_s"].as_f64().unwrap() - lost_t;
+    assert!(
+        lost_delay >= STALE_AFTER_MS as f64 / 1e3 && lost_delay < 3.0,
+        "link_lost detected {lost_delay} s after the last pair"
     );
     let ready = get(&client, &format!("{}/v1/ready", memory.base)).await;
     assert!(ready.is_none(), "a memory without eyes is not ready");
@@ -439,6 +438,30 @@ async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_link_aga
         |r| r["ready"] == true,
     )
     .await;
+    // The new eyes restored the link: one link_restored naming the link_lost, the gap
+    // (kill to the new eyes' first pair) in its evidence.
+    let events = stored_events(&client, &memory.base).await;
+    let restored = of_kind(&events, "link_restored");
+    assert_eq!(restored.len(), 1, "{restored:?}");
+    assert_eq!(restored[0]["evidence"]["from_events"], json!([lost["id"]]));
+    let gap = restored[0]["evidence"]["gap_s"].as_f64().unwrap();
+    assert!(
+        gap > 1.2,
+        "the gap of {gap} s is shorter than the eyes were away"
+    );
+    // The stream gave the same two, in the order of their ids, as the store has them.
+    let streamed: Vec<Value> = streamed
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|(_, e)| e.clone())
+        .collect();
+    let link: Vec<&Value> = streamed
+        .iter()
+        .filter(|e| e["kind"].as_str().is_some_and(|k| k.starts_with("link_")))
+        .collect();
+    assert_eq!(link, [lost, restored[0]], "the stream's link events");
+    assert_ids_increase(&streamed);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -463,6 +486,7 @@ async fn a_killed_memory_leaves_the_eyes_running_and_a_new_one_links_to_them() {
         r["ready"] == true
     })
     .await;
+    let before = stored_events(&client, &memory.base).await;
     memory.kill();
     // The eyes go on publishing into nothing.
     tokio::time::sleep(Duration::from_secs(2)).await;
@@ -489,6 +513,42 @@ async fn a_killed_memory_leaves_the_eyes_running_and_a_new_one_links_to_them() {
         .await
         .unwrap();
     assert_eq!(health["link"]["eyes_alive"], true, "{health}");
+    // Only the eyes saw the gap: the new memory stored it from their note, link_lost
+    // before its own session began, link_restored at the first pair it heard.
+    let page = wait_for(
+        &client,
+        &format!("{}/v1/events?limit=1000&kind=link_restored", memory.base),
+        &log2,
+        |page| page["events"].as_array().is_some_and(|e| !e.is_empty()),
+    )
+    .await;
+    let after = stored_events(&client, &memory.base).await;
+    let lost = of_kind(&after, "link_lost");
+    assert_eq!(lost.len(), 1, "{lost:?}");
+    let restored = &page["events"][0];
+    assert_eq!(restored["evidence"]["from_events"], json!([lost[0]["id"]]));
+    let (lost_t, restored_t) = (
+        lost[0]["t_s"].as_f64().unwrap(),
+        restored["t_s"].as_f64().unwrap(),
+    );
+    assert!(
+        lost_t < 0.0 && restored_t >= 0.0,
+        "lost at {lost_t} s, restored at {restored_t} s"
+    );
+    let gap = restored["evidence"]["gap_s"].as_f64().unwrap();
+    assert!(
+        gap >= 2.0,
+        "a gap of {gap} s, the memory was down 2 s and more"
+    );
+    // Nothing the first memory had stored is lost.
+    for e in &before {
+        assert!(
+            after
+                .iter()
+                .any(|a| a["id"] == e["id"] && a["kind"] == e["kind"]),
+            "lost {e}"
+        );
+    }
     assert!(eyes.exited().is_none(), "the eyes still run");
     let status = eyes.terminate(Duration::from_secs(15));
     assert!(status.success(), "eyes exited with {status}");

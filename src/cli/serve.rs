@@ -313,6 +313,7 @@ mod split {
             session_start: view.session_start,
             view,
             status,
+            recorder: pipeline.recorder(),
             ask: ask_through(router, addr, config.server.resolved_token()),
         };
         MemoryLink::start(&config.link, side)

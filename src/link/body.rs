@@ -8,6 +8,7 @@
 //! results and sightings go straight into the situation model.
 
 use super::clock::Mapping;
+use super::outage::MemoryGap;
 use crate::frame::SessionTime;
 use crate::geometry::Rig;
 use crate::head::HeadPose;
@@ -33,6 +34,10 @@ pub struct EyesPair {
     /// Face sightings since the previous pair, oldest first.
     #[serde(default)]
     pub faces: Vec<FaceLook>,
+    /// The memory's last absence as the eyes saw it (schema 1.1): a restarted memory
+    /// learns of its own gap from here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub memory_gap: Option<MemoryGap>,
 }
 
 /// One face sighting as it crosses the link.
@@ -85,8 +90,13 @@ pub enum BodyError {
 }
 
 impl EyesPair {
-    /// The body for `percepts` (their silhouettes coded as masks) and `faces`.
-    pub fn new(percepts: StereoPercepts, faces: Vec<FaceLook>) -> Self {
+    /// The body for `percepts` (their silhouettes coded as masks), `faces` and the
+    /// memory's last gap.
+    pub fn new(
+        percepts: StereoPercepts,
+        faces: Vec<FaceLook>,
+        memory_gap: Option<MemoryGap>,
+    ) -> Self {
         let silhouettes = percepts
             .objects
             .iter()
@@ -99,6 +109,7 @@ impl EyesPair {
             percepts,
             silhouettes,
             faces,
+            memory_gap,
         }
     }
 
@@ -224,7 +235,7 @@ mod tests {
             right: vec![],
             head: Some(TablePoint::new(0.0, 0.6, 0.3)),
         };
-        let body = EyesPair::new(percepts, vec![look]);
+        let body = EyesPair::new(percepts, vec![look], None);
         assert!(body.silhouettes[0].is_some() && body.silhouettes[1].is_none());
         let bytes = serde_json::to_vec(&body).unwrap();
         let read: EyesPair = serde_json::from_slice(&bytes).unwrap();
@@ -257,6 +268,7 @@ mod tests {
             percepts: StereoPercepts::default(),
             silhouettes: vec![None],
             faces: vec![],
+            memory_gap: None,
         };
         let error = body.into_memory(&mapping(0.0), |_| rest_rig()).unwrap_err();
         assert_eq!(

@@ -72,6 +72,11 @@ fn seconds(from: DateTime<Utc>, to: DateTime<Utc>) -> f64 {
         .map_or(delta.num_milliseconds() as f64 / 1e3, |us| us as f64 / 1e6)
 }
 
+/// Session time on this host's wall clock now, for a session that began at `start`.
+pub fn session_now(start: DateTime<Utc>) -> SessionTime {
+    SessionTime(seconds(start, Utc::now()))
+}
+
 impl EyesClock {
     /// For a memory whose session time 0 is `memory_start` (its own wall clock).
     pub fn new(memory_start: DateTime<Utc>) -> Self {

@@ -9,6 +9,7 @@
 pub mod body;
 pub mod clock;
 pub mod keys;
+pub mod outage;
 pub mod wire;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;

@@ -11,7 +11,8 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::fmt;
 
 /// The version of the messages this build writes.
-pub const SCHEMA: SchemaVersion = SchemaVersion { major: 1, minor: 0 };
+/// 1.1: the eyes' pairs carry the memory's last gap (`memory_gap`).
+pub const SCHEMA: SchemaVersion = SchemaVersion { major: 1, minor: 1 };
 
 /// A schema version, written `"MAJOR.MINOR"`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

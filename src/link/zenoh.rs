@@ -6,15 +6,18 @@
 //! gossip are off, so nothing leaves the host but what those endpoints name.
 
 use super::body::{EyesPair, FaceLook};
-use super::clock::EyesClock;
+use super::clock::{EyesClock, session_now};
+use super::outage::{LinkWatch, MemoryWatch, eyes_ref};
 use super::wire::{self, Arrival, Message, Receiver, Sender};
 use super::{LinkConfig, LinkStatus, Role, keys};
 use crate::head::HeadFeed;
 use crate::memory::event::Event;
+use crate::memory::store::Store;
 use crate::pipeline::assemble::PerceptSink;
 use crate::pipeline::flow::Tagged;
 use crate::pipeline::live::LiveView;
 use crate::pipeline::stage_shell::Inlet;
+use crate::pipeline::stages::EventRecorder;
 use crate::pipeline::stages::face::FaceSink;
 use crate::situation::human::FaceSighting;
 use crate::situation::model::SituationModel;
@@ -259,13 +262,19 @@ impl EyesLink {
         let mut sender = Sender::new(&robot, session_start);
         let faces = Arc::new(Mutex::new(Vec::new()));
         let faces_out = Arc::clone(&faces);
+        let memory_watch = Arc::new(Mutex::new(MemoryWatch::default()));
+        let memory_gaps = Arc::clone(&memory_watch);
         let publish = tokio::spawn(async move {
             let mut failing = false;
             while let Some(percepts) = pending.recv().await {
                 let looks =
                     std::mem::take(&mut *faces_out.lock().unwrap_or_else(|p| p.into_inner()));
+                let gap = memory_gaps
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .last_gap();
                 // Masks are made here, off the eyes' stages (the percepts hold handles).
-                let message = sender.wrap(EyesPair::new(percepts, looks));
+                let message = sender.wrap(EyesPair::new(percepts, looks, gap));
                 let sent = match wire::encode(&message) {
                     Ok(bytes) => publisher.put(bytes).await.map_err(|e| e.to_string()),
                     Err(e) => Err(e.to_string()),
@@ -284,7 +293,13 @@ impl EyesLink {
                 }
             }
         });
-        let watcher = watch_peer(&session, &robot, Role::Memory, |_| {}).await?;
+        let watcher = watch_peer(&session, &robot, Role::Memory, move |alive| {
+            memory_watch
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .change(alive, session_now(session_start))
+        })
+        .await?;
         let key = keys::alive(&robot, Role::Eyes);
         let token = session
             .liveliness()
@@ -347,6 +362,8 @@ pub struct MemorySide {
     pub session_start: DateTime<Utc>,
     /// The link's figures (`/v1/health`).
     pub status: Arc<LinkStatus>,
+    /// Where `link_lost` and `link_restored` are stored and streamed.
+    pub recorder: EventRecorder,
     /// Answers `ripley/<robot>/ask`.
     pub ask: AskHandler,
 }
@@ -365,6 +382,7 @@ struct Intake {
     clock: EyesClock,
     refusals: HashSet<String>,
     side: Arc<MemorySide>,
+    watch: Arc<Mutex<LinkWatch>>,
 }
 
 impl Intake {
@@ -397,6 +415,10 @@ impl Intake {
             Arrival::InOrder => {}
         }
         let mapping = self.clock.observe(&header, Utc::now());
+        let memory_gap = message
+            .body
+            .memory_gap
+            .map(|gap| mapping.to_memory(gap.since));
         // The rig is not sent: both sides build it from the same [rig] and [head].
         let mount = self.side.head.mount();
         let (percepts, faces) = match message
@@ -424,9 +446,34 @@ impl Intake {
             s.eyes_session_start = Some(mapping.eyes_session_start.to_rfc3339());
         });
         self.side.status.percepts_arrived();
+        // Stored before the pair goes in, so a link_restored precedes what it restores.
+        let mut watch = self.watch.lock().unwrap_or_else(|p| p.into_inner());
+        let now = session_now(self.side.session_start);
+        record_link_events(
+            &self.side.recorder,
+            &watch.heard(percepts.t, now, memory_gap),
+        );
+        drop(watch);
         self.side
             .inlet
             .offer(Tagged::new(percepts, Instant::now(), None));
+    }
+}
+
+/// Stores (to disk at once: no moment may follow to flush them) and streams the link's
+/// events; a store that refuses them is logged (the percepts still go in: the scene
+/// matters more than the note of its gap).
+fn record_link_events(recorder: &EventRecorder, drafts: &[crate::memory::detectors::EventDraft]) {
+    if drafts.is_empty() {
+        return;
+    }
+    match recorder.record(drafts, Store::flush) {
+        Ok(events) => {
+            for e in &events {
+                tracing::warn!(id = %e.id, kind = %e.kind, t_s = e.t_s, "link: {}", e.kind);
+            }
+        }
+        Err(e) => tracing::error!(error = %e, "link: the link's events were not stored"),
     }
 }
 
@@ -439,6 +486,10 @@ impl MemoryLink {
         let robot = link.robot.clone();
         let side = Arc::new(side);
         let mut tasks = Vec::new();
+        let watch = Arc::new(Mutex::new(LinkWatch::new(
+            Duration::from_millis(link.stale_after_ms),
+            eyes_ref(side.head.mount().neck()),
+        )));
 
         let key = keys::percepts(&robot);
         let percepts = session
@@ -451,6 +502,7 @@ impl MemoryLink {
             clock: EyesClock::new(side.session_start),
             refusals: HashSet::new(),
             side: Arc::clone(&side),
+            watch: Arc::clone(&watch),
         };
         tasks.push(tokio::spawn(async move {
             while let Ok(sample) = percepts.recv_async().await {
@@ -493,7 +545,8 @@ impl MemoryLink {
             .await?,
         );
         tasks.push(watch_staleness(
-            Arc::clone(&side.status),
+            Arc::clone(&side),
+            watch,
             Duration::from_millis(link.stale_after_ms),
         ));
 
@@ -564,16 +617,27 @@ fn publish_moments(session: &zenoh::Session, robot: &str, side: &MemorySide) -> 
     })
 }
 
-/// Marks the link stale when no percepts came for `after`, and fresh when they come
-/// again. The situation model takes nothing meanwhile, so what it knew stays.
-fn watch_staleness(status: Arc<LinkStatus>, after: Duration) -> JoinHandle<()> {
+/// Marks the link stale, and stores a `link_lost`, when no percepts came for `after`;
+/// fresh when they come again (the intake stores the `link_restored`). The situation
+/// model takes nothing meanwhile, so what it knew stays.
+fn watch_staleness(
+    side: Arc<MemorySide>,
+    watch: Arc<Mutex<LinkWatch>>,
+    after: Duration,
+) -> JoinHandle<()> {
     tokio::spawn(async move {
         let mut tick = tokio::time::interval((after / 10).max(Duration::from_millis(20)));
         let mut was_stale = true;
         loop {
             tick.tick().await;
-            // Never heard counts as stale: there is no scene from this robot yet.
-            let stale = status.percept_age().is_none_or(|age| age > after);
+            let stale = {
+                let mut watch = watch.lock().unwrap_or_else(|p| p.into_inner());
+                if let Some(lost) = watch.tick(session_now(side.session_start)) {
+                    record_link_events(&side.recorder, &[lost]);
+                }
+                // Never heard counts as stale: there is no scene from this robot yet.
+                watch.stale()
+            };
             if stale != was_stale {
                 if stale {
                     tracing::warn!(
@@ -583,7 +647,7 @@ fn watch_staleness(status: Arc<LinkStatus>, after: Duration) -> JoinHandle<()> {
                 } else {
                     tracing::info!("link: percepts arrive again; the scene is live");
                 }
-                status.update(|s| s.stale = stale);
+                side.status.update(|s| s.stale = stale);
                 was_stale = stale;
             }
         }

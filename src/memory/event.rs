@@ -39,10 +39,15 @@ pub enum EventKind {
     HumanAppeared,
     /// The human's face went unseen where it should have been seen (the human left).
     HumanLeft,
+    /// The memory of a split pipeline heard no percepts from the robot's eyes for
+    /// `link.stale_after_ms` (or, restarted, learnt from the eyes that it was gone).
+    LinkLost,
+    /// Percepts from the eyes arrive again after a `link_lost`.
+    LinkRestored,
 }
 
 impl EventKind {
-    pub const ALL: [EventKind; 15] = [
+    pub const ALL: [EventKind; 17] = [
         EventKind::Appeared,
         EventKind::Disappeared,
         EventKind::StartedMoving,
@@ -58,6 +63,8 @@ impl EventKind {
         EventKind::SeenByOneEye,
         EventKind::HumanAppeared,
         EventKind::HumanLeft,
+        EventKind::LinkLost,
+        EventKind::LinkRestored,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -77,6 +84,8 @@ impl EventKind {
             EventKind::SeenByOneEye => "seen_by_one_eye",
             EventKind::HumanAppeared => "human_appeared",
             EventKind::HumanLeft => "human_left",
+            EventKind::LinkLost => "link_lost",
+            EventKind::LinkRestored => "link_restored",
         }
     }
 }
@@ -136,7 +145,7 @@ impl<'de> Deserialize<'de> for EventId {
 /// to speak of it, as they were when the event happened.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 pub struct ThingRef {
-    /// `hand-N`, `obj-N` or `human`; a seen_by_one_eye notice names a region not yet in the 3-D
+    /// `hand-N`, `obj-N`, `human` or `eyes`; a seen_by_one_eye notice names a region not yet in the 3-D
     /// model `mono-<camera>-<track>`.
     pub id: String,
     /// `hand` or `object`.
@@ -161,6 +170,8 @@ pub enum ThingKind {
     Object,
     /// The human across the table (`human`), at their head.
     Human,
+    /// The robot's eyes (`eyes`) across a split pipeline's link, at the head's neck.
+    Eyes,
 }
 
 /// Why the detector fired: the measured quantities behind the event.
@@ -188,6 +199,10 @@ pub struct Evidence {
     /// thing on the middle eye's axis, where both eyes see it (seed 7).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub turn_head_to: Option<crate::head::HeadPose>,
+    /// For link_restored: the capture time the memory did not see, seconds (its `t_s`
+    /// minus the `link_lost`'s; percepts held up and delivered late leave it short).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub gap_s: Option<f64>,
 }
 
 /// One event, as stored and as sent.

@@ -12,8 +12,8 @@ use super::stage_shell::{Inlet, Inlets, Stage, StageActor, StageError, StageFact
 use super::stages::face::{FACE_DETECTOR, FACES, FaceSink};
 use super::stages::hull::{HULL_CARVER, HULL_CARVING};
 use super::stages::{
-    CarverStats, FaceStage, HullJob, HullStage, MemoryStage, ObjecterStage, SegmentStage,
-    Segmented, SituationStage, StereoStage, Tracked,
+    CarverStats, EventRecorder, FaceStage, HullJob, HullStage, MemoryStage, ObjecterStage,
+    SegmentStage, Segmented, SituationStage, StereoStage, Tracked,
 };
 use super::stats::{StageStats, StatsRegistry};
 use super::supervisor::{ChildSpec, RestartPolicy, Supervisor, SupervisorMsg, SupervisorStatus};
@@ -139,6 +139,8 @@ pub struct Pipeline {
     pub situation: Arc<Mutex<SituationModel>>,
     /// The store the memory stage writes.
     pub store: Arc<Mutex<Store>>,
+    /// Events from outside the stages (the link's watch) enter the store here.
+    recorder: EventRecorder,
     /// Where percepts from another process enter (the memory of a split pipeline).
     percepts: Option<Inlet<StereoPercepts>>,
     flusher: tokio::task::JoinHandle<()>,
@@ -566,10 +568,17 @@ impl Pipeline {
             view,
             models: parts.models,
             situation: parts.situation,
+            recorder: EventRecorder::new(Arc::clone(&parts.store), feed),
             store: parts.store,
             percepts,
             flusher,
         })
+    }
+
+    /// Where events made outside the stages are stored and streamed, in id order with
+    /// the stages' own.
+    pub fn recorder(&self) -> EventRecorder {
+        self.recorder.clone()
     }
 
     /// Where stereo percepts from another process go in: the situation stage's input

@@ -65,8 +65,28 @@ impl Served {
     /// `ripley serve ARGS` as given (no API port of the test's: `--role eyes`);
     /// `base` is empty.
     pub fn spawn(args: &[String], env: &[(&str, &str)], log: &Path) -> Served {
+        Self::spawn_through(&[], args, env, log)
+    }
+
+    /// [`Served::spawn`] run by `launcher` (e.g. `ip netns exec NS`), which is given
+    /// the binary and its arguments.
+    pub fn spawn_through(
+        launcher: &[&str],
+        args: &[String],
+        env: &[(&str, &str)],
+        log: &Path,
+    ) -> Served {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-        let child = Command::new(env!("CARGO_BIN_EXE_ripley"))
+        let binary = env!("CARGO_BIN_EXE_ripley");
+        let mut command = match launcher.split_first() {
+            Some((first, rest)) => {
+                let mut command = Command::new(first);
+                command.args(rest).arg(binary);
+                command
+            }
+            None => Command::new(binary),
+        };
+        let child = command
             .current_dir(&root)
             .arg("serve")
             .args(args)
@@ -90,14 +110,7 @@ impl Served {
     ) -> (Served, Stream) {
         let served = Self::start(data_dir, log);
         wait_for(client, &format!("{}/v1/health", served.base), log, |_| true).await;
-        let ws = served.base.replace("http://", "ws://") + "/v1/stream";
-        let (mut socket, _) = tokio_tungstenite::connect_async(&ws)
-            .await
-            .expect("the stream accepts a connection");
-        socket
-            .send(Message::text(json!({"type": "subscribe"}).to_string()))
-            .await
-            .expect("the subscription is sent");
+        let socket = subscribe(&served.base).await;
         (served, socket)
     }
 
@@ -186,6 +199,19 @@ pub async fn wait_for(
     }
 }
 
+/// A stream subscribed to every event of the server at `base` (`http://…`).
+pub async fn subscribe(base: &str) -> Stream {
+    let ws = base.replace("http://", "ws://") + "/v1/stream";
+    let (mut socket, _) = tokio_tungstenite::connect_async(&ws)
+        .await
+        .expect("the stream accepts a connection");
+    socket
+        .send(Message::text(json!({"type": "subscribe"}).to_string()))
+        .await
+        .expect("the subscription is sent");
+    socket
+}
+
 /// Keeps every event `socket` delivers, until the stream ends (the task then ends).
 pub fn record_events(mut socket: Stream) -> (Streamed, tokio::task::JoinHandle<()>) {
     let streamed: Streamed = Arc::default();
@@ -233,3 +259,5 @@ pub async fn wait_for_green_touch(client: &reqwest::Client, server: &Served, log
         .cloned()
         .unwrap_or_default()
 }
+
+pub mod link;

@@ -207,6 +207,30 @@ pub struct EventDraft {
     pub from: Vec<DraftId>,
 }
 
+impl EventDraft {
+    /// A draft under a new name, detected at `detected`.
+    pub fn new(
+        kind: EventKind,
+        t: SessionTime,
+        detected: SessionTime,
+        subject: ThingRef,
+        object: Option<ThingRef>,
+        evidence: Evidence,
+        from: Vec<DraftId>,
+    ) -> Self {
+        EventDraft {
+            draft: DraftId::next(),
+            kind,
+            t,
+            detected,
+            subject,
+            object,
+            evidence,
+            from,
+        }
+    }
+}
+
 /// A primary or composite event that is in force now, with when it began: what the
 /// composite detector builds on.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -251,18 +275,13 @@ impl Drafts {
         evidence: Evidence,
         from: Vec<DraftId>,
     ) -> Dated {
-        let draft = DraftId::next();
-        self.out.push(EventDraft {
-            draft,
-            kind,
+        let draft = EventDraft::new(kind, t, self.now, subject, object, evidence, from);
+        let dated = Dated {
+            draft: draft.draft,
             t,
-            detected: self.now,
-            subject,
-            object,
-            evidence,
-            from,
-        });
-        Dated { draft, t }
+        };
+        self.out.push(draft);
+        dated
     }
 }
 

@@ -430,5 +430,6 @@ fn thing_kind_name(kind: ThingKind) -> &'static str {
         ThingKind::Hand => "hand",
         ThingKind::Object => "object",
         ThingKind::Human => "human",
+        ThingKind::Eyes => "eyes",
     }
 }

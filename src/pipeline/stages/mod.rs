@@ -14,7 +14,7 @@ mod stereo;
 
 pub use face::FaceStage;
 pub use hull::{CarverStats, HullJob, HullStage};
-pub use memory::MemoryStage;
+pub use memory::{EventRecorder, MemoryStage};
 pub use objecter::{ObjecterStage, Tracked};
 pub use segment::{SegmentStage, Segmented};
 pub use situation::SituationStage;
