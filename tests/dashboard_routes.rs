@@ -111,6 +111,7 @@ fn moment() -> Moment {
             id: HandId(1),
             tip: TablePoint::new(0.1, 0.08, 0.05),
             direction: [0.0, -0.8, -0.6],
+            finger_direction: None,
             inclination: 0.64,
             palm_half_width: None,
             velocity: [0.0; 3],

@@ -117,6 +117,9 @@ pub fn groups_of(scenario: &Scenario) -> Vec<String> {
     if let Some(approach) = label("approach") {
         groups.push(format!("approach={approach}"));
     }
+    if let Some(from) = label("point_from") {
+        groups.push(format!("point_from={from}"));
+    }
     if let Some(lift) = number("lift_m") {
         groups.push(bucket(
             lift,

@@ -170,6 +170,7 @@ mod tests {
                         id: HandId(1),
                         tip: TablePoint::new(x, 0.0, 0.03),
                         direction: [-1.0, 0.0, 0.0],
+                        finger_direction: None,
                         inclination: 0.0,
                         palm_half_width: None,
                         velocity: [vx, 0.0, 0.0],

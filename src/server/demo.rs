@@ -201,6 +201,7 @@ pub fn moment(t: f64) -> Moment {
             current.radius_m,
         ),
         direction: [0.0, -1.0, 0.0],
+        finger_direction: None,
         inclination: 0.3,
         palm_half_width: None,
         velocity: [0.0; 3],

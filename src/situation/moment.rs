@@ -196,8 +196,14 @@ pub struct HandState {
     pub id: HandId,
     /// The fingertip (the region endpoint, seed 4.3), table frame.
     pub tip: TablePoint,
-    /// Unit vector from the wrist side towards the tip, table frame.
+    /// Unit vector from the wrist side towards the tip, table frame: the palm's axis,
+    /// which contact and occlusion use.
     pub direction: [f64; 3],
+    /// Unit vector along the extended finger towards the tip, table frame: the ray a
+    /// pointing finger casts, which the pointing detector follows (`direction` when
+    /// absent, as in moments stored before it was measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finger_direction: Option<[f64; 3]>,
     /// Pitch of the hand below the horizontal, radians (positive = pointing down).
     pub inclination: f64,
     /// Half the hand's width across its axis behind the finger (the palm's), metres,

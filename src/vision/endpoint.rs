@@ -33,12 +33,19 @@ pub struct EndpointConfig {
     /// hand (the eyes see it at one depth); 60 px is about 10 cm at 0.8 m on the
     /// default rig: the palm, behind a pointing finger.
     pub axis_point_back_px: f64,
+    /// How far from the tip the pixels reach that the finger's line is fitted through,
+    /// pixels. The line through the tip and the axis point runs to the palm's middle,
+    /// beside the finger, which lies along one edge of the palm; the front of the
+    /// finger alone is on the finger's own line. 24 px is about 4 cm at 0.8 m on the
+    /// default rig: well within the index finger, short of the curled ones.
+    pub finger_back_px: f64,
 }
 
 impl Default for EndpointConfig {
     fn default() -> Self {
         Self {
             axis_point_back_px: 60.0,
+            finger_back_px: 24.0,
         }
     }
 }
@@ -46,11 +53,13 @@ impl Default for EndpointConfig {
 impl EndpointConfig {
     /// Checks the values, naming the key at fault.
     pub fn validate(&self) -> Result<(), EndpointError> {
-        if !(self.axis_point_back_px.is_finite() && self.axis_point_back_px > 0.0) {
-            return Err(EndpointError::BadConfig {
-                key: "endpoint.axis_point_back_px",
-                value: self.axis_point_back_px,
-            });
+        for (key, value) in [
+            ("endpoint.axis_point_back_px", self.axis_point_back_px),
+            ("endpoint.finger_back_px", self.finger_back_px),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(EndpointError::BadConfig { key, value });
+            }
         }
         Ok(())
     }
@@ -195,6 +204,11 @@ pub struct HandTip {
     /// a pointing finger. `None` with `axis_point`.
     #[serde(default)]
     pub axis_width_px: Option<f64>,
+    /// The finger's own line, wrist → tip, unit, pixel frame: the least-squares line
+    /// through the region's pixels within `finger_back_px` of the tip. `None` when the
+    /// region is shorter than that or those pixels do not span a line.
+    #[serde(default)]
+    pub finger: Option<PixelDirection>,
 }
 
 /// Both ends of a hand region's major axis, and what the region's own image says
@@ -278,6 +292,42 @@ impl Band {
             let n = self.count as f64;
             (self.along / n, self.across / n)
         })
+    }
+}
+
+/// Sums for the least-squares line `across = a + b · along` through a set of pixels.
+#[derive(Clone, Copy, Default)]
+struct LineFit {
+    count: u64,
+    along: f64,
+    across: f64,
+    along_sq: f64,
+    along_across: f64,
+}
+
+impl LineFit {
+    /// Fewer pixels than this (two blocks of the seed's 5 px) fit no line.
+    const MIN_PIXELS: u64 = 50;
+
+    fn add(&mut self, along: f64, across: f64) {
+        self.count += 1;
+        self.along += along;
+        self.across += across;
+        self.along_sq += along * along;
+        self.along_across += along * across;
+    }
+
+    /// The slope `b` (across per along); `None` for too few pixels or none spread
+    /// along the axis.
+    fn slope(&self) -> Option<f64> {
+        if self.count < Self::MIN_PIXELS {
+            return None;
+        }
+        let n = self.count as f64;
+        let spread = self.along_sq - self.along * self.along / n;
+        let co = self.along_across - self.along * self.across / n;
+        let b = co / spread;
+        (spread > f64::EPSILON && b.is_finite()).then_some(b)
     }
 }
 
@@ -405,23 +455,41 @@ pub fn hand_ends(
         }
     });
 
+    // The finger's line: the pixels within `finger_back_px` of each tip.
+    let tip_across = [0, 1].map(|i| tips[i].mean().map_or(0.0, |(_, across)| across));
+    let finger_reach = config.finger_back_px;
+    let mut fingers = [LineFit::default(); 2];
+    seg.for_each_pixel(label, |x, y| {
+        let (along, across) = coords(x, y);
+        for i in 0..2 {
+            if (along - ends[i]).hypot(across - tip_across[i]) <= finger_reach {
+                fingers[i].add(along, across);
+            }
+        }
+    });
+
     let to_pixel = |along: f64, across: f64| {
         PixelPoint::new(cx + along * ux - across * uy, cy + along * uy + across * ux)
     };
     let candidate = |i: usize| {
-        let (_, across) = tips[i].mean().unwrap_or((ends[i], 0.0));
         let direction = PixelDirection {
             x: ux * signs[i],
             y: uy * signs[i],
         };
         let axis_band = (ends[0] - ends[1] > back).then_some(axes[i]);
+        // Along the axis by `signs[i]`, across it by the slope (v = u turned towards +y).
+        let finger = fingers[i]
+            .slope()
+            .filter(|_| ends[0] - ends[1] > finger_reach)
+            .and_then(|b| PixelDirection::new(signs[i] * (ux - b * uy), signs[i] * (uy + b * ux)));
         HandTip {
-            tip: to_pixel(ends[i], across),
+            tip: to_pixel(ends[i], tip_across[i]),
             direction,
             axis_point: axis_band
                 .and_then(|b| b.mean())
                 .map(|(a, c)| to_pixel(a, c)),
             axis_width_px: axis_band.and_then(|b| b.width()),
+            finger,
         }
     };
     let candidates = [candidate(0), candidate(1)];
@@ -720,6 +788,53 @@ mod tests {
         assert_eq!(ends.resolve(Some(other_eye)), Some(&found));
     }
 
+    /// A finger along one edge of the palm (as the synthetic hand's index finger lies):
+    /// the ellipse's axis, which runs to the palm's middle, is turned off the finger;
+    /// the line fitted through the pixels near the tip is the finger's.
+    #[test]
+    fn the_finger_line_follows_a_finger_beside_the_palm_middle() {
+        let (tip, d) = (PixelPoint::new(360.0, 300.0), unit((0.3, 1.0)));
+        // The palm's middle 14 px to the finger's side.
+        let side = (-d.y, d.x);
+        let back = |k: f64, s: f64| (tip.x - d.x * k + side.0 * s, tip.y - d.y * k + side.1 * s);
+        let near = |p: (f64, f64), a: (f64, f64), b: (f64, f64), r: f64| {
+            let (abx, aby) = (b.0 - a.0, b.1 - a.1);
+            let t =
+                (((p.0 - a.0) * abx + (p.1 - a.1) * aby) / (abx * abx + aby * aby)).clamp(0.0, 1.0);
+            (p.0 - a.0 - t * abx).hypot(p.1 - a.1 - t * aby) <= r
+        };
+        let hand = |x: f64, y: f64| {
+            near((x, y), back(6.0, 0.0), back(50.0, 0.0), 7.0)
+                || near((x, y), back(55.0, 14.0), back(90.0, 14.0), 20.0)
+                || near((x, y), back(90.0, 14.0), back(FAR, 14.0), 16.0)
+        };
+        let seg = segment(&[&hand]);
+        let found = find_tip(
+            &seg,
+            &seg.regions[0],
+            WIDTH,
+            HEIGHT,
+            &EndpointConfig::default(),
+            None,
+        )
+        .unwrap();
+        let finger = found.finger.expect("a finger line");
+        let degrees = |a: PixelDirection| a.dot(d).clamp(-1.0, 1.0).acos().to_degrees();
+        assert!(
+            degrees(finger) < 3.0,
+            "finger line {finger:?}: {:.1}°",
+            degrees(finger)
+        );
+        // The tip → axis point line runs to the palm's middle, off the finger.
+        let axis = found.axis_point.unwrap();
+        let to_tip = PixelDirection::new(found.tip.x - axis.x, found.tip.y - axis.y).unwrap();
+        assert!(
+            degrees(to_tip) > 6.0,
+            "tip − axis point: {:.1}°",
+            degrees(to_tip)
+        );
+    }
+
     #[test]
     fn short_region_has_no_axis_point() {
         let shape = HandShape {
@@ -730,6 +845,7 @@ mod tests {
         let seg = hand_segmentation(&shape);
         let config = EndpointConfig {
             axis_point_back_px: 5000.0,
+            ..EndpointConfig::default()
         };
         let found = find_tip(&seg, &seg.regions[0], WIDTH, HEIGHT, &config, None).unwrap();
         assert_eq!(found.axis_point, None);
@@ -771,6 +887,7 @@ mod tests {
         );
         let bad = EndpointConfig {
             axis_point_back_px: -1.0,
+            ..EndpointConfig::default()
         };
         assert!(matches!(
             hand_ends(&seg, &seg.regions[0], WIDTH, HEIGHT, &bad),

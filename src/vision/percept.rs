@@ -53,6 +53,12 @@ pub struct HandPercept {
     pub axis_point: Option<HeadPoint>,
     /// Unit vector from the wrist side towards the tip, head frame.
     pub direction: [f64; 3],
+    /// Unit vector along the extended finger towards the tip, head frame: `direction`
+    /// turned into the plane the finger's image line spans with the middle eye, when
+    /// both eyes fitted the finger's line. `direction` runs to the palm's middle,
+    /// beside the finger; this is the ray a pointing finger casts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finger_direction: Option<[f64; 3]>,
     /// The hand's pitch in the head frame (seed 4.4): the angle of the axis-point→tip
     /// vector out of the head's x–y plane, radians, positive when the tip is farther
     /// from the eyes. The situation model re-expresses it against the table.

@@ -105,16 +105,29 @@ impl<'a> Rectifier<'a> {
         })
     }
 
+    /// `direction` at the image point `at` (whose rectified point is `rectified_at`),
+    /// carried into the rectified view.
+    fn direction_at(
+        &self,
+        at: PixelPoint,
+        rectified_at: PixelPoint,
+        direction: PixelDirection,
+    ) -> Option<PixelDirection> {
+        let back = self.point(Self::offset(
+            at,
+            -direction.x * DIRECTION_STEP_PX,
+            -direction.y * DIRECTION_STEP_PX,
+        ))?;
+        PixelDirection::new(rectified_at.x - back.x, rectified_at.y - back.y)
+    }
+
     fn tip(&self, t: &HandTip) -> Option<HandTip> {
         let tip = self.point(t.tip)?;
-        let back = self.point(Self::offset(
-            t.tip,
-            -t.direction.x * DIRECTION_STEP_PX,
-            -t.direction.y * DIRECTION_STEP_PX,
-        ))?;
         Some(HandTip {
             tip,
-            direction: PixelDirection::new(tip.x - back.x, tip.y - back.y)?,
+            direction: self.direction_at(t.tip, tip, t.direction)?,
+            // A finger line that cannot be carried over is one not measured.
+            finger: t.finger.and_then(|f| self.direction_at(t.tip, tip, f)),
             axis_point: match t.axis_point {
                 Some(a) => Some(self.point(a)?),
                 None => None,

@@ -22,12 +22,13 @@ use crate::assignment::{Assignment, Gate, assign};
 use crate::frame::{CameraId, SessionTime};
 use crate::geometry::Rig;
 use crate::units::{HeadPoint, Meters, PixelPoint, Rgb8};
-use crate::vision::endpoint::{HandEnds, HandTip};
+use crate::vision::endpoint::{HandEnds, HandTip, PixelDirection};
 use crate::vision::inclination::head_pitch;
 use crate::vision::percept::{HandPercept, MonoSighting, ObjectPercept, StereoPercepts};
 use crate::vision::rectify::{Rectifier, normalise_axis_angle};
 use crate::vision::region::{Ellipse, Region};
 use crate::vision::triangulation::{disparity, middle_eye, triangulate};
+use nalgebra::Vector3;
 use palette::color_difference::DeltaE;
 use palette::{IntoColor, Lab, Srgb};
 use serde::{Deserialize, Serialize};
@@ -497,6 +498,7 @@ impl StereoMatcher {
             (Some(a), Some(lw), Some(rw)) => Some(self.metres_at((lw + rw) / 4.0, a.z)),
             _ => None,
         };
+        let direction = hand_direction(axis_point, tip, lt, rt);
         Some(HandPercept {
             left_track: l.track,
             right_track: r.track,
@@ -504,7 +506,8 @@ impl StereoMatcher {
             tip_left: lt.tip,
             tip_right: rt.tip,
             axis_point,
-            direction: hand_direction(axis_point, tip, lt, rt),
+            direction,
+            finger_direction: finger_direction(direction, tip, lt, rt),
             inclination,
             palm_half_width,
             mean_colour: mean_colour(l.region.mean_colour, r.region.mean_colour),
@@ -559,6 +562,33 @@ fn hand_direction(
         lt.direction.y,
         0.0,
     ])
+}
+
+/// The hand's `direction` (head frame, unit) turned along the finger: projected into
+/// the plane through the middle eye that holds the finger's image line, the mean of
+/// the two eyes' finger lines through the middle eye's image of `tip`. In the head
+/// frame (the middle eye's camera frame) that plane holds the eye, the tip and the
+/// level vector `(dx, dy, 0)` of the line's image direction. Across the view the
+/// finger's line is what the image says; the slope in depth is the ranged
+/// direction's, which the image line cannot give. `None` when either eye fitted no
+/// finger line, the lines disagree (opposite ways), or the direction is square to the
+/// plane.
+fn finger_direction(
+    direction: [f64; 3],
+    tip: HeadPoint,
+    lt: &HandTip,
+    rt: &HandTip,
+) -> Option<[f64; 3]> {
+    let (lf, rf) = (lt.finger?, rt.finger?);
+    let image = PixelDirection::new(lf.x + rf.x, lf.y + rf.y)?;
+    let t = Vector3::new(tip.x, tip.y, tip.z);
+    let normal = t
+        .cross(&Vector3::new(image.x, image.y, 0.0))
+        .try_normalize(1e-12)?;
+    let d = Vector3::from(direction);
+    let along = (d - normal * normal.dot(&d)).try_normalize(1e-9)?;
+    // The ranged direction and the finger's line must agree which way the tip is.
+    (along.dot(&Vector3::new(image.x, image.y, 0.0)) > 0.0).then(|| along.into())
 }
 
 #[cfg(test)]
@@ -994,6 +1024,52 @@ mod tests {
         );
         assert!(worst_along_columns < 0.02);
         assert!(worst_sideways < 0.05);
+    }
+
+    /// The ranged direction 5° off within the plane through the middle eye that holds
+    /// the finger (its slope in depth, which the image line cannot see) and 8° out of
+    /// it (across the view, which the image line does see): projected into the plane
+    /// the two eyes' finger lines span, it keeps the 5° alone.
+    #[test]
+    fn the_finger_direction_takes_the_view_from_the_image_line() {
+        let r = rig();
+        let tip = r.table_to_head(TablePoint::new(0.05, 0.02, 0.10));
+        let truth = Vector3::new(0.3, 0.8, 0.35).normalize();
+        let behind = HeadPoint::from_na(tip.to_na() - truth * 0.05);
+        let eye_tip = |camera| {
+            let (at, back) = (
+                r.project_head(camera, tip).unwrap(),
+                r.project_head(camera, behind).unwrap(),
+            );
+            HandTip {
+                tip: at,
+                direction: PixelDirection::new(at.x - back.x, at.y - back.y).unwrap(),
+                axis_point: None,
+                axis_width_px: None,
+                finger: PixelDirection::new(at.x - back.x, at.y - back.y),
+            }
+        };
+        let (lt, rt) = (eye_tip(CameraId::Left), eye_tip(CameraId::Right));
+        // The true plane: through the middle eye (the head frame's origin), the tip and
+        // the finger; built from the scene, not from the eyes' lines.
+        let normal = tip.to_na().coords.cross(&truth).normalize();
+        let in_plane = nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(normal),
+            5f64.to_radians(),
+        ) * truth;
+        let (c, s) = (8f64.to_radians().cos(), 8f64.to_radians().sin());
+        let ranged = in_plane * c + normal * s;
+        let degrees = |v: Vector3<f64>| v.angle(&truth).to_degrees();
+        let found = Vector3::from(finger_direction(ranged.into(), tip, &lt, &rt).unwrap());
+        assert!(degrees(ranged) > 9.0, "{:.2}°", degrees(ranged));
+        // 5° and a little for the two eyes' lines standing in for the middle eye's.
+        assert!(degrees(found) < 5.3, "{:.2}°", degrees(found));
+        assert!(found.dot(&normal).abs() < 0.01, "off the plane: {found:?}");
+        // Without a finger line in either eye there is no finger direction.
+        let no_line = HandTip { finger: None, ..rt };
+        assert_eq!(finger_direction(ranged.into(), tip, &lt, &no_line), None);
+        // A ranged direction against the finger's line is not turned into it.
+        assert_eq!(finger_direction((-ranged).into(), tip, &lt, &rt), None);
     }
 
     /// A hand the right eye sees wholly (near its left border, pointing there, its

@@ -66,6 +66,7 @@ pub fn hand(x: f64, y: f64, z: f64) -> HandState {
         id: HandId(1),
         tip: TablePoint::new(x, y, z),
         direction: [0.0, -1.0, 0.0],
+        finger_direction: None,
         inclination: 0.3,
         palm_half_width: None,
         velocity: [0.0; 3],

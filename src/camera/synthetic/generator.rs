@@ -558,6 +558,7 @@ fn script_action(
         Action::Point => {
             let dwell = uniform(rng, DWELL_S);
             let mut pose = None;
+            let mut from = "far";
             for _ in 0..40 {
                 let from_side = rng.random_bool(0.5);
                 let d = uniform(rng, (0.12, 0.22));
@@ -574,6 +575,9 @@ fn script_action(
                 }
                 let dir = (c - tip).normalize();
                 pose = Some(Pose::new(tip, -dir * 0.16 + Vector3::new(0.0, 0.0, 0.01)));
+                if from_side {
+                    from = "side";
+                }
                 break;
             }
             let Some(pointing) = pose else {
@@ -589,6 +593,8 @@ fn script_action(
             track.wait(dwell + 2.0 / EPISODE_FPS);
             leave(track, side);
             script.label("dwell_s", format!("{dwell:.2}"));
+            // From the table's side the finger's image line runs along the eyes' rows.
+            script.label("point_from", from);
         }
         Action::Rest => {
             let mut place = None;

@@ -1,5 +1,5 @@
 //! pointing_start / pointing_end. A still hand (smoothed speed below `still_speed`)
-//! points at the nearest object along the ray from its tip in its direction that the
+//! points at the nearest object along the ray from its tip along its finger that the
 //! ray passes within the object's radius + `pointing_margin` of, and that it does not
 //! touch. A hand that touches any object points at nothing: a hand resting on the thing
 //! it is about to lift is still and may well be aimed along the table at another one.
@@ -25,14 +25,16 @@ pub struct RayOffset {
     pub off_m: f64,
 }
 
-/// The object's offset from the ray through the hand's tip along its direction; `None`
-/// when the object is behind the tip or the direction is not a usable vector.
+/// The object's offset from the ray through the hand's tip along its finger (the
+/// hand's `finger_direction`, else its `direction`); `None` when the object is behind
+/// the tip or the direction is not a usable vector.
 pub fn ray_offset(hand: &HandState, object: &ObjectState) -> Option<RayOffset> {
-    let length = norm(hand.direction);
+    let ray = hand.finger_direction.unwrap_or(hand.direction);
+    let length = norm(ray);
     if !(length.is_finite() && length > f64::EPSILON) {
         return None;
     }
-    let dir = hand.direction.map(|c| c / length);
+    let dir = ray.map(|c| c / length);
     let to_centre = [
         object.position.x - hand.tip.x,
         object.position.y - hand.tip.y,

@@ -38,6 +38,7 @@ fn hand(id: u32, tip: [f64; 3], direction: [f64; 3]) -> HandState {
         id: HandId(id),
         tip: TablePoint::new(tip[0], tip[1], tip[2]),
         direction,
+        finger_direction: None,
         inclination: 0.0,
         palm_half_width: None,
         velocity: [0.0; 3],

@@ -543,6 +543,7 @@ fn scene(t: f64, hand_x: f64) -> Moment {
             id: HandId(1),
             tip: TablePoint::new(hand_x, 0.2, 0.1),
             direction: [0.0, -1.0, 0.0],
+            finger_direction: None,
             inclination: 0.0,
             palm_half_width: None,
             velocity: [0.0; 3],

@@ -25,6 +25,10 @@ pub(super) struct ModelHand {
     pub(super) id: HandId,
     pub(super) kinematics: Kinematics,
     pub(super) direction: Vector3<f64>,
+    /// Along the extended finger towards the tip, unit, smoothed as `direction` is: the
+    /// ray pointing casts (`direction` runs to the palm's middle, the palm's axis, which
+    /// contact and occlusion use).
+    pub(super) finger_direction: Vector3<f64>,
     pub(super) inclination: f64,
     /// Half the palm's width, metres, smoothed as the direction is; `None` until a
     /// percept measured it.
@@ -50,6 +54,9 @@ pub(super) struct HandMeasurement {
     pub(super) tip: Point3<f64>,
     /// Unit vector towards the tip.
     pub(super) direction: Vector3<f64>,
+    /// Unit vector along the finger towards the tip: the percept's finger direction,
+    /// else `direction`.
+    pub(super) finger_direction: Vector3<f64>,
     /// Pitch below the horizontal, when the hand's axis was ranged.
     pub(super) inclination: Option<f64>,
     /// Half the palm's width, metres, when the percept measured it.
@@ -94,6 +101,13 @@ impl SituationModel {
                 (flat, None)
             }
         };
+        let finger_direction = match p.finger_direction {
+            Some(f) if !f.iter().all(|v| v.is_finite()) => {
+                return Err(bad("finger direction is not a finite vector"));
+            }
+            Some(f) => unit(self.rig.head_dir_to_table(Vector3::from(f))).unwrap_or(direction),
+            None => direction,
+        };
         let palm_half_width = match p.palm_half_width {
             Some(w) if !(w.0.is_finite() && w.0 >= 0.0) => {
                 return Err(bad("palm half-width is not a finite length"));
@@ -103,6 +117,7 @@ impl SituationModel {
         Ok(HandMeasurement {
             tip,
             direction,
+            finger_direction,
             inclination,
             palm_half_width,
             mean_colour: p.mean_colour,
@@ -141,6 +156,9 @@ impl SituationModel {
             let blended =
                 hand.direction + (m.direction - hand.direction) * self.config.smoothing_alpha;
             hand.direction = unit(blended).unwrap_or(m.direction);
+            let blended = hand.finger_direction
+                + (m.finger_direction - hand.finger_direction) * self.config.smoothing_alpha;
+            hand.finger_direction = unit(blended).unwrap_or(m.finger_direction);
             if let Some(pitch) = m.inclination {
                 hand.inclination += (pitch - hand.inclination) * self.config.smoothing_alpha;
             }
@@ -162,6 +180,7 @@ impl SituationModel {
                 id,
                 kinematics: Kinematics::new(m.tip, t),
                 direction: m.direction,
+                finger_direction: m.finger_direction,
                 inclination: m.inclination.unwrap_or(0.0),
                 palm_half_width: m.palm_half_width,
                 life: TrackLife::born(rules),

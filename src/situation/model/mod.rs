@@ -471,6 +471,7 @@ impl SituationModel {
                 id: h.id,
                 tip: TablePoint::from_na(h.kinematics.position),
                 direction: h.direction.into(),
+                finger_direction: Some(h.finger_direction.into()),
                 inclination: h.inclination,
                 palm_half_width: h.palm_half_width.map(Meters),
                 velocity: h.kinematics.velocity.into(),

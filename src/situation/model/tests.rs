@@ -66,6 +66,7 @@ fn hand(tip: TablePoint, direction: Vector3<f64>) -> HandPercept {
         tip_right: r.project_head(CameraId::Right, tip_h).unwrap(),
         axis_point: Some(axis_h),
         direction: dir_h.into(),
+        finger_direction: None,
         inclination: None,
         palm_half_width: None,
         mean_colour: Rgb8::new(0xd0, 0xa0, 0x80),
