@@ -9,8 +9,8 @@ mod served;
 
 use serde_json::{Value, json};
 use served::link::{
-    STALE_AFTER_MS, assert_ids_increase, event_number, of_kind, start_eyes, start_eyes_through,
-    start_memory, stored_events,
+    STALE_AFTER_MS, assert_ids_increase, event_number, link_events, of_kind, start_eyes,
+    start_eyes_through, start_memory, stored_events, streamed_so_far,
 };
 use served::{free_port, get, record_events, subscribe, wait_for};
 use std::sync::{Arc, Mutex};
@@ -133,14 +133,6 @@ fn pump(
     });
 }
 
-/// The link events among `events`, with what the test checks of them.
-fn link_events(events: &[Value]) -> Vec<&Value> {
-    events
-        .iter()
-        .filter(|e| e["kind"].as_str().is_some_and(|k| k.starts_with("link_")))
-        .collect()
-}
-
 /// The memory's link figures now.
 async fn link(client: &reqwest::Client, base: &str) -> Value {
     get(client, &format!("{base}/v1/health"))
@@ -250,12 +242,7 @@ async fn a_proxy_that_delays_stalls_and_cuts_leaves_events_in_order_and_gaps_as_
     );
 
     // Every stored event reached the stream once, in id order.
-    let streamed: Vec<Value> = streamed
-        .lock()
-        .unwrap()
-        .iter()
-        .map(|(_, e)| e.clone())
-        .collect();
+    let streamed = streamed_so_far(&streamed);
     assert_ids_increase(&streamed);
     let numbers: Vec<u64> = streamed.iter().map(event_number).collect();
     let stored_numbers: Vec<u64> = stored.iter().map(event_number).collect();

@@ -8,8 +8,10 @@ mod served;
 
 use ripley::link::LinkConfig;
 use serde_json::{Value, json};
-use served::link::STALE_AFTER_MS;
-use served::link::{assert_ids_increase, of_kind, start_eyes, start_memory, stored_events};
+use served::link::{
+    STALE_AFTER_MS, assert_ids_increase, link_events, of_kind, start_eyes, start_memory,
+    stored_events, streamed_so_far,
+};
 use served::{DEMO, Served, free_port, get, record_events, subscribe, wait_for};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -450,17 +452,12 @@ async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_link_aga
         "the gap of {gap} s is shorter than the eyes were away"
     );
     // The stream gave the same two, in the order of their ids, as the store has them.
-    let streamed: Vec<Value> = streamed
-        .lock()
-        .unwrap()
-        .iter()
-        .map(|(_, e)| e.clone())
-        .collect();
-    let link: Vec<&Value> = streamed
-        .iter()
-        .filter(|e| e["kind"].as_str().is_some_and(|k| k.starts_with("link_")))
-        .collect();
-    assert_eq!(link, [lost, restored[0]], "the stream's link events");
+    let streamed = streamed_so_far(&streamed);
+    assert_eq!(
+        link_events(&streamed),
+        [lost, restored[0]],
+        "the stream's link events"
+    );
     assert_ids_increase(&streamed);
 }
 

@@ -1,7 +1,7 @@
 //! The two halves of a split pipeline as processes: `ripley serve --role memory` and
 //! `--role eyes` for robot `t1`, and what the tests read of the memory's link.
 
-use super::{DEMO, Served, get};
+use super::{DEMO, Served, Streamed, get};
 use serde_json::Value;
 use std::path::Path;
 
@@ -83,4 +83,22 @@ pub fn assert_ids_increase(events: &[Value]) {
 /// The events of `kind` among `events`.
 pub fn of_kind<'a>(events: &'a [Value], kind: &str) -> Vec<&'a Value> {
     events.iter().filter(|e| e["kind"] == kind).collect()
+}
+
+/// The events the stream has delivered so far, in the order it gave them.
+pub fn streamed_so_far(streamed: &Streamed) -> Vec<Value> {
+    streamed
+        .lock()
+        .expect("the recorder does not panic holding the lock")
+        .iter()
+        .map(|(_, e)| e.clone())
+        .collect()
+}
+
+/// The link's own events (`link_lost`, `link_restored`) among `events`.
+pub fn link_events(events: &[Value]) -> Vec<&Value> {
+    events
+        .iter()
+        .filter(|e| e["kind"].as_str().is_some_and(|k| k.starts_with("link_")))
+        .collect()
 }
