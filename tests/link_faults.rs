@@ -174,12 +174,14 @@ async fn a_proxy_that_delays_stalls_and_cuts_leaves_events_in_order_and_gaps_as_
     assert_eq!(delayed["stale"], false, "{delayed}");
     proxy.set(Mode::Pass);
     tokio::time::sleep(Duration::from_secs(1)).await;
+    let early = stored_events(&client, &memory.base).await;
+    let early = link_events(&early);
     assert!(
-        link_events(&stored_events(&client, &memory.base).await).is_empty(),
-        "a delay under the stale time is no gap"
+        early.is_empty(),
+        "a delay under the stale time is no gap: {early:?}"
     );
 
-    // --- stall: nothing for 1.5 s (past the stale time, inside Zenoh's 3 s lease) ----
+    // --- stall: nothing for 1.5 s (past the stale time, inside Zenoh's 3 s lease) -----
     let stalled_at = Instant::now();
     proxy.set(Mode::Stall);
     wait_for(&client, &format!("{}/v1/health", memory.base), &log, |h| {

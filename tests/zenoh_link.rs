@@ -383,7 +383,7 @@ async fn killed_eyes_leave_the_scene_stale_not_empty_and_restarted_eyes_link_aga
     })
     .await;
     // Twice the stale time on: what the memory knew is still there, nothing vanished.
-    tokio::time::sleep(Duration::from_millis(1200)).await;
+    tokio::time::sleep(Duration::from_millis(2 * STALE_AFTER_MS)).await;
     assert_eq!(scene_objects(&client, &memory.base).await, objects);
     let since = get(&client, &format!("{}/v1/events?limit=1000", memory.base))
         .await

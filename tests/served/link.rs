@@ -6,8 +6,9 @@ use serde_json::Value;
 use std::path::Path;
 
 /// The memory's stale time in these tests (`link.stale_after_ms`): short, so a gap
-/// shows at once, and well over a frame.
-pub const STALE_AFTER_MS: u64 = 600;
+/// shows at once, and well over the longest pause of eyes that share two loaded cores
+/// with the memory and the test (600 ms was not: a busy machine made a gap of a delay).
+pub const STALE_AFTER_MS: u64 = 1000;
 
 /// `ripley serve --role memory` for robot `t1`, listening for the eyes at `endpoint`.
 pub fn start_memory(endpoint: &str, data: &Path, log: &Path) -> Served {
