@@ -1,5 +1,6 @@
 //! A camera frame: RGB8 pixels with the metadata every stage needs.
 
+use chrono::{DateTime, Utc};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
@@ -73,6 +74,19 @@ impl SessionTime {
     pub fn seconds(self) -> f64 {
         self.0
     }
+
+    /// This host's wall clock now, on the clock of a session that began at `start`.
+    pub fn now(start: DateTime<Utc>) -> Self {
+        SessionTime(seconds_between(start, Utc::now()))
+    }
+}
+
+/// Seconds from `from` to `to` (negative when `to` is earlier), to the microsecond.
+pub fn seconds_between(from: DateTime<Utc>, to: DateTime<Utc>) -> f64 {
+    let delta = to - from;
+    delta
+        .num_microseconds()
+        .map_or(delta.num_milliseconds() as f64 / 1e3, |us| us as f64 / 1e6)
 }
 
 /// Errors in building a frame from raw parts.

@@ -14,7 +14,7 @@
 //! an eyes restart (a new session start in the header) takes a new shift.
 
 use super::wire::Header;
-use crate::frame::SessionTime;
+use crate::frame::{SessionTime, seconds_between};
 use crate::vision::percept::StereoPercepts;
 use chrono::{DateTime, Utc};
 use serde::Serialize;
@@ -65,18 +65,6 @@ pub struct EyesClock {
     mapping: Option<Mapping>,
 }
 
-fn seconds(from: DateTime<Utc>, to: DateTime<Utc>) -> f64 {
-    let delta = to - from;
-    delta
-        .num_microseconds()
-        .map_or(delta.num_milliseconds() as f64 / 1e3, |us| us as f64 / 1e6)
-}
-
-/// Session time on this host's wall clock now, for a session that began at `start`.
-pub fn session_now(start: DateTime<Utc>) -> SessionTime {
-    SessionTime(seconds(start, Utc::now()))
-}
-
 impl EyesClock {
     /// For a memory whose session time 0 is `memory_start` (its own wall clock).
     pub fn new(memory_start: DateTime<Utc>) -> Self {
@@ -93,7 +81,7 @@ impl EyesClock {
         if self.samples.len() == OFFSET_WINDOW {
             self.samples.pop_front();
         }
-        let sample = seconds(header.sent, received);
+        let sample = seconds_between(header.sent, received);
         self.samples.push_back(sample);
         match self.mapping {
             Some(m) if m.eyes_session_start == header.session_start => m,
@@ -102,7 +90,7 @@ impl EyesClock {
                 let mapping = Mapping {
                     eyes_session_start: header.session_start,
                     offset_s,
-                    shift_s: seconds(self.memory_start, header.session_start) + offset_s,
+                    shift_s: seconds_between(self.memory_start, header.session_start) + offset_s,
                 };
                 self.mapping = Some(mapping);
                 mapping

@@ -106,8 +106,8 @@ impl LinkWatch {
         {
             self.eyes_gap_taken = true;
             let lost = self.lost_draft(since, now);
-            drafts.push(self.restored_draft((lost.draft, since), first_capture, now));
-            drafts.insert(0, lost);
+            let restored = self.restored_draft((lost.draft, since), first_capture, now);
+            drafts.extend([lost, restored]);
         }
         if let Some(open) = self.lost.take() {
             drafts.push(self.restored_draft(open, capture, now));
@@ -138,16 +138,7 @@ impl LinkWatch {
     }
 
     fn lost_draft(&self, t: SessionTime, now: SessionTime) -> EventDraft {
-        let evidence = Evidence::default();
-        EventDraft::new(
-            EventKind::LinkLost,
-            t,
-            now,
-            self.subject.clone(),
-            None,
-            evidence,
-            Vec::new(),
-        )
+        self.draft(EventKind::LinkLost, t, now, Evidence::default(), Vec::new())
     }
 
     fn restored_draft(
@@ -160,15 +151,19 @@ impl LinkWatch {
             gap_s: Some(t.0 - since.0),
             ..Evidence::default()
         };
-        EventDraft::new(
-            EventKind::LinkRestored,
-            t,
-            now,
-            self.subject.clone(),
-            None,
-            evidence,
-            vec![lost],
-        )
+        self.draft(EventKind::LinkRestored, t, now, evidence, vec![lost])
+    }
+
+    /// A draft about the eyes, of nothing else.
+    fn draft(
+        &self,
+        kind: EventKind,
+        t: SessionTime,
+        now: SessionTime,
+        evidence: Evidence,
+        from: Vec<DraftId>,
+    ) -> EventDraft {
+        EventDraft::new(kind, t, now, self.subject.clone(), None, evidence, from)
     }
 }
 

@@ -6,11 +6,13 @@
 //! gossip are off, so nothing leaves the host but what those endpoints name.
 
 use super::body::{EyesPair, FaceLook};
-use super::clock::{EyesClock, session_now};
+use super::clock::EyesClock;
 use super::outage::{LinkWatch, MemoryWatch, eyes_ref};
 use super::wire::{self, Arrival, Message, Receiver, Sender};
 use super::{LinkConfig, LinkStatus, Role, keys};
+use crate::frame::SessionTime;
 use crate::head::HeadFeed;
+use crate::memory::detectors::EventDraft;
 use crate::memory::event::Event;
 use crate::memory::store::Store;
 use crate::pipeline::assemble::PerceptSink;
@@ -297,7 +299,7 @@ impl EyesLink {
             memory_watch
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
-                .change(alive, session_now(session_start))
+                .change(alive, SessionTime::now(session_start))
         })
         .await?;
         let key = keys::alive(&robot, Role::Eyes);
@@ -448,7 +450,7 @@ impl Intake {
         self.side.status.percepts_arrived();
         // Stored before the pair goes in, so a link_restored precedes what it restores.
         let mut watch = self.watch.lock().unwrap_or_else(|p| p.into_inner());
-        let now = session_now(self.side.session_start);
+        let now = SessionTime::now(self.side.session_start);
         record_link_events(
             &self.side.recorder,
             &watch.heard(percepts.t, now, memory_gap),
@@ -463,7 +465,7 @@ impl Intake {
 /// Stores (to disk at once: no moment may follow to flush them) and streams the link's
 /// events; a store that refuses them is logged (the percepts still go in: the scene
 /// matters more than the note of its gap).
-fn record_link_events(recorder: &EventRecorder, drafts: &[crate::memory::detectors::EventDraft]) {
+fn record_link_events(recorder: &EventRecorder, drafts: &[EventDraft]) {
     if drafts.is_empty() {
         return;
     }
@@ -632,7 +634,7 @@ fn watch_staleness(
             tick.tick().await;
             let stale = {
                 let mut watch = watch.lock().unwrap_or_else(|p| p.into_inner());
-                if let Some(lost) = watch.tick(session_now(side.session_start)) {
+                if let Some(lost) = watch.tick(SessionTime::now(side.session_start)) {
                     record_link_events(&side.recorder, &[lost]);
                 }
                 // Never heard counts as stale: there is no scene from this robot yet.

@@ -7,7 +7,6 @@ use crate::server::AppState;
 use crate::server::error::{ApiError, ApiJson, ErrorBody};
 use axum::Json;
 use axum::extract::State;
-use chrono::Utc;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -77,9 +76,7 @@ pub fn take_sample(
     };
     let pose = HeadPose::new(request.pan_deg, request.tilt_deg)
         .map_err(|problem| refuse("bad_pose", problem))?;
-    let now = (Utc::now() - state.live().session_start)
-        .num_microseconds()
-        .map_or(0.0, |us| us as f64 * 1e-6);
+    let now = SessionTime::now(state.live().session_start).0;
     let t = request.t_s.unwrap_or(now);
     if !(t.is_finite() && (t - now).abs() <= MAX_SAMPLE_OFFSET_S) {
         return Err(refuse(
